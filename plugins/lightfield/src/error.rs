@@ -1,0 +1,120 @@
+//! Errors of the light-field core.
+//!
+//! One enum for every failure of reading, writing or validating data. Each message names the file
+//! (when there is one), the field or element at fault and what was expected, so that a user can fix
+//! the input without reading the code.
+
+use std::path::{Path, PathBuf};
+
+/// Result alias of the core.
+pub type Result<T, E = LfError> = std::result::Result<T, E>;
+
+/// Every error the light-field core reports.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LfError {
+    /// An operating-system I/O error on a file or folder.
+    #[error("{}: {source}", .path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// An image or depth file that could not be decoded.
+    #[error("{}: cannot decode: {reason}", .path.display())]
+    Decode {
+        /// The file.
+        path: PathBuf,
+        /// What the decoder said.
+        reason: String,
+    },
+    /// A field of a manifest, header or configuration file that is missing or has a wrong value.
+    #[error("{}: field `{field}`: expected {expected}", .path.display())]
+    Field {
+        /// The file.
+        path: PathBuf,
+        /// The field (dotted path in JSON, `section.key` in INI files).
+        field: String,
+        /// What a valid value looks like (and what was found, where useful).
+        expected: String,
+    },
+    /// A sub-aperture view that a layout requires but that is not there.
+    #[error("{}: missing view {view}", .path.display())]
+    MissingView {
+        /// The folder or file that should contain it.
+        path: PathBuf,
+        /// Which view (file name or `(u, v)` index).
+        view: String,
+    },
+    /// An image whose size differs from the rest of the light field.
+    #[error("{}: image is {found_w}x{found_h} pixels, expected {expected_w}x{expected_h}", .path.display())]
+    SizeMismatch {
+        /// The file.
+        path: PathBuf,
+        /// Expected width in pixels.
+        expected_w: usize,
+        /// Expected height in pixels.
+        expected_h: usize,
+        /// Found width in pixels.
+        found_w: usize,
+        /// Found height in pixels.
+        found_h: usize,
+    },
+    /// A file shorter than its header says.
+    #[error("{}: truncated: expected {expected} bytes, found {found}", .path.display())]
+    Truncated {
+        /// The file.
+        path: PathBuf,
+        /// Expected length in bytes.
+        expected: u64,
+        /// Actual length in bytes.
+        found: u64,
+    },
+    /// Dimensions beyond what the core accepts (guards against corrupt headers and absurd sizes).
+    #[error("{}: {what} = {value} exceeds the limit of {limit}", .path.display())]
+    TooLarge {
+        /// The file (empty when the value comes from an argument).
+        path: PathBuf,
+        /// The quantity.
+        what: String,
+        /// The value found.
+        value: u64,
+        /// The largest accepted value.
+        limit: u64,
+    },
+    /// An invalid argument or state that is not tied to a file.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl LfError {
+    /// An [`LfError::Io`] for `path`.
+    pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.as_ref().to_path_buf(),
+            source,
+        }
+    }
+
+    /// An [`LfError::Field`] for `path`.
+    pub fn field(
+        path: impl AsRef<Path>,
+        field: impl Into<String>,
+        expected: impl Into<String>,
+    ) -> Self {
+        Self::Field {
+            path: path.as_ref().to_path_buf(),
+            field: field.into(),
+            expected: expected.into(),
+        }
+    }
+
+    /// An [`LfError::Decode`] for `path`.
+    pub fn decode(path: impl AsRef<Path>, reason: impl std::fmt::Display) -> Self {
+        Self::Decode {
+            path: path.as_ref().to_path_buf(),
+            reason: reason.to_string(),
+        }
+    }
+}

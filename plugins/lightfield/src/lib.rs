@@ -1,0 +1,26 @@
+//! Light-field algorithm core of the light-field VR suite: no Bevy, testable everywhere.
+//!
+//! - [`lightfield`]: the data model (`U x V` sub-aperture views, projection, calibration, depth).
+//! - [`io`]: readers and writers (manifest folders, HCI 4D benchmark, Lytro folders, packed
+//!   memory-mapped files, depth maps in EXR/PFM/16-bit PNG).
+//! - [`render`]: a deterministic ground-truth ray tracer for analytic scenes with exact depth.
+//! - [`gaze`]: gaze direction to equirectangular pixel (thesis Eq. 3.1-3.3) and viewports.
+//! - [`refocus`]: shift-sum refocusing (thesis Eq. 2.4), its fast path, viewport rendering, the
+//!   focal cache (thesis 3.2.1) and the [`refocus::RefocusEngine`].
+//!
+//! The Bevy plugins and the `lfvr` CLI call this crate; every GPU pass has its CPU reference here.
+
+pub mod atomic;
+pub mod error;
+pub mod gaze;
+pub mod image;
+pub mod io;
+pub mod lightfield;
+pub mod refocus;
+pub mod render;
+
+pub use error::{LfError, Result};
+pub use image::RgbImage;
+pub use lightfield::{
+    AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection, Store, ViewData,
+};
