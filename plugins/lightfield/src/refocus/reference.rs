@@ -1,0 +1,102 @@
+//! The scalar shift-sum reference (thesis Eq. 2.4): the correctness oracle of every fast path.
+//!
+//! `refocused(x, y) = 1/(U V) * sum_{u,v} view_{u,v}(x - u_shift, y - v_shift)` with the shifts of
+//! [`AngularGrid::shift`](crate::AngularGrid::shift) and bilinear interpolation. A full
+//! 360-degree panorama wraps horizontally; everything else clamps at the edges (vertically a
+//! panorama clamps at the poles), like LFToolbox's `LFFiltShiftSum`.
+
+use crate::gaze::PixelRect;
+use crate::image::RgbImage;
+use crate::lightfield::{LightField, ViewData};
+
+/// How a sample coordinate outside the image is brought back in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Edge {
+    /// Wrap around (the horizontal axis of a full panorama).
+    Wrap,
+    /// Repeat the border pixel.
+    Clamp,
+}
+
+impl Edge {
+    /// The in-range index for `i` on an axis of `n` pixels.
+    #[inline]
+    pub fn index(self, i: i64, n: usize) -> usize {
+        match self {
+            Edge::Wrap => i.rem_euclid(n as i64) as usize,
+            Edge::Clamp => i.clamp(0, n as i64 - 1) as usize,
+        }
+    }
+}
+
+/// The horizontal edge rule of a light field (wrap for full panoramas).
+pub fn horizontal_edge(lf: &LightField) -> Edge {
+    if lf.projection().wraps_horizontally() {
+        Edge::Wrap
+    } else {
+        Edge::Clamp
+    }
+}
+
+/// Refocuses the whole image at `slope`, one pixel and one view at a time, in `f64`.
+pub fn refocus_reference(lf: &LightField, slope: f64) -> RgbImage {
+    let mut out = RgbImage::new(lf.width(), lf.height());
+    refocus_reference_rect(
+        lf,
+        slope,
+        PixelRect::full(lf.width(), lf.height()),
+        &mut out,
+    );
+    out
+}
+
+/// Refocuses the pixels of `rect` into `out` (a `W x H` image), leaving the rest untouched.
+pub fn refocus_reference_rect(lf: &LightField, slope: f64, rect: PixelRect, out: &mut RgbImage) {
+    let (w, h) = (lf.width(), lf.height());
+    let grid = lf.grid();
+    let ex = horizontal_edge(lf);
+    let n = lf.samples_per_view();
+    let sample = |layer: usize, x: usize, y: usize, c: usize| -> f64 {
+        let i = layer * n + (y * w + x) * 3 + c;
+        match lf.views() {
+            ViewData::U8(s) => s.as_slice()[i] as f64 / 255.0,
+            ViewData::F32(s) => s.as_slice()[i] as f64,
+        }
+    };
+    let inv = 1.0 / grid.len() as f64;
+    for y in rect.y0..rect.y1 {
+        for x in rect.x0..rect.x1 {
+            let mut acc = [0.0f64; 3];
+            for v in 0..grid.v {
+                for u in 0..grid.u {
+                    let (su, sv) = grid.shift(u, v, slope);
+                    let sx = x as f64 - su;
+                    let sy = y as f64 - sv;
+                    let (x0, y0) = (sx.floor(), sy.floor());
+                    let (fx, fy) = (sx - x0, sy - y0);
+                    let xa = ex.index(x0 as i64, w);
+                    let xb = ex.index(x0 as i64 + 1, w);
+                    let ya = Edge::Clamp.index(y0 as i64, h);
+                    let yb = Edge::Clamp.index(y0 as i64 + 1, h);
+                    let layer = grid.index(u, v);
+                    for (c, a) in acc.iter_mut().enumerate() {
+                        let top =
+                            (1.0 - fx) * sample(layer, xa, ya, c) + fx * sample(layer, xb, ya, c);
+                        let bottom =
+                            (1.0 - fx) * sample(layer, xa, yb, c) + fx * sample(layer, xb, yb, c);
+                        *a += (1.0 - fy) * top + fy * bottom;
+                    }
+                }
+            }
+            out.set_pixel(
+                x,
+                y,
+                [
+                    (acc[0] * inv) as f32,
+                    (acc[1] * inv) as f32,
+                    (acc[2] * inv) as f32,
+                ],
+            );
+        }
+    }
+}

@@ -1,0 +1,342 @@
+use super::cache::DEFAULT_TOLERANCE;
+use super::*;
+use crate::RgbImage;
+use crate::gaze::PixelRect;
+use crate::lightfield::*;
+
+/// A deterministic pseudo-random light field with fine detail.
+pub(crate) fn noise_lf(
+    grid: AngularGrid,
+    w: usize,
+    h: usize,
+    projection: Projection,
+) -> LightField {
+    let mut seed = 0x9e3779b97f4a7c15u64;
+    LightField::from_u8_views(grid, w, h, projection, Calibration::Uncalibrated, |_, _| {
+        (0..w * h * 3)
+            .map(|_| {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                (seed >> 56) as u8
+            })
+            .collect()
+    })
+    .unwrap()
+}
+
+#[test]
+fn zero_slope_is_the_mean_of_the_views() {
+    let lf = noise_lf(AngularGrid::new(3, 2), 17, 9, Projection::Planar);
+    let out = refocus_reference(&lf, 0.0);
+    for y in 0..9 {
+        for x in 0..17 {
+            for c in 0..3 {
+                let mut mean = 0.0;
+                for v in 0..2 {
+                    for u in 0..3 {
+                        mean += lf.view_image(u, v).pixel(x, y)[c] as f64;
+                    }
+                }
+                mean /= 6.0;
+                assert!((out.pixel(x, y)[c] as f64 - mean).abs() < 1e-6);
+            }
+        }
+    }
+    assert!(refocus(&lf, 0.0).max_abs_diff(&out) < 1e-6);
+}
+
+#[test]
+fn fast_equals_reference() {
+    for projection in [Projection::Planar, Projection::full_equirect()] {
+        for grid in [
+            AngularGrid::new(7, 7),
+            AngularGrid::new(5, 3),
+            AngularGrid::new(1, 1),
+        ] {
+            let lf = noise_lf(grid, 61, 30, projection.clone());
+            for slope in [0.0, 0.37, -1.3, 2.9, -7.6, 25.0] {
+                let r = refocus_reference(&lf, slope);
+                let f = refocus(&lf, slope);
+                let err = f.max_abs_diff(&r);
+                assert!(err < 1e-5, "{projection:?} {grid:?} slope {slope}: {err}");
+            }
+        }
+    }
+}
+
+#[test]
+fn fast_equals_reference_for_float_views() {
+    let lf8 = noise_lf(AngularGrid::new(4, 4), 40, 20, Projection::full_equirect());
+    let data: Vec<f32> = match lf8.views() {
+        ViewData::U8(s) => s.as_slice().iter().map(|&b| b as f32 / 255.0).collect(),
+        ViewData::F32(_) => unreachable!(),
+    };
+    let lf = LightField::new(
+        lf8.grid(),
+        40,
+        20,
+        Projection::full_equirect(),
+        Calibration::Uncalibrated,
+        ViewData::F32(data.into()),
+        None,
+    )
+    .unwrap();
+    for slope in [0.0, 1.7, -3.2] {
+        assert!(refocus(&lf, slope).max_abs_diff(&refocus_reference(&lf, slope)) < 1e-5);
+        assert!(refocus(&lf, slope).max_abs_diff(&refocus(&lf8, slope)) < 1e-5);
+    }
+}
+
+#[test]
+fn equirect_wraps_and_planar_clamps() {
+    // A shift of exactly one pixel per step: the wrapped column must come from the far edge.
+    let grid = AngularGrid::new(2, 1);
+    let (w, h) = (8, 2);
+    let make = |projection| {
+        LightField::from_u8_views(grid, w, h, projection, Calibration::Uncalibrated, |u, _| {
+            (0..w * h * 3)
+                .map(|i| if u == 1 { ((i / 3) % w * 30) as u8 } else { 0 })
+                .collect()
+        })
+        .unwrap()
+    };
+    // slope 1 on U = 2: shifts -1 and +1 pixel; view 1 is read at x - 1.
+    let erp = refocus_reference(&make(Projection::full_equirect()), 1.0);
+    assert!((erp.pixel(0, 0)[0] - (7.0 * 30.0 / 255.0) / 2.0).abs() < 1e-6);
+    let planar = refocus_reference(&make(Projection::Planar), 1.0);
+    assert!(planar.pixel(0, 0)[0].abs() < 1e-6);
+    for lf in [make(Projection::full_equirect()), make(Projection::Planar)] {
+        assert!(refocus(&lf, 1.0).max_abs_diff(&refocus_reference(&lf, 1.0)) < 1e-6);
+    }
+}
+
+#[test]
+fn viewport_pixels_equal_the_full_refocus() {
+    let lf = noise_lf(AngularGrid::new(5, 5), 96, 48, Projection::full_equirect());
+    let full = refocus(&lf, 1.3);
+    let rects = [
+        PixelRect {
+            x0: 80,
+            y0: 10,
+            x1: 96,
+            y1: 30,
+        },
+        PixelRect {
+            x0: 0,
+            y0: 10,
+            x1: 12,
+            y1: 30,
+        },
+    ];
+    let mut out = RgbImage::new(96, 48);
+    out.data.fill(0.25);
+    refocus_rects(&lf, 1.3, &rects, &mut out);
+    for y in 0..48 {
+        for x in 0..96 {
+            let inside = rects.iter().any(|r| r.contains(x, y));
+            let p = out.pixel(x, y);
+            if inside {
+                let q = full.pixel(x, y);
+                for c in 0..3 {
+                    assert!((p[c] - q[c]).abs() < 1e-6);
+                }
+            } else {
+                assert_eq!(p, [0.25; 3]);
+            }
+        }
+    }
+}
+
+/// A Lambertian fronto-parallel texture seen by a `U x V` grid with `disparity` pixels per step:
+/// view `(u, v)` shows the texture at `x - disparity (u - c)` (and likewise in y).
+fn shifted_texture_lf(grid: AngularGrid, w: usize, h: usize, disparity: i64) -> LightField {
+    let tex = |x: i64, y: i64| -> [u8; 3] {
+        let hsh = (x.wrapping_mul(73856093) ^ y.wrapping_mul(19349663)) as u64;
+        let hsh = hsh.wrapping_mul(0x9e3779b97f4a7c15) >> 40;
+        [
+            (hsh & 255) as u8,
+            ((hsh >> 8) & 255) as u8,
+            ((hsh >> 16) & 255) as u8,
+        ]
+    };
+    let (cu, cv) = ((grid.u as i64 - 1) / 2, (grid.v as i64 - 1) / 2);
+    LightField::from_u8_views(
+        grid,
+        w,
+        h,
+        Projection::Planar,
+        Calibration::Uncalibrated,
+        |u, v| {
+            let mut out = Vec::with_capacity(w * h * 3);
+            for y in 0..h as i64 {
+                for x in 0..w as i64 {
+                    out.extend(tex(
+                        x - disparity * (u as i64 - cu),
+                        y - disparity * (v as i64 - cv),
+                    ));
+                }
+            }
+            out
+        },
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_single_depth_refocused_at_its_depth_is_the_centre_view() {
+    let grid = AngularGrid::new(5, 5);
+    let (w, h, d) = (48, 40, 2);
+    let lf = shifted_texture_lf(grid, w, h, d);
+    let s = grid.slope_for_disparity(d as f64);
+    let focused = refocus(&lf, s);
+    let centre = lf.centre_view();
+    // Away from the clamped border the refocus reproduces the centre view exactly.
+    let m = (d as usize) * 2 + 1;
+    let (fc, cc) = (
+        focused.crop(m, m, w - 2 * m, h - 2 * m),
+        centre.crop(m, m, w - 2 * m, h - 2 * m),
+    );
+    assert!(fc.max_abs_diff(&cc) < 1e-5, "{}", fc.max_abs_diff(&cc));
+    // Any other slope blurs: lower sharpness, lower PSNR.
+    let off = refocus(&lf, s + 0.8).crop(m, m, w - 2 * m, h - 2 * m);
+    assert!(off.psnr(&cc) < 25.0);
+    assert!(off.sharpness() < 0.8 * fc.sharpness());
+}
+
+/// A light field whose depth map has three layers (left, middle, right thirds), calibrated.
+fn layered_lf() -> LightField {
+    let (w, h) = (120, 60);
+    let mut lf = noise_lf(AngularGrid::new(5, 5), w, h, Projection::full_equirect());
+    let values = (0..w * h)
+        .map(|i| match (i % w) * 3 / w {
+            0 => 1.0,
+            1 => 2.0,
+            _ => 4.0,
+        })
+        .collect();
+    lf.set_depth(Some(
+        DepthMap::new(w, h, values, DepthKind::Distance).unwrap(),
+    ))
+    .unwrap();
+    lf.set_calibration(Calibration::InverseDepth {
+        scale_px_m: -4.0,
+        offset_px: 0.0,
+    });
+    lf
+}
+
+#[test]
+fn engine_hits_cached_depths_and_renders_misses() {
+    let lf = layered_lf();
+    let settings = EngineSettings {
+        cache_size: 3,
+        ..Default::default()
+    };
+    let mut engine = RefocusEngine::new(lf.clone(), settings).unwrap();
+    assert_eq!(engine.cache().slices().len(), 3);
+    // Each third of the panorama sits exactly on a slice: hits.
+    for x in [10.5, 60.5, 110.5] {
+        let r = engine
+            .request(&RefocusRequest::at_pixel(x, 30.5, glam::DQuat::IDENTITY))
+            .unwrap();
+        let CacheOutcome::Hit { slice } = r.outcome else {
+            panic!("expected a hit at x = {x}")
+        };
+        let z = lf.depth().unwrap().get(x as usize, 30);
+        let want = lf
+            .calibration()
+            .slope_for_depth(lf.grid(), z as f64)
+            .unwrap();
+        assert!((r.slope - want).abs() < 1e-3, "{} vs {want}", r.slope);
+        assert!(r.depth_deviation <= DEFAULT_TOLERANCE);
+        assert!(r.image.max_abs_diff(&refocus(&lf, r.slope)) < 1e-6);
+        assert!(r.viewport.is_empty());
+        let _ = slice;
+    }
+    // A depth between the slices misses and renders the viewport at the exact slope.
+    let n = 0.3;
+    let head = crate::gaze::head_from_yaw_pitch_roll(20.0, 5.0, 0.0);
+    let (base, _) = engine.cache().nearest(n).unwrap();
+    let base_img = engine.cache().slices()[base].image.clone();
+    let exact = refocus(&lf, engine.slope_range().slope(n));
+    let r = engine.request_depth(n, head).unwrap();
+    assert_eq!(r.outcome, CacheOutcome::Miss);
+    for y in 0..60 {
+        for x in 0..120 {
+            let inside = r.viewport.iter().any(|v| v.contains(x, y));
+            let want = if inside {
+                exact.pixel(x, y)
+            } else {
+                base_img.pixel(x, y)
+            };
+            let got = r.image.pixel(x, y);
+            for c in 0..3 {
+                assert!(
+                    (got[c] - want[c]).abs() < 1e-5,
+                    "({x}, {y}) inside {inside}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn tolerance_decides_hit_or_miss() {
+    let lf = layered_lf();
+    let mut engine = RefocusEngine::new(
+        lf,
+        EngineSettings {
+            cache_size: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let n0 = engine.cache().slices()[1].normalized_depth;
+    let id = glam::DQuat::IDENTITY;
+    assert!(matches!(
+        engine.request_depth(n0 + 0.004, id).unwrap().outcome,
+        CacheOutcome::Hit { slice: 1 }
+    ));
+    assert_eq!(
+        engine.request_depth(n0 + 0.006, id).unwrap().outcome,
+        CacheOutcome::Miss
+    );
+    engine.set_tolerance(0.01);
+    assert!(matches!(
+        engine.request_depth(n0 + 0.006, id).unwrap().outcome,
+        CacheOutcome::Hit { slice: 1 }
+    ));
+}
+
+#[test]
+fn baseline_mode_refocuses_the_whole_panorama() {
+    let lf = layered_lf();
+    let settings = EngineSettings {
+        mode: RefocusMode::Baseline,
+        ..Default::default()
+    };
+    let mut engine = RefocusEngine::new(lf.clone(), settings).unwrap();
+    assert!(engine.cache().slices().is_empty());
+    let r = engine
+        .request(&RefocusRequest {
+            target: GazeTarget::Head(glam::DVec3::NEG_Z),
+            head: crate::gaze::head_from_yaw_pitch_roll(-100.0, 0.0, 0.0),
+        })
+        .unwrap();
+    assert_eq!(r.outcome, CacheOutcome::Uncached);
+    // Yaw -100 looks left of centre: the left third (x < 40) at 1 m.
+    assert!(r.pixel.0 < 40, "{:?}", r.pixel);
+    let want = lf.calibration().slope_for_depth(lf.grid(), 1.0).unwrap();
+    assert!((r.slope - want).abs() < 1e-6);
+    assert!(r.image.max_abs_diff(&refocus(&lf, want)) < 1e-6);
+}
+
+#[test]
+fn uncalibrated_or_depthless_fields_are_refused_with_a_reason() {
+    let lf = noise_lf(AngularGrid::new(3, 3), 8, 4, Projection::Planar);
+    let err = RefocusEngine::new(lf, EngineSettings::default())
+        .err()
+        .unwrap();
+    assert!(err.to_string().contains("no depth map"), "{err}");
+}
