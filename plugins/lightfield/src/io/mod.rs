@@ -1,1 +1,830 @@
-//! placeholder until written
+//! Readers and writers of light fields and depth maps.
+//!
+//! | Format | Reads | Writes | What it is |
+//! |---|---|---|---|
+//! | [`Format::Manifest`] | yes | yes | a folder with `lightfield.json` and one image per view ([`manifest`]) |
+//! | [`Format::Packed`] | yes (memory-mapped) | yes | one `.lfvr` file, views stored raw ([`packed`]) |
+//! | [`Format::Hci`] | yes | no | an HCI 4D Light Field Benchmark scene folder ([`hci`]) |
+//! | [`Format::Lytro`] | yes | no | a folder of decoded Lytro sub-aperture views `NAME_RR_CC.png` ([`lytro`]) |
+//!
+//! Depth maps (EXR, PFM, 16-bit PNG) are read and written by [`depth`].
+//!
+//! [`read_light_field`] detects the format ([`detect_format`]) and reads any of them;
+//! [`write_light_field`] writes the two writable ones. Every write is atomic (see
+//! [`crate::atomic`]): an output is written whole or not at all, and an existing output folder is
+//! only replaced when the caller allows it.
+//!
+//! Views of a folder are decoded in parallel (rayon). Readers never trust a size found in a file:
+//! dimensions go through [`crate::lightfield::check_dimensions`] before anything is allocated, and
+//! every error names the file, the field and what was expected.
+//!
+//! # View images
+//!
+//! Folder formats accept, for every view, an 8-bit PNG (RGB, RGBA, grey or grey + alpha; alpha is
+//! dropped, grey is replicated to RGB), a 16-bit PNG of the same colour types (`level / 65535`) or
+//! an OpenEXR file (channels `R`, `G`, `B`, or a single `Y` / single channel replicated to RGB; half,
+//! float or uint samples). The file's signature decides, not its extension. See
+//! [`read_view_image`].
+
+pub mod depth;
+pub mod hci;
+pub mod lytro;
+pub mod manifest;
+pub mod packed;
+mod views;
+
+pub use depth::{DEFAULT_PNG_SCALE, read_depth, write_depth};
+pub use hci::read_hci_dir;
+pub use lytro::read_lytro_dir;
+pub use manifest::{MANIFEST_FILE, read_manifest_dir, write_manifest_dir};
+pub use packed::{PACKED_EXTENSION, PACKED_MAGIC, read_packed, write_packed};
+
+use crate::error::{LfError, Result};
+use crate::lightfield::{AngularGrid, LightField, ViewData, check_dimensions};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::io::Read;
+use std::path::{Component, Path, PathBuf};
+
+/// The light-field storage formats.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Format {
+    /// A folder with `lightfield.json` and one image per view (read and write), see [`manifest`].
+    Manifest,
+    /// An HCI 4D Light Field Benchmark scene folder (read only), see [`hci`].
+    Hci,
+    /// A folder of Lytro sub-aperture views `NAME_RR_CC.png` (read only), see [`lytro`].
+    Lytro,
+    /// A packed, memory-mappable `.lfvr` file (read and write), see [`packed`].
+    Packed,
+}
+
+impl Format {
+    /// Every format, in detection order.
+    pub const ALL: [Format; 4] = [Self::Packed, Self::Manifest, Self::Hci, Self::Lytro];
+
+    /// The lower-case name (`manifest`, `hci`, `lytro`, `packed`), as accepted by [`str::parse`].
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Manifest => "manifest",
+            Self::Hci => "hci",
+            Self::Lytro => "lytro",
+            Self::Packed => "packed",
+        }
+    }
+
+    /// Whether [`write_light_field`] can write this format.
+    pub const fn is_writable(self) -> bool {
+        matches!(self, Self::Manifest | Self::Packed)
+    }
+}
+
+impl std::fmt::Display for Format {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Format {
+    type Err = LfError;
+
+    fn from_str(s: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|f| f.name().eq_ignore_ascii_case(s))
+            .ok_or_else(|| {
+                LfError::Invalid(format!(
+                    "unknown light-field format `{s}`: expected one of manifest, packed, hci, lytro"
+                ))
+            })
+    }
+}
+
+/// The sample type of a light field's views: 8-bit or 32-bit float (JSON `"u8"` / `"f32"`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SampleType {
+    /// 8-bit samples, `0..=255` meaning `0..=1`.
+    U8,
+    /// 32-bit float samples.
+    F32,
+}
+
+impl SampleType {
+    /// The JSON name (`u8` or `f32`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::U8 => "u8",
+            Self::F32 => "f32",
+        }
+    }
+
+    /// Bytes per sample.
+    pub const fn bytes(self) -> usize {
+        match self {
+            Self::U8 => 1,
+            Self::F32 => 4,
+        }
+    }
+
+    /// The sample type of stored views.
+    pub fn of(views: &ViewData) -> Self {
+        match views {
+            ViewData::U8(_) => Self::U8,
+            ViewData::F32(_) => Self::F32,
+        }
+    }
+}
+
+/// The interleaved RGB samples of one decoded view image.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ViewSamples {
+    /// From an 8-bit PNG.
+    U8(Vec<u8>),
+    /// From a 16-bit PNG (`level / 65535`) or an EXR file.
+    F32(Vec<f32>),
+}
+
+impl ViewSamples {
+    /// Number of samples (`width * height * 3`).
+    pub fn len(&self) -> usize {
+        match self {
+            Self::U8(v) => v.len(),
+            Self::F32(v) => v.len(),
+        }
+    }
+
+    /// Whether there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Decodes one view image (PNG or EXR, see the [module docs](self#view-images)) to interleaved
+/// RGB: returns `(width, height, samples)`. 8-bit PNGs give [`ViewSamples::U8`], 16-bit PNGs and
+/// EXR files [`ViewSamples::F32`].
+pub fn read_view_image(path: &Path) -> Result<(usize, usize, ViewSamples)> {
+    let view = views::open_view(path)?;
+    let (w, h) = (view.width(), view.height());
+    check_dimensions(path, AngularGrid::new(1, 1), w, h)?;
+    let n = w * h * 3;
+    if view.is_8bit() {
+        let mut out = alloc::<u8>(path, n)?;
+        view.decode_u8(&mut out)?;
+        Ok((w, h, ViewSamples::U8(out)))
+    } else {
+        let mut out = alloc::<f32>(path, n)?;
+        view.decode_f32(&mut out)?;
+        Ok((w, h, ViewSamples::F32(out)))
+    }
+}
+
+/// Which format `path` holds.
+///
+/// In this order: a file starting with [`PACKED_MAGIC`] is [`Format::Packed`]; a file named
+/// `lightfield.json`, or a folder containing one, is [`Format::Manifest`]; a folder containing
+/// `input_Cam000.png` is [`Format::Hci`]; a folder containing files named `NAME_RR_CC.png` is
+/// [`Format::Lytro`]. Anything else is an error that lists what was looked for.
+pub fn detect_format(path: &Path) -> Result<Format> {
+    let meta = std::fs::metadata(path).map_err(|e| LfError::io(path, e))?;
+    if meta.is_file() {
+        let mut magic = [0u8; 8];
+        let mut file = std::fs::File::open(path).map_err(|e| LfError::io(path, e))?;
+        let got = read_up_to(&mut file, &mut magic).map_err(|e| LfError::io(path, e))?;
+        if got == magic.len() && &magic == PACKED_MAGIC {
+            return Ok(Format::Packed);
+        }
+        if path.file_name().is_some_and(|n| n == MANIFEST_FILE) {
+            return Ok(Format::Manifest);
+        }
+        return Err(LfError::decode(
+            path,
+            format!(
+                "not a light field: a packed file starts with {:?} and a manifest is named \
+                 `{MANIFEST_FILE}`",
+                String::from_utf8_lossy(PACKED_MAGIC)
+            ),
+        ));
+    }
+    if path.join(MANIFEST_FILE).is_file() {
+        return Ok(Format::Manifest);
+    }
+    if path.join(hci::FIRST_VIEW).is_file() {
+        return Ok(Format::Hci);
+    }
+    if lytro::has_lytro_views(path)? {
+        return Ok(Format::Lytro);
+    }
+    Err(LfError::decode(
+        path,
+        format!(
+            "no light field found: looked for `{MANIFEST_FILE}` (manifest folder), `{}` (HCI \
+             benchmark folder) and `NAME_RR_CC.png` files (Lytro folder); a packed light field \
+             is a single `.{PACKED_EXTENSION}` file",
+            hci::FIRST_VIEW
+        ),
+    ))
+}
+
+/// Reads a light field of any [`Format`] (see [`detect_format`]).
+pub fn read_light_field(path: &Path) -> Result<LightField> {
+    match detect_format(path)? {
+        Format::Packed => read_packed(path),
+        Format::Manifest => {
+            if path.is_file() {
+                let dir = path
+                    .parent()
+                    .filter(|p| !p.as_os_str().is_empty())
+                    .unwrap_or(Path::new("."));
+                read_manifest_dir(dir)
+            } else {
+                read_manifest_dir(path)
+            }
+        }
+        Format::Hci => read_hci_dir(path),
+        Format::Lytro => read_lytro_dir(path),
+    }
+}
+
+/// Writes `lf` to `path` as a [`Format::Manifest`] folder or a [`Format::Packed`] file.
+///
+/// An existing output is replaced only when `overwrite` is set (atomically: readers see the old
+/// or the new output, never a mix). [`Format::Hci`] and [`Format::Lytro`] are read-only formats.
+pub fn write_light_field(
+    path: &Path,
+    lf: &LightField,
+    format: Format,
+    overwrite: bool,
+) -> Result<()> {
+    match format {
+        Format::Manifest => write_manifest_dir(path, lf, overwrite),
+        Format::Packed => {
+            if !overwrite && path.exists() {
+                return Err(LfError::io(
+                    path,
+                    std::io::Error::new(
+                        std::io::ErrorKind::AlreadyExists,
+                        "output file exists (pass --force / overwrite to replace it)",
+                    ),
+                ));
+            }
+            write_packed(path, lf)
+        }
+        Format::Hci | Format::Lytro => Err(LfError::field(
+            path,
+            "format",
+            format!("a writable format (manifest or packed); {format} is a read-only format"),
+        )),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Shared helpers.
+
+/// Allocates `n` default values, turning an allocation failure into an error instead of an abort.
+pub(crate) fn alloc<T: Clone + Default>(path: &Path, n: usize) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    if v.try_reserve_exact(n).is_err() {
+        return Err(LfError::io(
+            path,
+            std::io::Error::new(
+                std::io::ErrorKind::OutOfMemory,
+                format!(
+                    "cannot allocate {} bytes for the samples",
+                    n as u128 * std::mem::size_of::<T>() as u128
+                ),
+            ),
+        ));
+    }
+    v.resize(n, T::default());
+    Ok(v)
+}
+
+/// Reads until `buf` is full or the end of the stream; returns the bytes read.
+pub(crate) fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut got = 0;
+    while got < buf.len() {
+        match r.read(&mut buf[got..]) {
+            Ok(0) => break,
+            Ok(k) => got += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(got)
+}
+
+/// Reads a whole (small) file, refusing files larger than `limit` bytes.
+pub(crate) fn read_small_file(path: &Path, what: &str, limit: u64) -> Result<Vec<u8>> {
+    let file = std::fs::File::open(path).map_err(|e| LfError::io(path, e))?;
+    let len = file.metadata().map_err(|e| LfError::io(path, e))?.len();
+    if len > limit {
+        return Err(LfError::TooLarge {
+            path: path.to_path_buf(),
+            what: what.into(),
+            value: len,
+            limit,
+        });
+    }
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| LfError::io(path, e))?;
+    Ok(bytes)
+}
+
+/// Checks that `rel` (from a file) is a relative path that stays inside its folder: no absolute
+/// path, no drive or root, no `..`. Returns it as a path.
+pub(crate) fn safe_relative_path(file: &Path, field: &str, rel: &str) -> Result<PathBuf> {
+    let bad = |why: &str| {
+        LfError::field(
+            file,
+            field,
+            format!("a relative path inside the folder ({why}), found {rel:?}"),
+        )
+    };
+    if rel.is_empty() {
+        return Err(bad("empty"));
+    }
+    if rel.contains('\\') || rel.contains('\0') {
+        return Err(bad("use `/` as separator"));
+    }
+    let p = Path::new(rel);
+    let mut normal = 0;
+    for c in p.components() {
+        match c {
+            Component::Normal(_) => normal += 1,
+            Component::CurDir => {}
+            Component::ParentDir => return Err(bad("`..` is not allowed")),
+            Component::RootDir | Component::Prefix(_) => {
+                return Err(bad("absolute paths are not allowed"));
+            }
+        }
+    }
+    if normal == 0 {
+        return Err(bad("no file name"));
+    }
+    Ok(p.to_path_buf())
+}
+
+/// Decodes the views `files` (layer order) of `width x height` pixels into one buffer of
+/// `sample` type, in parallel. A view of another size is a [`LfError::SizeMismatch`] naming it;
+/// when several views fail, the error of the first (in layer order) is returned.
+pub(crate) fn decode_views(
+    files: &[PathBuf],
+    width: usize,
+    height: usize,
+    sample: SampleType,
+    alloc_path: &Path,
+) -> Result<ViewData> {
+    let n = width * height * 3;
+    let first_error = |results: Vec<Result<()>>| results.into_iter().find_map(|r| r.err());
+    let open = |path: &PathBuf| -> Result<views::OpenView> {
+        let view = views::open_view(path)?;
+        if (view.width(), view.height()) != (width, height) {
+            return Err(LfError::SizeMismatch {
+                path: path.clone(),
+                expected_w: width,
+                expected_h: height,
+                found_w: view.width(),
+                found_h: view.height(),
+            });
+        }
+        Ok(view)
+    };
+    match sample {
+        SampleType::U8 => {
+            let mut data = alloc::<u8>(alloc_path, files.len() * n)?;
+            let results: Vec<Result<()>> = data
+                .par_chunks_mut(n)
+                .zip(files.par_iter())
+                .map(|(chunk, path)| open(path)?.decode_u8(chunk))
+                .collect();
+            match first_error(results) {
+                Some(e) => Err(e),
+                None => Ok(ViewData::U8(data.into())),
+            }
+        }
+        SampleType::F32 => {
+            let mut data = alloc::<f32>(alloc_path, files.len() * n)?;
+            let results: Vec<Result<()>> = data
+                .par_chunks_mut(n)
+                .zip(files.par_iter())
+                .map(|(chunk, path)| open(path)?.decode_f32(chunk))
+                .collect();
+            match first_error(results) {
+                Some(e) => Err(e),
+                None => Ok(ViewData::F32(data.into())),
+            }
+        }
+    }
+}
+
+/// The size and sample type of the first view of a folder layout: its size is checked with
+/// [`check_dimensions`] for the whole grid before anything is allocated. 8-bit views give
+/// [`SampleType::U8`], 16-bit and EXR views [`SampleType::F32`].
+pub(crate) fn probe_first_view(
+    path: &Path,
+    grid: AngularGrid,
+) -> Result<(usize, usize, SampleType)> {
+    let view = views::open_view(path)?;
+    let (w, h) = (view.width(), view.height());
+    check_dimensions(path, grid, w, h)?;
+    let sample = if view.is_8bit() {
+        SampleType::U8
+    } else {
+        SampleType::F32
+    };
+    Ok((w, h, sample))
+}
+
+#[cfg(test)]
+pub(crate) mod test_util {
+    //! Temporary folders and synthetic light fields for the io tests.
+
+    use super::*;
+    use crate::lightfield::{Calibration, DepthKind, DepthMap, Projection};
+    use std::sync::atomic::{AtomicU64, Ordering};
+
+    static N: AtomicU64 = AtomicU64::new(0);
+
+    /// A unique temporary folder, removed on drop.
+    pub struct TempDir(pub PathBuf);
+
+    impl TempDir {
+        pub fn new(tag: &str) -> Self {
+            let n = N.fetch_add(1, Ordering::Relaxed);
+            let p = std::env::temp_dir().join(format!("lf-io-{tag}-{}-{n}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&p);
+            std::fs::create_dir_all(&p).unwrap();
+            Self(p)
+        }
+        pub fn join(&self, rel: &str) -> PathBuf {
+            self.0.join(rel)
+        }
+    }
+
+    impl Drop for TempDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    /// A deterministic 8-bit RGB pattern value for view `(u, v)`, pixel `(x, y)`, channel `c`.
+    pub fn pattern(u: usize, v: usize, x: usize, y: usize, c: usize) -> u8 {
+        ((u * 37 + v * 91 + x * 13 + y * 7 + c * 71) % 256) as u8
+    }
+
+    pub fn u8_field(grid: AngularGrid, w: usize, h: usize) -> LightField {
+        LightField::from_u8_views(
+            grid,
+            w,
+            h,
+            Projection::Perspective {
+                focal_px: [20.5, 20.5],
+                principal_px: [w as f64 / 2.0, h as f64 / 2.0],
+            },
+            Calibration::InverseDepth {
+                scale_px_m: -3.25,
+                offset_px: 0.125,
+            },
+            |u, v| {
+                let mut out = Vec::with_capacity(w * h * 3);
+                for y in 0..h {
+                    for x in 0..w {
+                        for c in 0..3 {
+                            out.push(pattern(u, v, x, y, c));
+                        }
+                    }
+                }
+                out
+            },
+        )
+        .unwrap()
+    }
+
+    pub fn f32_field(grid: AngularGrid, w: usize, h: usize) -> LightField {
+        let n = grid.len() * w * h * 3;
+        let data: Vec<f32> = (0..n)
+            .map(|i| match i % 97 {
+                0 => 1e6,
+                1 => -0.25,
+                k => k as f32 / 37.0,
+            })
+            .collect();
+        LightField::new(
+            grid,
+            w,
+            h,
+            Projection::full_equirect(),
+            Calibration::EpipolarSlope { focal_length: 0.05 },
+            ViewData::F32(data.into()),
+            None,
+        )
+        .unwrap()
+    }
+
+    pub fn depth_with_specials(w: usize, h: usize, kind: DepthKind) -> DepthMap {
+        let values = (0..w * h)
+            .map(|i| match i % 11 {
+                3 => f32::NAN,
+                5 if kind == DepthKind::Distance => f32::INFINITY,
+                _ => 0.5 + i as f32 * 0.25,
+            })
+            .collect();
+        DepthMap::new(w, h, values, kind).unwrap()
+    }
+
+    /// Bitwise equality that treats NaN == NaN.
+    pub fn same_f32(a: &[f32], b: &[f32]) -> bool {
+        a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| (x.is_nan() && y.is_nan()) || x == y)
+    }
+
+    pub fn assert_same_views(a: &LightField, b: &LightField) {
+        assert_eq!(a.grid(), b.grid());
+        assert_eq!((a.width(), a.height()), (b.width(), b.height()));
+        match (a.views(), b.views()) {
+            (ViewData::U8(x), ViewData::U8(y)) => assert!(x.as_slice() == y.as_slice()),
+            (ViewData::F32(x), ViewData::F32(y)) => {
+                assert!(same_f32(x.as_slice(), y.as_slice()))
+            }
+            _ => panic!("sample types differ"),
+        }
+    }
+
+    /// Writes an 8-bit RGB PNG.
+    pub fn write_png_rgb(path: &Path, w: usize, h: usize, rgb: &[u8]) {
+        crate::image::save_rgb8_png(path, w, h, rgb).unwrap();
+    }
+
+    /// Asserts that `err` displays a message containing `needle`.
+    pub fn assert_msg(err: &LfError, needle: &str) {
+        let msg = err.to_string();
+        assert!(
+            msg.contains(needle),
+            "message {msg:?} should contain {needle:?}"
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_util::*;
+    use super::*;
+
+    #[test]
+    fn detect_and_dispatch_every_format() {
+        let t = TempDir::new("detect");
+        let lf = u8_field(AngularGrid::new(2, 2), 4, 3);
+
+        let m = t.join("manifest");
+        write_light_field(&m, &lf, Format::Manifest, false).unwrap();
+        assert_eq!(detect_format(&m).unwrap(), Format::Manifest);
+        assert_eq!(
+            detect_format(&m.join(MANIFEST_FILE)).unwrap(),
+            Format::Manifest
+        );
+        assert_same_views(&read_light_field(&m).unwrap(), &lf);
+        assert_same_views(&read_light_field(&m.join(MANIFEST_FILE)).unwrap(), &lf);
+
+        let p = t.join("field.lfvr");
+        write_light_field(&p, &lf, Format::Packed, false).unwrap();
+        assert_eq!(detect_format(&p).unwrap(), Format::Packed);
+        assert_same_views(&read_light_field(&p).unwrap(), &lf);
+        // Not overwritten without permission; overwritten with it.
+        let e = write_light_field(&p, &lf, Format::Packed, false).unwrap_err();
+        assert!(matches!(e, LfError::Io { .. }));
+        assert_msg(&e, "field.lfvr");
+        write_light_field(&p, &lf, Format::Packed, true).unwrap();
+
+        let h = t.join("hci");
+        std::fs::create_dir_all(&h).unwrap();
+        for i in 0..4 {
+            write_png_rgb(&h.join(format!("input_Cam{i:03}.png")), 2, 2, &[9; 12]);
+        }
+        assert_eq!(detect_format(&h).unwrap(), Format::Hci);
+        assert_eq!(read_light_field(&h).unwrap().grid(), AngularGrid::new(2, 2));
+
+        let l = t.join("lytro");
+        std::fs::create_dir_all(&l).unwrap();
+        for r in 1..=2 {
+            for c in 1..=3 {
+                write_png_rgb(&l.join(format!("img_{r:02}_{c:02}.png")), 2, 2, &[9; 12]);
+            }
+        }
+        assert_eq!(detect_format(&l).unwrap(), Format::Lytro);
+        assert_eq!(read_light_field(&l).unwrap().grid(), AngularGrid::new(3, 2));
+
+        let empty = t.join("empty");
+        std::fs::create_dir_all(&empty).unwrap();
+        let e = detect_format(&empty).unwrap_err();
+        assert!(matches!(e, LfError::Decode { .. }));
+        assert_msg(&e, "empty");
+        assert_msg(&e, "lightfield.json");
+        assert_msg(&e, "input_Cam000.png");
+        assert_msg(&e, "NAME_RR_CC.png");
+
+        let other = t.join("notes.txt");
+        std::fs::write(&other, b"hello").unwrap();
+        let e = detect_format(&other).unwrap_err();
+        assert!(matches!(e, LfError::Decode { .. }));
+        assert_msg(&e, "notes.txt");
+
+        let e = detect_format(&t.join("missing")).unwrap_err();
+        assert!(matches!(e, LfError::Io { .. }));
+        assert_msg(&e, "missing");
+    }
+
+    #[test]
+    fn read_only_formats_are_not_written() {
+        let t = TempDir::new("readonly");
+        let lf = u8_field(AngularGrid::new(2, 1), 2, 2);
+        for f in [Format::Hci, Format::Lytro] {
+            let out = t.join("out");
+            let e = write_light_field(&out, &lf, f, true).unwrap_err();
+            assert!(matches!(e, LfError::Field { .. }));
+            assert_msg(&e, "out");
+            assert_msg(&e, "read-only");
+            assert!(!out.exists());
+        }
+    }
+
+    #[test]
+    fn format_names_round_trip() {
+        for f in Format::ALL {
+            assert_eq!(f.name().parse::<Format>().unwrap(), f);
+            assert_eq!(f.to_string(), f.name());
+        }
+        assert!("tiff".parse::<Format>().is_err());
+        assert!(Format::Manifest.is_writable() && !Format::Hci.is_writable());
+    }
+
+    #[test]
+    fn view_images_decode_every_colour_type() {
+        use image::ImageEncoder;
+        let t = TempDir::new("views");
+        let write = |name: &str, bytes: &[u8], ct: image::ExtendedColorType| {
+            let p = t.join(name);
+            let mut out = Vec::new();
+            image::codecs::png::PngEncoder::new(&mut out)
+                .write_image(bytes, 2, 1, ct)
+                .unwrap();
+            std::fs::write(&p, out).unwrap();
+            p
+        };
+        let p = write(
+            "rgba.png",
+            &[1, 2, 3, 4, 5, 6, 7, 8],
+            image::ExtendedColorType::Rgba8,
+        );
+        assert_eq!(
+            read_view_image(&p).unwrap(),
+            (2, 1, ViewSamples::U8(vec![1, 2, 3, 5, 6, 7]))
+        );
+        let p = write("grey.png", &[10, 20], image::ExtendedColorType::L8);
+        assert_eq!(
+            read_view_image(&p).unwrap(),
+            (2, 1, ViewSamples::U8(vec![10, 10, 10, 20, 20, 20]))
+        );
+        let p = write("la.png", &[10, 99, 20, 99], image::ExtendedColorType::La8);
+        assert_eq!(
+            read_view_image(&p).unwrap().2,
+            ViewSamples::U8(vec![10, 10, 10, 20, 20, 20])
+        );
+        let levels: [u16; 2] = [0, 65535];
+        let bytes: Vec<u8> = levels.iter().flat_map(|l| l.to_ne_bytes()).collect();
+        let p = write("grey16.png", &bytes, image::ExtendedColorType::L16);
+        assert_eq!(
+            read_view_image(&p).unwrap().2,
+            ViewSamples::F32(vec![0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
+        );
+        let rgb16: [u16; 6] = [65535, 0, 32768, 0, 65535, 0];
+        let bytes: Vec<u8> = rgb16.iter().flat_map(|l| l.to_ne_bytes()).collect();
+        let p = write("rgb16.png", &bytes, image::ExtendedColorType::Rgb16);
+        match read_view_image(&p).unwrap().2 {
+            ViewSamples::F32(v) => {
+                assert_eq!(v[0], 1.0);
+                assert!((v[2] - 32768.0 / 65535.0).abs() < 1e-7);
+            }
+            other => panic!("{other:?}"),
+        }
+        // EXR views (written by the manifest writer) decode to f32.
+        let p = t.join("v.exr");
+        views::write_exr_rgb(&p, 2, 1, &[0.5, f32::NAN, -1.0, 2.0, 3.0, 4.0]).unwrap();
+        match read_view_image(&p).unwrap() {
+            (2, 1, ViewSamples::F32(v)) => {
+                assert!(same_f32(&v, &[0.5, f32::NAN, -1.0, 2.0, 3.0, 4.0]))
+            }
+            other => panic!("{other:?}"),
+        }
+        // A single-channel EXR is grey.
+        let p = t.join("y.exr");
+        views::write_exr_single(&p, 2, 1, "Y", &[0.25, 0.75]).unwrap();
+        assert_eq!(
+            read_view_image(&p).unwrap().2,
+            ViewSamples::F32(vec![0.25, 0.25, 0.25, 0.75, 0.75, 0.75])
+        );
+    }
+
+    #[test]
+    fn corrupt_view_images_fail_with_the_file_name() {
+        let t = TempDir::new("corrupt");
+        let p = t.join("broken.png");
+        let mut bytes = Vec::new();
+        {
+            use image::ImageEncoder;
+            image::codecs::png::PngEncoder::new(&mut bytes)
+                .write_image(&[7u8; 4 * 4 * 3], 4, 4, image::ExtendedColorType::Rgb8)
+                .unwrap();
+        }
+        let len = bytes.len();
+        for b in &mut bytes[len / 2..len - 12] {
+            *b ^= 0x5a;
+        }
+        std::fs::write(&p, &bytes).unwrap();
+        let e = read_view_image(&p).unwrap_err();
+        assert!(matches!(e, LfError::Decode { .. }), "{e:?}");
+        assert_msg(&e, "broken.png");
+
+        let p = t.join("garbage.png");
+        std::fs::write(&p, b"this is not an image at all").unwrap();
+        let e = read_view_image(&p).unwrap_err();
+        assert!(matches!(e, LfError::Decode { .. }), "{e:?}");
+        assert_msg(&e, "garbage.png");
+
+        let p = t.join("half.png");
+        std::fs::write(&p, &bytes[..20]).unwrap();
+        let e = read_view_image(&p).unwrap_err();
+        assert!(matches!(e, LfError::Decode { .. }), "{e:?}");
+        assert_msg(&e, "half.png");
+
+        let p = t.join("broken.exr");
+        views::write_exr_rgb(&p, 3, 3, &[0.5; 27]).unwrap();
+        let mut bytes = std::fs::read(&p).unwrap();
+        bytes.truncate(bytes.len() - 20);
+        std::fs::write(&p, &bytes).unwrap();
+        let e = read_view_image(&p).unwrap_err();
+        assert!(matches!(e, LfError::Decode { .. }), "{e:?}");
+        assert_msg(&e, "broken.exr");
+    }
+
+    #[test]
+    fn absurd_png_header_is_rejected_before_allocating() {
+        let t = TempDir::new("absurd-png");
+        // A valid PNG signature and IHDR claiming 100000 x 100000 pixels, no data.
+        let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+        let mut ihdr = b"IHDR".to_vec();
+        ihdr.extend_from_slice(&100_000u32.to_be_bytes());
+        ihdr.extend_from_slice(&100_000u32.to_be_bytes());
+        ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
+        png.extend_from_slice(&13u32.to_be_bytes());
+        png.extend_from_slice(&ihdr);
+        png.extend_from_slice(&crc32(&ihdr).to_be_bytes());
+        let p = t.join("huge.png");
+        std::fs::write(&p, &png).unwrap();
+        let e = read_view_image(&p).unwrap_err();
+        assert!(
+            matches!(e, LfError::TooLarge { .. } | LfError::Decode { .. }),
+            "{e:?}"
+        );
+        assert_msg(&e, "huge.png");
+    }
+
+    fn crc32(data: &[u8]) -> u32 {
+        let mut crc = 0xffff_ffffu32;
+        for &b in data {
+            crc ^= b as u32;
+            for _ in 0..8 {
+                crc = if crc & 1 != 0 {
+                    (crc >> 1) ^ 0xedb8_8320
+                } else {
+                    crc >> 1
+                };
+            }
+        }
+        !crc
+    }
+
+    #[test]
+    fn relative_paths_must_stay_inside() {
+        let f = Path::new("lightfield.json");
+        assert!(safe_relative_path(f, "views[0]", "views/a.png").is_ok());
+        assert!(safe_relative_path(f, "views[0]", "./a.png").is_ok());
+        for bad in [
+            "",
+            "/etc/passwd",
+            "../a.png",
+            "views/../../a.png",
+            "a\\b.png",
+            ".",
+        ] {
+            let e = safe_relative_path(f, "views[0]", bad).unwrap_err();
+            assert!(matches!(e, LfError::Field { .. }));
+            assert_msg(&e, "lightfield.json");
+            assert_msg(&e, "views[0]");
+        }
+    }
+}

@@ -1,0 +1,598 @@
+//! The packed light field: one memory-mappable `.lfvr` file.
+//!
+//! Reading maps the file and hands the views to the renderer without copying or decoding
+//! ([`Store::Mapped`]), so opening even a multi-gigabyte light field is instant.
+//!
+//! # Layout (all integers little-endian)
+//!
+//! | Bytes | Content |
+//! |---|---|
+//! | 0..8 | magic `LFVRPACK` ([`PACKED_MAGIC`]) |
+//! | 8..12 | `u32` version = 1 ([`PACKED_VERSION`]) |
+//! | 12..16 | `u32` `header_json_len`: length of the JSON header in bytes (at most 1 MiB) |
+//! | 16..16 + len | the JSON header (UTF-8) |
+//! | .. `views.offset` | zero padding (the writer pads to a multiple of 4096) |
+//! | `views.offset` .. + `views.bytes` | every view's samples, layer-major exactly as [`ViewData`] holds them: layer `v * U + u`, `H` rows of `W` interleaved RGB pixels; `u8` bytes or `f32` little-endian |
+//! | .. `depth.offset` | zero padding (the writer pads to a multiple of 4096) |
+//! | `depth.offset` .. + `depth.bytes` | optional: the depth map, `W * H` `f32` little-endian, row-major, top row first |
+//!
+//! The JSON header:
+//!
+//! ```json
+//! {
+//!   "grid": [U, V],
+//!   "size": [W, H],
+//!   "sample": "u8" | "f32",
+//!   "projection": { "type": "planar" },
+//!   "calibration": { "type": "uncalibrated" },
+//!   "views": { "offset": 4096, "bytes": 1234 },
+//!   "depth": { "kind": "distance" | "disparity", "offset": 8192, "bytes": 567 } | null
+//! }
+//! ```
+//!
+//! `projection` and `calibration` are spelled as in the manifest ([`super::manifest`]). A reader
+//! checks every size against the grid (`views.bytes = U V W H 3 sample_bytes`, `depth.bytes =
+//! W H 4`), offsets for alignment (a multiple of 4 for `f32` data) and against the header, and
+//! the file length against the data ([`LfError::Truncated`]). Files written by
+//! [`write_packed`] align every data block to 4096 bytes. The file must not be modified while a
+//! light field read from it is alive (it is mapped, not copied); [`write_packed`] replaces files
+//! atomically (a new file is renamed over the old one), which is safe.
+
+use super::SampleType;
+use crate::atomic;
+use crate::error::{LfError, Result};
+use crate::lightfield::{
+    AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection, Store, ViewData,
+    check_dimensions,
+};
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::Path;
+use std::sync::Arc;
+
+/// The first 8 bytes of a packed light field.
+pub const PACKED_MAGIC: &[u8; 8] = b"LFVRPACK";
+/// The packed format version this code reads and writes.
+pub const PACKED_VERSION: u32 = 1;
+/// The file extension of packed light fields (`scene.lfvr`).
+pub const PACKED_EXTENSION: &str = "lfvr";
+/// Data blocks are aligned to this many bytes by the writer.
+pub const PACKED_ALIGN: usize = 4096;
+
+const FIXED_HEADER: usize = 16;
+const MAX_HEADER_JSON: u64 = 1 << 20;
+
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(deny_unknown_fields)]
+struct Region {
+    offset: u64,
+    bytes: u64,
+}
+
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(deny_unknown_fields)]
+struct DepthRegion {
+    kind: DepthKind,
+    offset: u64,
+    bytes: u64,
+}
+
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+#[serde(deny_unknown_fields)]
+struct Header {
+    grid: [u64; 2],
+    size: [u64; 2],
+    sample: SampleType,
+    projection: Projection,
+    calibration: Calibration,
+    views: Region,
+    #[serde(default)]
+    depth: Option<DepthRegion>,
+}
+
+fn round_up(x: usize, to: usize) -> usize {
+    x.div_ceil(to) * to
+}
+
+fn not_packed(path: &Path) -> LfError {
+    LfError::decode(
+        path,
+        format!(
+            "not an lfvr packed light field (expected the magic {:?} at the start)",
+            String::from_utf8_lossy(PACKED_MAGIC)
+        ),
+    )
+}
+
+/// Reads a packed light field by memory-mapping it (see the [module docs](self)): the views are
+/// a [`Store::Mapped`] of the file, not a copy. The depth map, if any, is copied.
+pub fn read_packed(path: &Path) -> Result<LightField> {
+    let file = std::fs::File::open(path).map_err(|e| LfError::io(path, e))?;
+    let len = file.metadata().map_err(|e| LfError::io(path, e))?.len();
+    if len < FIXED_HEADER as u64 {
+        let mut head = [0u8; FIXED_HEADER];
+        let got = super::read_up_to(&mut &file, &mut head).map_err(|e| LfError::io(path, e))?;
+        let k = got.min(PACKED_MAGIC.len());
+        if head[..k] != PACKED_MAGIC[..k] || got == 0 {
+            return Err(not_packed(path));
+        }
+        return Err(LfError::Truncated {
+            path: path.to_path_buf(),
+            expected: FIXED_HEADER as u64,
+            found: len,
+        });
+    }
+    // SAFETY: the map is read-only and the file is only ever replaced atomically by this crate's
+    // writers (a new inode is renamed over it), so the mapped bytes do not change underneath us;
+    // the module docs tell users not to modify packed files in place while they are open.
+    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| LfError::io(path, e))?;
+    let map = Arc::new(map);
+    let bytes: &[u8] = &map;
+    let found = bytes.len() as u64;
+    if bytes.len() < FIXED_HEADER {
+        return Err(LfError::Truncated {
+            path: path.to_path_buf(),
+            expected: FIXED_HEADER as u64,
+            found,
+        });
+    }
+    if &bytes[..8] != PACKED_MAGIC {
+        return Err(not_packed(path));
+    }
+    let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
+    if version != PACKED_VERSION {
+        return Err(LfError::field(
+            path,
+            "version",
+            format!(
+                "{PACKED_VERSION} (the only packed version this reader knows), found {version}"
+            ),
+        ));
+    }
+    let json_len = u32::from_le_bytes([bytes[12], bytes[13], bytes[14], bytes[15]]) as u64;
+    if json_len > MAX_HEADER_JSON {
+        return Err(LfError::TooLarge {
+            path: path.to_path_buf(),
+            what: "header_json_len".into(),
+            value: json_len,
+            limit: MAX_HEADER_JSON,
+        });
+    }
+    let json_end = FIXED_HEADER as u64 + json_len;
+    if found < json_end {
+        return Err(LfError::Truncated {
+            path: path.to_path_buf(),
+            expected: json_end,
+            found,
+        });
+    }
+    let header: Header =
+        serde_json::from_slice(&bytes[FIXED_HEADER..json_end as usize]).map_err(|e| {
+            LfError::field(
+                path,
+                "header",
+                format!("a valid JSON header of an lfvr packed light field ({e})"),
+            )
+        })?;
+
+    let to_usize = |v: u64| usize::try_from(v).unwrap_or(usize::MAX);
+    let grid = AngularGrid::new(to_usize(header.grid[0]), to_usize(header.grid[1]));
+    let (w, h) = (to_usize(header.size[0]), to_usize(header.size[1]));
+    check_dimensions(path, grid, w, h)?;
+    let n_samples = grid.len() * w * h * 3;
+    let sb = header.sample.bytes();
+
+    let views = check_region(
+        path,
+        "views",
+        header.views,
+        (n_samples * sb) as u64,
+        json_end,
+        sb,
+        found,
+    )?;
+    let views_end = header.views.offset + header.views.bytes;
+
+    let data = match header.sample {
+        SampleType::U8 => ViewData::U8(Store::Mapped {
+            map: map.clone(),
+            offset: views,
+            len: n_samples,
+        }),
+        SampleType::F32 => {
+            let ptr = map.as_ptr() as usize + views;
+            if !ptr.is_multiple_of(std::mem::align_of::<f32>()) {
+                return Err(LfError::field(
+                    path,
+                    "views.offset",
+                    "an offset aligned for f32 samples (the map is not aligned)",
+                ));
+            }
+            if cfg!(target_endian = "little") {
+                ViewData::F32(Store::Mapped {
+                    map: map.clone(),
+                    offset: views,
+                    len: n_samples,
+                })
+            } else {
+                ViewData::F32(le_f32s(&bytes[views..views + n_samples * 4]).into())
+            }
+        }
+    };
+
+    let depth = match header.depth {
+        None => None,
+        Some(d) => {
+            let region = Region {
+                offset: d.offset,
+                bytes: d.bytes,
+            };
+            let off = check_region(
+                path,
+                "depth",
+                region,
+                (w * h * 4) as u64,
+                views_end,
+                4,
+                found,
+            )?;
+            let values = le_f32s(&bytes[off..off + w * h * 4]);
+            Some(DepthMap::new(w, h, values, d.kind)?)
+        }
+    };
+
+    LightField::new(
+        grid,
+        w,
+        h,
+        header.projection,
+        header.calibration,
+        data,
+        depth,
+    )
+}
+
+/// Validates a data region: exact size, alignment, after `min_offset`, inside the file.
+fn check_region(
+    path: &Path,
+    name: &str,
+    r: Region,
+    expected_bytes: u64,
+    min_offset: u64,
+    align: usize,
+    file_len: u64,
+) -> Result<usize> {
+    if r.bytes != expected_bytes {
+        return Err(LfError::field(
+            path,
+            format!("{name}.bytes"),
+            format!(
+                "{expected_bytes} (from grid, size and sample), found {}",
+                r.bytes
+            ),
+        ));
+    }
+    if r.offset < min_offset || !r.offset.is_multiple_of(align as u64) {
+        return Err(LfError::field(
+            path,
+            format!("{name}.offset"),
+            format!(
+                "an offset at or after byte {min_offset} and a multiple of {align}, found {}",
+                r.offset
+            ),
+        ));
+    }
+    let end = r.offset.checked_add(r.bytes).ok_or_else(|| {
+        LfError::field(path, format!("{name}.offset"), "an offset inside the file")
+    })?;
+    if end > file_len {
+        return Err(LfError::Truncated {
+            path: path.to_path_buf(),
+            expected: end,
+            found: file_len,
+        });
+    }
+    Ok(r.offset as usize)
+}
+
+fn le_f32s(bytes: &[u8]) -> Vec<f32> {
+    bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect()
+}
+
+fn write_f32s(w: &mut dyn Write, values: &[f32]) -> std::io::Result<()> {
+    if cfg!(target_endian = "little") {
+        w.write_all(bytemuck::cast_slice(values))
+    } else {
+        for chunk in values.chunks(16384) {
+            let buf: Vec<u8> = chunk.iter().flat_map(|v| v.to_le_bytes()).collect();
+            w.write_all(&buf)?;
+        }
+        Ok(())
+    }
+}
+
+fn write_zeros(w: &mut dyn Write, n: usize) -> std::io::Result<()> {
+    const Z: [u8; PACKED_ALIGN] = [0; PACKED_ALIGN];
+    let mut left = n;
+    while left > 0 {
+        let k = left.min(Z.len());
+        w.write_all(&Z[..k])?;
+        left -= k;
+    }
+    Ok(())
+}
+
+/// Writes `lf` as a packed light field (see the [module docs](self)), atomically: the file is
+/// written to a temporary sibling and renamed over `path` (an existing file is replaced).
+pub fn write_packed(path: &Path, lf: &LightField) -> Result<()> {
+    let grid = lf.grid();
+    let (w, h) = (lf.width(), lf.height());
+    let sample = SampleType::of(lf.views());
+    let view_bytes = lf.views().len() * sample.bytes();
+    let depth_bytes = w * h * 4;
+
+    // The JSON length does not depend on the offsets' values beyond their digit count, so lay
+    // out with a generous estimate and recompute until stable.
+    let mut views_offset = PACKED_ALIGN;
+    let (json, depth_offset) = loop {
+        let depth_offset = round_up(views_offset + view_bytes, PACKED_ALIGN);
+        let header = Header {
+            grid: [grid.u as u64, grid.v as u64],
+            size: [w as u64, h as u64],
+            sample,
+            projection: lf.projection().clone(),
+            calibration: lf.calibration().clone(),
+            views: Region {
+                offset: views_offset as u64,
+                bytes: view_bytes as u64,
+            },
+            depth: lf.depth().map(|d| DepthRegion {
+                kind: d.kind,
+                offset: depth_offset as u64,
+                bytes: depth_bytes as u64,
+            }),
+        };
+        let json =
+            serde_json::to_vec(&header).map_err(|e| LfError::io(path, std::io::Error::other(e)))?;
+        let needed = round_up(FIXED_HEADER + json.len(), PACKED_ALIGN);
+        if needed == views_offset {
+            break (json, depth_offset);
+        }
+        views_offset = needed;
+    };
+    let json_len = u32::try_from(json.len())
+        .map_err(|_| LfError::Invalid(format!("{}: packed header too large", path.display())))?;
+
+    atomic::write_file_with(path, |out| {
+        out.write_all(PACKED_MAGIC)?;
+        out.write_all(&PACKED_VERSION.to_le_bytes())?;
+        out.write_all(&json_len.to_le_bytes())?;
+        out.write_all(&json)?;
+        write_zeros(out, views_offset - FIXED_HEADER - json.len())?;
+        match lf.views() {
+            ViewData::U8(s) => out.write_all(s.as_slice())?,
+            ViewData::F32(s) => write_f32s(out, s.as_slice())?,
+        }
+        if let Some(d) = lf.depth() {
+            write_zeros(out, depth_offset - views_offset - view_bytes)?;
+            write_f32s(out, &d.values)?;
+        }
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::test_util::*;
+
+    fn is_mapped(lf: &LightField) -> bool {
+        matches!(
+            lf.views(),
+            ViewData::U8(Store::Mapped { .. }) | ViewData::F32(Store::Mapped { .. })
+        )
+    }
+
+    #[test]
+    fn u8_round_trip_is_mapped_with_depth_and_calibration() {
+        let t = TempDir::new("pack-u8");
+        let mut lf = u8_field(AngularGrid::new(3, 2), 5, 4);
+        lf.set_depth(Some(depth_with_specials(5, 4, DepthKind::Distance)))
+            .unwrap();
+        let p = t.join("scene.lfvr");
+        write_packed(&p, &lf).unwrap();
+        let back = read_packed(&p).unwrap();
+        assert!(is_mapped(&back));
+        assert_same_views(&back, &lf);
+        assert_eq!(back.projection(), lf.projection());
+        assert_eq!(back.calibration(), lf.calibration());
+        assert!(same_f32(
+            &back.depth().unwrap().values,
+            &lf.depth().unwrap().values
+        ));
+        let raw = std::fs::read(&p).unwrap();
+        assert_eq!(&raw[..8], b"LFVRPACK");
+        assert_eq!(raw.len(), 2 * PACKED_ALIGN + 5 * 4 * 4);
+        // Writing again over a mapped file is safe (atomic rename); the old map stays valid.
+        write_packed(&p, &u8_field(AngularGrid::new(1, 1), 2, 2)).unwrap();
+        assert_same_views(&back, &lf);
+        assert_eq!(read_packed(&p).unwrap().grid(), AngularGrid::new(1, 1));
+    }
+
+    #[test]
+    fn f32_round_trip_is_mapped_and_exact() {
+        let t = TempDir::new("pack-f32");
+        let mut lf = f32_field(AngularGrid::new(2, 2), 3, 3);
+        lf.set_depth(Some(depth_with_specials(3, 3, DepthKind::Disparity)))
+            .unwrap();
+        let p = t.join("scene.lfvr");
+        write_packed(&p, &lf).unwrap();
+        let back = read_packed(&p).unwrap();
+        assert!(is_mapped(&back));
+        assert_same_views(&back, &lf);
+        assert_eq!(back.calibration(), lf.calibration());
+        assert_eq!(back.projection(), lf.projection());
+        let d = back.depth().unwrap();
+        assert_eq!(d.kind, DepthKind::Disparity);
+        assert!(same_f32(&d.values, &lf.depth().unwrap().values));
+        // Without depth.
+        let lf = f32_field(AngularGrid::new(2, 1), 3, 3);
+        write_packed(&p, &lf).unwrap();
+        let back = read_packed(&p).unwrap();
+        assert!(back.depth().is_none());
+        assert_same_views(&back, &lf);
+    }
+
+    #[test]
+    fn truncated_file_is_reported() {
+        let t = TempDir::new("pack-trunc");
+        let mut lf = u8_field(AngularGrid::new(2, 2), 4, 4);
+        lf.set_depth(Some(depth_with_specials(4, 4, DepthKind::Distance)))
+            .unwrap();
+        let p = t.join("full.lfvr");
+        write_packed(&p, &lf).unwrap();
+        let raw = std::fs::read(&p).unwrap();
+        for (name, cut) in [
+            ("cut-depth.lfvr", raw.len() - 1),
+            ("cut-views.lfvr", PACKED_ALIGN + 10),
+            ("cut-json.lfvr", 30),
+            ("cut-fixed.lfvr", 12),
+        ] {
+            let q = t.join(name);
+            std::fs::write(&q, &raw[..cut]).unwrap();
+            let e = read_packed(&q).unwrap_err();
+            assert!(
+                matches!(e, LfError::Truncated { found, .. } if found == cut as u64),
+                "{name}: {e:?}"
+            );
+            assert_msg(&e, name);
+        }
+    }
+
+    #[test]
+    fn bad_magic_is_not_a_packed_file() {
+        let t = TempDir::new("pack-magic");
+        for (name, bytes) in [
+            ("png.lfvr", b"\x89PNG\r\n\x1a\n0000000000000000".to_vec()),
+            ("short.lfvr", b"LFVX".to_vec()),
+            ("empty.lfvr", Vec::new()),
+        ] {
+            let p = t.join(name);
+            std::fs::write(&p, &bytes).unwrap();
+            let e = read_packed(&p).unwrap_err();
+            assert!(matches!(e, LfError::Decode { .. }), "{name}: {e:?}");
+            assert_msg(&e, name);
+            assert_msg(&e, "not an lfvr packed light field");
+        }
+    }
+
+    fn raw_file(json: &str, version: u32, total: usize) -> Vec<u8> {
+        let mut out = PACKED_MAGIC.to_vec();
+        out.extend_from_slice(&version.to_le_bytes());
+        out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+        out.extend_from_slice(json.as_bytes());
+        out.resize(total.max(out.len()), 0);
+        out
+    }
+
+    const PLAIN: &str =
+        r#""projection": {"type": "planar"}, "calibration": {"type": "uncalibrated"}"#;
+
+    #[test]
+    fn absurd_header_dimensions_fail_before_allocating() {
+        let t = TempDir::new("pack-absurd");
+        for (name, grid, size, what) in [
+            ("side.lfvr", "[1, 1]", "[100000000, 1]", "width"),
+            ("grid.lfvr", "[65, 1]", "[1, 1]", "grid.u"),
+            ("bytes.lfvr", "[64, 64]", "[60000, 60000]", "sample bytes"),
+            ("huge.lfvr", "[1, 1]", "[18446744073709551615, 1]", "width"),
+        ] {
+            let json = format!(
+                r#"{{"grid": {grid}, "size": {size}, "sample": "f32", {PLAIN},
+                    "views": {{"offset": 4096, "bytes": 12}}}}"#
+            );
+            let p = t.join(name);
+            std::fs::write(&p, raw_file(&json, 1, 4096 + 12)).unwrap();
+            let e = read_packed(&p).unwrap_err();
+            assert!(matches!(e, LfError::TooLarge { .. }), "{name}: {e:?}");
+            assert_msg(&e, name);
+            assert_msg(&e, what);
+        }
+        // An absurd JSON length.
+        let mut raw = raw_file("{}", 1, 0);
+        raw[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
+        let p = t.join("jsonlen.lfvr");
+        std::fs::write(&p, &raw).unwrap();
+        let e = read_packed(&p).unwrap_err();
+        assert!(matches!(e, LfError::TooLarge { .. }), "{e:?}");
+        assert_msg(&e, "jsonlen.lfvr");
+        assert_msg(&e, "header_json_len");
+    }
+
+    #[test]
+    fn inconsistent_headers_name_the_field() {
+        let t = TempDir::new("pack-fields");
+        let good = format!(
+            r#"{{"grid": [1, 1], "size": [1, 1], "sample": "f32", {PLAIN},
+                "views": {{"offset": 4096, "bytes": 12}}}}"#
+        );
+        let p = t.join("ok.lfvr");
+        std::fs::write(&p, raw_file(&good, 1, 4096 + 12)).unwrap();
+        assert!(read_packed(&p).is_ok());
+        let cases = [
+            ("version.lfvr", raw_file(&good, 2, 4096 + 12), "version"),
+            (
+                "bytes.lfvr",
+                raw_file(&good.replace("\"bytes\": 12", "\"bytes\": 13"), 1, 8192),
+                "views.bytes",
+            ),
+            (
+                "align.lfvr",
+                raw_file(&good.replace("4096", "4098"), 1, 8192),
+                "views.offset",
+            ),
+            (
+                "overlap.lfvr",
+                raw_file(&good.replace("4096", "8"), 1, 8192),
+                "views.offset",
+            ),
+            (
+                "sample.lfvr",
+                raw_file(&good.replace("\"f32\"", "\"u16\""), 1, 8192),
+                "header",
+            ),
+            (
+                "unknown.lfvr",
+                raw_file(
+                    &good.replace("\"grid\"", "\"colour\": 1, \"grid\""),
+                    1,
+                    8192,
+                ),
+                "header",
+            ),
+            (
+                "depth.lfvr",
+                raw_file(
+                    &good.replace(
+                        "}}",
+                        r#"}, "depth": {"kind": "distance", "offset": 4100, "bytes": 4}}"#,
+                    ),
+                    1,
+                    8192,
+                ),
+                "depth.offset",
+            ),
+        ];
+        for (name, bytes, field) in cases {
+            let p = t.join(name);
+            std::fs::write(&p, &bytes).unwrap();
+            let e = read_packed(&p).unwrap_err();
+            assert!(matches!(e, LfError::Field { .. }), "{name}: {e:?}");
+            assert_msg(&e, name);
+            assert_msg(&e, field);
+        }
+    }
+}
