@@ -1,0 +1,220 @@
+//! `lfvr bench refocus`: every refocus path timed next to the memory-bandwidth limit.
+//!
+//! Figures are medians of several runs on a generated lab light field (cached on disk). The
+//! baseline `stream_ms` is the time to read every byte of the views once with the same threads,
+//! the least any full refocus can take; report ratios against it, since absolute times on a
+//! shared machine drift.
+
+use crate::cli::{BenchRefocus, GenProjection, LightFieldSpec};
+use crate::commands::cached_light_field;
+use anyhow::Result;
+use glam::DQuat;
+use lightfield::gaze::{Equirect, FieldOfView, viewport_rects};
+use lightfield::refocus::{
+    self, CacheOutcome, EngineSettings, RefocusEngine, RefocusRequest, cache::SlopeRange,
+    cache::slope_map,
+};
+use lightfield::{LightField, RgbImage, ViewData};
+use rayon::prelude::*;
+use std::hint::black_box;
+use std::time::Instant;
+
+/// Median wall time of `runs` calls of `f`, in milliseconds.
+fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
+    let mut t: Vec<f64> = (0..runs.max(1))
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    let n = t.len();
+    if n % 2 == 1 {
+        t[n / 2]
+    } else {
+        (t[n / 2 - 1] + t[n / 2]) / 2.0
+    }
+}
+
+/// Reads every byte of the views once (parallel sum): the memory-bandwidth floor.
+fn stream(lf: &LightField) -> u64 {
+    let bytes: &[u8] = match lf.views() {
+        ViewData::U8(s) => s.as_slice(),
+        ViewData::F32(s) => bytemuck::cast_slice(s.as_slice()),
+    };
+    bytes
+        .par_chunks(1 << 20)
+        .map(|c| c.iter().map(|&b| b as u32).sum::<u32>() as u64)
+        .sum()
+}
+
+fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+/// Runs the benchmark and prints the table (and the JSON line).
+pub fn refocus(args: &BenchRefocus) -> Result<()> {
+    let spec = LightFieldSpec {
+        scene: "lab".into(),
+        grid: args.grid,
+        size: args.size,
+        baseline_mm: 4.0 * 3840.0 / args.size.0 as f64,
+        projection: GenProjection::Equirect,
+        fov_deg: 60.0,
+        spp: 1,
+    };
+    let lf = cached_light_field(&spec)?;
+    let (w, h) = (lf.width(), lf.height());
+    let runs = args.runs.max(1);
+    eprintln!("benchmarking on {} threads", rayon::current_num_threads());
+
+    black_box(stream(&lf)); // warm the page cache / memory map
+    let stream_ms = median_ms(runs, || {
+        black_box(stream(&lf));
+    });
+
+    let range = SlopeRange::of(&slope_map(&lf)?)?;
+    let slope = range.slope(0.37);
+    let mut full_img = RgbImage::new(1, 1);
+    let full_ms = median_ms(runs, || full_img = refocus::refocus(&lf, slope));
+
+    let erp = Equirect::full(w, h);
+    let rects = viewport_rects(&erp, DQuat::IDENTITY, FieldOfView::default());
+    let viewport_px: usize = rects.iter().map(|r| r.area()).sum();
+    let mut vp = RgbImage::new(w, h);
+    let viewport_ms = median_ms(runs, || refocus::refocus_rects(&lf, slope, &rects, &mut vp));
+
+    let (reference_ms, max_abs_err) = if args.no_reference {
+        (None, None)
+    } else {
+        eprintln!("running the scalar reference ({} runs)...", runs.min(3));
+        let mut ref_img = RgbImage::new(1, 1);
+        let ms = median_ms(runs.min(3), || {
+            ref_img = refocus::refocus_reference(&lf, slope)
+        });
+        (Some(ms), Some(full_img.max_abs_diff(&ref_img) as f64))
+    };
+
+    let settings = EngineSettings {
+        cache_size: args.cache_size,
+        ..Default::default()
+    };
+    let t = Instant::now();
+    let mut engine = RefocusEngine::new(lf.clone(), settings)?;
+    let cache_build_ms = t.elapsed().as_secs_f64() * 1e3;
+    let slices: Vec<f64> = engine
+        .cache()
+        .slices()
+        .iter()
+        .map(|s| s.normalized_depth)
+        .collect();
+
+    let mut k = 0usize;
+    let hit_ms = median_ms(runs * 20, || {
+        let r = engine
+            .request_depth(slices[k % slices.len()], DQuat::IDENTITY)
+            .expect("request");
+        assert!(matches!(r.outcome, CacheOutcome::Hit { .. }));
+        k += 1;
+    });
+    // Misses: depths half-way between neighbouring slices (outside eps).
+    let gaps: Vec<f64> = slices
+        .windows(2)
+        .filter(|p| p[1] - p[0] > 2.0 * settings.tolerance)
+        .map(|p| (p[0] + p[1]) / 2.0)
+        .collect();
+    let mut k = 0usize;
+    let miss_ms = if gaps.is_empty() {
+        f64::NAN
+    } else {
+        median_ms(runs, || {
+            let r = engine
+                .request_depth(gaps[k % gaps.len()], DQuat::IDENTITY)
+                .expect("request");
+            assert_eq!(r.outcome, CacheOutcome::Miss);
+            k += 1;
+        })
+    };
+    // The thesis protocol (3.3.2): 50 random pixels, the head turned towards each.
+    let mut seed = 0x5eedu64;
+    let mut rnd = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut proposed, mut hits) = (Vec::new(), 0usize);
+    for _ in 0..50 {
+        let (x, y) = (rnd() * w as f64, rnd() * h as f64);
+        let dir = erp.pixel_to_direction(glam::DVec2::new(x, y));
+        let (lon, lat) = lightfield::gaze::direction_to_lonlat(dir);
+        let head =
+            lightfield::gaze::head_from_yaw_pitch_roll(lon.to_degrees(), lat.to_degrees(), 0.0);
+        if let Ok(r) = engine.request(&RefocusRequest::at_pixel(x, y, head)) {
+            proposed.push(r.timings.total.as_secs_f64() * 1e3);
+            hits += matches!(r.outcome, CacheOutcome::Hit { .. }) as usize;
+        }
+    }
+    let proposed_ms = mean(&proposed);
+    let hit_rate = hits as f64 / proposed.len().max(1) as f64;
+
+    println!(
+        "refocus benchmark: {}x{} views of {w}x{h} (8-bit), median of {runs} runs",
+        lf.grid().u,
+        lf.grid().v
+    );
+    println!("  stream_ms      {stream_ms:10.2}   read every byte once (baseline)");
+    println!(
+        "  full_ms        {full_ms:10.2}   fast path, full panorama   ({:.2}x stream)",
+        full_ms / stream_ms
+    );
+    println!(
+        "  viewport_ms    {viewport_ms:10.2}   100x100 deg viewport ({:.1} % of pixels, {:.3}x full)",
+        100.0 * viewport_px as f64 / (w * h) as f64,
+        viewport_ms / full_ms
+    );
+    if let (Some(r), Some(e)) = (reference_ms, max_abs_err) {
+        println!(
+            "  reference_ms   {r:10.2}   scalar reference           ({:.1}x full)",
+            r / full_ms
+        );
+        println!("  max_abs_err    {e:10.2e}   fast vs reference (0..1 units)");
+    }
+    println!("  hit_ms         {hit_ms:10.4}   cache hit");
+    println!("  miss_ms        {miss_ms:10.2}   cache miss (viewport + background)");
+    println!(
+        "  proposed_ms    {proposed_ms:10.2}   mean of 50 random gaze pixels, hit rate {:.0} %",
+        100.0 * hit_rate
+    );
+    println!(
+        "  cache_build_ms {cache_build_ms:10.1}   pre-rendering N = {} slices",
+        engine.cache().slices().len()
+    );
+    if args.json {
+        let j = serde_json::json!({
+            "grid": [lf.grid().u, lf.grid().v],
+            "size": [w, h],
+            "threads": rayon::current_num_threads(),
+            "runs": runs,
+            "stream_ms": stream_ms,
+            "reference_ms": reference_ms,
+            "full_ms": full_ms,
+            "viewport_ms": viewport_ms,
+            "viewport_fraction": viewport_px as f64 / (w * h) as f64,
+            "hit_ms": hit_ms,
+            "miss_ms": miss_ms,
+            "proposed_ms": proposed_ms,
+            "hit_rate": hit_rate,
+            "cache_build_ms": cache_build_ms,
+            "cache_slices": engine.cache().slices().len(),
+            "max_abs_err": max_abs_err,
+        });
+        println!("{j}");
+    }
+    Ok(())
+}

@@ -1,0 +1,242 @@
+//! Command-line arguments.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// Light-field VR tools: ground-truth light fields, gaze-driven refocusing, benchmarks.
+#[derive(Parser, Debug)]
+#[command(name = "lfvr", version, about, long_about = None)]
+pub struct Cli {
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Render ground-truth data sets with the built-in ray tracer.
+    #[command(subcommand)]
+    Generate(Generate),
+    /// Refocus a light field at a slope, a depth or the depth under a pixel.
+    Refocus(RefocusArgs),
+    /// Convert a light field between formats (manifest folder <-> packed file).
+    Convert(ConvertArgs),
+    /// Print a light field's grid, size, projection, calibration and depth range.
+    Info(InfoArgs),
+    /// The auto-refocus demo: a lab light-field panorama refocused where a scripted gaze looks.
+    Demo(DemoArgs),
+    /// Benchmarks, each figure next to a baseline measured in the same run.
+    #[command(subcommand)]
+    Bench(Bench),
+}
+
+/// `lfvr generate ...`
+#[derive(Subcommand, Debug)]
+pub enum Generate {
+    /// A light field (U x V views + exact depth map + manifest).
+    Lightfield(GenerateLightField),
+}
+
+/// Output formats.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OutFormat {
+    /// A folder with `lightfield.json` and PNG/EXR views.
+    Manifest,
+    /// One packed `.lfvr` file, memory-mapped when read.
+    Packed,
+}
+
+/// Projections of generated light fields.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GenProjection {
+    /// A full 360 x 180 degree equirectangular panorama (tangential view offsets).
+    Equirect,
+    /// A pinhole camera array looking forward (-z), like the HCI benchmark.
+    Perspective,
+}
+
+/// Shared scene/camera arguments of generated light fields.
+#[derive(Args, Debug, Clone)]
+pub struct LightFieldSpec {
+    /// Built-in scene name (`lab`) or a scene JSON file.
+    #[arg(long, default_value = "lab")]
+    pub scene: String,
+    /// Angular grid, `UxV`.
+    #[arg(long, default_value = "7x7", value_parser = parse_pair)]
+    pub grid: (usize, usize),
+    /// View size in pixels, `WxH`.
+    #[arg(long, default_value = "3840x1920", value_parser = parse_pair)]
+    pub size: (usize, usize),
+    /// Distance between neighbouring views, in millimetres.
+    #[arg(long, default_value_t = 4.0)]
+    pub baseline_mm: f64,
+    /// Projection.
+    #[arg(long, value_enum, default_value_t = GenProjection::Equirect)]
+    pub projection: GenProjection,
+    /// Horizontal field of view of a perspective array, in degrees.
+    #[arg(long, default_value_t = 60.0)]
+    pub fov_deg: f64,
+    /// Supersamples per pixel and axis (1 = pixel centres only).
+    #[arg(long, default_value_t = 1)]
+    pub spp: usize,
+}
+
+/// `lfvr generate lightfield`
+#[derive(Args, Debug)]
+pub struct GenerateLightField {
+    /// Scene and camera.
+    #[command(flatten)]
+    pub spec: LightFieldSpec,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = OutFormat::Manifest)]
+    pub format: OutFormat,
+    /// Output folder (manifest) or file (packed).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `lfvr refocus`
+#[derive(Args, Debug)]
+#[command(group(clap::ArgGroup::new("focus").required(true).args(["slope", "depth", "pixel"])))]
+pub struct RefocusArgs {
+    /// Any readable light field: manifest folder, HCI folder, Lytro folder or packed file.
+    pub input: PathBuf,
+    /// Refocus slope in Eq. 2.4 / LFToolbox `Slope` units.
+    #[arg(long, allow_hyphen_values = true)]
+    pub slope: Option<f64>,
+    /// Focus distance in metres (needs a calibrated light field).
+    #[arg(long)]
+    pub depth: Option<f64>,
+    /// Focus on the depth under pixel `X,Y` (needs a depth map).
+    #[arg(long, value_parser = parse_pixel)]
+    pub pixel: Option<(usize, usize)>,
+    /// Use the scalar reference instead of the fast path.
+    #[arg(long)]
+    pub reference: bool,
+    /// Output PNG.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// `lfvr convert`
+#[derive(Args, Debug)]
+pub struct ConvertArgs {
+    /// Any readable light field.
+    pub input: PathBuf,
+    /// Output path: a `.lfvr` file is packed, anything else a manifest folder.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Force the output format instead of guessing it from the extension.
+    #[arg(long, value_enum)]
+    pub format: Option<OutFormat>,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `lfvr info`
+#[derive(Args, Debug)]
+pub struct InfoArgs {
+    /// Any readable light field.
+    pub input: PathBuf,
+}
+
+/// `lfvr demo`
+#[derive(Args, Debug)]
+pub struct DemoArgs {
+    /// A light field to use instead of the built-in lab panorama.
+    #[arg(long)]
+    pub input: Option<PathBuf>,
+    /// Angular grid of the built-in panorama.
+    #[arg(long, default_value = "7x7", value_parser = parse_pair)]
+    pub grid: (usize, usize),
+    /// Size of the built-in panorama.
+    #[arg(long, default_value = "1920x960", value_parser = parse_pair)]
+    pub size: (usize, usize),
+    /// Number of gaze samples (random pixels, as in thesis 3.3.2).
+    #[arg(long, default_value_t = 50)]
+    pub samples: usize,
+    /// Cache size N.
+    #[arg(long, default_value_t = 20)]
+    pub cache_size: usize,
+    /// Depth tolerance eps (normalised depth).
+    #[arg(long, default_value_t = 0.005)]
+    pub tolerance: f64,
+    /// Random seed of the gaze samples.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder for refocused frames and the report.
+    #[arg(short, long, default_value = "out/demo")]
+    pub output: PathBuf,
+    /// Print one JSON summary as the last stdout line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `lfvr bench ...`
+#[derive(Subcommand, Debug)]
+pub enum Bench {
+    /// Refocus paths against the memory-bandwidth limit and the scalar reference.
+    Refocus(BenchRefocus),
+}
+
+/// `lfvr bench refocus`
+#[derive(Args, Debug)]
+pub struct BenchRefocus {
+    /// Angular grid.
+    #[arg(long, default_value = "7x7", value_parser = parse_pair)]
+    pub grid: (usize, usize),
+    /// Panorama size.
+    #[arg(long, default_value = "3840x1920", value_parser = parse_pair)]
+    pub size: (usize, usize),
+    /// Timed runs per figure (the median is reported; the slow reference runs at most 3 times).
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Cache size N for `cache_build_ms`.
+    #[arg(long, default_value_t = 20)]
+    pub cache_size: usize,
+    /// Skip the scalar reference (then `reference_ms` and `max_abs_err` are null).
+    #[arg(long)]
+    pub no_reference: bool,
+    /// Print one JSON object as the last stdout line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses `AxB` (or `A,B`).
+pub fn parse_pair(s: &str) -> Result<(usize, usize), String> {
+    let (a, b) = s
+        .split_once(['x', 'X', ','])
+        .ok_or_else(|| format!("expected AxB, e.g. 7x7, got `{s}`"))?;
+    let a: usize = a
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{a}` is not a positive integer"))?;
+    let b: usize = b
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{b}` is not a positive integer"))?;
+    if a == 0 || b == 0 {
+        return Err(format!("both numbers of `{s}` must be positive"));
+    }
+    Ok((a, b))
+}
+
+/// Parses `X,Y` pixel coordinates.
+pub fn parse_pixel(s: &str) -> Result<(usize, usize), String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected X,Y, e.g. 1920,960, got `{s}`"))?;
+    Ok((
+        a.trim()
+            .parse()
+            .map_err(|_| format!("`{a}` is not a pixel column"))?,
+        b.trim()
+            .parse()
+            .map_err(|_| format!("`{b}` is not a pixel row"))?,
+    ))
+}

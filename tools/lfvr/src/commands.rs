@@ -1,0 +1,489 @@
+//! The subcommands.
+
+use crate::cli::*;
+use crate::progress::bar;
+use anyhow::{Context, Result, bail};
+use glam::{DQuat, DVec3};
+use lightfield::gaze::{Equirect, direction_to_lonlat, head_from_yaw_pitch_roll};
+use lightfield::io::{self, Format};
+use lightfield::refocus::{
+    self, CacheOutcome, EngineSettings, RefocusEngine, RefocusRequest, cache, horizontal_edge,
+};
+use lightfield::render::{Camera, LightFieldCamera, RenderOptions, Scene, render_light_field};
+use lightfield::{AngularGrid, LightField, Projection, RgbImage};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Generate(Generate::Lightfield(args)) => generate_light_field(&args),
+        Command::Refocus(args) => refocus_cmd(&args),
+        Command::Convert(args) => convert(&args),
+        Command::Info(args) => info(&args),
+        Command::Demo(args) => demo(&args),
+        Command::Bench(Bench::Refocus(args)) => crate::bench::refocus(&args),
+    }
+}
+
+/// A built-in scene by name, or a scene JSON file.
+pub fn load_scene(name: &str) -> Result<Scene> {
+    if let Some(scene) = Scene::by_name(name) {
+        return Ok(scene);
+    }
+    let path = Path::new(name);
+    if !path.exists() {
+        bail!(
+            "`{name}` is neither a built-in scene ({}) nor an existing scene JSON file",
+            Scene::builtin_names().join(", ")
+        );
+    }
+    Ok(Scene::from_json_file(path)?)
+}
+
+/// The light-field camera of a spec.
+pub fn camera_for(spec: &LightFieldSpec) -> LightFieldCamera {
+    let (w, h) = spec.size;
+    let base = match spec.projection {
+        GenProjection::Equirect => Camera::Equirect {
+            position: DVec3::ZERO,
+            orientation: DQuat::IDENTITY,
+            width: w,
+            height: h,
+            hor_range_deg: [-180.0, 180.0],
+            ver_range_deg: [-90.0, 90.0],
+        },
+        GenProjection::Perspective => {
+            let f = w as f64 / 2.0 / (spec.fov_deg.to_radians() / 2.0).tan();
+            Camera::Perspective {
+                position: DVec3::ZERO,
+                orientation: DQuat::IDENTITY,
+                width: w,
+                height: h,
+                focal_px: [f, f],
+                principal_px: [w as f64 / 2.0, h as f64 / 2.0],
+            }
+        }
+    };
+    LightFieldCamera {
+        base,
+        grid: AngularGrid::new(spec.grid.0, spec.grid.1),
+        baseline_m: spec.baseline_mm / 1000.0,
+    }
+}
+
+/// Renders a light field with a progress bar.
+pub fn render_spec(spec: &LightFieldSpec) -> Result<LightField> {
+    let scene = load_scene(&spec.scene)?;
+    lightfield::lightfield::check_dimensions(
+        Path::new(""),
+        AngularGrid::new(spec.grid.0, spec.grid.1),
+        spec.size.0,
+        spec.size.1,
+    )?;
+    let cam = camera_for(spec);
+    let pb = bar(cam.progress_total(), "rendering views");
+    let tick = |n: u64| pb.inc(n);
+    let opts = RenderOptions {
+        samples_per_axis: spec.spp.max(1),
+        progress: Some(&tick),
+        ..Default::default()
+    };
+    let lf = render_light_field(&scene, &cam, &opts)?;
+    pb.finish_and_clear();
+    Ok(lf)
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x100000001b3)
+    })
+}
+
+/// Where generated benchmark and demo light fields are kept between runs (not in the repo):
+/// `$LFVR_CACHE_DIR`, else `$XDG_CACHE_HOME/lfvr`, else `~/.cache/lfvr`.
+pub fn cache_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("LFVR_CACHE_DIR") {
+        return PathBuf::from(d);
+    }
+    if let Some(d) = std::env::var_os("XDG_CACHE_HOME") {
+        return PathBuf::from(d).join("lfvr");
+    }
+    std::env::var_os("HOME")
+        .map(|h| PathBuf::from(h).join(".cache/lfvr"))
+        .unwrap_or_else(|| std::env::temp_dir().join("lfvr-cache"))
+}
+
+/// A generated light field, rendered once and then loaded (memory-mapped) from the cache.
+pub fn cached_light_field(spec: &LightFieldSpec) -> Result<LightField> {
+    let scene = load_scene(&spec.scene)?;
+    let key = format!(
+        "{}|{:?}|{:?}|{:?}|{}|{}|{}",
+        scene.to_json(),
+        spec.grid,
+        spec.size,
+        spec.projection,
+        spec.baseline_mm,
+        spec.fov_deg,
+        spec.spp
+    );
+    let path = cache_dir().join(format!(
+        "{}-{}x{}-{}x{}-{:016x}.lfvr",
+        spec.scene.replace(['/', '\\', '.'], "_"),
+        spec.grid.0,
+        spec.grid.1,
+        spec.size.0,
+        spec.size.1,
+        fnv1a(key.as_bytes())
+    ));
+    if path.exists() {
+        match io::read_light_field(&path) {
+            Ok(lf) => {
+                eprintln!("using cached light field {}", path.display());
+                return Ok(lf);
+            }
+            Err(e) => eprintln!("cached light field unusable ({e}); rendering it again"),
+        }
+    }
+    eprintln!(
+        "rendering {} {}x{} light field of {}x{} (cached in {})",
+        spec.scene,
+        spec.grid.0,
+        spec.grid.1,
+        spec.size.0,
+        spec.size.1,
+        path.display()
+    );
+    let lf = render_spec(spec)?;
+    io::write_light_field(&path, &lf, Format::Packed, true)?;
+    Ok(io::read_light_field(&path)?)
+}
+
+fn generate_light_field(args: &GenerateLightField) -> Result<()> {
+    if args.output.exists() && !args.force {
+        bail!(
+            "{} exists: choose another output or pass --force to replace it",
+            args.output.display()
+        );
+    }
+    let t = Instant::now();
+    let lf = render_spec(&args.spec)?;
+    let format = match args.format {
+        OutFormat::Manifest => Format::Manifest,
+        OutFormat::Packed => Format::Packed,
+    };
+    io::write_light_field(&args.output, &lf, format, args.force)?;
+    println!(
+        "wrote {}x{} views of {}x{} with depth map to {} in {:.1} s",
+        lf.grid().u,
+        lf.grid().v,
+        lf.width(),
+        lf.height(),
+        args.output.display(),
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn read(path: &Path) -> Result<LightField> {
+    io::read_light_field(path).with_context(|| format!("reading light field {}", path.display()))
+}
+
+/// The slope that focuses on the depth under a pixel.
+fn slope_at_pixel(lf: &LightField, x: usize, y: usize) -> Result<f64> {
+    let depth = lf
+        .depth()
+        .context("--pixel needs a depth map, and this light field has none")?;
+    if x >= lf.width() || y >= lf.height() {
+        bail!(
+            "--pixel {x},{y} is outside the {}x{} image",
+            lf.width(),
+            lf.height()
+        );
+    }
+    let value = cache::robust_value(
+        &depth.values,
+        depth.width,
+        depth.height,
+        x,
+        y,
+        2,
+        horizontal_edge(lf),
+    )
+    .with_context(|| format!("no valid depth around pixel {x},{y}"))?;
+    lf.slope_for_depth_value(value, depth.kind)
+        .context("the light field is uncalibrated: use --slope")
+}
+
+fn refocus_cmd(args: &RefocusArgs) -> Result<()> {
+    let lf = read(&args.input)?;
+    let slope = match (args.slope, args.depth, args.pixel) {
+        (Some(s), _, _) => s,
+        (_, Some(z), _) => {
+            if !(z.is_finite() && z > 0.0) {
+                bail!("--depth must be a positive distance in metres, got {z}");
+            }
+            lf.calibration()
+                .slope_for_depth(lf.grid(), z)
+                .context("the light field is uncalibrated: use --slope")?
+        }
+        (_, _, Some((x, y))) => slope_at_pixel(&lf, x, y)?,
+        _ => bail!("give one of --slope, --depth or --pixel"),
+    };
+    let t = Instant::now();
+    let img = if args.reference {
+        refocus::refocus_reference(&lf, slope)
+    } else {
+        refocus::refocus(&lf, slope)
+    };
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    img.save_png(&args.output)?;
+    println!(
+        "refocused {} at slope {slope:.4} in {ms:.1} ms -> {}",
+        args.input.display(),
+        args.output.display()
+    );
+    Ok(())
+}
+
+fn convert(args: &ConvertArgs) -> Result<()> {
+    let lf = read(&args.input)?;
+    let format = match args.format {
+        Some(OutFormat::Packed) => Format::Packed,
+        Some(OutFormat::Manifest) => Format::Manifest,
+        None if args.output.extension().is_some_and(|e| e == "lfvr") => Format::Packed,
+        None => Format::Manifest,
+    };
+    if args.output.exists() && !args.force {
+        bail!(
+            "{} exists: choose another output or pass --force to replace it",
+            args.output.display()
+        );
+    }
+    io::write_light_field(&args.output, &lf, format, args.force)?;
+    println!("wrote {} ({format:?})", args.output.display());
+    Ok(())
+}
+
+fn info(args: &InfoArgs) -> Result<()> {
+    let lf = read(&args.input)?;
+    println!("format:      {:?}", io::detect_format(&args.input)?);
+    println!("grid:        {}x{} views", lf.grid().u, lf.grid().v);
+    println!("size:        {}x{} pixels", lf.width(), lf.height());
+    println!(
+        "samples:     {} ({} MiB)",
+        if lf.views().sample_bytes() == 1 {
+            "8-bit"
+        } else {
+            "32-bit float"
+        },
+        lf.views().len() * lf.views().sample_bytes() >> 20
+    );
+    println!("projection:  {:?}", lf.projection());
+    println!("calibration: {:?}", lf.calibration());
+    match lf.depth() {
+        Some(d) => {
+            let valid: Vec<f32> = d
+                .values
+                .iter()
+                .copied()
+                .filter(|&v| d.is_valid(v))
+                .collect();
+            let lo = valid.iter().copied().fold(f32::INFINITY, f32::min);
+            let hi = valid.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            println!(
+                "depth:       {:?}, {} of {} pixels valid, range {lo:.4} .. {hi:.4}",
+                d.kind,
+                valid.len(),
+                d.values.len()
+            );
+            if let (Some(a), Some(b)) = (
+                lf.slope_for_depth_value(lo as f64, d.kind),
+                lf.slope_for_depth_value(hi as f64, d.kind),
+            ) {
+                println!("slopes:      {a:.4} .. {b:.4} (Eq. 2.4 units)");
+            }
+        }
+        None => println!("depth:       none"),
+    }
+    Ok(())
+}
+
+/// A grey PNG of normalised depth (white = nearest).
+fn depth_preview(engine: &RefocusEngine) -> RgbImage {
+    let lf = engine.light_field();
+    let mut img = RgbImage::new(lf.width(), lf.height());
+    let slopes = cache::slope_map(lf).unwrap_or_default();
+    let range = engine.slope_range();
+    for (i, s) in slopes.iter().enumerate() {
+        let n = if s.is_finite() {
+            range.normalize(*s as f64) as f32
+        } else {
+            0.0
+        };
+        img.data[i * 3..i * 3 + 3].fill(n);
+    }
+    img
+}
+
+struct SplitMix(u64);
+impl SplitMix {
+    fn next_f64(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e3779b97f4a7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The head orientation that looks at a panorama pixel.
+fn head_towards(lf: &LightField, x: f64, y: f64) -> DQuat {
+    if let Projection::Equirect {
+        hor_range_deg,
+        ver_range_deg,
+    } = *lf.projection()
+    {
+        let erp = Equirect {
+            width: lf.width(),
+            height: lf.height(),
+            hor_range_deg,
+            ver_range_deg,
+        };
+        let (lon, lat) = direction_to_lonlat(erp.pixel_to_direction(glam::DVec2::new(x, y)));
+        head_from_yaw_pitch_roll(lon.to_degrees(), lat.to_degrees(), 0.0)
+    } else {
+        DQuat::IDENTITY
+    }
+}
+
+fn demo(args: &DemoArgs) -> Result<()> {
+    let lf = match &args.input {
+        Some(p) => read(p)?,
+        None => cached_light_field(&LightFieldSpec {
+            scene: "lab".into(),
+            grid: args.grid,
+            size: args.size,
+            baseline_mm: 4.0 * 3840.0 / args.size.0 as f64,
+            projection: GenProjection::Equirect,
+            fov_deg: 60.0,
+            spp: 1,
+        })?,
+    };
+    let settings = EngineSettings {
+        cache_size: args.cache_size,
+        tolerance: args.tolerance,
+        ..Default::default()
+    };
+    let pb = bar(args.cache_size as u64, "pre-rendering");
+    let t = Instant::now();
+    let mut engine = RefocusEngine::with_progress(lf, settings, &mut |done, total| {
+        pb.set_length(total as u64);
+        pb.set_position(done as u64);
+    })?;
+    pb.finish_and_clear();
+    let build_ms = t.elapsed().as_secs_f64() * 1e3;
+    let (w, h) = (engine.light_field().width(), engine.light_field().height());
+
+    let out = &args.output;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    engine
+        .light_field()
+        .centre_view()
+        .save_png(&out.join("centre_view.png"))?;
+    depth_preview(&engine).save_png(&out.join("depth.png"))?;
+
+    let t = Instant::now();
+    let baseline = refocus::refocus(engine.light_field(), engine.slope_range().slope(0.5));
+    let baseline_ms = t.elapsed().as_secs_f64() * 1e3;
+    drop(baseline);
+
+    let mut rng = SplitMix(args.seed);
+    let mut csv =
+        String::from("sample,x,y,normalized_depth,outcome,slice,slope,depth_deviation,time_ms\n");
+    let (mut hits, mut hit_ms, mut miss_ms) = (0usize, Vec::new(), Vec::new());
+    let mut all_ms = Vec::new();
+    let mut skipped = 0usize;
+    for i in 0..args.samples {
+        let x = rng.next_f64() * w as f64;
+        let y = rng.next_f64() * h as f64;
+        let head = head_towards(engine.light_field(), x, y);
+        let r = match engine.request(&RefocusRequest::at_pixel(x, y, head)) {
+            Ok(r) => r,
+            Err(_) => {
+                skipped += 1;
+                continue;
+            }
+        };
+        let ms = r.timings.total.as_secs_f64() * 1e3;
+        all_ms.push(ms);
+        let (kind, slice) = match r.outcome {
+            CacheOutcome::Hit { slice } => {
+                hits += 1;
+                hit_ms.push(ms);
+                ("hit", slice.to_string())
+            }
+            _ => {
+                miss_ms.push(ms);
+                ("miss", String::new())
+            }
+        };
+        let _ = writeln!(
+            csv,
+            "{i},{},{},{:.5},{kind},{slice},{:.5},{:.5},{ms:.3}",
+            r.pixel.0, r.pixel.1, r.normalized_depth, r.slope, r.depth_deviation
+        );
+        if i < 4 {
+            r.image
+                .save_png(&out.join(format!("refocused_{i:02}.png")))?;
+        }
+    }
+    lightfield::atomic::write_file(&out.join("requests.csv"), csv.as_bytes())?;
+    let mean = |v: &[f64]| {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        }
+    };
+    let n = all_ms.len().max(1);
+    let summary = serde_json::json!({
+        "grid": [engine.light_field().grid().u, engine.light_field().grid().v],
+        "size": [w, h],
+        "cache_size": args.cache_size,
+        "tolerance": args.tolerance,
+        "requests": all_ms.len(),
+        "skipped_no_depth": skipped,
+        "hit_rate": hits as f64 / n as f64,
+        "mean_ms": mean(&all_ms),
+        "hit_ms": mean(&hit_ms),
+        "miss_ms": mean(&miss_ms),
+        "baseline_ms": baseline_ms,
+        "cache_build_ms": build_ms,
+    });
+    let report = format!(
+        "# Auto-refocus demo\n\n{}x{} views of {w}x{h}, N = {}, eps = {}, {} gaze samples (seed {}).\n\n\
+         | system | mean refocus time (ms) |\n|---|---|\n| baseline (full panorama) | {baseline_ms:.1} |\n\
+         | proposed (all requests) | {:.2} |\n| proposed, cache hit | {:.3} |\n| proposed, cache miss | {:.1} |\n\n\
+         Hit rate {:.1} %. Pre-rendering the cache took {build_ms:.0} ms. Per-request rows: `requests.csv`.\n\
+         Thesis Table 3.1 (i7-2600, 7x7x3840x1920): baseline 5691 ms, proposed 27.16 ms, hit 17.8 ms, miss 634.6 ms.\n",
+        engine.light_field().grid().u,
+        engine.light_field().grid().v,
+        args.cache_size,
+        args.tolerance,
+        args.samples,
+        args.seed,
+        mean(&all_ms),
+        mean(&hit_ms),
+        mean(&miss_ms),
+        100.0 * hits as f64 / n as f64,
+    );
+    lightfield::atomic::write_file(&out.join("report.md"), report.as_bytes())?;
+    println!("{report}");
+    println!("wrote {}", out.display());
+    if args.json {
+        println!("{summary}");
+    }
+    Ok(())
+}

@@ -1,0 +1,244 @@
+//! End-to-end runs of the `lfvr` binary on small generated light fields.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("lfvr-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn lfvr(cache: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lfvr"))
+        .args(args)
+        .env("LFVR_CACHE_DIR", cache)
+        .output()
+        .expect("run lfvr")
+}
+
+fn ok(out: &Output) -> String {
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "lfvr failed: {}\n{stdout}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
+fn last_json(stdout: &str) -> serde_json::Value {
+    serde_json::from_str(stdout.lines().last().expect("output")).expect("JSON last line")
+}
+
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG", "{} is not a PNG", path.display());
+    let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+    (w, h)
+}
+
+#[test]
+fn generate_info_refocus_convert() {
+    let dir = tmp("pipeline");
+    let lf = dir.join("lab_lf");
+    let lf_s = lf.to_str().unwrap();
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "lightfield",
+            "--grid",
+            "3x3",
+            "--size",
+            "96x48",
+            "-o",
+            lf_s,
+        ],
+    ));
+    assert!(lf.join("lightfield.json").exists());
+
+    let info = ok(&lfvr(&dir, &["info", lf_s]));
+    assert!(
+        info.contains("3x3 views") && info.contains("96x48"),
+        "{info}"
+    );
+
+    let png = dir.join("focus.png");
+    let out = ok(&lfvr(
+        &dir,
+        &[
+            "refocus",
+            lf_s,
+            "--depth",
+            "1.5",
+            "-o",
+            png.to_str().unwrap(),
+        ],
+    ));
+    assert!(out.contains("slope"), "{out}");
+    assert_eq!(png_size(&png), (96, 48));
+    let png2 = dir.join("pixel.png");
+    ok(&lfvr(
+        &dir,
+        &[
+            "refocus",
+            lf_s,
+            "--pixel",
+            "48,24",
+            "-o",
+            png2.to_str().unwrap(),
+        ],
+    ));
+    let png3 = dir.join("slope.png");
+    ok(&lfvr(
+        &dir,
+        &[
+            "refocus",
+            lf_s,
+            "--slope",
+            "-0.5",
+            "-o",
+            png3.to_str().unwrap(),
+        ],
+    ));
+
+    let packed = dir.join("lab.lfvr");
+    ok(&lfvr(
+        &dir,
+        &["convert", lf_s, "-o", packed.to_str().unwrap()],
+    ));
+    let info2 = ok(&lfvr(&dir, &["info", packed.to_str().unwrap()]));
+    assert!(info2.contains("Packed"), "{info2}");
+    // Same light field, same refocus.
+    let png4 = dir.join("focus_packed.png");
+    ok(&lfvr(
+        &dir,
+        &[
+            "refocus",
+            packed.to_str().unwrap(),
+            "--depth",
+            "1.5",
+            "-o",
+            png4.to_str().unwrap(),
+        ],
+    ));
+    assert_eq!(std::fs::read(&png).unwrap(), std::fs::read(&png4).unwrap());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_input_is_a_clear_error_and_outputs_are_not_overwritten() {
+    let dir = tmp("bad");
+    let missing = dir.join("nope");
+    let out = lfvr(
+        &dir,
+        &[
+            "refocus",
+            missing.to_str().unwrap(),
+            "--slope",
+            "0",
+            "-o",
+            "x.png",
+        ],
+    );
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("nope"), "error does not name the input: {err}");
+
+    let target = dir.join("existing");
+    std::fs::create_dir_all(&target).unwrap();
+    std::fs::write(target.join("keep.txt"), "mine").unwrap();
+    let out = lfvr(
+        &dir,
+        &[
+            "generate",
+            "lightfield",
+            "--grid",
+            "2x2",
+            "--size",
+            "8x4",
+            "-o",
+            target.to_str().unwrap(),
+        ],
+    );
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--force"));
+    assert_eq!(
+        std::fs::read_to_string(target.join("keep.txt")).unwrap(),
+        "mine"
+    );
+
+    let out = lfvr(
+        &dir,
+        &["generate", "lightfield", "--grid", "0x7", "-o", "y"],
+    );
+    assert!(!out.status.success());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn demo_and_bench_report_json() {
+    let dir = tmp("demo");
+    let out_dir = dir.join("demo");
+    let stdout = ok(&lfvr(
+        &dir,
+        &[
+            "demo",
+            "--grid",
+            "3x3",
+            "--size",
+            "128x64",
+            "--samples",
+            "12",
+            "--cache-size",
+            "6",
+            "-o",
+            out_dir.to_str().unwrap(),
+            "--json",
+        ],
+    ));
+    let j = last_json(&stdout);
+    assert_eq!(
+        j["requests"].as_u64().unwrap() + j["skipped_no_depth"].as_u64().unwrap(),
+        12
+    );
+    let hr = j["hit_rate"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&hr));
+    assert!(out_dir.join("report.md").exists() && out_dir.join("requests.csv").exists());
+    assert_eq!(png_size(&out_dir.join("depth.png")), (128, 64));
+
+    let stdout = ok(&lfvr(
+        &dir,
+        &[
+            "bench",
+            "refocus",
+            "--grid",
+            "3x3",
+            "--size",
+            "128x64",
+            "--runs",
+            "1",
+            "--cache-size",
+            "4",
+            "--json",
+        ],
+    ));
+    let j = last_json(&stdout);
+    for key in [
+        "stream_ms",
+        "reference_ms",
+        "full_ms",
+        "viewport_ms",
+        "hit_ms",
+        "cache_build_ms",
+    ] {
+        assert!(j[key].as_f64().unwrap() >= 0.0, "{key}: {j}");
+    }
+    assert_eq!(j["grid"], serde_json::json!([3, 3]));
+    assert_eq!(j["size"], serde_json::json!([128, 64]));
+    assert!(j["max_abs_err"].as_f64().unwrap() <= 1.0 / 255.0);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
