@@ -18,13 +18,17 @@
 //! panorama the forward direction is the image centre and the seam is straight behind.
 //!
 //! Thesis Eq. 3.1-3.3 (`r_theta = atan(D_z / D_x) + pi / 2`, `r_phi = acos(D_y)`,
-//! `P = (r_theta / 2 pi W, r_phi / pi H)`) is written for Unity's frame. It is the same mapping as
-//! ours for `D = (-x, y, -z)`, i.e. the gaze vector seen from behind the panorama, which is how a
-//! Unity sphere's UVs show it un-mirrored from inside; [`thesis_gaze_to_pixel`] implements it
-//! literally (with `atan2`, so every quadrant is right) and a test checks the two agree.
+//! `P = (r_theta / 2 pi W, r_phi / pi H)`) is written for Unity's left-handed frame (x right,
+//! y up, z forward), i.e. Bevy's `(x, y, -z)`. Taken literally in that frame it puts the
+//! viewer's right at `m = 0.25`, left of centre: a mirrored panorama, which the Unity player's
+//! sphere UVs mirror back when seen from inside. Our convention shows the panorama un-mirrored
+//! from inside and equals Eq. 3.1-3.3 applied to `D = (-x, y, -z)`. [`thesis_gaze_to_pixel`]
+//! implements the equations literally (with `atan2`, so every quadrant is right) and a test checks
+//! the relation.
 //!
-//! The same convention is MPEG's ERP with `lon = -phi` (OMAF's `phi` grows to the left), so
-//! datasets with `Hor_range`/`Ver_range` use the ranges unchanged.
+//! MPEG's ERP (OMAF axes) uses `phi = -lon` (its `phi` grows to the left), so an MPEG
+//! `Hor_range` of `[a, b]` is our longitude range `[-b, -a]`; the symmetric ranges of the shared
+//! camera files are the same in both.
 
 use glam::{DQuat, DVec2, DVec3};
 use std::f64::consts::{PI, TAU};
@@ -53,6 +57,12 @@ pub fn tangent_frame(lon: f64, lat: f64) -> (DVec3, DVec3) {
     let east = DVec3::new(cl, 0.0, sl);
     let south = DVec3::new(sa * sl, -ca, -sa * cl);
     (east, south)
+}
+
+/// An angle wrapped to `[-pi, pi)`.
+#[inline]
+fn wrap_pi(a: f64) -> f64 {
+    (a + PI).rem_euclid(TAU) - PI
 }
 
 /// Thesis Eq. 3.1-3.3 verbatim, in the thesis's (Unity) frame: gaze vector `d` to panorama
@@ -140,6 +150,10 @@ impl Equirect {
         let lon_min = self.hor_range_deg[0].to_radians();
         if self.wraps() {
             lon = lon_min + (lon - lon_min).rem_euclid(TAU);
+        } else {
+            // The longitude nearest the range's centre (ranges may extend past +-180 degrees).
+            let centre = lon_min + self.lon_span() / 2.0;
+            lon = centre + wrap_pi(lon - centre);
         }
         let x = (lon - lon_min) / self.lon_span() * self.width as f64;
         let y = (self.ver_range_deg[1].to_radians() - lat) / self.lat_span() * self.height as f64;
@@ -342,10 +356,8 @@ pub fn viewport_rects(erp: &Equirect, head: DQuat, fov: FieldOfView) -> Vec<Pixe
         }
     } else {
         // Partial panorama: the arc may leave the covered range; clamp it.
-        let mut a = arc_start - lon_min;
-        if a > PI + erp.lon_span() / 2.0 {
-            a -= TAU;
-        }
+        let centre = lon_min + erp.lon_span() / 2.0;
+        let a = wrap_pi(arc_start - centre) + erp.lon_span() / 2.0;
         let x0 = (a * ppr - MARGIN_PX).floor().clamp(0.0, w) as usize;
         let x1 = ((a + arc_len) * ppr + MARGIN_PX).ceil().clamp(0.0, w) as usize;
         if x0 >= x1 {
@@ -457,6 +469,28 @@ mod tests {
         assert!((p.x - 2048.0).abs() < 1e-9);
         let q = DVec2::new(100.5, 1700.5);
         assert!((erp.direction_to_pixel(erp.pixel_to_direction(q)).unwrap() - q).length() < 1e-9);
+        // A range across the seam: longitudes 90..270 degrees (the back half).
+        let back = Equirect {
+            width: 1800,
+            height: 900,
+            hor_range_deg: [90.0, 270.0],
+            ver_range_deg: [-90.0, 90.0],
+        };
+        for i in [0usize, 450, 900, 1350, 1799] {
+            let p = DVec2::new(i as f64 + 0.5, 300.5);
+            let d = back.pixel_to_direction(p);
+            let q = back.direction_to_pixel(d).unwrap();
+            assert!((p - q).length() < 1e-6, "{p} -> {q}");
+        }
+        assert!(back.direction_to_pixel(DVec3::NEG_Z).is_none());
+        let rects = viewport_rects(
+            &back,
+            head_from_yaw_pitch_roll(180.0, 0.0, 0.0),
+            FieldOfView::default(),
+        );
+        assert_eq!(rects.len(), 1);
+        let mid = (rects[0].x0 + rects[0].x1) / 2;
+        assert!((mid as i64 - 900).abs() <= 2, "{rects:?}");
     }
 
     #[test]

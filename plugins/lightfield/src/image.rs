@@ -81,13 +81,14 @@ impl RgbImage {
         save_rgb8_png(path, self.width, self.height, &self.to_rgb8())
     }
 
-    /// Largest absolute difference of any sample (`0..=1` units).
+    /// Largest absolute difference of any sample (`0..=1` units); infinite when either image
+    /// has a non-finite sample, so a NaN never passes a tolerance.
     pub fn max_abs_diff(&self, other: &RgbImage) -> f32 {
         assert_eq!((self.width, self.height), (other.width, other.height));
-        self.data
-            .iter()
-            .zip(&other.data)
-            .fold(0.0f32, |m, (a, b)| m.max((a - b).abs()))
+        self.data.iter().zip(&other.data).fold(0.0f32, |m, (a, b)| {
+            let d = (a - b).abs();
+            if d.is_nan() { f32::INFINITY } else { m.max(d) }
+        })
     }
 
     /// Peak signal-to-noise ratio in dB against `reference`, peak 1.0 (infinite when identical).

@@ -53,8 +53,9 @@ impl AngularGrid {
     /// The pixel shift of view `(u, v)` for refocus slope `s`, exactly Eq. 2.4:
     /// `u_shift = U s (u / (U - 1) - 1/2)`, `v_shift = V s (v / (V - 1) - 1/2)` (pixels).
     ///
-    /// This is LFToolbox's `LFFiltShiftSum` `Slope`: the view is shifted by this amount, so the
-    /// refocused image at `x` reads the view at `x - shift`. A single-view axis has no shift.
+    /// This is LFToolbox's `LFFiltShiftSum` `Slope` exactly: the toolbox resamples each view at
+    /// `interpn(view, vv + VOffset, uu + UOffset)`, so the refocused image at `x` reads the view at
+    /// `x + shift`. A single-view axis has no shift.
     pub fn shift(&self, u: usize, v: usize, slope: f64) -> (f64, f64) {
         let axis = |n: usize, i: usize| {
             if n <= 1 {
@@ -67,20 +68,21 @@ impl AngularGrid {
     }
 
     /// The slope that focuses a point whose image moves by `disparity` pixels per angular step
-    /// (`x(u) = x(centre) + disparity * (u - (U - 1) / 2)`): `s = -disparity (U - 1) / U`.
+    /// (`x(u) = x(centre) + disparity * (u - (U - 1) / 2)`): `s = disparity (U - 1) / U`, so that
+    /// the view at `x + shift(u)` shows the point for every `u`.
     ///
     /// Eq. 2.4 shifts by `s U / (U - 1)` per step horizontally and `s V / (V - 1)` vertically, so
     /// for `U != V` one slope cannot align both axes; the horizontal axis sets the slope (it is the
     /// axis of a panorama's dominant parallax).
     pub fn slope_for_disparity(&self, disparity: f64) -> f64 {
         let n = self.u.max(2) as f64;
-        -disparity * (n - 1.0) / n
+        disparity * (n - 1.0) / n
     }
 
     /// Inverse of [`Self::slope_for_disparity`].
     pub fn disparity_for_slope(&self, slope: f64) -> f64 {
         let n = self.u.max(2) as f64;
-        -slope * n / (n - 1.0)
+        slope * n / (n - 1.0)
     }
 }
 
@@ -140,7 +142,8 @@ pub enum Calibration {
     /// Per-step disparity `d(Z) = offset_px + scale_px_m / Z` pixels, `Z` in metres (radial
     /// distance for panoramas, forward depth for planar views). For a pinhole array with focal
     /// length `f` pixels and baseline `b` metres whose view index grows with the camera's `+x`,
-    /// `scale_px_m = -f b`; for a panorama with tangential offsets `b`, `scale_px_m = -b W / (2 pi)`.
+    /// `scale_px_m = -f b` (nearer points move further left in views further right); for a
+    /// panorama with tangential offsets `b`, `scale_px_m = -b W / (2 pi)`.
     InverseDepth {
         /// Disparity times distance, in pixel-metres per angular step.
         scale_px_m: f64,
@@ -509,9 +512,29 @@ pub fn check_dimensions(
             return Err(too_large(what, value as u64, limit as u64));
         }
     }
-    let bytes = (grid.len() * width * height * 3) as u64;
+    check_payload(path, grid, width, height, 1)
+}
+
+/// Rejects a light field whose samples of `sample_bytes` bytes each would exceed [`MAX_BYTES`]
+/// (after [`check_dimensions`] has bounded every factor, so the product cannot overflow).
+pub fn check_payload(
+    path: &std::path::Path,
+    grid: AngularGrid,
+    width: usize,
+    height: usize,
+    sample_bytes: usize,
+) -> Result<()> {
+    let bytes = (grid.len() as u64)
+        .saturating_mul(width as u64)
+        .saturating_mul(height as u64)
+        .saturating_mul(3 * sample_bytes as u64);
     if bytes > MAX_BYTES {
-        return Err(too_large("sample bytes", bytes, MAX_BYTES));
+        return Err(LfError::TooLarge {
+            path: path.to_path_buf(),
+            what: "sample bytes".into(),
+            value: bytes,
+            limit: MAX_BYTES,
+        });
     }
     Ok(())
 }
@@ -539,11 +562,11 @@ mod tests {
         let g = AngularGrid::new(9, 9);
         let d = -0.8;
         let s = g.slope_for_disparity(d);
-        // Shifted view content: the point at x_c + d (u - c) moves by shift(u) to x_c.
+        // The refocused pixel x_c reads view u at x_c + shift(u), where the point is.
         for u in 0..9 {
             let pos = d * (u as f64 - 4.0);
             let (sh, _) = g.shift(u, 0, s);
-            assert!((pos + sh).abs() < 1e-12);
+            assert!((pos - sh).abs() < 1e-12);
         }
         assert!((g.disparity_for_slope(s) - d).abs() < 1e-12);
     }

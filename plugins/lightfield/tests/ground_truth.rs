@@ -80,8 +80,8 @@ fn a_plane_refocused_at_its_depth_is_as_sharp_as_the_centre_view() {
     let scene = plane_scene(1.5);
     let lf = render_light_field(&scene, &cam, &RenderOptions::default()).unwrap();
     let centre = crop_centre(&lf.centre_view(), 8);
-    let focused = crop_centre(&refocus(&lf, slope(&lf, 1.5)), 8);
-    let near = crop_centre(&refocus(&lf, slope(&lf, 0.5)), 8);
+    let focused = crop_centre(&refocus(&lf, slope(&lf, 1.5)).unwrap(), 8);
+    let near = crop_centre(&refocus(&lf, slope(&lf, 0.5)).unwrap(), 8);
     let (p_focus, p_near) = (focused.psnr(&centre), near.psnr(&centre));
     // Bilinear resampling at fractional shifts smooths a little; defocus smooths a lot.
     assert!(p_focus > 30.0, "in focus: {p_focus:.1} dB");
@@ -107,8 +107,8 @@ fn approaches_thin_lens(base: Camera, scene: &Scene, focus: f64, others: &[f64],
     let lf = render_light_field(scene, &cam, &opts).unwrap();
     let mut lens = ThinLens::for_light_field(&cam, focus);
     lens.samples = 14; // the continuous aperture, twice as dense as the light field
-    let truth = crop_centre(&render_thin_lens(scene, &lens, &opts), margin);
-    let at_focus = crop_centre(&refocus(&lf, slope(&lf, focus)), margin).psnr(&truth);
+    let truth = crop_centre(&render_thin_lens(scene, &lens, &opts).image, margin);
+    let at_focus = crop_centre(&refocus(&lf, slope(&lf, focus)).unwrap(), margin).psnr(&truth);
     let pinhole = crop_centre(&lf.centre_view(), margin).psnr(&truth);
     assert!(at_focus > 40.0, "shift-sum vs thin lens: {at_focus:.1} dB");
     assert!(
@@ -116,7 +116,7 @@ fn approaches_thin_lens(base: Camera, scene: &Scene, focus: f64, others: &[f64],
         "{at_focus:.1} dB vs pinhole {pinhole:.1} dB"
     );
     for &z in others {
-        let p = crop_centre(&refocus(&lf, slope(&lf, z)), margin).psnr(&truth);
+        let p = crop_centre(&refocus(&lf, slope(&lf, z)).unwrap(), margin).psnr(&truth);
         assert!(
             at_focus > p + 3.0,
             "focus {focus} m: {at_focus:.1} dB, at {z} m: {p:.1} dB"
@@ -156,7 +156,9 @@ fn rendered_panorama_fast_path_matches_reference() {
     let lf = render_light_field(&Scene::lab(), &cam, &RenderOptions::default()).unwrap();
     for z in [0.9, 2.0, 4.0] {
         let s = slope(&lf, z);
-        let err = refocus(&lf, s).max_abs_diff(&refocus_reference(&lf, s));
+        let err = refocus(&lf, s)
+            .unwrap()
+            .max_abs_diff(&refocus_reference(&lf, s).unwrap());
         assert!(err <= 1.0 / 255.0, "{z} m: {err}");
     }
 }

@@ -80,33 +80,44 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
 
     let range = SlopeRange::of(&slope_map(&lf)?)?;
     let slope = range.slope(0.37);
-    let mut full_img = RgbImage::new(1, 1);
+    let mut full_img = Ok(RgbImage::new(1, 1));
     let full_ms = median_ms(runs, || full_img = refocus::refocus(&lf, slope));
+    let full_img = full_img?;
 
     let erp = Equirect::full(w, h);
     let rects = viewport_rects(&erp, DQuat::IDENTITY, FieldOfView::default());
     let viewport_px: usize = rects.iter().map(|r| r.area()).sum();
     let mut vp = RgbImage::new(w, h);
-    let viewport_ms = median_ms(runs, || refocus::refocus_rects(&lf, slope, &rects, &mut vp));
+    let mut vp_result = Ok(());
+    let viewport_ms = median_ms(runs, || {
+        vp_result = refocus::refocus_rects(&lf, slope, &rects, &mut vp)
+    });
+    vp_result?;
 
     let (reference_ms, max_abs_err) = if args.no_reference {
         (None, None)
     } else {
         eprintln!("running the scalar reference ({} runs)...", runs.min(3));
-        let mut ref_img = RgbImage::new(1, 1);
+        let mut ref_img = Ok(RgbImage::new(1, 1));
         let ms = median_ms(runs.min(3), || {
             ref_img = refocus::refocus_reference(&lf, slope)
         });
-        (Some(ms), Some(full_img.max_abs_diff(&ref_img) as f64))
+        (Some(ms), Some(full_img.max_abs_diff(&ref_img?) as f64))
     };
 
+    if args.cache_size == 0 {
+        anyhow::bail!("--cache-size must be at least 1");
+    }
     let settings = EngineSettings {
         cache_size: args.cache_size,
         ..Default::default()
     };
-    let t = Instant::now();
-    let mut engine = RefocusEngine::new(lf.clone(), settings)?;
-    let cache_build_ms = t.elapsed().as_secs_f64() * 1e3;
+    eprintln!("pre-rendering the cache ({} runs)...", runs.min(3));
+    let mut engine = None;
+    let cache_build_ms = median_ms(runs.min(3), || {
+        engine = Some(RefocusEngine::new(lf.clone(), settings));
+    });
+    let mut engine = engine.expect("at least one run")?;
     let slices: Vec<f64> = engine
         .cache()
         .slices()
@@ -114,12 +125,15 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
         .map(|s| s.normalized_depth)
         .collect();
 
+    // Hits: each slice's own depth. Any failure is kept and reported after the timing.
+    let mut failure: Option<String> = None;
     let mut k = 0usize;
     let hit_ms = median_ms(runs * 20, || {
-        let r = engine
-            .request_depth(slices[k % slices.len()], DQuat::IDENTITY)
-            .expect("request");
-        assert!(matches!(r.outcome, CacheOutcome::Hit { .. }));
+        match engine.request_depth(slices[k % slices.len()], DQuat::IDENTITY) {
+            Ok(r) if matches!(r.outcome, CacheOutcome::Hit { .. }) => {}
+            Ok(r) => failure = Some(format!("expected a cache hit, got {:?}", r.outcome)),
+            Err(e) => failure = Some(e.to_string()),
+        }
         k += 1;
     });
     // Misses: depths half-way between neighbouring slices (outside eps).
@@ -133,13 +147,17 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
         f64::NAN
     } else {
         median_ms(runs, || {
-            let r = engine
-                .request_depth(gaps[k % gaps.len()], DQuat::IDENTITY)
-                .expect("request");
-            assert_eq!(r.outcome, CacheOutcome::Miss);
+            match engine.request_depth(gaps[k % gaps.len()], DQuat::IDENTITY) {
+                Ok(r) if r.outcome == CacheOutcome::Miss => {}
+                Ok(r) => failure = Some(format!("expected a cache miss, got {:?}", r.outcome)),
+                Err(e) => failure = Some(e.to_string()),
+            }
             k += 1;
         })
     };
+    if let Some(f) = failure {
+        anyhow::bail!("benchmark request failed: {f}");
+    }
     // The thesis protocol (3.3.2): 50 random pixels, the head turned towards each.
     let mut seed = 0x5eedu64;
     let mut rnd = || {

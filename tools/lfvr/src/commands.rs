@@ -190,11 +190,12 @@ fn read(path: &Path) -> Result<LightField> {
     io::read_light_field(path).with_context(|| format!("reading light field {}", path.display()))
 }
 
-/// The slope that focuses on the depth under a pixel.
+/// The slope that focuses on the depth under a pixel: the median slope of the valid depths
+/// around it, as the refocus engine reads gaze depth.
 fn slope_at_pixel(lf: &LightField, x: usize, y: usize) -> Result<f64> {
-    let depth = lf
-        .depth()
-        .context("--pixel needs a depth map, and this light field has none")?;
+    if lf.depth().is_none() {
+        bail!("--pixel needs a depth map, and this light field has none");
+    }
     if x >= lf.width() || y >= lf.height() {
         bail!(
             "--pixel {x},{y} is outside the {}x{} image",
@@ -202,18 +203,17 @@ fn slope_at_pixel(lf: &LightField, x: usize, y: usize) -> Result<f64> {
             lf.height()
         );
     }
-    let value = cache::robust_value(
-        &depth.values,
-        depth.width,
-        depth.height,
+    let slopes = cache::slope_map(lf)?;
+    cache::robust_value(
+        &slopes,
+        lf.width(),
+        lf.height(),
         x,
         y,
         2,
         horizontal_edge(lf),
     )
-    .with_context(|| format!("no valid depth around pixel {x},{y}"))?;
-    lf.slope_for_depth_value(value, depth.kind)
-        .context("the light field is uncalibrated: use --slope")
+    .with_context(|| format!("no valid depth around pixel {x},{y}"))
 }
 
 fn refocus_cmd(args: &RefocusArgs) -> Result<()> {
@@ -233,14 +233,14 @@ fn refocus_cmd(args: &RefocusArgs) -> Result<()> {
     };
     let t = Instant::now();
     let img = if args.reference {
-        refocus::refocus_reference(&lf, slope)
+        refocus::refocus_reference(&lf, slope)?
     } else {
-        refocus::refocus(&lf, slope)
+        refocus::refocus(&lf, slope)?
     };
     let ms = t.elapsed().as_secs_f64() * 1e3;
     img.save_png(&args.output)?;
     println!(
-        "refocused {} at slope {slope:.4} in {ms:.1} ms -> {}",
+        "refocused {} at slope {slope} in {ms:.1} ms -> {}",
         args.input.display(),
         args.output.display()
     );
@@ -395,7 +395,7 @@ fn demo(args: &DemoArgs) -> Result<()> {
     depth_preview(&engine).save_png(&out.join("depth.png"))?;
 
     let t = Instant::now();
-    let baseline = refocus::refocus(engine.light_field(), engine.slope_range().slope(0.5));
+    let baseline = refocus::refocus(engine.light_field(), engine.slope_range().slope(0.5))?;
     let baseline_ms = t.elapsed().as_secs_f64() * 1e3;
     drop(baseline);
 

@@ -80,8 +80,10 @@ fn generate_info_refocus_convert() {
     ));
     assert!(out.contains("slope"), "{out}");
     assert_eq!(png_size(&png), (96, 48));
+    // --pixel focuses at the depth under the pixel: the same image as --slope with the slope it
+    // reports, and a different one from another slope.
     let png2 = dir.join("pixel.png");
-    ok(&lfvr(
+    let out = ok(&lfvr(
         &dir,
         &[
             "refocus",
@@ -92,6 +94,14 @@ fn generate_info_refocus_convert() {
             png2.to_str().unwrap(),
         ],
     ));
+    let slope = out
+        .split("at slope ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .to_string();
     let png3 = dir.join("slope.png");
     ok(&lfvr(
         &dir,
@@ -99,11 +109,39 @@ fn generate_info_refocus_convert() {
             "refocus",
             lf_s,
             "--slope",
-            "-0.5",
+            &slope,
             "-o",
             png3.to_str().unwrap(),
         ],
     ));
+    assert_eq!(std::fs::read(&png2).unwrap(), std::fs::read(&png3).unwrap());
+    let png5 = dir.join("other.png");
+    let other = format!("{}", slope.parse::<f64>().unwrap() + 1.0);
+    ok(&lfvr(
+        &dir,
+        &[
+            "refocus",
+            lf_s,
+            "--slope",
+            &other,
+            "-o",
+            png5.to_str().unwrap(),
+        ],
+    ));
+    assert_ne!(std::fs::read(&png2).unwrap(), std::fs::read(&png5).unwrap());
+    // The reference path writes the same 8-bit image as the fast path.
+    let png6 = dir.join("reference.png");
+    let args = [
+        "refocus",
+        lf_s,
+        "--slope",
+        &slope,
+        "--reference",
+        "-o",
+        png6.to_str().unwrap(),
+    ];
+    ok(&lfvr(&dir, &args));
+    assert_eq!(std::fs::read(&png3).unwrap(), std::fs::read(&png6).unwrap());
 
     let packed = dir.join("lab.lfvr");
     ok(&lfvr(
@@ -171,11 +209,48 @@ fn bad_input_is_a_clear_error_and_outputs_are_not_overwritten() {
         "mine"
     );
 
-    let out = lfvr(
-        &dir,
-        &["generate", "lightfield", "--grid", "0x7", "-o", "y"],
-    );
+    // The core refuses absurd sizes before rendering anything.
+    let y = dir.join("y");
+    let args = [
+        "generate",
+        "lightfield",
+        "--grid",
+        "100x100",
+        "-o",
+        y.to_str().unwrap(),
+    ];
+    let out = lfvr(&dir, &args);
     assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("exceeds the limit"));
+    assert!(!y.exists());
+    // Non-finite slopes are refused, and nothing is written.
+    let small = dir.join("small");
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "lightfield",
+            "--grid",
+            "2x2",
+            "--size",
+            "8x4",
+            "-o",
+            small.to_str().unwrap(),
+        ],
+    ));
+    let z = dir.join("z.png");
+    let args = [
+        "refocus",
+        small.to_str().unwrap(),
+        "--slope",
+        "NaN",
+        "-o",
+        z.to_str().unwrap(),
+    ];
+    let out = lfvr(&dir, &args);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("slope"));
+    assert!(!z.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -22,7 +22,6 @@ use super::views;
 use crate::atomic;
 use crate::error::{LfError, Result};
 use crate::lightfield::{AngularGrid, DepthKind, DepthMap, check_dimensions};
-use exr::prelude::FlatSamples;
 use image::ImageDecoder;
 use std::path::Path;
 
@@ -110,30 +109,18 @@ pub fn write_depth(path: &Path, depth: &DepthMap, png_scale: f64) -> Result<()> 
 // EXR
 
 fn read_exr(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
-    let bytes = std::fs::read(path).map_err(|e| LfError::io(path, e))?;
-    let (w, h) = views::exr_size(path, &bytes)?;
+    let file = std::fs::File::open(path).map_err(|e| LfError::io(path, e))?;
+    let exr = views::exr_open(path, file)?;
+    // One layer gives both the size and the samples.
+    let layer = exr.select(
+        views::pick_depth_channel,
+        "depth EXR needs a half or float channel (e.g. `Z`)",
+    )?;
+    let (w, h) = (layer.width, layer.height);
     check_dimensions(path, AngularGrid::new(1, 1), w, h)?;
-    let channels = views::exr_decode(path, &bytes)?;
-    let is_float = |s: &FlatSamples| matches!(s, FlatSamples::F16(_) | FlatSamples::F32(_));
-    let by_name = |base: &str| {
-        channels
-            .iter()
-            .find(|(n, s)| is_float(s) && views::channel_base(n).eq_ignore_ascii_case(base))
-    };
-    let chosen = by_name("Z")
-        .or_else(|| by_name("Y"))
-        .or_else(|| by_name("R"))
-        .or_else(|| channels.iter().find(|(_, s)| is_float(s)));
-    match chosen {
-        Some((_, samples)) => Ok((w, h, samples.values_as_f32().collect())),
-        None => {
-            let names: Vec<&str> = channels.iter().map(|(n, _)| n.as_str()).collect();
-            Err(LfError::decode(
-                path,
-                format!("depth EXR needs a half or float channel (e.g. `Z`), found {names:?}"),
-            ))
-        }
-    }
+    let mut values = super::alloc::<f32>(path, w * h)?;
+    exr.decode(&layer, &mut |i, [v, _, _]| values[i] = v)?;
+    Ok((w, h, values))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -291,12 +278,7 @@ pub(crate) fn write_pfm(path: &Path, w: usize, h: usize, values: &[f32]) -> Resu
 
 fn read_png16(path: &Path, png_scale: f64) -> Result<(usize, usize, Vec<f32>)> {
     let file = std::fs::File::open(path).map_err(|e| LfError::io(path, e))?;
-    let mut limits = image::Limits::default();
-    limits.max_image_width = Some(crate::lightfield::MAX_SIDE as u32);
-    limits.max_image_height = Some(crate::lightfield::MAX_SIDE as u32);
-    limits.max_alloc = Some(1 << 32);
-    let dec = image::codecs::png::PngDecoder::with_limits(std::io::BufReader::new(file), limits)
-        .map_err(|e| LfError::decode(path, format!("invalid PNG: {e}")))?;
+    let dec = views::open_png(path, file)?;
     let (w, h) = dec.dimensions();
     let (w, h) = (w as usize, h as usize);
     check_dimensions(path, AngularGrid::new(1, 1), w, h)?;

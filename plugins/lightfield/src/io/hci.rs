@@ -504,11 +504,12 @@ disp_max = 1.9
                 assert_eq!(img.pixel(x, y)[0], 1.0, "view ({u}, {v})");
             }
         }
-        // And the slope for that value cancels the motion (shift(u) = -d (u - c)).
+        // And the slope for that value follows the motion: the refocused pixel reads view u at
+        // x + shift(u), where the point is (shift(u) = d (u - c)).
         let s = lf.grid().slope_for_disparity(dv);
         for u in 0..3 {
             let (sh, _) = lf.grid().shift(u, 1, s);
-            assert!((dv * (u as f64 - 1.0) + sh).abs() < 1e-12);
+            assert!((dv * (u as f64 - 1.0) - sh).abs() < 1e-12);
         }
         // A depth-map value converted with the calibration gives the same slope as the disparity.
         let z_of = |d: f64| scale / (d - offset);

@@ -1,23 +1,52 @@
 //! Decoding and encoding of single view images (PNG and OpenEXR).
 //!
-//! Opening a view reads only its header, so a caller can check the size before any sample buffer
-//! is allocated; decoding then writes straight into the caller's slice of the light field.
+//! Opening a view reads only its header (PNG: up to the first image data chunk; EXR: the headers,
+//! not the pixel blocks), so a caller can check the size before any sample buffer is allocated;
+//! decoding then writes straight into the caller's slice of the light field.
+//!
+//! Opening also bounds the size a header claims by the file's length, because both formats
+//! compress by a bounded ratio (see [`PNG_MAX_RATIO`] and [`EXR_MAX_RATIO`]): a tiny file that
+//! claims a huge image is rejected before its decoder allocates anything.
 
 use crate::atomic;
 use crate::error::{LfError, Result};
-use crate::lightfield::MAX_SIDE;
+use crate::lightfield::{MAX_BYTES, MAX_SIDE};
+use exr::meta::attribute::{ChannelDescription, SampleType as ExrSampleType};
+use exr::meta::header::Header as ExrHeader;
 use exr::prelude::{
     AnyChannel, AnyChannels, Encoding, FlatSamples, Image, Layer, LayerAttributes, ReadChannels,
-    ReadLayers, SmallVec, WritableImage,
+    ReadLayers, ReadSpecificChannel, SmallVec, Vec2, WritableImage,
 };
 use image::ImageDecoder;
 use image::codecs::png::PngDecoder;
+use std::cell::Cell;
 use std::fs::File;
-use std::io::{BufReader, Cursor, Read, Seek};
+use std::io::{BufReader, Cursor, Seek};
 use std::path::{Path, PathBuf};
 
 const PNG_MAGIC: &[u8; 8] = b"\x89PNG\r\n\x1a\n";
 const EXR_MAGIC: &[u8; 4] = &[0x76, 0x2f, 0x31, 0x01];
+
+/// The most decoded bytes a PNG may claim per byte of file.
+///
+/// PNG pixel data is one zlib (deflate) stream, and deflate cannot do better than 1032:1 (the
+/// longest match, 258 bytes, costs at least 2 bits: one for the length code, one for the
+/// distance code). The file also holds the signature, `IHDR`, `IEND` and the filter byte of every
+/// row, so `width * height * bytes_per_pixel <= 1032 * file_length` holds for every valid PNG.
+pub(crate) const PNG_MAX_RATIO: u64 = 1032;
+
+/// The most uncompressed pixel bytes (all channels of the decoded layer, as stored) an EXR layer
+/// may claim per byte of file.
+///
+/// The codecs the `exr` crate decodes are bounded well below this: `ZIP` / `ZIPS` are deflate
+/// (at most 1032:1, see [`PNG_MAX_RATIO`]); `PXR24` stores 32-bit floats as 24 bits before
+/// deflate (at most 1032 * 4 / 3 = 1376:1); `PIZ`'s Huffman stage spends at least 10 bits on a
+/// run of at most 256 16-bit values (about 410:1); `RLE` spends 2 bytes on a run of at most 128
+/// bytes (64:1); `B44` / `B44A` spend at least 3 bytes on a 4x4 block of 32 bytes (under 11:1);
+/// uncompressed data is 1:1. Every chunk also costs an 8-byte offset-table entry and a chunk
+/// header. 2048 leaves a margin over the largest (1376) while still bounding what a decoder may
+/// allocate to a small multiple of the file.
+pub(crate) const EXR_MAX_RATIO: u64 = 2048;
 
 /// A view image whose header has been read.
 pub(crate) struct OpenView {
@@ -29,22 +58,18 @@ pub(crate) struct OpenView {
 
 enum Source {
     Png(Box<PngDecoder<BufReader<File>>>),
-    Exr(Vec<u8>),
+    Exr(Box<ExrFile>, ExrLayer),
 }
 
-/// Opens a PNG or EXR view (chosen by the file's signature) and reads its header.
+/// Opens a PNG or EXR view (chosen by the file's signature) and reads its header only. The
+/// size the header claims is bounded by the file's length (see the [module docs](self)).
 pub(crate) fn open_view(path: &Path) -> Result<OpenView> {
     let mut file = File::open(path).map_err(|e| LfError::io(path, e))?;
     let mut magic = [0u8; 8];
     let got = super::read_up_to(&mut file, &mut magic).map_err(|e| LfError::io(path, e))?;
     file.rewind().map_err(|e| LfError::io(path, e))?;
     if got == 8 && &magic == PNG_MAGIC {
-        let mut limits = image::Limits::default();
-        limits.max_image_width = Some(MAX_SIDE as u32);
-        limits.max_image_height = Some(MAX_SIDE as u32);
-        limits.max_alloc = Some(1 << 32);
-        let dec = PngDecoder::with_limits(BufReader::new(file), limits)
-            .map_err(|e| LfError::decode(path, format!("invalid PNG: {e}")))?;
+        let dec = open_png(path, file)?;
         let (w, h) = dec.dimensions();
         Ok(OpenView {
             path: path.to_path_buf(),
@@ -53,15 +78,13 @@ pub(crate) fn open_view(path: &Path) -> Result<OpenView> {
             source: Source::Png(Box::new(dec)),
         })
     } else if got >= 4 && &magic[..4] == EXR_MAGIC {
-        let mut bytes = Vec::new();
-        file.read_to_end(&mut bytes)
-            .map_err(|e| LfError::io(path, e))?;
-        let (w, h) = exr_size(path, &bytes)?;
+        let exr = exr_open(path, file)?;
+        let layer = exr.select(pick_view_channels, "an OpenEXR view needs channels R, G and B (or one Y channel)")?;
         Ok(OpenView {
             path: path.to_path_buf(),
-            width: w,
-            height: h,
-            source: Source::Exr(bytes),
+            width: layer.width,
+            height: layer.height,
+            source: Source::Exr(Box::new(exr), layer),
         })
     } else {
         Err(LfError::decode(
@@ -71,11 +94,67 @@ pub(crate) fn open_view(path: &Path) -> Result<OpenView> {
     }
 }
 
-/// The size of the first flat layer of an EXR file, from its header only. Every layer's size is
-/// checked against [`MAX_SIDE`] so that decoding never allocates from an absurd header.
-pub(crate) fn exr_size(path: &Path, bytes: &[u8]) -> Result<(usize, usize)> {
-    let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
+/// Opens a PNG decoder on `file` (its header only), with the side limits of the core, and
+/// rejects a header whose decoded size exceeds [`PNG_MAX_RATIO`] times the file's length.
+pub(crate) fn open_png(path: &Path, file: File) -> Result<PngDecoder<BufReader<File>>> {
+    let len = file.metadata().map_err(|e| LfError::io(path, e))?.len();
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_SIDE as u32);
+    limits.max_image_height = Some(MAX_SIDE as u32);
+    limits.max_alloc = Some(1 << 32);
+    let dec = PngDecoder::with_limits(BufReader::new(file), limits)
+        .map_err(|e| LfError::decode(path, format!("invalid PNG: {e}")))?;
+    let (w, h) = dec.dimensions();
+    // The image crate rejects indexed and sub-byte PNGs, so the colour type is what is stored.
+    let decoded = w as u64 * h as u64 * dec.color_type().bytes_per_pixel() as u64;
+    let limit = PNG_MAX_RATIO.saturating_mul(len);
+    if decoded > limit {
+        return Err(LfError::TooLarge {
+            path: path.to_path_buf(),
+            what: format!(
+                "decoded bytes of the {w}x{h} PNG (a PNG decodes to at most {PNG_MAX_RATIO} \
+                 times its {len}-byte file)"
+            ),
+            value: decoded,
+            limit,
+        });
+    }
+    Ok(dec)
+}
+
+// ---------------------------------------------------------------------------------------------
+// OpenEXR
+
+/// An OpenEXR file whose headers (not its pixels) have been read.
+pub(crate) struct ExrFile {
+    path: PathBuf,
+    reader: BufReader<File>,
+    len: u64,
+    headers: SmallVec<[ExrHeader; 3]>,
+}
+
+/// The one layer of an EXR file that a reader decodes, and the channels it takes from it. Both
+/// the size and the samples come from this layer.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct ExrLayer {
+    /// Index of the layer's header in the file.
+    index: usize,
+    /// Width in pixels (the header's data window).
+    pub(crate) width: usize,
+    /// Height in pixels.
+    pub(crate) height: usize,
+    /// The full names of the channels to read: one (grey / depth) or three (R, G, B).
+    channels: Vec<String>,
+}
+
+/// Opens an EXR file and reads its headers only (not the offset tables or pixel blocks). Every
+/// layer's sides are checked against [`MAX_SIDE`].
+pub(crate) fn exr_open(path: &Path, file: File) -> Result<ExrFile> {
+    let len = file.metadata().map_err(|e| LfError::io(path, e))?.len();
+    let mut reader = BufReader::new(file);
+    let meta = exr::meta::MetaData::read_from_buffered(&mut reader, false)
         .map_err(|e| LfError::decode(path, format!("invalid OpenEXR header: {e}")))?;
+    reader.rewind().map_err(|e| LfError::io(path, e))?;
     for header in &meta.headers {
         for (what, value) in [
             ("width", header.layer_size.0),
@@ -91,49 +170,267 @@ pub(crate) fn exr_size(path: &Path, bytes: &[u8]) -> Result<(usize, usize)> {
             }
         }
     }
-    let header = meta
-        .headers
-        .iter()
-        .find(|h| !h.deep)
-        .ok_or_else(|| LfError::decode(path, "OpenEXR file has no flat (non-deep) layer"))?;
-    Ok((header.layer_size.0, header.layer_size.1))
-}
-
-/// Decodes the first flat layer of an EXR file with all its channels.
-pub(crate) fn exr_decode(path: &Path, bytes: &[u8]) -> Result<Vec<(String, FlatSamples)>> {
-    let image = exr::prelude::read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .from_buffered(Cursor::new(bytes))
-        .map_err(|e| LfError::decode(path, format!("invalid OpenEXR data: {e}")))?;
-    let layer = image.layer_data;
-    let n = layer.size.0 * layer.size.1;
-    let mut out = Vec::with_capacity(layer.channel_data.list.len());
-    for ch in layer.channel_data.list {
-        let name = ch.name.to_string();
-        if ch.sample_data.len() != n {
-            return Err(LfError::decode(
-                path,
-                format!(
-                    "OpenEXR channel `{name}` has {} samples for {}x{} pixels (subsampled \
-                     channels are not supported)",
-                    ch.sample_data.len(),
-                    layer.size.0,
-                    layer.size.1
-                ),
-            ));
-        }
-        out.push((name, ch.sample_data));
-    }
-    Ok(out)
+    Ok(ExrFile {
+        path: path.to_path_buf(),
+        reader,
+        len,
+        headers: meta.headers,
+    })
 }
 
 /// The last component of an EXR channel name (`"left.R"` -> `"R"`).
 pub(crate) fn channel_base(name: &str) -> &str {
     name.rsplit('.').next().unwrap_or(name)
+}
+
+/// The channels of a view: `R`, `G`, `B` (any layer prefix, any sample type), else a `Y` channel
+/// or the only channel as grey.
+fn pick_view_channels(channels: &[ChannelDescription]) -> Option<Vec<String>> {
+    let find = |base: &str| {
+        channels
+            .iter()
+            .find(|c| channel_base(&c.name.to_string()).eq_ignore_ascii_case(base))
+            .map(|c| c.name.to_string())
+    };
+    if let (Some(r), Some(g), Some(b)) = (find("R"), find("G"), find("B")) {
+        return Some(vec![r, g, b]);
+    }
+    match (find("Y"), channels) {
+        (Some(y), _) => Some(vec![y]),
+        (None, [only]) => Some(vec![only.name.to_string()]),
+        _ => None,
+    }
+}
+
+/// The channel of a depth map: the half/float channel named `Z`, else `Y`, else `R` (any layer
+/// prefix), else the first half/float channel.
+pub(crate) fn pick_depth_channel(channels: &[ChannelDescription]) -> Option<Vec<String>> {
+    let is_float = |c: &&ChannelDescription| {
+        matches!(c.sample_type, ExrSampleType::F16 | ExrSampleType::F32)
+    };
+    let by_name = |base: &str| {
+        channels
+            .iter()
+            .filter(is_float)
+            .find(|c| channel_base(&c.name.to_string()).eq_ignore_ascii_case(base))
+    };
+    by_name("Z")
+        .or_else(|| by_name("Y"))
+        .or_else(|| by_name("R"))
+        .or_else(|| channels.iter().find(is_float))
+        .map(|c| vec![c.name.to_string()])
+}
+
+/// Collects decoded pixels into the caller's buffer (through `put`), counting them.
+struct Sink<'a> {
+    put: Option<&'a mut dyn FnMut(usize, [f32; 3])>,
+    width: usize,
+    height: usize,
+    written: usize,
+}
+
+impl Sink<'_> {
+    fn set(&mut self, pos: Vec2<usize>, rgb: [f32; 3]) {
+        if let Some(put) = self.put.as_mut()
+            && pos.x() < self.width
+            && pos.y() < self.height
+        {
+            put(pos.y() * self.width + pos.x(), rgb);
+            self.written += 1;
+        }
+    }
+}
+
+impl ExrFile {
+    /// The first flat (non-deep) layer for which `pick` chooses channels, checked before anything
+    /// is decoded: no subsampled channel, and its uncompressed pixel bytes (every channel of the
+    /// layer, as stored) at most [`MAX_BYTES`] and at most [`EXR_MAX_RATIO`] times the file's
+    /// length. `needs` says what `pick` looks for, for the error when no layer has it.
+    pub(crate) fn select(
+        &self,
+        pick: impl Fn(&[ChannelDescription]) -> Option<Vec<String>>,
+        needs: &str,
+    ) -> Result<ExrLayer> {
+        let path = &self.path;
+        let mut flat = self.headers.iter().enumerate().filter(|(_, h)| !h.deep).peekable();
+        if flat.peek().is_none() {
+            return Err(LfError::decode(path, "OpenEXR file has no flat (non-deep) layer"));
+        }
+        let Some((index, header, channels)) =
+            flat.find_map(|(i, h)| pick(&h.channels.list).map(|c| (i, h, c)))
+        else {
+            let names: Vec<String> = self
+                .headers
+                .iter()
+                .flat_map(|h| h.channels.list.iter().map(|c| c.name.to_string()))
+                .collect();
+            return Err(LfError::decode(path, format!("{needs}, found {names:?}")));
+        };
+        // The exr reader decodes the first layer that has every chosen channel: it must be this
+        // one, or the samples would come from another layer than the size.
+        let has_all = |h: &ExrHeader| {
+            channels
+                .iter()
+                .all(|n| h.channels.list.iter().any(|c| c.name.to_string() == *n))
+        };
+        if let Some((other, _)) = self
+            .headers
+            .iter()
+            .enumerate()
+            .take(index)
+            .find(|(_, h)| !h.deep && has_all(h))
+        {
+            return Err(LfError::decode(
+                path,
+                format!(
+                    "OpenEXR layers {other} and {index} both have channels {channels:?}, but only \
+                     layer {index} has the channels needed ({needs}); the layer to read is \
+                     ambiguous"
+                ),
+            ));
+        }
+        if let Some(c) = header.channels.list.iter().find(|c| c.sampling != Vec2(1, 1)) {
+            return Err(LfError::decode(
+                path,
+                format!(
+                    "OpenEXR channel `{}` is subsampled ({}x{}); subsampled channels are not \
+                     supported",
+                    c.name,
+                    c.sampling.x(),
+                    c.sampling.y()
+                ),
+            ));
+        }
+        let (w, h) = (header.layer_size.0, header.layer_size.1);
+        let stored = (w as u64)
+            .saturating_mul(h as u64)
+            .saturating_mul(header.channels.bytes_per_pixel as u64);
+        let ratio_limit = EXR_MAX_RATIO.saturating_mul(self.len);
+        for (limit, why) in [
+            (MAX_BYTES, "the core's limit".to_string()),
+            (
+                ratio_limit,
+                format!(
+                    "an OpenEXR layer holds at most {EXR_MAX_RATIO} times its {}-byte file",
+                    self.len
+                ),
+            ),
+        ] {
+            if stored > limit {
+                return Err(LfError::TooLarge {
+                    path: path.clone(),
+                    what: format!(
+                        "uncompressed bytes of the {w}x{h} OpenEXR layer with {} channels ({why})",
+                        header.channels.list.len()
+                    ),
+                    value: stored,
+                    limit,
+                });
+            }
+        }
+        Ok(ExrLayer {
+            index,
+            width: w,
+            height: h,
+            channels,
+        })
+    }
+
+    /// Decodes `layer` (from [`Self::select`]) and calls `put(pixel, [r, g, b])` for every pixel,
+    /// `pixel = y * width + x` (a single channel is passed as `[v, v, v]`). Only the chosen
+    /// channels are converted; the only buffer allocated is one line of pixels at a time.
+    pub(crate) fn decode(
+        mut self,
+        layer: &ExrLayer,
+        put: &mut dyn FnMut(usize, [f32; 3]),
+    ) -> Result<()> {
+        let path = self.path.clone();
+        let slot = Cell::new(Some(put));
+        let (w, h) = (layer.width, layer.height);
+        let create = |size: Vec2<usize>| Sink {
+            put: slot.take(),
+            width: size.x(),
+            height: size.y(),
+            written: 0,
+        };
+        let invalid = |e: exr::error::Error| LfError::decode(&path, format!("invalid OpenEXR data: {e}"));
+        let (size, sink) = match layer.channels.as_slice() {
+            [one] => {
+                let image = exr::prelude::read()
+                    .no_deep_data()
+                    .largest_resolution_level()
+                    .specific_channels()
+                    .required(one.as_str())
+                    .collect_pixels(
+                        |size, _| create(size),
+                        |sink: &mut Sink, pos, (v,): (f32,)| sink.set(pos, [v, v, v]),
+                    )
+                    .first_valid_layer()
+                    .all_attributes()
+                    .from_buffered(&mut self.reader)
+                    .map_err(invalid)?;
+                (image.layer_data.size, image.layer_data.channel_data.pixels)
+            }
+            [r, g, b] => {
+                let image = exr::prelude::read()
+                    .no_deep_data()
+                    .largest_resolution_level()
+                    .specific_channels()
+                    .required(r.as_str())
+                    .required(g.as_str())
+                    .required(b.as_str())
+                    .collect_pixels(
+                        |size, _| create(size),
+                        |sink: &mut Sink, pos, (r, g, b): (f32, f32, f32)| sink.set(pos, [r, g, b]),
+                    )
+                    .first_valid_layer()
+                    .all_attributes()
+                    .from_buffered(&mut self.reader)
+                    .map_err(invalid)?;
+                (image.layer_data.size, image.layer_data.channel_data.pixels)
+            }
+            other => {
+                return Err(LfError::Invalid(format!(
+                    "{}: internal: {} OpenEXR channels requested",
+                    path.display(),
+                    other.len()
+                )));
+            }
+        };
+        check_exr_layer(&path, layer, (size.x(), size.y()), sink.put.is_some(), sink.written, w * h)
+    }
+}
+
+/// Checks that the layer the exr reader decoded is the selected one, whole: the same size (else
+/// a [`LfError::SizeMismatch`] naming the file) and every pixel written once.
+fn check_exr_layer(
+    path: &Path,
+    layer: &ExrLayer,
+    decoded: (usize, usize),
+    had_sink: bool,
+    written: usize,
+    expected: usize,
+) -> Result<()> {
+    if decoded != (layer.width, layer.height) || !had_sink {
+        return Err(LfError::SizeMismatch {
+            path: path.to_path_buf(),
+            expected_w: layer.width,
+            expected_h: layer.height,
+            found_w: decoded.0,
+            found_h: decoded.1,
+        });
+    }
+    if written != expected {
+        return Err(LfError::decode(
+            path,
+            format!(
+                "OpenEXR layer {} holds {written} of its {expected} pixels (missing or repeated \
+                 blocks)",
+                layer.index
+            ),
+        ));
+    }
+    Ok(())
 }
 
 impl OpenView {
@@ -151,7 +448,7 @@ impl OpenView {
             Source::Png(dec) => {
                 dec.color_type().bytes_per_pixel() == dec.color_type().channel_count()
             }
-            Source::Exr(_) => false,
+            Source::Exr(..) => false,
         }
     }
 
@@ -193,7 +490,7 @@ impl OpenView {
                     out[i * 3 + 2] = q(b);
                 })
             }
-            Source::Exr(bytes) => exr_to_rgb(&path, &bytes, out.len() / 3, |i, rgb| {
+            Source::Exr(exr, layer) => exr.decode(&layer, &mut |i, rgb| {
                 for c in 0..3 {
                     out[i * 3 + c] = (rgb[c].clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
                 }
@@ -216,7 +513,7 @@ impl OpenView {
                     }
                 })
             }
-            Source::Exr(bytes) => exr_to_rgb(&path, &bytes, out.len() / 3, |i, rgb| {
+            Source::Exr(exr, layer) => exr.decode(&layer, &mut |i, rgb| {
                 out[i * 3..i * 3 + 3].copy_from_slice(&rgb);
             }),
         }
@@ -284,60 +581,6 @@ fn png_to_rgb(
             [sample(px, 0), sample(px, 1), sample(px, 2)]
         };
         put(i, rgb, wide);
-    }
-    Ok(())
-}
-
-/// Calls `put(pixel, [r, g, b])` for every pixel of an EXR view: channels `R`, `G`, `B` (any
-/// layer prefix), else a `Y` channel or the only channel as grey.
-fn exr_to_rgb(
-    path: &Path,
-    bytes: &[u8],
-    pixels: usize,
-    mut put: impl FnMut(usize, [f32; 3]),
-) -> Result<()> {
-    let channels = exr_decode(path, bytes)?;
-    let find = |base: &str| {
-        channels
-            .iter()
-            .find(|(n, _)| channel_base(n).eq_ignore_ascii_case(base))
-            .map(|(_, s)| s)
-    };
-    let planes: [&FlatSamples; 3] = match (find("R"), find("G"), find("B")) {
-        (Some(r), Some(g), Some(b)) => [r, g, b],
-        _ => {
-            let grey = find("Y").or(if channels.len() == 1 {
-                channels.first().map(|(_, s)| s)
-            } else {
-                None
-            });
-            match grey {
-                Some(y) => [y, y, y],
-                None => {
-                    let names: Vec<&str> = channels.iter().map(|(n, _)| n.as_str()).collect();
-                    return Err(LfError::decode(
-                        path,
-                        format!(
-                            "OpenEXR view needs channels R, G and B (or one Y channel), found {names:?}"
-                        ),
-                    ));
-                }
-            }
-        }
-    };
-    if planes.iter().any(|p| p.len() != pixels) {
-        return Err(LfError::decode(
-            path,
-            format!("OpenEXR layer does not hold {pixels} pixels"),
-        ));
-    }
-    let mut its = planes.map(|p| p.values_as_f32());
-    for i in 0..pixels {
-        let mut rgb = [0.0f32; 3];
-        for (c, it) in its.iter_mut().enumerate() {
-            rgb[c] = it.next().unwrap_or(f32::NAN);
-        }
-        put(i, rgb);
     }
     Ok(())
 }

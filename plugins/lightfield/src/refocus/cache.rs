@@ -209,7 +209,7 @@ impl FocalCache {
         size: usize,
         tolerance: f64,
         progress: &mut dyn FnMut(usize, usize),
-    ) -> Self {
+    ) -> Result<Self> {
         let centres = kmeans_1d(normalized, size);
         let mut slices = Vec::with_capacity(centres.len());
         for (i, &n) in centres.iter().enumerate() {
@@ -217,11 +217,11 @@ impl FocalCache {
             slices.push(CachedSlice {
                 normalized_depth: n,
                 slope,
-                image: refocus(lf, slope),
+                image: refocus(lf, slope)?,
             });
             progress(i + 1, centres.len());
         }
-        Self { slices, tolerance }
+        Ok(Self { slices, tolerance })
     }
 
     /// The slices, sorted by normalised depth.

@@ -103,7 +103,7 @@ pub enum CacheOutcome {
 pub struct RefocusTimings {
     /// Gaze mapping, depth look-up and cache test.
     pub lookup: Duration,
-    /// Copying the nearest slice under the viewport (a miss whose background changed).
+    /// Restoring the background around the viewport (the nearest slice; a miss).
     pub background: Duration,
     /// Shift-sum rendering.
     pub render: Duration,
@@ -122,8 +122,12 @@ pub struct Refocused<'a> {
     pub pixel: (usize, usize),
     /// Normalised depth requested (robust depth at the gaze pixel).
     pub normalized_depth: f64,
+    /// Normalised depth shown: the slice's on a hit, the requested one otherwise.
+    pub shown_normalized_depth: f64,
     /// Slope shown: the slice's on a hit, the requested one otherwise.
     pub slope: f64,
+    /// Distance in focus in metres, when the calibration knows it.
+    pub distance_m: Option<f64>,
     /// `|requested - shown|` normalised depth (0 on a miss).
     pub depth_deviation: f64,
     /// The viewport rectangles rendered (empty on a hit).
@@ -150,8 +154,24 @@ pub struct RefocusEngine {
     range: SlopeRange,
     cache: FocalCache,
     display: RgbImage,
-    /// The slice whose pixels surround the viewport in `display`.
-    display_base: Option<usize>,
+    /// What `display` shows outside `last_rects`.
+    background: Background,
+    /// The rectangles of the last rendered viewport, restored from the background on the next
+    /// miss so that no stale viewport survives.
+    last_rects: Vec<PixelRect>,
+    /// The all-in-focus centre view, the background when no slice is cached.
+    centre: Option<RgbImage>,
+}
+
+/// The content of the display buffer outside the last viewport.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Background {
+    /// Nothing valid yet (or a baseline full refocus).
+    None,
+    /// A cached slice.
+    Slice(usize),
+    /// The centre view.
+    CentreView,
 }
 
 impl RefocusEngine {
@@ -169,19 +189,19 @@ impl RefocusEngine {
     ) -> Result<Self> {
         let slopes = slope_map(&lf)?;
         let range = SlopeRange::of(&slopes)?;
-        let cache = if settings.mode == RefocusMode::Proposed {
-            let normalized = normalized_depths(&slopes, range);
-            FocalCache::build(
-                &lf,
-                range,
-                &normalized,
-                settings.cache_size,
-                settings.tolerance,
-                progress,
-            )
+        if !(settings.tolerance.is_finite() && settings.tolerance >= 0.0) {
+            return Err(LfError::Invalid(format!(
+                "cache tolerance eps must be a non-negative number, got {}",
+                settings.tolerance
+            )));
+        }
+        let size = if settings.mode == RefocusMode::Proposed {
+            settings.cache_size
         } else {
-            FocalCache::build(&lf, range, &[], 0, settings.tolerance, progress)
+            0
         };
+        let normalized = normalized_depths(&slopes, range);
+        let cache = FocalCache::build(&lf, range, &normalized, size, settings.tolerance, progress)?;
         let display = RgbImage::new(lf.width(), lf.height());
         Ok(Self {
             lf,
@@ -190,7 +210,9 @@ impl RefocusEngine {
             range,
             cache,
             display,
-            display_base: None,
+            background: Background::None,
+            last_rects: Vec::new(),
+            centre: None,
         })
     }
 
@@ -315,8 +337,14 @@ impl RefocusEngine {
         head: DQuat,
         start: Instant,
     ) -> Result<Refocused<'_>> {
+        if !n.is_finite() {
+            return Err(LfError::Invalid(format!(
+                "normalised depth must be finite, got {n}"
+            )));
+        }
         let mut timings = RefocusTimings::default();
         let slope = self.range.slope(n);
+        let grid = self.lf.grid();
         if self.settings.mode == RefocusMode::Proposed
             && let Some(i) = self.cache.lookup(n)
         {
@@ -328,49 +356,38 @@ impl RefocusEngine {
                 outcome: CacheOutcome::Hit { slice: i },
                 pixel,
                 normalized_depth: n,
+                shown_normalized_depth: s.normalized_depth,
                 slope: s.slope,
+                distance_m: self.lf.calibration().depth_for_slope(grid, s.slope),
                 depth_deviation: (s.normalized_depth - n).abs(),
                 viewport: Vec::new(),
                 timings,
             });
         }
         timings.lookup = start.elapsed();
-        let (outcome, viewport) = match self.settings.mode {
-            RefocusMode::Baseline => {
-                let t = Instant::now();
-                self.display = refocus(&self.lf, slope);
-                self.display_base = None;
-                timings.render = t.elapsed();
-                (
-                    CacheOutcome::Uncached,
-                    vec![PixelRect::full(self.lf.width(), self.lf.height())],
-                )
-            }
-            mode => {
-                let rects = self.viewport(head);
-                // Around the viewport, show the nearest pre-rendered slice.
-                let t = Instant::now();
-                let base = self.cache.nearest(n).map(|(i, _)| i);
-                if base.is_some() && base != self.display_base {
-                    let src = &self.cache.slices()[base.unwrap_or(0)].image.data;
-                    self.display
-                        .data
-                        .par_chunks_mut(1 << 16)
-                        .zip(src.par_chunks(1 << 16))
-                        .for_each(|(d, s)| d.copy_from_slice(s));
-                    self.display_base = base;
-                }
-                timings.background = t.elapsed();
-                let t = Instant::now();
-                refocus_rects(&self.lf, slope, &rects, &mut self.display);
-                timings.render = t.elapsed();
-                let outcome = if mode == RefocusMode::Proposed {
-                    CacheOutcome::Miss
-                } else {
-                    CacheOutcome::Uncached
-                };
-                (outcome, rects)
-            }
+        let (outcome, viewport) = if self.settings.mode == RefocusMode::Baseline {
+            let t = Instant::now();
+            self.display = refocus(&self.lf, slope)?;
+            timings.render = t.elapsed();
+            self.background = Background::None;
+            let full = vec![PixelRect::full(self.lf.width(), self.lf.height())];
+            self.last_rects = full.clone();
+            (CacheOutcome::Uncached, full)
+        } else {
+            let rects = self.viewport(head);
+            let t = Instant::now();
+            self.paste_background(n);
+            timings.background = t.elapsed();
+            let t = Instant::now();
+            refocus_rects(&self.lf, slope, &rects, &mut self.display)?;
+            timings.render = t.elapsed();
+            self.last_rects = rects.clone();
+            let outcome = if self.settings.mode == RefocusMode::Proposed {
+                CacheOutcome::Miss
+            } else {
+                CacheOutcome::Uncached
+            };
+            (outcome, rects)
         };
         timings.total = start.elapsed();
         Ok(Refocused {
@@ -378,10 +395,42 @@ impl RefocusEngine {
             outcome,
             pixel,
             normalized_depth: n,
+            shown_normalized_depth: n,
             slope,
+            distance_m: self.lf.calibration().depth_for_slope(grid, slope),
             depth_deviation: 0.0,
             viewport,
             timings,
         })
+    }
+
+    /// Makes `display` show the background for a miss at normalised depth `n` everywhere: the
+    /// nearest cached slice (or the centre view without a cache). A new background is copied
+    /// whole; an unchanged one only restores the pixels of the previous viewport.
+    fn paste_background(&mut self, n: f64) {
+        let want = match self.cache.nearest(n) {
+            Some((i, _)) => Background::Slice(i),
+            None => Background::CentreView,
+        };
+        let src = match want {
+            Background::Slice(i) => &self.cache.slices()[i].image,
+            _ => self.centre.get_or_insert_with(|| self.lf.centre_view()),
+        };
+        let row = self.lf.width() * 3;
+        if want != self.background {
+            self.display
+                .data
+                .par_chunks_mut(1 << 16)
+                .zip(src.data.par_chunks(1 << 16))
+                .for_each(|(d, s)| d.copy_from_slice(s));
+            self.background = want;
+        } else {
+            for r in &self.last_rects {
+                for y in r.y0..r.y1 {
+                    let span = y * row + r.x0 * 3..y * row + r.x1 * 3;
+                    self.display.data[span.clone()].copy_from_slice(&src.data[span]);
+                }
+            }
+        }
     }
 }

@@ -3,21 +3,25 @@
 //!
 //! The shift of one view is constant over the image, so for view `(u, v)` every output pixel
 //! reads the same 2 x 2 bilinear kernel at the same integer offset `(ox, oy)`. The image is cut
-//! into bands of rows processed in parallel; within a band the views are summed one after the
-//! other, each as four multiply-adds per sample over contiguous row slices (auto-vectorised, with
-//! AVX2 + FMA when the CPU has them). A band's accumulator stays in cache while every view
-//! streams through it once, so the whole light field is read about once per refocus.
-//! Only the pixels at the seam or the border (where the kernel leaves the image) take a slower
-//! per-pixel path.
+//! into bands of rows processed in parallel, and bands into tiles of columns; within a tile the
+//! views are summed one after the other: the view's source block is converted to `f32` once
+//! (wrapping or clamping at the edges), then accumulated with four multiply-adds per sample over
+//! contiguous slices (auto-vectorised, with AVX2 + FMA when the CPU has them). A tile's
+//! accumulator stays in cache while every view streams through it, so the light field is read
+//! about once per refocus.
 
-use super::reference::{Edge, horizontal_edge};
+use super::reference::{Edge, check_output, check_slope, clip, horizontal_edge};
+use crate::error::Result;
 use crate::gaze::PixelRect;
 use crate::image::RgbImage;
 use crate::lightfield::{LightField, ViewData};
 use rayon::prelude::*;
 
-/// Rows per parallel task: the accumulator of a 3840-pixel band is 8 x 45 KiB, inside L2.
+/// Rows per parallel task.
 const BAND_ROWS: usize = 8;
+/// Columns per tile: a tile's accumulator (8 x 512 RGB `f32`, 48 KiB) and its converted source
+/// rows (9 x 513, 54 KiB) stay in L2 while all views stream through.
+const TILE_PX: usize = 512;
 
 /// A sample type of the views.
 trait Sample: Copy + Send + Sync {
@@ -58,9 +62,9 @@ fn kernels(lf: &LightField, slope: f64, scale: f32) -> Vec<Kernel> {
     for v in 0..grid.v {
         for u in 0..grid.u {
             let (su, sv) = grid.shift(u, v, slope);
-            // Output pixel x reads the view at x - su = (x + ox) + fx.
-            let (ox, oy) = ((-su).floor(), (-sv).floor());
-            let (fx, fy) = (-su - ox, -sv - oy);
+            // Output pixel x reads the view at x + su = (x + ox) + fx.
+            let (ox, oy) = (su.floor(), sv.floor());
+            let (fx, fy) = (su - ox, sv - oy);
             out.push(Kernel {
                 layer: grid.index(u, v),
                 ox: ox as i64,
@@ -104,6 +108,11 @@ fn kernel_row<T: Sample, const FMA: bool>(
 
 /// Accumulates every view into rows `y_start..` of `band` (full-width rows of the output),
 /// for the columns of each rect that intersects the band.
+///
+/// The band is processed in tiles of [`TILE_PX`] columns. For each view, the tile's source
+/// samples (one extra row and column for the 2 x 2 kernel, edges wrapped or clamped) are first
+/// converted to `f32` into `scratch`, once; the kernel then runs branch-free on contiguous
+/// slices. Converting once instead of at each of the four taps halves the arithmetic.
 #[inline(always)]
 fn band<T: Sample, const FMA: bool>(
     views: &[T],
@@ -114,6 +123,7 @@ fn band<T: Sample, const FMA: bool>(
     rects: &[PixelRect],
     y_start: usize,
     band: &mut [f32],
+    scratch: &mut Vec<f32>,
 ) {
     let row_len = width * 3;
     let per_view = row_len * height;
@@ -127,40 +137,51 @@ fn band<T: Sample, const FMA: bool>(
         for y in ya..yb {
             band[(y - y_start) * row_len + r.x0 * 3..(y - y_start) * row_len + r.x1 * 3].fill(0.0);
         }
-        for k in kernels {
-            let view = &views[k.layer * per_view..(k.layer + 1) * per_view];
-            // Columns whose two taps x + ox and x + ox + 1 are both inside the row.
-            let xs = (r.x0 as i64).max(-k.ox).min(r.x1 as i64) as usize;
-            let xe = (r.x1 as i64).min(width as i64 - 1 - k.ox).max(xs as i64) as usize;
-            for y in ya..yb {
-                let ra = Edge::Clamp.index(y as i64 + k.oy, height);
-                let rb = Edge::Clamp.index(y as i64 + k.oy + 1, height);
-                let row_a = &view[ra * row_len..(ra + 1) * row_len];
-                let row_b = &view[rb * row_len..(rb + 1) * row_len];
-                let acc_row = &mut band[(y - y_start) * row_len..(y - y_start + 1) * row_len];
-                if xs < xe {
-                    let s0 = ((xs as i64 + k.ox) * 3) as usize;
-                    let len = (xe - xs) * 3;
-                    kernel_row::<T, FMA>(
-                        &mut acc_row[xs * 3..xe * 3],
-                        &row_a[s0..s0 + len],
-                        &row_a[s0 + 3..s0 + 3 + len],
-                        &row_b[s0..s0 + len],
-                        &row_b[s0 + 3..s0 + 3 + len],
+        let mut tx0 = r.x0;
+        while tx0 < r.x1 {
+            let tw = TILE_PX.min(r.x1 - tx0);
+            let stride = (tw + 1) * 3;
+            let nrows = yb - ya + 1;
+            scratch.resize(stride * nrows, 0.0);
+            for k in kernels {
+                let view = &views[k.layer * per_view..(k.layer + 1) * per_view];
+                // Source columns tx0 + ox ..= tx0 + ox + tw, rows ya + oy ..= yb + oy.
+                let cs = tx0 as i64 + k.ox;
+                let contiguous = cs >= 0 && cs + tw as i64 + 1 <= width as i64;
+                for (i, dst) in scratch.chunks_exact_mut(stride).enumerate() {
+                    let sy = Edge::Clamp.index((ya + i) as i64 + k.oy, height);
+                    let row = &view[sy * row_len..(sy + 1) * row_len];
+                    if contiguous {
+                        let src = &row[cs as usize * 3..cs as usize * 3 + stride];
+                        for (d, s) in dst.iter_mut().zip(src) {
+                            *d = s.get();
+                        }
+                    } else {
+                        for (j, d) in dst.chunks_exact_mut(3).enumerate() {
+                            let sx = edge_x.index(cs + j as i64, width) * 3;
+                            d[0] = row[sx].get();
+                            d[1] = row[sx + 1].get();
+                            d[2] = row[sx + 2].get();
+                        }
+                    }
+                }
+                for y in ya..yb {
+                    let i = y - ya;
+                    let a = &scratch[i * stride..(i + 1) * stride];
+                    let b = &scratch[(i + 1) * stride..(i + 2) * stride];
+                    let o = (y - y_start) * row_len + tx0 * 3;
+                    let n = tw * 3;
+                    kernel_row::<f32, FMA>(
+                        &mut band[o..o + n],
+                        &a[..n],
+                        &a[3..3 + n],
+                        &b[..n],
+                        &b[3..3 + n],
                         k.w,
                     );
                 }
-                for x in (r.x0..xs).chain(xe.max(r.x0)..r.x1) {
-                    let xa = edge_x.index(x as i64 + k.ox, width) * 3;
-                    let xb = edge_x.index(x as i64 + k.ox + 1, width) * 3;
-                    for c in 0..3 {
-                        let mut s = acc_row[x * 3 + c];
-                        s += k.w[0] * row_a[xa + c].get() + k.w[1] * row_a[xb + c].get();
-                        s += k.w[2] * row_b[xa + c].get() + k.w[3] * row_b[xb + c].get();
-                        acc_row[x * 3 + c] = s;
-                    }
-                }
             }
+            tx0 += tw;
         }
     }
 }
@@ -176,8 +197,11 @@ fn band_avx2<T: Sample>(
     rects: &[PixelRect],
     y_start: usize,
     out: &mut [f32],
+    scratch: &mut Vec<f32>,
 ) {
-    band::<T, true>(views, width, height, edge_x, kernels, rects, y_start, out)
+    band::<T, true>(
+        views, width, height, edge_x, kernels, rects, y_start, out, scratch,
+    )
 }
 
 fn run<T: Sample>(
@@ -202,51 +226,50 @@ fn run<T: Sample>(
     out.data[y_min * row_len..y_max * row_len]
         .par_chunks_mut(BAND_ROWS * row_len)
         .enumerate()
-        .for_each(|(i, chunk)| {
+        .for_each_init(Vec::new, |scratch, (i, chunk)| {
             let y_start = y_min + i * BAND_ROWS;
             #[cfg(target_arch = "x86_64")]
             if simd {
                 // SAFETY: the CPU supports AVX2 and FMA (checked above).
-                unsafe { band_avx2::<T>(views, w, h, edge_x, &ks, rects, y_start, chunk) };
+                unsafe { band_avx2::<T>(views, w, h, edge_x, &ks, rects, y_start, chunk, scratch) };
                 return;
             }
-            band::<T, false>(views, w, h, edge_x, &ks, rects, y_start, chunk);
+            band::<T, false>(views, w, h, edge_x, &ks, rects, y_start, chunk, scratch);
         });
 }
 
 /// Refocuses the whole image at `slope` (Eq. 2.4 units); equal to
 /// [`refocus_reference`](super::refocus_reference) within float rounding (about `1e-6`).
-pub fn refocus(lf: &LightField, slope: f64) -> RgbImage {
+pub fn refocus(lf: &LightField, slope: f64) -> Result<RgbImage> {
     let mut out = RgbImage::new(lf.width(), lf.height());
     refocus_rects(
         lf,
         slope,
         &[PixelRect::full(lf.width(), lf.height())],
         &mut out,
-    );
-    out
+    )?;
+    Ok(out)
 }
 
 /// Refocuses only the pixels inside `rects` into `out` (a `W x H` image; other pixels keep their
-/// values): viewport-specific rendering (thesis 3.2.2). Rects must not overlap.
-pub fn refocus_rects(lf: &LightField, slope: f64, rects: &[PixelRect], out: &mut RgbImage) {
-    assert_eq!(
-        (out.width, out.height),
-        (lf.width(), lf.height()),
-        "output size"
-    );
+/// values): viewport-specific rendering (thesis 3.2.2). Overlapping rects are rendered once per
+/// rect (same result).
+pub fn refocus_rects(
+    lf: &LightField,
+    slope: f64,
+    rects: &[PixelRect],
+    out: &mut RgbImage,
+) -> Result<()> {
+    check_slope(slope)?;
+    check_output(lf, out)?;
     let clipped: Vec<PixelRect> = rects
         .iter()
-        .map(|r| PixelRect {
-            x0: r.x0.min(lf.width()),
-            y0: r.y0.min(lf.height()),
-            x1: r.x1.min(lf.width()),
-            y1: r.y1.min(lf.height()),
-        })
+        .map(|r| clip(*r, lf.width(), lf.height()))
         .filter(|r| r.x0 < r.x1 && r.y0 < r.y1)
         .collect();
     match lf.views() {
         ViewData::U8(s) => run(lf, s.as_slice(), slope, &clipped, out),
         ViewData::F32(s) => run(lf, s.as_slice(), slope, &clipped, out),
     }
+    Ok(())
 }

@@ -6,8 +6,9 @@
 //! - [`cache`]: the focal cache of pre-rendered slices at k-means depths (thesis 3.2.1).
 //! - [`RefocusEngine`]: gaze in, refocused panorama out, with hit/miss and timings.
 //!
-//! Slopes are in Eq. 2.4 / LFToolbox `Slope` units: view `(u, v)` is shifted by
-//! `U s (u / (U - 1) - 1/2)` pixels horizontally and `V s (v / (V - 1) - 1/2)` vertically.
+//! Slopes are in Eq. 2.4 / LFToolbox `Slope` units: the refocused pixel `(x, y)` averages view
+//! `(u, v)` at `(x + U s (u / (U - 1) - 1/2), y + V s (v / (V - 1) - 1/2))`, exactly as
+//! LFToolbox's `LFFiltShiftSum` resamples with `interpn(.., vv + VOffset, uu + UOffset)`.
 
 pub mod cache;
 mod engine;
@@ -16,7 +17,9 @@ mod reference;
 
 pub use engine::*;
 pub use fast::{refocus, refocus_rects};
-pub use reference::{Edge, horizontal_edge, refocus_reference, refocus_reference_rect};
+pub use reference::{
+    Edge, MAX_SLOPE, check_slope, horizontal_edge, refocus_reference, refocus_reference_rect,
+};
 
 #[cfg(test)]
 mod tests;

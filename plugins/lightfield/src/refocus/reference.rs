@@ -1,10 +1,11 @@
 //! The scalar shift-sum reference (thesis Eq. 2.4): the correctness oracle of every fast path.
 //!
-//! `refocused(x, y) = 1/(U V) * sum_{u,v} view_{u,v}(x - u_shift, y - v_shift)` with the shifts of
+//! `refocused(x, y) = 1/(U V) * sum_{u,v} view_{u,v}(x + u_shift, y + v_shift)` with the shifts of
 //! [`AngularGrid::shift`](crate::AngularGrid::shift) and bilinear interpolation. A full
 //! 360-degree panorama wraps horizontally; everything else clamps at the edges (vertically a
 //! panorama clamps at the poles), like LFToolbox's `LFFiltShiftSum`.
 
+use crate::error::{LfError, Result};
 use crate::gaze::PixelRect;
 use crate::image::RgbImage;
 use crate::lightfield::{LightField, ViewData};
@@ -38,20 +39,42 @@ pub fn horizontal_edge(lf: &LightField) -> Edge {
     }
 }
 
+/// Largest accepted `|slope|`: a shift of this many pixels per view is far beyond any image.
+pub const MAX_SLOPE: f64 = 1.0e4;
+
+/// Rejects non-finite or absurd slopes before they reach integer pixel offsets.
+pub fn check_slope(slope: f64) -> Result<()> {
+    if slope.is_finite() && slope.abs() <= MAX_SLOPE {
+        Ok(())
+    } else {
+        Err(LfError::Invalid(format!(
+            "refocus slope must be a finite number within +-{MAX_SLOPE}, got {slope}"
+        )))
+    }
+}
+
 /// Refocuses the whole image at `slope`, one pixel and one view at a time, in `f64`.
-pub fn refocus_reference(lf: &LightField, slope: f64) -> RgbImage {
+pub fn refocus_reference(lf: &LightField, slope: f64) -> Result<RgbImage> {
     let mut out = RgbImage::new(lf.width(), lf.height());
     refocus_reference_rect(
         lf,
         slope,
         PixelRect::full(lf.width(), lf.height()),
         &mut out,
-    );
-    out
+    )?;
+    Ok(out)
 }
 
 /// Refocuses the pixels of `rect` into `out` (a `W x H` image), leaving the rest untouched.
-pub fn refocus_reference_rect(lf: &LightField, slope: f64, rect: PixelRect, out: &mut RgbImage) {
+pub fn refocus_reference_rect(
+    lf: &LightField,
+    slope: f64,
+    rect: PixelRect,
+    out: &mut RgbImage,
+) -> Result<()> {
+    check_slope(slope)?;
+    check_output(lf, out)?;
+    let rect = clip(rect, lf.width(), lf.height());
     let (w, h) = (lf.width(), lf.height());
     let grid = lf.grid();
     let ex = horizontal_edge(lf);
@@ -70,8 +93,8 @@ pub fn refocus_reference_rect(lf: &LightField, slope: f64, rect: PixelRect, out:
             for v in 0..grid.v {
                 for u in 0..grid.u {
                     let (su, sv) = grid.shift(u, v, slope);
-                    let sx = x as f64 - su;
-                    let sy = y as f64 - sv;
+                    let sx = x as f64 + su;
+                    let sy = y as f64 + sv;
                     let (x0, y0) = (sx.floor(), sy.floor());
                     let (fx, fy) = (sx - x0, sy - y0);
                     let xa = ex.index(x0 as i64, w);
@@ -98,5 +121,30 @@ pub fn refocus_reference_rect(lf: &LightField, slope: f64, rect: PixelRect, out:
                 ],
             );
         }
+    }
+    Ok(())
+}
+
+/// Fails unless `out` has the light field's size.
+pub(crate) fn check_output(lf: &LightField, out: &RgbImage) -> Result<()> {
+    if (out.width, out.height) != (lf.width(), lf.height()) {
+        return Err(LfError::Invalid(format!(
+            "output image is {}x{}, the light field's views are {}x{}",
+            out.width,
+            out.height,
+            lf.width(),
+            lf.height()
+        )));
+    }
+    Ok(())
+}
+
+/// A rect clipped to a `w x h` image.
+pub(crate) fn clip(r: PixelRect, w: usize, h: usize) -> PixelRect {
+    PixelRect {
+        x0: r.x0.min(w),
+        y0: r.y0.min(h),
+        x1: r.x1.min(w),
+        y1: r.y1.min(h),
     }
 }

@@ -28,7 +28,7 @@ pub(crate) fn noise_lf(
 #[test]
 fn zero_slope_is_the_mean_of_the_views() {
     let lf = noise_lf(AngularGrid::new(3, 2), 17, 9, Projection::Planar);
-    let out = refocus_reference(&lf, 0.0);
+    let out = refocus_reference(&lf, 0.0).unwrap();
     for y in 0..9 {
         for x in 0..17 {
             for c in 0..3 {
@@ -43,7 +43,7 @@ fn zero_slope_is_the_mean_of_the_views() {
             }
         }
     }
-    assert!(refocus(&lf, 0.0).max_abs_diff(&out) < 1e-6);
+    assert!(refocus(&lf, 0.0).unwrap().max_abs_diff(&out) < 1e-6);
 }
 
 #[test]
@@ -56,8 +56,8 @@ fn fast_equals_reference() {
         ] {
             let lf = noise_lf(grid, 61, 30, projection.clone());
             for slope in [0.0, 0.37, -1.3, 2.9, -7.6, 25.0] {
-                let r = refocus_reference(&lf, slope);
-                let f = refocus(&lf, slope);
+                let r = refocus_reference(&lf, slope).unwrap();
+                let f = refocus(&lf, slope).unwrap();
                 let err = f.max_abs_diff(&r);
                 assert!(err < 1e-5, "{projection:?} {grid:?} slope {slope}: {err}");
             }
@@ -83,8 +83,18 @@ fn fast_equals_reference_for_float_views() {
     )
     .unwrap();
     for slope in [0.0, 1.7, -3.2] {
-        assert!(refocus(&lf, slope).max_abs_diff(&refocus_reference(&lf, slope)) < 1e-5);
-        assert!(refocus(&lf, slope).max_abs_diff(&refocus(&lf8, slope)) < 1e-5);
+        assert!(
+            refocus(&lf, slope)
+                .unwrap()
+                .max_abs_diff(&refocus_reference(&lf, slope).unwrap())
+                < 1e-5
+        );
+        assert!(
+            refocus(&lf, slope)
+                .unwrap()
+                .max_abs_diff(&refocus(&lf8, slope).unwrap())
+                < 1e-5
+        );
     }
 }
 
@@ -101,20 +111,75 @@ fn equirect_wraps_and_planar_clamps() {
         })
         .unwrap()
     };
-    // slope 1 on U = 2: shifts -1 and +1 pixel; view 1 is read at x - 1.
-    let erp = refocus_reference(&make(Projection::full_equirect()), 1.0);
+    // slope -1 on U = 2: shifts +1 and -1 pixel; view 1 is read at x - 1.
+    let erp = refocus_reference(&make(Projection::full_equirect()), -1.0).unwrap();
     assert!((erp.pixel(0, 0)[0] - (7.0 * 30.0 / 255.0) / 2.0).abs() < 1e-6);
-    let planar = refocus_reference(&make(Projection::Planar), 1.0);
+    let planar = refocus_reference(&make(Projection::Planar), -1.0).unwrap();
     assert!(planar.pixel(0, 0)[0].abs() < 1e-6);
     for lf in [make(Projection::full_equirect()), make(Projection::Planar)] {
-        assert!(refocus(&lf, 1.0).max_abs_diff(&refocus_reference(&lf, 1.0)) < 1e-6);
+        for s in [-1.0, 1.0, 0.4] {
+            let err = refocus(&lf, s)
+                .unwrap()
+                .max_abs_diff(&refocus_reference(&lf, s).unwrap());
+            assert!(err < 1e-6);
+        }
     }
+}
+
+#[test]
+fn slope_sign_is_lftoolbox_s() {
+    // LFFiltShiftSum with 3 views and Slope = 1: UVec = linspace(-0.5, 0.5, 3) * 1 * 3 =
+    // [-1.5, 0, 1.5], and view s is resampled at uu + UVec(s). So with a ramp 10 x in one view
+    // and zeros in the others, the output at x = 5 is 10 (5 -+ 1.5) / 3.
+    let (w, h) = (16, 1);
+    for (ramp_view, expected) in [(0usize, 10.0 * 3.5 / 3.0), (2, 10.0 * 6.5 / 3.0)] {
+        let lf = LightField::from_u8_views(
+            AngularGrid::new(3, 1),
+            w,
+            h,
+            Projection::Planar,
+            Calibration::Uncalibrated,
+            |u, _| {
+                (0..w * h * 3)
+                    .map(|i| {
+                        if u == ramp_view {
+                            (i / 3 * 10) as u8
+                        } else {
+                            0
+                        }
+                    })
+                    .collect()
+            },
+        )
+        .unwrap();
+        for out in [
+            refocus_reference(&lf, 1.0).unwrap(),
+            refocus(&lf, 1.0).unwrap(),
+        ] {
+            let got = out.pixel(5, 0)[0] as f64 * 255.0;
+            assert!(
+                (got - expected).abs() < 1e-3,
+                "view {ramp_view}: {got} vs {expected}"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_slopes_are_errors_not_panics() {
+    let lf = noise_lf(AngularGrid::new(3, 3), 8, 4, Projection::full_equirect());
+    for s in [f64::NAN, f64::INFINITY, -1e30] {
+        assert!(refocus(&lf, s).is_err());
+        assert!(refocus_reference(&lf, s).is_err());
+    }
+    let mut small = RgbImage::new(3, 3);
+    assert!(refocus_rects(&lf, 0.0, &[], &mut small).is_err());
 }
 
 #[test]
 fn viewport_pixels_equal_the_full_refocus() {
     let lf = noise_lf(AngularGrid::new(5, 5), 96, 48, Projection::full_equirect());
-    let full = refocus(&lf, 1.3);
+    let full = refocus(&lf, 1.3).unwrap();
     let rects = [
         PixelRect {
             x0: 80,
@@ -131,7 +196,7 @@ fn viewport_pixels_equal_the_full_refocus() {
     ];
     let mut out = RgbImage::new(96, 48);
     out.data.fill(0.25);
-    refocus_rects(&lf, 1.3, &rects, &mut out);
+    refocus_rects(&lf, 1.3, &rects, &mut out).unwrap();
     for y in 0..48 {
         for x in 0..96 {
             let inside = rects.iter().any(|r| r.contains(x, y));
@@ -189,7 +254,7 @@ fn a_single_depth_refocused_at_its_depth_is_the_centre_view() {
     let (w, h, d) = (48, 40, 2);
     let lf = shifted_texture_lf(grid, w, h, d);
     let s = grid.slope_for_disparity(d as f64);
-    let focused = refocus(&lf, s);
+    let focused = refocus(&lf, s).unwrap();
     let centre = lf.centre_view();
     // Away from the clamped border the refocus reproduces the centre view exactly.
     let m = (d as usize) * 2 + 1;
@@ -199,7 +264,9 @@ fn a_single_depth_refocused_at_its_depth_is_the_centre_view() {
     );
     assert!(fc.max_abs_diff(&cc) < 1e-5, "{}", fc.max_abs_diff(&cc));
     // Any other slope blurs: lower sharpness, lower PSNR.
-    let off = refocus(&lf, s + 0.8).crop(m, m, w - 2 * m, h - 2 * m);
+    let off = refocus(&lf, s + 0.8)
+        .unwrap()
+        .crop(m, m, w - 2 * m, h - 2 * m);
     assert!(off.psnr(&cc) < 25.0);
     assert!(off.sharpness() < 0.8 * fc.sharpness());
 }
@@ -250,7 +317,7 @@ fn engine_hits_cached_depths_and_renders_misses() {
             .unwrap();
         assert!((r.slope - want).abs() < 1e-3, "{} vs {want}", r.slope);
         assert!(r.depth_deviation <= DEFAULT_TOLERANCE);
-        assert!(r.image.max_abs_diff(&refocus(&lf, r.slope)) < 1e-6);
+        assert!(r.image.max_abs_diff(&refocus(&lf, r.slope).unwrap()) < 1e-6);
         assert!(r.viewport.is_empty());
         let _ = slice;
     }
@@ -259,7 +326,7 @@ fn engine_hits_cached_depths_and_renders_misses() {
     let head = crate::gaze::head_from_yaw_pitch_roll(20.0, 5.0, 0.0);
     let (base, _) = engine.cache().nearest(n).unwrap();
     let base_img = engine.cache().slices()[base].image.clone();
-    let exact = refocus(&lf, engine.slope_range().slope(n));
+    let exact = refocus(&lf, engine.slope_range().slope(n)).unwrap();
     let r = engine.request_depth(n, head).unwrap();
     assert_eq!(r.outcome, CacheOutcome::Miss);
     for y in 0..60 {
@@ -329,7 +396,7 @@ fn baseline_mode_refocuses_the_whole_panorama() {
     assert!(r.pixel.0 < 40, "{:?}", r.pixel);
     let want = lf.calibration().slope_for_depth(lf.grid(), 1.0).unwrap();
     assert!((r.slope - want).abs() < 1e-6);
-    assert!(r.image.max_abs_diff(&refocus(&lf, want)) < 1e-6);
+    assert!(r.image.max_abs_diff(&refocus(&lf, want).unwrap()) < 1e-6);
 }
 
 #[test]
@@ -339,4 +406,44 @@ fn uncalibrated_or_depthless_fields_are_refused_with_a_reason() {
         .err()
         .unwrap();
     assert!(err.to_string().contains("no depth map"), "{err}");
+}
+
+#[test]
+fn consecutive_misses_leave_no_stale_viewport() {
+    let lf = layered_lf();
+    for mode in [RefocusMode::Proposed, RefocusMode::ViewportOnly] {
+        let settings = EngineSettings {
+            cache_size: 3,
+            mode,
+            ..Default::default()
+        };
+        let mut engine = RefocusEngine::new(lf.clone(), settings).unwrap();
+        let background = match engine.cache().nearest(0.3) {
+            Some((i, _)) => engine.cache().slices()[i].image.clone(),
+            None => lf.centre_view(),
+        };
+        let exact = refocus(&lf, engine.slope_range().slope(0.3)).unwrap();
+        let left = crate::gaze::head_from_yaw_pitch_roll(-90.0, 0.0, 0.0);
+        let right = crate::gaze::head_from_yaw_pitch_roll(90.0, 0.0, 0.0);
+        engine.request_depth(0.31, left).unwrap();
+        let r = engine.request_depth(0.3, right).unwrap();
+        assert_ne!(r.outcome, CacheOutcome::Hit { slice: 0 });
+        for y in 0..60 {
+            for x in 0..120 {
+                let inside = r.viewport.iter().any(|v| v.contains(x, y));
+                let want = if inside {
+                    exact.pixel(x, y)
+                } else {
+                    background.pixel(x, y)
+                };
+                let got = r.image.pixel(x, y);
+                for c in 0..3 {
+                    assert!(
+                        (got[c] - want[c]).abs() < 1e-5,
+                        "{mode:?} ({x}, {y}) inside {inside}"
+                    );
+                }
+            }
+        }
+    }
 }

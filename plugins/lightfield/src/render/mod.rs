@@ -291,8 +291,9 @@ fn render_views<T: Copy + Default + Send>(
 }
 
 /// Renders the defocused image of a [`ThinLens`] (mean over `samples_per_axis^2` pixel samples
-/// times `samples^2` aperture samples per pixel).
-pub fn render_thin_lens(scene: &Scene, lens: &ThinLens, opts: &RenderOptions) -> RgbImage {
+/// times `samples^2` aperture samples per pixel), with the exact depth of the aperture centre's
+/// pinhole rays.
+pub fn render_thin_lens(scene: &Scene, lens: &ThinLens, opts: &RenderOptions) -> Render {
     let rig = Rig::new(&lens.base);
     let prepared = scene.prepare();
     let (w, h) = (rig.width, rig.height);
@@ -327,9 +328,12 @@ pub fn render_thin_lens(scene: &Scene, lens: &ThinLens, opts: &RenderOptions) ->
             opts.tick();
         });
     }
-    RgbImage {
-        width: w,
-        height: h,
-        data: rgb,
+    Render {
+        image: RgbImage {
+            width: w,
+            height: h,
+            data: rgb,
+        },
+        depth: render_depth(scene, &lens.base),
     }
 }

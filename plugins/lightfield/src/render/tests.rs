@@ -573,7 +573,7 @@ fn progress_adds_up_to_the_totals() {
     render_light_field(&scene, &lf, &o).unwrap();
     assert_eq!(count.swap(0, Ordering::Relaxed), lf.progress_total());
     let lens = ThinLens::for_light_field(&lf, 2.0);
-    render_thin_lens(&scene, &lens, &o);
+    let _ = render_thin_lens(&scene, &lens, &o);
     assert_eq!(count.swap(0, Ordering::Relaxed), lens.progress_total());
 }
 
@@ -588,10 +588,10 @@ fn thin_lens_is_sharp_at_focus_and_blurred_away_from_it() {
         aperture_half_m: 0.04,
         samples: 6,
     };
-    let focused = render_thin_lens(&scene, &lens(2.0), &opts());
+    let focused = render_thin_lens(&scene, &lens(2.0), &opts()).image;
     let psnr = focused.psnr(&pinhole);
     assert!(psnr > 35.0, "in focus: {psnr} dB");
-    let blurred = render_thin_lens(&scene, &lens(1.0), &opts());
+    let blurred = render_thin_lens(&scene, &lens(1.0), &opts()).image;
     assert!(blurred.psnr(&pinhole) < psnr - 10.0);
     assert!(
         blurred.sharpness() < 0.6 * pinhole.sharpness(),
@@ -602,7 +602,12 @@ fn thin_lens_is_sharp_at_focus_and_blurred_away_from_it() {
     // Zero aperture is the pinhole image.
     let mut zero = lens(1.0);
     zero.aperture_half_m = 0.0;
-    assert!(render_thin_lens(&scene, &zero, &opts()).psnr(&pinhole) > 50.0);
+    assert!(
+        render_thin_lens(&scene, &zero, &opts())
+            .image
+            .psnr(&pinhole)
+            > 50.0
+    );
 
     // Panorama: focused on a sphere around the viewer, sharp; focused elsewhere, blurred.
     let erp = Camera::full_equirect(128, 64);
@@ -614,9 +619,9 @@ fn thin_lens_is_sharp_at_focus_and_blurred_away_from_it() {
         aperture_half_m: 0.05,
         samples: 5,
     };
-    let focused = render_thin_lens(&scene, &mk(2.0), &opts());
+    let focused = render_thin_lens(&scene, &mk(2.0), &opts()).image;
     assert!(focused.psnr(&pinhole) > 35.0, "{}", focused.psnr(&pinhole));
-    let blurred = render_thin_lens(&scene, &mk(0.7), &opts());
+    let blurred = render_thin_lens(&scene, &mk(0.7), &opts()).image;
     assert!(blurred.sharpness() < 0.7 * pinhole.sharpness());
 }
 
