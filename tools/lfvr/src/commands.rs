@@ -3,7 +3,7 @@
 use crate::cli::*;
 use crate::progress::bar;
 use anyhow::{Context, Result, bail};
-use glam::{DQuat, DVec3};
+use glam::DQuat;
 use lightfield::gaze::{Equirect, direction_to_lonlat, head_from_yaw_pitch_roll};
 use lightfield::io::{self, Format};
 use lightfield::refocus::{
@@ -46,25 +46,8 @@ pub fn load_scene(name: &str) -> Result<Scene> {
 pub fn camera_for(spec: &LightFieldSpec) -> LightFieldCamera {
     let (w, h) = spec.size;
     let base = match spec.projection {
-        GenProjection::Equirect => Camera::Equirect {
-            position: DVec3::ZERO,
-            orientation: DQuat::IDENTITY,
-            width: w,
-            height: h,
-            hor_range_deg: [-180.0, 180.0],
-            ver_range_deg: [-90.0, 90.0],
-        },
-        GenProjection::Perspective => {
-            let f = w as f64 / 2.0 / (spec.fov_deg.to_radians() / 2.0).tan();
-            Camera::Perspective {
-                position: DVec3::ZERO,
-                orientation: DQuat::IDENTITY,
-                width: w,
-                height: h,
-                focal_px: [f, f],
-                principal_px: [w as f64 / 2.0, h as f64 / 2.0],
-            }
-        }
+        GenProjection::Equirect => Camera::full_equirect(w, h),
+        GenProjection::Perspective => Camera::perspective(w, h, spec.fov_deg),
     };
     LightFieldCamera {
         base,
@@ -278,7 +261,7 @@ fn info(args: &InfoArgs) -> Result<()> {
         } else {
             "32-bit float"
         },
-        lf.views().len() * lf.views().sample_bytes() >> 20
+        (lf.views().len() * lf.views().sample_bytes()) >> 20
     );
     println!("projection:  {:?}", lf.projection());
     println!("calibration: {:?}", lf.calibration());

@@ -2,10 +2,12 @@
 //!
 //! The format follows the file extension (case-insensitive):
 //!
-//! - **`.exr`**: one float channel. On read, the channel named `Z` is taken, else `Y`, else `R`,
-//!   else the first half/float channel of the file's (alphabetical) channel list (a layer prefix
-//!   such as `depth.Z` is ignored for the name match). Written as a single float channel `Z`,
-//!   ZIP-compressed (lossless). NaN and infinities round-trip.
+//! - **`.exr`**: one float channel. On read, the first flat layer that has a half or float
+//!   channel is used, and gives both the size and the samples; of its channels, the one named `Z`
+//!   is taken, else `Y`, else `R`, else the first half/float channel of its (alphabetical) channel
+//!   list (a layer prefix such as `depth.Z` is ignored for the name match). Only that channel is
+//!   decoded, after the layer's size has been bounded by the file's length. Written as a single
+//!   float channel `Z`, ZIP-compressed (lossless). NaN and infinities round-trip.
 //! - **`.pfm`**: Portable Float Map, grey (`Pf`) or colour (`PF`, the first channel is taken). A
 //!   negative scale means little-endian samples, a positive one big-endian; samples are
 //!   multiplied by `|scale|` when it is not 1 (as the HCI benchmark toolkit does). PFM stores rows
@@ -483,6 +485,54 @@ mod tests {
         let e = read_depth(&p, DepthKind::Distance, 1.0).unwrap_err();
         assert!(matches!(e, LfError::Decode { .. }), "{e:?}");
         assert_msg(&e, "cut.exr");
+    }
+
+    #[test]
+    fn exr_depth_size_and_samples_come_from_one_layer() {
+        use exr::prelude::{
+            AnyChannel, AnyChannels, Encoding, FlatSamples, Image, ImageAttributes, Layer,
+            LayerAttributes, SmallVec, WritableImage,
+        };
+        let t = TempDir::new("depth-layers");
+        let p = t.join("layers.exr");
+        // Layer 0 (2 x 1) has no float channel; layer 1 (3 x 2) has the depth.
+        let ids = Layer::new(
+            (2, 1),
+            LayerAttributes::named("ids"),
+            Encoding::SMALL_LOSSLESS,
+            AnyChannels::sort(SmallVec::from_vec(vec![AnyChannel::new(
+                "id",
+                FlatSamples::U32(vec![1, 2]),
+            )])),
+        );
+        let depth = Layer::new(
+            (3, 2),
+            LayerAttributes::named("depth"),
+            Encoding::SMALL_LOSSLESS,
+            AnyChannels::sort(SmallVec::from_vec(vec![AnyChannel::new(
+                "Z",
+                FlatSamples::F32(vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+            )])),
+        );
+        Image::from_layers(ImageAttributes::with_size((3, 2)), vec![ids, depth])
+            .write()
+            .to_file(&p)
+            .unwrap();
+        let d = read_depth(&p, DepthKind::Distance, 1.0).unwrap();
+        assert_eq!((d.width, d.height), (3, 2));
+        assert_eq!(d.values, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    }
+
+    #[test]
+    fn png16_depth_claiming_more_than_its_file_can_hold_is_rejected() {
+        let t = TempDir::new("depth-png-bomb");
+        let p = t.join("bomb.png");
+        std::fs::write(&p, png_header_only(20_000, 20_000, 0, 16)).unwrap();
+        take_largest_reservation();
+        let e = read_depth(&p, DepthKind::Distance, DEFAULT_PNG_SCALE).unwrap_err();
+        assert!(matches!(e, LfError::TooLarge { .. }), "{e:?}");
+        assert_msg(&e, "bomb.png");
+        assert!(take_largest_reservation() < 1 << 20);
     }
 
     #[test]

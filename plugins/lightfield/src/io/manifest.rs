@@ -38,6 +38,15 @@
 //! | `views` | yes | exactly `U * V` image paths, `V` rows of `U` (row-major): entry `v * U + u` is view `(u, v)`, `u` left to right, `v` top to bottom |
 //! | `depth` | no | the centre view's depth map: `{"file": path, "kind": "distance" \| "disparity", "png_scale": 0.001}` (`kind` defaults to `"distance"`, `png_scale` is only used for 16-bit PNG depth maps and defaults to 0.001; see [`super::depth`]) |
 //!
+//! `projection` and `calibration` are validated: every number finite; `focal_px` positive;
+//! each equirect range `[min, max]` with `min < max`, both ends in `[-360, 360]`, at most 360
+//! degrees wide (`hor_range_deg`) or 180 (`ver_range_deg`); an `epipolar_slope` `focal_length`
+//! non-zero. A bad value is an error naming the field, e.g. `projection.hor_range_deg`.
+//!
+//! The payload `U * V * W * H * 3` samples of `sample` (1 or 4 bytes) must not exceed
+//! [`crate::lightfield::MAX_BYTES`], and the first view must be `W x H` pixels, before the
+//! light field's buffer is reserved.
+//!
 //! Paths are relative to the folder, use `/` as separator and must stay inside it (absolute paths
 //! and `..` are rejected). Any other top-level field is an error, so a misspelt field name is
 //! reported rather than silently ignored.
@@ -52,13 +61,21 @@
 //! [`write_manifest_dir`] writes `"u8"` views as 8-bit RGB PNG and `"f32"` views as OpenEXR with
 //! float `R`, `G`, `B` channels (lossless), named `views/rVV_cUU.png` / `.exr` (`VV` = row `v`,
 //! `UU` = column `u`, zero-based, two digits), and the depth map as `depth.exr` (float `Z`,
-//! NaN kept). The folder is assembled in a temporary sibling and renamed into place.
+//! NaN kept). The folder is assembled in a temporary sibling and renamed into place. Replacing an
+//! existing folder (only with `overwrite`) is two renames: the old folder is moved aside, then
+//! the new one is moved in. For an instant between them the path does not exist, but a reader
+//! never sees a half-written folder (see
+//! [the io docs](super#replacing-an-existing-output)).
 
-use super::{SampleType, decode_views, read_small_file, safe_relative_path, views};
+use super::{
+    SampleType, check_projection_and_calibration, decode_views, read_small_file,
+    safe_relative_path, views,
+};
 use crate::atomic;
 use crate::error::{LfError, Result};
 use crate::lightfield::{
     AngularGrid, Calibration, DepthKind, LightField, Projection, ViewData, check_dimensions,
+    check_payload,
 };
 use rayon::prelude::*;
 use serde::Serialize;
@@ -165,9 +182,10 @@ pub fn view_file_name(u: usize, v: usize, sample: SampleType) -> String {
 
 /// Writes `lf` as a manifest folder `dir` (see the [module docs](self)), views in parallel.
 ///
-/// The folder is built in a temporary sibling and renamed into place, so `dir` holds either the
-/// old or the complete new light field. An existing `dir` is replaced only when `overwrite` is
-/// set.
+/// The folder is built in a temporary sibling and renamed into place, so `dir` never holds a
+/// half-written light field. An existing `dir` is replaced only when `overwrite` is set, by two
+/// renames (the old folder moved aside, the new one moved in): between them, for an instant,
+/// `dir` does not exist.
 pub fn write_manifest_dir(dir: &Path, lf: &LightField, overwrite: bool) -> Result<()> {
     let grid = lf.grid();
     let (w, h) = (lf.width(), lf.height());
@@ -330,6 +348,8 @@ fn parse_manifest(path: &Path, bytes: &[u8]) -> Result<Manifest> {
             ));
         }
     };
+    // The samples are held as `sample`: 4 bytes each for f32.
+    check_payload(path, grid, width, height, sample.bytes())?;
 
     let projection = match obj.get("projection") {
         None => Projection::Planar,
@@ -358,6 +378,8 @@ fn parse_manifest(path: &Path, bytes: &[u8]) -> Result<Manifest> {
             )
         })?,
     };
+
+    check_projection_and_calibration(path, &projection, &calibration)?;
 
     let expected_views = grid.len();
     let views_v = get(path, obj, "views", "a list of view image paths")?;
@@ -724,6 +746,43 @@ mod tests {
                 manifest_json("").replace("[3, 2]", "[0, 2]"),
                 "grid/size",
             ),
+            (
+                "reversed",
+                manifest_json(
+                    r#", "projection": {"type": "equirect", "hor_range_deg": [180, -180],
+                        "ver_range_deg": [-90, 90]}"#,
+                ),
+                "projection.hor_range_deg",
+            ),
+            (
+                "wide",
+                manifest_json(
+                    r#", "projection": {"type": "equirect", "hor_range_deg": [-180, 180],
+                        "ver_range_deg": [-120, 120]}"#,
+                ),
+                "projection.ver_range_deg",
+            ),
+            (
+                "outside",
+                manifest_json(
+                    r#", "projection": {"type": "equirect", "hor_range_deg": [-500, -400],
+                        "ver_range_deg": [-90, 90]}"#,
+                ),
+                "projection.hor_range_deg",
+            ),
+            (
+                "focal",
+                manifest_json(
+                    r#", "projection": {"type": "perspective", "focal_px": [0, 10],
+                        "principal_px": [1.5, 1]}"#,
+                ),
+                "projection.focal_px",
+            ),
+            (
+                "epipolar",
+                manifest_json(r#", "calibration": {"type": "epipolar_slope", "focal_length": 0}"#),
+                "calibration.focal_length",
+            ),
         ];
         for (name, json, field) in cases {
             let dir = folder_with(&t, name, &json);
@@ -742,6 +801,60 @@ mod tests {
         let e = read_manifest_dir(&dir).unwrap_err();
         assert!(matches!(e, LfError::Io { .. }), "{e:?}");
         assert_msg(&e, "lightfield.json");
+    }
+
+    #[test]
+    fn tiny_manifest_claiming_a_huge_size_fails_on_the_first_view_before_allocating() {
+        let t = TempDir::new("man-huge");
+        // 2 views of 65536 x 65536 RGB bytes: 25.8 GB, under the 48 GiB limit, in 200 bytes.
+        let json = manifest_json("").replace("[3, 2]", "[65536, 65536]");
+        assert!(json.len() < 200);
+        let dir = folder_with(&t, "m", &json);
+        take_largest_reservation();
+        let e = read_manifest_dir(&dir).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                LfError::SizeMismatch {
+                    expected_w: 65536,
+                    expected_h: 65536,
+                    found_w: 3,
+                    found_h: 2,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert_msg(&e, "a.png");
+        assert!(
+            take_largest_reservation() < 1 << 20,
+            "the light-field buffer was reserved before the first view was checked"
+        );
+        // As f32 samples the same size is 103 GB: rejected from the manifest alone.
+        let dir = folder_with(&t, "f", &json.replace("\"u8\"", "\"f32\""));
+        let e = read_manifest_dir(&dir).unwrap_err();
+        assert!(matches!(e, LfError::TooLarge { .. }), "{e:?}");
+        assert_msg(&e, "lightfield.json");
+        assert_msg(&e, "sample bytes");
+        assert!(take_largest_reservation() < 1 << 20);
+    }
+
+    #[test]
+    fn views_are_reserved_once_and_filled_view_by_view() {
+        let t = TempDir::new("man-lazy");
+        let lf = u8_field(AngularGrid::new(5, 3), 7, 4);
+        let dir = t.join("scene");
+        write_manifest_dir(&dir, &lf, false).unwrap();
+        take_largest_reservation();
+        let back = read_manifest_dir(&dir).unwrap();
+        assert_same_views(&back, &lf);
+        // The whole buffer, once, and nothing larger.
+        assert_eq!(take_largest_reservation(), 15 * 7 * 4 * 3);
+        // A corrupt view in a later batch is still reported by name.
+        std::fs::write(dir.join("views/r02_c04.png"), b"not a png").unwrap();
+        let e = read_manifest_dir(&dir).unwrap_err();
+        assert!(matches!(e, LfError::Decode { .. }), "{e:?}");
+        assert_msg(&e, "r02_c04.png");
     }
 
     #[test]

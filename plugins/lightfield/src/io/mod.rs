@@ -11,20 +11,53 @@
 //!
 //! [`read_light_field`] detects the format ([`detect_format`]) and reads any of them;
 //! [`write_light_field`] writes the two writable ones. Every write is atomic (see
-//! [`crate::atomic`]): an output is written whole or not at all, and an existing output folder is
-//! only replaced when the caller allows it.
+//! [`crate::atomic`]): an output is written whole or not at all, and an existing output is only
+//! replaced when the caller allows it.
+//!
+//! # Replacing an existing output
+//!
+//! A packed file is replaced by one rename of a complete new file over the old one: the path
+//! always names the old or the new file.
+//!
+//! A manifest folder cannot be renamed over a non-empty folder, so replacing one takes two
+//! renames: the old folder is moved aside to a temporary sibling, then the complete new folder
+//! (assembled in another temporary sibling) is moved in, and the old one is deleted. Between the
+//! two renames the path does not exist for an instant (a reader then fails with "not found"), but
+//! a reader never sees a half-written folder: whatever folder the path names is complete. A
+//! reader that opens the manifest before the swap and the views after it can still mix the two,
+//! so do not read a folder while it is being replaced.
+//!
+//! # Sizes found in files
 //!
 //! Views of a folder are decoded in parallel (rayon). Readers never trust a size found in a file:
-//! dimensions go through [`crate::lightfield::check_dimensions`] before anything is allocated, and
-//! every error names the file, the field and what was expected.
+//!
+//! - Light-field dimensions go through [`crate::lightfield::check_dimensions`] (each factor) and
+//!   [`crate::lightfield::check_payload`] with the real bytes per sample (1 for `u8`, 4 for
+//!   `f32`) before the samples are allocated.
+//! - For folder formats, the first view's header (only its header) is read and must give the
+//!   size that the manifest (or the first view) says before the buffer for all views is
+//!   reserved. The buffer is reserved without being written (no page of it is committed up
+//!   front) and filled view by view as views decode, so a wrong size or a corrupt view fails
+//!   having committed only the views decoded so far and one view-sized buffer per thread.
+//! - A single image's decoded size is bounded by its file's length before its decoder allocates:
+//!   a PNG decodes to at most 1032 times its file (deflate's limit), an EXR layer to at most 2048
+//!   times (`PNG_MAX_RATIO` and `EXR_MAX_RATIO` in `views.rs` give the reasoning). EXR views and
+//!   depth maps decode only the channels they use, straight into the caller's buffer.
+//! - Projection and calibration are validated on read (finite numbers, sane ranges, positive
+//!   focal lengths; see `check_projection_and_calibration`).
+//!
+//! A manifest and `parameters.cfg` are read whole after their length has been checked against a
+//! limit; a packed file is mapped, and its header length is checked against a limit and the file;
+//! a PFM depth map is read whole (its real length, which then bounds the size its header claims).
+//! Every error names the file or folder and, for a bad value, the field and what was expected.
 //!
 //! # View images
 //!
 //! Folder formats accept, for every view, an 8-bit PNG (RGB, RGBA, grey or grey + alpha; alpha is
 //! dropped, grey is replicated to RGB), a 16-bit PNG of the same colour types (`level / 65535`) or
 //! an OpenEXR file (channels `R`, `G`, `B`, or a single `Y` / single channel replicated to RGB; half,
-//! float or uint samples). The file's signature decides, not its extension. See
-//! [`read_view_image`].
+//! float or uint samples; the first flat layer that has them is read, and only those channels).
+//! The file's signature decides, not its extension. See [`read_view_image`].
 
 pub mod depth;
 pub mod hci;
@@ -40,7 +73,9 @@ pub use manifest::{MANIFEST_FILE, read_manifest_dir, write_manifest_dir};
 pub use packed::{PACKED_EXTENSION, PACKED_MAGIC, read_packed, write_packed};
 
 use crate::error::{LfError, Result};
-use crate::lightfield::{AngularGrid, LightField, ViewData, check_dimensions};
+use crate::lightfield::{
+    AngularGrid, Calibration, LightField, Projection, ViewData, check_dimensions, check_payload,
+};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::io::Read;
@@ -166,9 +201,15 @@ impl ViewSamples {
 pub fn read_view_image(path: &Path) -> Result<(usize, usize, ViewSamples)> {
     let view = views::open_view(path)?;
     let (w, h) = (view.width(), view.height());
+    let sample = if view.is_8bit() {
+        SampleType::U8
+    } else {
+        SampleType::F32
+    };
     check_dimensions(path, AngularGrid::new(1, 1), w, h)?;
+    check_payload(path, AngularGrid::new(1, 1), w, h, sample.bytes())?;
     let n = w * h * 3;
-    if view.is_8bit() {
+    if sample == SampleType::U8 {
         let mut out = alloc::<u8>(path, n)?;
         view.decode_u8(&mut out)?;
         Ok((w, h, ViewSamples::U8(out)))
@@ -248,8 +289,11 @@ pub fn read_light_field(path: &Path) -> Result<LightField> {
 
 /// Writes `lf` to `path` as a [`Format::Manifest`] folder or a [`Format::Packed`] file.
 ///
-/// An existing output is replaced only when `overwrite` is set (atomically: readers see the old
-/// or the new output, never a mix). [`Format::Hci`] and [`Format::Lytro`] are read-only formats.
+/// An existing output is replaced only when `overwrite` is set. A packed file is replaced by one
+/// atomic rename (the path names the old or the new file); a manifest folder by two renames, so
+/// for an instant the path does not exist, but a reader never sees a half-written folder (see
+/// [Replacing an existing output](self#replacing-an-existing-output)). [`Format::Hci`] and
+/// [`Format::Lytro`] are read-only formats.
 pub fn write_light_field(
     path: &Path,
     lf: &LightField,
@@ -282,7 +326,22 @@ pub fn write_light_field(
 // Shared helpers.
 
 /// Allocates `n` default values, turning an allocation failure into an error instead of an abort.
+///
+/// Every page is written (and so committed) here: use it only for a buffer that is filled right
+/// away, after the file has been checked to hold that much data. A light field's buffer of all
+/// views is [`reserve`]d instead.
 pub(crate) fn alloc<T: Clone + Default>(path: &Path, n: usize) -> Result<Vec<T>> {
+    let mut v = reserve(path, n)?;
+    v.resize(n, T::default());
+    Ok(v)
+}
+
+/// An empty vector with room for `n` values, turning an allocation failure into an error instead
+/// of an abort. Nothing is written, so the operating system commits no page until the vector is
+/// extended.
+pub(crate) fn reserve<T>(path: &Path, n: usize) -> Result<Vec<T>> {
+    #[cfg(test)]
+    test_util::note_reservation(n.saturating_mul(std::mem::size_of::<T>()));
     let mut v = Vec::new();
     if v.try_reserve_exact(n).is_err() {
         return Err(LfError::io(
@@ -296,7 +355,6 @@ pub(crate) fn alloc<T: Clone + Default>(path: &Path, n: usize) -> Result<Vec<T>>
             ),
         ));
     }
-    v.resize(n, T::default());
     Ok(v)
 }
 
@@ -370,6 +428,13 @@ pub(crate) fn safe_relative_path(file: &Path, field: &str, rel: &str) -> Result<
 /// Decodes the views `files` (layer order) of `width x height` pixels into one buffer of
 /// `sample` type, in parallel. A view of another size is a [`LfError::SizeMismatch`] naming it;
 /// when several views fail, the error of the first (in layer order) is returned.
+///
+/// Nothing is allocated for the whole light field before the payload has passed
+/// [`check_payload`] for `sample` (errors name `alloc_path`) and the first view's header (only
+/// its header) has been read and found to be `width x height`. The buffer is then only reserved
+/// ([`reserve`]) and filled view by view: a batch of views (one per thread) decodes in parallel
+/// into per-view buffers (reused from batch to batch), which are appended in layer order, so the
+/// big buffer's memory is committed only as views decode successfully.
 pub(crate) fn decode_views(
     files: &[PathBuf],
     width: usize,
@@ -377,8 +442,8 @@ pub(crate) fn decode_views(
     sample: SampleType,
     alloc_path: &Path,
 ) -> Result<ViewData> {
+    let grid = AngularGrid::new(files.len(), 1);
     let n = width * height * 3;
-    let first_error = |results: Vec<Result<()>>| results.into_iter().find_map(|r| r.err());
     let open = |path: &PathBuf| -> Result<views::OpenView> {
         let view = views::open_view(path)?;
         if (view.width(), view.height()) != (width, height) {
@@ -392,36 +457,63 @@ pub(crate) fn decode_views(
         }
         Ok(view)
     };
+    let Some(first) = files.first() else {
+        return Err(LfError::Invalid(format!(
+            "{}: internal: no view files to decode",
+            alloc_path.display()
+        )));
+    };
+    if width == 0 || height == 0 {
+        return Err(LfError::Invalid(format!(
+            "{}: internal: views of {width}x{height} pixels",
+            alloc_path.display()
+        )));
+    }
+    check_payload(alloc_path, grid, width, height, sample.bytes())?;
+    drop(open(first)?);
     match sample {
-        SampleType::U8 => {
-            let mut data = alloc::<u8>(alloc_path, files.len() * n)?;
-            let results: Vec<Result<()>> = data
-                .par_chunks_mut(n)
-                .zip(files.par_iter())
-                .map(|(chunk, path)| open(path)?.decode_u8(chunk))
-                .collect();
-            match first_error(results) {
-                Some(e) => Err(e),
-                None => Ok(ViewData::U8(data.into())),
-            }
-        }
-        SampleType::F32 => {
-            let mut data = alloc::<f32>(alloc_path, files.len() * n)?;
-            let results: Vec<Result<()>> = data
-                .par_chunks_mut(n)
-                .zip(files.par_iter())
-                .map(|(chunk, path)| open(path)?.decode_f32(chunk))
-                .collect();
-            match first_error(results) {
-                Some(e) => Err(e),
-                None => Ok(ViewData::F32(data.into())),
-            }
-        }
+        SampleType::U8 => decode_in_batches(files, n, alloc_path, |path, out: &mut [u8]| {
+            open(path)?.decode_u8(out)
+        })
+        .map(|data| ViewData::U8(data.into())),
+        SampleType::F32 => decode_in_batches(files, n, alloc_path, |path, out: &mut [f32]| {
+            open(path)?.decode_f32(out)
+        })
+        .map(|data| ViewData::F32(data.into())),
     }
 }
 
+/// Decodes `files` of `n` samples each with `decode`, a batch at a time (in parallel), appending
+/// each view to a buffer reserved for all of them; returns the first error in layer order.
+fn decode_in_batches<T: Copy + Default + Send + Sync>(
+    files: &[PathBuf],
+    n: usize,
+    alloc_path: &Path,
+    decode: impl Fn(&PathBuf, &mut [T]) -> Result<()> + Sync,
+) -> Result<Vec<T>> {
+    let mut data = reserve::<T>(alloc_path, files.len() * n)?;
+    let batch = rayon::current_num_threads().clamp(1, files.len());
+    let mut buffers: Vec<Vec<T>> = Vec::with_capacity(batch);
+    for group in files.chunks(batch) {
+        while buffers.len() < group.len() {
+            buffers.push(alloc::<T>(&group[buffers.len()], n)?);
+        }
+        let results: Vec<Result<()>> = buffers
+            .par_iter_mut()
+            .zip(group.par_iter())
+            .map(|(buf, path)| decode(path, buf))
+            .collect();
+        for (result, buf) in results.into_iter().zip(&buffers) {
+            result?;
+            data.extend_from_slice(buf);
+        }
+    }
+    Ok(data)
+}
+
 /// The size and sample type of the first view of a folder layout: its size is checked with
-/// [`check_dimensions`] for the whole grid before anything is allocated. 8-bit views give
+/// [`check_dimensions`] and [`check_payload`] (with the bytes of that sample type) for the whole
+/// grid, from its header only, before anything is allocated. 8-bit views give
 /// [`SampleType::U8`], 16-bit and EXR views [`SampleType::F32`].
 pub(crate) fn probe_first_view(
     path: &Path,
@@ -435,7 +527,97 @@ pub(crate) fn probe_first_view(
     } else {
         SampleType::F32
     };
+    check_payload(path, grid, w, h, sample.bytes())?;
     Ok((w, h, sample))
+}
+
+/// Rejects a projection or calibration read from `path` (a manifest or packed header) that no
+/// renderer can use, as a [`LfError::Field`] naming the field (`projection.hor_range_deg`,
+/// `calibration.focal_length`, ...):
+///
+/// - every number must be finite;
+/// - [`Projection::Perspective`]: both focal lengths positive;
+/// - [`Projection::Equirect`]: each range `[min, max]` with `min < max` (not reversed, not empty),
+///   both ends in `[-360, 360]`, at most 360 degrees wide horizontally and 180 vertically;
+/// - [`Calibration::EpipolarSlope`]: a non-zero focal length (the slope `Z / (Z - f)` is 1 for
+///   every depth when `f = 0`).
+pub(crate) fn check_projection_and_calibration(
+    path: &Path,
+    projection: &Projection,
+    calibration: &Calibration,
+) -> Result<()> {
+    let bad = |field: &str, expected: String| Err(LfError::field(path, field, expected));
+    let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    match projection {
+        Projection::Planar => {}
+        Projection::Perspective {
+            focal_px,
+            principal_px,
+        } => {
+            if !(all_finite(focal_px) && focal_px.iter().all(|&f| f > 0.0)) {
+                return bad(
+                    "projection.focal_px",
+                    format!("two positive, finite focal lengths in pixels, found {focal_px:?}"),
+                );
+            }
+            if !all_finite(principal_px) {
+                return bad(
+                    "projection.principal_px",
+                    format!("two finite pixel coordinates, found {principal_px:?}"),
+                );
+            }
+        }
+        Projection::Equirect {
+            hor_range_deg,
+            ver_range_deg,
+        } => {
+            for (field, range, widest) in [
+                ("projection.hor_range_deg", hor_range_deg, 360.0),
+                ("projection.ver_range_deg", ver_range_deg, 180.0),
+            ] {
+                let [lo, hi] = *range;
+                let ok = all_finite(range)
+                    && lo < hi
+                    && (-360.0..=360.0).contains(&lo)
+                    && (-360.0..=360.0).contains(&hi)
+                    && hi - lo <= widest;
+                if !ok {
+                    return bad(
+                        field,
+                        format!(
+                            "[min, max] in degrees with min < max, both in [-360, 360] and at \
+                             most {widest} degrees apart, found {range:?}"
+                        ),
+                    );
+                }
+            }
+        }
+    }
+    match *calibration {
+        Calibration::Uncalibrated => {}
+        Calibration::InverseDepth {
+            scale_px_m,
+            offset_px,
+        } => {
+            for (field, value) in [
+                ("calibration.scale_px_m", scale_px_m),
+                ("calibration.offset_px", offset_px),
+            ] {
+                if !value.is_finite() {
+                    return bad(field, format!("a finite number, found {value}"));
+                }
+            }
+        }
+        Calibration::EpipolarSlope { focal_length } => {
+            if !(focal_length.is_finite() && focal_length != 0.0) {
+                return bad(
+                    "calibration.focal_length",
+                    format!("a finite, non-zero focal length, found {focal_length}"),
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -447,6 +629,20 @@ pub(crate) mod test_util {
     use std::sync::atomic::{AtomicU64, Ordering};
 
     static N: AtomicU64 = AtomicU64::new(0);
+
+    thread_local! {
+        /// The largest reservation (bytes) made by [`super::reserve`] on this thread.
+        static LARGEST_RESERVATION: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+    }
+
+    pub(crate) fn note_reservation(bytes: usize) {
+        LARGEST_RESERVATION.with(|c| c.set(c.get().max(bytes)));
+    }
+
+    /// The largest reservation on this thread since the last call (which resets it).
+    pub fn take_largest_reservation() -> usize {
+        LARGEST_RESERVATION.with(|c| c.replace(0))
+    }
 
     /// A unique temporary folder, removed on drop.
     pub struct TempDir(pub PathBuf);
@@ -558,6 +754,61 @@ pub(crate) mod test_util {
     /// Writes an 8-bit RGB PNG.
     pub fn write_png_rgb(path: &Path, w: usize, h: usize, rgb: &[u8]) {
         crate::image::save_rgb8_png(path, w, h, rgb).unwrap();
+    }
+
+    pub fn crc32(data: &[u8]) -> u32 {
+        let mut crc = 0xffff_ffffu32;
+        for &b in data {
+            crc ^= b as u32;
+            for _ in 0..8 {
+                crc = if crc & 1 != 0 {
+                    (crc >> 1) ^ 0xedb8_8320
+                } else {
+                    crc >> 1
+                };
+            }
+        }
+        !crc
+    }
+
+    /// A PNG whose IHDR claims `w x h` pixels of `colour_type` (2 = RGB, 0 = grey) and
+    /// `bit_depth`, followed by a tiny IDAT and IEND: a valid header for a few dozen bytes.
+    pub fn png_header_only(w: u32, h: u32, colour_type: u8, bit_depth: u8) -> Vec<u8> {
+        let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+        let mut chunk = |kind: &[u8], data: &[u8]| {
+            let mut body = kind.to_vec();
+            body.extend_from_slice(data);
+            png.extend_from_slice(&(data.len() as u32).to_be_bytes());
+            png.extend_from_slice(&body);
+            png.extend_from_slice(&crc32(&body).to_be_bytes());
+        };
+        let mut ihdr = w.to_be_bytes().to_vec();
+        ihdr.extend_from_slice(&h.to_be_bytes());
+        ihdr.extend_from_slice(&[bit_depth, colour_type, 0, 0, 0]);
+        chunk(b"IHDR", &ihdr);
+        chunk(
+            b"IDAT",
+            &[0x78, 0x01, 0x01, 0x00, 0x00, 0xff, 0xff, 0, 0, 0, 1],
+        );
+        chunk(b"IEND", &[]);
+        png
+    }
+
+    /// Rewrites the `dataWindow` of an EXR file written by this crate to `0..w x 0..h` pixels
+    /// (the pixel data stays as it was).
+    pub fn patch_exr_data_window(path: &Path, w: i32, h: i32) {
+        let mut bytes = std::fs::read(path).unwrap();
+        let key = b"dataWindow\0box2i\0";
+        let at = bytes
+            .windows(key.len())
+            .position(|win| win == key)
+            .expect("dataWindow attribute")
+            + key.len()
+            + 4;
+        for (i, v) in [0i32, 0, w - 1, h - 1].into_iter().enumerate() {
+            bytes[at + 4 * i..at + 4 * i + 4].copy_from_slice(&v.to_le_bytes());
+        }
+        std::fs::write(path, bytes).unwrap();
     }
 
     /// Asserts that `err` displays a message containing `needle`.
@@ -793,19 +1044,250 @@ mod tests {
         assert_msg(&e, "huge.png");
     }
 
-    fn crc32(data: &[u8]) -> u32 {
-        let mut crc = 0xffff_ffffu32;
-        for &b in data {
-            crc ^= b as u32;
-            for _ in 0..8 {
-                crc = if crc & 1 != 0 {
-                    (crc >> 1) ^ 0xedb8_8320
-                } else {
-                    crc >> 1
-                };
+    #[test]
+    fn png_claiming_more_than_its_file_can_hold_is_rejected_before_decoding() {
+        let t = TempDir::new("ratio-png");
+        // 20000 x 20000 RGB is 1.2 GB of pixels; the file has a few dozen bytes, and deflate
+        // cannot expand a byte to more than 1032.
+        let p = t.join("bomb.png");
+        std::fs::write(&p, png_header_only(20_000, 20_000, 2, 8)).unwrap();
+        take_largest_reservation();
+        let e = read_view_image(&p).unwrap_err();
+        assert!(matches!(e, LfError::TooLarge { .. }), "{e:?}");
+        assert_msg(&e, "bomb.png");
+        assert_msg(&e, "1032");
+        assert!(take_largest_reservation() < 1 << 20);
+        // A real PNG at a high but possible ratio still reads.
+        let p = t.join("flat.png");
+        write_png_rgb(&p, 256, 256, &vec![7; 256 * 256 * 3]);
+        assert_eq!(read_view_image(&p).unwrap().0, 256);
+    }
+
+    #[test]
+    fn exr_claiming_more_than_its_file_can_hold_is_rejected_before_decoding() {
+        let t = TempDir::new("ratio-exr");
+        let p = t.join("bomb.exr");
+        views::write_exr_rgb(&p, 2, 1, &[0.5; 6]).unwrap();
+        let file_len = std::fs::metadata(&p).unwrap().len();
+        // The header now claims 30000 x 30000 float RGB pixels (10.8 GB) for a tiny file.
+        patch_exr_data_window(&p, 30_000, 30_000);
+        take_largest_reservation();
+        let e = read_view_image(&p).unwrap_err();
+        match &e {
+            LfError::TooLarge { value, limit, .. } => {
+                assert_eq!(*value, 30_000 * 30_000 * 12);
+                assert_eq!(*limit, views::EXR_MAX_RATIO * file_len);
             }
+            other => panic!("{other:?}"),
         }
-        !crc
+        assert_msg(&e, "bomb.exr");
+        assert!(take_largest_reservation() < 1 << 20);
+        // The same for a depth map.
+        let p = t.join("bomb-depth.exr");
+        views::write_exr_single(&p, 2, 1, "Z", &[1.0, 2.0]).unwrap();
+        patch_exr_data_window(&p, 40_000, 40_000);
+        let e = read_depth(&p, crate::lightfield::DepthKind::Distance, 1.0).unwrap_err();
+        assert!(matches!(e, LfError::TooLarge { .. }), "{e:?}");
+        assert_msg(&e, "bomb-depth.exr");
+    }
+
+    #[test]
+    fn exr_views_read_only_the_colour_channels() {
+        let t = TempDir::new("exr-channels");
+        let p = t.join("extra.exr");
+        views::write_exr_planes(
+            &p,
+            2,
+            1,
+            vec![
+                ("A", vec![9.0, 9.0]),
+                ("B", vec![0.3, 0.6]),
+                ("G", vec![0.2, 0.5]),
+                ("R", vec![0.1, 0.4]),
+                ("depth", vec![7.0, 8.0]),
+            ],
+        )
+        .unwrap();
+        assert_eq!(
+            read_view_image(&p).unwrap(),
+            (2, 1, ViewSamples::F32(vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6]))
+        );
+        // Neither RGB nor Y nor a single channel.
+        let p = t.join("xy.exr");
+        views::write_exr_planes(&p, 2, 1, vec![("X", vec![0.0; 2]), ("W", vec![0.0; 2])]).unwrap();
+        let e = read_view_image(&p).unwrap_err();
+        assert!(matches!(e, LfError::Decode { .. }), "{e:?}");
+        assert_msg(&e, "xy.exr");
+        assert_msg(&e, "R, G and B");
+    }
+
+    #[test]
+    fn first_view_payload_is_checked_with_its_sample_size() {
+        use image::ImageEncoder;
+        let t = TempDir::new("probe-f32");
+        // A 16-bit view: f32 samples, 4 bytes each. 64 x 64 views of 1024 x 1025 RGB pixels are
+        // 12.9 GB as bytes (under the 48 GiB limit) but 51.6 GB as floats (over it).
+        let (w, h) = (1024u32, 1025u32);
+        let levels: Vec<u8> = (0..w * h)
+            .flat_map(|i| ((i.wrapping_mul(2_654_435_761) >> 16) as u16).to_ne_bytes())
+            .collect();
+        let p = t.join("input_Cam000.png");
+        let mut bytes = Vec::new();
+        image::codecs::png::PngEncoder::new(&mut bytes)
+            .write_image(&levels, w, h, image::ExtendedColorType::L16)
+            .unwrap();
+        std::fs::write(&p, bytes).unwrap();
+        let grid = AngularGrid::new(64, 64);
+        let e = probe_first_view(&p, grid).unwrap_err();
+        assert!(matches!(e, LfError::TooLarge { .. }), "{e:?}");
+        assert_msg(&e, "input_Cam000.png");
+        assert_msg(&e, "sample bytes");
+        assert_eq!(
+            probe_first_view(&p, AngularGrid::new(16, 16)).unwrap(),
+            (1024, 1025, SampleType::F32)
+        );
+    }
+
+    #[test]
+    fn projection_and_calibration_are_validated() {
+        let p = Path::new("lightfield.json");
+        let ok =
+            |proj: &Projection, cal: &Calibration| check_projection_and_calibration(p, proj, cal);
+        let equi = |h: [f64; 2], v: [f64; 2]| Projection::Equirect {
+            hor_range_deg: h,
+            ver_range_deg: v,
+        };
+        let persp = |f: [f64; 2], c: [f64; 2]| Projection::Perspective {
+            focal_px: f,
+            principal_px: c,
+        };
+        let unc = Calibration::Uncalibrated;
+        for (proj, cal) in [
+            (Projection::full_equirect(), unc.clone()),
+            (equi([0.0, 360.0], [-30.0, 30.0]), unc.clone()),
+            (equi([-360.0, -10.0], [0.0, 180.0]), unc.clone()),
+            (persp([1.0, 2.0], [-5.0, 1e6]), unc.clone()),
+            (
+                Projection::Planar,
+                Calibration::EpipolarSlope { focal_length: -0.5 },
+            ),
+            (
+                Projection::Planar,
+                Calibration::InverseDepth {
+                    scale_px_m: -3.0,
+                    offset_px: 0.0,
+                },
+            ),
+        ] {
+            assert!(ok(&proj, &cal).is_ok(), "{proj:?} {cal:?}");
+        }
+        let nan = f64::NAN;
+        let inf = f64::INFINITY;
+        for (proj, cal, field) in [
+            (
+                equi([180.0, -180.0], [-90.0, 90.0]),
+                unc.clone(),
+                "projection.hor_range_deg",
+            ),
+            (
+                equi([10.0, 10.0], [-90.0, 90.0]),
+                unc.clone(),
+                "projection.hor_range_deg",
+            ),
+            (
+                equi([-400.0, 0.0], [-90.0, 90.0]),
+                unc.clone(),
+                "projection.hor_range_deg",
+            ),
+            (
+                equi([-180.0, 270.0], [-90.0, 90.0]),
+                unc.clone(),
+                "projection.hor_range_deg",
+            ),
+            (
+                equi([nan, 180.0], [-90.0, 90.0]),
+                unc.clone(),
+                "projection.hor_range_deg",
+            ),
+            (
+                equi([-180.0, inf], [-90.0, 90.0]),
+                unc.clone(),
+                "projection.hor_range_deg",
+            ),
+            (
+                equi([-180.0, 180.0], [-100.0, 100.0]),
+                unc.clone(),
+                "projection.ver_range_deg",
+            ),
+            (
+                equi([-180.0, 180.0], [90.0, -90.0]),
+                unc.clone(),
+                "projection.ver_range_deg",
+            ),
+            (
+                equi([-180.0, 180.0], [0.0, 400.0]),
+                unc.clone(),
+                "projection.ver_range_deg",
+            ),
+            (
+                equi([-180.0, 180.0], [0.0, nan]),
+                unc.clone(),
+                "projection.ver_range_deg",
+            ),
+            (
+                persp([0.0, 2.0], [0.0, 0.0]),
+                unc.clone(),
+                "projection.focal_px",
+            ),
+            (
+                persp([2.0, -1.0], [0.0, 0.0]),
+                unc.clone(),
+                "projection.focal_px",
+            ),
+            (
+                persp([nan, 2.0], [0.0, 0.0]),
+                unc.clone(),
+                "projection.focal_px",
+            ),
+            (
+                persp([2.0, 2.0], [inf, 0.0]),
+                unc.clone(),
+                "projection.principal_px",
+            ),
+            (
+                Projection::Planar,
+                Calibration::EpipolarSlope { focal_length: 0.0 },
+                "calibration.focal_length",
+            ),
+            (
+                Projection::Planar,
+                Calibration::EpipolarSlope { focal_length: nan },
+                "calibration.focal_length",
+            ),
+            (
+                Projection::Planar,
+                Calibration::InverseDepth {
+                    scale_px_m: inf,
+                    offset_px: 0.0,
+                },
+                "calibration.scale_px_m",
+            ),
+            (
+                Projection::Planar,
+                Calibration::InverseDepth {
+                    scale_px_m: 1.0,
+                    offset_px: nan,
+                },
+                "calibration.offset_px",
+            ),
+        ] {
+            let e = ok(&proj, &cal).unwrap_err();
+            match &e {
+                LfError::Field { field: f, .. } => assert_eq!(f, field, "{proj:?} {cal:?}"),
+                other => panic!("{other:?}"),
+            }
+            assert_msg(&e, "lightfield.json");
+        }
     }
 
     #[test]

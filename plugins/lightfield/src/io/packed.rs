@@ -30,20 +30,22 @@
 //! }
 //! ```
 //!
-//! `projection` and `calibration` are spelled as in the manifest ([`super::manifest`]). A reader
-//! checks every size against the grid (`views.bytes = U V W H 3 sample_bytes`, `depth.bytes =
-//! W H 4`), offsets for alignment (a multiple of 4 for `f32` data) and against the header, and
-//! the file length against the data ([`LfError::Truncated`]). Files written by
-//! [`write_packed`] align every data block to 4096 bytes. The file must not be modified while a
-//! light field read from it is alive (it is mapped, not copied); [`write_packed`] replaces files
-//! atomically (a new file is renamed over the old one), which is safe.
+//! `projection` and `calibration` are spelled and validated as in the manifest
+//! ([`super::manifest`]). A reader checks the payload `U V W H 3 sample_bytes` against
+//! [`crate::lightfield::MAX_BYTES`], every size against the grid (`views.bytes = U V W H 3
+//! sample_bytes`, `depth.bytes = W H 4`), offsets for alignment (a multiple of 4 for `f32` data)
+//! and against the header, and the file length against the data ([`LfError::Truncated`]). Files
+//! written by [`write_packed`] align every data block to 4096 bytes. The file must not be
+//! modified while a light field read from it is alive (it is mapped, not copied);
+//! [`write_packed`] replaces files atomically (a new file is renamed over the old one), which is
+//! safe.
 
-use super::SampleType;
+use super::{SampleType, check_projection_and_calibration};
 use crate::atomic;
 use crate::error::{LfError, Result};
 use crate::lightfield::{
     AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection, Store, ViewData,
-    check_dimensions,
+    check_dimensions, check_payload,
 };
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -179,8 +181,10 @@ pub fn read_packed(path: &Path) -> Result<LightField> {
     let grid = AngularGrid::new(to_usize(header.grid[0]), to_usize(header.grid[1]));
     let (w, h) = (to_usize(header.size[0]), to_usize(header.size[1]));
     check_dimensions(path, grid, w, h)?;
-    let n_samples = grid.len() * w * h * 3;
     let sb = header.sample.bytes();
+    check_payload(path, grid, w, h, sb)?;
+    check_projection_and_calibration(path, &header.projection, &header.calibration)?;
+    let n_samples = grid.len() * w * h * 3;
 
     let views = check_region(
         path,
@@ -530,6 +534,72 @@ mod tests {
         assert!(matches!(e, LfError::TooLarge { .. }), "{e:?}");
         assert_msg(&e, "jsonlen.lfvr");
         assert_msg(&e, "header_json_len");
+    }
+
+    #[test]
+    fn f32_payload_is_checked_with_four_bytes_per_sample() {
+        let t = TempDir::new("pack-f32-bytes");
+        // 64 x 64 views of 2048 x 1024 RGB: 25.8 GB as bytes (accepted), 103 GB as f32.
+        let json = format!(
+            r#"{{"grid": [64, 64], "size": [2048, 1024], "sample": "f32", {PLAIN},
+                "views": {{"offset": 4096, "bytes": 103079215104}}}}"#
+        );
+        let p = t.join("f32.lfvr");
+        std::fs::write(&p, raw_file(&json, 1, 4096)).unwrap();
+        let e = read_packed(&p).unwrap_err();
+        assert!(matches!(e, LfError::TooLarge { .. }), "{e:?}");
+        assert_msg(&e, "f32.lfvr");
+        assert_msg(&e, "sample bytes");
+    }
+
+    #[test]
+    fn invalid_projection_and_calibration_name_the_field() {
+        let t = TempDir::new("pack-proj");
+        let header = |proj: &str, cal: &str| {
+            format!(
+                r#"{{"grid": [1, 1], "size": [1, 1], "sample": "f32", "projection": {proj},
+                    "calibration": {cal}, "views": {{"offset": 4096, "bytes": 12}}}}"#
+            )
+        };
+        let unc = r#"{"type": "uncalibrated"}"#;
+        for (name, proj, cal, field) in [
+            (
+                "zero-width.lfvr",
+                r#"{"type": "equirect", "hor_range_deg": [30, 30], "ver_range_deg": [-90, 90]}"#,
+                unc,
+                "projection.hor_range_deg",
+            ),
+            (
+                "too-wide.lfvr",
+                r#"{"type": "equirect", "hor_range_deg": [-200, 200], "ver_range_deg": [-90, 90]}"#,
+                unc,
+                "projection.hor_range_deg",
+            ),
+            (
+                "focal.lfvr",
+                r#"{"type": "perspective", "focal_px": [-3, 3], "principal_px": [0, 0]}"#,
+                unc,
+                "projection.focal_px",
+            ),
+            (
+                "epipolar.lfvr",
+                r#"{"type": "planar"}"#,
+                r#"{"type": "epipolar_slope", "focal_length": 0.0}"#,
+                "calibration.focal_length",
+            ),
+        ] {
+            let p = t.join(name);
+            std::fs::write(&p, raw_file(&header(proj, cal), 1, 4096 + 12)).unwrap();
+            let e = read_packed(&p).unwrap_err();
+            assert!(matches!(e, LfError::Field { .. }), "{name}: {e:?}");
+            assert_msg(&e, name);
+            assert_msg(&e, field);
+        }
+        let p = t.join("ok.lfvr");
+        let proj =
+            r#"{"type": "equirect", "hor_range_deg": [-90, 90], "ver_range_deg": [-45, 45]}"#;
+        std::fs::write(&p, raw_file(&header(proj, unc), 1, 4096 + 12)).unwrap();
+        assert!(read_packed(&p).is_ok());
     }
 
     #[test]

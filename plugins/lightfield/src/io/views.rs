@@ -79,7 +79,10 @@ pub(crate) fn open_view(path: &Path) -> Result<OpenView> {
         })
     } else if got >= 4 && &magic[..4] == EXR_MAGIC {
         let exr = exr_open(path, file)?;
-        let layer = exr.select(pick_view_channels, "an OpenEXR view needs channels R, G and B (or one Y channel)")?;
+        let layer = exr.select(
+            pick_view_channels,
+            "an OpenEXR view needs channels R, G and B (or one Y channel)",
+        )?;
         Ok(OpenView {
             path: path.to_path_buf(),
             width: layer.width,
@@ -205,9 +208,8 @@ fn pick_view_channels(channels: &[ChannelDescription]) -> Option<Vec<String>> {
 /// The channel of a depth map: the half/float channel named `Z`, else `Y`, else `R` (any layer
 /// prefix), else the first half/float channel.
 pub(crate) fn pick_depth_channel(channels: &[ChannelDescription]) -> Option<Vec<String>> {
-    let is_float = |c: &&ChannelDescription| {
-        matches!(c.sample_type, ExrSampleType::F16 | ExrSampleType::F32)
-    };
+    let is_float =
+        |c: &&ChannelDescription| matches!(c.sample_type, ExrSampleType::F16 | ExrSampleType::F32);
     let by_name = |base: &str| {
         channels
             .iter()
@@ -252,9 +254,17 @@ impl ExrFile {
         needs: &str,
     ) -> Result<ExrLayer> {
         let path = &self.path;
-        let mut flat = self.headers.iter().enumerate().filter(|(_, h)| !h.deep).peekable();
+        let mut flat = self
+            .headers
+            .iter()
+            .enumerate()
+            .filter(|(_, h)| !h.deep)
+            .peekable();
         if flat.peek().is_none() {
-            return Err(LfError::decode(path, "OpenEXR file has no flat (non-deep) layer"));
+            return Err(LfError::decode(
+                path,
+                "OpenEXR file has no flat (non-deep) layer",
+            ));
         }
         let Some((index, header, channels)) =
             flat.find_map(|(i, h)| pick(&h.channels.list).map(|c| (i, h, c)))
@@ -289,7 +299,12 @@ impl ExrFile {
                 ),
             ));
         }
-        if let Some(c) = header.channels.list.iter().find(|c| c.sampling != Vec2(1, 1)) {
+        if let Some(c) = header
+            .channels
+            .list
+            .iter()
+            .find(|c| c.sampling != Vec2(1, 1))
+        {
             return Err(LfError::decode(
                 path,
                 format!(
@@ -353,7 +368,8 @@ impl ExrFile {
             height: size.y(),
             written: 0,
         };
-        let invalid = |e: exr::error::Error| LfError::decode(&path, format!("invalid OpenEXR data: {e}"));
+        let invalid =
+            |e: exr::error::Error| LfError::decode(&path, format!("invalid OpenEXR data: {e}"));
         let (size, sink) = match layer.channels.as_slice() {
             [one] => {
                 let image = exr::prelude::read()
@@ -397,7 +413,14 @@ impl ExrFile {
                 )));
             }
         };
-        check_exr_layer(&path, layer, (size.x(), size.y()), sink.put.is_some(), sink.written, w * h)
+        check_exr_layer(
+            &path,
+            layer,
+            (size.x(), size.y()),
+            sink.put.is_some(),
+            sink.written,
+            w * h,
+        )
     }
 }
 
@@ -636,4 +659,100 @@ pub(crate) fn write_exr_single(
     values: &[f32],
 ) -> Result<()> {
     write_exr_planes(path, width, height, vec![(name, values.to_vec())])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::test_util::*;
+
+    #[test]
+    fn a_decoded_layer_of_another_size_is_a_size_mismatch() {
+        let t = TempDir::new("exr-layer");
+        let p = t.join("v.exr");
+        write_exr_rgb(&p, 3, 2, &[0.25; 18]).unwrap();
+        let open = || exr_open(&p, File::open(&p).unwrap()).unwrap();
+        let layer = open().select(pick_view_channels, "RGB").unwrap();
+        assert_eq!((layer.width, layer.height), (3, 2));
+        let mut seen = 0;
+        open()
+            .decode(&layer, &mut |_, rgb| {
+                assert_eq!(rgb, [0.25; 3]);
+                seen += 1;
+            })
+            .unwrap();
+        assert_eq!(seen, 6);
+        // Samples for a size that is not the selected layer's: a typed error naming the file.
+        let wrong = ExrLayer {
+            width: 4,
+            ..layer.clone()
+        };
+        let e = open().decode(&wrong, &mut |_, _| {}).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                LfError::SizeMismatch {
+                    expected_w: 4,
+                    expected_h: 2,
+                    found_w: 3,
+                    found_h: 2,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert_msg(&e, "v.exr");
+    }
+
+    #[test]
+    fn tiled_and_offset_layers_decode_every_pixel() {
+        use exr::prelude::{Blocks, Compression, LineOrder};
+        let t = TempDir::new("exr-tiled");
+        let values: Vec<f32> = (0..15).map(|i| i as f32).collect();
+        for (name, blocks, position) in [
+            ("tiled.exr", Blocks::Tiles(Vec2(2, 2)), Vec2(0, 0)),
+            ("offset.exr", Blocks::ScanLines, Vec2(-3, 5)),
+        ] {
+            let p = t.join(name);
+            let attributes = LayerAttributes {
+                layer_position: position,
+                ..LayerAttributes::default()
+            };
+            let layer = Layer::new(
+                (5, 3),
+                attributes,
+                Encoding {
+                    compression: Compression::ZIP16,
+                    blocks,
+                    line_order: LineOrder::Increasing,
+                },
+                AnyChannels::sort(SmallVec::from_vec(vec![AnyChannel::new(
+                    "Y",
+                    FlatSamples::F32(values.clone()),
+                )])),
+            );
+            Image::from_layer(layer).write().to_file(&p).unwrap();
+            let exr = exr_open(&p, File::open(&p).unwrap()).unwrap();
+            let layer = exr.select(pick_view_channels, "RGB").unwrap();
+            let mut out = vec![f32::NAN; 15];
+            exr.decode(&layer, &mut |i, [v, _, _]| out[i] = v).unwrap();
+            assert_eq!(out, values, "{name}");
+        }
+    }
+
+    #[test]
+    fn depth_channel_choice() {
+        let t = TempDir::new("exr-pick");
+        let p = t.join("d.exr");
+        write_exr_planes(
+            &p,
+            1,
+            1,
+            vec![("A", vec![1.0]), ("Y", vec![2.0]), ("R", vec![3.0])],
+        )
+        .unwrap();
+        let exr = exr_open(&p, File::open(&p).unwrap()).unwrap();
+        let layer = exr.select(pick_depth_channel, "depth").unwrap();
+        assert_eq!(layer.channels, vec!["Y".to_string()]);
+    }
 }

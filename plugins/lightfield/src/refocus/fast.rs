@@ -147,7 +147,7 @@ fn band<T: Sample, const FMA: bool>(
                 let view = &views[k.layer * per_view..(k.layer + 1) * per_view];
                 // Source columns tx0 + ox ..= tx0 + ox + tw, rows ya + oy ..= yb + oy.
                 let cs = tx0 as i64 + k.ox;
-                let contiguous = cs >= 0 && cs + tw as i64 + 1 <= width as i64;
+                let contiguous = cs >= 0 && cs + (tw as i64) < width as i64;
                 for (i, dst) in scratch.chunks_exact_mut(stride).enumerate() {
                     let sy = Edge::Clamp.index((ya + i) as i64 + k.oy, height);
                     let row = &view[sy * row_len..(sy + 1) * row_len];
