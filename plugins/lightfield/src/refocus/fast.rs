@@ -3,12 +3,16 @@
 //!
 //! The shift of one view is constant over the image, so for view `(u, v)` every output pixel
 //! reads the same 2 x 2 bilinear kernel at the same integer offset `(ox, oy)`. The image is cut
-//! into bands of rows processed in parallel, and bands into tiles of columns; within a tile the
-//! views are summed one after the other: the view's source block is converted to `f32` once
-//! (wrapping or clamping at the edges), then accumulated with four multiply-adds per sample over
-//! contiguous slices (auto-vectorised, with AVX2 + FMA when the CPU has them). A tile's
-//! accumulator stays in cache while every view streams through it, so the light field is read
-//! about once per refocus.
+//! into bands of rows processed in parallel; within a band the views are summed one after the
+//! other, each as four multiply-adds per sample over contiguous row slices (auto-vectorised, with
+//! AVX2 + FMA when the CPU has them). A band's accumulator stays in cache while every view's rows
+//! stream through it in order, so the light field is read about once per refocus. Only the
+//! pixels at the seam or the border (where the kernel leaves the image) take a per-pixel path.
+//!
+//! Measured alternatives that were slower on the 2-core development machine (see the README):
+//! converting each view's tile to `f32` once before the four taps (the scattered tile reads stall
+//! on memory), and summing two to four views per accumulator pass (more streams, register
+//! spills).
 
 use super::reference::{Edge, check_output, check_slope, clip, horizontal_edge};
 use crate::error::Result;
@@ -17,11 +21,8 @@ use crate::image::RgbImage;
 use crate::lightfield::{LightField, ViewData};
 use rayon::prelude::*;
 
-/// Rows per parallel task.
+/// Rows per parallel task: a 3840-pixel band's accumulator is 8 x 45 KiB, inside L2.
 const BAND_ROWS: usize = 8;
-/// Columns per tile: a tile's accumulator (8 x 512 RGB `f32`, 48 KiB) and its converted source
-/// rows (9 x 513, 54 KiB) stay in L2 while all views stream through.
-const TILE_PX: usize = 512;
 
 /// A sample type of the views.
 trait Sample: Copy + Send + Sync {
@@ -108,11 +109,6 @@ fn kernel_row<T: Sample, const FMA: bool>(
 
 /// Accumulates every view into rows `y_start..` of `band` (full-width rows of the output),
 /// for the columns of each rect that intersects the band.
-///
-/// The band is processed in tiles of [`TILE_PX`] columns. For each view, the tile's source
-/// samples (one extra row and column for the 2 x 2 kernel, edges wrapped or clamped) are first
-/// converted to `f32` into `scratch`, once; the kernel then runs branch-free on contiguous
-/// slices. Converting once instead of at each of the four taps halves the arithmetic.
 #[inline(always)]
 fn band<T: Sample, const FMA: bool>(
     views: &[T],
@@ -123,7 +119,6 @@ fn band<T: Sample, const FMA: bool>(
     rects: &[PixelRect],
     y_start: usize,
     band: &mut [f32],
-    scratch: &mut Vec<f32>,
 ) {
     let row_len = width * 3;
     let per_view = row_len * height;
@@ -137,51 +132,40 @@ fn band<T: Sample, const FMA: bool>(
         for y in ya..yb {
             band[(y - y_start) * row_len + r.x0 * 3..(y - y_start) * row_len + r.x1 * 3].fill(0.0);
         }
-        let mut tx0 = r.x0;
-        while tx0 < r.x1 {
-            let tw = TILE_PX.min(r.x1 - tx0);
-            let stride = (tw + 1) * 3;
-            let nrows = yb - ya + 1;
-            scratch.resize(stride * nrows, 0.0);
-            for k in kernels {
-                let view = &views[k.layer * per_view..(k.layer + 1) * per_view];
-                // Source columns tx0 + ox ..= tx0 + ox + tw, rows ya + oy ..= yb + oy.
-                let cs = tx0 as i64 + k.ox;
-                let contiguous = cs >= 0 && cs + (tw as i64) < width as i64;
-                for (i, dst) in scratch.chunks_exact_mut(stride).enumerate() {
-                    let sy = Edge::Clamp.index((ya + i) as i64 + k.oy, height);
-                    let row = &view[sy * row_len..(sy + 1) * row_len];
-                    if contiguous {
-                        let src = &row[cs as usize * 3..cs as usize * 3 + stride];
-                        for (d, s) in dst.iter_mut().zip(src) {
-                            *d = s.get();
-                        }
-                    } else {
-                        for (j, d) in dst.chunks_exact_mut(3).enumerate() {
-                            let sx = edge_x.index(cs + j as i64, width) * 3;
-                            d[0] = row[sx].get();
-                            d[1] = row[sx + 1].get();
-                            d[2] = row[sx + 2].get();
-                        }
-                    }
-                }
-                for y in ya..yb {
-                    let i = y - ya;
-                    let a = &scratch[i * stride..(i + 1) * stride];
-                    let b = &scratch[(i + 1) * stride..(i + 2) * stride];
-                    let o = (y - y_start) * row_len + tx0 * 3;
-                    let n = tw * 3;
-                    kernel_row::<f32, FMA>(
-                        &mut band[o..o + n],
-                        &a[..n],
-                        &a[3..3 + n],
-                        &b[..n],
-                        &b[3..3 + n],
+        for k in kernels {
+            let view = &views[k.layer * per_view..(k.layer + 1) * per_view];
+            // Columns whose two taps x + ox and x + ox + 1 are both inside the row.
+            let xs = (r.x0 as i64).max(-k.ox).min(r.x1 as i64) as usize;
+            let xe = (r.x1 as i64).min(width as i64 - 1 - k.ox).max(xs as i64) as usize;
+            for y in ya..yb {
+                let ra = Edge::Clamp.index(y as i64 + k.oy, height);
+                let rb = Edge::Clamp.index(y as i64 + k.oy + 1, height);
+                let row_a = &view[ra * row_len..(ra + 1) * row_len];
+                let row_b = &view[rb * row_len..(rb + 1) * row_len];
+                let acc_row = &mut band[(y - y_start) * row_len..(y - y_start + 1) * row_len];
+                if xs < xe {
+                    let s0 = ((xs as i64 + k.ox) * 3) as usize;
+                    let len = (xe - xs) * 3;
+                    kernel_row::<T, FMA>(
+                        &mut acc_row[xs * 3..xe * 3],
+                        &row_a[s0..s0 + len],
+                        &row_a[s0 + 3..s0 + 3 + len],
+                        &row_b[s0..s0 + len],
+                        &row_b[s0 + 3..s0 + 3 + len],
                         k.w,
                     );
                 }
+                for x in (r.x0..xs).chain(xe.max(r.x0)..r.x1) {
+                    let xa = edge_x.index(x as i64 + k.ox, width) * 3;
+                    let xb = edge_x.index(x as i64 + k.ox + 1, width) * 3;
+                    for c in 0..3 {
+                        let mut s = acc_row[x * 3 + c];
+                        s += k.w[0] * row_a[xa + c].get() + k.w[1] * row_a[xb + c].get();
+                        s += k.w[2] * row_b[xa + c].get() + k.w[3] * row_b[xb + c].get();
+                        acc_row[x * 3 + c] = s;
+                    }
+                }
             }
-            tx0 += tw;
         }
     }
 }
@@ -197,11 +181,8 @@ fn band_avx2<T: Sample>(
     rects: &[PixelRect],
     y_start: usize,
     out: &mut [f32],
-    scratch: &mut Vec<f32>,
 ) {
-    band::<T, true>(
-        views, width, height, edge_x, kernels, rects, y_start, out, scratch,
-    )
+    band::<T, true>(views, width, height, edge_x, kernels, rects, y_start, out)
 }
 
 fn run<T: Sample>(
@@ -226,15 +207,15 @@ fn run<T: Sample>(
     out.data[y_min * row_len..y_max * row_len]
         .par_chunks_mut(BAND_ROWS * row_len)
         .enumerate()
-        .for_each_init(Vec::new, |scratch, (i, chunk)| {
+        .for_each(|(i, chunk)| {
             let y_start = y_min + i * BAND_ROWS;
             #[cfg(target_arch = "x86_64")]
             if simd {
                 // SAFETY: the CPU supports AVX2 and FMA (checked above).
-                unsafe { band_avx2::<T>(views, w, h, edge_x, &ks, rects, y_start, chunk, scratch) };
+                unsafe { band_avx2::<T>(views, w, h, edge_x, &ks, rects, y_start, chunk) };
                 return;
             }
-            band::<T, false>(views, w, h, edge_x, &ks, rects, y_start, chunk, scratch);
+            band::<T, false>(views, w, h, edge_x, &ks, rects, y_start, chunk);
         });
 }
 
