@@ -317,6 +317,12 @@ impl RefocusEngine {
         let start = Instant::now();
         let p = self.gaze_pixel(req.target, req.head)?;
         let (w, h) = (self.lf.width(), self.lf.height());
+        if !((0.0..=w as f64).contains(&p.x) && (0.0..=h as f64).contains(&p.y)) {
+            return Err(LfError::Invalid(format!(
+                "gaze pixel ({}, {}) is outside the {w}x{h} image",
+                p.x, p.y
+            )));
+        }
         let x = (p.x.floor().max(0.0) as usize).min(w - 1);
         let y = (p.y.floor().max(0.0) as usize).min(h - 1);
         let n = self.normalized_depth_at(x, y).ok_or_else(|| {

@@ -447,3 +447,24 @@ fn consecutive_misses_leave_no_stale_viewport() {
         }
     }
 }
+
+#[test]
+fn gaze_outside_the_image_is_an_error() {
+    let settings = EngineSettings {
+        cache_size: 3,
+        ..Default::default()
+    };
+    let mut engine = RefocusEngine::new(layered_lf(), settings).unwrap();
+    let id = glam::DQuat::IDENTITY;
+    for (x, y) in [(-1.0, 5.0), (121.0, 5.0), (5.0, f64::NAN)] {
+        assert!(
+            engine.request(&RefocusRequest::at_pixel(x, y, id)).is_err(),
+            "({x}, {y})"
+        );
+    }
+    assert!(
+        engine
+            .request(&RefocusRequest::at_pixel(119.9, 59.9, id))
+            .is_ok()
+    );
+}
