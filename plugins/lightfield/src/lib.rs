@@ -7,6 +7,8 @@
 //! - [`gaze`]: gaze direction to equirectangular pixel (thesis Eq. 3.1-3.3) and viewports.
 //! - [`refocus`]: shift-sum refocusing (thesis Eq. 2.4), its fast path, viewport rendering, the
 //!   focal cache (thesis 3.2.1) and the [`refocus::RefocusEngine`].
+//! - [`select`]: 3DoF+ view selection on coverage masks: hole filtering (thesis Alg. 1), greedy
+//!   maximum coverage (Alg. 2) with temporal coherence, brute-force optimal, pixel importance.
 //!
 //! The Bevy plugins and the `lfvr` CLI call this crate; every GPU pass has its CPU reference here.
 
@@ -18,6 +20,7 @@ pub mod io;
 pub mod lightfield;
 pub mod refocus;
 pub mod render;
+pub mod select;
 
 pub use error::{LfError, Result};
 pub use image::RgbImage;
