@@ -9,6 +9,7 @@
 //!   focal cache (thesis 3.2.1) and the [`refocus::RefocusEngine`].
 //! - [`select`]: 3DoF+ view selection on coverage masks: hole filtering (thesis Alg. 1), greedy
 //!   maximum coverage (Alg. 2) with temporal coherence, brute-force optimal, pixel importance.
+//! - [`trace`]: head-pose traces (the RVS pose-trace CSV) and a seeded trace generator.
 //!
 //! The Bevy plugins and the `lfvr` CLI call this crate; every GPU pass has its CPU reference here.
 
@@ -21,6 +22,7 @@ pub mod lightfield;
 pub mod refocus;
 pub mod render;
 pub mod select;
+pub mod trace;
 
 pub use error::{LfError, Result};
 pub use image::RgbImage;
