@@ -36,6 +36,37 @@ pub enum Command {
 pub enum Generate {
     /// A light field (U x V views + exact depth map + manifest).
     Lightfield(GenerateLightField),
+    /// A smooth, seeded head-pose trace in the RVS pose-trace CSV format (X,Y,Z,Yaw,Pitch,Roll).
+    Trace(GenerateTrace),
+}
+
+/// `lfvr generate trace`
+#[derive(Args, Debug)]
+pub struct GenerateTrace {
+    /// Number of frames (the thesis's user trace has 1200).
+    #[arg(long, default_value_t = 1200)]
+    pub frames: usize,
+    /// Frames per second.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Centre position `X,Y,Z` in metres (MPEG axes: x forward, y left, z up).
+    #[arg(long, default_value = "0,0,0", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub centre: [f64; 3],
+    /// Largest offsets from the centre `X,Y,Z` in metres.
+    #[arg(long, default_value = "0.25,0.25,0.05", value_parser = parse_vec3)]
+    pub max_offset: [f64; 3],
+    /// Largest yaw, pitch and roll in degrees.
+    #[arg(long, default_value = "45,30,5", value_parser = parse_vec3)]
+    pub max_angle: [f64; 3],
+    /// Output CSV.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Output formats.
@@ -239,4 +270,20 @@ pub fn parse_pixel(s: &str) -> Result<(usize, usize), String> {
             .parse()
             .map_err(|_| format!("`{b}` is not a pixel row"))?,
     ))
+}
+
+/// Parses `A,B,C` into three finite numbers.
+pub fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("`{t}` is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [a, b, c] if v.iter().all(|x| x.is_finite()) => Ok([*a, *b, *c]),
+        _ => Err(format!("expected three finite numbers A,B,C, got `{s}`")),
+    }
 }

@@ -19,6 +19,7 @@ use std::time::Instant;
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Generate(Generate::Lightfield(args)) => generate_light_field(&args),
+        Command::Generate(Generate::Trace(args)) => generate_trace(&args),
         Command::Refocus(args) => refocus_cmd(&args),
         Command::Convert(args) => convert(&args),
         Command::Info(args) => info(&args),
@@ -165,6 +166,50 @@ fn generate_light_field(args: &GenerateLightField) -> Result<()> {
         lf.height(),
         args.output.display(),
         t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn generate_trace(args: &GenerateTrace) -> Result<()> {
+    use lightfield::trace::{Pose, TraceSettings, generate_trace, write_pose_trace};
+    if args.output.exists() && !args.force {
+        bail!(
+            "{} exists: choose another output or pass --force to replace it",
+            args.output.display()
+        );
+    }
+    if args.frames == 0 || !(args.fps.is_finite() && args.fps > 0.0) {
+        bail!("--frames must be at least 1 and --fps a positive number");
+    }
+    if args
+        .max_offset
+        .iter()
+        .chain(&args.max_angle)
+        .any(|&b| b < 0.0)
+    {
+        bail!("--max-offset and --max-angle must not be negative");
+    }
+    let settings = TraceSettings {
+        frames: args.frames,
+        fps: args.fps,
+        seed: args.seed,
+        centre: Pose {
+            position: glam::DVec3::from_array(args.centre),
+            yaw_deg: 0.0,
+            pitch_deg: 0.0,
+            roll_deg: 0.0,
+        },
+        max_offset_m: args.max_offset,
+        max_angle_deg: args.max_angle,
+    };
+    let trace = generate_trace(&settings);
+    write_pose_trace(&args.output, &trace)?;
+    println!(
+        "wrote {} poses ({:.1} s at {} fps) to {}",
+        trace.len(),
+        trace.len() as f64 / args.fps,
+        args.fps,
+        args.output.display()
     );
     Ok(())
 }

@@ -317,3 +317,37 @@ fn demo_and_bench_report_json() {
     assert!(j["max_abs_err"].as_f64().unwrap() <= 1.0 / 255.0);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn generate_trace_writes_the_rvs_csv() {
+    let dir = tmp("trace");
+    let csv = dir.join("trace.csv");
+    let args = [
+        "generate",
+        "trace",
+        "--frames",
+        "300",
+        "--seed",
+        "3",
+        "--centre",
+        "0,0,1.65",
+        "-o",
+        csv.to_str().unwrap(),
+    ];
+    ok(&lfvr(&dir, &args));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("X,Y,Z,Yaw,Pitch,Roll"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 300);
+    assert!(
+        rows.iter().all(|r| r.len() == 6
+            && (r[2] - 1.65).abs() <= 0.05 + 1e-9
+            && r[3].abs() <= 45.0 + 1e-9)
+    );
+    // Without --force an existing trace is kept.
+    assert!(!lfvr(&dir, &args).status.success());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
