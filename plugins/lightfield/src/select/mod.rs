@@ -2,7 +2,7 @@
 //! a target view.
 //!
 //! Each reference view's coverage of the target is a [`Mask`] (one bit per target pixel, from
-//! 3D warping plus [`Mask::hole_filter`], thesis Alg. 1). Choosing `k` masks with the largest
+//! 3D warping, [`PointCloud`], plus [`Mask::hole_filter`], thesis Alg. 1: [`coverage_mask`]). Choosing `k` masks with the largest
 //! union is the maximum coverage problem (Eq. 4.2), NP-hard; the algorithms here:
 //!
 //! - [`greedy`]: thesis Alg. 2, at each stage the view that adds the most uncovered pixels, with
@@ -17,8 +17,10 @@
 //! union covers, the fraction of the target that is, and the time it took.
 
 mod mask;
+mod warp;
 
 pub use mask::{HoleFilter, Mask};
+pub use warp::{PointCloud, coverage_mask};
 
 use rayon::prelude::*;
 use std::time::{Duration, Instant};

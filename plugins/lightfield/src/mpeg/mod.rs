@@ -1,0 +1,71 @@
+//! MPEG immersive-video camera parameters (RVS 4 / TMIV JSON files) and the 3D warping of
+//! thesis 4.2.1: unprojection, the affine transform between two cameras, projection.
+//!
+//! # Conventions (exactly as RVS and TMIV)
+//!
+//! - Axes are OMAF's: right-handed, `x` forward, `y` left, `z` up; positions in metres.
+//! - `Rotation` is `[yaw, pitch, roll]` in degrees, `R = Rz(yaw) Ry(pitch) Rx(roll)` with the
+//!   usual right-handed rotation matrices, and camera-to-world is `X_w = R X_c + Position`. A
+//!   camera looks along its local `+x`, so positive yaw turns it left and positive pitch turns it
+//!   down (a test checks both, and that the real Museum rig then looks outward).
+//! - Continuous pixel coordinates have the centre of pixel `(u, v)` at `(u + 0.5, v + 0.5)`.
+//! - Equirectangular: `phi = Hor_range[1] - (Hor_range[1] - Hor_range[0]) x / W`,
+//!   `theta = Ver_range[1] - (Ver_range[1] - Ver_range[0]) y / H` for continuous `(x, y)`;
+//!   direction `(cos theta cos phi, cos theta sin phi, sin theta)`; depth is the radial distance.
+//! - Perspective: `x_px = -fx y / x + px`, `y_px = -fy z / x + py`; depth is the forward (`x`)
+//!   component.
+//! - Depth maps store normalised inverse depth (see [`depth_from_level`]).
+//!
+//! # Modules
+//!
+//! - [`Camera`], [`Projection`]: one camera with [`Camera::unproject`], [`Camera::project`],
+//!   [`Camera::to_world`], [`Camera::to_camera`] and [`relative_transform`] (thesis's
+//!   `y = a x + b`).
+//! - [`CameraFile`]: a whole camera parameter file, read with [`CameraFile::from_json_file`] and
+//!   written with [`CameraFile::write`]; unknown keys are kept verbatim.
+//! - [`depth_from_level`], [`level_from_depth`]: the depth-map sample coding.
+//! - [`omaf_to_bevy`], [`bevy_to_omaf`], [`Camera::to_render_camera`]: the one place where OMAF
+//!   axes meet the Bevy frame (`x` right, `y` up, `-z` forward) of [`crate::gaze`] and
+//!   [`crate::render`].
+
+mod camera;
+mod depth;
+mod json;
+
+#[cfg(test)]
+mod tests;
+
+pub use camera::{Camera, Projection, relative_transform, rotation_from_ypr_deg};
+pub use depth::{FAR_INFINITY_M, depth_from_level, is_infinite_far, level_from_depth};
+pub use json::CameraFile;
+
+use glam::{DMat3, DVec3};
+
+/// An OMAF vector (`x` forward, `y` left, `z` up) in the Bevy frame (`x` right, `y` up,
+/// `-z` forward): `(-y, z, -x)`. Lengths are unchanged (metres stay metres).
+#[inline]
+pub fn omaf_to_bevy(v: DVec3) -> DVec3 {
+    DVec3::new(-v.y, v.z, -v.x)
+}
+
+/// The inverse of [`omaf_to_bevy`]: a Bevy-frame vector in OMAF axes, `(-z, -x, y)`.
+#[inline]
+pub fn bevy_to_omaf(v: DVec3) -> DVec3 {
+    DVec3::new(-v.z, -v.x, v.y)
+}
+
+/// The matrix `M` of [`omaf_to_bevy`] (`omaf_to_bevy(v) = M v`); a proper rotation.
+pub fn omaf_to_bevy_matrix() -> DMat3 {
+    DMat3::from_cols(
+        omaf_to_bevy(DVec3::X),
+        omaf_to_bevy(DVec3::Y),
+        omaf_to_bevy(DVec3::Z),
+    )
+}
+
+/// An OMAF-frame rotation (e.g. a camera-to-world [`Camera::rotation`]) expressed in the Bevy
+/// frame: `M R M^T`, so that `omaf_to_bevy(R v) = (M R M^T) omaf_to_bevy(v)`.
+pub fn omaf_rotation_to_bevy(r: DMat3) -> DMat3 {
+    let m = omaf_to_bevy_matrix();
+    m * r * m.transpose()
+}
