@@ -11,14 +11,18 @@
 //!   is kept when it covers more, or less by at most a threshold (default 0.001 %).
 //! - [`optimal`]: brute force over all `C(n, k)` sets (the thesis's "optimal").
 //! - [`pixel_importance`]: thesis 4.3.1, views picked from the least-covered pixels up.
+//! - [`geometry_baseline`]: the thesis's baseline after Dziembowski et al., views chosen from the
+//!   camera poses alone.
 //! - [`all_views`]: every view (the thesis's ground-truth synthesis input).
 //!
 //! Every algorithm returns a [`Selection`]: the views in the order chosen, the pixels their
 //! union covers, the fraction of the target that is, and the time it took.
 
+mod geometry;
 mod mask;
 mod warp;
 
+pub use geometry::{GeometryWeights, geometry_baseline};
 pub use mask::{HoleFilter, Mask};
 pub use warp::{PointCloud, coverage_mask};
 
