@@ -67,13 +67,15 @@ impl PointCloud {
     pub fn warp(&self, target: &Camera) -> Mask {
         let d = self.d;
         let (mw, mh) = (target.width().div_ceil(d), target.height().div_ceil(d));
+        // World to target camera space, built once (not per point).
+        let (rt, origin) = (target.rotation().transpose(), target.position);
         self.points
             .par_chunks(1 << 14)
             .fold(
                 || Mask::new(mw, mh),
                 |mut m, chunk| {
                     for &p in chunk {
-                        if let Some((px, _)) = target.project(target.to_camera(p))
+                        if let Some((px, _)) = target.project(rt * (p - origin))
                             && target.in_image(px)
                         {
                             let x = ((px.x as usize) / d).min(mw - 1);
