@@ -200,13 +200,13 @@ impl YuvFormat {
             return Err(Problem::TooLarge(pixels));
         }
         if self.chroma == Chroma::Yuv420 {
-            if self.width % 2 != 0 {
+            if !self.width.is_multiple_of(2) {
                 return Err(Problem::Field(
                     "width",
                     format!("an even width for YUV420 (4:2:0), found {}", self.width),
                 ));
             }
-            if self.height % 2 != 0 {
+            if !self.height.is_multiple_of(2) {
                 return Err(Problem::Field(
                     "height",
                     format!("an even height for YUV420 (4:2:0), found {}", self.height),
@@ -437,10 +437,16 @@ fn quantise(x: f64, max: u16) -> u16 {
     x.round().clamp(0.0, f64::from(max)) as u16
 }
 
-/// BT.709 `(Y', Pb, Pr)` of display-encoded RGB in `0..=1` (clamped first).
+/// BT.709 `(Y', Pb, Pr)` of display-encoded RGB in `0..=1` (clamped first, NaN as 0).
 #[inline]
 fn rgb_to_ypbpr(rgb: [f32; 3]) -> [f64; 3] {
-    let [r, g, b] = rgb.map(|c| f64::from(c.clamp(0.0, 1.0)));
+    let [r, g, b] = rgb.map(|c| {
+        if c.is_nan() {
+            0.0
+        } else {
+            f64::from(c.clamp(0.0, 1.0))
+        }
+    });
     let y = KR * r + KG * g + KB * b;
     [
         y,
@@ -452,7 +458,7 @@ fn rgb_to_ypbpr(rgb: [f32; 3]) -> [f64; 3] {
 /// Converts an RGB image (display-encoded `0..=1`, see [`RgbImage`]) to a `YUV420` frame of
 /// `bits` bits per sample, BT.709 limited range (module documentation): `Y` in
 /// `16..=235 * 2^(bits-8)`, `Cb`/`Cr` in `16..=240 * 2^(bits-8)`, chroma averaged over each
-/// 2x2 block. Out-of-range RGB values are clamped to `0..=1`.
+/// 2x2 block. Out-of-range RGB values are clamped to `0..=1`, NaN is read as 0.
 ///
 /// Fails ([`LfError::Invalid`]) for an odd width or height, an empty image or `bits` outside
 /// `1..=16` (the limited-range offsets need `bits >= 8` to be meaningful).
