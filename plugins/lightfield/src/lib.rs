@@ -6,6 +6,7 @@
 //! - [`render`]: a deterministic ground-truth ray tracer for analytic scenes with exact depth.
 //! - [`gaze`]: gaze direction to equirectangular pixel (thesis Eq. 3.1-3.3) and viewports.
 //! - [`mpeg`]: MPEG (RVS/TMIV) camera files, depth coding and 3D warping (thesis 4.2.1).
+//! - [`mvd`]: multi-view + depth datasets in the MPEG format, rendered by [`render`].
 //! - [`refocus`]: shift-sum refocusing (thesis Eq. 2.4), its fast path, viewport rendering, the
 //!   focal cache (thesis 3.2.1) and the [`refocus::RefocusEngine`].
 //! - [`select`]: 3DoF+ view selection on coverage masks: hole filtering (thesis Alg. 1), greedy
@@ -21,6 +22,7 @@ pub mod image;
 pub mod io;
 pub mod lightfield;
 pub mod mpeg;
+pub mod mvd;
 pub mod refocus;
 pub mod render;
 pub mod select;

@@ -38,6 +38,40 @@ pub enum Generate {
     Lightfield(GenerateLightField),
     /// A smooth, seeded head-pose trace in the RVS pose-trace CSV format (X,Y,Z,Yaw,Pitch,Roll).
     Trace(GenerateTrace),
+    /// A multi-view + depth dataset in the MPEG format (camera JSON + YUV texture + YUV depth)
+    /// for every source camera of an MPEG camera file.
+    Mvd(GenerateMvd),
+}
+
+/// `lfvr generate mvd`
+#[derive(Args, Debug)]
+pub struct GenerateMvd {
+    /// MPEG camera parameter file (RVS or TMIV JSON), e.g.
+    /// ../shared/data/mpeg_cameras/TechnicolorMuseum.json.
+    #[arg(long)]
+    pub cameras: PathBuf,
+    /// Resolution scale of every camera (0.25 turns 2048x2048 into 512x512).
+    #[arg(long, default_value_t = 0.25)]
+    pub scale: f64,
+    /// Built-in scene name (`lab`, `planes`) or a scene JSON file; placed with its origin at the
+    /// camera file's BoundingBox_center.
+    #[arg(long, default_value = "lab")]
+    pub scene: String,
+    /// Only these cameras (comma-separated names); default: every source camera.
+    #[arg(long, value_delimiter = ',')]
+    pub views: Vec<String>,
+    /// Supersamples per pixel and axis.
+    #[arg(long, default_value_t = 1)]
+    pub spp: usize,
+    /// Also write PNG previews of the textures into DIR/previews/.
+    #[arg(long)]
+    pub previews: bool,
+    /// Output folder.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `lfvr generate trace`

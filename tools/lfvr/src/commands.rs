@@ -20,6 +20,7 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Generate(Generate::Lightfield(args)) => generate_light_field(&args),
         Command::Generate(Generate::Trace(args)) => generate_trace(&args),
+        Command::Generate(Generate::Mvd(args)) => generate_mvd(&args),
         Command::Refocus(args) => refocus_cmd(&args),
         Command::Convert(args) => convert(&args),
         Command::Info(args) => info(&args),
@@ -164,6 +165,65 @@ fn generate_light_field(args: &GenerateLightField) -> Result<()> {
         lf.grid().v,
         lf.width(),
         lf.height(),
+        args.output.display(),
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn generate_mvd(args: &GenerateMvd) -> Result<()> {
+    use lightfield::mpeg::CameraFile;
+    use lightfield::mvd::{MvdDataset, write_mvd};
+    if args.output.exists() && !args.force {
+        bail!(
+            "{} exists: choose another output or pass --force to replace it",
+            args.output.display()
+        );
+    }
+    let file = CameraFile::from_json_file(&args.cameras)?;
+    let scene = load_scene(&args.scene)?;
+    let t = Instant::now();
+    eprintln!(
+        "rendering {} views of {} at scale {}...",
+        if args.views.is_empty() {
+            file.source_cameras().len()
+        } else {
+            args.views.len()
+        },
+        args.cameras.display(),
+        args.scale
+    );
+    let opts = RenderOptions {
+        samples_per_axis: args.spp.max(1),
+        ..Default::default()
+    };
+    let written = write_mvd(
+        &args.output,
+        &scene,
+        &file,
+        &args.views,
+        args.scale,
+        &opts,
+        args.force,
+    )?;
+    if args.previews {
+        let ds = MvdDataset::open(&args.output)?;
+        let names: Vec<String> = if args.views.is_empty() {
+            written
+                .source_cameras()
+                .iter()
+                .map(|c| c.name.clone())
+                .collect()
+        } else {
+            args.views.clone()
+        };
+        for name in names {
+            ds.texture(&name, 0)?
+                .save_png(&args.output.join("previews").join(format!("{name}.png")))?;
+        }
+    }
+    println!(
+        "wrote an MPEG dataset to {} in {:.1} s",
         args.output.display(),
         t.elapsed().as_secs_f64()
     );

@@ -351,3 +351,55 @@ fn generate_trace_writes_the_rvs_csv() {
     assert!(!lfvr(&dir, &args).status.success());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn generate_mvd_writes_an_mpeg_dataset() {
+    let dir = tmp("mvd");
+    let out = dir.join("museum");
+    let cameras = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/mpeg_cameras/TechnicolorMuseum.json");
+    let args = [
+        "generate",
+        "mvd",
+        "--cameras",
+        cameras.to_str().unwrap(),
+        "--scale",
+        "0.0625",
+        "--views",
+        "v0,v5",
+        "--previews",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    ok(&lfvr(&dir, &args));
+    for f in [
+        "cameras.json",
+        "v0_texture_128x128_yuv420p10le.yuv",
+        "v0_depth_128x128_yuv420p10le.yuv",
+        "v5_texture_128x128_yuv420p10le.yuv",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    // 10-bit 4:2:0: 1.5 * W * H samples of 2 bytes.
+    let len = std::fs::metadata(out.join("v0_texture_128x128_yuv420p10le.yuv"))
+        .unwrap()
+        .len();
+    assert_eq!(len, 128 * 128 * 3);
+    assert_eq!(png_size(&out.join("previews/v0.png")), (128, 128));
+    // An unknown camera is an error that names it, and nothing is written.
+    let bad = dir.join("bad");
+    let args = [
+        "generate",
+        "mvd",
+        "--cameras",
+        cameras.to_str().unwrap(),
+        "--views",
+        "v99",
+        "-o",
+        bad.to_str().unwrap(),
+    ];
+    let r = lfvr(&dir, &args);
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("v99"));
+    assert!(!bad.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

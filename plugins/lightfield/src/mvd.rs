@@ -1,0 +1,292 @@
+//! Multi-view + depth (MVD) datasets in the MPEG format, rendered by the ground-truth renderer.
+//!
+//! [`write_mvd`] renders every source camera of an MPEG camera file (scaled by a factor) with
+//! [`crate::render`] and writes what RVS and TMIV read unchanged:
+//!
+//! ```text
+//! DIR/cameras.json                               the camera file, resolutions scaled
+//! DIR/v0_texture_512x512_yuv420p10le.yuv         planar YUV 4:2:0 texture (BitDepthColor)
+//! DIR/v0_depth_512x512_yuv420p16le.yuv           normalised inverse depth (BitDepthDepth)
+//! ...
+//! ```
+//!
+//! The scene is placed with its origin (the built-in scenes' eye point) at the camera file's
+//! `BoundingBox_center`, so a rig centred there looks around the room from inside. Texture and
+//! depth file names follow TMIV's `NAME_texture_WxH_FMT.yuv` / `NAME_depth_WxH_FMT.yuv`.
+
+use crate::error::{LfError, Result};
+use crate::image::RgbImage;
+use crate::mpeg::{
+    self, Camera, CameraFile, Projection, YuvFormat, depth_to_frame, read_frame, rgb_to_yuv_frame,
+    write_frames, yuv_frame_to_rgb,
+};
+use crate::render::{self, RenderOptions, Scene};
+use glam::DVec3;
+use std::path::{Path, PathBuf};
+
+/// The camera file name inside a dataset folder.
+pub const CAMERAS_FILE: &str = "cameras.json";
+
+/// The camera with its resolution multiplied by `scale` (rounded to even sizes for 4:2:0;
+/// focal length and principal point scaled with it).
+pub fn scaled_camera(c: &Camera, scale: f64) -> Result<Camera> {
+    if !(scale.is_finite() && scale > 0.0 && scale <= 16.0) {
+        return Err(LfError::Invalid(format!(
+            "scale must be in (0, 16], got {scale}"
+        )));
+    }
+    let even = |v: u32| (((v as f64 * scale) / 2.0).round() as u32 * 2).max(2);
+    let (w, h) = (even(c.resolution[0]), even(c.resolution[1]));
+    let mut out = c.clone();
+    out.resolution = [w, h];
+    if let Projection::Perspective { focal, principal } = c.projection {
+        let (sx, sy) = (w as f64 / c.width() as f64, h as f64 / c.height() as f64);
+        out.projection = Projection::Perspective {
+            focal: [focal[0] * sx, focal[1] * sy],
+            principal: [principal[0] * sx, principal[1] * sy],
+        };
+    }
+    Ok(out)
+}
+
+fn pixel_format(bits: u32, chroma: &str) -> String {
+    let base = if chroma.eq_ignore_ascii_case("YUV400") {
+        "gray"
+    } else {
+        "yuv420p"
+    };
+    match bits {
+        8 => base.to_string(),
+        b => format!("{base}{b}le"),
+    }
+}
+
+/// `NAME_texture_WxH_FMT.yuv`.
+pub fn texture_file_name(c: &Camera) -> String {
+    format!(
+        "{}_texture_{}x{}_{}.yuv",
+        c.name,
+        c.width(),
+        c.height(),
+        pixel_format(c.bit_depth_color, &c.color_space)
+    )
+}
+
+/// `NAME_depth_WxH_FMT.yuv`.
+pub fn depth_file_name(c: &Camera) -> String {
+    format!(
+        "{}_depth_{}x{}_{}.yuv",
+        c.name,
+        c.width(),
+        c.height(),
+        pixel_format(c.bit_depth_depth, &c.depth_color_space)
+    )
+}
+
+/// Where the scene's origin goes in the camera file's world: `BoundingBox_center` (metres,
+/// OMAF axes), or the world origin when the file has none.
+pub fn scene_origin(file: &CameraFile) -> DVec3 {
+    file.bounding_box_center.unwrap_or(DVec3::ZERO)
+}
+
+/// Renders one camera: colour and depth in the camera's own depth convention (radial for ERP,
+/// forward for perspective), metres; rays that hit nothing get `+inf`.
+pub fn render_view(
+    scene: &Scene,
+    camera: &Camera,
+    origin: DVec3,
+    opts: &RenderOptions,
+) -> (RgbImage, Vec<f32>) {
+    let mut shifted = camera.clone();
+    shifted.position -= origin;
+    let r = render::render(scene, &shifted.to_render_camera(), opts);
+    (r.image, r.depth.values)
+}
+
+/// Renders and writes a dataset for the source cameras of `file` (all of them when `views` is
+/// empty, else those named) at `scale`, into the folder `dir` (atomically; an existing folder
+/// is replaced only with `overwrite`). Returns the written (scaled) camera file.
+pub fn write_mvd(
+    dir: &Path,
+    scene: &Scene,
+    file: &CameraFile,
+    views: &[String],
+    scale: f64,
+    opts: &RenderOptions,
+    overwrite: bool,
+) -> Result<CameraFile> {
+    let origin = scene_origin(file);
+    let chosen: Vec<&Camera> = if views.is_empty() {
+        file.source_cameras()
+    } else {
+        views
+            .iter()
+            .map(|n| {
+                file.camera(n)
+                    .ok_or_else(|| LfError::Invalid(format!("the camera file has no camera `{n}`")))
+            })
+            .collect::<Result<_>>()?
+    };
+    if chosen.is_empty() {
+        return Err(LfError::Invalid(
+            "the camera file has no source cameras".into(),
+        ));
+    }
+    let mut out_file = file.clone();
+    for c in out_file.cameras.iter_mut() {
+        *c = scaled_camera(c, scale)?;
+    }
+    let scaled: Vec<Camera> = chosen
+        .iter()
+        .map(|c| scaled_camera(c, scale))
+        .collect::<Result<_>>()?;
+    crate::atomic::write_dir_with(dir, overwrite, |tmp| {
+        for c in &scaled {
+            let (image, depth) = render_view(scene, c, origin, opts);
+            let texture = rgb_to_yuv_frame(&image, c.bit_depth_color)?;
+            write_frames(tmp.join(texture_file_name(c)), &[texture])?;
+            let depth = depth_to_frame(&depth, c.width(), c.height(), c)?;
+            write_frames(tmp.join(depth_file_name(c)), &[depth])?;
+        }
+        out_file.write(tmp.join(CAMERAS_FILE))
+    })?;
+    Ok(out_file)
+}
+
+/// A dataset folder written by [`write_mvd`] (or any folder with `cameras.json` and TMIV-named
+/// YUV files).
+#[derive(Clone, Debug)]
+pub struct MvdDataset {
+    /// The folder.
+    pub dir: PathBuf,
+    /// Its camera file.
+    pub cameras: CameraFile,
+}
+
+impl MvdDataset {
+    /// Opens a dataset folder.
+    pub fn open(dir: &Path) -> Result<Self> {
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            cameras: CameraFile::from_json_file(dir.join(CAMERAS_FILE))?,
+        })
+    }
+
+    fn camera(&self, name: &str) -> Result<&Camera> {
+        self.cameras.camera(name).ok_or_else(|| {
+            LfError::Invalid(format!(
+                "{}: no camera `{name}` in {CAMERAS_FILE}",
+                self.dir.display()
+            ))
+        })
+    }
+
+    /// Frame `frame` of a view's texture as RGB.
+    pub fn texture(&self, name: &str, frame: usize) -> Result<RgbImage> {
+        let c = self.camera(name)?;
+        let f = read_frame(
+            self.dir.join(texture_file_name(c)),
+            YuvFormat::from_camera_texture(c)?,
+            frame,
+        )?;
+        Ok(yuv_frame_to_rgb(&f))
+    }
+
+    /// Frame `frame` of a view's depth map in metres (NaN where invalid).
+    pub fn depth(&self, name: &str, frame: usize) -> Result<Vec<f32>> {
+        let c = self.camera(name)?;
+        let f = read_frame(
+            self.dir.join(depth_file_name(c)),
+            YuvFormat::from_camera_depth(c)?,
+            frame,
+        )?;
+        Ok(mpeg::frame_to_depth(&f, c))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn museum() -> CameraFile {
+        CameraFile::from_json_file(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../../shared/data/mpeg_cameras/TechnicolorMuseum.json"),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn museum_views_round_trip_through_the_mpeg_files() {
+        let file = museum();
+        let dir = std::env::temp_dir().join(format!("lf-mvd-{}", std::process::id()));
+        let scene = Scene::lab();
+        let views = vec!["v0".to_string(), "v7".to_string()];
+        let opts = RenderOptions::default();
+        let written = write_mvd(&dir, &scene, &file, &views, 1.0 / 32.0, &opts, true).unwrap();
+        let ds = MvdDataset::open(&dir).unwrap();
+        assert_eq!(ds.cameras.camera("v0").unwrap().resolution, [64, 64]);
+        assert_eq!(written.cameras.len(), file.cameras.len());
+        for name in &views {
+            let c = ds.cameras.camera(name).unwrap();
+            let (image, depth) = render_view(&scene, c, scene_origin(&file), &opts);
+            let tex = ds.texture(name, 0).unwrap();
+            // The file holds exactly the 4:2:0 encoding of the render...
+            let encoded = yuv_frame_to_rgb(&rgb_to_yuv_frame(&image, c.bit_depth_color).unwrap());
+            assert_eq!(tex, encoded);
+            // ...whose luma is faithful (chroma is subsampled 2 x 2).
+            let luma = |img: &RgbImage| {
+                let mut l = img.clone();
+                for p in l.data.chunks_exact_mut(3) {
+                    let y = 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+                    p.fill(y);
+                }
+                l
+            };
+            let p = luma(&tex).psnr(&luma(&image));
+            assert!(p > 40.0, "{name}: luma PSNR {p:.1} dB");
+            let back = ds.depth(name, 0).unwrap();
+            for (a, b) in depth.iter().zip(&back) {
+                // 10-bit inverse depth over 0.5..25 m: about 0.1 % at 1 m, 5 % at 25 m.
+                assert!((a - b).abs() <= 0.003 * a * a + 1e-3, "{name}: {a} vs {b}");
+            }
+        }
+        // A camera looking at the room from inside sees depths of the room's size.
+        let d = ds.depth("v0", 0).unwrap();
+        assert!(d.iter().all(|z| (0.3..12.0).contains(z)));
+        assert!(ds.texture("v0", 1).is_err(), "only one frame was written");
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(write_mvd(&dir, &scene, &file, &["nope".into()], 0.1, &opts, true).is_err());
+        assert!(!dir.exists());
+    }
+
+    #[test]
+    fn scaling_keeps_the_geometry() {
+        let file = museum();
+        let v0 = file.camera("v0").unwrap();
+        let s = scaled_camera(v0, 0.25).unwrap();
+        assert_eq!(s.resolution, [512, 512]);
+        assert!(scaled_camera(v0, 0.0).is_err());
+        let p = Camera::new(
+            "p",
+            DVec3::ZERO,
+            [0.0; 3],
+            [1920, 1080],
+            Projection::Perspective {
+                focal: [1000.0, 1000.0],
+                principal: [960.0, 540.0],
+            },
+            [0.5, 25.0],
+        );
+        let s = scaled_camera(&p, 0.5).unwrap();
+        assert_eq!(
+            s.projection,
+            Projection::Perspective {
+                focal: [500.0, 500.0],
+                principal: [480.0, 270.0]
+            }
+        );
+        assert_eq!(texture_file_name(&s), "p_texture_960x540_yuv420p10le.yuv");
+        assert_eq!(depth_file_name(&s), "p_depth_960x540_yuv420p16le.yuv");
+    }
+}
