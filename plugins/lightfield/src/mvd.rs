@@ -172,6 +172,19 @@ impl MvdDataset {
         })
     }
 
+    /// The source cameras whose texture and depth files are in the folder (a dataset may hold a
+    /// subset of a rig's views).
+    pub fn source_views(&self) -> Vec<&Camera> {
+        self.cameras
+            .source_cameras()
+            .into_iter()
+            .filter(|c| {
+                self.dir.join(texture_file_name(c)).is_file()
+                    && self.dir.join(depth_file_name(c)).is_file()
+            })
+            .collect()
+    }
+
     fn camera(&self, name: &str) -> Result<&Camera> {
         self.cameras.camera(name).ok_or_else(|| {
             LfError::Invalid(format!(
@@ -255,6 +268,8 @@ mod tests {
         let d = ds.depth("v0", 0).unwrap();
         assert!(d.iter().all(|z| (0.3..12.0).contains(z)));
         assert!(ds.texture("v0", 1).is_err(), "only one frame was written");
+        let names: Vec<&str> = ds.source_views().iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, ["v0", "v7"]);
         std::fs::remove_dir_all(&dir).unwrap();
         assert!(write_mvd(&dir, &scene, &file, &["nope".into()], 0.1, &opts, true).is_err());
         assert!(!dir.exists());

@@ -26,6 +26,8 @@ pub enum Command {
     Info(InfoArgs),
     /// The auto-refocus demo: a lab light-field panorama refocused where a scripted gaze looks.
     Demo(DemoArgs),
+    /// 3DoF+ view selection for one head pose on an MPEG multi-view + depth dataset.
+    Select(SelectArgs),
     /// Benchmarks, each figure next to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(Bench),
@@ -240,6 +242,66 @@ pub struct DemoArgs {
     /// Print one JSON summary as the last stdout line.
     #[arg(long)]
     pub json: bool,
+}
+
+/// View selection algorithms.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SelectAlgo {
+    /// Greedy maximum coverage (thesis Alg. 2).
+    Greedy,
+    /// Pixel-importance selection (thesis 4.3.1).
+    Importance,
+    /// Brute force over all C(n, k) sets.
+    Optimal,
+    /// Pose-only baseline after Dziembowski et al.
+    Geometry,
+    /// Every view.
+    All,
+}
+
+/// `lfvr select`
+#[derive(Args, Debug)]
+pub struct SelectArgs {
+    /// A dataset folder written by `lfvr generate mvd` (cameras.json + YUV files).
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Head pose `X,Y,Z,YAW,PITCH,ROLL`: metres from the camera file's BoundingBox_center (MPEG
+    /// axes: x forward, y left, z up) and degrees (positive pitch looks down, as in RVS).
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+    pub pose: [f64; 6],
+    /// Algorithm.
+    #[arg(long, value_enum, default_value_t = SelectAlgo::Greedy)]
+    pub algo: SelectAlgo,
+    /// Number of views to select.
+    #[arg(short, default_value_t = 4)]
+    pub k: usize,
+    /// Down-sampling ratio d of the masks (1, 2, 4, 8, 16; thesis recommends 8).
+    #[arg(short, default_value_t = 8)]
+    pub d: usize,
+    /// Write each reference view's filtered mask as a PNG named after the view into this folder.
+    #[arg(long)]
+    pub masks: Option<PathBuf>,
+    /// Print one JSON object as the last stdout line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses `X,Y,Z,YAW,PITCH,ROLL`.
+pub fn parse_pose(s: &str) -> Result<[f64; 6], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("`{t}` is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
+        return Err(format!(
+            "expected six finite numbers X,Y,Z,YAW,PITCH,ROLL, got `{s}`"
+        ));
+    }
+    Ok([v[0], v[1], v[2], v[3], v[4], v[5]])
 }
 
 /// `lfvr bench ...`

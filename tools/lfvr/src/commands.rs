@@ -25,6 +25,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Convert(args) => convert(&args),
         Command::Info(args) => info(&args),
         Command::Demo(args) => demo(&args),
+        Command::Select(args) => select(&args),
         Command::Bench(Bench::Refocus(args)) => crate::bench::refocus(&args),
     }
 }
@@ -572,6 +573,82 @@ fn demo(args: &DemoArgs) -> Result<()> {
     println!("wrote {}", out.display());
     if args.json {
         println!("{summary}");
+    }
+    Ok(())
+}
+
+fn select(args: &SelectArgs) -> Result<()> {
+    use lightfield::mvd::{MvdDataset, scene_origin};
+    use lightfield::select::{self as sel, HoleFilter, Mask, PointCloud};
+    if !matches!(args.d, 1 | 2 | 4 | 8 | 16) {
+        bail!("-d must be one of 1, 2, 4, 8, 16, got {}", args.d);
+    }
+    if args.k == 0 {
+        bail!("-k must be at least 1");
+    }
+    let ds = MvdDataset::open(&args.dataset)?;
+    let sources: Vec<lightfield::mpeg::Camera> = ds.source_views().into_iter().cloned().collect();
+    let Some(template) = sources.first() else {
+        bail!(
+            "{}: the camera file has no source cameras",
+            args.dataset.display()
+        );
+    };
+    // The target: the first source camera's projection at the requested pose.
+    let mut target = template.clone();
+    target.name = "target".into();
+    let [x, y, z, yaw, pitch, roll] = args.pose;
+    target.position = scene_origin(&ds.cameras) + glam::DVec3::new(x, y, z);
+    target.rotation_deg = [yaw, pitch, roll];
+
+    let t = Instant::now();
+    let mut masks: Vec<Mask> = Vec::with_capacity(sources.len());
+    for c in &sources {
+        let depth = ds.depth(&c.name, 0)?;
+        let cloud = PointCloud::from_depth(c, &depth, args.d)?;
+        masks.push(sel::coverage_mask(&cloud, &target, HoleFilter::default()));
+    }
+    let mask_ms = t.elapsed().as_secs_f64() * 1e3;
+    let refs: Vec<&lightfield::mpeg::Camera> = sources.iter().collect();
+    let s = match args.algo {
+        SelectAlgo::Greedy => sel::greedy(&masks, args.k),
+        SelectAlgo::Importance => sel::pixel_importance(&masks, args.k),
+        SelectAlgo::Optimal => sel::optimal(&masks, args.k),
+        SelectAlgo::Geometry => sel::geometry_baseline(
+            &refs,
+            &target,
+            args.k,
+            sel::GeometryWeights::default(),
+            &masks,
+        ),
+        SelectAlgo::All => sel::all_views(&masks),
+    };
+    if let Some(dir) = &args.masks {
+        for (c, m) in sources.iter().zip(&masks) {
+            m.save_png(&dir.join(format!("{}.png", c.name)))?;
+        }
+    }
+    let names: Vec<&str> = s.views.iter().map(|&i| sources[i].name.as_str()).collect();
+    let select_ms = s.time.as_secs_f64() * 1e3;
+    println!(
+        "{:?} k = {} d = {}: views {} cover {:.3} % of the target; masks {mask_ms:.1} ms, selection {select_ms:.3} ms",
+        args.algo,
+        args.k,
+        args.d,
+        names.join(", "),
+        100.0 * s.coverage
+    );
+    if args.json {
+        let j = serde_json::json!({
+            "algo": format!("{:?}", args.algo).to_lowercase(),
+            "k": args.k,
+            "d": args.d,
+            "views": names,
+            "coverage": 100.0 * s.coverage,
+            "mask_ms": mask_ms,
+            "select_ms": select_ms,
+        });
+        println!("{j}");
     }
     Ok(())
 }

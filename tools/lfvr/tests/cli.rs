@@ -386,6 +386,44 @@ fn generate_mvd_writes_an_mpeg_dataset() {
         .len();
     assert_eq!(len, 128 * 128 * 3);
     assert_eq!(png_size(&out.join("previews/v0.png")), (128, 128));
+    // Select views for a pose 10 cm off the rig centre; every algorithm answers, the optimum
+    // is never beaten and all views cover at least as much.
+    let mut cov = std::collections::HashMap::new();
+    for algo in ["greedy", "optimal", "importance", "geometry", "all"] {
+        let args = [
+            "select",
+            "--dataset",
+            out.to_str().unwrap(),
+            "--pose",
+            "0.1,0,0,-20,10,0",
+            "--algo",
+            algo,
+            "-k",
+            "1",
+            "-d",
+            "2",
+            "--json",
+        ];
+        let j = last_json(&ok(&lfvr(&dir, &args)));
+        assert_eq!(j["algo"], algo);
+        let c = j["coverage"].as_f64().unwrap();
+        assert!((0.0..=100.0).contains(&c));
+        cov.insert(algo, c);
+    }
+    assert!(cov["optimal"] >= cov["greedy"] && cov["optimal"] >= cov["importance"]);
+    assert!(cov["all"] >= cov["optimal"]);
+    let masks = dir.join("masks");
+    let args = [
+        "select",
+        "--dataset",
+        out.to_str().unwrap(),
+        "--pose",
+        "0,0,0,0,0,0",
+        "--masks",
+        masks.to_str().unwrap(),
+    ];
+    ok(&lfvr(&dir, &args));
+    assert_eq!(png_size(&masks.join("v0.png")), (16, 16));
     // An unknown camera is an error that names it, and nothing is written.
     let bad = dir.join("bad");
     let args = [
