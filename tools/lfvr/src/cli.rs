@@ -28,6 +28,10 @@ pub enum Command {
     Demo(DemoArgs),
     /// 3DoF+ view selection for one head pose on an MPEG multi-view + depth dataset.
     Select(SelectArgs),
+    /// Offline view selection (thesis 4.3.2): precompute sets on the Table 4.4 viewpoint grid
+    /// (sharded), merge the shards.
+    #[command(subcommand)]
+    Offline(Offline),
     /// Benchmarks, each figure next to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(Bench),
@@ -257,6 +261,71 @@ pub enum SelectAlgo {
     Geometry,
     /// Every view.
     All,
+    /// Look the set up in a precomputed offline table (`--offline FILE`).
+    Offline,
+}
+
+/// `lfvr offline ...`
+#[derive(Subcommand, Debug)]
+pub enum Offline {
+    /// Compute the sets of one shard of the Table 4.4 grid (x, y in -0.3..0.3 m by 0.1; yaw,
+    /// pitch in -50..50 degrees by 10: 5929 viewpoints).
+    Build(OfflineBuild),
+    /// Join shards into one table.
+    Merge(OfflineMerge),
+}
+
+/// `lfvr offline build`
+#[derive(Args, Debug)]
+pub struct OfflineBuild {
+    /// A dataset folder written by `lfvr generate mvd`.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Algorithm that makes the sets (greedy, optimal, importance, geometry).
+    #[arg(long, value_enum, default_value_t = SelectAlgo::Greedy)]
+    pub algo: SelectAlgo,
+    /// Views per set.
+    #[arg(short, default_value_t = 4)]
+    pub k: usize,
+    /// Mask down-sampling ratio.
+    #[arg(short, default_value_t = 8)]
+    pub d: usize,
+    /// This shard, `I/N` (0-based): every viewpoint index with index % N == I.
+    #[arg(long, default_value = "0/1", value_parser = parse_shard)]
+    pub shard: (usize, usize),
+    /// Output JSON.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// `lfvr offline merge`
+#[derive(Args, Debug)]
+pub struct OfflineMerge {
+    /// The shard files.
+    #[arg(required = true)]
+    pub parts: Vec<PathBuf>,
+    /// Output JSON.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// Parses `I/N` with `I < N`.
+pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("expected I/N, e.g. 0/4, got `{s}`"))?;
+    let (i, n): (usize, usize) = (
+        i.trim()
+            .parse()
+            .map_err(|_| format!("`{i}` is not a shard index"))?,
+        n.trim()
+            .parse()
+            .map_err(|_| format!("`{n}` is not a shard count"))?,
+    );
+    if n == 0 || i >= n {
+        return Err(format!("shard {i}/{n}: expected 0 <= I < N"));
+    }
+    Ok((i, n))
 }
 
 /// `lfvr select`
@@ -281,6 +350,9 @@ pub struct SelectArgs {
     /// Write each reference view's filtered mask as a PNG named after the view into this folder.
     #[arg(long)]
     pub masks: Option<PathBuf>,
+    /// The offline table for `--algo offline` (from `lfvr offline merge`).
+    #[arg(long)]
+    pub offline: Option<PathBuf>,
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
     pub json: bool,

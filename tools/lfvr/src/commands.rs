@@ -26,6 +26,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Info(args) => info(&args),
         Command::Demo(args) => demo(&args),
         Command::Select(args) => select(&args),
+        Command::Offline(Offline::Build(args)) => offline_build(&args),
+        Command::Offline(Offline::Merge(args)) => offline_merge(&args),
         Command::Bench(Bench::Refocus(args)) => crate::bench::refocus(&args),
     }
 }
@@ -577,51 +579,188 @@ fn demo(args: &DemoArgs) -> Result<()> {
     Ok(())
 }
 
-fn select(args: &SelectArgs) -> Result<()> {
-    use lightfield::mvd::{MvdDataset, scene_origin};
-    use lightfield::select::{self as sel, HoleFilter, Mask, PointCloud};
-    if !matches!(args.d, 1 | 2 | 4 | 8 | 16) {
-        bail!("-d must be one of 1, 2, 4, 8, 16, got {}", args.d);
+/// A dataset's source views with their point clouds at down-sampling `d`.
+struct Rig {
+    origin: glam::DVec3,
+    sources: Vec<lightfield::mpeg::Camera>,
+    clouds: Vec<lightfield::select::PointCloud>,
+}
+
+impl Rig {
+    fn load(dataset: &Path, d: usize) -> Result<Self> {
+        use lightfield::mvd::{MvdDataset, scene_origin};
+        if !matches!(d, 1 | 2 | 4 | 8 | 16) {
+            bail!("-d must be one of 1, 2, 4, 8, 16, got {d}");
+        }
+        let ds = MvdDataset::open(dataset)?;
+        let sources: Vec<lightfield::mpeg::Camera> =
+            ds.source_views().into_iter().cloned().collect();
+        if sources.is_empty() {
+            bail!(
+                "{}: no source view has both its texture and depth file",
+                dataset.display()
+            );
+        }
+        let clouds = sources
+            .iter()
+            .map(|c| {
+                let depth = ds.depth(&c.name, 0)?;
+                Ok(lightfield::select::PointCloud::from_depth(c, &depth, d)?)
+            })
+            .collect::<Result<_>>()?;
+        Ok(Self {
+            origin: scene_origin(&ds.cameras),
+            sources,
+            clouds,
+        })
     }
+
+    /// The first source camera's projection at a pose relative to the rig centre.
+    fn target(&self, pose: [f64; 6]) -> lightfield::mpeg::Camera {
+        let mut t = self.sources[0].clone();
+        t.name = "target".into();
+        t.position = self.origin + glam::DVec3::new(pose[0], pose[1], pose[2]);
+        t.rotation_deg = [pose[3], pose[4], pose[5]];
+        t
+    }
+
+    fn masks(&self, target: &lightfield::mpeg::Camera) -> Vec<lightfield::select::Mask> {
+        use lightfield::select::{HoleFilter, coverage_mask};
+        self.clouds
+            .iter()
+            .map(|c| coverage_mask(c, target, HoleFilter::default()))
+            .collect()
+    }
+
+    fn select(
+        &self,
+        algo: SelectAlgo,
+        k: usize,
+        target: &lightfield::mpeg::Camera,
+        masks: &[lightfield::select::Mask],
+    ) -> Result<lightfield::select::Selection> {
+        use lightfield::select as sel;
+        let refs: Vec<&lightfield::mpeg::Camera> = self.sources.iter().collect();
+        Ok(match algo {
+            SelectAlgo::Greedy => sel::greedy(masks, k),
+            SelectAlgo::Importance => sel::pixel_importance(masks, k),
+            SelectAlgo::Optimal => sel::optimal(masks, k),
+            SelectAlgo::Geometry => {
+                sel::geometry_baseline(&refs, target, k, sel::GeometryWeights::default(), masks)
+            }
+            SelectAlgo::All => sel::all_views(masks),
+            SelectAlgo::Offline => {
+                bail!("the offline algorithm needs a table: see `lfvr select --offline`")
+            }
+        })
+    }
+}
+
+fn offline_build(args: &OfflineBuild) -> Result<()> {
+    use lightfield::select::offline::{OfflineGrid, OfflineTable};
+    if args.algo == SelectAlgo::Offline || args.algo == SelectAlgo::All {
+        bail!("--algo must be greedy, optimal, importance or geometry");
+    }
+    let rig = Rig::load(&args.dataset, args.d)?;
+    let grid = OfflineGrid::table_4_4();
+    let total = grid.len().div_ceil(args.shard.1) as u64;
+    let pb = bar(total, "offline sets");
+    let names = rig.sources.iter().map(|c| c.name.clone()).collect();
+    let table = OfflineTable::precompute(
+        grid,
+        &format!("{:?}", args.algo).to_lowercase(),
+        args.k,
+        args.d,
+        names,
+        args.shard,
+        |v| {
+            let target = rig.target([v[0], v[1], 0.0, v[2], v[3], 0.0]);
+            let masks = rig.masks(&target);
+            Ok(rig
+                .select(args.algo, args.k, &target, &masks)
+                .map_err(|e| lightfield::LfError::Invalid(e.to_string()))?
+                .views)
+        },
+        &mut |done, _| pb.set_position(done as u64),
+    )?;
+    pb.finish_and_clear();
+    table.write(&args.output)?;
+    println!(
+        "wrote {} of {} viewpoint sets (shard {}/{}) to {}",
+        table.sets.len(),
+        grid.len(),
+        args.shard.0,
+        args.shard.1,
+        args.output.display()
+    );
+    Ok(())
+}
+
+fn offline_merge(args: &OfflineMerge) -> Result<()> {
+    use lightfield::select::offline::OfflineTable;
+    let parts = args
+        .parts
+        .iter()
+        .map(|p| OfflineTable::read(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let table = OfflineTable::merge(parts)?;
+    table.write(&args.output)?;
+    println!(
+        "merged {} shards into {} viewpoint sets -> {}",
+        args.parts.len(),
+        table.sets.len(),
+        args.output.display()
+    );
+    Ok(())
+}
+
+fn select(args: &SelectArgs) -> Result<()> {
+    use lightfield::select::{self as sel, offline::OfflineTable};
     if args.k == 0 {
         bail!("-k must be at least 1");
     }
-    let ds = MvdDataset::open(&args.dataset)?;
-    let sources: Vec<lightfield::mpeg::Camera> = ds.source_views().into_iter().cloned().collect();
-    let Some(template) = sources.first() else {
-        bail!(
-            "{}: the camera file has no source cameras",
-            args.dataset.display()
-        );
-    };
-    // The target: the first source camera's projection at the requested pose.
-    let mut target = template.clone();
-    target.name = "target".into();
-    let [x, y, z, yaw, pitch, roll] = args.pose;
-    target.position = scene_origin(&ds.cameras) + glam::DVec3::new(x, y, z);
-    target.rotation_deg = [yaw, pitch, roll];
-
     let t = Instant::now();
-    let mut masks: Vec<Mask> = Vec::with_capacity(sources.len());
-    for c in &sources {
-        let depth = ds.depth(&c.name, 0)?;
-        let cloud = PointCloud::from_depth(c, &depth, args.d)?;
-        masks.push(sel::coverage_mask(&cloud, &target, HoleFilter::default()));
-    }
+    let rig = Rig::load(&args.dataset, args.d)?;
+    let target = rig.target(args.pose);
+    let masks = rig.masks(&target);
     let mask_ms = t.elapsed().as_secs_f64() * 1e3;
-    let refs: Vec<&lightfield::mpeg::Camera> = sources.iter().collect();
-    let s = match args.algo {
-        SelectAlgo::Greedy => sel::greedy(&masks, args.k),
-        SelectAlgo::Importance => sel::pixel_importance(&masks, args.k),
-        SelectAlgo::Optimal => sel::optimal(&masks, args.k),
-        SelectAlgo::Geometry => sel::geometry_baseline(
-            &refs,
-            &target,
-            args.k,
-            sel::GeometryWeights::default(),
-            &masks,
-        ),
-        SelectAlgo::All => sel::all_views(&masks),
+    let sources = &rig.sources;
+    let s = if args.algo == SelectAlgo::Offline {
+        let path = args
+            .offline
+            .as_ref()
+            .context("--algo offline needs --offline FILE (from `lfvr offline merge`)")?;
+        let t = Instant::now();
+        let table = OfflineTable::read(path)?;
+        let names: Vec<&str> = sources.iter().map(|c| c.name.as_str()).collect();
+        if table
+            .views
+            .iter()
+            .map(String::as_str)
+            .ne(names.iter().copied())
+        {
+            bail!(
+                "{}: the table was made for views {:?}, the dataset has {:?}",
+                path.display(),
+                table.views,
+                names
+            );
+        }
+        let [x, y, _, yaw, pitch, _] = args.pose;
+        let views = table
+            .lookup([x, y, yaw, pitch])
+            .context("the table has no set for the nearest viewpoint")?
+            .to_vec();
+        let covered = sel::union_count(&masks, &views);
+        sel::Selection {
+            coverage: covered as f64 / masks[0].len().max(1) as f64,
+            covered,
+            views,
+            time: t.elapsed(),
+            kept_previous: false,
+        }
+    } else {
+        rig.select(args.algo, args.k, &target, &masks)?
     };
     if let Some(dir) = &args.masks {
         for (c, m) in sources.iter().zip(&masks) {

@@ -441,3 +441,105 @@ fn generate_mvd_writes_an_mpeg_dataset() {
     assert!(!bad.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn offline_shards_merge_and_serve_lookups() {
+    let dir = tmp("offline");
+    let ds = dir.join("museum");
+    let cameras = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/mpeg_cameras/TechnicolorMuseum.json");
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "mvd",
+            "--cameras",
+            cameras.to_str().unwrap(),
+            "--scale",
+            "0.03125",
+            "-o",
+            ds.to_str().unwrap(),
+        ],
+    ));
+    let parts: Vec<PathBuf> = (0..2).map(|i| dir.join(format!("part{i}.json"))).collect();
+    for (i, p) in parts.iter().enumerate() {
+        let shard = format!("{i}/2");
+        ok(&lfvr(
+            &dir,
+            &[
+                "offline",
+                "build",
+                "--dataset",
+                ds.to_str().unwrap(),
+                "-d",
+                "16",
+                "--shard",
+                &shard,
+                "-o",
+                p.to_str().unwrap(),
+            ],
+        ));
+    }
+    let grid = dir.join("grid.json");
+    // One shard alone is not a table.
+    assert!(
+        !lfvr(
+            &dir,
+            &[
+                "offline",
+                "merge",
+                parts[0].to_str().unwrap(),
+                "-o",
+                grid.to_str().unwrap()
+            ]
+        )
+        .status
+        .success()
+    );
+    let out = ok(&lfvr(
+        &dir,
+        &[
+            "offline",
+            "merge",
+            parts[0].to_str().unwrap(),
+            parts[1].to_str().unwrap(),
+            "-o",
+            grid.to_str().unwrap(),
+        ],
+    ));
+    assert!(out.contains("5929"), "{out}");
+    // A pose on a grid point gets the online greedy set of that point.
+    let pose = "0.1,-0.2,0,30,-10,0";
+    let online = last_json(&ok(&lfvr(
+        &dir,
+        &[
+            "select",
+            "--dataset",
+            ds.to_str().unwrap(),
+            "--pose",
+            pose,
+            "-d",
+            "16",
+            "--json",
+        ],
+    )));
+    let offline = last_json(&ok(&lfvr(
+        &dir,
+        &[
+            "select",
+            "--dataset",
+            ds.to_str().unwrap(),
+            "--pose",
+            pose,
+            "-d",
+            "16",
+            "--algo",
+            "offline",
+            "--offline",
+            grid.to_str().unwrap(),
+            "--json",
+        ],
+    )));
+    assert_eq!(online["views"], offline["views"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

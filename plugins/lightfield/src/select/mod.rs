@@ -14,12 +14,14 @@
 //! - [`geometry_baseline`]: the thesis's baseline after Dziembowski et al., views chosen from the
 //!   camera poses alone.
 //! - [`all_views`]: every view (the thesis's ground-truth synthesis input).
+//! - [`offline`]: sets precomputed on a viewpoint grid (thesis 4.3.2, Table 4.4), sharded.
 //!
 //! Every algorithm returns a [`Selection`]: the views in the order chosen, the pixels their
 //! union covers, the fraction of the target that is, and the time it took.
 
 mod geometry;
 mod mask;
+pub mod offline;
 mod warp;
 
 pub use geometry::{GeometryWeights, geometry_baseline};
