@@ -381,6 +381,31 @@ pub fn parse_pose(s: &str) -> Result<[f64; 6], String> {
 pub enum Bench {
     /// Refocus paths against the memory-bandwidth limit and the scalar reference.
     Refocus(BenchRefocus),
+    /// Mask generation and view selection on a generated Museum-rig dataset.
+    Select(BenchSelect),
+}
+
+/// `lfvr bench select`
+#[derive(Args, Debug)]
+pub struct BenchSelect {
+    /// MPEG camera file of the rig.
+    #[arg(
+        long,
+        default_value = "../shared/data/mpeg_cameras/TechnicolorMuseum.json"
+    )]
+    pub cameras: PathBuf,
+    /// Resolution scale of the generated dataset (1 = the rig's 2048x2048).
+    #[arg(long, default_value_t = 1.0)]
+    pub scale: f64,
+    /// Views per set.
+    #[arg(short, default_value_t = 4)]
+    pub k: usize,
+    /// Timed runs per figure (medians; d = 1 runs at most 3 times).
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Print one JSON object as the last stdout line.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `lfvr bench refocus`

@@ -29,6 +29,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Offline(Offline::Build(args)) => offline_build(&args),
         Command::Offline(Offline::Merge(args)) => offline_merge(&args),
         Command::Bench(Bench::Refocus(args)) => crate::bench::refocus(&args),
+        Command::Bench(Bench::Select(args)) => bench_select(&args),
     }
 }
 
@@ -788,6 +789,107 @@ fn select(args: &SelectArgs) -> Result<()> {
             "select_ms": select_ms,
         });
         println!("{j}");
+    }
+    Ok(())
+}
+
+/// `lfvr bench select`: mask generation and selection times per d on a generated dataset of the
+/// rig (cached in the cache folder), for a pose 10 cm off the rig centre.
+fn bench_select(args: &BenchSelect) -> Result<()> {
+    use lightfield::mpeg::CameraFile;
+    use lightfield::mvd::write_mvd;
+    use lightfield::select as sel;
+    let file = CameraFile::from_json_file(&args.cameras)?;
+    let dir = cache_dir().join(format!(
+        "mvd-{}-{:016x}",
+        file.content_name.clone().unwrap_or_else(|| "rig".into()),
+        fnv1a(format!("{}|{}", file.to_json_string(), args.scale).as_bytes())
+    ));
+    if !dir.join(lightfield::mvd::CAMERAS_FILE).exists() {
+        eprintln!("rendering the dataset into {} (once)...", dir.display());
+        let opts = RenderOptions::default();
+        write_mvd(&dir, &Scene::lab(), &file, &[], args.scale, &opts, true)?;
+    }
+    let runs = args.runs.max(1);
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let pose = [0.1, -0.05, 0.0, 20.0, -10.0, 0.0];
+    let mut per_d = serde_json::Map::new();
+    let mut summary = serde_json::Map::new();
+    let mut views = 0;
+    let mut size = [0u32; 2];
+    for d in [16usize, 8, 4, 2, 1] {
+        let rig = Rig::load(&dir, d)?;
+        views = rig.sources.len();
+        size = rig.sources[0].resolution;
+        let target = rig.target(pose);
+        let n = if d == 1 { runs.min(3) } else { runs };
+        let mut mask_t = Vec::new();
+        let mut masks = Vec::new();
+        for _ in 0..n {
+            let t = Instant::now();
+            masks = rig.masks(&target);
+            mask_t.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let mut sel_t = Vec::new();
+        let mut g = sel::greedy(&masks, args.k);
+        for _ in 0..runs * 4 {
+            g = sel::greedy(&masks, args.k);
+            sel_t.push(g.time.as_secs_f64() * 1e3);
+        }
+        let (mask_ms, select_ms) = (median(mask_t), median(sel_t));
+        println!(
+            "d {d:2}: mask {mask_ms:9.2} ms  greedy {select_ms:8.3} ms  coverage {:.3} %",
+            100.0 * g.coverage
+        );
+        per_d.insert(
+            d.to_string(),
+            serde_json::json!({"mask_ms": mask_ms, "select_ms": select_ms, "coverage": 100.0 * g.coverage}),
+        );
+        if d == 8 {
+            let mut opt_t = Vec::new();
+            let mut o = sel::optimal(&masks, args.k);
+            for _ in 0..runs {
+                o = sel::optimal(&masks, args.k);
+                opt_t.push(o.time.as_secs_f64() * 1e3);
+            }
+            let refs: Vec<&lightfield::mpeg::Camera> = rig.sources.iter().collect();
+            let geo = sel::geometry_baseline(
+                &refs,
+                &target,
+                args.k,
+                sel::GeometryWeights::default(),
+                &masks,
+            );
+            let imp = sel::pixel_importance(&masks, args.k);
+            let optimal_ms = median(opt_t);
+            println!(
+                "d  8: optimal {optimal_ms:.2} ms ({:.1}x greedy); coverage greedy {:.3} %, optimal {:.3} %, geometry {:.3} %, importance {:.3} %",
+                optimal_ms / select_ms,
+                100.0 * g.coverage,
+                100.0 * o.coverage,
+                100.0 * geo.coverage,
+                100.0 * imp.coverage
+            );
+            summary.insert("greedy_ms".into(), select_ms.into());
+            summary.insert("optimal_ms".into(), optimal_ms.into());
+            summary.insert("coverage_greedy".into(), (100.0 * g.coverage).into());
+            summary.insert("coverage_optimal".into(), (100.0 * o.coverage).into());
+            summary.insert("coverage_geometry".into(), (100.0 * geo.coverage).into());
+            summary.insert("coverage_importance".into(), (100.0 * imp.coverage).into());
+        }
+    }
+    if args.json {
+        let mut j = serde_json::Map::new();
+        j.insert("views".into(), views.into());
+        j.insert("size".into(), serde_json::json!(size));
+        j.insert("k".into(), args.k.into());
+        j.insert("pose".into(), serde_json::json!(pose));
+        j.insert("d".into(), serde_json::Value::Object(per_d));
+        j.extend(summary);
+        println!("{}", serde_json::Value::Object(j));
     }
     Ok(())
 }

@@ -543,3 +543,38 @@ fn offline_shards_merge_and_serve_lookups() {
     assert_eq!(online["views"], offline["views"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn bench_select_reports_every_d() {
+    let dir = tmp("bench-select");
+    let cameras = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/mpeg_cameras/TechnicolorMuseum.json");
+    let args = [
+        "bench",
+        "select",
+        "--cameras",
+        cameras.to_str().unwrap(),
+        "--scale",
+        "0.0625",
+        "--runs",
+        "1",
+        "--json",
+    ];
+    let j = last_json(&ok(&lfvr(&dir, &args)));
+    assert_eq!(j["views"], 24);
+    assert_eq!(j["size"], serde_json::json!([128, 128]));
+    for d in ["1", "2", "4", "8", "16"] {
+        let c = j["d"][d]["coverage"].as_f64().unwrap();
+        assert!((0.0..=100.0).contains(&c), "d {d}: {c}");
+    }
+    let (g, o) = (
+        j["coverage_greedy"].as_f64().unwrap(),
+        j["coverage_optimal"].as_f64().unwrap(),
+    );
+    assert!(o >= g && g >= (1.0 - 1.0 / std::f64::consts::E) * o);
+    assert!(
+        o >= j["coverage_geometry"].as_f64().unwrap()
+            && o >= j["coverage_importance"].as_f64().unwrap()
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
