@@ -627,8 +627,10 @@ impl Rig {
 
     fn masks(&self, target: &lightfield::mpeg::Camera) -> Vec<lightfield::select::Mask> {
         use lightfield::select::{HoleFilter, coverage_mask};
+        use rayon::prelude::*;
+        // One view per task: warping and hole filtering of different views run in parallel.
         self.clouds
-            .iter()
+            .par_iter()
             .map(|c| coverage_mask(c, target, HoleFilter::default()))
             .collect()
     }

@@ -12,7 +12,7 @@
 
 use super::{HoleFilter, Mask};
 use crate::error::{LfError, Result};
-use crate::mpeg::Camera;
+use crate::mpeg::{Camera, Projection};
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
@@ -69,18 +69,27 @@ impl PointCloud {
         let (mw, mh) = (target.width().div_ceil(d), target.height().div_ceil(d));
         // World to target camera space, built once (not per point).
         let (rt, origin) = (target.rotation().transpose(), target.position);
+        let erp = ErpProjector::new(target);
+        let (w, h) = (target.width() as f32, target.height() as f32);
         self.points
             .par_chunks(1 << 14)
             .fold(
                 || Mask::new(mw, mh),
                 |mut m, chunk| {
                     for &p in chunk {
-                        if let Some((px, _)) = target.project(rt * (p - origin))
-                            && target.in_image(px)
+                        let q = rt * (p - origin);
+                        let px = match &erp {
+                            Some(e) => e.project(q),
+                            None => target.project(q).map(|(px, _)| (px.x as f32, px.y as f32)),
+                        };
+                        if let Some((x, y)) = px
+                            && (0.0..w).contains(&x)
+                            && (0.0..h).contains(&y)
                         {
-                            let x = ((px.x as usize) / d).min(mw - 1);
-                            let y = ((px.y as usize) / d).min(mh - 1);
-                            m.set(x, y);
+                            m.set(
+                                ((x as usize) / d).min(mw - 1),
+                                ((y as usize) / d).min(mh - 1),
+                            );
                         }
                     }
                     m
@@ -93,6 +102,89 @@ impl PointCloud {
                     a
                 },
             )
+    }
+}
+
+/// `atan2(y, x)` to within about 1e-5 rad (0.01 pixel on a 2048-pixel 180-degree image):
+/// a minimax polynomial for `atan` on `[0, 1]` and octant folding. Mask generation calls it
+/// twice per point; `f64::atan2` made it several times slower.
+#[inline(always)]
+fn fast_atan2(y: f32, x: f32) -> f32 {
+    use std::f32::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let a = ax.min(ay) / ax.max(ay).max(f32::MIN_POSITIVE);
+    let s = a * a;
+    // Abramowitz & Stegun 4.4.49: |error| <= 1e-5 rad on [0, 1].
+    let mut r =
+        a * (0.999_866 + s * (-0.330_299_5 + s * (0.180_141 + s * (-0.085_133 + s * 0.020_835_1))));
+    if ay > ax {
+        r = FRAC_PI_2 - r;
+    }
+    if x < 0.0 {
+        r = PI - r;
+    }
+    if y < 0.0 { -r } else { r }
+}
+
+/// [`Camera::project`] for an equirectangular target with [`fast_atan2`], in `f32`.
+struct ErpProjector {
+    h1: f32,
+    centre: f32,
+    full: bool,
+    sx: f32,
+    v1: f32,
+    sy: f32,
+}
+
+impl ErpProjector {
+    fn new(target: &Camera) -> Option<Self> {
+        let Projection::Equirect {
+            hor_range_deg,
+            ver_range_deg,
+        } = target.projection
+        else {
+            return None;
+        };
+        let [h0, h1] = hor_range_deg.map(|v| v.to_radians() as f32);
+        let [v0, v1] = ver_range_deg.map(|v| v.to_radians() as f32);
+        let span = h1 - h0;
+        Some(Self {
+            h1,
+            centre: (h0 + h1) / 2.0,
+            full: (span - std::f32::consts::TAU).abs() < 1e-6,
+            sx: target.width() as f32 / span,
+            v1,
+            sy: target.height() as f32 / (v1 - v0),
+        })
+    }
+
+    /// Continuous pixel coordinates of a camera-space point (OMAF axes); may lie outside.
+    #[inline(always)]
+    fn project(&self, q: DVec3) -> Option<(f32, f32)> {
+        use std::f32::consts::{PI, TAU};
+        let (x, y, z) = (q.x as f32, q.y as f32, q.z as f32);
+        let rxy = (x * x + y * y).sqrt();
+        if rxy == 0.0 && z == 0.0 {
+            return None;
+        }
+        let phi = fast_atan2(y, x);
+        let theta = fast_atan2(z, rxy);
+        // Wrapping by compare-and-add: `rem_euclid` is a libm call, as slow as the rest here.
+        let wrap = |mut v: f32, lo: f32| {
+            while v < lo {
+                v += TAU;
+            }
+            while v >= lo + TAU {
+                v -= TAU;
+            }
+            v
+        };
+        let u = if self.full {
+            wrap(self.h1 - phi, 0.0) * self.sx
+        } else {
+            (self.h1 - (self.centre + wrap(phi - self.centre, -PI))) * self.sx
+        };
+        Some((u, (self.v1 - theta) * self.sy))
     }
 }
 
@@ -224,6 +316,41 @@ mod tests {
             "{inside_covered}/{inside_total}"
         );
         assert_eq!(outside_covered, 0);
+    }
+
+    #[test]
+    fn fast_projection_matches_the_exact_camera_projection() {
+        let mut seed = 3u64;
+        let mut r = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for hor in [[-90.0, 90.0], [-180.0, 180.0], [100.0, 260.0]] {
+            let cam = erp("t", DVec3::ZERO, [0.0; 3], hor, [2048, 2048]);
+            let fast = ErpProjector::new(&cam).unwrap();
+            for _ in 0..20_000 {
+                let q = DVec3::new(r(), r(), r()) * 5.0;
+                let exact = cam.project(q).filter(|(p, _)| cam.in_image(*p));
+                let (x, y) = fast.project(q).unwrap();
+                match exact {
+                    Some((p, _)) => {
+                        assert!(
+                            (p.x - x as f64).abs() < 0.02 && (p.y - y as f64).abs() < 0.02,
+                            "{q}: {p} vs ({x}, {y})"
+                        );
+                    }
+                    // Outside the range: the fast path lands outside the image too (or on its edge).
+                    None => assert!(
+                        !(0.01..2047.99).contains(&x) || !(0.01..2047.99).contains(&y),
+                        "{q}: ({x}, {y})"
+                    ),
+                }
+            }
+        }
+        assert!((fast_atan2(1.0, -1.0) - 3.0 * std::f32::consts::FRAC_PI_4).abs() < 2e-5);
+        assert!((fast_atan2(-1e-3, -1.0) + std::f32::consts::PI).abs() < 2e-3);
     }
 
     #[test]
