@@ -754,14 +754,7 @@ fn select(args: &SelectArgs) -> Result<()> {
             .lookup([x, y, yaw, pitch])
             .context("the table has no set for the nearest viewpoint")?
             .to_vec();
-        let covered = sel::union_count(&masks, &views);
-        sel::Selection {
-            coverage: covered as f64 / masks[0].len().max(1) as f64,
-            covered,
-            views,
-            time: t.elapsed(),
-            kept_previous: false,
-        }
+        sel::Selection::measure(&masks, views, t)
     } else {
         rig.select(args.algo, args.k, &target, &masks)?
     };

@@ -1,7 +1,7 @@
 //! The geometry baseline of the thesis's evaluation, after Dziembowski et al. (thesis ref. [37]):
 //! views chosen from the camera poses alone, with no knowledge of the scene.
 
-use super::{Mask, Selection, union_count};
+use super::{Mask, Selection};
 use crate::mpeg::Camera;
 use std::time::Instant;
 
@@ -49,18 +49,10 @@ pub fn geometry_baseline(
         .collect();
     cost.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let views: Vec<usize> = cost.iter().take(k).map(|&(_, i)| i).collect();
-    let covered = if masks.len() == sources.len() {
-        union_count(masks, &views)
+    if masks.len() == sources.len() {
+        Selection::measure(masks, views, start)
     } else {
-        0
-    };
-    let total = masks.first().map_or(0, Mask::len);
-    Selection {
-        views,
-        covered,
-        coverage: covered as f64 / total.max(1) as f64,
-        time: start.elapsed(),
-        kept_previous: false,
+        Selection::measure(&[], views, start)
     }
 }
 

@@ -46,15 +46,18 @@ pub struct Selection {
     pub kept_previous: bool,
 }
 
-fn selection(masks: &[Mask], views: Vec<usize>, start: Instant) -> Selection {
-    let covered = union_count(masks, &views);
-    let total = masks.first().map_or(0, Mask::len);
-    Selection {
-        views,
-        covered,
-        coverage: covered as f64 / total.max(1) as f64,
-        time: start.elapsed(),
-        kept_previous: false,
+impl Selection {
+    /// The selection of `views`, its coverage measured on `masks`, timed from `start`.
+    pub fn measure(masks: &[Mask], views: Vec<usize>, start: Instant) -> Self {
+        let covered = union_count(masks, &views);
+        let total = masks.first().map_or(0, Mask::len);
+        Self {
+            views,
+            covered,
+            coverage: covered as f64 / total.max(1) as f64,
+            time: start.elapsed(),
+            kept_previous: false,
+        }
     }
 }
 
@@ -79,7 +82,7 @@ pub fn union_count(masks: &[Mask], set: &[usize]) -> usize {
 pub fn greedy(masks: &[Mask], k: usize) -> Selection {
     let start = Instant::now();
     let Some(first) = masks.first() else {
-        return selection(masks, Vec::new(), start);
+        return Selection::measure(masks, Vec::new(), start);
     };
     let mut canvas = Mask::new(first.width(), first.height());
     let mut chosen = Vec::with_capacity(k);
@@ -92,7 +95,7 @@ pub fn greedy(masks: &[Mask], k: usize) -> Selection {
         canvas.union_with(&masks[v]);
         chosen.push(v);
     }
-    selection(masks, chosen, start)
+    Selection::measure(masks, chosen, start)
 }
 
 /// Thesis default coherence threshold: 0.001 % of the target's pixels.
@@ -143,7 +146,7 @@ pub fn optimal(masks: &[Mask], k: usize) -> Selection {
     let n = masks.len();
     let k = k.min(n);
     if k == 0 {
-        return selection(masks, Vec::new(), start);
+        return Selection::measure(masks, Vec::new(), start);
     }
     fn search(
         masks: &[Mask],
@@ -199,7 +202,7 @@ pub fn optimal(masks: &[Mask], k: usize) -> Selection {
                 }
             },
         );
-    selection(masks, best.1, start)
+    Selection::measure(masks, best.1, start)
 }
 
 /// Thesis 4.3.1, pixel-importance selection. A pixel's importance is the number of views that
@@ -212,7 +215,7 @@ pub fn optimal(masks: &[Mask], k: usize) -> Selection {
 pub fn pixel_importance(masks: &[Mask], k: usize) -> Selection {
     let start = Instant::now();
     let Some(first) = masks.first() else {
-        return selection(masks, Vec::new(), start);
+        return Selection::measure(masks, Vec::new(), start);
     };
     let (w, h) = (first.width(), first.height());
     let mut importance = vec![0u16; w * h];
@@ -258,13 +261,13 @@ pub fn pixel_importance(masks: &[Mask], k: usize) -> Selection {
         chosen.push(view);
         previous = Some((x, y));
     }
-    selection(masks, chosen, start)
+    Selection::measure(masks, chosen, start)
 }
 
 /// Every view.
 pub fn all_views(masks: &[Mask]) -> Selection {
     let start = Instant::now();
-    selection(masks, (0..masks.len()).collect(), start)
+    Selection::measure(masks, (0..masks.len()).collect(), start)
 }
 
 #[cfg(test)]
