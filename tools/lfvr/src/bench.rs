@@ -21,13 +21,19 @@ use std::time::Instant;
 
 /// Median wall time of `runs` calls of `f`, in milliseconds.
 fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
-    let mut t: Vec<f64> = (0..runs.max(1))
-        .map(|_| {
-            let s = Instant::now();
-            f();
-            s.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
+    median(
+        (0..runs.max(1))
+            .map(|_| {
+                let s = Instant::now();
+                f();
+                s.elapsed().as_secs_f64() * 1e3
+            })
+            .collect(),
+    )
+}
+
+/// The median of non-empty samples.
+pub(crate) fn median(mut t: Vec<f64>) -> f64 {
     t.sort_by(f64::total_cmp);
     let n = t.len();
     if n % 2 == 1 {
@@ -169,10 +175,7 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
     let (mut proposed, mut hits) = (Vec::new(), 0usize);
     for _ in 0..50 {
         let (x, y) = (rnd() * w as f64, rnd() * h as f64);
-        let dir = erp.pixel_to_direction(glam::DVec2::new(x, y));
-        let (lon, lat) = lightfield::gaze::direction_to_lonlat(dir);
-        let head =
-            lightfield::gaze::head_from_yaw_pitch_roll(lon.to_degrees(), lat.to_degrees(), 0.0);
+        let head = crate::commands::head_towards(&lf, x, y);
         if let Ok(r) = engine.request(&RefocusRequest::at_pixel(x, y, head)) {
             proposed.push(r.timings.total.as_secs_f64() * 1e3);
             hits += matches!(r.outcome, CacheOutcome::Hit { .. }) as usize;

@@ -360,20 +360,7 @@ pub struct SelectArgs {
 
 /// Parses `X,Y,Z,YAW,PITCH,ROLL`.
 pub fn parse_pose(s: &str) -> Result<[f64; 6], String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|t| {
-            t.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("`{t}` is not a number"))
-        })
-        .collect::<Result<_, _>>()?;
-    if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
-        return Err(format!(
-            "expected six finite numbers X,Y,Z,YAW,PITCH,ROLL, got `{s}`"
-        ));
-    }
-    Ok([v[0], v[1], v[2], v[3], v[4], v[5]])
+    parse_numbers(s, "X,Y,Z,YAW,PITCH,ROLL")
 }
 
 /// `lfvr bench ...`
@@ -465,8 +452,8 @@ pub fn parse_pixel(s: &str) -> Result<(usize, usize), String> {
     ))
 }
 
-/// Parses `A,B,C` into three finite numbers.
-pub fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
+/// Parses `N` comma-separated finite numbers.
+fn parse_numbers<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {
     let v: Vec<f64> = s
         .split(',')
         .map(|t| {
@@ -475,8 +462,13 @@ pub fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
                 .map_err(|_| format!("`{t}` is not a number"))
         })
         .collect::<Result<_, _>>()?;
-    match v.as_slice() {
-        [a, b, c] if v.iter().all(|x| x.is_finite()) => Ok([*a, *b, *c]),
-        _ => Err(format!("expected three finite numbers A,B,C, got `{s}`")),
+    match <[f64; N]>::try_from(v) {
+        Ok(a) if a.iter().all(|x| x.is_finite()) => Ok(a),
+        _ => Err(format!("expected {N} finite numbers {what}, got `{s}`")),
     }
+}
+
+/// Parses `A,B,C` into three finite numbers.
+pub fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
+    parse_numbers(s, "A,B,C")
 }

@@ -84,6 +84,17 @@ pub fn render_spec(spec: &LightFieldSpec) -> Result<LightField> {
     Ok(lf)
 }
 
+/// Fails when `path` exists and `--force` was not given: inputs are never overwritten.
+fn refuse_existing(path: &Path, force: bool) -> Result<()> {
+    if path.exists() && !force {
+        bail!(
+            "{} exists: choose another output or pass --force to replace it",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| {
         (h ^ b as u64).wrapping_mul(0x100000001b3)
@@ -150,12 +161,7 @@ pub fn cached_light_field(spec: &LightFieldSpec) -> Result<LightField> {
 }
 
 fn generate_light_field(args: &GenerateLightField) -> Result<()> {
-    if args.output.exists() && !args.force {
-        bail!(
-            "{} exists: choose another output or pass --force to replace it",
-            args.output.display()
-        );
-    }
+    refuse_existing(&args.output, args.force)?;
     let t = Instant::now();
     let lf = render_spec(&args.spec)?;
     let format = match args.format {
@@ -178,12 +184,7 @@ fn generate_light_field(args: &GenerateLightField) -> Result<()> {
 fn generate_mvd(args: &GenerateMvd) -> Result<()> {
     use lightfield::mpeg::CameraFile;
     use lightfield::mvd::{MvdDataset, write_mvd};
-    if args.output.exists() && !args.force {
-        bail!(
-            "{} exists: choose another output or pass --force to replace it",
-            args.output.display()
-        );
-    }
+    refuse_existing(&args.output, args.force)?;
     let file = CameraFile::from_json_file(&args.cameras)?;
     let scene = load_scene(&args.scene)?;
     let t = Instant::now();
@@ -236,12 +237,7 @@ fn generate_mvd(args: &GenerateMvd) -> Result<()> {
 
 fn generate_trace(args: &GenerateTrace) -> Result<()> {
     use lightfield::trace::{Pose, TraceSettings, generate_trace, write_pose_trace};
-    if args.output.exists() && !args.force {
-        bail!(
-            "{} exists: choose another output or pass --force to replace it",
-            args.output.display()
-        );
-    }
+    refuse_existing(&args.output, args.force)?;
     if args.frames == 0 || !(args.fps.is_finite() && args.fps > 0.0) {
         bail!("--frames must be at least 1 and --fps a positive number");
     }
@@ -347,12 +343,7 @@ fn convert(args: &ConvertArgs) -> Result<()> {
         None if args.output.extension().is_some_and(|e| e == "lfvr") => Format::Packed,
         None => Format::Manifest,
     };
-    if args.output.exists() && !args.force {
-        bail!(
-            "{} exists: choose another output or pass --force to replace it",
-            args.output.display()
-        );
-    }
+    refuse_existing(&args.output, args.force)?;
     io::write_light_field(&args.output, &lf, format, args.force)?;
     println!("wrote {} ({format:?})", args.output.display());
     Ok(())
@@ -431,7 +422,7 @@ impl SplitMix {
 }
 
 /// The head orientation that looks at a panorama pixel.
-fn head_towards(lf: &LightField, x: f64, y: f64) -> DQuat {
+pub(crate) fn head_towards(lf: &LightField, x: f64, y: f64) -> DQuat {
     if let Projection::Equirect {
         hor_range_deg,
         ver_range_deg,
@@ -806,10 +797,7 @@ fn bench_select(args: &BenchSelect) -> Result<()> {
         write_mvd(&dir, &Scene::lab(), &file, &[], args.scale, &opts, true)?;
     }
     let runs = args.runs.max(1);
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
+    let median = crate::bench::median;
     let pose = [0.1, -0.05, 0.0, 20.0, -10.0, 0.0];
     let mut per_d = serde_json::Map::new();
     let mut summary = serde_json::Map::new();

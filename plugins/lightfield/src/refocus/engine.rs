@@ -200,7 +200,12 @@ impl RefocusEngine {
         } else {
             0
         };
-        let normalized = normalized_depths(&slopes, range);
+        // Only the cache's k-means needs every pixel's normalised depth.
+        let normalized = if size > 0 {
+            normalized_depths(&slopes, range)
+        } else {
+            Vec::new()
+        };
         let cache = FocalCache::build(&lf, range, &normalized, size, settings.tolerance, progress)?;
         let display = RgbImage::new(lf.width(), lf.height());
         Ok(Self {

@@ -329,23 +329,7 @@ fn engine_hits_cached_depths_and_renders_misses() {
     let exact = refocus(&lf, engine.slope_range().slope(n)).unwrap();
     let r = engine.request_depth(n, head).unwrap();
     assert_eq!(r.outcome, CacheOutcome::Miss);
-    for y in 0..60 {
-        for x in 0..120 {
-            let inside = r.viewport.iter().any(|v| v.contains(x, y));
-            let want = if inside {
-                exact.pixel(x, y)
-            } else {
-                base_img.pixel(x, y)
-            };
-            let got = r.image.pixel(x, y);
-            for c in 0..3 {
-                assert!(
-                    (got[c] - want[c]).abs() < 1e-5,
-                    "({x}, {y}) inside {inside}"
-                );
-            }
-        }
-    }
+    assert_viewport_over(&r, &exact, &base_img, "proposed");
 }
 
 #[test]
@@ -428,23 +412,7 @@ fn consecutive_misses_leave_no_stale_viewport() {
         engine.request_depth(0.31, left).unwrap();
         let r = engine.request_depth(0.3, right).unwrap();
         assert_ne!(r.outcome, CacheOutcome::Hit { slice: 0 });
-        for y in 0..60 {
-            for x in 0..120 {
-                let inside = r.viewport.iter().any(|v| v.contains(x, y));
-                let want = if inside {
-                    exact.pixel(x, y)
-                } else {
-                    background.pixel(x, y)
-                };
-                let got = r.image.pixel(x, y);
-                for c in 0..3 {
-                    assert!(
-                        (got[c] - want[c]).abs() < 1e-5,
-                        "{mode:?} ({x}, {y}) inside {inside}"
-                    );
-                }
-            }
-        }
+        assert_viewport_over(&r, &exact, &background, &format!("{mode:?}"));
     }
 }
 
@@ -467,4 +435,25 @@ fn gaze_outside_the_image_is_an_error() {
             .request(&RefocusRequest::at_pixel(119.9, 59.9, id))
             .is_ok()
     );
+}
+
+/// Inside the response's viewport the image is `exact`; everywhere else it is `background`.
+fn assert_viewport_over(r: &Refocused<'_>, exact: &RgbImage, background: &RgbImage, label: &str) {
+    for y in 0..exact.height {
+        for x in 0..exact.width {
+            let inside = r.viewport.iter().any(|v| v.contains(x, y));
+            let want = if inside {
+                exact.pixel(x, y)
+            } else {
+                background.pixel(x, y)
+            };
+            let got = r.image.pixel(x, y);
+            for c in 0..3 {
+                assert!(
+                    (got[c] - want[c]).abs() < 1e-5,
+                    "{label} ({x}, {y}) inside {inside}"
+                );
+            }
+        }
+    }
 }
