@@ -3,6 +3,7 @@
 //! - [`lightfield`]: the data model (`U x V` sub-aperture views, projection, calibration, depth).
 //! - [`io`]: readers and writers (manifest folders, HCI 4D benchmark, Lytro folders, packed
 //!   memory-mapped files, depth maps in EXR/PFM/16-bit PNG).
+//! - [`resample`]: integer down-scaling of light fields (views, depth, calibration).
 //! - [`render`]: a deterministic ground-truth ray tracer for analytic scenes with exact depth.
 //! - [`gaze`]: gaze direction to equirectangular pixel (thesis Eq. 3.1-3.3) and viewports.
 //! - [`mpeg`]: MPEG (RVS/TMIV) camera files, depth coding and 3D warping (thesis 4.2.1).
@@ -25,6 +26,7 @@ pub mod mpeg;
 pub mod mvd;
 pub mod refocus;
 pub mod render;
+pub mod resample;
 pub mod select;
 pub mod trace;
 

@@ -12,7 +12,7 @@ use lightfield::refocus::{
 use lightfield::render::{Camera, LightFieldCamera, RenderOptions, Scene, render_light_field};
 use lightfield::{AngularGrid, LightField, Projection, RgbImage};
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 /// Runs the parsed command line.
@@ -95,69 +95,45 @@ fn refuse_existing(path: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x100000001b3)
-    })
-}
-
-/// Where generated benchmark and demo light fields are kept between runs (not in the repo):
-/// `$LFVR_CACHE_DIR`, else `$XDG_CACHE_HOME/lfvr`, else `~/.cache/lfvr`.
-pub fn cache_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("LFVR_CACHE_DIR") {
-        return PathBuf::from(d);
-    }
-    if let Some(d) = std::env::var_os("XDG_CACHE_HOME") {
-        return PathBuf::from(d).join("lfvr");
-    }
-    std::env::var_os("HOME")
-        .map(|h| PathBuf::from(h).join(".cache/lfvr"))
-        .unwrap_or_else(|| std::env::temp_dir().join("lfvr-cache"))
-}
+pub use lightfield::render::cached::{cache_dir, fnv1a};
 
 /// A generated light field, rendered once and then loaded (memory-mapped) from the cache.
 pub fn cached_light_field(spec: &LightFieldSpec) -> Result<LightField> {
     let scene = load_scene(&spec.scene)?;
-    let key = format!(
-        "{}|{:?}|{:?}|{:?}|{}|{}|{}",
-        scene.to_json(),
-        spec.grid,
-        spec.size,
-        spec.projection,
-        spec.baseline_mm,
-        spec.fov_deg,
-        spec.spp
-    );
-    let path = cache_dir().join(format!(
-        "{}-{}x{}-{}x{}-{:016x}.lfvr",
-        spec.scene.replace(['/', '\\', '.'], "_"),
-        spec.grid.0,
-        spec.grid.1,
+    lightfield::lightfield::check_dimensions(
+        Path::new(""),
+        AngularGrid::new(spec.grid.0, spec.grid.1),
         spec.size.0,
         spec.size.1,
-        fnv1a(key.as_bytes())
-    ));
-    if path.exists() {
-        match io::read_light_field(&path) {
-            Ok(lf) => {
-                eprintln!("using cached light field {}", path.display());
-                return Ok(lf);
-            }
-            Err(e) => eprintln!("cached light field unusable ({e}); rendering it again"),
-        }
+    )?;
+    let cam = camera_for(spec);
+    let path =
+        lightfield::render::cached::cache_path(&cache_dir(), &spec.scene, &scene, &cam, spec.spp);
+    if !path.exists() {
+        eprintln!(
+            "rendering {} {}x{} light field of {}x{} (cached in {})",
+            spec.scene,
+            spec.grid.0,
+            spec.grid.1,
+            spec.size.0,
+            spec.size.1,
+            path.display()
+        );
     }
-    eprintln!(
-        "rendering {} {}x{} light field of {}x{} (cached in {})",
-        spec.scene,
-        spec.grid.0,
-        spec.grid.1,
-        spec.size.0,
-        spec.size.1,
-        path.display()
-    );
-    let lf = render_spec(spec)?;
-    io::write_light_field(&path, &lf, Format::Packed, true)?;
-    Ok(io::read_light_field(&path)?)
+    let pb = bar(cam.progress_total(), "rendering views");
+    let tick = |n: u64| pb.inc(n);
+    let (lf, used) = lightfield::render::cached::cached_light_field(
+        &spec.scene,
+        &scene,
+        &cam,
+        spec.spp,
+        Some(&tick),
+    )?;
+    pb.finish_and_clear();
+    if let lightfield::render::cached::CacheUse::Hit(p) = used {
+        eprintln!("using cached light field {}", p.display());
+    }
+    Ok(lf)
 }
 
 fn generate_light_field(args: &GenerateLightField) -> Result<()> {

@@ -1,0 +1,223 @@
+//! Auto-refocus VR (thesis chapter 3): a light-field panorama on a sphere around the viewer,
+//! refocused live where the viewer looks.
+//!
+//! ```text
+//! cargo run --release --example auto_refocus                 # built-in lab panorama
+//! cargo run --release --example auto_refocus -- ../shared/data/lytro_2067
+//! cargo run --release --example auto_refocus -- --gaze 0.5,0.55 --frames 30 --screenshot out.png
+//! cargo run --release --example auto_refocus -- --xr         # OpenXR headset, window fallback
+//! ```
+//!
+//! Without a path it shows the built-in "lab" scene (ground-truth ray tracer, 7 x 7 views),
+//! rendered on the first run and cached (`$LFVR_CACHE_DIR`, else `~/.cache/lfvr`). The mouse
+//! pointer is the gaze: the depth under it picks the focal slice (a hit) or a viewport render
+//! (a miss). Drag with the right mouse button or use the arrow keys to look around; the wheel
+//! zooms; the panel sets N, eps, the mode, the focus and the gaze source. A light field
+//! without a depth map (the Lytro capture) is focused by slope from the panel.
+
+use anyhow::{Context, Result, bail};
+use bevy::prelude::*;
+use bevy::render::RenderPlugin;
+use bevy::window::{ExitCondition, WindowResolution};
+use clap::Parser;
+use lightfield_vr::lightfield::AngularGrid;
+use lightfield_vr::lightfield::render::cached::cached_light_field;
+use lightfield_vr::lightfield::render::{Camera, LightFieldCamera, Scene};
+use lightfield_vr::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Command line of the example.
+#[derive(Parser, Debug)]
+#[command(about = "Gaze-driven auto-refocus of a light-field panorama")]
+struct Args {
+    /// A light field (manifest folder, HCI folder, Lytro folder or packed .lfvr file);
+    /// default: the built-in lab panorama.
+    path: Option<PathBuf>,
+    /// Exit after this many frames, counted once the scene is ready.
+    #[arg(long)]
+    frames: Option<u32>,
+    /// Save the last frame as a PNG (with --frames).
+    #[arg(long, requires = "frames")]
+    screenshot: Option<PathBuf>,
+    /// Fix the gaze at normalised panorama coordinates `U,V` (0..1, left to right, top to
+    /// bottom) instead of the mouse.
+    #[arg(long, value_parser = parse_uv)]
+    gaze: Option<Vec2>,
+    /// Look in this direction at start: yaw (right) and pitch (up) in degrees, `YAW,PITCH`.
+    #[arg(long, value_parser = parse_uv, allow_hyphen_values = true)]
+    look: Option<Vec2>,
+    /// Run in an OpenXR headset (falls back to the window without a runtime).
+    #[arg(long)]
+    xr: bool,
+    /// Window size `WxH` in pixels.
+    #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+    window: (u32, u32),
+    /// Built-in panorama size `WxH` (only without a path).
+    #[arg(long, default_value = "1536x768", value_parser = parse_size)]
+    size: (u32, u32),
+}
+
+fn parse_uv(s: &str) -> Result<Vec2, String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected two numbers `A,B`, got `{s}`"))?;
+    let p = |t: &str| {
+        t.trim()
+            .parse::<f32>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("`{t}` is not a number"))
+    };
+    Ok(Vec2::new(p(a)?, p(b)?))
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (a, b) = s
+        .split_once('x')
+        .ok_or_else(|| format!("expected `WxH`, got `{s}`"))?;
+    let p = |t: &str| {
+        t.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&v| v > 0)
+            .ok_or_else(|| format!("`{t}` is not a positive integer"))
+    };
+    Ok((p(a)?, p(b)?))
+}
+
+/// The built-in panorama: the lab scene, 7 x 7 views, rendered once and cached.
+fn builtin_panorama(size: (u32, u32)) -> Result<PathBuf> {
+    let scene = Scene::by_name("lab").context("the built-in lab scene")?;
+    let (w, h) = (size.0 as usize, size.1 as usize);
+    let camera = LightFieldCamera {
+        base: Camera::full_equirect(w, h),
+        grid: AngularGrid::new(7, 7),
+        // 4 mm per step at 3840 px wide, scaled so the disparities in pixels stay the same.
+        baseline_m: 0.004 * 3840.0 / w as f64,
+    };
+    let path = lightfield_vr::lightfield::render::cached::cache_path(
+        &lightfield_vr::lightfield::render::cached::cache_dir(),
+        "lab",
+        &scene,
+        &camera,
+        1,
+    );
+    if !path.exists() {
+        eprintln!(
+            "rendering the built-in lab panorama (7x7 views of {w}x{h}) into {} (first run only)",
+            path.display()
+        );
+    }
+    let (_, used) = cached_light_field("lab", &scene, &camera, 1, None)?;
+    Ok(used.path().clone())
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    if let Some(g) = args.gaze
+        && !((0.0..=1.0).contains(&g.x) && (0.0..=1.0).contains(&g.y))
+    {
+        bail!(
+            "--gaze {},{}: both coordinates must be within 0..1",
+            g.x,
+            g.y
+        );
+    }
+    let path = match &args.path {
+        Some(p) => {
+            if !p.exists() {
+                bail!("{}: no such light-field file or folder", p.display());
+            }
+            p.clone()
+        }
+        None => builtin_panorama(args.size)?,
+    };
+    let path = std::fs::canonicalize(&path)
+        .with_context(|| format!("{}: cannot resolve the path", path.display()))?;
+    let (root, name) = split_asset_path(&path)?;
+
+    let mut app = App::new();
+    let defaults = DefaultPlugins
+        .set(AssetPlugin {
+            file_path: root.display().to_string(),
+            ..default()
+        })
+        .set(WindowPlugin {
+            primary_window: Some(Window {
+                title: format!("auto-refocus: {}", path.display()),
+                resolution: WindowResolution::new(args.window.0, args.window.1),
+                ..default()
+            }),
+            exit_condition: ExitCondition::OnPrimaryClosed,
+            ..default()
+        })
+        .set(RenderPlugin {
+            // Scripted runs compile every pipeline before their first frame.
+            synchronous_pipeline_compilation: args.frames.is_some(),
+            ..default()
+        });
+    add_defaults(&mut app, defaults, args.xr);
+    app.add_plugins((LightFieldPlugins, ScriptPlugin))
+        .insert_resource(ScriptedRun {
+            frames: args.frames,
+            screenshot: args.screenshot.clone(),
+        })
+        .insert_resource(ClearColor(Color::BLACK));
+    if let Some(g) = args.gaze {
+        app.insert_resource(GazeSettings {
+            source: GazeSource::Fixed(g),
+        });
+    }
+    let look = args.look.unwrap_or(Vec2::ZERO);
+    app.add_systems(
+        Startup,
+        move |mut commands: Commands, server: Res<AssetServer>| {
+            let handle = server.load::<LightFieldPanorama>(name.clone());
+            commands.insert_resource(ActivePanorama(handle));
+        },
+    )
+    .add_systems(
+        PostStartup,
+        move |mut cams: Query<(&mut PlayerCamera, &mut Transform)>| {
+            for (mut cam, mut t) in &mut cams {
+                cam.yaw_deg = look.x;
+                cam.pitch_deg = look.y.clamp(-89.0, 89.0);
+                t.rotation = cam.rotation();
+            }
+        },
+    );
+    match app.run() {
+        AppExit::Success => Ok(()),
+        AppExit::Error(code) => std::process::exit(code.get() as i32),
+    }
+}
+
+/// The asset folder and asset path of a light field: its parent folder and its file name.
+fn split_asset_path(path: &Path) -> Result<(PathBuf, String)> {
+    let root = path
+        .parent()
+        .with_context(|| format!("{}: a light field needs a parent folder", path.display()))?;
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .with_context(|| format!("{}: the name is not valid UTF-8", path.display()))?;
+    Ok((root.to_path_buf(), name.to_string()))
+}
+
+#[cfg(feature = "xr")]
+fn add_defaults(app: &mut App, defaults: bevy::app::PluginGroupBuilder, xr: bool) {
+    if xr {
+        app.add_plugins(lightfield_vr::lfvr_player::xr::xr_plugins(defaults))
+            .add_plugins(lightfield_vr::lfvr_player::xr::XrPlayerPlugin);
+    } else {
+        app.add_plugins(defaults);
+    }
+}
+
+#[cfg(not(feature = "xr"))]
+fn add_defaults(app: &mut App, defaults: bevy::app::PluginGroupBuilder, xr: bool) {
+    if xr {
+        warn!("this build has no `xr` feature: falling back to the desktop window");
+    }
+    app.add_plugins(defaults);
+}

@@ -1,0 +1,333 @@
+//! Headless GPU benchmark of the refocus pass: full-panorama and viewport refocus times against
+//! the time to stream the views once on the same GPU, a cache hit, and the end-to-end latency
+//! from a gaze change to a displayed refocused frame.
+//!
+//! ```text
+//! cargo run --release --example bench_refocus                       # 7x7 at 960x480 .. 3840x1920
+//! cargo run --release --example bench_refocus -- --sizes 1920x960 --runs 9 --json
+//! ```
+//!
+//! Each figure is the median over `--runs` passes of the GPU time from submission to
+//! completion (a queue callback), one pass per frame, in a windowless app with no camera, so
+//! the pass is the only GPU work. `stream_ms` copies the whole view texture array once
+//! (every texel read and written), the floor any refocus of all views sits on. The views are
+//! a deterministic pattern: timings do not depend on the content. With `--json` the last
+//! stdout line is one JSON object with a row per size.
+
+use bevy::app::PluginsState;
+use bevy::prelude::*;
+use bevy::render::RenderPlugin;
+use bevy::render::render_resource::{
+    CommandEncoderDescriptor, Extent3d, PollType, TextureDescriptor, TextureDimension,
+    TextureUsages,
+};
+use bevy::render::renderer::{RenderDevice, RenderQueue};
+use bevy::window::ExitCondition;
+use bevy::winit::WinitPlugin;
+use clap::Parser;
+use lightfield_vr::lfvr_assets::{
+    ActivePanorama, GpuLimits, LightFieldAssetPlugin, LightFieldLoaderSettings, LightFieldPanorama,
+    PanoramaDepth, panorama_from_field,
+};
+use lightfield_vr::lfvr_gaze::{GazePlugin, GazeSettings, GazeSource};
+use lightfield_vr::lfvr_refocus::{
+    FocusControl, RefocusJobs, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
+};
+use lightfield_vr::lightfield::{
+    AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection,
+};
+use std::path::Path;
+use std::time::Instant;
+
+#[derive(Parser, Debug)]
+#[command(about = "GPU refocus benchmark (headless)")]
+struct Args {
+    /// Panorama sizes `WxH`, comma separated.
+    #[arg(long, default_value = "960x480,1920x960,3840x1920")]
+    sizes: String,
+    /// Angular grid `UxV`.
+    #[arg(long, default_value = "7x7")]
+    grid: String,
+    /// Passes per figure (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Print one JSON object as the last stdout line.
+    #[arg(long)]
+    json: bool,
+}
+
+fn pair(s: &str) -> anyhow::Result<(usize, usize)> {
+    let (a, b) = s
+        .split_once('x')
+        .ok_or_else(|| anyhow::anyhow!("expected `AxB`, got `{s}`"))?;
+    Ok((a.trim().parse()?, b.trim().parse()?))
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn headless() -> App {
+    let mut app = App::new();
+    app.add_plugins(
+        DefaultPlugins
+            .set(WindowPlugin {
+                primary_window: None,
+                exit_condition: ExitCondition::DontExit,
+                ..default()
+            })
+            .set(RenderPlugin {
+                synchronous_pipeline_compilation: true,
+                ..default()
+            })
+            .disable::<WinitPlugin>()
+            .disable::<bevy::render::pipelined_rendering::PipelinedRenderingPlugin>(),
+    )
+    .add_plugins((LightFieldAssetPlugin, GazePlugin::default(), RefocusPlugin));
+    while app.plugins_state() == PluginsState::Adding {
+        bevy::tasks::tick_global_task_pools_on_main_thread();
+    }
+    app.finish();
+    app.cleanup();
+    app
+}
+
+fn step(app: &mut App) {
+    app.update();
+    app.world()
+        .resource::<RenderDevice>()
+        .wgpu_device()
+        .poll(PollType::Wait {
+            submission_index: None,
+            timeout: None,
+        })
+        .expect("device poll");
+}
+
+fn idle(app: &App) -> bool {
+    let w = app.world();
+    let s = w.resource::<RefocusState>();
+    s.last_finished_job() >= w.resource::<RefocusJobs>().last_id() && s.cache_ready()
+}
+
+fn settle(app: &mut App) {
+    for _ in 0..1000 {
+        step(app);
+        if idle(app) {
+            step(app);
+            return;
+        }
+    }
+    panic!("the refocus queue did not drain");
+}
+
+/// A pattern light field with a two-level depth map (its content does not change timings).
+fn field(grid: AngularGrid, w: usize, h: usize) -> LightField {
+    let mut lf = LightField::from_u8_views(
+        grid,
+        w,
+        h,
+        Projection::full_equirect(),
+        Calibration::Uncalibrated,
+        |u, v| {
+            (0..w * h * 3)
+                .map(|i| ((i as u32).wrapping_mul(2654435761) >> 24) as u8 ^ (u * 8 + v) as u8)
+                .collect()
+        },
+    )
+    .expect("pattern field");
+    let depth = (0..w * h)
+        .map(|i| if (i / w) < h / 2 { 0.5 } else { -0.5 })
+        .collect();
+    lf.set_depth(Some(
+        DepthMap::new(w, h, depth, DepthKind::Disparity).expect("depth"),
+    ))
+    .expect("depth size");
+    lf
+}
+
+/// GPU time of each of `runs` passes at alternating slopes (new requests every frame).
+fn pass_times(app: &mut App, mode: RefocusMode, runs: usize) -> Vec<f64> {
+    let mut out = Vec::new();
+    for i in 0..runs {
+        {
+            let mut s = app.world_mut().resource_mut::<RefocusSettings>();
+            s.mode = mode;
+            s.focus = FocusControl::Slope(0.3 + 0.01 * i as f64);
+        }
+        settle(app);
+        out.push(
+            app.world()
+                .resource::<RefocusState>()
+                .stats
+                .last_gpu_ms
+                .expect("a pass time"),
+        );
+    }
+    out
+}
+
+/// GPU time to copy the whole view array once (read and write every texel).
+fn stream_times(app: &mut App, views: &Handle<Image>, runs: usize) -> Vec<f64> {
+    let image = app
+        .world()
+        .resource::<Assets<Image>>()
+        .get(views)
+        .expect("views")
+        .texture_descriptor
+        .clone();
+    let device = app.world().resource::<RenderDevice>().clone();
+    let queue = app.world().resource::<RenderQueue>().clone();
+    let size: Extent3d = image.size;
+    let desc = TextureDescriptor {
+        label: Some("stream"),
+        size,
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: TextureDimension::D2,
+        format: image.format,
+        usage: TextureUsages::COPY_SRC | TextureUsages::COPY_DST,
+        view_formats: &[],
+    };
+    let (a, b) = (device.create_texture(&desc), device.create_texture(&desc));
+    (0..runs + 1)
+        .map(|_| {
+            let mut enc = device.create_command_encoder(&CommandEncoderDescriptor::default());
+            enc.copy_texture_to_texture(a.as_image_copy(), b.as_image_copy(), size);
+            let t = Instant::now();
+            queue.submit([enc.finish()]);
+            device
+                .wgpu_device()
+                .poll(PollType::Wait {
+                    submission_index: None,
+                    timeout: None,
+                })
+                .expect("poll");
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .skip(1)
+        .collect()
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    let (gu, gv) = pair(&args.grid)?;
+    let grid = AngularGrid::new(gu, gv);
+    let runs = args.runs.max(1);
+    let mut app = headless();
+    let adapter = format!("{:?}", app.world().resource::<bevy::render::renderer::RenderAdapterInfo>().0.name);
+    let mut rows = Vec::new();
+    for size in args.sizes.split(',') {
+        let (w, h) = pair(size)?;
+        eprintln!("{gu}x{gv} views of {w}x{h}: building the field and its texture");
+        let built = panorama_from_field(
+            field(grid, w, h),
+            Path::new("bench"),
+            &LightFieldLoaderSettings {
+                keep_cpu_copy: false,
+                ..default()
+            },
+            GpuLimits::from_device(app.world().resource::<RenderDevice>()),
+        )?;
+        let (views, handle) = {
+            let world = app.world_mut();
+            let mut images = world.resource_mut::<Assets<Image>>();
+            let views = images.add(built.views);
+            let depth = built.depth.map(|(slopes, range, preview)| PanoramaDepth {
+                slopes,
+                range,
+                preview: images.add(preview),
+            });
+            let handle = world
+                .resource_mut::<Assets<LightFieldPanorama>>()
+                .add(LightFieldPanorama {
+                    info: built.info.clone(),
+                    views: views.clone(),
+                    depth,
+                    field: None,
+                });
+            world.insert_resource(ActivePanorama(handle.clone()));
+            (views, handle)
+        };
+        {
+            let mut s = app.world_mut().resource_mut::<RefocusSettings>();
+            s.cache_size = 2;
+            s.mode = RefocusMode::Baseline;
+            s.focus = FocusControl::Slope(0.0);
+        }
+        eprintln!("  uploading and pre-rendering the cache");
+        settle(&mut app);
+        eprintln!("  timing");
+        let stream = median(stream_times(&mut app, &views, runs));
+        let full = median(pass_times(&mut app, RefocusMode::Baseline, runs));
+        let viewport = median(pass_times(&mut app, RefocusMode::ViewportOnly, runs));
+        // A cache hit: the gaze moves to the other depth's slice; the time of that whole frame
+        // (no pass is dispatched: the displayed texture is swapped).
+        let hit = {
+            let mut s = app.world_mut().resource_mut::<RefocusSettings>();
+            s.mode = RefocusMode::Proposed;
+            s.focus = FocusControl::Gaze;
+            drop(s);
+            app.world_mut().resource_mut::<GazeSettings>().source =
+                GazeSource::Fixed(Vec2::new(0.5, 0.25));
+            settle(&mut app);
+            let before = app.world().resource::<RefocusJobs>().last_id();
+            app.world_mut().resource_mut::<GazeSettings>().source =
+                GazeSource::Fixed(Vec2::new(0.5, 0.75));
+            let t = Instant::now();
+            step(&mut app);
+            let ms = t.elapsed().as_secs_f64() * 1e3;
+            let hit = matches!(
+                app.world().resource::<RefocusState>().focus.as_ref().map(|f| f.outcome),
+                Some(lightfield_vr::lfvr_refocus::Outcome::Hit { .. })
+            );
+            let dispatched = app.world().resource::<RefocusJobs>().last_id() != before;
+            assert!(hit && !dispatched, "the fixed gaze should hit a slice");
+            ms
+        };
+        // End to end: from a gaze change (a new focus) until the refocused texture is done and
+        // one more frame has been rendered with it.
+        let latency = median(
+            (0..runs)
+                .map(|i| {
+                    app.world_mut().resource_mut::<RefocusSettings>().focus =
+                        FocusControl::Slope(-0.2 - 0.01 * i as f64);
+                    let t = Instant::now();
+                    settle(&mut app);
+                    t.elapsed().as_secs_f64() * 1e3
+                })
+                .collect(),
+        );
+        app.world_mut().resource_mut::<Assets<LightFieldPanorama>>().remove(&handle);
+        app.world_mut().resource_mut::<Assets<Image>>().remove(&views);
+        eprintln!(
+            "  stream {stream:.2} ms, full {full:.2} ms ({:.2}x stream), viewport {viewport:.2} ms ({:.3}x full), hit frame {hit:.2} ms, gaze-to-display {latency:.1} ms",
+            full / stream,
+            viewport / full
+        );
+        rows.push(serde_json::json!({
+            "size": format!("{w}x{h}"),
+            "grid": format!("{gu}x{gv}"),
+            "stream_ms": stream,
+            "full_ms": full,
+            "full_over_stream": full / stream,
+            "viewport_ms": viewport,
+            "viewport_over_full": viewport / full,
+            "hit_frame_ms": hit,
+            "gaze_to_display_ms": latency,
+        }));
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({ "adapter": adapter, "runs": runs, "rows": rows })
+        );
+    } else {
+        println!("adapter {adapter}");
+        for r in &rows {
+            println!("{r}");
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,731 @@
+//! Light-field panoramas as Bevy assets.
+//!
+//! [`LightFieldAssetPlugin`] registers the [`LightFieldPanorama`] asset and its loader, which
+//! reads every format of the algorithm core ([`lightfield::io`]): a manifest folder, an HCI 4D
+//! benchmark folder, a Lytro-style `NAME_RR_CC.png` folder and the packed, memory-mapped
+//! `.lfvr` file. The loaded asset holds
+//!
+//! - the `U x V` views as **one texture array**, layer `v * U + u`, in `Rgba8Unorm` (8-bit
+//!   fields; the stored values, not sRGB-decoded, because shift-sum averages what the file
+//!   holds) or `Rgba32Float` (float fields);
+//! - the depth map as a grey preview texture (normalised depth, white = near) for display, and
+//!   as a CPU **slope map** for gaze look-ups ([`PanoramaDepth`]);
+//! - optionally the CPU light field itself, for CPU fallbacks and references.
+//!
+//! ```no_run
+//! use bevy::prelude::*;
+//! use lfvr_assets::{LightFieldAssetPlugin, LightFieldPanorama};
+//!
+//! fn load(mut commands: Commands, server: Res<AssetServer>) {
+//!     // A folder, a `.lfvr` file or a manifest; paths are relative to the asset folder.
+//!     let handle: Handle<LightFieldPanorama> = server.load("lab_panorama.lfvr");
+//!     commands.insert_resource(lfvr_assets::ActivePanorama(handle));
+//! }
+//! # let _ = App::new().add_plugins((DefaultPlugins, LightFieldAssetPlugin)).add_systems(Startup, load);
+//! ```
+//!
+//! Light fields are folders or large memory-mapped files, which Bevy's byte readers cannot
+//! express, so the loader resolves assets of the default (file-system) asset source to files
+//! on disk and lets the core read them; any other source is refused with an error that says
+//! so. Folder formats are loaded by path with the asset type named, e.g.
+//! `server.load::<LightFieldPanorama>("lytro_2067")`.
+//!
+//! A field larger than the GPU allows (texture size, array layers, or the size of one
+//! allocation) is down-scaled by the smallest integer factor that fits, with a warning
+//! ([`lightfield::resample::downscale`]).
+
+use bevy::asset::io::file::FileAssetReader;
+use bevy::asset::io::{AssetSourceId, Reader};
+use bevy::asset::{AssetLoader, LoadContext, RenderAssetUsages};
+use bevy::image::{ImageSampler, TextureFormatPixelInfo};
+use bevy::math::{DVec2, DVec3};
+use bevy::prelude::*;
+use bevy::render::RenderApp;
+use bevy::render::render_resource::{
+    Extent3d, TextureDimension, TextureFormat, TextureUsages, TextureViewDescriptor,
+    TextureViewDimension,
+};
+use bevy::render::renderer::RenderDevice;
+use lightfield::refocus::cache::{SlopeRange, slope_map};
+use lightfield::{AngularGrid, Calibration, LightField, Projection, ViewData};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Registers [`LightFieldPanorama`] and its loader; reads the GPU's limits once the renderer
+/// exists, so oversized fields are down-scaled instead of failing on upload.
+pub struct LightFieldAssetPlugin;
+
+impl Plugin for LightFieldAssetPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_asset::<LightFieldPanorama>();
+    }
+
+    fn finish(&self, app: &mut App) {
+        let limits = app
+            .get_sub_app(RenderApp)
+            .and_then(|render| render.world().get_resource::<RenderDevice>())
+            .map(GpuLimits::from_device)
+            .unwrap_or_default();
+        let root = app
+            .get_added_plugins::<AssetPlugin>()
+            .first()
+            .map(|p| FileAssetReader::get_base_path().join(&p.file_path))
+            .unwrap_or_else(|| FileAssetReader::get_base_path().join("assets"));
+        info!(
+            "light-field loader: asset root {}, GPU limits {limits:?}",
+            root.display()
+        );
+        app.insert_resource(limits)
+            .register_asset_loader(LightFieldLoader { root, limits });
+    }
+}
+
+/// The GPU limits a light field must fit.
+#[derive(Resource, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GpuLimits {
+    /// Largest 2D texture side, in pixels.
+    pub max_texture_dimension_2d: u32,
+    /// Largest number of layers of a texture array.
+    pub max_texture_array_layers: u32,
+    /// Largest single allocation in bytes (the buffer limit stands in for it: drivers such as
+    /// lavapipe refuse textures above it).
+    pub max_allocation_bytes: u64,
+}
+
+impl Default for GpuLimits {
+    /// wgpu's default limits (what any adapter offers).
+    fn default() -> Self {
+        Self {
+            max_texture_dimension_2d: 8192,
+            max_texture_array_layers: 256,
+            max_allocation_bytes: 256 << 20,
+        }
+    }
+}
+
+impl GpuLimits {
+    /// The limits of a device.
+    pub fn from_device(device: &RenderDevice) -> Self {
+        let l = device.limits();
+        Self {
+            max_texture_dimension_2d: l.max_texture_dimension_2d,
+            max_texture_array_layers: l.max_texture_array_layers,
+            max_allocation_bytes: l.max_buffer_size,
+        }
+    }
+
+    /// The smallest integer factor by which `grid` views of `width x height` texels of
+    /// `texel_bytes` bytes fit; `None` when even one texel per view would not (too many views).
+    pub fn fit_factor(
+        &self,
+        grid: AngularGrid,
+        width: usize,
+        height: usize,
+        texel_bytes: usize,
+    ) -> Option<usize> {
+        if grid.len() as u64 > self.max_texture_array_layers as u64 {
+            return None;
+        }
+        let max_side = self.max_texture_dimension_2d as usize;
+        (1..=width.max(height)).find(|&f| {
+            let (w, h) = (width / f, height / f);
+            w <= max_side
+                && h <= max_side
+                && (w * h * texel_bytes * grid.len()) as u64 <= self.max_allocation_bytes
+        })
+    }
+}
+
+/// Settings of the light-field loader (`load_builder().with_settings(..)`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LightFieldLoaderSettings {
+    /// Integer down-scaling factor applied on load (1: full resolution). The loader raises it
+    /// further when the field does not fit the GPU.
+    pub downscale: u32,
+    /// Keep the CPU light field in the asset (for CPU fallbacks, references and experiments;
+    /// costs the field's size in memory).
+    pub keep_cpu_copy: bool,
+}
+
+impl Default for LightFieldLoaderSettings {
+    fn default() -> Self {
+        Self {
+            downscale: 1,
+            keep_cpu_copy: true,
+        }
+    }
+}
+
+/// Why a light field could not be loaded.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LightFieldLoadError {
+    /// The core reader failed (it names the file and the field).
+    #[error(transparent)]
+    Core(#[from] lightfield::LfError),
+    /// The asset does not live on the local file system.
+    #[error("{path}: light fields load from the file-system asset source only, not `{source_id}`")]
+    NotOnDisk {
+        /// The asset path.
+        path: String,
+        /// Its source.
+        source_id: String,
+    },
+    /// Not even one texel per view fits the GPU.
+    #[error(
+        "{path}: {views} views exceed the GPU's {max_layers} texture-array layers; no down-scaling can fit them"
+    )]
+    TooManyViews {
+        /// The asset path.
+        path: String,
+        /// Number of views.
+        views: usize,
+        /// The GPU's layer limit.
+        max_layers: u32,
+    },
+    /// The settings are invalid.
+    #[error("{path}: loader setting `downscale` must be at least 1, got 0")]
+    BadDownscale {
+        /// The asset path.
+        path: String,
+    },
+}
+
+/// Geometry and calibration of a loaded light field (the views may be down-scaled).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PanoramaInfo {
+    /// The angular grid (`U x V` views).
+    pub grid: AngularGrid,
+    /// View width in pixels, after down-scaling.
+    pub width: u32,
+    /// View height in pixels, after down-scaling.
+    pub height: u32,
+    /// The projection (equirectangular panoramas wrap horizontally).
+    pub projection: Projection,
+    /// The depth-to-slope calibration (rescaled with the views).
+    pub calibration: Calibration,
+    /// The down-scaling factor applied on load.
+    pub downscale: u32,
+    /// Whether the views are 8-bit (`Rgba8Unorm` texture) rather than float (`Rgba32Float`).
+    pub eight_bit: bool,
+    /// The file or folder the field was read from.
+    pub source: PathBuf,
+}
+
+/// Assumed horizontal field of view (degrees) of a planar light field without intrinsics, so that
+/// it can be shown on a partial sphere and looked at (a Lytro Illum's lens covers about this).
+pub const PLANAR_FOV_DEG: f64 = 60.0;
+
+/// How view directions map to the panorama's pixels: the one mapping shared by the sphere
+/// shader, the gaze mapping and the viewport of the refocus pass. Directions are in Bevy's
+/// frame, the [`lightfield::gaze`] convention: `-z` forward, `+x` right, `+y` up.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DisplayProjection {
+    /// Equirectangular (see [`lightfield::gaze::Equirect`]).
+    Equirect(lightfield::gaze::Equirect),
+    /// A pinhole image looking along `-z`: pixel `(cx + fx x/-z, cy - fy y/-z)`.
+    Pinhole {
+        /// Focal lengths `[fx, fy]` in pixels.
+        focal_px: [f64; 2],
+        /// Principal point `[cx, cy]` in pixels.
+        principal_px: [f64; 2],
+        /// Image size in pixels.
+        size: [usize; 2],
+    },
+}
+
+impl DisplayProjection {
+    /// Continuous pixel coordinates (pixel centres at `+0.5`) of a direction, if it is covered.
+    pub fn direction_to_pixel(&self, dir: DVec3) -> Option<DVec2> {
+        match *self {
+            Self::Equirect(e) => e.direction_to_pixel(dir),
+            Self::Pinhole {
+                focal_px,
+                principal_px,
+                size,
+            } => {
+                if dir.z >= 0.0 {
+                    return None;
+                }
+                let p = DVec2::new(
+                    principal_px[0] + focal_px[0] * dir.x / -dir.z,
+                    principal_px[1] - focal_px[1] * dir.y / -dir.z,
+                );
+                ((0.0..=size[0] as f64).contains(&p.x) && (0.0..=size[1] as f64).contains(&p.y))
+                    .then_some(p)
+            }
+        }
+    }
+
+    /// Unit direction through continuous pixel coordinates.
+    pub fn pixel_to_direction(&self, p: DVec2) -> DVec3 {
+        match *self {
+            Self::Equirect(e) => e.pixel_to_direction(p),
+            Self::Pinhole {
+                focal_px,
+                principal_px,
+                ..
+            } => DVec3::new(
+                (p.x - principal_px[0]) / focal_px[0],
+                -(p.y - principal_px[1]) / focal_px[1],
+                -1.0,
+            )
+            .normalize(),
+        }
+    }
+}
+
+impl PanoramaInfo {
+    /// The display mapping: equirectangular fields as they are, perspective fields by their
+    /// intrinsics, planar fields without intrinsics as a pinhole of [`PLANAR_FOV_DEG`].
+    pub fn display_projection(&self) -> DisplayProjection {
+        let (w, h) = (self.width as usize, self.height as usize);
+        match self.projection {
+            Projection::Equirect {
+                hor_range_deg,
+                ver_range_deg,
+            } => DisplayProjection::Equirect(lightfield::gaze::Equirect {
+                width: w,
+                height: h,
+                hor_range_deg,
+                ver_range_deg,
+            }),
+            Projection::Perspective {
+                focal_px,
+                principal_px,
+            } => DisplayProjection::Pinhole {
+                focal_px,
+                principal_px,
+                size: [w, h],
+            },
+            Projection::Planar => {
+                let f = w as f64 / 2.0 / (PLANAR_FOV_DEG.to_radians() / 2.0).tan();
+                DisplayProjection::Pinhole {
+                    focal_px: [f, f],
+                    principal_px: [w as f64 / 2.0, h as f64 / 2.0],
+                    size: [w, h],
+                }
+            }
+        }
+    }
+}
+
+/// The depth of a loaded light field, in the forms the suite uses.
+#[derive(Clone, Debug)]
+pub struct PanoramaDepth {
+    /// Per-pixel refocus slope (Eq. 2.4 units; `NaN` where the depth is invalid), row-major.
+    pub slopes: Arc<[f32]>,
+    /// Slope range of the map: normalised depth 0 is `range.min`, 1 is `range.max`.
+    pub range: SlopeRange,
+    /// Grey preview of the normalised depth (white = 1), `Rgba8UnormSrgb`.
+    pub preview: Handle<Image>,
+}
+
+/// A light field ready for the GPU: views as a texture array, depth for gaze look-ups.
+#[derive(Asset, TypePath, Debug, Clone)]
+pub struct LightFieldPanorama {
+    /// Geometry and calibration.
+    pub info: PanoramaInfo,
+    /// All views, one texture-array layer per view (`v * U + u`).
+    pub views: Handle<Image>,
+    /// The depth, when the field has a depth map its calibration can turn into slopes.
+    pub depth: Option<PanoramaDepth>,
+    /// The CPU light field (after down-scaling), when the loader kept it.
+    pub field: Option<Arc<LightField>>,
+}
+
+impl LightFieldPanorama {
+    /// Normalised depth `0..=1` of a slope (see [`SlopeRange`]); `None` without depth.
+    pub fn normalize_slope(&self, slope: f64) -> Option<f64> {
+        self.depth.as_ref().map(|d| d.range.normalize(slope))
+    }
+}
+
+/// The panorama the suite shows, refocuses and maps the gaze onto.
+#[derive(Resource, Clone, Debug, PartialEq, Eq)]
+pub struct ActivePanorama(pub Handle<LightFieldPanorama>);
+
+/// The loader behind [`LightFieldPanorama`].
+#[derive(TypePath)]
+pub struct LightFieldLoader {
+    root: PathBuf,
+    limits: GpuLimits,
+}
+
+impl AssetLoader for LightFieldLoader {
+    type Asset = LightFieldPanorama;
+    type Settings = LightFieldLoaderSettings;
+    type Error = LightFieldLoadError;
+
+    async fn load(
+        &self,
+        _reader: &mut dyn Reader,
+        settings: &LightFieldLoaderSettings,
+        load_context: &mut LoadContext<'_>,
+    ) -> Result<LightFieldPanorama, LightFieldLoadError> {
+        let asset_path = load_context.path().clone();
+        let shown = asset_path.to_string();
+        if *asset_path.source() != AssetSourceId::Default {
+            return Err(LightFieldLoadError::NotOnDisk {
+                path: shown,
+                source_id: asset_path.source().to_string(),
+            });
+        }
+        let path = self.root.join(asset_path.path());
+        let built = build_panorama(&path, settings, self.limits)?;
+        let views = load_context.add_labeled_asset("views", built.views);
+        let depth = built.depth.map(|(slopes, range, preview)| PanoramaDepth {
+            slopes,
+            range,
+            preview: load_context.add_labeled_asset("depth", preview),
+        });
+        Ok(LightFieldPanorama {
+            info: built.info,
+            views,
+            depth,
+            field: built.field,
+        })
+    }
+
+    fn extensions(&self) -> &[&str] {
+        &["lfvr"]
+    }
+}
+
+/// A light field turned into the images of a [`LightFieldPanorama`], before they become assets.
+#[derive(Debug)]
+pub struct BuiltPanorama {
+    /// Geometry and calibration.
+    pub info: PanoramaInfo,
+    /// The view texture array.
+    pub views: Image,
+    /// Slopes, their range and the depth preview image.
+    pub depth: Option<(Arc<[f32]>, SlopeRange, Image)>,
+    /// The CPU copy, when kept.
+    pub field: Option<Arc<LightField>>,
+}
+
+/// Reads the light field at `path` (any core format) and prepares its GPU images, down-scaling
+/// it to fit `limits`. This is the loader's work, usable without an asset server.
+pub fn build_panorama(
+    path: &Path,
+    settings: &LightFieldLoaderSettings,
+    limits: GpuLimits,
+) -> Result<BuiltPanorama, LightFieldLoadError> {
+    let lf = lightfield::io::read_light_field(path)?;
+    panorama_from_field(lf, path, settings, limits)
+}
+
+/// Prepares the GPU images of an in-memory light field (see [`build_panorama`]).
+pub fn panorama_from_field(
+    lf: LightField,
+    path: &Path,
+    settings: &LightFieldLoaderSettings,
+    limits: GpuLimits,
+) -> Result<BuiltPanorama, LightFieldLoadError> {
+    let shown = path.display().to_string();
+    if settings.downscale == 0 {
+        return Err(LightFieldLoadError::BadDownscale { path: shown });
+    }
+    let eight_bit = matches!(lf.views(), ViewData::U8(_));
+    let texel = if eight_bit { 4 } else { 16 };
+    let fit = limits
+        .fit_factor(lf.grid(), lf.width(), lf.height(), texel)
+        .ok_or(LightFieldLoadError::TooManyViews {
+            path: shown.clone(),
+            views: lf.grid().len(),
+            max_layers: limits.max_texture_array_layers,
+        })?;
+    let factor = fit.max(settings.downscale as usize);
+    if fit > settings.downscale as usize {
+        warn!(
+            "{shown}: {}x{} views of {}x{} exceed the GPU limits {limits:?}; down-scaling by {factor}",
+            lf.grid().u,
+            lf.grid().v,
+            lf.width(),
+            lf.height()
+        );
+    }
+    let lf = if factor > 1 {
+        lightfield::resample::downscale(&lf, factor)?
+    } else {
+        lf
+    };
+    let info = PanoramaInfo {
+        grid: lf.grid(),
+        width: lf.width() as u32,
+        height: lf.height() as u32,
+        projection: lf.projection().clone(),
+        calibration: lf.calibration().clone(),
+        downscale: factor as u32,
+        eight_bit,
+        source: path.to_path_buf(),
+    };
+    let views = view_array(&lf);
+    let depth = match lf.depth() {
+        Some(_) => match slope_map(&lf) {
+            Ok(slopes) => match SlopeRange::of(&slopes) {
+                Ok(range) => {
+                    let preview = depth_preview(&slopes, range, lf.width(), lf.height());
+                    Some((Arc::from(slopes), range, preview))
+                }
+                Err(e) => {
+                    warn!("{shown}: depth map ignored: {e}");
+                    None
+                }
+            },
+            Err(e) => {
+                warn!("{shown}: depth map ignored: {e}");
+                None
+            }
+        },
+        None => None,
+    };
+    Ok(BuiltPanorama {
+        info,
+        views,
+        depth,
+        field: settings.keep_cpu_copy.then(|| Arc::new(lf)),
+    })
+}
+
+/// The views as a `W x H x (U V)` texture array (RGBA, alpha 1), sampled by compute passes
+/// with `textureLoad` (no filtering), copyable for tests.
+pub fn view_array(lf: &LightField) -> Image {
+    let (w, h, layers) = (lf.width(), lf.height(), lf.grid().len());
+    let texels = w * h * layers;
+    let (data, format) = match lf.views() {
+        ViewData::U8(s) => {
+            let mut out = Vec::with_capacity(texels * 4);
+            for px in s.as_slice().chunks_exact(3) {
+                out.extend_from_slice(&[px[0], px[1], px[2], 255]);
+            }
+            (out, TextureFormat::Rgba8Unorm)
+        }
+        ViewData::F32(s) => {
+            let mut out = Vec::with_capacity(texels * 16);
+            for px in s.as_slice().chunks_exact(3) {
+                for v in [px[0], px[1], px[2], 1.0] {
+                    out.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            (out, TextureFormat::Rgba32Float)
+        }
+    };
+    debug_assert_eq!(data.len(), texels * format.pixel_size().unwrap_or(4));
+    let mut image = Image::new(
+        Extent3d {
+            width: w as u32,
+            height: h as u32,
+            depth_or_array_layers: layers as u32,
+        },
+        TextureDimension::D2,
+        data,
+        format,
+        RenderAssetUsages::RENDER_WORLD,
+    );
+    image.texture_descriptor.usage = TextureUsages::TEXTURE_BINDING | TextureUsages::COPY_DST;
+    image.texture_view_descriptor = Some(TextureViewDescriptor {
+        dimension: Some(TextureViewDimension::D2Array),
+        ..default()
+    });
+    image.sampler = ImageSampler::nearest();
+    image
+}
+
+/// A grey `Rgba8UnormSrgb` image of normalised depth (white = near end of the range; invalid
+/// pixels are dark red).
+pub fn depth_preview(slopes: &[f32], range: SlopeRange, width: usize, height: usize) -> Image {
+    let mut data = Vec::with_capacity(width * height * 4);
+    for &s in slopes {
+        if s.is_finite() {
+            let g = (range.normalize(s as f64).clamp(0.0, 1.0) * 255.0).round() as u8;
+            data.extend_from_slice(&[g, g, g, 255]);
+        } else {
+            data.extend_from_slice(&[96, 0, 0, 255]);
+        }
+    }
+    let mut image = Image::new(
+        Extent3d {
+            width: width as u32,
+            height: height as u32,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        data,
+        TextureFormat::Rgba8UnormSrgb,
+        RenderAssetUsages::RENDER_WORLD,
+    );
+    image.sampler = ImageSampler::linear();
+    image
+}
+
+/// Commonly used types.
+pub mod prelude {
+    pub use crate::{
+        ActivePanorama, DisplayProjection, LightFieldAssetPlugin, LightFieldLoaderSettings,
+        LightFieldPanorama, PanoramaDepth, PanoramaInfo,
+    };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lightfield::{DepthKind, DepthMap};
+
+    fn field(grid: AngularGrid, w: usize, h: usize) -> LightField {
+        let mut lf = LightField::from_u8_views(
+            grid,
+            w,
+            h,
+            Projection::full_equirect(),
+            Calibration::Uncalibrated,
+            |u, v| {
+                (0..w * h * 3)
+                    .map(|i| ((i + 3 * u + 5 * v) % 256) as u8)
+                    .collect()
+            },
+        )
+        .unwrap();
+        let values = (0..w * h).map(|i| (i % 7) as f32 * 0.25 - 0.5).collect();
+        lf.set_depth(Some(
+            DepthMap::new(w, h, values, DepthKind::Disparity).unwrap(),
+        ))
+        .unwrap();
+        lf
+    }
+
+    #[test]
+    fn view_array_is_layer_major_rgba() {
+        let lf = field(AngularGrid::new(3, 2), 8, 4);
+        let img = view_array(&lf);
+        assert_eq!(img.texture_descriptor.size.depth_or_array_layers, 6);
+        let data = img.data.as_ref().unwrap();
+        let views = match lf.views() {
+            ViewData::U8(s) => s.as_slice(),
+            _ => unreachable!(),
+        };
+        // Layer 4 = view (u 1, v 1); pixel (5, 2), green.
+        let layer = lf.grid().index(1, 1);
+        let px = (2 * 8 + 5) as usize;
+        assert_eq!(
+            data[(layer * 32 + px) * 4 + 1],
+            views[layer * 96 + px * 3 + 1]
+        );
+        assert_eq!(data[(layer * 32 + px) * 4 + 3], 255);
+    }
+
+    #[test]
+    fn oversized_fields_are_downscaled_to_fit() {
+        let limits = GpuLimits {
+            max_texture_dimension_2d: 16,
+            max_texture_array_layers: 9,
+            max_allocation_bytes: 1 << 20,
+        };
+        let lf = field(AngularGrid::new(3, 3), 40, 20);
+        let built = panorama_from_field(
+            lf,
+            Path::new("x"),
+            &LightFieldLoaderSettings::default(),
+            limits,
+        )
+        .unwrap();
+        assert_eq!(built.info.downscale, 3);
+        assert_eq!((built.info.width, built.info.height), (13, 6));
+        let depth = built.depth.unwrap();
+        assert_eq!(depth.0.len(), 13 * 6);
+        // Allocation cap: 9 views of 40x20 RGBA are 28.8 kB; a 10 kB cap needs factor 2.
+        let capped = GpuLimits {
+            max_allocation_bytes: 10_000,
+            ..GpuLimits::default()
+        };
+        assert_eq!(
+            capped.fit_factor(AngularGrid::new(3, 3), 40, 20, 4),
+            Some(2)
+        );
+        let too_many = GpuLimits {
+            max_texture_array_layers: 4,
+            ..GpuLimits::default()
+        };
+        assert!(matches!(
+            panorama_from_field(
+                field(AngularGrid::new(3, 3), 8, 8),
+                Path::new("x"),
+                &LightFieldLoaderSettings::default(),
+                too_many
+            ),
+            Err(LightFieldLoadError::TooManyViews { views: 9, .. })
+        ));
+    }
+
+    #[test]
+    fn display_projections_round_trip() {
+        let planar = PanoramaInfo {
+            grid: AngularGrid::new(9, 9),
+            width: 552,
+            height: 383,
+            projection: Projection::Planar,
+            calibration: Calibration::Uncalibrated,
+            downscale: 1,
+            eight_bit: true,
+            source: PathBuf::new(),
+        };
+        let erp = PanoramaInfo {
+            projection: Projection::full_equirect(),
+            ..planar.clone()
+        };
+        for info in [planar.clone(), erp] {
+            let proj = info.display_projection();
+            for p in [
+                DVec2::new(0.5, 0.5),
+                DVec2::new(300.25, 100.0),
+                DVec2::new(551.0, 382.5),
+            ] {
+                let q = proj.direction_to_pixel(proj.pixel_to_direction(p)).unwrap();
+                assert!((q - p).length() < 1e-9, "{p} -> {q}");
+            }
+        }
+        // The planar field spans PLANAR_FOV_DEG horizontally, centred on -z.
+        let proj = planar.display_projection();
+        let half = (PLANAR_FOV_DEG / 2.0).to_radians();
+        let right = DVec3::new(half.sin(), 0.0, -half.cos());
+        let p = proj.direction_to_pixel(right).unwrap();
+        assert!(
+            (p.x - 552.0).abs() < 1e-9 && (p.y - 191.5).abs() < 1e-9,
+            "{p}"
+        );
+        assert_eq!(proj.direction_to_pixel(DVec3::Z), None);
+    }
+
+    #[test]
+    fn depth_preview_is_normalised_depth() {
+        let slopes = [0.0f32, 1.0, 0.5, f32::NAN];
+        let img = depth_preview(&slopes, SlopeRange { min: 0.0, max: 1.0 }, 2, 2);
+        let d = img.data.unwrap();
+        assert_eq!([d[0], d[4], d[8]], [0, 255, 128]);
+        assert_eq!(&d[12..16], &[96, 0, 0, 255]);
+    }
+
+    #[test]
+    fn core_errors_name_the_file() {
+        let err = build_panorama(
+            Path::new("/nonexistent/field.lfvr"),
+            &LightFieldLoaderSettings::default(),
+            GpuLimits::default(),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("/nonexistent/field.lfvr"), "{err}");
+        let err = panorama_from_field(
+            field(AngularGrid::new(2, 2), 4, 4),
+            Path::new("f"),
+            &LightFieldLoaderSettings {
+                downscale: 0,
+                keep_cpu_copy: false,
+            },
+            GpuLimits::default(),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("downscale"), "{err}");
+    }
+}

@@ -1,0 +1,378 @@
+//! Where the viewer looks: gaze sources and the mapping of gaze to panorama pixels.
+//!
+//! [`GazePlugin`] keeps one [`Gaze`] resource up to date every frame. A source writes the gaze
+//! direction in **head space** (Bevy's axes: the head looks along `-z`, `+y` up) in
+//! [`GazeSystems::Sample`]; [`GazeSystems::Map`] then turns it into a world direction with the
+//! head's orientation (the [`GazeHead`] entity, usually the camera) and into continuous pixel
+//! coordinates on the [`ActivePanorama`] through the one display mapping
+//! ([`lfvr_assets::DisplayProjection`], the core's [`lightfield::gaze`] convention, thesis
+//! Eq. 3.1-3.3).
+//!
+//! Sources ([`GazeSource`]):
+//! - [`GazeSource::Mouse`]: the pointer in the primary window, through the head camera;
+//! - [`GazeSource::Fixed`]: a fixed point in normalised panorama coordinates (scripted runs);
+//! - [`GazeSource::Trace`]: a recorded trace ([`GazeTrace`], CSV) replayed one row per frame;
+//! - [`GazeSource::External`]: written by another plugin (OpenXR eye gaze in `lfvr_player`,
+//!   a HID eye tracker in [`hid`]), which sets [`Gaze::head_direction`] itself.
+//!
+//! ```no_run
+//! use bevy::prelude::*;
+//! use lfvr_gaze::{Gaze, GazePlugin, GazeSource};
+//!
+//! fn log_gaze(gaze: Res<Gaze>) {
+//!     if let Some(p) = gaze.pixel {
+//!         info!("looking at panorama pixel {p}");
+//!     }
+//! }
+//! App::new()
+//!     .add_plugins((DefaultPlugins, lfvr_assets::LightFieldAssetPlugin))
+//!     .add_plugins(GazePlugin { source: GazeSource::Mouse })
+//!     .add_systems(Update, log_gaze.after(lfvr_gaze::GazeSystems::Map))
+//!     .run();
+//! ```
+
+pub mod hid;
+#[cfg(feature = "hid")]
+mod hid_device;
+mod trace;
+
+#[cfg(feature = "hid")]
+pub use hid_device::{HidGazePlugin, HidGazeSettings};
+pub use trace::{GazeTrace, GazeTraceError, TraceSample};
+
+use bevy::math::DVec2;
+use bevy::prelude::*;
+use bevy::window::PrimaryWindow;
+use lfvr_assets::{ActivePanorama, LightFieldPanorama};
+use std::time::Duration;
+
+/// Samples the configured gaze source and maps the gaze onto the active panorama.
+#[derive(Default)]
+pub struct GazePlugin {
+    /// The source used at start-up (change it later through [`GazeSettings`]).
+    pub source: GazeSource,
+}
+
+impl Plugin for GazePlugin {
+    fn build(&self, app: &mut App) {
+        app.insert_resource(GazeSettings {
+            source: self.source.clone(),
+        })
+        .init_resource::<Gaze>()
+        .configure_sets(Update, (GazeSystems::Sample, GazeSystems::Map).chain())
+        .add_systems(
+            Update,
+            (
+                (sample_mouse, sample_fixed, sample_trace).in_set(GazeSystems::Sample),
+                map_gaze.in_set(GazeSystems::Map),
+            ),
+        );
+    }
+}
+
+/// The phases of the gaze update, in `Update`.
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub enum GazeSystems {
+    /// Sources write [`Gaze::head_direction`] (and their metadata).
+    Sample,
+    /// The gaze is turned into a world direction and a panorama pixel.
+    Map,
+}
+
+/// Where the gaze comes from.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum GazeSource {
+    /// The mouse pointer in the primary window, through the [`GazeHead`] camera.
+    #[default]
+    Mouse,
+    /// A fixed point in normalised panorama coordinates (`0..=1`, left to right, top to
+    /// bottom); the head pose does not move it.
+    Fixed(Vec2),
+    /// A recorded trace, one sample per frame (looping).
+    Trace(GazeTrace),
+    /// Another plugin writes the head-space direction (OpenXR eye gaze, HID eye trackers).
+    External,
+}
+
+impl GazeSource {
+    /// The kind of this source.
+    pub fn kind(&self) -> GazeSourceKind {
+        match self {
+            Self::Mouse => GazeSourceKind::Mouse,
+            Self::Fixed(_) => GazeSourceKind::Fixed,
+            Self::Trace(_) => GazeSourceKind::Trace,
+            Self::External => GazeSourceKind::External,
+        }
+    }
+}
+
+/// The kind of source a [`Gaze`] came from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GazeSourceKind {
+    /// No sample yet.
+    #[default]
+    None,
+    /// The mouse pointer.
+    Mouse,
+    /// A fixed panorama point.
+    Fixed,
+    /// A recorded trace.
+    Trace,
+    /// Another plugin (OpenXR, HID).
+    External,
+    /// OpenXR eye gaze (`XR_EXT_eye_gaze_interaction`).
+    OpenXr,
+    /// A HID eye tracker (usage page 0x12).
+    Hid,
+}
+
+/// The active gaze source, changeable at run time (the control panel does).
+#[derive(Resource, Clone, Debug, PartialEq)]
+pub struct GazeSettings {
+    /// The source.
+    pub source: GazeSource,
+}
+
+/// Marks the entity whose transform is the viewer's head (the camera).
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct GazeHead;
+
+/// The current gaze.
+#[derive(Resource, Clone, Debug, PartialEq)]
+pub struct Gaze {
+    /// Gaze direction in head space (unit; `-z` is straight ahead).
+    pub head_direction: Vec3,
+    /// Gaze direction in world space (unit).
+    pub world_direction: Vec3,
+    /// The head's orientation (head space to world) when the gaze was mapped.
+    pub head_rotation: Quat,
+    /// Continuous pixel coordinates on the active panorama (pixel centres at `+0.5`), `None`
+    /// when no panorama is loaded or the gaze misses it.
+    pub pixel: Option<Vec2>,
+    /// Time since start-up of the sample.
+    pub timestamp: Duration,
+    /// Which source produced it.
+    pub source: GazeSourceKind,
+    /// Confidence in `0..=1` (1 for mouse, fixed and trace; the tracker's own value otherwise;
+    /// 0 when the source has no valid sample).
+    pub confidence: f32,
+    /// A panorama pixel that sources such as [`GazeSource::Fixed`] set directly; it wins over
+    /// the direction when mapping.
+    pub fixed_normalized: Option<Vec2>,
+}
+
+impl Default for Gaze {
+    fn default() -> Self {
+        Self {
+            head_direction: Vec3::NEG_Z,
+            world_direction: Vec3::NEG_Z,
+            head_rotation: Quat::IDENTITY,
+            pixel: None,
+            timestamp: Duration::ZERO,
+            source: GazeSourceKind::None,
+            confidence: 0.0,
+            fixed_normalized: None,
+        }
+    }
+}
+
+impl Gaze {
+    /// The gaze pixel in normalised coordinates of a `width x height` panorama.
+    pub fn normalized(&self, width: u32, height: u32) -> Option<Vec2> {
+        self.pixel
+            .map(|p| p / Vec2::new(width as f32, height as f32))
+    }
+}
+
+fn sample_mouse(
+    settings: Res<GazeSettings>,
+    time: Res<Time>,
+    windows: Query<&Window, With<PrimaryWindow>>,
+    heads: Query<(&Camera, &GlobalTransform), With<GazeHead>>,
+    mut gaze: ResMut<Gaze>,
+) {
+    if settings.source != GazeSource::Mouse {
+        return;
+    }
+    let Some(cursor) = windows.iter().next().and_then(Window::cursor_position) else {
+        return;
+    };
+    let Some((camera, head)) = heads.iter().next() else {
+        return;
+    };
+    let Ok(ray) = camera.viewport_to_world(head, cursor) else {
+        return;
+    };
+    let world = Vec3::from(ray.direction);
+    gaze.head_direction = head.rotation().inverse() * world;
+    gaze.timestamp = time.elapsed();
+    gaze.source = GazeSourceKind::Mouse;
+    gaze.confidence = 1.0;
+    gaze.fixed_normalized = None;
+}
+
+fn sample_fixed(settings: Res<GazeSettings>, time: Res<Time>, mut gaze: ResMut<Gaze>) {
+    if let GazeSource::Fixed(p) = settings.source {
+        gaze.fixed_normalized = Some(p);
+        gaze.timestamp = time.elapsed();
+        gaze.source = GazeSourceKind::Fixed;
+        gaze.confidence = 1.0;
+    }
+}
+
+fn sample_trace(
+    settings: Res<GazeSettings>,
+    time: Res<Time>,
+    mut frame: Local<usize>,
+    mut gaze: ResMut<Gaze>,
+) {
+    let GazeSource::Trace(trace) = &settings.source else {
+        return;
+    };
+    let Some(sample) = trace.sample(*frame) else {
+        return;
+    };
+    *frame += 1;
+    match sample {
+        TraceSample::Direction(d) => {
+            gaze.head_direction = d.normalize_or(Vec3::NEG_Z);
+            gaze.fixed_normalized = None;
+        }
+        TraceSample::Normalized(p) => gaze.fixed_normalized = Some(p),
+    }
+    gaze.timestamp = time.elapsed();
+    gaze.source = GazeSourceKind::Trace;
+    gaze.confidence = 1.0;
+}
+
+/// Maps the sampled gaze onto the active panorama.
+fn map_gaze(
+    heads: Query<&GlobalTransform, With<GazeHead>>,
+    active: Option<Res<ActivePanorama>>,
+    panoramas: Res<Assets<LightFieldPanorama>>,
+    mut gaze: ResMut<Gaze>,
+) {
+    let head = heads
+        .iter()
+        .next()
+        .map(|t| t.rotation())
+        .unwrap_or(Quat::IDENTITY);
+    let panorama = active.and_then(|a| panoramas.get(&a.0));
+    let mapped = map_to_panorama(&gaze, head, panorama.map(|p| &p.info));
+    gaze.head_rotation = head;
+    gaze.world_direction = mapped.0;
+    gaze.pixel = mapped.1;
+}
+
+/// The world direction and panorama pixel of a gaze for a head orientation (pure function of
+/// [`map_gaze`], used by tests and scripts).
+pub fn map_to_panorama(
+    gaze: &Gaze,
+    head: Quat,
+    info: Option<&lfvr_assets::PanoramaInfo>,
+) -> (Vec3, Option<Vec2>) {
+    let Some(info) = info else {
+        return ((head * gaze.head_direction).normalize_or(Vec3::NEG_Z), None);
+    };
+    let proj = info.display_projection();
+    if let Some(n) = gaze.fixed_normalized {
+        let p = DVec2::new(
+            n.x.clamp(0.0, 1.0) as f64 * info.width as f64,
+            n.y.clamp(0.0, 1.0) as f64 * info.height as f64,
+        );
+        return (proj.pixel_to_direction(p).as_vec3(), Some(p.as_vec2()));
+    }
+    let world = (head * gaze.head_direction).normalize_or(Vec3::NEG_Z);
+    let pixel = proj
+        .direction_to_pixel(world.as_dvec3())
+        .map(|p| p.as_vec2());
+    (world, pixel)
+}
+
+/// Commonly used types.
+pub mod prelude {
+    pub use crate::{Gaze, GazeHead, GazePlugin, GazeSettings, GazeSource, GazeSystems};
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bevy::math::DVec3;
+    use lfvr_assets::PanoramaInfo;
+    use lightfield::{AngularGrid, Calibration, Projection};
+    use std::path::PathBuf;
+
+    fn erp(w: u32, h: u32) -> PanoramaInfo {
+        PanoramaInfo {
+            grid: AngularGrid::new(3, 3),
+            width: w,
+            height: h,
+            projection: Projection::full_equirect(),
+            calibration: Calibration::Uncalibrated,
+            downscale: 1,
+            eight_bit: true,
+            source: PathBuf::new(),
+        }
+    }
+
+    #[test]
+    fn forward_gaze_hits_the_panorama_centre_and_turns_with_the_head() {
+        let info = erp(400, 200);
+        let gaze = Gaze::default();
+        let (world, p) = map_to_panorama(&gaze, Quat::IDENTITY, Some(&info));
+        assert!((world - Vec3::NEG_Z).length() < 1e-6);
+        let p = p.unwrap();
+        assert!((p - Vec2::new(200.0, 100.0)).length() < 1e-3, "{p}");
+        // Head turned 90 degrees to the right: the gaze lands a quarter turn right of centre.
+        let right = Quat::from_rotation_y(-std::f32::consts::FRAC_PI_2);
+        let (_, p) = map_to_panorama(&gaze, right, Some(&info));
+        assert!((p.unwrap() - Vec2::new(300.0, 100.0)).length() < 1e-3);
+        // Looking up 45 degrees in head space.
+        let up = Gaze {
+            head_direction: Vec3::new(0.0, 1.0, -1.0).normalize(),
+            ..Gaze::default()
+        };
+        let (_, p) = map_to_panorama(&up, Quat::IDENTITY, Some(&info));
+        assert!((p.unwrap() - Vec2::new(200.0, 50.0)).length() < 1e-3);
+    }
+
+    #[test]
+    fn the_mapping_is_the_core_convention() {
+        let info = erp(512, 256);
+        let e = lightfield::gaze::Equirect::full(512, 256);
+        for dir in [
+            DVec3::new(0.3, -0.2, -0.9),
+            DVec3::new(-0.7, 0.5, 0.4),
+            DVec3::new(0.1, 0.95, 0.1),
+        ] {
+            let gaze = Gaze {
+                head_direction: dir.as_vec3().normalize(),
+                ..Gaze::default()
+            };
+            let (_, p) = map_to_panorama(&gaze, Quat::IDENTITY, Some(&info));
+            let q = e.direction_to_pixel(dir.normalize()).unwrap();
+            assert!((p.unwrap().as_dvec2() - q).length() < 1e-2, "{dir}");
+            // And the thesis's Eq. 3.1-3.3 in its frame gives the same pixel.
+            let t = lightfield::gaze::thesis_gaze_to_pixel(
+                lightfield::gaze::to_thesis_frame(dir),
+                512.0,
+                256.0,
+            );
+            assert!((t - q).length() < 1e-6 || (t.x - q.x).abs() > 511.0);
+        }
+    }
+
+    #[test]
+    fn fixed_points_win_and_gaze_without_panorama_has_no_pixel() {
+        let info = erp(100, 50);
+        let gaze = Gaze {
+            fixed_normalized: Some(Vec2::new(0.25, 0.5)),
+            ..Gaze::default()
+        };
+        let (world, p) = map_to_panorama(&gaze, Quat::from_rotation_y(1.0), Some(&info));
+        assert_eq!(p, Some(Vec2::new(25.0, 25.0)));
+        // u = 0.25 is longitude -90 degrees: the viewer's left.
+        assert!((world - Vec3::NEG_X).length() < 1e-6, "{world}");
+        assert_eq!(map_to_panorama(&gaze, Quat::IDENTITY, None).1, None);
+    }
+}

@@ -1,0 +1,403 @@
+//! The light-field player: the refocused panorama on a sphere around the viewer.
+//!
+//! [`PlayerPlugin`] spawns, for the [`ActivePanorama`], an inverted sphere whose
+//! [`PanoramaMaterial`] maps each fragment's direction from the eye to panorama coordinates
+//! with the core's one convention ([`lightfield::gaze`]; `panorama.wgsl`), showing the texture
+//! the refocus plugin displays ([`lfvr_refocus::RefocusState::display`]) or, on request, the
+//! depth map. The panorama is at infinity, like a skybox: every eye of a stereo rig gets the
+//! exact colour of its own direction, with no seam.
+//!
+//! On the desktop a [`PlayerCamera`] is driven by mouse-look (drag with the right mouse button,
+//! or the arrow keys; the wheel zooms), so that the free pointer can be the gaze. With the
+//! `xr` feature the same scene runs in an OpenXR headset ([`xr`]).
+//!
+//! [`PanelPlugin`] adds the egui control panel: cache size N, tolerance eps, mode, focus
+//! control, gaze source, hit rate, refocus and frame times, the focal depth, a depth-map
+//! toggle and a plot of recent refocus times.
+
+mod panel;
+#[cfg(feature = "xr")]
+pub mod xr;
+
+pub use panel::{PanelPlugin, PanelState};
+
+use bevy::asset::embedded_asset;
+use bevy::camera::Exposure;
+use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
+use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
+use bevy::mesh::MeshVertexBufferLayoutRef;
+use bevy::pbr::{Material, MaterialPipeline, MaterialPipelineKey, MaterialPlugin};
+use bevy::prelude::*;
+use bevy::render::render_resource::{
+    AsBindGroup, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
+};
+use bevy::shader::ShaderRef;
+use lfvr_assets::{ActivePanorama, DisplayProjection, LightFieldPanorama};
+use lfvr_gaze::GazeHead;
+use lfvr_refocus::RefocusState;
+
+/// Radius in metres of the panorama sphere (any size works: the shader uses directions only;
+/// it must stay inside the camera's far plane).
+pub const SPHERE_RADIUS: f32 = 50.0;
+
+/// Shows the active panorama on a sphere and drives the desktop camera.
+#[derive(Default)]
+pub struct PlayerPlugin {
+    /// Do not spawn the desktop camera (an XR rig or the app brings its own [`GazeHead`]).
+    pub no_camera: bool,
+}
+
+impl Plugin for PlayerPlugin {
+    fn build(&self, app: &mut App) {
+        embedded_asset!(app, "panorama.wgsl");
+        app.add_plugins(MaterialPlugin::<PanoramaMaterial>::default())
+            .init_resource::<PlayerSettings>()
+            .add_systems(
+                Update,
+                (
+                    spawn_sphere,
+                    update_sphere.after(lfvr_refocus::RefocusSystems::Request),
+                    mouse_look,
+                ),
+            );
+        if !self.no_camera {
+            app.add_systems(Startup, spawn_camera);
+        }
+    }
+}
+
+/// Player settings.
+#[derive(Resource, Clone, Debug, PartialEq)]
+pub struct PlayerSettings {
+    /// Show the depth map instead of the refocused panorama.
+    pub show_depth: bool,
+    /// Mouse-look sensitivity in degrees per pixel of drag.
+    pub look_deg_per_px: f32,
+    /// Arrow-key turn rate in degrees per second.
+    pub keys_deg_per_s: f32,
+}
+
+impl Default for PlayerSettings {
+    fn default() -> Self {
+        Self {
+            show_depth: false,
+            look_deg_per_px: 0.15,
+            keys_deg_per_s: 60.0,
+        }
+    }
+}
+
+/// The desktop camera: yaw (to the right) and pitch (up) in degrees, vertical field of view.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct PlayerCamera {
+    /// Yaw in degrees, positive to the right.
+    pub yaw_deg: f32,
+    /// Pitch in degrees, positive up (clamped to +-89).
+    pub pitch_deg: f32,
+}
+
+impl PlayerCamera {
+    /// The head rotation of this yaw and pitch (the core's `head_from_yaw_pitch_roll`).
+    pub fn rotation(&self) -> Quat {
+        lightfield::gaze::head_from_yaw_pitch_roll(self.yaw_deg as f64, self.pitch_deg as f64, 0.0)
+            .as_quat()
+    }
+}
+
+/// The components of a camera that shows the panorama's stored colours unchanged: no
+/// tonemapping, dithering or exposure change (pixel-exact screenshots and tests).
+pub fn exact_camera() -> impl Bundle {
+    (
+        Camera3d::default(),
+        Tonemapping::None,
+        DebandDither::Disabled,
+        Msaa::Off,
+        Exposure::default(),
+    )
+}
+
+fn spawn_camera(mut commands: Commands) {
+    let cam = PlayerCamera {
+        yaw_deg: 0.0,
+        pitch_deg: 0.0,
+    };
+    commands.spawn((
+        exact_camera(),
+        Projection::Perspective(PerspectiveProjection {
+            fov: 75f32.to_radians(),
+            far: SPHERE_RADIUS * 4.0,
+            ..default()
+        }),
+        Transform::from_rotation(cam.rotation()),
+        cam,
+        GazeHead,
+    ));
+}
+
+fn mouse_look(
+    settings: Res<PlayerSettings>,
+    time: Res<Time>,
+    buttons: Res<ButtonInput<MouseButton>>,
+    keys: Res<ButtonInput<KeyCode>>,
+    motion: Res<AccumulatedMouseMotion>,
+    scroll: Res<AccumulatedMouseScroll>,
+    mut cameras: Query<(&mut PlayerCamera, &mut Transform, &mut Projection)>,
+) {
+    for (mut cam, mut transform, mut projection) in &mut cameras {
+        let mut d = Vec2::ZERO;
+        if buttons.pressed(MouseButton::Right) {
+            d += motion.delta * settings.look_deg_per_px;
+        }
+        let step = settings.keys_deg_per_s * time.delta_secs();
+        for (key, dir) in [
+            (KeyCode::ArrowLeft, Vec2::new(-1.0, 0.0)),
+            (KeyCode::ArrowRight, Vec2::new(1.0, 0.0)),
+            (KeyCode::ArrowUp, Vec2::new(0.0, -1.0)),
+            (KeyCode::ArrowDown, Vec2::new(0.0, 1.0)),
+        ] {
+            if keys.pressed(key) {
+                d += dir * step;
+            }
+        }
+        if d != Vec2::ZERO {
+            cam.yaw_deg = (cam.yaw_deg + d.x + 180.0).rem_euclid(360.0) - 180.0;
+            cam.pitch_deg = (cam.pitch_deg - d.y).clamp(-89.0, 89.0);
+            transform.rotation = cam.rotation();
+        }
+        if scroll.delta.y != 0.0
+            && let Projection::Perspective(p) = projection.as_mut()
+        {
+            p.fov = (p.fov - scroll.delta.y * 0.05).clamp(0.2, 2.4);
+        }
+    }
+}
+
+/// The uniform block of `panorama.wgsl`.
+#[derive(ShaderType, Clone, Copy, Debug, PartialEq)]
+pub struct PanoramaParams {
+    /// 0: equirectangular, 1: pinhole.
+    pub kind: u32,
+    /// 1: decode sRGB-encoded texture values to linear.
+    pub decode_srgb: u32,
+    /// 1: full 360-degree panorama.
+    pub wraps: u32,
+    /// Padding.
+    pub pad: u32,
+    /// Longitude range in radians `[min, max]`.
+    pub lon_range: Vec2,
+    /// Latitude range in radians `[min, max]`.
+    pub lat_range: Vec2,
+    /// Pinhole focal lengths in pixels.
+    pub focal: Vec2,
+    /// Pinhole principal point in pixels.
+    pub principal: Vec2,
+    /// Image size in pixels.
+    pub size: Vec2,
+    /// Linear colour outside the image.
+    pub outside: Vec4,
+}
+
+impl PanoramaParams {
+    /// The parameters of a display mapping.
+    pub fn new(projection: DisplayProjection, decode_srgb: bool) -> Self {
+        let mut p = Self {
+            kind: 0,
+            decode_srgb: u32::from(decode_srgb),
+            wraps: 0,
+            pad: 0,
+            lon_range: Vec2::ZERO,
+            lat_range: Vec2::ZERO,
+            focal: Vec2::ONE,
+            principal: Vec2::ZERO,
+            size: Vec2::ONE,
+            outside: Vec4::new(0.02, 0.02, 0.025, 1.0),
+        };
+        match projection {
+            DisplayProjection::Equirect(e) => {
+                p.wraps = u32::from(e.wraps());
+                p.lon_range = Vec2::new(
+                    e.hor_range_deg[0].to_radians() as f32,
+                    e.hor_range_deg[1].to_radians() as f32,
+                );
+                p.lat_range = Vec2::new(
+                    e.ver_range_deg[0].to_radians() as f32,
+                    e.ver_range_deg[1].to_radians() as f32,
+                );
+                p.size = Vec2::new(e.width as f32, e.height as f32);
+            }
+            DisplayProjection::Pinhole {
+                focal_px,
+                principal_px,
+                size,
+            } => {
+                p.kind = 1;
+                p.focal = Vec2::new(focal_px[0] as f32, focal_px[1] as f32);
+                p.principal = Vec2::new(principal_px[0] as f32, principal_px[1] as f32);
+                p.size = Vec2::new(size[0] as f32, size[1] as f32);
+            }
+        }
+        p
+    }
+}
+
+/// The sphere's material: a panorama texture and its display mapping.
+#[derive(Asset, TypePath, AsBindGroup, Clone, Debug)]
+pub struct PanoramaMaterial {
+    /// The mapping.
+    #[uniform(0)]
+    pub params: PanoramaParams,
+    /// The texture shown (a refocused panorama or the depth preview).
+    #[texture(1)]
+    #[sampler(2)]
+    pub image: Handle<Image>,
+}
+
+impl Material for PanoramaMaterial {
+    fn fragment_shader() -> ShaderRef {
+        "embedded://lfvr_player/panorama.wgsl".into()
+    }
+
+    fn specialize(
+        _pipeline: &MaterialPipeline,
+        descriptor: &mut RenderPipelineDescriptor,
+        _layout: &MeshVertexBufferLayoutRef,
+        _key: MaterialPipelineKey<Self>,
+    ) -> Result<(), SpecializedMeshPipelineError> {
+        // Seen from inside: draw both faces.
+        descriptor.primitive.cull_mode = None;
+        Ok(())
+    }
+}
+
+/// Marks the panorama sphere.
+#[derive(Component, Clone, Debug)]
+pub struct PanoramaSphere {
+    /// The panorama it shows.
+    pub panorama: AssetId<LightFieldPanorama>,
+}
+
+fn spawn_sphere(
+    mut commands: Commands,
+    active: Option<Res<ActivePanorama>>,
+    panoramas: Res<Assets<LightFieldPanorama>>,
+    spheres: Query<(Entity, &PanoramaSphere)>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<PanoramaMaterial>>,
+) {
+    let Some(active) = active else { return };
+    let Some(pano) = panoramas.get(&active.0) else {
+        return;
+    };
+    let id = active.0.id();
+    if spheres.iter().any(|(_, s)| s.panorama == id) {
+        return;
+    }
+    for (e, _) in &spheres {
+        commands.entity(e).despawn();
+    }
+    let material = materials.add(PanoramaMaterial {
+        params: PanoramaParams::new(pano.info.display_projection(), pano.info.eight_bit),
+        image: Handle::default(),
+    });
+    commands.spawn((
+        Mesh3d(meshes.add(Sphere::new(SPHERE_RADIUS).mesh().uv(96, 48))),
+        MeshMaterial3d(material),
+        Transform::IDENTITY,
+        PanoramaSphere { panorama: id },
+    ));
+}
+
+/// Points the sphere's material at the texture to show.
+fn update_sphere(
+    settings: Res<PlayerSettings>,
+    state: Res<RefocusState>,
+    panoramas: Res<Assets<LightFieldPanorama>>,
+    spheres: Query<(&PanoramaSphere, &MeshMaterial3d<PanoramaMaterial>)>,
+    mut materials: ResMut<Assets<PanoramaMaterial>>,
+) {
+    for (sphere, material) in &spheres {
+        let Some(pano) = panoramas.get(sphere.panorama) else {
+            continue;
+        };
+        let (image, srgb_texture) = match (&pano.depth, settings.show_depth) {
+            (Some(d), true) => (d.preview.clone(), false),
+            _ => (state.display.clone(), pano.info.eight_bit),
+        };
+        let Some(current) = materials.get(&material.0) else {
+            continue;
+        };
+        // The depth preview is an sRGB texture, decoded by the sampler already.
+        let params = PanoramaParams {
+            decode_srgb: u32::from(srgb_texture),
+            ..current.params
+        };
+        if (current.image != image || current.params != params)
+            && let Some(mut m) = materials.get_mut(&material.0)
+        {
+            m.image = image;
+            m.params = params;
+        }
+    }
+}
+
+/// Commonly used types.
+pub mod prelude {
+    pub use crate::{
+        PanelPlugin, PanoramaMaterial, PlayerCamera, PlayerPlugin, PlayerSettings, exact_camera,
+    };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sphere shader parses and validates with naga (its Bevy imports are resolved by
+    /// Bevy's preprocessor at run time; here they are replaced by stand-ins of the same shape).
+    #[test]
+    fn panorama_wgsl_validates() {
+        let src = include_str!("panorama.wgsl")
+            .replace(
+                "#import bevy_pbr::{forward_io::VertexOutput, mesh_view_bindings::view}",
+                "struct VertexOutput { @builtin(position) position: vec4<f32>, @location(0) world_position: vec4<f32> }\n\
+                 struct View { world_position: vec3<f32> }\n\
+                 @group(0) @binding(0) var<uniform> view: View;",
+            )
+            .replace("#{MATERIAL_BIND_GROUP}", "3");
+        let module = naga::front::wgsl::parse_str(&src).expect("panorama.wgsl parses");
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        )
+        .validate(&module)
+        .expect("panorama.wgsl validates");
+    }
+
+    #[test]
+    fn params_follow_the_display_projection() {
+        let e = lightfield::gaze::Equirect::full(512, 256);
+        let p = PanoramaParams::new(DisplayProjection::Equirect(e), true);
+        assert_eq!((p.kind, p.wraps, p.decode_srgb), (0, 1, 1));
+        assert!((p.lon_range.y - std::f32::consts::PI).abs() < 1e-6);
+        let q = PanoramaParams::new(
+            DisplayProjection::Pinhole {
+                focal_px: [100.0, 100.0],
+                principal_px: [50.0, 40.0],
+                size: [100, 80],
+            },
+            false,
+        );
+        assert_eq!((q.kind, q.wraps, q.decode_srgb), (1, 0, 0));
+        assert_eq!(q.size, Vec2::new(100.0, 80.0));
+    }
+
+    #[test]
+    fn camera_rotation_is_the_core_head_pose() {
+        let cam = PlayerCamera {
+            yaw_deg: 90.0,
+            pitch_deg: 0.0,
+        };
+        // Yaw 90 degrees to the right: forward (-z) turns to +x.
+        let f = cam.rotation() * Vec3::NEG_Z;
+        assert!((f - Vec3::X).length() < 1e-5, "{f}");
+    }
+}

@@ -1,0 +1,247 @@
+//! The egui control panel of the player.
+
+use crate::PlayerSettings;
+use bevy::prelude::*;
+use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
+use lfvr_assets::{ActivePanorama, LightFieldPanorama};
+use lfvr_gaze::{Gaze, GazeSettings, GazeSource};
+use lfvr_refocus::{FocusControl, Outcome, RefocusMode, RefocusSettings, RefocusState};
+use std::collections::VecDeque;
+
+/// Adds bevy_egui (if missing) and the control panel.
+pub struct PanelPlugin;
+
+impl Plugin for PanelPlugin {
+    fn build(&self, app: &mut App) {
+        if !app.is_plugin_added::<EguiPlugin>() {
+            app.add_plugins(EguiPlugin::default());
+        }
+        app.init_resource::<PanelState>()
+            .add_systems(Update, record_frame_time)
+            .add_systems(EguiPrimaryContextPass, draw_panel);
+    }
+}
+
+/// What the panel remembers between frames.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct PanelState {
+    /// Recent frame times in milliseconds, newest last.
+    pub frame_ms: VecDeque<f64>,
+    /// The cache size being edited (applied with a button: re-planning re-renders N slices).
+    pub pending_cache_size: Option<usize>,
+    /// The fixed gaze point edited in the panel (normalised panorama coordinates).
+    pub fixed_gaze: Vec2,
+}
+
+fn record_frame_time(time: Res<Time>, mut panel: ResMut<PanelState>) {
+    panel.frame_ms.push_back(time.delta_secs_f64() * 1e3);
+    while panel.frame_ms.len() > 120 {
+        panel.frame_ms.pop_front();
+    }
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    (n > 0).then(|| s / n as f64)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn draw_panel(
+    mut contexts: EguiContexts,
+    mut refocus: ResMut<RefocusSettings>,
+    state: Res<RefocusState>,
+    mut gaze_settings: ResMut<GazeSettings>,
+    gaze: Res<Gaze>,
+    mut player: ResMut<PlayerSettings>,
+    mut panel: ResMut<PanelState>,
+    active: Option<Res<ActivePanorama>>,
+    panoramas: Res<Assets<LightFieldPanorama>>,
+) -> Result {
+    let ctx = contexts.ctx_mut()?;
+    let pano = active.and_then(|a| panoramas.get(&a.0));
+    egui::Window::new("Light field")
+        .default_pos([8.0, 8.0])
+        .default_width(280.0)
+        .show(ctx, |ui| {
+            match pano {
+                Some(p) => {
+                    let i = &p.info;
+                    ui.label(format!(
+                        "{}\n{}x{} views of {}x{} px (down-scaled {}x)",
+                        i.source.display(),
+                        i.grid.u,
+                        i.grid.v,
+                        i.width,
+                        i.height,
+                        i.downscale
+                    ));
+                }
+                None => {
+                    ui.label("loading the light field...");
+                }
+            }
+            ui.separator();
+            ui.heading("Refocus");
+            ui.horizontal(|ui| {
+                ui.label("mode");
+                for (mode, name) in [
+                    (RefocusMode::Proposed, "cache + viewport"),
+                    (RefocusMode::ViewportOnly, "viewport"),
+                    (RefocusMode::Baseline, "baseline"),
+                ] {
+                    if ui.selectable_label(refocus.mode == mode, name).clicked() {
+                        refocus.mode = mode;
+                    }
+                }
+            });
+            let mut n = panel.pending_cache_size.unwrap_or(refocus.cache_size);
+            ui.horizontal(|ui| {
+                ui.add(egui::Slider::new(&mut n, 1..=64).text("N slices"));
+                if n != refocus.cache_size && ui.button("apply").clicked() {
+                    refocus.cache_size = n;
+                }
+            });
+            panel.pending_cache_size = Some(n);
+            ui.add(
+                egui::Slider::new(&mut refocus.tolerance, 0.0..=0.05)
+                    .text("eps (normalised depth)")
+                    .fixed_decimals(4),
+            );
+            ui.add(
+                egui::Slider::new(&mut refocus.depth_radius, 0..=8).text("gaze depth radius (px)"),
+            );
+
+            ui.separator();
+            ui.heading("Focus");
+            let has_depth = pano.is_some_and(|p| p.depth.is_some());
+            ui.horizontal(|ui| {
+                if ui
+                    .add_enabled(
+                        has_depth,
+                        egui::Button::new("gaze").selected(refocus.focus == FocusControl::Gaze),
+                    )
+                    .clicked()
+                {
+                    refocus.focus = FocusControl::Gaze;
+                }
+                if ui
+                    .selectable_label(matches!(refocus.focus, FocusControl::Slope(_)), "slope")
+                    .clicked()
+                {
+                    let s = state.focus.as_ref().map_or(0.0, |f| f.slope);
+                    refocus.focus = FocusControl::Slope(s);
+                }
+            });
+            if let FocusControl::Slope(s) = &mut refocus.focus {
+                ui.add(egui::Slider::new(s, -3.0..=3.0).text("slope (px/view)"));
+            }
+            if let Some(f) = &state.focus {
+                let outcome = match f.outcome {
+                    Outcome::Hit { slice } => format!("hit (slice {slice})"),
+                    Outcome::Miss => "miss (viewport rendered)".into(),
+                    Outcome::Uncached => "rendered (no cache)".into(),
+                };
+                ui.label(format!(
+                    "focus: slope {:.4}{}{}\n{outcome}",
+                    f.slope,
+                    f.normalized_depth
+                        .map(|n| format!(", normalised depth {n:.3}"))
+                        .unwrap_or_default(),
+                    f.distance_m
+                        .filter(|d| d.is_finite() && *d > 0.0)
+                        .map(|d| format!(", {d:.2} m"))
+                        .unwrap_or_default(),
+                ));
+            }
+            let ready = state.slices.iter().filter(|s| s.ready).count();
+            ui.label(format!(
+                "cache: {ready}/{} slices ready, hit rate {:.0} % of {} requests",
+                state.slices.len(),
+                state.stats.hit_rate() * 100.0,
+                state.stats.requests
+            ));
+            ui.checkbox(&mut player.show_depth, "show depth map");
+
+            ui.separator();
+            ui.heading("Gaze");
+            ui.horizontal(|ui| {
+                let is_mouse = gaze_settings.source == GazeSource::Mouse;
+                if ui.selectable_label(is_mouse, "mouse").clicked() {
+                    gaze_settings.source = GazeSource::Mouse;
+                }
+                let is_fixed = matches!(gaze_settings.source, GazeSource::Fixed(_));
+                if ui.selectable_label(is_fixed, "fixed").clicked() {
+                    let p = panel.fixed_gaze;
+                    gaze_settings.source = GazeSource::Fixed(p);
+                }
+                if matches!(gaze_settings.source, GazeSource::Trace(_)) {
+                    let _ = ui.selectable_label(true, "trace");
+                }
+                if gaze_settings.source == GazeSource::External {
+                    let _ = ui.selectable_label(true, "tracker");
+                }
+            });
+            if let GazeSource::Fixed(p) = &mut gaze_settings.source {
+                ui.add(egui::Slider::new(&mut p.x, 0.0..=1.0).text("u"));
+                ui.add(egui::Slider::new(&mut p.y, 0.0..=1.0).text("v"));
+                panel.fixed_gaze = *p;
+            }
+            ui.label(match gaze.pixel {
+                Some(p) => format!(
+                    "{:?} gaze at pixel ({:.0}, {:.0}), confidence {:.2}",
+                    gaze.source, p.x, p.y, gaze.confidence
+                ),
+                None => format!("{:?} gaze: off the panorama", gaze.source),
+            });
+
+            ui.separator();
+            ui.heading("Timing");
+            let frame = mean(panel.frame_ms.iter().copied()).unwrap_or(0.0);
+            let gpu = mean(state.stats.recent_gpu_ms.iter().copied());
+            ui.label(format!(
+                "frame {frame:.1} ms ({:.0} fps); refocus pass {}",
+                if frame > 0.0 { 1e3 / frame } else { 0.0 },
+                gpu.map(|g| format!(
+                    "{g:.1} ms mean, last {:.1} ms",
+                    state.stats.last_gpu_ms.unwrap_or(g)
+                ))
+                .unwrap_or_else(|| "-".into())
+            ));
+            plot(ui, &state.stats.recent_gpu_ms);
+        });
+    Ok(())
+}
+
+/// A small line plot of recent refocus-pass times (milliseconds), scaled to its maximum.
+fn plot(ui: &mut egui::Ui, values: &VecDeque<f64>) {
+    let (rect, _) =
+        ui.allocate_exact_size(egui::vec2(ui.available_width(), 60.0), egui::Sense::hover());
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 2.0, egui::Color32::from_gray(24));
+    let max = values.iter().copied().fold(0.0f64, f64::max);
+    if values.len() < 2 || max <= 0.0 {
+        return;
+    }
+    let n = values.len() - 1;
+    let points: Vec<egui::Pos2> = values
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            egui::pos2(
+                rect.left() + rect.width() * i as f32 / n as f32,
+                rect.bottom() - rect.height() * (v / max) as f32,
+            )
+        })
+        .collect();
+    painter.add(egui::Shape::line(
+        points,
+        egui::Stroke::new(1.5, egui::Color32::from_rgb(120, 200, 255)),
+    ));
+    painter.text(
+        rect.left_top() + egui::vec2(4.0, 2.0),
+        egui::Align2::LEFT_TOP,
+        format!("{max:.1} ms"),
+        egui::FontId::monospace(10.0),
+        egui::Color32::LIGHT_GRAY,
+    );
+}

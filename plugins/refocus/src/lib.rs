@@ -1,0 +1,574 @@
+//! Gaze-driven refocusing of light-field panoramas on the GPU (thesis chapter 3).
+//!
+//! Every frame [`RefocusPlugin`] reads the depth under the [`Gaze`] (the median of a small
+//! neighbourhood of the panorama's slope map, so one noisy pixel cannot throw it off), turns it
+//! into a normalised depth and serves it the way the thesis's proposed system does (Fig. 3.3):
+//!
+//! - **focal cache** (thesis 3.2.1): `N` slices (default 20) at the k-means centres of the
+//!   depth map's normalised depths are pre-rendered once, over the first frames, into textures.
+//!   A request within `eps` (default 0.005) of a slice is a **hit**: the displayed texture is
+//!   swapped to that slice and nothing is dispatched;
+//! - a **miss** copies the nearest slice into the live texture as the background and refocuses
+//!   only the **viewport** (thesis 3.2.2; the panorama rectangles a `100 x 100` degree view
+//!   around the head direction covers) at the exact slope.
+//!
+//! [`RefocusMode::ViewportOnly`] skips the cache and [`RefocusMode::Baseline`] refocuses the
+//! whole panorama on every change (the thesis's baseline). The shift-sum itself (Eq. 2.4) is a
+//! compute pass in the `RenderGraph` schedule, before the cameras ([`pass`]); it is the GPU twin
+//! of the core's [`lightfield::refocus::refocus_reference`] and a GPU test holds them
+//! equal within `1/255`.
+//!
+//! The displayed texture is [`RefocusState::display`]: the player's sphere samples it. It is
+//! `Rgba8Unorm` holding the light field's stored values (sRGB-encoded for PNG captures).
+//!
+//! ```no_run
+//! use bevy::prelude::*;
+//! use lfvr_refocus::{RefocusPlugin, RefocusSettings, RefocusState};
+//!
+//! fn report(state: Res<RefocusState>) {
+//!     if let Some(f) = &state.focus {
+//!         info!("focused at slope {:.3} ({:?})", f.slope, f.outcome);
+//!     }
+//! }
+//! App::new()
+//!     .add_plugins(DefaultPlugins)
+//!     .add_plugins((
+//!         lfvr_assets::LightFieldAssetPlugin,
+//!         lfvr_gaze::GazePlugin::default(),
+//!         RefocusPlugin,
+//!     ))
+//!     .insert_resource(RefocusSettings { cache_size: 12, ..default() })
+//!     .add_systems(Update, report.after(lfvr_refocus::RefocusSystems::Request))
+//!     .run();
+//! ```
+
+pub mod pass;
+mod plan;
+
+pub use lightfield::refocus::RefocusMode;
+pub use plan::{CacheSlice, Decision, plan_request, slice_depths};
+
+use bevy::asset::RenderAssetUsages;
+use bevy::image::{ImageAddressMode, ImageFilterMode, ImageSampler, ImageSamplerDescriptor};
+use bevy::prelude::*;
+use bevy::render::extract_resource::ExtractResource;
+use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat, TextureUsages};
+use lfvr_assets::{ActivePanorama, LightFieldPanorama};
+use lfvr_gaze::{Gaze, GazeSystems};
+use lightfield::gaze::{FieldOfView, PixelRect};
+use lightfield::refocus::Edge;
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+
+/// The refocus plugin: settings, state, the request logic and the GPU pass.
+pub struct RefocusPlugin;
+
+impl Plugin for RefocusPlugin {
+    fn build(&self, app: &mut App) {
+        let feedback = RefocusFeedback::default();
+        app.init_resource::<RefocusSettings>()
+            .init_resource::<RefocusState>()
+            .init_resource::<RefocusJobs>()
+            .insert_resource(feedback.clone())
+            .configure_sets(
+                Update,
+                (RefocusSystems::Prepare, RefocusSystems::Request)
+                    .chain()
+                    .after(GazeSystems::Map),
+            )
+            .add_systems(First, (clear_sent_jobs, receive_feedback))
+            .add_systems(
+                Update,
+                (
+                    prepare_cache.in_set(RefocusSystems::Prepare),
+                    request_refocus.in_set(RefocusSystems::Request),
+                ),
+            );
+        pass::build(app, feedback);
+    }
+
+    fn finish(&self, app: &mut App) {
+        pass::finish(app);
+    }
+}
+
+/// The phases of the refocus update, in `Update` after the gaze is mapped.
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub enum RefocusSystems {
+    /// A newly loaded panorama (or a new cache size) gets its slices planned and queued.
+    Prepare,
+    /// The gaze's depth is served: a hit swaps the display, a miss queues a viewport pass.
+    Request,
+}
+
+/// What focuses the panorama.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum FocusControl {
+    /// The depth under the gaze (auto-refocus).
+    #[default]
+    Gaze,
+    /// A fixed normalised depth `0..=1` (light fields with a depth map).
+    Depth(f64),
+    /// A fixed slope in Eq. 2.4 units (any light field, with or without depth).
+    Slope(f64),
+}
+
+/// Refocus settings, with the thesis's defaults.
+#[derive(Resource, Clone, Debug, PartialEq)]
+pub struct RefocusSettings {
+    /// Number of pre-rendered slices N (thesis 3.3.2: 20). Changing it re-plans the cache.
+    pub cache_size: usize,
+    /// Depth tolerance eps in normalised depth (thesis 3.3.2: 0.005).
+    pub tolerance: f64,
+    /// Which system serves requests.
+    pub mode: RefocusMode,
+    /// Field of view of the viewport rendered on a miss (thesis 3.2.2: about 100 x 100 degrees).
+    pub fov: FieldOfView,
+    /// Radius in pixels of the neighbourhood whose median is the gaze depth (2: 5 x 5 pixels).
+    pub depth_radius: usize,
+    /// What sets the focus.
+    pub focus: FocusControl,
+}
+
+impl Default for RefocusSettings {
+    fn default() -> Self {
+        Self {
+            cache_size: lightfield::refocus::cache::DEFAULT_CACHE_SIZE,
+            tolerance: lightfield::refocus::cache::DEFAULT_TOLERANCE,
+            mode: RefocusMode::Proposed,
+            fov: FieldOfView::default(),
+            depth_radius: 2,
+            focus: FocusControl::Gaze,
+        }
+    }
+}
+
+/// How the current focus is served.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// A cached slice within eps is shown (no dispatch).
+    Hit {
+        /// Index into [`RefocusState::slices`].
+        slice: usize,
+    },
+    /// The viewport is rendered at the exact slope over the nearest slice.
+    Miss,
+    /// Rendered without the cache (viewport-only or baseline mode, or slices still rendering).
+    Uncached,
+}
+
+/// The focus being shown.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Focus {
+    /// The requested normalised depth (`None` when focused by slope).
+    pub normalized_depth: Option<f64>,
+    /// The slope shown (the slice's slope on a hit).
+    pub slope: f64,
+    /// Distance in metres focused, when the calibration knows it.
+    pub distance_m: Option<f64>,
+    /// How it is served.
+    pub outcome: Outcome,
+    /// The gaze pixel it was read at.
+    pub pixel: Option<Vec2>,
+    /// The rectangles rendered (empty on a hit).
+    pub viewport: Vec<PixelRect>,
+}
+
+/// Running statistics of the refocus requests.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RefocusStats {
+    /// Requests served (a new focus; an unchanged gaze depth is not a request).
+    pub requests: u64,
+    /// Requests served by a cached slice.
+    pub hits: u64,
+    /// GPU time (submission to completion) of recent passes in milliseconds, newest last.
+    pub recent_gpu_ms: VecDeque<f64>,
+    /// GPU time of the last pass in milliseconds.
+    pub last_gpu_ms: Option<f64>,
+}
+
+impl RefocusStats {
+    /// Fraction of requests served from the cache.
+    pub fn hit_rate(&self) -> f64 {
+        if self.requests == 0 {
+            0.0
+        } else {
+            self.hits as f64 / self.requests as f64
+        }
+    }
+}
+
+/// Most recent pass times kept in [`RefocusStats::recent_gpu_ms`].
+pub const RECENT_PASSES: usize = 120;
+
+/// The refocus state of the active panorama.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct RefocusState {
+    /// The panorama the slices belong to.
+    pub panorama: Option<AssetId<LightFieldPanorama>>,
+    /// The cache slices (sorted by normalised depth).
+    pub slices: Vec<CacheSlice>,
+    /// The texture of misses and uncached renders.
+    pub live: Handle<Image>,
+    /// The texture to display (a slice or `live`).
+    pub display: Handle<Image>,
+    /// The focus shown.
+    pub focus: Option<Focus>,
+    /// Statistics.
+    pub stats: RefocusStats,
+    /// The cache size the slices were planned with.
+    planned_size: usize,
+    /// The last served request (normalised depth or slope, and mode), to skip repeats.
+    last_key: Option<(i64, RefocusMode, usize)>,
+    /// Highest job id the GPU has finished.
+    last_finished: u64,
+}
+
+impl RefocusState {
+    /// Whether every slice has been rendered.
+    pub fn cache_ready(&self) -> bool {
+        self.slices.iter().all(|s| s.ready)
+    }
+
+    /// The highest job id the GPU has finished (compare with [`RefocusJobs::last_id`]).
+    pub fn last_finished_job(&self) -> u64 {
+        self.last_finished
+    }
+}
+
+/// One unit of GPU work.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RefocusJob {
+    /// Identifies the job in the feedback.
+    pub id: u64,
+    /// The view texture array.
+    pub views: Handle<Image>,
+    /// Where the result goes.
+    pub target: Handle<Image>,
+    /// Copied whole into `target` before the pass (a miss's background), if any.
+    pub background: Option<Handle<Image>>,
+    /// Slope (Eq. 2.4 units).
+    pub slope: f32,
+    /// View size `(W, H)` in pixels.
+    pub size: UVec2,
+    /// Angular grid `(U, V)`.
+    pub grid: UVec2,
+    /// Horizontal edge rule.
+    pub edge: Edge,
+    /// Rectangles to refocus (the whole image for slices and the baseline).
+    pub rects: Vec<PixelRect>,
+    /// The slice this job renders, if it is a cache slice.
+    pub slice: Option<usize>,
+}
+
+/// Jobs queued this frame, moved to the render world at extraction.
+#[derive(Resource, Clone, Debug, Default, ExtractResource)]
+pub struct RefocusJobs {
+    /// The jobs, in order.
+    pub jobs: Vec<RefocusJob>,
+    next_id: u64,
+}
+
+impl RefocusJobs {
+    /// Queues a job, giving it an id.
+    pub fn push(&mut self, mut job: RefocusJob) -> u64 {
+        self.next_id += 1;
+        job.id = self.next_id;
+        self.jobs.push(job);
+        self.next_id
+    }
+
+    /// The id of the most recently queued job (0 before any).
+    pub fn last_id(&self) -> u64 {
+        self.next_id
+    }
+}
+
+/// What the render world reports back: jobs finished on the GPU and their times.
+#[derive(Resource, Clone, Default, Debug)]
+pub struct RefocusFeedback(pub Arc<Mutex<FeedbackInner>>);
+
+/// The contents of [`RefocusFeedback`].
+#[derive(Default, Debug)]
+pub struct FeedbackInner {
+    /// `(job id, slice, GPU milliseconds)` of finished jobs not yet read by the main world.
+    pub finished: Vec<(u64, Option<usize>, f64)>,
+    /// Whether the compute pipeline has compiled.
+    pub pipeline_ready: bool,
+    /// Jobs dispatched so far.
+    pub dispatched: u64,
+}
+
+fn clear_sent_jobs(mut jobs: ResMut<RefocusJobs>) {
+    jobs.jobs.clear();
+}
+
+fn receive_feedback(feedback: Res<RefocusFeedback>, mut state: ResMut<RefocusState>) {
+    let finished = std::mem::take(
+        &mut feedback
+            .0
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .finished,
+    );
+    for (id, slice, ms) in finished {
+        state.last_finished = state.last_finished.max(id);
+        if let Some(i) = slice
+            && let Some(s) = state.slices.get_mut(i)
+        {
+            s.ready = true;
+        }
+        let stats = &mut state.stats;
+        stats.last_gpu_ms = Some(ms);
+        stats.recent_gpu_ms.push_back(ms);
+        while stats.recent_gpu_ms.len() > RECENT_PASSES {
+            stats.recent_gpu_ms.pop_front();
+        }
+    }
+}
+
+/// An `Rgba8Unorm` texture the refocus pass writes and the sphere samples (bilinear, wrapping
+/// horizontally when the panorama does).
+pub fn refocus_target(width: u32, height: u32, wraps: bool) -> Image {
+    let mut image = Image::new_uninit(
+        Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        TextureFormat::Rgba8Unorm,
+        RenderAssetUsages::RENDER_WORLD,
+    );
+    image.texture_descriptor.usage = TextureUsages::STORAGE_BINDING
+        | TextureUsages::TEXTURE_BINDING
+        | TextureUsages::COPY_SRC
+        | TextureUsages::COPY_DST;
+    image.sampler = ImageSampler::Descriptor(ImageSamplerDescriptor {
+        address_mode_u: if wraps {
+            ImageAddressMode::Repeat
+        } else {
+            ImageAddressMode::ClampToEdge
+        },
+        address_mode_v: ImageAddressMode::ClampToEdge,
+        mag_filter: ImageFilterMode::Linear,
+        min_filter: ImageFilterMode::Linear,
+        ..default()
+    });
+    image
+}
+
+/// Plans the cache of a newly loaded panorama and queues its slices.
+fn prepare_cache(
+    mut settings: ResMut<RefocusSettings>,
+    active: Option<Res<ActivePanorama>>,
+    panoramas: Res<Assets<LightFieldPanorama>>,
+    mut images: ResMut<Assets<Image>>,
+    mut state: ResMut<RefocusState>,
+    mut jobs: ResMut<RefocusJobs>,
+) {
+    let Some(active) = active else { return };
+    let Some(pano) = panoramas.get(&active.0) else {
+        return;
+    };
+    let id = active.0.id();
+    let fresh = state.panorama != Some(id);
+    if !fresh && state.planned_size == settings.cache_size {
+        return;
+    }
+    let info = &pano.info;
+    if fresh {
+        let live = images.add(refocus_target(
+            info.width,
+            info.height,
+            info.projection.wraps_horizontally(),
+        ));
+        state.live = live.clone();
+        state.display = live;
+        state.focus = None;
+        state.stats = RefocusStats::default();
+    }
+    for s in state.slices.drain(..) {
+        images.remove(&s.image);
+    }
+    state.panorama = Some(id);
+    state.planned_size = settings.cache_size;
+    state.last_key = None;
+    let Some(depth) = &pano.depth else {
+        info!(
+            "{}: no usable depth map; focused by slope (0 = the mean of the views) from the panel",
+            info.source.display()
+        );
+        if settings.focus == FocusControl::Gaze {
+            settings.focus = FocusControl::Slope(0.0);
+        }
+        return;
+    };
+    let centres = slice_depths(&depth.slopes, depth.range, settings.cache_size);
+    info!(
+        "{}: {} focal slices at normalised depths {:?}",
+        info.source.display(),
+        centres.len(),
+        centres
+            .iter()
+            .map(|n| (n * 1000.0).round() / 1000.0)
+            .collect::<Vec<_>>()
+    );
+    for (i, n) in centres.into_iter().enumerate() {
+        let image = images.add(refocus_target(
+            info.width,
+            info.height,
+            info.projection.wraps_horizontally(),
+        ));
+        let slope = depth.range.slope(n);
+        jobs.push(job(
+            pano,
+            image.clone(),
+            None,
+            slope,
+            full_rect(pano),
+            Some(i),
+        ));
+        state.slices.push(CacheSlice {
+            normalized_depth: n,
+            slope,
+            image,
+            ready: false,
+        });
+    }
+}
+
+fn full_rect(pano: &LightFieldPanorama) -> Vec<PixelRect> {
+    vec![PixelRect::full(
+        pano.info.width as usize,
+        pano.info.height as usize,
+    )]
+}
+
+fn job(
+    pano: &LightFieldPanorama,
+    target: Handle<Image>,
+    background: Option<Handle<Image>>,
+    slope: f64,
+    rects: Vec<PixelRect>,
+    slice: Option<usize>,
+) -> RefocusJob {
+    let info = &pano.info;
+    RefocusJob {
+        id: 0,
+        views: pano.views.clone(),
+        target,
+        background,
+        slope: slope as f32,
+        size: UVec2::new(info.width, info.height),
+        grid: UVec2::new(info.grid.u as u32, info.grid.v as u32),
+        edge: if info.projection.wraps_horizontally() {
+            Edge::Wrap
+        } else {
+            Edge::Clamp
+        },
+        rects,
+        slice,
+    }
+}
+
+/// Serves the gaze's depth: hit, miss or uncached render.
+fn request_refocus(
+    settings: Res<RefocusSettings>,
+    gaze: Res<Gaze>,
+    active: Option<Res<ActivePanorama>>,
+    panoramas: Res<Assets<LightFieldPanorama>>,
+    mut state: ResMut<RefocusState>,
+    mut jobs: ResMut<RefocusJobs>,
+) {
+    let Some(active) = active else { return };
+    let Some(pano) = panoramas.get(&active.0) else {
+        return;
+    };
+    if state.panorama != Some(active.0.id()) {
+        return;
+    }
+    let Some(decision) = plan_request(&settings, &gaze, pano, &state.slices) else {
+        return;
+    };
+    // Unchanged focus: nothing to do (a new head direction alone does not re-render; the
+    // viewport of the last miss already covers what the thesis's system would show). A slice
+    // finishing changes what the cache can serve, so it re-opens the request.
+    let ready = state.slices.iter().filter(|s| s.ready).count();
+    let key = (
+        (decision.slope() * 1.0e6).round() as i64,
+        settings.mode,
+        ready,
+    );
+    if state.last_key == Some(key) {
+        return;
+    }
+    // Only a new focus is a request in the statistics (not a slice finishing).
+    let new_focus = state.last_key.is_none_or(|k| (k.0, k.1) != (key.0, key.1));
+    state.last_key = Some(key);
+    if new_focus {
+        state.stats.requests += 1;
+    }
+    let info = &pano.info;
+    let distance_m = |slope: f64| info.calibration.depth_for_slope(info.grid, slope);
+    let focus = match decision {
+        Decision::Hit { slice, n, .. } => {
+            if new_focus {
+                state.stats.hits += 1;
+            }
+            state.display = state.slices[slice].image.clone();
+            Focus {
+                normalized_depth: Some(n),
+                slope: state.slices[slice].slope,
+                distance_m: distance_m(state.slices[slice].slope),
+                outcome: Outcome::Hit { slice },
+                pixel: gaze.pixel,
+                viewport: Vec::new(),
+            }
+        }
+        Decision::Render {
+            n,
+            slope,
+            background,
+            viewport,
+        } => {
+            let rects = if viewport {
+                plan::viewport_rects(info, gaze.head_rotation, settings.fov)
+            } else {
+                full_rect(pano)
+            };
+            // The background slice is copied whole: it also restores the previous viewport.
+            let bg = background.map(|i| state.slices[i].image.clone());
+            jobs.push(job(
+                pano,
+                state.live.clone(),
+                bg,
+                slope,
+                rects.clone(),
+                None,
+            ));
+            state.display = state.live.clone();
+            Focus {
+                normalized_depth: n,
+                slope,
+                distance_m: distance_m(slope),
+                outcome: if background.is_some() && settings.mode == RefocusMode::Proposed {
+                    Outcome::Miss
+                } else {
+                    Outcome::Uncached
+                },
+                pixel: gaze.pixel,
+                viewport: rects,
+            }
+        }
+    };
+    state.focus = Some(focus);
+}
+
+/// Commonly used types.
+pub mod prelude {
+    pub use crate::{
+        FocusControl, Outcome, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
+        RefocusSystems,
+    };
+}

@@ -1,0 +1,63 @@
+//! Light-field VR for Bevy: gaze-driven auto-refocus of light-field panoramas (thesis
+//! chapter 3), with 3DoF+ view selection to come (chapter 4).
+//!
+//! [`LightFieldPlugins`] is the whole suite as one plugin group:
+//!
+//! | plugin | crate | does |
+//! |---|---|---|
+//! | [`LightFieldAssetPlugin`](lfvr_assets::LightFieldAssetPlugin) | `lfvr_assets` | loads light fields (manifest, HCI, Lytro, packed) as texture arrays + depth |
+//! | [`GazePlugin`](lfvr_gaze::GazePlugin) | `lfvr_gaze` | mouse, fixed, trace, OpenXR or HID gaze -> panorama pixel |
+//! | [`RefocusPlugin`](lfvr_refocus::RefocusPlugin) | `lfvr_refocus` | focal cache + viewport shift-sum on the GPU |
+//! | [`PlayerPlugin`](lfvr_player::PlayerPlugin) | `lfvr_player` | the panorama on a sphere, mouse-look camera |
+//! | [`PanelPlugin`](lfvr_player::PanelPlugin) | `lfvr_player` | the egui control panel |
+//!
+//! ```no_run
+//! use bevy::prelude::*;
+//! use lightfield_vr::prelude::*;
+//!
+//! fn open(mut commands: Commands, server: Res<AssetServer>) {
+//!     let handle = server.load::<LightFieldPanorama>("my_field.lfvr");
+//!     commands.insert_resource(ActivePanorama(handle));
+//! }
+//! App::new()
+//!     .add_plugins((DefaultPlugins, LightFieldPlugins))
+//!     .add_systems(Startup, open)
+//!     .run();
+//! ```
+//!
+//! The algorithms live in the Bevy-free core crate [`lightfield`], where each GPU pass has its
+//! CPU reference; the `lfvr` command-line tool runs the thesis's experiments on the same code.
+
+pub mod script;
+
+pub use lfvr_assets;
+pub use lfvr_gaze;
+pub use lfvr_player;
+pub use lfvr_refocus;
+pub use lightfield;
+
+use bevy::app::{PluginGroup, PluginGroupBuilder};
+
+/// The suite's plugins: assets, gaze, refocus, player and panel.
+pub struct LightFieldPlugins;
+
+impl PluginGroup for LightFieldPlugins {
+    fn build(self) -> PluginGroupBuilder {
+        PluginGroupBuilder::start::<Self>()
+            .add(lfvr_assets::LightFieldAssetPlugin)
+            .add(lfvr_gaze::GazePlugin::default())
+            .add(lfvr_refocus::RefocusPlugin)
+            .add(lfvr_player::PlayerPlugin::default())
+            .add(lfvr_player::PanelPlugin)
+    }
+}
+
+/// Everything an app or experiment script usually needs.
+pub mod prelude {
+    pub use crate::LightFieldPlugins;
+    pub use crate::script::{ScriptPlugin, ScriptedRun};
+    pub use lfvr_assets::prelude::*;
+    pub use lfvr_gaze::prelude::*;
+    pub use lfvr_player::prelude::*;
+    pub use lfvr_refocus::prelude::*;
+}

@@ -1,0 +1,145 @@
+//! Scripted runs: exit after N frames, save the last frame, fail loudly on a bad light field.
+//!
+//! Every example takes `--frames N` and `--screenshot PATH` through [`ScriptedRun`]. Frames
+//! are counted once the scene is *ready*: the panorama is loaded, the refocus pipeline has
+//! compiled, every cache slice is rendered and the GPU has finished every queued refocus pass.
+//! The screenshot is written whole or not at all (temporary file + rename). A panorama that
+//! fails to load ends the app with the loader's error and a failure exit code.
+
+use bevy::asset::LoadState;
+use bevy::prelude::*;
+use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
+use lfvr_assets::{ActivePanorama, LightFieldPanorama};
+use lfvr_refocus::{RefocusFeedback, RefocusJobs, RefocusState};
+use std::path::PathBuf;
+
+/// What a scripted run does.
+#[derive(Resource, Clone, Debug, Default, PartialEq)]
+pub struct ScriptedRun {
+    /// Exit after this many rendered frames once the scene is ready (`None`: run until closed).
+    pub frames: Option<u32>,
+    /// Save the last frame of the primary window to this PNG.
+    pub screenshot: Option<PathBuf>,
+}
+
+/// Where a scripted run stands.
+#[derive(Resource, Clone, Debug, Default, PartialEq, Eq)]
+pub struct ScriptProgress {
+    /// Whether the scene has been ready.
+    pub ready: bool,
+    /// Frames rendered since it became ready.
+    pub frames: u32,
+    /// The screenshot has been requested.
+    pub requested: bool,
+    /// The screenshot has been written.
+    pub saved: bool,
+}
+
+/// Runs a [`ScriptedRun`] (insert the resource before or after adding the plugin).
+pub struct ScriptPlugin;
+
+impl Plugin for ScriptPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<ScriptedRun>()
+            .init_resource::<ScriptProgress>()
+            .add_systems(Last, (fail_on_load_error, drive_script).chain());
+    }
+}
+
+/// Whether every refocus pass queued so far has finished and the cache is complete.
+pub fn scene_ready(
+    active: Option<&ActivePanorama>,
+    panoramas: &Assets<LightFieldPanorama>,
+    state: &RefocusState,
+    jobs: &RefocusJobs,
+    feedback: &RefocusFeedback,
+) -> bool {
+    let Some(active) = active else { return false };
+    if panoramas.get(&active.0).is_none() || state.panorama != Some(active.0.id()) {
+        return false;
+    }
+    let f = feedback.0.lock().unwrap_or_else(|e| e.into_inner());
+    f.pipeline_ready && state.cache_ready() && state.last_finished_job() >= jobs.last_id()
+}
+
+fn fail_on_load_error(
+    active: Option<Res<ActivePanorama>>,
+    server: Res<AssetServer>,
+    mut exit: MessageWriter<AppExit>,
+    mut reported: Local<bool>,
+) {
+    let Some(active) = active else { return };
+    if *reported {
+        return;
+    }
+    if let LoadState::Failed(err) = server.load_state(&active.0) {
+        error!("cannot open the light field: {err}");
+        *reported = true;
+        exit.write(AppExit::error());
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn drive_script(
+    mut commands: Commands,
+    run: Res<ScriptedRun>,
+    mut progress: ResMut<ScriptProgress>,
+    active: Option<Res<ActivePanorama>>,
+    panoramas: Res<Assets<LightFieldPanorama>>,
+    state: Res<RefocusState>,
+    jobs: Res<RefocusJobs>,
+    feedback: Res<RefocusFeedback>,
+    mut exit: MessageWriter<AppExit>,
+) {
+    let Some(frames) = run.frames else { return };
+    if !progress.ready {
+        progress.ready = scene_ready(active.as_deref(), &panoramas, &state, &jobs, &feedback);
+        if progress.ready {
+            info!("scene ready; running {frames} more frames");
+        }
+        return;
+    }
+    progress.frames += 1;
+    if progress.frames < frames {
+        return;
+    }
+    match &run.screenshot {
+        None => {
+            exit.write(AppExit::Success);
+        }
+        Some(path) if !progress.requested => {
+            progress.requested = true;
+            let path = path.clone();
+            commands.spawn(Screenshot::primary_window()).observe(
+                move |captured: On<ScreenshotCaptured>, mut p: ResMut<ScriptProgress>| {
+                    match save_png(&captured.image, &path) {
+                        Ok(()) => info!("saved the last frame to {}", path.display()),
+                        Err(e) => error!("cannot save the screenshot {}: {e}", path.display()),
+                    }
+                    p.saved = true;
+                },
+            );
+        }
+        Some(_) => {
+            if progress.saved {
+                exit.write(AppExit::Success);
+            }
+        }
+    }
+}
+
+/// Writes a captured frame as an RGB PNG, atomically.
+pub fn save_png(image: &Image, path: &std::path::Path) -> Result<(), String> {
+    let rgba = image
+        .clone()
+        .try_into_dynamic()
+        .map_err(|e| format!("unsupported frame format: {e}"))?
+        .to_rgb8();
+    lightfield::image::save_rgb8_png(
+        path,
+        rgba.width() as usize,
+        rgba.height() as usize,
+        rgba.as_raw(),
+    )
+    .map_err(|e| e.to_string())
+}

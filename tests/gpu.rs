@@ -1,0 +1,560 @@
+//! Headless GPU tests of the suite (lavapipe on CI): the refocus pass against the core's CPU
+//! reference, the sphere against the core's direction convention, the asset loaders on every
+//! format, and the mouse gaze mapping.
+//!
+//! Each test builds its own Bevy app (and wgpu device); they run one at a time (a lock), as
+//! lavapipe uses every core. A machine without any Vulkan/GL adapter skips them with a message.
+
+use bevy::app::PluginsState;
+use bevy::asset::RenderAssetUsages;
+use bevy::camera::RenderTarget;
+use bevy::prelude::*;
+use bevy::render::RenderPlugin;
+use bevy::render::gpu_readback::{Readback, ReadbackComplete};
+use bevy::render::render_resource::{
+    Extent3d, PollType, TextureDimension, TextureFormat, TextureUsages,
+};
+use bevy::render::renderer::RenderDevice;
+use bevy::window::{ExitCondition, PrimaryWindow, WindowResolution};
+use bevy::winit::WinitPlugin;
+use lightfield_vr::lfvr_assets::{
+    ActivePanorama, GpuLimits, LightFieldAssetPlugin, LightFieldLoaderSettings, LightFieldPanorama,
+    PanoramaDepth, panorama_from_field,
+};
+use lightfield_vr::lfvr_gaze::{Gaze, GazeHead, GazePlugin, GazeSettings, GazeSource};
+use lightfield_vr::lfvr_player::{PlayerPlugin, exact_camera};
+use lightfield_vr::lfvr_refocus::{
+    FocusControl, RefocusJobs, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
+};
+use lightfield_vr::lightfield::gaze::Equirect;
+use lightfield_vr::lightfield::refocus::refocus_reference;
+use lightfield_vr::lightfield::{
+    AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection, RgbImage,
+};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+static GPU: Mutex<()> = Mutex::new(());
+
+/// Whether a GPU adapter exists (wgpu instance probe, all backends).
+fn has_adapter() -> bool {
+    let instance =
+        wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let found =
+        bevy::tasks::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()));
+    found.is_ok()
+}
+
+fn skip() -> bool {
+    if has_adapter() {
+        return false;
+    }
+    eprintln!("no GPU adapter (install mesa-vulkan-drivers for lavapipe): GPU test skipped");
+    true
+}
+
+/// A windowless app with the suite's plugins, pipelines compiled synchronously.
+fn headless(player: bool) -> App {
+    let mut app = App::new();
+    app.add_plugins(
+        DefaultPlugins
+            .set(WindowPlugin {
+                primary_window: None,
+                exit_condition: ExitCondition::DontExit,
+                ..default()
+            })
+            .set(RenderPlugin {
+                synchronous_pipeline_compilation: true,
+                ..default()
+            })
+            .set(AssetPlugin {
+                file_path: "/".into(),
+                ..default()
+            })
+            .disable::<WinitPlugin>()
+            .disable::<bevy::log::LogPlugin>()
+            .disable::<bevy::render::pipelined_rendering::PipelinedRenderingPlugin>(),
+    )
+    .add_plugins((LightFieldAssetPlugin, GazePlugin::default(), RefocusPlugin));
+    if player {
+        app.add_plugins(PlayerPlugin { no_camera: true });
+    }
+    while app.plugins_state() == PluginsState::Adding {
+        bevy::tasks::tick_global_task_pools_on_main_thread();
+    }
+    app.finish();
+    app.cleanup();
+    app
+}
+
+fn step(app: &mut App) {
+    app.update();
+    app.world()
+        .resource::<RenderDevice>()
+        .wgpu_device()
+        .poll(PollType::Wait {
+            submission_index: None,
+            timeout: None,
+        })
+        .expect("device poll");
+}
+
+/// Updates until `done` holds (at most `max` frames).
+fn run_until(app: &mut App, max: usize, mut done: impl FnMut(&mut App) -> bool) {
+    for _ in 0..max {
+        step(app);
+        if done(app) {
+            return;
+        }
+    }
+    panic!("condition not reached in {max} frames");
+}
+
+/// All refocus jobs queued so far are finished on the GPU.
+fn refocus_idle(app: &mut App) -> bool {
+    let w = app.world();
+    let state = w.resource::<RefocusState>();
+    state.last_finished_job() >= w.resource::<RefocusJobs>().last_id()
+        && state.cache_ready()
+        && state.panorama.is_some()
+}
+
+/// Reads an `Rgba8` texture back as float RGB (row padding removed).
+fn read_back(app: &mut App, image: Handle<Image>, w: usize, h: usize) -> RgbImage {
+    let slot: Arc<Mutex<Option<Vec<u8>>>> = Arc::default();
+    let sink = slot.clone();
+    let e = app
+        .world_mut()
+        .spawn(Readback::texture(image))
+        .observe(move |ev: On<ReadbackComplete>| {
+            *sink.lock().unwrap() = Some(ev.data.clone());
+        })
+        .id();
+    run_until(app, 20, |_| slot.lock().unwrap().is_some());
+    app.world_mut().entity_mut(e).despawn();
+    let data = slot.lock().unwrap().take().unwrap();
+    let stride = data.len() / h;
+    assert!(
+        stride >= w * 4,
+        "readback of {} bytes for {w}x{h}",
+        data.len()
+    );
+    let mut out = RgbImage::new(w, h);
+    for y in 0..h {
+        for x in 0..w {
+            let p = &data[y * stride + x * 4..];
+            out.set_pixel(
+                x,
+                y,
+                [
+                    p[0] as f32 / 255.0,
+                    p[1] as f32 / 255.0,
+                    p[2] as f32 / 255.0,
+                ],
+            );
+        }
+    }
+    out
+}
+
+/// A panorama light field with fine texture and two depths (disparity per step).
+fn test_field(grid: AngularGrid, w: usize, h: usize) -> LightField {
+    let mut lf = LightField::from_u8_views(
+        grid,
+        w,
+        h,
+        Projection::full_equirect(),
+        Calibration::Uncalibrated,
+        |u, v| {
+            (0..w * h * 3)
+                .map(|i| {
+                    let (p, c) = (i / 3, i % 3);
+                    let (x, y) = (p % w, p / w);
+                    let k = (x * 7 + y * 13 + c * 29 + u * 3 + v * 5) as u32;
+                    (k.wrapping_mul(2654435761) >> 24) as u8
+                })
+                .collect()
+        },
+    )
+    .unwrap();
+    let depth = (0..w * h)
+        .map(|i| if (i % w) < w / 2 { 0.8 } else { -0.4 })
+        .collect();
+    lf.set_depth(Some(
+        DepthMap::new(w, h, depth, DepthKind::Disparity).unwrap(),
+    ))
+    .unwrap();
+    lf
+}
+
+/// Adds a light field to the app's assets as the active panorama.
+fn add_panorama(app: &mut App, lf: LightField) -> Handle<LightFieldPanorama> {
+    let built = panorama_from_field(
+        lf,
+        Path::new("test-field"),
+        &LightFieldLoaderSettings::default(),
+        GpuLimits::default(),
+    )
+    .unwrap();
+    let world = app.world_mut();
+    let mut images = world.resource_mut::<Assets<Image>>();
+    let views = images.add(built.views);
+    let depth = built.depth.map(|(slopes, range, preview)| PanoramaDepth {
+        slopes,
+        range,
+        preview: images.add(preview),
+    });
+    let handle = world
+        .resource_mut::<Assets<LightFieldPanorama>>()
+        .add(LightFieldPanorama {
+            info: built.info,
+            views,
+            depth,
+            field: built.field,
+        });
+    world.insert_resource(ActivePanorama(handle.clone()));
+    handle
+}
+
+fn max_err(a: &RgbImage, b: &RgbImage) -> f32 {
+    a.max_abs_diff(b)
+}
+
+/// The GPU shift-sum equals the CPU reference (Eq. 2.4) within 1/255: the 8-bit output rounds
+/// to within 0.5/255, float arithmetic adds far less.
+#[test]
+fn gpu_refocus_equals_the_cpu_reference() {
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let (w, h) = (96, 48);
+    let lf = test_field(AngularGrid::new(5, 5), w, h);
+    let mut app = headless(false);
+    app.insert_resource(RefocusSettings {
+        mode: RefocusMode::Baseline,
+        focus: FocusControl::Slope(0.0),
+        ..default()
+    });
+    add_panorama(&mut app, lf.clone());
+    let tol = 1.0 / 255.0;
+    for slope in [0.0, -1.3, 0.77, 2.25] {
+        app.world_mut().resource_mut::<RefocusSettings>().focus = FocusControl::Slope(slope);
+        run_until(&mut app, 50, |a| {
+            refocus_idle(a)
+                && a.world()
+                    .resource::<RefocusState>()
+                    .focus
+                    .as_ref()
+                    .is_some_and(|f| (f.slope - slope).abs() < 1e-9)
+        });
+        let live = app.world().resource::<RefocusState>().live.clone();
+        let gpu = read_back(&mut app, live, w, h);
+        let cpu = refocus_reference(&lf, slope).unwrap();
+        let err = max_err(&gpu, &cpu);
+        assert!(err <= tol, "slope {slope}: max abs error {err} > 1/255");
+    }
+
+    // Every cache slice is the reference at its slope.
+    app.world_mut().resource_mut::<RefocusSettings>().mode = RefocusMode::Proposed;
+    app.world_mut().resource_mut::<RefocusSettings>().cache_size = 3;
+    run_until(&mut app, 50, |a| {
+        let s = a.world().resource::<RefocusState>();
+        s.slices.len() == 2 && refocus_idle(a)
+    });
+    let slices = app.world().resource::<RefocusState>().slices.clone();
+    for s in &slices {
+        let gpu = read_back(&mut app, s.image.clone(), w, h);
+        let cpu = refocus_reference(&lf, s.slope).unwrap();
+        let err = max_err(&gpu, &cpu);
+        assert!(
+            err <= tol,
+            "slice at slope {}: max abs error {err}",
+            s.slope
+        );
+    }
+}
+
+/// A miss renders only the viewport, over the nearest slice: inside the viewport the pixels
+/// are the reference at the requested slope, outside they are the slice's.
+#[test]
+fn gpu_viewport_miss_draws_over_the_nearest_slice() {
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let (w, h) = (128, 64);
+    let lf = test_field(AngularGrid::new(3, 3), w, h);
+    let mut app = headless(false);
+    app.insert_resource(RefocusSettings {
+        focus: FocusControl::Depth(0.5),
+        ..default()
+    });
+    add_panorama(&mut app, lf.clone());
+    run_until(&mut app, 80, |a| {
+        refocus_idle(a)
+            && a.world()
+                .resource::<RefocusState>()
+                .focus
+                .as_ref()
+                .is_some_and(|f| f.outcome == lightfield_vr::lfvr_refocus::Outcome::Miss)
+    });
+    let state = app.world().resource::<RefocusState>().clone();
+    let focus = state.focus.clone().unwrap();
+    assert!(!focus.viewport.is_empty());
+    let gpu = read_back(&mut app, state.live.clone(), w, h);
+    let inside = refocus_reference(&lf, focus.slope).unwrap();
+    // The nearest slice to 0.5 of the two (0 and 1) is the first on a tie-free map.
+    let bg = state
+        .slices
+        .iter()
+        .min_by(|a, b| {
+            (a.normalized_depth - 0.5)
+                .abs()
+                .total_cmp(&(b.normalized_depth - 0.5).abs())
+        })
+        .unwrap();
+    let outside = refocus_reference(&lf, bg.slope).unwrap();
+    let (mut n_in, mut n_out) = (0, 0);
+    for y in 0..h {
+        for x in 0..w {
+            let want = if focus.viewport.iter().any(|r| r.contains(x, y)) {
+                n_in += 1;
+                inside.pixel(x, y)
+            } else {
+                n_out += 1;
+                outside.pixel(x, y)
+            };
+            let got = gpu.pixel(x, y);
+            for c in 0..3 {
+                assert!(
+                    (got[c] - want[c]).abs() <= 1.0 / 255.0,
+                    "pixel ({x}, {y}) channel {c}: {} vs {}",
+                    got[c],
+                    want[c]
+                );
+            }
+        }
+    }
+    assert!(n_in > 0 && n_out > 0, "{n_in} inside, {n_out} outside");
+}
+
+/// The sphere shows, at the centre of the view, the panorama pixel of the view direction in the
+/// core's convention (a test pattern of flat colour blocks, so filtering does not matter).
+#[test]
+fn sphere_shows_the_panorama_pixel_of_the_view_direction() {
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let (w, h) = (256, 128);
+    let block = 16;
+    let colour = |x: usize, y: usize| -> [u8; 3] {
+        let (bx, by) = (x / block, y / block);
+        [
+            (bx * 15 + 10) as u8,
+            (by * 30 + 10) as u8,
+            ((bx * 7 + by * 11) % 16 * 15) as u8,
+        ]
+    };
+    let lf = LightField::from_u8_views(
+        AngularGrid::new(1, 1),
+        w,
+        h,
+        Projection::full_equirect(),
+        Calibration::Uncalibrated,
+        |_, _| (0..w * h).flat_map(|p| colour(p % w, p / w)).collect(),
+    )
+    .unwrap();
+    let mut app = headless(true);
+    add_panorama(&mut app, lf);
+    let (tw, th) = (64u32, 64u32);
+    let mut target = Image::new_uninit(
+        Extent3d {
+            width: tw,
+            height: th,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        TextureFormat::Rgba8UnormSrgb,
+        RenderAssetUsages::RENDER_WORLD,
+    );
+    target.texture_descriptor.usage |=
+        TextureUsages::RENDER_ATTACHMENT | TextureUsages::COPY_SRC | TextureUsages::TEXTURE_BINDING;
+    let target = app.world_mut().resource_mut::<Assets<Image>>().add(target);
+    let erp = Equirect::full(w, h);
+    // Look at block centres (the target's centre pixel is half a pixel off the optical axis,
+    // so a block edge would blend two colours); (0, 3) is next to the seam behind the viewer.
+    for (bx, by) in [(8usize, 4usize), (2, 1), (15, 6), (0, 3), (11, 2)] {
+        let yaw = ((bx as f64 + 0.5) * block as f64 / w as f64) * 360.0 - 180.0;
+        let pitch = 90.0 - ((by as f64 + 0.5) * block as f64 / h as f64) * 180.0;
+        let rot = lightfield_vr::lightfield::gaze::head_from_yaw_pitch_roll(yaw, pitch, 0.0);
+        let cam = app
+            .world_mut()
+            .spawn((
+                exact_camera(),
+                RenderTarget::Image(target.clone().into()),
+                Transform::from_rotation(rot.as_quat()),
+                GazeHead,
+            ))
+            .id();
+        run_until(&mut app, 40, |a| {
+            refocus_idle(a) && a.world().resource::<RefocusState>().focus.is_some()
+        });
+        // A few frames for the material to pick up the refocused texture.
+        for _ in 0..3 {
+            step(&mut app);
+        }
+        let shot = read_back(&mut app, target.clone(), tw as usize, th as usize);
+        app.world_mut().entity_mut(cam).despawn();
+        let dir = rot * bevy::math::DVec3::NEG_Z;
+        let (px, py) = erp.direction_to_pixel_index(dir).unwrap();
+        assert_eq!((px / block, py / block), (bx, by));
+        let want = colour(px, py);
+        // Centre of the 64x64 target: the 2x2 pixels around the optical axis.
+        let got = shot.pixel(32, 32);
+        for c in 0..3 {
+            let g = (got[c] * 255.0).round() as i32;
+            assert!(
+                (g - want[c] as i32).abs() <= 2,
+                "yaw {yaw} pitch {pitch}: channel {c} is {g}, the panorama has {} at ({px}, {py})",
+                want[c]
+            );
+        }
+    }
+}
+
+/// The asset loader reads every format the core reads, from disk, through the asset server;
+/// a broken file fails with the core's message naming it.
+#[test]
+fn asset_loader_reads_every_format() {
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("lfvr-gpu-assets-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let lf = test_field(AngularGrid::new(3, 2), 40, 20);
+    use lightfield_vr::lightfield::io::{Format, write_light_field};
+    write_light_field(&dir.join("field"), &lf, Format::Manifest, false).unwrap();
+    write_light_field(&dir.join("field.lfvr"), &lf, Format::Packed, false).unwrap();
+    std::fs::write(dir.join("broken.lfvr"), b"LFVR but not really").unwrap();
+    let lytro = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/lytro_2067");
+
+    let mut app = headless(false);
+    let rel = |p: &Path| p.strip_prefix("/").unwrap().to_string_lossy().into_owned();
+    let server = app.world().resource::<AssetServer>().clone();
+    // (handle, expected (U, V, W, H); None: must fail)
+    type Case = (Handle<LightFieldPanorama>, Option<(usize, usize, u32, u32)>);
+    let mut cases: Vec<Case> = vec![
+        (server.load(rel(&dir.join("field"))), Some((3, 2, 40, 20))),
+        (
+            server.load(rel(&dir.join("field.lfvr"))),
+            Some((3, 2, 40, 20)),
+        ),
+        (server.load(rel(&dir.join("broken.lfvr"))), None),
+    ];
+    if let Ok(lytro) = std::fs::canonicalize(&lytro) {
+        cases.push((server.load(rel(&lytro)), Some((9, 9, 552, 383))));
+    } else {
+        eprintln!("{} missing: Lytro case skipped", lytro.display());
+    }
+    run_until(&mut app, 400, |_| {
+        cases.iter().all(|(h, _)| {
+            matches!(
+                server.load_state(h),
+                bevy::asset::LoadState::Loaded | bevy::asset::LoadState::Failed(_)
+            )
+        })
+    });
+    let panoramas = app.world().resource::<Assets<LightFieldPanorama>>();
+    let images = app.world().resource::<Assets<Image>>();
+    for (handle, want) in &cases {
+        match want {
+            Some((u, v, w, h)) => {
+                let p = panoramas.get(handle).expect("loaded");
+                assert_eq!(
+                    (p.info.grid.u, p.info.grid.v, p.info.width, p.info.height),
+                    (*u, *v, *w, *h)
+                );
+                let views = images.get(&p.views).expect("views image");
+                assert_eq!(
+                    views.texture_descriptor.size.depth_or_array_layers as usize,
+                    u * v
+                );
+            }
+            None => {
+                let bevy::asset::LoadState::Failed(err) = server.load_state(handle) else {
+                    panic!("the broken file loaded");
+                };
+                assert!(err.to_string().contains("broken.lfvr"), "{err}");
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The mouse gaze maps the pointer through the head camera to the panorama pixel of that ray
+/// (computed here from the camera's field of view, independently of Bevy's ray helper).
+#[test]
+fn mouse_gaze_maps_to_the_panorama_pixel() {
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let (w, h) = (360, 180);
+    let mut app = headless(false);
+    add_panorama(&mut app, test_field(AngularGrid::new(1, 1), w, h));
+    app.world_mut().resource_mut::<GazeSettings>().source = GazeSource::Mouse;
+    let (ww, wh) = (400u32, 300u32);
+    let mut window = Window {
+        resolution: WindowResolution::new(ww, wh).with_scale_factor_override(1.0),
+        ..default()
+    };
+    let cursor = Vec2::new(300.0, 100.0);
+    window.set_cursor_position(Some(cursor));
+    app.world_mut().spawn((window, PrimaryWindow));
+    let fov = 60f32.to_radians();
+    let yaw = 30.0;
+    let rot = lightfield_vr::lightfield::gaze::head_from_yaw_pitch_roll(yaw, 0.0, 0.0).as_quat();
+    let mut target = Image::new_uninit(
+        Extent3d {
+            width: ww,
+            height: wh,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        TextureFormat::Rgba8UnormSrgb,
+        RenderAssetUsages::RENDER_WORLD,
+    );
+    target.texture_descriptor.usage |= TextureUsages::RENDER_ATTACHMENT;
+    let target = app.world_mut().resource_mut::<Assets<Image>>().add(target);
+    app.world_mut().spawn((
+        exact_camera(),
+        bevy::camera::Projection::Perspective(PerspectiveProjection { fov, ..default() }),
+        RenderTarget::Image(target.into()),
+        Transform::from_rotation(rot),
+        GazeHead,
+    ));
+    run_until(&mut app, 20, |a| {
+        a.world().resource::<Gaze>().pixel.is_some()
+    });
+    let gaze = app.world().resource::<Gaze>().clone();
+    // The ray through the cursor: NDC from the pixel, scaled by tan(fov/2) and the aspect.
+    let t = (fov / 2.0).tan();
+    let ndc = Vec2::new(
+        cursor.x / ww as f32 * 2.0 - 1.0,
+        1.0 - cursor.y / wh as f32 * 2.0,
+    );
+    let local = Vec3::new(ndc.x * t * ww as f32 / wh as f32, ndc.y * t, -1.0).normalize();
+    let world = rot * local;
+    let want = Equirect::full(w, h)
+        .direction_to_pixel(world.as_dvec3())
+        .unwrap();
+    let got = gaze.pixel.unwrap();
+    assert!(
+        (got.as_dvec2() - want).length() < 0.05,
+        "gaze pixel {got}, expected {want}"
+    );
+}
