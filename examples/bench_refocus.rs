@@ -216,7 +216,13 @@ fn main() -> anyhow::Result<()> {
     let grid = AngularGrid::new(gu, gv);
     let runs = args.runs.max(1);
     let mut app = headless();
-    let adapter = format!("{:?}", app.world().resource::<bevy::render::renderer::RenderAdapterInfo>().0.name);
+    let adapter = format!(
+        "{:?}",
+        app.world()
+            .resource::<bevy::render::renderer::RenderAdapterInfo>()
+            .0
+            .name
+    );
     let mut rows = Vec::new();
     for size in args.sizes.split(',') {
         let (w, h) = pair(size)?;
@@ -239,14 +245,15 @@ fn main() -> anyhow::Result<()> {
                 range,
                 preview: images.add(preview),
             });
-            let handle = world
-                .resource_mut::<Assets<LightFieldPanorama>>()
-                .add(LightFieldPanorama {
-                    info: built.info.clone(),
-                    views: views.clone(),
-                    depth,
-                    field: None,
-                });
+            let handle =
+                world
+                    .resource_mut::<Assets<LightFieldPanorama>>()
+                    .add(LightFieldPanorama {
+                        info: built.info.clone(),
+                        views: views.clone(),
+                        depth,
+                        field: None,
+                    });
             world.insert_resource(ActivePanorama(handle.clone()));
             (views, handle)
         };
@@ -265,10 +272,11 @@ fn main() -> anyhow::Result<()> {
         // A cache hit: the gaze moves to the other depth's slice; the time of that whole frame
         // (no pass is dispatched: the displayed texture is swapped).
         let hit = {
-            let mut s = app.world_mut().resource_mut::<RefocusSettings>();
-            s.mode = RefocusMode::Proposed;
-            s.focus = FocusControl::Gaze;
-            drop(s);
+            {
+                let mut s = app.world_mut().resource_mut::<RefocusSettings>();
+                s.mode = RefocusMode::Proposed;
+                s.focus = FocusControl::Gaze;
+            }
             app.world_mut().resource_mut::<GazeSettings>().source =
                 GazeSource::Fixed(Vec2::new(0.5, 0.25));
             settle(&mut app);
@@ -279,7 +287,11 @@ fn main() -> anyhow::Result<()> {
             step(&mut app);
             let ms = t.elapsed().as_secs_f64() * 1e3;
             let hit = matches!(
-                app.world().resource::<RefocusState>().focus.as_ref().map(|f| f.outcome),
+                app.world()
+                    .resource::<RefocusState>()
+                    .focus
+                    .as_ref()
+                    .map(|f| f.outcome),
                 Some(lightfield_vr::lfvr_refocus::Outcome::Hit { .. })
             );
             let dispatched = app.world().resource::<RefocusJobs>().last_id() != before;
@@ -299,8 +311,12 @@ fn main() -> anyhow::Result<()> {
                 })
                 .collect(),
         );
-        app.world_mut().resource_mut::<Assets<LightFieldPanorama>>().remove(&handle);
-        app.world_mut().resource_mut::<Assets<Image>>().remove(&views);
+        app.world_mut()
+            .resource_mut::<Assets<LightFieldPanorama>>()
+            .remove(&handle);
+        app.world_mut()
+            .resource_mut::<Assets<Image>>()
+            .remove(&views);
         eprintln!(
             "  stream {stream:.2} ms, full {full:.2} ms ({:.2}x stream), viewport {viewport:.2} ms ({:.3}x full), hit frame {hit:.2} ms, gaze-to-display {latency:.1} ms",
             full / stream,

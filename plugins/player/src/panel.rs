@@ -135,6 +135,22 @@ fn draw_panel(
             if let FocusControl::Slope(s) = &mut refocus.focus {
                 ui.add(egui::Slider::new(s, -3.0..=3.0).text("slope (px/view)"));
             }
+            let mut saccades = refocus.filter.saccade_threshold_deg_s.is_some();
+            ui.horizontal(|ui| {
+                ui.checkbox(&mut saccades, "saccade filter");
+                let mut t = refocus.filter.saccade_threshold_deg_s.unwrap_or(100.0);
+                if saccades {
+                    ui.add(egui::Slider::new(&mut t, 20.0..=300.0).text("deg/s"));
+                }
+                let v = saccades.then_some(t);
+                if refocus.filter.saccade_threshold_deg_s != v {
+                    refocus.filter.saccade_threshold_deg_s = v;
+                }
+            });
+            ui.add(
+                egui::Slider::new(&mut refocus.filter.accommodation_s, 0.0..=1.0)
+                    .text("accommodation tau (s)"),
+            );
             if let Some(f) = &state.focus {
                 let outcome = match f.outcome {
                     Outcome::Hit { slice } => format!("hit (slice {slice})"),

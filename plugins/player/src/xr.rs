@@ -7,19 +7,44 @@
 //! per-eye cameras get the exact-colour settings of [`crate::exact_camera`] and the first eye
 //! becomes the [`GazeHead`], so gaze mapping and the refocus viewport follow the headset.
 //! Each eye samples the panorama in its own direction (the sphere shader is per view).
+//!
+//! **Eye gaze**: [`xr_plugins`] asks for `XR_EXT_eye_gaze_interaction`; when the runtime enables
+//! it, a pose action bound to `/user/eyes_ext/input/gaze_ext/pose` (interaction profile
+//! `/interaction_profiles/ext/eye_gaze_interaction`) is located every frame, and its `-z` axis,
+//! rotated into head space, becomes [`Gaze::head_direction`] ([`GazeSourceKind::OpenXr`],
+//! confidence 1 while the runtime reports the rotation as tracked, 0 otherwise). A runtime
+//! without the extension is logged, and the gaze stays on the mouse or a HID tracker.
 
 use crate::PlayerCamera;
 use bevy::app::PluginGroupBuilder;
 use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
 use bevy::prelude::*;
-use bevy_mod_openxr::add_xr_plugins;
+use bevy_mod_openxr::action_binding::{OxrSendActionBindings, OxrSuggestActionBinding};
+use bevy_mod_openxr::action_set_attaching::OxrAttachActionSet;
+use bevy_mod_openxr::action_set_syncing::{OxrActionSetSyncSet, OxrSyncActionSet};
+use bevy_mod_openxr::exts::{OxrEnabledExtensions, OxrExtensions};
+use bevy_mod_openxr::init::OxrInitPlugin;
+use bevy_mod_openxr::resources::OxrInstance;
+use bevy_mod_openxr::session::OxrSession;
+use bevy_mod_openxr::{add_xr_plugins, openxr_session_running};
 use bevy_mod_xr::camera::XrCamera;
-use bevy_mod_xr::session::XrState;
-use lfvr_gaze::GazeHead;
+use bevy_mod_xr::session::{XrSessionCreated, XrState, session_available};
+use bevy_mod_xr::spaces::XrSpaceLocationFlags;
+use lfvr_gaze::{Gaze, GazeHead, GazeSettings, GazeSource, GazeSourceKind, GazeSystems};
 
-/// `plugins` (e.g. `DefaultPlugins`) with bevy_mod_openxr's session and renderer.
+/// The OpenXR eye-gaze interaction profile and its pose input.
+pub const EYE_GAZE_PROFILE: &str = "/interaction_profiles/ext/eye_gaze_interaction";
+/// The eye-gaze pose binding path.
+pub const EYE_GAZE_POSE: &str = "/user/eyes_ext/input/gaze_ext/pose";
+
+/// `plugins` (e.g. `DefaultPlugins`) with bevy_mod_openxr's session and renderer, asking the
+/// runtime for hand tracking and `XR_EXT_eye_gaze_interaction` (only those it offers are
+/// enabled).
 pub fn xr_plugins<G: PluginGroup>(plugins: G) -> PluginGroupBuilder {
-    add_xr_plugins(plugins)
+    let mut exts = OxrExtensions::default();
+    exts.enable_hand_tracking();
+    exts.raw_mut().ext_eye_gaze_interaction = true;
+    add_xr_plugins(plugins).set(OxrInitPlugin { exts, ..default() })
 }
 
 /// What the XR side of the player found.
@@ -40,8 +65,123 @@ pub struct XrPlayerPlugin;
 impl Plugin for XrPlayerPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<XrStatus>()
-            .add_systems(PreUpdate, (report_xr_state, adopt_xr_cameras));
+            .add_systems(PreUpdate, (report_xr_state, adopt_xr_cameras))
+            .add_systems(Startup, create_eye_gaze_action.run_if(session_available))
+            .add_systems(OxrSendActionBindings, suggest_eye_gaze_binding)
+            .add_systems(XrSessionCreated, (attach_eye_gaze, spawn_eye_gaze_space))
+            .add_systems(
+                PreUpdate,
+                sync_eye_gaze
+                    .before(OxrActionSetSyncSet)
+                    .run_if(openxr_session_running),
+            )
+            .add_systems(Update, read_eye_gaze.in_set(GazeSystems::Sample));
     }
+}
+
+#[derive(Resource)]
+struct EyeGazeAction {
+    set: openxr::ActionSet,
+    pose: openxr::Action<openxr::Posef>,
+}
+
+/// Marks the located eye-gaze space.
+#[derive(Component)]
+struct EyeGazeSpace;
+
+fn create_eye_gaze_action(
+    mut commands: Commands,
+    instance: Res<OxrInstance>,
+    exts: Option<Res<OxrEnabledExtensions>>,
+) {
+    if !exts.is_some_and(|e| e.ext_eye_gaze_interaction) {
+        info!(
+            "the OpenXR runtime has no XR_EXT_eye_gaze_interaction: the gaze stays on the mouse or a HID tracker"
+        );
+        return;
+    }
+    let created = instance
+        .create_action_set("lfvr_eye_gaze", "Eye gaze", 0)
+        .and_then(|set| {
+            let pose = set.create_action::<openxr::Posef>("eye_gaze", "Eye gaze pose", &[])?;
+            Ok(EyeGazeAction { set, pose })
+        });
+    match created {
+        Ok(action) => commands.insert_resource(action),
+        Err(e) => warn!("cannot create the OpenXR eye-gaze action: {e}"),
+    }
+}
+
+fn suggest_eye_gaze_binding(
+    action: Option<Res<EyeGazeAction>>,
+    mut bindings: MessageWriter<OxrSuggestActionBinding>,
+) {
+    if let Some(a) = action {
+        bindings.write(OxrSuggestActionBinding {
+            action: a.pose.as_raw(),
+            interaction_profile: EYE_GAZE_PROFILE.into(),
+            bindings: vec![EYE_GAZE_POSE.into()],
+        });
+    }
+}
+
+fn attach_eye_gaze(
+    action: Option<Res<EyeGazeAction>>,
+    mut attach: MessageWriter<OxrAttachActionSet>,
+) {
+    if let Some(a) = action {
+        attach.write(OxrAttachActionSet(a.set.clone()));
+    }
+}
+
+fn sync_eye_gaze(action: Option<Res<EyeGazeAction>>, mut sync: MessageWriter<OxrSyncActionSet>) {
+    if let Some(a) = action {
+        sync.write(OxrSyncActionSet(a.set.clone()));
+    }
+}
+
+fn spawn_eye_gaze_space(
+    mut commands: Commands,
+    action: Option<Res<EyeGazeAction>>,
+    session: Res<OxrSession>,
+    settings: Option<ResMut<GazeSettings>>,
+) {
+    let Some(a) = action else { return };
+    match session.create_action_space(&a.pose, openxr::Path::NULL, Isometry3d::IDENTITY) {
+        Ok(space) => {
+            commands.spawn((space, EyeGazeSpace, Transform::default()));
+            if let Some(mut s) = settings {
+                s.source = GazeSource::External;
+            }
+            info!("OpenXR eye gaze drives the refocus");
+        }
+        Err(e) => warn!("cannot create the OpenXR eye-gaze space: {e}"),
+    }
+}
+
+fn read_eye_gaze(
+    time: Res<Time>,
+    spaces: Query<(&GlobalTransform, Option<&XrSpaceLocationFlags>), With<EyeGazeSpace>>,
+    heads: Query<&GlobalTransform, With<GazeHead>>,
+    gaze: Option<ResMut<Gaze>>,
+) {
+    let (Some((pose, flags)), Some(mut gaze)) = (spaces.iter().next(), gaze) else {
+        return;
+    };
+    let tracked = flags.is_none_or(|f| f.rotation_tracked);
+    let head = heads
+        .iter()
+        .next()
+        .map(|t| t.rotation())
+        .unwrap_or(Quat::IDENTITY);
+    if tracked {
+        gaze.head_direction =
+            (head.inverse() * (pose.rotation() * Vec3::NEG_Z)).normalize_or(Vec3::NEG_Z);
+        gaze.fixed_normalized = None;
+        gaze.timestamp = time.elapsed();
+    }
+    gaze.source = GazeSourceKind::OpenXr;
+    gaze.confidence = if tracked { 1.0 } else { 0.0 };
 }
 
 fn report_xr_state(state: Option<Res<XrState>>, mut status: ResMut<XrStatus>) {

@@ -46,7 +46,8 @@ pub mod pass;
 mod plan;
 
 pub use lightfield::refocus::RefocusMode;
-pub use plan::{CacheSlice, Decision, plan_request, slice_depths};
+pub use lightfield::refocus::focus_filter::{FocusFilter, FocusFilterSettings};
+pub use plan::{CacheSlice, Decision, gaze_depth, plan_request, slice_depths};
 
 use bevy::asset::RenderAssetUsages;
 use bevy::image::{ImageAddressMode, ImageFilterMode, ImageSampler, ImageSamplerDescriptor};
@@ -128,6 +129,9 @@ pub struct RefocusSettings {
     pub depth_radius: usize,
     /// What sets the focus.
     pub focus: FocusControl,
+    /// Saccade filter and smooth accommodation between the gaze depth and the focus (both off
+    /// by default, as in the thesis).
+    pub filter: FocusFilterSettings,
 }
 
 impl Default for RefocusSettings {
@@ -139,6 +143,7 @@ impl Default for RefocusSettings {
             fov: FieldOfView::default(),
             depth_radius: 2,
             focus: FocusControl::Gaze,
+            filter: FocusFilterSettings::default(),
         }
     }
 }
@@ -222,6 +227,8 @@ pub struct RefocusState {
     last_key: Option<(i64, RefocusMode, usize)>,
     /// Highest job id the GPU has finished.
     last_finished: u64,
+    /// The saccade and accommodation filter state.
+    filter: FocusFilter,
 }
 
 impl RefocusState {
@@ -393,6 +400,7 @@ fn prepare_cache(
     }
     state.panorama = Some(id);
     state.planned_size = settings.cache_size;
+    state.filter.reset();
     state.last_key = None;
     let Some(depth) = &pano.depth else {
         info!(
@@ -475,6 +483,7 @@ fn job(
 /// Serves the gaze's depth: hit, miss or uncached render.
 fn request_refocus(
     settings: Res<RefocusSettings>,
+    time: Res<Time>,
     gaze: Res<Gaze>,
     active: Option<Res<ActivePanorama>>,
     panoramas: Res<Assets<LightFieldPanorama>>,
@@ -488,7 +497,28 @@ fn request_refocus(
     if state.panorama != Some(active.0.id()) {
         return;
     }
-    let Some(decision) = plan_request(&settings, &gaze, pano, &state.slices) else {
+    // With a filter on, the gaze depth goes through it and is then served as a fixed depth.
+    let filtered = (settings.focus == FocusControl::Gaze
+        && settings.filter != FocusFilterSettings::default())
+    .then(|| {
+        gaze.pixel
+            .and_then(|p| plan::gaze_depth(pano, p, settings.depth_radius))
+    })
+    .flatten()
+    .map(|n| {
+        let t = time.elapsed_secs_f64();
+        let dir = gaze.world_direction.as_dvec3();
+        RefocusSettings {
+            focus: FocusControl::Depth(state.filter.update(&settings.filter, t, dir, n)),
+            ..settings.clone()
+        }
+    });
+    let Some(decision) = plan_request(
+        filtered.as_ref().unwrap_or(&settings),
+        &gaze,
+        pano,
+        &state.slices,
+    ) else {
         return;
     };
     // Unchanged focus: nothing to do (a new head direction alone does not re-render; the

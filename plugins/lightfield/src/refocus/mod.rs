@@ -5,6 +5,7 @@
 //!   (thesis 3.2.2), matching the oracle to float rounding.
 //! - [`cache`]: the focal cache of pre-rendered slices at k-means depths (thesis 3.2.1).
 //! - [`RefocusEngine`]: gaze in, refocused panorama out, with hit/miss and timings.
+//! - [`focus_filter`]: optional saccade filter and smooth accommodation between gaze and focus.
 //!
 //! Slopes are in Eq. 2.4 / LFToolbox `Slope` units: the refocused pixel `(x, y)` averages view
 //! `(u, v)` at `(x + U s (u / (U - 1) - 1/2), y + V s (v / (V - 1) - 1/2))`, exactly as
@@ -13,6 +14,7 @@
 pub mod cache;
 mod engine;
 mod fast;
+pub mod focus_filter;
 mod reference;
 
 pub use engine::*;
