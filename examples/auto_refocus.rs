@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! cargo run --release --example auto_refocus                 # built-in lab panorama
-//! cargo run --release --example auto_refocus -- ../shared/data/lytro_2067
+//! cargo run --release --example auto_refocus -- ../shared/data/lytro_2067 --slope -0.5
 //! cargo run --release --example auto_refocus -- --gaze 0.5,0.55 --frames 30 --screenshot out.png
 //! cargo run --release --example auto_refocus -- --xr         # OpenXR headset, window fallback
 //! ```
@@ -43,6 +43,9 @@ struct Args {
     /// bottom) instead of the mouse.
     #[arg(long, value_parser = parse_uv)]
     gaze: Option<Vec2>,
+    /// Focus at this slope (Eq. 2.4 units, pixels per view step) instead of the gaze depth.
+    #[arg(long, allow_hyphen_values = true)]
+    slope: Option<f64>,
     /// Look in this direction at start: yaw (right) and pitch (up) in degrees, `YAW,PITCH`.
     #[arg(long, value_parser = parse_uv, allow_hyphen_values = true)]
     look: Option<Vec2>,
@@ -166,6 +169,15 @@ fn main() -> Result<()> {
     if let Some(g) = args.gaze {
         app.insert_resource(GazeSettings {
             source: GazeSource::Fixed(g),
+        });
+    }
+    if let Some(slope) = args.slope {
+        if !slope.is_finite() {
+            bail!("--slope {slope}: must be a finite number");
+        }
+        app.insert_resource(RefocusSettings {
+            focus: FocusControl::Slope(slope),
+            ..default()
         });
     }
     let look = args.look.unwrap_or(Vec2::ZERO);
