@@ -265,7 +265,7 @@ fn map_gaze(
 }
 
 /// The world direction and panorama pixel of a gaze for a head orientation (pure function of
-/// [`map_gaze`], used by tests and scripts).
+/// the `map_gaze` system, used by tests and scripts).
 pub fn map_to_panorama(
     gaze: &Gaze,
     head: Quat,

@@ -2,7 +2,7 @@
 //!
 //! Jobs queued in the main world ([`RefocusJobs`]) are appended to a render-world queue at
 //! extraction. Once the pipeline has compiled and a job's textures are on the GPU, it gets a
-//! uniform buffer and a bind group ([`prepare_refocus_jobs`]), and the [`refocus`] system in
+//! uniform buffer and a bind group (`prepare_refocus_jobs`), and the [`refocus`] system in
 //! the `RenderGraph` schedule (before the cameras) copies its background and dispatches one
 //! `8 x 8` workgroup per pixel tile of each rectangle. After submission a callback on the queue
 //! reports the jobs' GPU time back to the main world ([`RefocusFeedback`]).
