@@ -255,6 +255,30 @@ fn gpu_refocus_equals_the_cpu_reference() {
         assert!(err <= tol, "slope {slope}: max abs error {err} > 1/255");
     }
 
+    // A smaller synthetic aperture: the views within one step of the centre.
+    app.world_mut().resource_mut::<RefocusSettings>().aperture = 1.0;
+    app.world_mut().resource_mut::<RefocusSettings>().focus = FocusControl::Slope(1.1);
+    run_until(&mut app, 50, |a| {
+        refocus_idle(a)
+            && a.world()
+                .resource::<RefocusState>()
+                .focus
+                .as_ref()
+                .is_some_and(|f| (f.slope - 1.1).abs() < 1e-9)
+    });
+    let live = app.world().resource::<RefocusState>().live.clone();
+    let gpu = read_back(&mut app, live, w, h);
+    let cpu =
+        lightfield_vr::lightfield::refocus::refocus_reference_aperture(&lf, 1.1, 1.0).unwrap();
+    let err = max_err(&gpu, &cpu);
+    assert!(err <= tol, "aperture 1: max abs error {err} > 1/255");
+    let full = refocus_reference(&lf, 1.1).unwrap();
+    assert!(
+        max_err(&gpu, &full) > 4.0 * tol,
+        "the aperture changed nothing"
+    );
+    app.world_mut().resource_mut::<RefocusSettings>().aperture = f64::INFINITY;
+
     // Every cache slice is the reference at its slope.
     app.world_mut().resource_mut::<RefocusSettings>().mode = RefocusMode::Proposed;
     app.world_mut().resource_mut::<RefocusSettings>().cache_size = 3;

@@ -110,6 +110,21 @@ fn draw_panel(
             ui.add(
                 egui::Slider::new(&mut refocus.depth_radius, 0..=8).text("gaze depth radius (px)"),
             );
+            if let Some(p) = pano {
+                // Chebyshev radius of the whole grid: every view.
+                let full = ((p.info.grid.u.max(p.info.grid.v) as f64) - 1.0) / 2.0;
+                let mut r = refocus.aperture.min(full);
+                let changed = ui
+                    .add(
+                        egui::Slider::new(&mut r, 0.0..=full)
+                            .step_by(0.5)
+                            .text("aperture (views from centre)"),
+                    )
+                    .changed();
+                if changed {
+                    refocus.aperture = if r >= full { f64::INFINITY } else { r };
+                }
+            }
 
             ui.separator();
             ui.heading("Focus");

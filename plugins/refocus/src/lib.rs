@@ -129,6 +129,10 @@ pub struct RefocusSettings {
     pub depth_radius: usize,
     /// What sets the focus.
     pub focus: FocusControl,
+    /// Synthetic aperture radius in angular steps around the centre view (`inf`, the default:
+    /// every view; 0: the centre view alone, everything sharp). A smaller aperture keeps the
+    /// focal plane and deepens the depth of field. Changing it re-renders the cache.
+    pub aperture: f64,
     /// Saccade filter and smooth accommodation between the gaze depth and the focus (both off
     /// by default, as in the thesis).
     pub filter: FocusFilterSettings,
@@ -143,6 +147,7 @@ impl Default for RefocusSettings {
             fov: FieldOfView::default(),
             depth_radius: 2,
             focus: FocusControl::Gaze,
+            aperture: f64::INFINITY,
             filter: FocusFilterSettings::default(),
         }
     }
@@ -221,8 +226,8 @@ pub struct RefocusState {
     pub focus: Option<Focus>,
     /// Statistics.
     pub stats: RefocusStats,
-    /// The cache size the slices were planned with.
-    planned_size: usize,
+    /// The cache size and aperture the slices were planned with.
+    planned: (usize, f64),
     /// The last served request (normalised depth or slope, and mode), to skip repeats.
     last_key: Option<(i64, RefocusMode, usize)>,
     /// Highest job id the GPU has finished.
@@ -262,6 +267,8 @@ pub struct RefocusJob {
     pub grid: UVec2,
     /// Horizontal edge rule.
     pub edge: Edge,
+    /// Synthetic aperture radius in angular steps (`inf`: every view).
+    pub aperture: f32,
     /// Rectangles to refocus (the whole image for slices and the baseline).
     pub rects: Vec<PixelRect>,
     /// The slice this job renders, if it is a cache slice.
@@ -380,7 +387,8 @@ fn prepare_cache(
     };
     let id = active.0.id();
     let fresh = state.panorama != Some(id);
-    if !fresh && state.planned_size == settings.cache_size {
+    let planned = (settings.cache_size, settings.aperture);
+    if !fresh && state.planned == planned {
         return;
     }
     let info = &pano.info;
@@ -399,7 +407,7 @@ fn prepare_cache(
         images.remove(&s.image);
     }
     state.panorama = Some(id);
-    state.planned_size = settings.cache_size;
+    state.planned = planned;
     state.filter.reset();
     state.last_key = None;
     let Some(depth) = &pano.depth else {
@@ -434,6 +442,7 @@ fn prepare_cache(
             image.clone(),
             None,
             slope,
+            settings.aperture,
             full_rect(pano),
             Some(i),
         ));
@@ -458,6 +467,7 @@ fn job(
     target: Handle<Image>,
     background: Option<Handle<Image>>,
     slope: f64,
+    aperture: f64,
     rects: Vec<PixelRect>,
     slice: Option<usize>,
 ) -> RefocusJob {
@@ -475,6 +485,7 @@ fn job(
         } else {
             Edge::Clamp
         },
+        aperture: aperture as f32,
         rects,
         slice,
     }
@@ -574,6 +585,7 @@ fn request_refocus(
                 state.live.clone(),
                 bg,
                 slope,
+                settings.aperture,
                 rects.clone(),
                 None,
             ));

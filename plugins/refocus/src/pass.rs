@@ -44,8 +44,8 @@ pub struct RefocusParams {
     pub wrap_x: u32,
     /// Valid entries of `rects`.
     pub rect_count: u32,
-    /// Padding to the array's 16-byte alignment.
-    pub pad: u32,
+    /// Aperture radius in angular steps (a large number for the whole grid).
+    pub aperture: f32,
     /// `(x0, y0, x1, y1)` rectangles, exclusive ends.
     pub rects: [UVec4; MAX_RECTS],
 }
@@ -204,7 +204,7 @@ fn prepare_refocus_jobs(
                 slope: job.slope,
                 wrap_x: u32::from(job.edge == Edge::Wrap),
                 rect_count: chunk.len() as u32,
-                pad: 0,
+                aperture: job.aperture.min(1.0e6),
                 rects,
             };
             let mut buffer = UniformBuffer::from(params);

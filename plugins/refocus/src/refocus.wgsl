@@ -3,7 +3,8 @@
 //
 //   out(x, y) = 1/(U V) sum_{u,v} view_{u,v}(x + U s (u/(U-1) - 1/2), y + V s (v/(V-1) - 1/2))
 //
-// with bilinear interpolation done by hand from `textureLoad` (exactly the reference's weights;
+// over the views of the synthetic aperture (all of them by default; the core's
+// `refocus_reference_aperture` otherwise), with bilinear interpolation done by hand from `textureLoad` (exactly the reference's weights;
 // hardware filtering rounds them to 8 bits), horizontal wrap for full panoramas and clamping
 // elsewhere. Each view's shift is split into an integer and a fractional part once, so the
 // pixel coordinate itself never goes through a float: the result does not lose precision far
@@ -20,7 +21,9 @@ struct RefocusParams {
     wrap_x: u32,
     // Number of valid entries of `rects`.
     rect_count: u32,
-    _pad: u32,
+    // Synthetic aperture: only views within this many angular steps of the grid's centre
+    // (Chebyshev distance) are averaged, each at its full-grid shift.
+    aperture: f32,
     // Rectangles to write, (x0, y0, x1, y1) with exclusive ends; the dispatch's z picks one.
     rects: array<vec4<u32>, 4>,
 }
@@ -59,7 +62,13 @@ fn refocus(@builtin(global_invocation_id) id: vec3<u32>) {
     let h = i32(params.size.y);
     let wrap = params.wrap_x != 0u;
     var acc = vec3<f32>(0.0);
+    var used = 0.0;
+    let cu = (f32(params.grid.x) - 1.0) * 0.5;
+    let cv = (f32(params.grid.y) - 1.0) * 0.5;
     for (var v = 0u; v < params.grid.y; v++) {
+        if abs(f32(v) - cv) > params.aperture + 1e-4 {
+            continue;
+        }
         let sv = view_shift(v, params.grid.y, params.slope);
         let iv = floor(sv);
         let fy = sv - iv;
@@ -67,6 +76,10 @@ fn refocus(@builtin(global_invocation_id) id: vec3<u32>) {
         let ya = clamp(y0, 0, h - 1);
         let yb = clamp(y0 + 1, 0, h - 1);
         for (var u = 0u; u < params.grid.x; u++) {
+            if abs(f32(u) - cu) > params.aperture + 1e-4 {
+                continue;
+            }
+            used += 1.0;
             let su = view_shift(u, params.grid.x, params.slope);
             let iu = floor(su);
             let fx = su - iu;
@@ -83,6 +96,5 @@ fn refocus(@builtin(global_invocation_id) id: vec3<u32>) {
             acc += mix(top, bottom, fy);
         }
     }
-    let n = f32(params.grid.x * params.grid.y);
-    textureStore(output, vec2<i32>(i32(x), i32(y)), vec4<f32>(acc / n, 1.0));
+    textureStore(output, vec2<i32>(i32(x), i32(y)), vec4<f32>(acc / max(used, 1.0), 1.0));
 }

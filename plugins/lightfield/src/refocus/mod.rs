@@ -20,7 +20,8 @@ mod reference;
 pub use engine::*;
 pub use fast::{refocus, refocus_rects};
 pub use reference::{
-    Edge, MAX_SLOPE, check_slope, horizontal_edge, refocus_reference, refocus_reference_rect,
+    Edge, MAX_SLOPE, check_slope, horizontal_edge, in_aperture, refocus_reference,
+    refocus_reference_aperture, refocus_reference_aperture_rect, refocus_reference_rect,
 };
 
 #[cfg(test)]

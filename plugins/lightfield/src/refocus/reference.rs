@@ -72,6 +72,46 @@ pub fn refocus_reference_rect(
     rect: PixelRect,
     out: &mut RgbImage,
 ) -> Result<()> {
+    refocus_reference_aperture_rect(lf, slope, f64::INFINITY, rect, out)
+}
+
+/// Whether view `(u, v)` lies within a synthetic aperture of `radius` angular steps around the
+/// grid's centre (Chebyshev distance: a square aperture, like the grid).
+pub fn in_aperture(grid: crate::AngularGrid, u: usize, v: usize, radius: f64) -> bool {
+    let du = (u as f64 - (grid.u as f64 - 1.0) / 2.0).abs();
+    let dv = (v as f64 - (grid.v as f64 - 1.0) / 2.0).abs();
+    du.max(dv) <= radius + 1e-9
+}
+
+/// Refocuses with a smaller synthetic aperture: only the views within `radius` angular steps
+/// of the centre ([`in_aperture`]) are averaged, each at its Eq. 2.4 shift in the full grid, so
+/// the focal plane stays where `slope` puts it and the depth of field grows as the aperture
+/// shrinks. `radius = inf` is [`refocus_reference`].
+pub fn refocus_reference_aperture(lf: &LightField, slope: f64, radius: f64) -> Result<RgbImage> {
+    let mut out = RgbImage::new(lf.width(), lf.height());
+    refocus_reference_aperture_rect(
+        lf,
+        slope,
+        radius,
+        PixelRect::full(lf.width(), lf.height()),
+        &mut out,
+    )?;
+    Ok(out)
+}
+
+/// [`refocus_reference_aperture`] for the pixels of `rect`.
+pub fn refocus_reference_aperture_rect(
+    lf: &LightField,
+    slope: f64,
+    radius: f64,
+    rect: PixelRect,
+    out: &mut RgbImage,
+) -> Result<()> {
+    if radius.is_nan() || radius < 0.0 {
+        return Err(LfError::Invalid(format!(
+            "aperture radius must be at least 0 angular steps, got {radius}"
+        )));
+    }
     check_slope(slope)?;
     check_output(lf, out)?;
     let rect = clip(rect, lf.width(), lf.height());
@@ -86,12 +126,19 @@ pub fn refocus_reference_rect(
             ViewData::F32(s) => s.as_slice()[i] as f64,
         }
     };
-    let inv = 1.0 / grid.len() as f64;
+    let used = (0..grid.v)
+        .flat_map(|v| (0..grid.u).map(move |u| (u, v)))
+        .filter(|&(u, v)| in_aperture(grid, u, v, radius))
+        .count();
+    let inv = 1.0 / used as f64;
     for y in rect.y0..rect.y1 {
         for x in rect.x0..rect.x1 {
             let mut acc = [0.0f64; 3];
             for v in 0..grid.v {
                 for u in 0..grid.u {
+                    if !in_aperture(grid, u, v, radius) {
+                        continue;
+                    }
                     let (su, sv) = grid.shift(u, v, slope);
                     let sx = x as f64 + su;
                     let sy = y as f64 + sv;

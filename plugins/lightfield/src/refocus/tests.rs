@@ -457,3 +457,32 @@ fn assert_viewport_over(r: &Refocused<'_>, exact: &RgbImage, background: &RgbIma
         }
     }
 }
+
+#[test]
+fn aperture_zero_is_the_centre_view_shifted_and_inf_is_the_full_refocus() {
+    let grid = AngularGrid::new(5, 5);
+    let lf = noise_lf(grid, 23, 11, Projection::full_equirect());
+    // Radius 0: only the centre view, whose Eq. 2.4 shift is zero at any slope.
+    let centre = refocus_reference_aperture(&lf, 1.7, 0.0).unwrap();
+    assert!(centre.max_abs_diff(&lf.centre_view()) < 1e-6);
+    // Radius >= 2 covers the whole 5x5 grid.
+    let full = refocus_reference(&lf, -0.8).unwrap();
+    assert!(
+        refocus_reference_aperture(&lf, -0.8, 2.0)
+            .unwrap()
+            .max_abs_diff(&full)
+            < 1e-7
+    );
+    // Radius 1 at slope 0: the mean of the 3x3 central views.
+    let inner = refocus_reference_aperture(&lf, 0.0, 1.0).unwrap();
+    let (x, y, c) = (7, 4, 1);
+    let mean = (1..4)
+        .flat_map(|v| (1..4).map(move |u| (u, v)))
+        .map(|(u, v)| lf.view_image(u, v).pixel(x, y)[c] as f64)
+        .sum::<f64>()
+        / 9.0;
+    assert!((inner.pixel(x, y)[c] as f64 - mean).abs() < 1e-6);
+    assert!(in_aperture(grid, 1, 3, 1.0) && !in_aperture(grid, 0, 2, 1.0));
+    assert!(refocus_reference_aperture(&lf, 0.0, -1.0).is_err());
+    assert!(refocus_reference_aperture(&lf, 0.0, f64::NAN).is_err());
+}
