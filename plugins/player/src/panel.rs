@@ -59,186 +59,199 @@ fn draw_panel(
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
     let pano = active.and_then(|a| panoramas.get(&a.0));
-    egui::Window::new("Light field")
-        .default_pos([8.0, 8.0])
-        .default_width(280.0)
-        .show(ctx, |ui| {
-            match pano {
-                Some(p) => {
-                    let i = &p.info;
-                    ui.label(format!(
-                        "{}\n{}x{} views of {}x{} px (down-scaled {}x)",
-                        i.source.display(),
-                        i.grid.u,
-                        i.grid.v,
-                        i.width,
-                        i.height,
-                        i.downscale
-                    ));
-                }
-                None => {
-                    ui.label("loading the light field...");
-                }
-            }
-            ui.separator();
-            ui.heading("Refocus");
-            ui.horizontal(|ui| {
-                ui.label("mode");
-                for (mode, name) in [
-                    (RefocusMode::Proposed, "cache + viewport"),
-                    (RefocusMode::ViewportOnly, "viewport"),
-                    (RefocusMode::Baseline, "baseline"),
-                ] {
-                    if ui.selectable_label(refocus.mode == mode, name).clicked() {
-                        refocus.mode = mode;
+    // A side panel over the left of the 3D view (the view is not shrunk: the panorama stays
+    // centred on the window, where the gaze maths expects the camera's optical axis).
+    let mut viewport = egui::Ui::new(
+        ctx.clone(),
+        "lfvr_viewport".into(),
+        egui::UiBuilder::new()
+            .layer_id(egui::LayerId::background())
+            .max_rect(ctx.viewport_rect()),
+    );
+    egui::Panel::left("lfvr_panel")
+        .resizable(true)
+        .default_size(300.0)
+        .show(&mut viewport, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                ui.heading("Light field");
+                match pano {
+                    Some(p) => {
+                        let i = &p.info;
+                        ui.label(format!(
+                            "{}\n{}x{} views of {}x{} px (down-scaled {}x)",
+                            i.source.display(),
+                            i.grid.u,
+                            i.grid.v,
+                            i.width,
+                            i.height,
+                            i.downscale
+                        ));
+                    }
+                    None => {
+                        ui.label("loading the light field...");
                     }
                 }
-            });
-            let mut n = panel.pending_cache_size.unwrap_or(refocus.cache_size);
-            ui.horizontal(|ui| {
-                ui.add(egui::Slider::new(&mut n, 1..=64).text("N slices"));
-                if n != refocus.cache_size && ui.button("apply").clicked() {
-                    refocus.cache_size = n;
+                ui.separator();
+                ui.heading("Refocus");
+                ui.horizontal(|ui| {
+                    ui.label("mode");
+                    for (mode, name) in [
+                        (RefocusMode::Proposed, "cache + viewport"),
+                        (RefocusMode::ViewportOnly, "viewport"),
+                        (RefocusMode::Baseline, "baseline"),
+                    ] {
+                        if ui.selectable_label(refocus.mode == mode, name).clicked() {
+                            refocus.mode = mode;
+                        }
+                    }
+                });
+                let mut n = panel.pending_cache_size.unwrap_or(refocus.cache_size);
+                ui.horizontal(|ui| {
+                    ui.add(egui::Slider::new(&mut n, 1..=64).text("N slices"));
+                    if n != refocus.cache_size && ui.button("apply").clicked() {
+                        refocus.cache_size = n;
+                    }
+                });
+                panel.pending_cache_size = Some(n);
+                ui.add(
+                    egui::Slider::new(&mut refocus.tolerance, 0.0..=0.05)
+                        .text("eps (normalised depth)")
+                        .fixed_decimals(4),
+                );
+                ui.add(
+                    egui::Slider::new(&mut refocus.depth_radius, 0..=8)
+                        .text("gaze depth radius (px)"),
+                );
+                if let Some(p) = pano {
+                    // Chebyshev radius of the whole grid: every view.
+                    let full = ((p.info.grid.u.max(p.info.grid.v) as f64) - 1.0) / 2.0;
+                    let mut r = refocus.aperture.min(full);
+                    let changed = ui
+                        .add(
+                            egui::Slider::new(&mut r, 0.0..=full)
+                                .step_by(0.5)
+                                .text("aperture (views from centre)"),
+                        )
+                        .changed();
+                    if changed {
+                        refocus.aperture = if r >= full { f64::INFINITY } else { r };
+                    }
                 }
-            });
-            panel.pending_cache_size = Some(n);
-            ui.add(
-                egui::Slider::new(&mut refocus.tolerance, 0.0..=0.05)
-                    .text("eps (normalised depth)")
-                    .fixed_decimals(4),
-            );
-            ui.add(
-                egui::Slider::new(&mut refocus.depth_radius, 0..=8).text("gaze depth radius (px)"),
-            );
-            if let Some(p) = pano {
-                // Chebyshev radius of the whole grid: every view.
-                let full = ((p.info.grid.u.max(p.info.grid.v) as f64) - 1.0) / 2.0;
-                let mut r = refocus.aperture.min(full);
-                let changed = ui
-                    .add(
-                        egui::Slider::new(&mut r, 0.0..=full)
-                            .step_by(0.5)
-                            .text("aperture (views from centre)"),
-                    )
-                    .changed();
-                if changed {
-                    refocus.aperture = if r >= full { f64::INFINITY } else { r };
-                }
-            }
 
-            ui.separator();
-            ui.heading("Focus");
-            let has_depth = pano.is_some_and(|p| p.depth.is_some());
-            ui.horizontal(|ui| {
-                if ui
-                    .add_enabled(
-                        has_depth,
-                        egui::Button::new("gaze").selected(refocus.focus == FocusControl::Gaze),
-                    )
-                    .clicked()
-                {
-                    refocus.focus = FocusControl::Gaze;
+                ui.separator();
+                ui.heading("Focus");
+                let has_depth = pano.is_some_and(|p| p.depth.is_some());
+                ui.horizontal(|ui| {
+                    if ui
+                        .add_enabled(
+                            has_depth,
+                            egui::Button::new("gaze").selected(refocus.focus == FocusControl::Gaze),
+                        )
+                        .clicked()
+                    {
+                        refocus.focus = FocusControl::Gaze;
+                    }
+                    if ui
+                        .selectable_label(matches!(refocus.focus, FocusControl::Slope(_)), "slope")
+                        .clicked()
+                    {
+                        let s = state.focus.as_ref().map_or(0.0, |f| f.slope);
+                        refocus.focus = FocusControl::Slope(s);
+                    }
+                });
+                if let FocusControl::Slope(s) = &mut refocus.focus {
+                    ui.add(egui::Slider::new(s, -3.0..=3.0).text("slope (px/view)"));
                 }
-                if ui
-                    .selectable_label(matches!(refocus.focus, FocusControl::Slope(_)), "slope")
-                    .clicked()
-                {
-                    let s = state.focus.as_ref().map_or(0.0, |f| f.slope);
-                    refocus.focus = FocusControl::Slope(s);
+                let mut saccades = refocus.filter.saccade_threshold_deg_s.is_some();
+                ui.horizontal(|ui| {
+                    ui.checkbox(&mut saccades, "saccade filter");
+                    let mut t = refocus.filter.saccade_threshold_deg_s.unwrap_or(100.0);
+                    if saccades {
+                        ui.add(egui::Slider::new(&mut t, 20.0..=300.0).text("deg/s"));
+                    }
+                    let v = saccades.then_some(t);
+                    if refocus.filter.saccade_threshold_deg_s != v {
+                        refocus.filter.saccade_threshold_deg_s = v;
+                    }
+                });
+                ui.add(
+                    egui::Slider::new(&mut refocus.filter.accommodation_s, 0.0..=1.0)
+                        .text("accommodation tau (s)"),
+                );
+                if let Some(f) = &state.focus {
+                    let outcome = match f.outcome {
+                        Outcome::Hit { slice } => format!("hit (slice {slice})"),
+                        Outcome::Miss => "miss (viewport rendered)".into(),
+                        Outcome::Uncached => "rendered (no cache)".into(),
+                    };
+                    ui.label(format!(
+                        "focus: slope {:.4}{}{}\n{outcome}",
+                        f.slope,
+                        f.normalized_depth
+                            .map(|n| format!(", normalised depth {n:.3}"))
+                            .unwrap_or_default(),
+                        f.distance_m
+                            .filter(|d| d.is_finite() && *d > 0.0)
+                            .map(|d| format!(", {d:.2} m"))
+                            .unwrap_or_default(),
+                    ));
                 }
-            });
-            if let FocusControl::Slope(s) = &mut refocus.focus {
-                ui.add(egui::Slider::new(s, -3.0..=3.0).text("slope (px/view)"));
-            }
-            let mut saccades = refocus.filter.saccade_threshold_deg_s.is_some();
-            ui.horizontal(|ui| {
-                ui.checkbox(&mut saccades, "saccade filter");
-                let mut t = refocus.filter.saccade_threshold_deg_s.unwrap_or(100.0);
-                if saccades {
-                    ui.add(egui::Slider::new(&mut t, 20.0..=300.0).text("deg/s"));
-                }
-                let v = saccades.then_some(t);
-                if refocus.filter.saccade_threshold_deg_s != v {
-                    refocus.filter.saccade_threshold_deg_s = v;
-                }
-            });
-            ui.add(
-                egui::Slider::new(&mut refocus.filter.accommodation_s, 0.0..=1.0)
-                    .text("accommodation tau (s)"),
-            );
-            if let Some(f) = &state.focus {
-                let outcome = match f.outcome {
-                    Outcome::Hit { slice } => format!("hit (slice {slice})"),
-                    Outcome::Miss => "miss (viewport rendered)".into(),
-                    Outcome::Uncached => "rendered (no cache)".into(),
-                };
+                let ready = state.slices.iter().filter(|s| s.ready).count();
                 ui.label(format!(
-                    "focus: slope {:.4}{}{}\n{outcome}",
-                    f.slope,
-                    f.normalized_depth
-                        .map(|n| format!(", normalised depth {n:.3}"))
-                        .unwrap_or_default(),
-                    f.distance_m
-                        .filter(|d| d.is_finite() && *d > 0.0)
-                        .map(|d| format!(", {d:.2} m"))
-                        .unwrap_or_default(),
+                    "cache: {ready}/{} slices ready, hit rate {:.0} % of {} requests",
+                    state.slices.len(),
+                    state.stats.hit_rate() * 100.0,
+                    state.stats.requests
                 ));
-            }
-            let ready = state.slices.iter().filter(|s| s.ready).count();
-            ui.label(format!(
-                "cache: {ready}/{} slices ready, hit rate {:.0} % of {} requests",
-                state.slices.len(),
-                state.stats.hit_rate() * 100.0,
-                state.stats.requests
-            ));
-            ui.checkbox(&mut player.show_depth, "show depth map");
+                ui.checkbox(&mut player.show_depth, "show depth map");
 
-            ui.separator();
-            ui.heading("Gaze");
-            ui.horizontal(|ui| {
-                let is_mouse = gaze_settings.source == GazeSource::Mouse;
-                if ui.selectable_label(is_mouse, "mouse").clicked() {
-                    gaze_settings.source = GazeSource::Mouse;
+                ui.separator();
+                ui.heading("Gaze");
+                ui.horizontal(|ui| {
+                    let is_mouse = gaze_settings.source == GazeSource::Mouse;
+                    if ui.selectable_label(is_mouse, "mouse").clicked() {
+                        gaze_settings.source = GazeSource::Mouse;
+                    }
+                    let is_fixed = matches!(gaze_settings.source, GazeSource::Fixed(_));
+                    if ui.selectable_label(is_fixed, "fixed").clicked() {
+                        let p = panel.fixed_gaze;
+                        gaze_settings.source = GazeSource::Fixed(p);
+                    }
+                    if matches!(gaze_settings.source, GazeSource::Trace(_)) {
+                        let _ = ui.selectable_label(true, "trace");
+                    }
+                    if gaze_settings.source == GazeSource::External {
+                        let _ = ui.selectable_label(true, "tracker");
+                    }
+                });
+                if let GazeSource::Fixed(p) = &mut gaze_settings.source {
+                    ui.add(egui::Slider::new(&mut p.x, 0.0..=1.0).text("u"));
+                    ui.add(egui::Slider::new(&mut p.y, 0.0..=1.0).text("v"));
+                    panel.fixed_gaze = *p;
                 }
-                let is_fixed = matches!(gaze_settings.source, GazeSource::Fixed(_));
-                if ui.selectable_label(is_fixed, "fixed").clicked() {
-                    let p = panel.fixed_gaze;
-                    gaze_settings.source = GazeSource::Fixed(p);
-                }
-                if matches!(gaze_settings.source, GazeSource::Trace(_)) {
-                    let _ = ui.selectable_label(true, "trace");
-                }
-                if gaze_settings.source == GazeSource::External {
-                    let _ = ui.selectable_label(true, "tracker");
-                }
-            });
-            if let GazeSource::Fixed(p) = &mut gaze_settings.source {
-                ui.add(egui::Slider::new(&mut p.x, 0.0..=1.0).text("u"));
-                ui.add(egui::Slider::new(&mut p.y, 0.0..=1.0).text("v"));
-                panel.fixed_gaze = *p;
-            }
-            ui.label(match gaze.pixel {
-                Some(p) => format!(
-                    "{:?} gaze at pixel ({:.0}, {:.0}), confidence {:.2}",
-                    gaze.source, p.x, p.y, gaze.confidence
-                ),
-                None => format!("{:?} gaze: off the panorama", gaze.source),
-            });
+                ui.label(match gaze.pixel {
+                    Some(p) => format!(
+                        "{:?} gaze at pixel ({:.0}, {:.0}), confidence {:.2}",
+                        gaze.source, p.x, p.y, gaze.confidence
+                    ),
+                    None => format!("{:?} gaze: off the panorama", gaze.source),
+                });
 
-            ui.separator();
-            ui.heading("Timing");
-            let frame = mean(panel.frame_ms.iter().copied()).unwrap_or(0.0);
-            let gpu = mean(state.stats.recent_gpu_ms.iter().copied());
-            ui.label(format!(
-                "frame {frame:.1} ms ({:.0} fps); refocus pass {}",
-                if frame > 0.0 { 1e3 / frame } else { 0.0 },
-                gpu.map(|g| format!(
-                    "{g:.1} ms mean, last {:.1} ms",
-                    state.stats.last_gpu_ms.unwrap_or(g)
-                ))
-                .unwrap_or_else(|| "-".into())
-            ));
-            plot(ui, &state.stats.recent_gpu_ms);
+                ui.separator();
+                ui.heading("Timing");
+                let frame = mean(panel.frame_ms.iter().copied()).unwrap_or(0.0);
+                let gpu = mean(state.stats.recent_gpu_ms.iter().copied());
+                ui.label(format!(
+                    "frame {frame:.1} ms ({:.0} fps); refocus pass {}",
+                    if frame > 0.0 { 1e3 / frame } else { 0.0 },
+                    gpu.map(|g| format!(
+                        "{g:.1} ms mean, last {:.1} ms",
+                        state.stats.last_gpu_ms.unwrap_or(g)
+                    ))
+                    .unwrap_or_else(|| "-".into())
+                ));
+                plot(ui, &state.stats.recent_gpu_ms);
+            });
         });
     Ok(())
 }
