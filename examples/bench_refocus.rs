@@ -14,20 +14,16 @@
 //! a deterministic pattern: timings do not depend on the content. With `--json` the last
 //! stdout line is one JSON object with a row per size.
 
-use bevy::app::PluginsState;
 use bevy::prelude::*;
-use bevy::render::RenderPlugin;
 use bevy::render::render_resource::{
     CommandEncoderDescriptor, Extent3d, PollType, TextureDescriptor, TextureDimension,
     TextureUsages,
 };
 use bevy::render::renderer::{RenderDevice, RenderQueue};
-use bevy::window::ExitCondition;
-use bevy::winit::WinitPlugin;
 use clap::Parser;
+use lightfield_vr::headless;
 use lightfield_vr::lfvr_assets::{
-    ActivePanorama, GpuLimits, LightFieldAssetPlugin, LightFieldLoaderSettings, LightFieldPanorama,
-    PanoramaDepth, panorama_from_field,
+    LightFieldAssetPlugin, LightFieldLoaderSettings, LightFieldPanorama,
 };
 use lightfield_vr::lfvr_gaze::{GazePlugin, GazeSettings, GazeSource};
 use lightfield_vr::lfvr_refocus::{
@@ -36,7 +32,6 @@ use lightfield_vr::lfvr_refocus::{
 use lightfield_vr::lightfield::{
     AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection,
 };
-use std::path::Path;
 use std::time::Instant;
 
 #[derive(Parser, Debug)]
@@ -70,51 +65,23 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn headless() -> App {
     let mut app = App::new();
-    app.add_plugins(
-        DefaultPlugins
-            .set(WindowPlugin {
-                primary_window: None,
-                exit_condition: ExitCondition::DontExit,
-                ..default()
-            })
-            .set(RenderPlugin {
-                synchronous_pipeline_compilation: true,
-                ..default()
-            })
-            .disable::<WinitPlugin>()
-            .disable::<bevy::render::pipelined_rendering::PipelinedRenderingPlugin>(),
-    )
-    .add_plugins((LightFieldAssetPlugin, GazePlugin::default(), RefocusPlugin));
-    while app.plugins_state() == PluginsState::Adding {
-        bevy::tasks::tick_global_task_pools_on_main_thread();
-    }
-    app.finish();
-    app.cleanup();
+    app.add_plugins(headless::plugins()).add_plugins((
+        LightFieldAssetPlugin,
+        GazePlugin::default(),
+        RefocusPlugin,
+    ));
+    headless::finish(&mut app);
     app
 }
 
 fn step(app: &mut App) {
-    app.update();
-    app.world()
-        .resource::<RenderDevice>()
-        .wgpu_device()
-        .poll(PollType::Wait {
-            submission_index: None,
-            timeout: None,
-        })
-        .expect("device poll");
-}
-
-fn idle(app: &App) -> bool {
-    let w = app.world();
-    let s = w.resource::<RefocusState>();
-    s.last_finished_job() >= w.resource::<RefocusJobs>().last_id() && s.cache_ready()
+    headless::step(app);
 }
 
 fn settle(app: &mut App) {
     for _ in 0..1000 {
         step(app);
-        if idle(app) {
+        if headless::refocus_idle(app) {
             step(app);
             return;
         }
@@ -227,36 +194,22 @@ fn main() -> anyhow::Result<()> {
     for size in args.sizes.split(',') {
         let (w, h) = pair(size)?;
         eprintln!("{gu}x{gv} views of {w}x{h}: building the field and its texture");
-        let built = panorama_from_field(
+        let handle = headless::insert_panorama(
+            &mut app,
             field(grid, w, h),
-            Path::new("bench"),
+            "bench",
             &LightFieldLoaderSettings {
                 keep_cpu_copy: false,
                 ..default()
             },
-            GpuLimits::from_device(app.world().resource::<RenderDevice>()),
         )?;
-        let (views, handle) = {
-            let world = app.world_mut();
-            let mut images = world.resource_mut::<Assets<Image>>();
-            let views = images.add(built.views);
-            let depth = built.depth.map(|(slopes, range, preview)| PanoramaDepth {
-                slopes,
-                range,
-                preview: images.add(preview),
-            });
-            let handle =
-                world
-                    .resource_mut::<Assets<LightFieldPanorama>>()
-                    .add(LightFieldPanorama {
-                        info: built.info.clone(),
-                        views: views.clone(),
-                        depth,
-                        field: None,
-                    });
-            world.insert_resource(ActivePanorama(handle.clone()));
-            (views, handle)
-        };
+        let views = app
+            .world()
+            .resource::<Assets<LightFieldPanorama>>()
+            .get(&handle)
+            .expect("inserted")
+            .views
+            .clone();
         {
             let mut s = app.world_mut().resource_mut::<RefocusSettings>();
             s.cache_size = 2;

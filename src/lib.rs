@@ -28,6 +28,7 @@
 //! The algorithms live in the Bevy-free core crate [`lightfield`], where each GPU pass has its
 //! CPU reference; the `lfvr` command-line tool runs the thesis's experiments on the same code.
 
+pub mod headless;
 pub mod script;
 
 pub use lfvr_assets;

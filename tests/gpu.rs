@@ -5,26 +5,20 @@
 //! Each test builds its own Bevy app (and wgpu device); they run one at a time (a lock), as
 //! lavapipe uses every core. A machine without any Vulkan/GL adapter skips them with a message.
 
-use bevy::app::PluginsState;
 use bevy::asset::RenderAssetUsages;
 use bevy::camera::RenderTarget;
 use bevy::prelude::*;
-use bevy::render::RenderPlugin;
 use bevy::render::gpu_readback::{Readback, ReadbackComplete};
-use bevy::render::render_resource::{
-    Extent3d, PollType, TextureDimension, TextureFormat, TextureUsages,
-};
-use bevy::render::renderer::RenderDevice;
-use bevy::window::{ExitCondition, PrimaryWindow, WindowResolution};
-use bevy::winit::WinitPlugin;
+use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat, TextureUsages};
+use bevy::window::{PrimaryWindow, WindowResolution};
+use lightfield_vr::headless;
 use lightfield_vr::lfvr_assets::{
-    ActivePanorama, GpuLimits, LightFieldAssetPlugin, LightFieldLoaderSettings, LightFieldPanorama,
-    PanoramaDepth, panorama_from_field,
+    LightFieldAssetPlugin, LightFieldLoaderSettings, LightFieldPanorama,
 };
 use lightfield_vr::lfvr_gaze::{Gaze, GazeHead, GazePlugin, GazeSettings, GazeSource};
 use lightfield_vr::lfvr_player::{PlayerPlugin, exact_camera};
 use lightfield_vr::lfvr_refocus::{
-    FocusControl, RefocusJobs, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
+    FocusControl, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
 };
 use lightfield_vr::lightfield::gaze::Equirect;
 use lightfield_vr::lightfield::refocus::refocus_reference;
@@ -53,50 +47,28 @@ fn skip() -> bool {
     true
 }
 
-/// A windowless app with the suite's plugins, pipelines compiled synchronously.
+/// A windowless app with the suite's plugins, pipelines compiled synchronously; the asset
+/// root is `/` so tests load absolute paths.
 fn headless(player: bool) -> App {
     let mut app = App::new();
     app.add_plugins(
-        DefaultPlugins
-            .set(WindowPlugin {
-                primary_window: None,
-                exit_condition: ExitCondition::DontExit,
-                ..default()
-            })
-            .set(RenderPlugin {
-                synchronous_pipeline_compilation: true,
-                ..default()
-            })
+        headless::plugins()
             .set(AssetPlugin {
                 file_path: "/".into(),
                 ..default()
             })
-            .disable::<WinitPlugin>()
-            .disable::<bevy::log::LogPlugin>()
-            .disable::<bevy::render::pipelined_rendering::PipelinedRenderingPlugin>(),
+            .disable::<bevy::log::LogPlugin>(),
     )
     .add_plugins((LightFieldAssetPlugin, GazePlugin::default(), RefocusPlugin));
     if player {
         app.add_plugins(PlayerPlugin { no_camera: true });
     }
-    while app.plugins_state() == PluginsState::Adding {
-        bevy::tasks::tick_global_task_pools_on_main_thread();
-    }
-    app.finish();
-    app.cleanup();
+    headless::finish(&mut app);
     app
 }
 
 fn step(app: &mut App) {
-    app.update();
-    app.world()
-        .resource::<RenderDevice>()
-        .wgpu_device()
-        .poll(PollType::Wait {
-            submission_index: None,
-            timeout: None,
-        })
-        .expect("device poll");
+    headless::step(app);
 }
 
 /// Updates until `done` holds (at most `max` frames).
@@ -112,11 +84,18 @@ fn run_until(app: &mut App, max: usize, mut done: impl FnMut(&mut App) -> bool) 
 
 /// All refocus jobs queued so far are finished on the GPU.
 fn refocus_idle(app: &mut App) -> bool {
-    let w = app.world();
-    let state = w.resource::<RefocusState>();
-    state.last_finished_job() >= w.resource::<RefocusJobs>().last_id()
-        && state.cache_ready()
-        && state.panorama.is_some()
+    headless::refocus_idle(app)
+}
+
+/// The refocus plugin is idle and shows the focus at `slope`.
+fn shows_slope(app: &mut App, slope: f64) -> bool {
+    refocus_idle(app)
+        && app
+            .world()
+            .resource::<RefocusState>()
+            .focus
+            .as_ref()
+            .is_some_and(|f| (f.slope - slope).abs() < 1e-9)
 }
 
 /// Reads an `Rgba8` texture back as float RGB (row padding removed).
@@ -189,31 +168,7 @@ fn test_field(grid: AngularGrid, w: usize, h: usize) -> LightField {
 
 /// Adds a light field to the app's assets as the active panorama.
 fn add_panorama(app: &mut App, lf: LightField) -> Handle<LightFieldPanorama> {
-    let built = panorama_from_field(
-        lf,
-        Path::new("test-field"),
-        &LightFieldLoaderSettings::default(),
-        GpuLimits::default(),
-    )
-    .unwrap();
-    let world = app.world_mut();
-    let mut images = world.resource_mut::<Assets<Image>>();
-    let views = images.add(built.views);
-    let depth = built.depth.map(|(slopes, range, preview)| PanoramaDepth {
-        slopes,
-        range,
-        preview: images.add(preview),
-    });
-    let handle = world
-        .resource_mut::<Assets<LightFieldPanorama>>()
-        .add(LightFieldPanorama {
-            info: built.info,
-            views,
-            depth,
-            field: built.field,
-        });
-    world.insert_resource(ActivePanorama(handle.clone()));
-    handle
+    headless::insert_panorama(app, lf, "test-field", &LightFieldLoaderSettings::default()).unwrap()
 }
 
 fn max_err(a: &RgbImage, b: &RgbImage) -> f32 {
@@ -240,14 +195,7 @@ fn gpu_refocus_equals_the_cpu_reference() {
     let tol = 1.0 / 255.0;
     for slope in [0.0, -1.3, 0.77, 2.25] {
         app.world_mut().resource_mut::<RefocusSettings>().focus = FocusControl::Slope(slope);
-        run_until(&mut app, 50, |a| {
-            refocus_idle(a)
-                && a.world()
-                    .resource::<RefocusState>()
-                    .focus
-                    .as_ref()
-                    .is_some_and(|f| (f.slope - slope).abs() < 1e-9)
-        });
+        run_until(&mut app, 50, |a| shows_slope(a, slope));
         let live = app.world().resource::<RefocusState>().live.clone();
         let gpu = read_back(&mut app, live, w, h);
         let cpu = refocus_reference(&lf, slope).unwrap();
@@ -258,14 +206,7 @@ fn gpu_refocus_equals_the_cpu_reference() {
     // A smaller synthetic aperture: the views within one step of the centre.
     app.world_mut().resource_mut::<RefocusSettings>().aperture = 1.0;
     app.world_mut().resource_mut::<RefocusSettings>().focus = FocusControl::Slope(1.1);
-    run_until(&mut app, 50, |a| {
-        refocus_idle(a)
-            && a.world()
-                .resource::<RefocusState>()
-                .focus
-                .as_ref()
-                .is_some_and(|f| (f.slope - 1.1).abs() < 1e-9)
-    });
+    run_until(&mut app, 50, |a| shows_slope(a, 1.1));
     let live = app.world().resource::<RefocusState>().live.clone();
     let gpu = read_back(&mut app, live, w, h);
     let cpu =
