@@ -52,6 +52,10 @@ struct Args {
     /// Run in an OpenXR headset (falls back to the window without a runtime).
     #[arg(long)]
     xr: bool,
+    /// Take the gaze from a HID eye tracker (usage page 0x12): `any`, or `VID:PID` in hex
+    /// (needs the `hid` feature; without a device the gaze stays on the mouse).
+    #[arg(long)]
+    hid: Option<String>,
     /// Window size `WxH` in pixels.
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     window: (u32, u32),
@@ -180,6 +184,9 @@ fn main() -> Result<()> {
             ..default()
         });
     }
+    if let Some(filter) = &args.hid {
+        add_hid(&mut app, filter)?;
+    }
     let look = args.look.unwrap_or(Vec2::ZERO);
     app.add_systems(
         Startup,
@@ -232,4 +239,27 @@ fn add_defaults(app: &mut App, defaults: bevy::app::PluginGroupBuilder, xr: bool
         warn!("this build has no `xr` feature: falling back to the desktop window");
     }
     app.add_plugins(defaults);
+}
+
+#[cfg(feature = "hid")]
+fn add_hid(app: &mut App, filter: &str) -> Result<()> {
+    use lightfield_vr::lfvr_gaze::hid::DeviceFilter;
+    use lightfield_vr::lfvr_gaze::{HidGazePlugin, HidGazeSettings};
+    let filter = if filter == "any" {
+        DeviceFilter::default()
+    } else {
+        DeviceFilter::parse(filter).with_context(|| format!("--hid {filter}"))?
+    };
+    app.add_plugins(HidGazePlugin {
+        settings: HidGazeSettings { filter },
+    });
+    Ok(())
+}
+
+#[cfg(not(feature = "hid"))]
+fn add_hid(_app: &mut App, _filter: &str) -> Result<()> {
+    warn!(
+        "this build has no `hid` feature (cargo run --features hid ...): the gaze stays on the mouse"
+    );
+    Ok(())
 }
