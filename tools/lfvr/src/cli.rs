@@ -347,7 +347,8 @@ pub struct SelectArgs {
     /// Down-sampling ratio d of the masks (1, 2, 4, 8, 16; thesis recommends 8).
     #[arg(short, default_value_t = 8)]
     pub d: usize,
-    /// Write each reference view's filtered mask as a PNG named after the view into this folder.
+    /// Write each reference view's filtered mask as a 1-bit PNG named after the view into this
+    /// folder (created if missing).
     #[arg(long)]
     pub masks: Option<PathBuf>,
     /// The offline table for `--algo offline` (from `lfvr offline merge`).

@@ -726,6 +726,8 @@ fn select(args: &SelectArgs) -> Result<()> {
         rig.select(args.algo, args.k, &target, &masks)?
     };
     if let Some(dir) = &args.masks {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the mask folder {}", dir.display()))?;
         for (c, m) in sources.iter().zip(&masks) {
             m.save_png(&dir.join(format!("{}.png", c.name)))?;
         }

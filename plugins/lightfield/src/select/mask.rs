@@ -147,26 +147,27 @@ impl Mask {
         out
     }
 
-    /// Saves as a black-and-white 8-bit PNG (covered = white), atomically.
+    /// Saves as a 1-bit greyscale PNG (covered = white), atomically.
     pub fn save_png(&self, path: &Path) -> Result<()> {
-        use image::ImageEncoder;
-        let mut px = vec![0u8; self.len()];
+        let row_bytes = self.width.div_ceil(8);
+        let mut packed = vec![0u8; row_bytes * self.height];
         for y in 0..self.height {
             for x in 0..self.width {
                 if self.get(x, y) {
-                    px[y * self.width + x] = 255;
+                    // PNG packs sub-byte samples most significant bit first.
+                    packed[y * row_bytes + x / 8] |= 0x80 >> (x % 8);
                 }
             }
         }
         crate::atomic::write_file_with(path, |wr| {
-            image::codecs::png::PngEncoder::new(wr)
-                .write_image(
-                    &px,
-                    self.width as u32,
-                    self.height as u32,
-                    image::ExtendedColorType::L8,
-                )
-                .map_err(std::io::Error::other)
+            let mut enc = png::Encoder::new(wr, self.width as u32, self.height as u32);
+            enc.set_color(png::ColorType::Grayscale);
+            enc.set_depth(png::BitDepth::One);
+            let mut writer = enc.write_header().map_err(std::io::Error::other)?;
+            writer
+                .write_image_data(&packed)
+                .map_err(std::io::Error::other)?;
+            writer.finish().map_err(std::io::Error::other)
         })
     }
 }
@@ -204,6 +205,28 @@ mod tests {
         *seed ^= *seed >> 7;
         *seed ^= *seed << 17;
         *seed
+    }
+
+    #[test]
+    fn masks_save_as_one_bit_pngs() {
+        let dir = std::env::temp_dir().join(format!("lfvr-mask-png-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("v3.png");
+        // 13 columns: rows end mid-byte.
+        let m = Mask::from_fn(13, 5, |x, y| (x * 7 + y * 3) % 5 < 2);
+        m.save_png(&path).unwrap();
+        let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()));
+        let reader = dec.read_info().unwrap();
+        assert_eq!(reader.info().bit_depth, png::BitDepth::One);
+        assert_eq!(reader.info().color_type, png::ColorType::Grayscale);
+        let img = image::open(&path).unwrap().to_luma8();
+        for y in 0..5 {
+            for x in 0..13 {
+                let want = if m.get(x, y) { 255 } else { 0 };
+                assert_eq!(img.get_pixel(x as u32, y as u32).0[0], want, "({x}, {y})");
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
