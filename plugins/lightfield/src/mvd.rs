@@ -153,6 +153,17 @@ pub fn write_mvd(
     Ok(out_file)
 }
 
+/// The target camera of a head pose: `reference`'s projection and size at `pose` =
+/// `[x, y, z, yaw, pitch, roll]`, metres from the camera file's `BoundingBox_center` (OMAF axes)
+/// and degrees (MPEG order and signs).
+pub fn target_camera(file: &CameraFile, reference: &Camera, pose: [f64; 6]) -> Camera {
+    let mut t = reference.clone();
+    t.name = "target".into();
+    t.position = scene_origin(file) + DVec3::new(pose[0], pose[1], pose[2]);
+    t.rotation_deg = [pose[3], pose[4], pose[5]];
+    t
+}
+
 /// A dataset folder written by [`write_mvd`] (or any folder with `cameras.json` and TMIV-named
 /// YUV files).
 #[derive(Clone, Debug)]

@@ -47,6 +47,37 @@ pub enum Generate {
     /// A multi-view + depth dataset in the MPEG format (camera JSON + YUV texture + YUV depth)
     /// for every source camera of an MPEG camera file.
     Mvd(GenerateMvd),
+    /// The ground-truth view of a dataset's scene at a head pose (the reference for synthesis
+    /// and selection experiments): colour PNG and optional depth (EXR, metres).
+    Target(GenerateTarget),
+}
+
+/// `lfvr generate target`
+#[derive(Args, Debug)]
+pub struct GenerateTarget {
+    /// Dataset folder (from `lfvr generate mvd`); the target camera is its first source view's
+    /// projection at the pose.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// The scene the dataset was rendered from (built-in name or scene JSON).
+    #[arg(long, default_value = "lab")]
+    pub scene: String,
+    /// Head pose `X,Y,Z,YAW,PITCH,ROLL`: metres from the camera file's BoundingBox_center (MPEG
+    /// axes: x forward, y left, z up) and degrees (positive pitch looks down, as in RVS).
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+    pub pose: [f64; 6],
+    /// Supersamples per pixel and axis.
+    #[arg(long, default_value_t = 1)]
+    pub spp: usize,
+    /// Also write the target's depth (metres; radial for ERP) to this EXR file.
+    #[arg(long)]
+    pub depth: Option<PathBuf>,
+    /// Output PNG.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace existing outputs.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `lfvr generate mvd`

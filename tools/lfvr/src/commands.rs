@@ -21,6 +21,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Generate(Generate::Lightfield(args)) => generate_light_field(&args),
         Command::Generate(Generate::Trace(args)) => generate_trace(&args),
         Command::Generate(Generate::Mvd(args)) => generate_mvd(&args),
+        Command::Generate(Generate::Target(args)) => generate_target(&args),
         Command::Refocus(args) => refocus_cmd(&args),
         Command::Convert(args) => convert(&args),
         Command::Info(args) => info(&args),
@@ -547,16 +548,63 @@ fn demo(args: &DemoArgs) -> Result<()> {
     Ok(())
 }
 
+/// `lfvr generate target`: the ground-truth view at a pose.
+fn generate_target(args: &GenerateTarget) -> Result<()> {
+    use lightfield::mvd::{MvdDataset, render_view, scene_origin, target_camera};
+    refuse_existing(&args.output, args.force)?;
+    if let Some(d) = &args.depth {
+        refuse_existing(d, args.force)?;
+    }
+    let ds = MvdDataset::open(&args.dataset)?;
+    let reference = ds
+        .source_views()
+        .first()
+        .map(|c| (*c).clone())
+        .with_context(|| {
+            format!(
+                "{}: no source view with texture and depth",
+                args.dataset.display()
+            )
+        })?;
+    let scene = load_scene(&args.scene)?;
+    let target = target_camera(&ds.cameras, &reference, args.pose);
+    let t = Instant::now();
+    let opts = RenderOptions {
+        samples_per_axis: args.spp.max(1),
+        ..Default::default()
+    };
+    let (image, depth) = render_view(&scene, &target, scene_origin(&ds.cameras), &opts);
+    image.save_png(&args.output)?;
+    if let Some(path) = &args.depth {
+        let map = lightfield::DepthMap::new(
+            image.width,
+            image.height,
+            depth,
+            lightfield::DepthKind::Distance,
+        )?;
+        io::write_depth(path, &map, 1000.0)?;
+    }
+    println!(
+        "rendered the {}x{} target view at pose {:?} in {:.1} s: {}",
+        image.width,
+        image.height,
+        args.pose,
+        t.elapsed().as_secs_f64(),
+        args.output.display()
+    );
+    Ok(())
+}
+
 /// A dataset's source views with their point clouds at down-sampling `d`.
 struct Rig {
-    origin: glam::DVec3,
+    file: lightfield::mpeg::CameraFile,
     sources: Vec<lightfield::mpeg::Camera>,
     clouds: Vec<lightfield::select::PointCloud>,
 }
 
 impl Rig {
     fn load(dataset: &Path, d: usize) -> Result<Self> {
-        use lightfield::mvd::{MvdDataset, scene_origin};
+        use lightfield::mvd::MvdDataset;
         if !matches!(d, 1 | 2 | 4 | 8 | 16) {
             bail!("-d must be one of 1, 2, 4, 8, 16, got {d}");
         }
@@ -577,7 +625,7 @@ impl Rig {
             })
             .collect::<Result<_>>()?;
         Ok(Self {
-            origin: scene_origin(&ds.cameras),
+            file: ds.cameras.clone(),
             sources,
             clouds,
         })
@@ -585,11 +633,7 @@ impl Rig {
 
     /// The first source camera's projection at a pose relative to the rig centre.
     fn target(&self, pose: [f64; 6]) -> lightfield::mpeg::Camera {
-        let mut t = self.sources[0].clone();
-        t.name = "target".into();
-        t.position = self.origin + glam::DVec3::new(pose[0], pose[1], pose[2]);
-        t.rotation_deg = [pose[3], pose[4], pose[5]];
-        t
+        lightfield::mvd::target_camera(&self.file, &self.sources[0], pose)
     }
 
     fn masks(&self, target: &lightfield::mpeg::Camera) -> Vec<lightfield::select::Mask> {

@@ -424,6 +424,73 @@ fn generate_mvd_writes_an_mpeg_dataset() {
     ];
     ok(&lfvr(&dir, &args));
     assert_eq!(png_size(&masks.join("v0.png")), (16, 16));
+    let png = std::fs::read(masks.join("v0.png")).unwrap();
+    assert_eq!((png[24], png[25]), (1, 0), "a 1-bit greyscale PNG");
+    // The ground-truth target at v0's own pose is v0's view (up to the dataset's YUV 4:2:0).
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("cameras.json")).unwrap()).unwrap();
+    let centre: Vec<f64> = file["BoundingBox_center"]
+        .as_array()
+        .map(|a| a.iter().map(|v| v.as_f64().unwrap()).collect())
+        .unwrap_or(vec![0.0; 3]);
+    let v0 = file["cameras"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["Name"] == "v0")
+        .unwrap();
+    let p = |k: &str, i: usize| v0[k][i].as_f64().unwrap();
+    let pose = format!(
+        "{},{},{},{},{},{}",
+        p("Position", 0) - centre[0],
+        p("Position", 1) - centre[1],
+        p("Position", 2) - centre[2],
+        p("Rotation", 0),
+        p("Rotation", 1),
+        p("Rotation", 2)
+    );
+    let target = dir.join("target.png");
+    let target_depth = dir.join("target.exr");
+    let args = [
+        "generate",
+        "target",
+        "--dataset",
+        out.to_str().unwrap(),
+        "--pose",
+        &pose,
+        "--depth",
+        target_depth.to_str().unwrap(),
+        "-o",
+        target.to_str().unwrap(),
+    ];
+    ok(&lfvr(&dir, &args));
+    let read = |path: &Path| {
+        let (w, h, px) = lightfield::io::read_view_image(path).unwrap();
+        let lightfield::io::ViewSamples::U8(px) = px else {
+            panic!("8-bit PNG expected")
+        };
+        lightfield::RgbImage {
+            width: w,
+            height: h,
+            data: px.iter().map(|&b| b as f32 / 255.0).collect(),
+        }
+    };
+    // Compared in luma: 4:2:0 halves the chroma resolution of the dataset's finely textured
+    // 128 x 128 views, luma is kept at full resolution (10 bits).
+    let luma = |img: &lightfield::RgbImage| lightfield::RgbImage {
+        width: img.width,
+        height: img.height,
+        data: img
+            .data
+            .chunks_exact(3)
+            .flat_map(|p| [0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]; 3])
+            .collect(),
+    };
+    let psnr = luma(&read(&target)).psnr(&luma(&read(&out.join("previews/v0.png"))));
+    assert!(psnr > 35.0, "target at v0's pose vs v0 (luma): {psnr} dB");
+    assert!(target_depth.exists());
+    // Outputs are never overwritten without --force.
+    assert!(!lfvr(&dir, &args).status.success());
     // An unknown camera is an error that names it, and nothing is written.
     let bad = dir.join("bad");
     let args = [
