@@ -90,7 +90,7 @@ pub struct GenerateMvd {
     /// Resolution scale of every camera (0.25 turns 2048x2048 into 512x512).
     #[arg(long, default_value_t = 0.25)]
     pub scale: f64,
-    /// Built-in scene name (`lab`, `planes`) or a scene JSON file; placed with its origin at the
+    /// Built-in scene name (`lab`, `museum`, `planes`) or a scene JSON file; placed with its origin at the
     /// camera file's BoundingBox_center.
     #[arg(long, default_value = "lab")]
     pub scene: String,

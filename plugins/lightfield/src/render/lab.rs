@@ -1,4 +1,5 @@
-//! Built-in scenes: the lab room (after the thesis's Fig. 3.4 panorama) and a planar test scene.
+//! Built-in scenes: the lab room (after the thesis's Fig. 3.4 panorama), a museum hall for
+//! the 3DoF+ camera rigs and a planar test scene.
 
 use super::scene::{Object, Rgb, Scene, Shape};
 use super::texture::Texture;
@@ -114,7 +115,7 @@ pub(crate) const LAB_BACK_Z: f64 = 3.4;
 impl Scene {
     /// Names accepted by [`Scene::by_name`].
     pub fn builtin_names() -> &'static [&'static str] {
-        &["lab", "planes"]
+        &["lab", "planes", "museum"]
     }
 
     /// A built-in scene by name (see [`Scene::builtin_names`]).
@@ -122,6 +123,7 @@ impl Scene {
         match name {
             "lab" => Some(Self::lab()),
             "planes" => Some(Self::planes()),
+            "museum" => Some(Self::museum()),
             _ => None,
         }
     }
@@ -606,6 +608,201 @@ impl Scene {
                     "far plane",
                     rect(v(1.3, 0.0, -3.5), DVec3::Z, DVec3::X, 0.7, 0.9),
                     detailed(0.17, [0.3, 0.3, 0.85], [0.9, 0.8, 0.6], [0.1, 0.1, 0.1], 9),
+                ),
+            ],
+            background: [1.0, 0.0, 1.0],
+        }
+    }
+
+    /// A museum hall for the 3DoF+ rigs (after the Technicolor Museum sequence): the viewer (the
+    /// rig centre) stands at the origin, eye height 1.6 m, in a 10 x 4 m hall that extends 7 m
+    /// ahead (`-z`) and 3 m behind. Occluders and exhibits at many depths in front: a bench
+    /// (~1.0 m), two sculptures on pedestals (a sphere ~1.6 m, a box figure ~2.3 m), two square
+    /// pillars (~2.3 m and ~3.0 m) that hide parts of the hall from some cameras, a large
+    /// sphere on a plinth (~4.5 m) and a tall display case (~5.0 m); paintings on the back and
+    /// side walls, a patterned floor. Every ray from near the origin hits something.
+    pub fn museum() -> Scene {
+        let floor_y = -1.6;
+        let ceiling_y = 2.4;
+        let wall_tex = |a: Rgb, b: Rgb, seed: u32| detailed(0.5, a, b, [0.3, 0.28, 0.25], seed);
+        let painting =
+            |name: &str, at: DVec3, normal: DVec3, u: DVec3, w: f64, h: f64, seed: u32| {
+                obj(
+                    name,
+                    rect(at, normal, u, w, h),
+                    noisy(
+                        detailed(
+                            0.06,
+                            [0.8, 0.35, 0.2],
+                            [0.2, 0.4, 0.75],
+                            [0.05, 0.05, 0.05],
+                            seed,
+                        ),
+                        0.04,
+                        0.6,
+                        seed + 1,
+                    ),
+                )
+            };
+        let stone = |seed: u32| {
+            noisy(
+                detailed(
+                    0.08,
+                    [0.82, 0.8, 0.76],
+                    [0.7, 0.68, 0.64],
+                    [0.45, 0.43, 0.4],
+                    seed,
+                ),
+                0.03,
+                0.75,
+                seed + 1,
+            )
+        };
+        let pedestal = |name: &str, x: f64, z: f64, h: f64| {
+            obj(
+                name,
+                cuboid(v(x, floor_y + h / 2.0, z), v(0.25, h / 2.0, 0.25), 0.0),
+                stone(70 + (x * 10.0).abs() as u32),
+            )
+        };
+        Scene {
+            objects: vec![
+                obj(
+                    "floor",
+                    wall(v(0.0, floor_y, 0.0), DVec3::Y, DVec3::X),
+                    checker(0.6, [0.75, 0.72, 0.66], [0.3, 0.28, 0.26]),
+                ),
+                obj(
+                    "ceiling",
+                    wall(v(0.0, ceiling_y, 0.0), DVec3::NEG_Y, DVec3::X),
+                    grid(
+                        1.0,
+                        0.03,
+                        [0.5, 0.5, 0.5],
+                        checker(0.25, [0.9, 0.9, 0.88], [0.82, 0.82, 0.8]),
+                    ),
+                ),
+                obj(
+                    "back wall",
+                    wall(v(0.0, 0.0, -7.0), DVec3::Z, DVec3::X),
+                    wall_tex([0.75, 0.62, 0.5], [0.68, 0.55, 0.44], 61),
+                ),
+                obj(
+                    "wall behind",
+                    wall(v(0.0, 0.0, 3.0), DVec3::NEG_Z, DVec3::NEG_X),
+                    wall_tex([0.6, 0.62, 0.7], [0.52, 0.55, 0.62], 62),
+                ),
+                obj(
+                    "left wall",
+                    wall(v(-5.0, 0.0, 0.0), DVec3::X, DVec3::NEG_Z),
+                    wall_tex([0.62, 0.7, 0.6], [0.55, 0.62, 0.52], 63),
+                ),
+                obj(
+                    "right wall",
+                    wall(v(5.0, 0.0, 0.0), DVec3::NEG_X, DVec3::Z),
+                    wall_tex([0.72, 0.66, 0.58], [0.64, 0.58, 0.5], 64),
+                ),
+                painting(
+                    "painting ahead",
+                    v(-1.2, 0.2, -6.99),
+                    DVec3::Z,
+                    DVec3::X,
+                    1.2,
+                    0.8,
+                    65,
+                ),
+                painting(
+                    "painting ahead right",
+                    v(2.4, 0.0, -6.99),
+                    DVec3::Z,
+                    DVec3::X,
+                    0.7,
+                    0.9,
+                    67,
+                ),
+                painting(
+                    "painting left",
+                    v(-4.99, 0.1, -3.0),
+                    DVec3::X,
+                    DVec3::NEG_Z,
+                    1.0,
+                    0.7,
+                    69,
+                ),
+                painting(
+                    "painting right",
+                    v(4.99, 0.3, -2.0),
+                    DVec3::NEG_X,
+                    DVec3::Z,
+                    0.9,
+                    0.6,
+                    71,
+                ),
+                obj(
+                    "bench",
+                    cuboid(v(0.5, floor_y + 0.22, -1.1), v(0.7, 0.22, 0.2), 10.0),
+                    noisy(
+                        stripes(0.04, 0.0, [0.45, 0.28, 0.15], [0.35, 0.2, 0.1]),
+                        0.05,
+                        0.7,
+                        73,
+                    ),
+                ),
+                pedestal("pedestal left", -0.7, -1.7, 1.1),
+                obj(
+                    "sculpture sphere",
+                    ball(v(-0.7, floor_y + 1.1 + 0.28, -1.7), 0.28),
+                    checker(0.07, [0.9, 0.85, 0.75], [0.55, 0.35, 0.25]),
+                ),
+                pedestal("pedestal right", 1.3, -2.5, 0.9),
+                obj(
+                    "sculpture figure",
+                    cuboid(
+                        v(1.3, floor_y + 0.9 + 0.45, -2.5),
+                        v(0.15, 0.45, 0.12),
+                        30.0,
+                    ),
+                    noisy(
+                        checker(0.05, [0.35, 0.45, 0.6], [0.75, 0.8, 0.85]),
+                        0.02,
+                        0.7,
+                        75,
+                    ),
+                ),
+                obj(
+                    "pillar left",
+                    cuboid(v(-1.9, 0.4, -2.8), v(0.25, 2.0, 0.25), 0.0),
+                    stone(77),
+                ),
+                obj(
+                    "pillar right",
+                    cuboid(v(2.3, 0.4, -3.6), v(0.25, 2.0, 0.25), 0.0),
+                    stone(79),
+                ),
+                obj(
+                    "plinth",
+                    cuboid(v(-0.4, floor_y + 0.3, -5.2), v(0.6, 0.3, 0.6), 15.0),
+                    stone(81),
+                ),
+                obj(
+                    "globe",
+                    ball(v(-0.4, floor_y + 0.6 + 0.55, -5.2), 0.55),
+                    noisy(
+                        stripes(0.08, 30.0, [0.2, 0.5, 0.7], [0.85, 0.8, 0.55]),
+                        0.05,
+                        0.7,
+                        83,
+                    ),
+                ),
+                obj(
+                    "display case",
+                    cuboid(v(3.2, 0.0, -5.6), v(0.5, 1.6, 0.35), -20.0),
+                    grid(
+                        0.3,
+                        0.02,
+                        [0.1, 0.1, 0.1],
+                        checker(0.1, [0.6, 0.75, 0.8], [0.45, 0.6, 0.65]),
+                    ),
                 ),
             ],
             background: [1.0, 0.0, 1.0],

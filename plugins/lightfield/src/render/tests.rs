@@ -863,3 +863,45 @@ fn timing() {
         .save_png(&std::env::temp_dir().join("lf-lab-960.png"))
         .unwrap();
 }
+
+#[test]
+fn museum_is_closed_with_occluders_at_many_depths() {
+    let scene = Scene::museum();
+    scene.validate("museum").unwrap();
+    let json = scene.to_json();
+    assert_eq!(Scene::from_json_str(&json, "museum.json").unwrap(), scene);
+    let prepared = scene.prepare();
+    let mut seed = 7u64;
+    let mut seen = std::collections::BTreeSet::new();
+    for _ in 0..20000 {
+        let d = DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed));
+        if d.length() < 1e-3 {
+            continue;
+        }
+        // Rig cameras sit within about 0.5 m of the centre.
+        let o = DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) * 0.5;
+        let hit = prepared.intersect(o, d).expect("closed hall");
+        assert!((0.05..15.0).contains(&hit.t), "{d}: {}", hit.t);
+        seen.insert(hit.object);
+    }
+    assert!(seen.len() >= 18, "{} objects seen", seen.len());
+    // Looking ahead from the centre: the nearer exhibits occlude the back wall.
+    let ahead: Vec<f64> = (-30..=30)
+        .step_by(5)
+        .map(|deg| {
+            let d = gaze::lonlat_to_direction((deg as f64).to_radians(), -0.15);
+            scene.intersect(DVec3::ZERO, d).unwrap().t
+        })
+        .collect();
+    let (lo, hi) = ahead
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &t| (a.min(t), b.max(t)));
+    assert!(lo < 2.5 && hi > 5.0, "{ahead:?}");
+    // Towards the left pillar the ray stops at it (2.8 m ahead, 1.9 m left), not at the wall.
+    let to_pillar = DVec3::new(-1.9, 0.4, -2.8);
+    let hit = scene
+        .intersect(DVec3::ZERO, to_pillar.normalize())
+        .unwrap()
+        .t;
+    assert!(hit < to_pillar.length(), "{hit}");
+}
