@@ -393,6 +393,10 @@ fn prepare_cache(
     }
     let info = &pano.info;
     if fresh {
+        // The previous panorama's live texture goes with it (slices are dropped below).
+        if state.live != Handle::default() {
+            images.remove(&state.live);
+        }
         let live = images.add(refocus_target(
             info.width,
             info.height,
