@@ -63,8 +63,8 @@ pub fn camera_for(spec: &LightFieldSpec) -> LightFieldCamera {
     }
 }
 
-/// Renders a light field with a progress bar.
-pub fn render_spec(spec: &LightFieldSpec) -> Result<LightField> {
+/// The scene and the light-field camera of a spec, its grid and size checked.
+fn scene_and_camera(spec: &LightFieldSpec) -> Result<(Scene, LightFieldCamera)> {
     let scene = load_scene(&spec.scene)?;
     lightfield::lightfield::check_dimensions(
         Path::new(""),
@@ -72,7 +72,12 @@ pub fn render_spec(spec: &LightFieldSpec) -> Result<LightField> {
         spec.size.0,
         spec.size.1,
     )?;
-    let cam = camera_for(spec);
+    Ok((scene, camera_for(spec)))
+}
+
+/// Renders a light field with a progress bar.
+pub fn render_spec(spec: &LightFieldSpec) -> Result<LightField> {
+    let (scene, cam) = scene_and_camera(spec)?;
     let pb = bar(cam.progress_total(), "rendering views");
     let tick = |n: u64| pb.inc(n);
     let opts = RenderOptions {
@@ -100,14 +105,7 @@ pub use lightfield::render::cached::{cache_dir, fnv1a};
 
 /// A generated light field, rendered once and then loaded (memory-mapped) from the cache.
 pub fn cached_light_field(spec: &LightFieldSpec) -> Result<LightField> {
-    let scene = load_scene(&spec.scene)?;
-    lightfield::lightfield::check_dimensions(
-        Path::new(""),
-        AngularGrid::new(spec.grid.0, spec.grid.1),
-        spec.size.0,
-        spec.size.1,
-    )?;
-    let cam = camera_for(spec);
+    let (scene, cam) = scene_and_camera(spec)?;
     let path =
         lightfield::render::cached::cache_path(&cache_dir(), &spec.scene, &scene, &cam, spec.spp);
     if !path.exists() {
