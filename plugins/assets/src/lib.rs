@@ -8,7 +8,7 @@
 //! - the `U x V` views as **one texture array**, layer `v * U + u`, in `Rgba8Unorm` (8-bit
 //!   fields; the stored values, not sRGB-decoded, because shift-sum averages what the file
 //!   holds) or `Rgba32Float` (float fields);
-//! - the depth map as a grey preview texture (normalised depth, white = near) for display, and
+//! - the depth map as a grey preview texture (normalised depth, white = 1) for display, and
 //!   as a CPU **slope map** for gaze look-ups ([`PanoramaDepth`]);
 //! - optionally the CPU light field itself, for CPU fallbacks and references.
 //!
@@ -534,7 +534,7 @@ pub fn view_array(lf: &LightField) -> Image {
     image
 }
 
-/// A grey `Rgba8UnormSrgb` image of normalised depth (white = near end of the range; invalid
+/// A grey `Rgba8UnormSrgb` image of normalised depth (white = 1, the largest slope; invalid
 /// pixels are dark red).
 pub fn depth_preview(slopes: &[f32], range: SlopeRange, width: usize, height: usize) -> Image {
     let mut data = Vec::with_capacity(width * height * 4);

@@ -368,7 +368,8 @@ fn info(args: &InfoArgs) -> Result<()> {
     Ok(())
 }
 
-/// A grey PNG of normalised depth (white = nearest).
+/// A grey PNG of normalised depth (white = 1, the largest slope: the farthest point for the
+/// renderer's calibration).
 fn depth_preview(engine: &RefocusEngine) -> RgbImage {
     let lf = engine.light_field();
     let mut img = RgbImage::new(lf.width(), lf.height());

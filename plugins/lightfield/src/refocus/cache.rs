@@ -2,8 +2,10 @@
 //!
 //! The depth map's values are turned into refocus slopes and normalised to `0..=1` over the map's
 //! slope range (*normalised depth*; it is linear in the slope and so in inverse distance, which is
-//! what defocus depends on: for the usual calibrations `0` is the farthest point and `1` the
-//! nearest, like MPEG's normalised inverse depth). One-dimensional k-means on these values picks
+//! what defocus depends on). It grows with the slope, so which end is near depends on the
+//! calibration's sign: with the ground-truth renderer's (negative `scale_px_m`: nearer points
+//! move further left in views further right) `0` is the nearest point and `1` the farthest; with
+//! a positive scale it is the reverse. One-dimensional k-means on these values picks
 //! `N` slice depths (thesis: "apply clustering on the depth map", N = 20). A request whose
 //! normalised depth is within `eps` (default 0.005) of a slice is a *hit* and shows that slice;
 //! anything else is a *miss* and is rendered.
