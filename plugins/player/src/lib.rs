@@ -71,6 +71,8 @@ impl Plugin for PlayerPlugin {
 pub struct PlayerSettings {
     /// Show the depth map instead of the refocused panorama.
     pub show_depth: bool,
+    /// Draw a ring where the gaze is (useful with fixed, traced or tracker gaze).
+    pub show_gaze: bool,
     /// Mouse-look sensitivity in degrees per pixel of drag.
     pub look_deg_per_px: f32,
     /// Arrow-key turn rate in degrees per second.
@@ -81,6 +83,7 @@ impl Default for PlayerSettings {
     fn default() -> Self {
         Self {
             show_depth: false,
+            show_gaze: true,
             look_deg_per_px: 0.15,
             keys_deg_per_s: 60.0,
         }

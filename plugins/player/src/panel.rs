@@ -4,7 +4,7 @@ use crate::PlayerSettings;
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use lfvr_assets::{ActivePanorama, LightFieldPanorama};
-use lfvr_gaze::{Gaze, GazeSettings, GazeSource};
+use lfvr_gaze::{Gaze, GazeHead, GazeSettings, GazeSource};
 use lfvr_refocus::{FocusControl, Outcome, RefocusMode, RefocusSettings, RefocusState};
 use std::collections::VecDeque;
 
@@ -56,9 +56,28 @@ fn draw_panel(
     mut panel: ResMut<PanelState>,
     active: Option<Res<ActivePanorama>>,
     panoramas: Res<Assets<LightFieldPanorama>>,
+    heads: Query<(&Camera, &GlobalTransform), With<GazeHead>>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
     let pano = active.and_then(|a| panoramas.get(&a.0));
+    // The gaze ring: the gaze direction projected through the head camera (logical pixels).
+    if player.show_gaze
+        && gaze.pixel.is_some()
+        && let Some((camera, head)) = heads.iter().next()
+        && let Ok(p) = camera.world_to_viewport(head, head.translation() + gaze.world_direction)
+    {
+        let painter = ctx.layer_painter(egui::LayerId::new(
+            egui::Order::Foreground,
+            egui::Id::new("lfvr_gaze_ring"),
+        ));
+        let centre = egui::pos2(p.x, p.y);
+        painter.circle_stroke(
+            centre,
+            9.0,
+            egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 220, 60)),
+        );
+        painter.circle_filled(centre, 1.5, egui::Color32::from_rgb(255, 220, 60));
+    }
     // A side panel over the left of the 3D view (the view is not shrunk: the panorama stays
     // centred on the window, where the gaze maths expects the camera's optical axis).
     let mut viewport = egui::Ui::new(
@@ -204,6 +223,7 @@ fn draw_panel(
                     state.stats.requests
                 ));
                 ui.checkbox(&mut player.show_depth, "show depth map");
+                ui.checkbox(&mut player.show_gaze, "show the gaze");
 
                 ui.separator();
                 ui.heading("Gaze");
