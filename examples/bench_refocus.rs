@@ -29,9 +29,7 @@ use lightfield_vr::lfvr_gaze::{GazePlugin, GazeSettings, GazeSource};
 use lightfield_vr::lfvr_refocus::{
     FocusControl, RefocusJobs, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
 };
-use lightfield_vr::lightfield::{
-    AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection,
-};
+use lightfield_vr::lightfield::AngularGrid;
 use std::time::Instant;
 
 #[derive(Parser, Debug)]
@@ -87,31 +85,6 @@ fn settle(app: &mut App) {
         }
     }
     panic!("the refocus queue did not drain");
-}
-
-/// A pattern light field with a two-level depth map (its content does not change timings).
-fn field(grid: AngularGrid, w: usize, h: usize) -> LightField {
-    let mut lf = LightField::from_u8_views(
-        grid,
-        w,
-        h,
-        Projection::full_equirect(),
-        Calibration::Uncalibrated,
-        |u, v| {
-            (0..w * h * 3)
-                .map(|i| ((i as u32).wrapping_mul(2654435761) >> 24) as u8 ^ (u * 8 + v) as u8)
-                .collect()
-        },
-    )
-    .expect("pattern field");
-    let depth = (0..w * h)
-        .map(|i| if (i / w) < h / 2 { 0.5 } else { -0.5 })
-        .collect();
-    lf.set_depth(Some(
-        DepthMap::new(w, h, depth, DepthKind::Disparity).expect("depth"),
-    ))
-    .expect("depth size");
-    lf
 }
 
 /// GPU time of each of `runs` passes at alternating slopes (new requests every frame).
@@ -196,7 +169,8 @@ fn main() -> anyhow::Result<()> {
         eprintln!("{gu}x{gv} views of {w}x{h}: building the field and its texture");
         let handle = headless::insert_panorama(
             &mut app,
-            field(grid, w, h),
+            // Its content does not change timings; its two depths give the cache two slices.
+            headless::two_depth_field(grid, w, h, 0.5, -0.5),
             "bench",
             &LightFieldLoaderSettings {
                 keep_cpu_copy: false,
@@ -231,11 +205,11 @@ fn main() -> anyhow::Result<()> {
                 s.focus = FocusControl::Gaze;
             }
             app.world_mut().resource_mut::<GazeSettings>().source =
-                GazeSource::Fixed(Vec2::new(0.5, 0.25));
+                GazeSource::Fixed(Vec2::new(0.25, 0.5));
             settle(&mut app);
             let before = app.world().resource::<RefocusJobs>().last_id();
             app.world_mut().resource_mut::<GazeSettings>().source =
-                GazeSource::Fixed(Vec2::new(0.5, 0.75));
+                GazeSource::Fixed(Vec2::new(0.75, 0.5));
             let t = Instant::now();
             step(&mut app);
             let ms = t.elapsed().as_secs_f64() * 1e3;

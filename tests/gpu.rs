@@ -22,9 +22,7 @@ use lightfield_vr::lfvr_refocus::{
 };
 use lightfield_vr::lightfield::gaze::Equirect;
 use lightfield_vr::lightfield::refocus::refocus_reference;
-use lightfield_vr::lightfield::{
-    AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection, RgbImage,
-};
+use lightfield_vr::lightfield::{AngularGrid, Calibration, LightField, Projection, RgbImage};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -138,32 +136,7 @@ fn read_back(app: &mut App, image: Handle<Image>, w: usize, h: usize) -> RgbImag
 
 /// A panorama light field with fine texture and two depths (disparity per step).
 fn test_field(grid: AngularGrid, w: usize, h: usize) -> LightField {
-    let mut lf = LightField::from_u8_views(
-        grid,
-        w,
-        h,
-        Projection::full_equirect(),
-        Calibration::Uncalibrated,
-        |u, v| {
-            (0..w * h * 3)
-                .map(|i| {
-                    let (p, c) = (i / 3, i % 3);
-                    let (x, y) = (p % w, p / w);
-                    let k = (x * 7 + y * 13 + c * 29 + u * 3 + v * 5) as u32;
-                    (k.wrapping_mul(2654435761) >> 24) as u8
-                })
-                .collect()
-        },
-    )
-    .unwrap();
-    let depth = (0..w * h)
-        .map(|i| if (i % w) < w / 2 { 0.8 } else { -0.4 })
-        .collect();
-    lf.set_depth(Some(
-        DepthMap::new(w, h, depth, DepthKind::Disparity).unwrap(),
-    ))
-    .unwrap();
-    lf
+    headless::two_depth_field(grid, w, h, 0.8, -0.4)
 }
 
 /// Adds a light field to the app's assets as the active panorama.
