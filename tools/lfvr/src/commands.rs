@@ -636,13 +636,8 @@ impl Rig {
     }
 
     fn masks(&self, target: &lightfield::mpeg::Camera) -> Vec<lightfield::select::Mask> {
-        use lightfield::select::{HoleFilter, coverage_mask};
-        use rayon::prelude::*;
-        // One view per task: warping and hole filtering of different views run in parallel.
-        self.clouds
-            .par_iter()
-            .map(|c| coverage_mask(c, target, HoleFilter::default()))
-            .collect()
+        use lightfield::select::{HoleFilter, coverage_masks};
+        coverage_masks(&self.clouds, target, HoleFilter::default())
     }
 
     fn select(
@@ -837,6 +832,22 @@ fn bench_select(args: &BenchSelect) -> Result<()> {
             masks = rig.masks(&target);
             mask_t.push(t.elapsed().as_secs_f64() * 1e3);
         }
+        // The two phases apart: warping, then hole filtering (both parallel over views).
+        let (mut warp_t, mut filter_t) = (Vec::new(), Vec::new());
+        for _ in 0..n {
+            use rayon::prelude::*;
+            let t = Instant::now();
+            let raw: Vec<sel::Mask> = rig.clouds.par_iter().map(|c| c.warp(&target)).collect();
+            warp_t.push(t.elapsed().as_secs_f64() * 1e3);
+            let t = Instant::now();
+            let filtered: Vec<sel::Mask> = raw
+                .par_iter()
+                .map(|m| m.hole_filter(sel::HoleFilter::default()))
+                .collect();
+            filter_t.push(t.elapsed().as_secs_f64() * 1e3);
+            debug_assert_eq!(filtered, masks);
+        }
+        let (warp_ms, filter_ms) = (median(warp_t), median(filter_t));
         let mut sel_t = Vec::new();
         let mut g = sel::greedy(&masks, args.k);
         for _ in 0..runs * 4 {
@@ -845,12 +856,18 @@ fn bench_select(args: &BenchSelect) -> Result<()> {
         }
         let (mask_ms, select_ms) = (median(mask_t), median(sel_t));
         println!(
-            "d {d:2}: mask {mask_ms:9.2} ms  greedy {select_ms:8.3} ms  coverage {:.3} %",
+            "d {d:2}: mask {mask_ms:9.2} ms (warp {warp_ms:8.2}, filter {filter_ms:8.2})  greedy {select_ms:8.3} ms  coverage {:.3} %",
             100.0 * g.coverage
         );
         per_d.insert(
             d.to_string(),
-            serde_json::json!({"mask_ms": mask_ms, "select_ms": select_ms, "coverage": 100.0 * g.coverage}),
+            serde_json::json!({
+                "mask_ms": mask_ms,
+                "warp_ms": warp_ms,
+                "filter_ms": filter_ms,
+                "select_ms": select_ms,
+                "coverage": 100.0 * g.coverage,
+            }),
         );
         if d == 8 {
             let mut opt_t = Vec::new();
@@ -869,9 +886,25 @@ fn bench_select(args: &BenchSelect) -> Result<()> {
             );
             let imp = sel::pixel_importance(&masks, args.k);
             let optimal_ms = median(opt_t);
+            // Greedy runs on one thread; brute force on one thread too, for the like-for-like
+            // ratio.
+            let one = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .context("cannot start a one-thread pool")?;
+            let opt1_t: Vec<f64> = (0..runs)
+                .map(|_| {
+                    one.install(|| sel::optimal(&masks, args.k))
+                        .time
+                        .as_secs_f64()
+                        * 1e3
+                })
+                .collect();
+            let optimal_1t_ms = median(opt1_t);
             println!(
-                "d  8: optimal {optimal_ms:.2} ms ({:.1}x greedy); coverage greedy {:.3} %, optimal {:.3} %, geometry {:.3} %, importance {:.3} %",
-                optimal_ms / select_ms,
+                "d  8: optimal {optimal_ms:.2} ms on {} threads, {optimal_1t_ms:.2} ms on one ({:.1}x greedy's one thread); coverage greedy {:.3} %, optimal {:.3} %, geometry {:.3} %, importance {:.3} %",
+                rayon::current_num_threads(),
+                optimal_1t_ms / select_ms,
                 100.0 * g.coverage,
                 100.0 * o.coverage,
                 100.0 * geo.coverage,
@@ -879,6 +912,8 @@ fn bench_select(args: &BenchSelect) -> Result<()> {
             );
             summary.insert("greedy_ms".into(), select_ms.into());
             summary.insert("optimal_ms".into(), optimal_ms.into());
+            summary.insert("optimal_1t_ms".into(), optimal_1t_ms.into());
+            summary.insert("threads".into(), rayon::current_num_threads().into());
             summary.insert("coverage_greedy".into(), (100.0 * g.coverage).into());
             summary.insert("coverage_optimal".into(), (100.0 * o.coverage).into());
             summary.insert("coverage_geometry".into(), (100.0 * geo.coverage).into());

@@ -26,7 +26,7 @@ mod warp;
 
 pub use geometry::{GeometryWeights, geometry_baseline};
 pub use mask::{HoleFilter, Mask};
-pub use warp::{PointCloud, coverage_mask};
+pub use warp::{PointCloud, coverage_mask, coverage_masks};
 
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
@@ -63,22 +63,27 @@ impl Selection {
 
 /// Pixels covered by the union of the masks in `set`.
 pub fn union_count(masks: &[Mask], set: &[usize]) -> usize {
-    let Some(first) = masks.first() else {
-        return 0;
-    };
-    let words = first.words().len();
-    (0..words)
-        .map(|i| {
-            set.iter()
-                .fold(0u64, |acc, &v| acc | masks[v].words()[i])
-                .count_ones() as usize
-        })
-        .sum()
+    match set {
+        [] => 0,
+        [a] => masks[*a].count(),
+        [a, rest @ ..] => {
+            let mut u = masks[*a].clone();
+            rest.iter().for_each(|&v| u.union_with(&masks[v]));
+            u.count()
+        }
+    }
 }
 
 /// Thesis Alg. 2: `k` stages, each adding the view whose union with the canvas covers the most
 /// pixels (ties to the lower index; a view is chosen at most once). Stops early when every view
 /// is chosen.
+///
+/// Evaluated lazily (Minoux's accelerated greedy): a view's gain over the canvas only shrinks
+/// as the canvas grows, so its last computed gain bounds its gain now. Each stage recomputes
+/// gains in order of those bounds and stops as soon as the best bound is a gain computed at
+/// this stage; the first stage's gains are the masks' counts. The result is Alg. 2's exactly
+/// (tested against the plain loop); most views are evaluated once or twice instead of `k`
+/// times.
 pub fn greedy(masks: &[Mask], k: usize) -> Selection {
     let start = Instant::now();
     let Some(first) = masks.first() else {
@@ -86,14 +91,26 @@ pub fn greedy(masks: &[Mask], k: usize) -> Selection {
     };
     let mut canvas = Mask::new(first.width(), first.height());
     let mut chosen = Vec::with_capacity(k);
-    for _ in 0..k.min(masks.len()) {
-        let best = (0..masks.len())
-            .filter(|v| !chosen.contains(v))
-            .map(|v| (canvas.union_count(&masks[v]), v))
-            .max_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1)));
-        let Some((_, v)) = best else { break };
-        canvas.union_with(&masks[v]);
-        chosen.push(v);
+    // Per view: the gain bound and the stage it was computed at (None once chosen).
+    let mut bound: Vec<Option<(usize, usize)>> =
+        masks.iter().map(|m| Some((m.count(), 0))).collect();
+    for stage in 0..k.min(masks.len()) {
+        loop {
+            // The largest bound, ties to the lower index.
+            let best = bound
+                .iter()
+                .enumerate()
+                .filter_map(|(v, b)| b.map(|(g, at)| (g, at, v)))
+                .max_by(|a, b| a.0.cmp(&b.0).then(b.2.cmp(&a.2)));
+            let Some((_, at, v)) = best else { break };
+            if at == stage {
+                canvas.union_with(&masks[v]);
+                chosen.push(v);
+                bound[v] = None;
+                break;
+            }
+            bound[v] = Some((canvas.gain(&masks[v]), stage));
+        }
     }
     Selection::measure(masks, chosen, start)
 }
@@ -328,6 +345,47 @@ mod tests {
                 assert!(g.covered as f64 >= (1.0 - 1.0 / std::f64::consts::E) * opt.covered as f64);
                 assert!(p.views.len() <= k);
             }
+        }
+    }
+
+    /// Alg. 2 as written: every remaining view evaluated at every stage.
+    fn plain_greedy(masks: &[Mask], k: usize) -> Vec<usize> {
+        let mut canvas = Mask::new(masks[0].width(), masks[0].height());
+        let mut chosen = Vec::new();
+        for _ in 0..k.min(masks.len()) {
+            let (_, v) = (0..masks.len())
+                .filter(|v| !chosen.contains(v))
+                .map(|v| (canvas.union_count(&masks[v]), v))
+                .max_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1)))
+                .unwrap();
+            canvas.union_with(&masks[v]);
+            chosen.push(v);
+        }
+        chosen
+    }
+
+    #[test]
+    fn lazy_greedy_equals_the_plain_loop() {
+        for seed in 1..60 {
+            let masks = instance(seed, 12);
+            for k in 1..=12 {
+                assert_eq!(
+                    greedy(&masks, k).views,
+                    plain_greedy(&masks, k),
+                    "seed {seed} k {k}"
+                );
+            }
+        }
+        // Ties everywhere: equal and nested masks.
+        let masks: Vec<Mask> = (0..6)
+            .map(|i| Mask::from_fn(20, 2, |x, _| x / 5 == i % 4 || (i >= 4 && x < 5)))
+            .collect();
+        for k in 1..=6 {
+            assert_eq!(
+                greedy(&masks, k).views,
+                plain_greedy(&masks, k),
+                "ties k {k}"
+            );
         }
     }
 

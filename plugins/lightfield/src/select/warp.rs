@@ -1,34 +1,53 @@
 //! Mask generation by 3D warping (thesis 4.2.1): which target pixels a reference view covers.
 //!
 //! 1. *Unprojection*: every `d`-th pixel of the reference view (down-sampling ratio `d`, thesis
-//!    Fig. 4.11), at its depth, becomes a 3D point ([`PointCloud::from_depth`]). The cloud is in
-//!    world space, so it is built once per reference view and reused for every target pose, as
-//!    the thesis suggests.
+//!    Fig. 4.11), at its depth, becomes a 3D point ([`PointCloud::from_depth`]). The camera ray
+//!    of a pixel is separable, `s(y) c(x) + t(y)` (both projections), so a cloud keeps the
+//!    sampled depths with per-column and per-row ray tables: built once per reference view and
+//!    reused for every target pose, as the thesis suggests, at 4 bytes per point.
 //! 2. *Affine transform* and 3. *projection* into the target camera ([`PointCloud::warp`]):
-//!    each point that lands inside the target image sets its pixel in a mask of
+//!    the reference-to-target transform `q = A p + b` is folded into the tables once per target
+//!    (`A c(x)` per column, `A t(y)` per row), then each point is `depth * (s A c + A t) + b`,
+//!    projected; each point that lands inside the target image sets its pixel in a mask of
 //!    `ceil(W / d) x ceil(H / d)` target pixels.
 //! 4. *Hole filtering* ([`Mask::hole_filter`], thesis Alg. 1) closes the holes that the sparse
 //!    point cloud leaves inside covered areas ([`coverage_mask`]).
 
 use super::{HoleFilter, Mask};
 use crate::error::{LfError, Result};
-use crate::mpeg::{Camera, Projection};
+use crate::mpeg::{Camera, Projection, relative_transform};
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
-/// A reference view's pixels as points in world space (metres, OMAF axes).
+/// A reference view's pixels sampled every `d` pixels, with their depths: the point cloud of
+/// thesis 4.2.1 step 1, kept as depths plus separable ray tables.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PointCloud {
-    /// The points; pixels with invalid depth are left out.
-    pub points: Vec<DVec3>,
+    camera: Camera,
     /// The down-sampling ratio it was built with.
     pub d: usize,
+    cols: usize,
+    rows: usize,
+    /// `rows x cols` depths (metres as [`Camera::unproject`] takes them); `NaN` where invalid.
+    depth: Vec<f32>,
+    /// Per sampled column, the ray's column factor `c(x)` (camera space).
+    col_dir: Vec<DVec3>,
+    /// Per sampled row, the ray's row scale `s(y)` and row term `t(y)` (camera space `z`).
+    row_scale: Vec<f64>,
+    row_z: Vec<f64>,
+    valid: usize,
+}
+
+/// The pixel sampled for block `b` of size `d` in an image `n` pixels long: the block's centre
+/// pixel, clamped to the image.
+fn sample(b: usize, d: usize, n: usize) -> usize {
+    (b * d + d / 2).min(n - 1)
 }
 
 impl PointCloud {
-    /// Unprojects every `d`-th pixel (the centre pixel of each `d x d` block) of a reference
-    /// view with depth map `depth` (metres as [`Camera::unproject`] takes them, row-major
-    /// `W x H`; non-finite or non-positive values are invalid).
+    /// Samples every `d`-th pixel (the centre pixel of each `d x d` block) of a reference view
+    /// with depth map `depth` (metres as [`Camera::unproject`] takes them, row-major `W x H`;
+    /// non-finite or non-positive values are invalid and left out).
     pub fn from_depth(camera: &Camera, depth: &[f32], d: usize) -> Result<Self> {
         let (w, h) = (camera.width(), camera.height());
         if depth.len() != w * h {
@@ -44,153 +63,522 @@ impl PointCloud {
                 "down-sampling ratio d must be at least 1".into(),
             ));
         }
-        let points = (0..h.div_ceil(d))
-            .into_par_iter()
-            .flat_map_iter(|by| {
-                let y = (by * d + d / 2).min(h - 1);
-                (0..w.div_ceil(d)).filter_map(move |bx| {
-                    let x = (bx * d + d / 2).min(w - 1);
-                    let z = depth[y * w + x];
-                    (z.is_finite() && z > 0.0).then(|| {
-                        camera.to_world(
-                            camera.unproject(DVec2::new(x as f64 + 0.5, y as f64 + 0.5), z as f64),
-                        )
+        let (cols, rows) = (w.div_ceil(d), h.div_ceil(d));
+        let mut samples = Vec::with_capacity(cols * rows);
+        for by in 0..rows {
+            let y = sample(by, d, h);
+            samples.extend((0..cols).map(|bx| {
+                let z = depth[y * w + sample(bx, d, w)];
+                if z.is_finite() && z > 0.0 {
+                    z
+                } else {
+                    f32::NAN
+                }
+            }));
+        }
+        let valid = samples.iter().filter(|z| !z.is_nan()).count();
+        // The ray at (x, y) is s(y) c(x) + (0, 0, t(y)): ERP `(cos t cos p, cos t sin p, sin t)`,
+        // perspective `(1, -(x - cx) / fx, -(y - cy) / fy)`.
+        let ray = |x: usize, y: usize| camera.ray(DVec2::new(x as f64 + 0.5, y as f64 + 0.5));
+        let (col_dir, row_scale, row_z) = match camera.projection {
+            Projection::Equirect { .. } => {
+                // Row 0's latitude may be a pole (cos = 0): take the longitude from the
+                // image's middle row, the latitude from column 0.
+                let mid = h / 2;
+                let col_dir = (0..cols)
+                    .map(|bx| {
+                        let r = ray(sample(bx, d, w), mid);
+                        DVec3::new(r.x, r.y, 0.0).normalize_or_zero()
                     })
-                })
+                    .collect();
+                let (scale, z) = (0..rows)
+                    .map(|by| {
+                        let r = ray(0, sample(by, d, h));
+                        (r.x.hypot(r.y), r.z)
+                    })
+                    .unzip();
+                (col_dir, scale, z)
+            }
+            Projection::Perspective { .. } => {
+                let col_dir = (0..cols)
+                    .map(|bx| {
+                        let r = ray(sample(bx, d, w), 0);
+                        DVec3::new(r.x, r.y, 0.0)
+                    })
+                    .collect();
+                let z = (0..rows).map(|by| ray(0, sample(by, d, h)).z).collect();
+                (col_dir, vec![1.0; rows], z)
+            }
+        };
+        Ok(Self {
+            camera: camera.clone(),
+            d,
+            cols,
+            rows,
+            depth: samples,
+            col_dir,
+            row_scale,
+            row_z,
+            valid,
+        })
+    }
+
+    /// Number of points (samples with a valid depth).
+    pub fn len(&self) -> usize {
+        self.valid
+    }
+
+    /// Whether the cloud has no points.
+    pub fn is_empty(&self) -> bool {
+        self.valid == 0
+    }
+
+    /// The reference camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// The points in world space (metres, OMAF axes), row by row, by [`Camera::unproject`] in
+    /// `f64`.
+    pub fn points(&self) -> impl Iterator<Item = DVec3> + '_ {
+        let (w, h) = (self.camera.width(), self.camera.height());
+        (0..self.rows).flat_map(move |by| {
+            (0..self.cols).filter_map(move |bx| {
+                let z = self.depth[by * self.cols + bx];
+                let px = DVec2::new(
+                    sample(bx, self.d, w) as f64 + 0.5,
+                    sample(by, self.d, h) as f64 + 0.5,
+                );
+                (!z.is_nan()).then(|| self.camera.to_world(self.camera.unproject(px, z as f64)))
             })
-            .collect();
-        Ok(Self { points, d })
+        })
     }
 
     /// The raw warped mask in `target` (no hole filtering): a `ceil(W / d) x ceil(H / d)` mask
     /// of the target pixels that some point projects into.
+    ///
+    /// Runs on the calling thread (one view is one task; [`coverage_masks`] runs the views in
+    /// parallel). Rows of points are transformed and projected in `f32` loops that the compiler
+    /// vectorizes (AVX2 where the CPU has it), with a polynomial `atan2` good to 0.01 pixel on
+    /// a 2048-pixel 180-degree panorama; then their mask bits are set.
     pub fn warp(&self, target: &Camera) -> Mask {
         let d = self.d;
+        let mut mask = Mask::new(target.width().div_ceil(d), target.height().div_ceil(d));
+        if mask.words().len() * 64 >= (u32::MAX - 63) as usize {
+            return self.warp_reference(target);
+        }
+        let plan = WarpPlan::new(self, target, mask.words_per_row(), u32::MAX);
+        let words = mask.words_mut();
+        let mut idx = vec![0u32; self.cols];
+        for by in 0..self.rows {
+            plan.row(self, by, &mut idx);
+            // Neighbouring points mostly land in the same word, and each bit set there is a
+            // read-modify-write that waits for the previous one: four interleaved runs through
+            // the row keep four such chains in flight.
+            let q = idx.len() / 4;
+            let (a, rest) = idx.split_at(q);
+            let (b, rest) = rest.split_at(q);
+            let (c, rest) = rest.split_at(q);
+            let (e, tail) = rest.split_at(q);
+            // Missed points have an index past the mask: one bounds test skips them (they
+            // come in runs, so the branch predicts well).
+            let mut set = |i: u32| {
+                if let Some(w) = words.get_mut((i >> 6) as usize) {
+                    *w |= 1 << (i & 63);
+                }
+            };
+            for j in 0..q {
+                set(a[j]);
+                set(b[j]);
+                set(c[j]);
+                set(e[j]);
+            }
+            tail.iter().for_each(|&i| set(i));
+        }
+        mask
+    }
+
+    /// [`PointCloud::warp`] point by point with [`Camera::unproject`] and [`Camera::project`]
+    /// in `f64`: the reference the fast path is tested against.
+    pub fn warp_reference(&self, target: &Camera) -> Mask {
+        let d = self.d;
         let (mw, mh) = (target.width().div_ceil(d), target.height().div_ceil(d));
-        // World to target camera space, built once (not per point).
-        let (rt, origin) = (target.rotation().transpose(), target.position);
-        let erp = ErpProjector::new(target);
-        let (w, h) = (target.width() as f32, target.height() as f32);
-        self.points
-            .par_chunks(1 << 14)
-            .fold(
-                || Mask::new(mw, mh),
-                |mut m, chunk| {
-                    for &p in chunk {
-                        let q = rt * (p - origin);
-                        let px = match &erp {
-                            Some(e) => e.project(q),
-                            None => target.project(q).map(|(px, _)| (px.x as f32, px.y as f32)),
-                        };
-                        if let Some((x, y)) = px
-                            && (0.0..w).contains(&x)
-                            && (0.0..h).contains(&y)
-                        {
-                            m.set(
-                                ((x as usize) / d).min(mw - 1),
-                                ((y as usize) / d).min(mh - 1),
-                            );
-                        }
-                    }
-                    m
-                },
-            )
-            .reduce(
-                || Mask::new(mw, mh),
-                |mut a, b| {
-                    a.union_with(&b);
-                    a
-                },
-            )
+        let mut m = Mask::new(mw, mh);
+        for p in self.points() {
+            if let Some((px, _)) = target.project(target.to_camera(p))
+                && target.in_image(px)
+            {
+                m.set(
+                    ((px.x as usize) / d).min(mw - 1),
+                    ((px.y as usize) / d).min(mh - 1),
+                );
+            }
+        }
+        m
     }
 }
 
 /// `atan2(y, x)` to within about 1e-5 rad (0.01 pixel on a 2048-pixel 180-degree image):
-/// a minimax polynomial for `atan` on `[0, 1]` and octant folding. Mask generation calls it
-/// twice per point; `f64::atan2` made it several times slower.
+/// a minimax polynomial for `atan` on `[0, 1]` and octant folding, without branches so that
+/// it vectorizes. `f64::atan2` made mask generation several times slower.
+#[cfg(test)]
 #[inline(always)]
 fn fast_atan2(y: f32, x: f32) -> f32 {
-    use std::f32::consts::{FRAC_PI_2, PI};
+    let (lo, hi) = fold(y, x);
+    unfold(lo / hi, y, x)
+}
+
+/// [`fast_atan2`] of two points with one division (`a / b = a d / (b d)`): mask generation
+/// needs both angles of every point, and division is the slowest vector operation.
+#[inline(always)]
+fn fast_atan2_pair(y1: f32, x1: f32, y2: f32, x2: f32) -> (f32, f32) {
+    let ((lo1, hi1), (lo2, hi2)) = (fold(y1, x1), fold(y2, x2));
+    let inv = 1.0 / (hi1 * hi2);
+    (
+        unfold(lo1 * hi2 * inv, y1, x1),
+        unfold(lo2 * hi1 * inv, y2, x2),
+    )
+}
+
+/// The smaller and larger of `|x|`, `|y|`, the larger at least `1e-18` so that a product of
+/// two stays a normal `f32` (and at most 1e19, metres, for it to stay finite).
+#[inline(always)]
+fn fold(y: f32, x: f32) -> (f32, f32) {
     let (ax, ay) = (x.abs(), y.abs());
-    let a = ax.min(ay) / ax.max(ay).max(f32::MIN_POSITIVE);
+    let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
+    (lo, if hi > 1e-18 { hi } else { 1e-18 })
+}
+
+/// `atan2(y, x)` from `a = min(|x|, |y|) / max(|x|, |y|)`.
+#[inline(always)]
+fn unfold(a: f32, y: f32, x: f32) -> f32 {
+    use std::f32::consts::{FRAC_PI_2, PI};
     let s = a * a;
     // Abramowitz & Stegun 4.4.49: |error| <= 1e-5 rad on [0, 1].
     let mut r =
         a * (0.999_866 + s * (-0.330_299_5 + s * (0.180_141 + s * (-0.085_133 + s * 0.020_835_1))));
-    if ay > ax {
-        r = FRAC_PI_2 - r;
-    }
-    if x < 0.0 {
-        r = PI - r;
-    }
-    if y < 0.0 { -r } else { r }
+    r = if y.abs() > x.abs() { FRAC_PI_2 - r } else { r };
+    r = if x < 0.0 { PI - r } else { r };
+    r.copysign(y)
 }
 
-/// [`Camera::project`] for an equirectangular target with [`fast_atan2`], in `f32`.
-struct ErpProjector {
-    h1: f32,
-    centre: f32,
-    full: bool,
-    sx: f32,
-    v1: f32,
-    sy: f32,
+/// One cloud's warp into one target, in `f32`: the transformed ray tables and the target's
+/// projection ([`Camera::project`]) to the bit index of the mask pixel.
+struct WarpPlan {
+    /// `A c(x)` per column, by coordinate.
+    col: [Vec<f32>; 3],
+    /// `s(y)` and `t(y) A e_z` per row.
+    row_scale: Vec<f32>,
+    row_add: Vec<[f32; 3]>,
+    /// `b`.
+    offset: [f32; 3],
+    proj: Projector,
 }
 
-impl ErpProjector {
-    fn new(target: &Camera) -> Option<Self> {
-        let Projection::Equirect {
-            hor_range_deg,
-            ver_range_deg,
-        } = target.projection
-        else {
-            return None;
-        };
-        let [h0, h1] = hor_range_deg.map(|v| v.to_radians() as f32);
-        let [v0, v1] = ver_range_deg.map(|v| v.to_radians() as f32);
-        let span = h1 - h0;
-        Some(Self {
-            h1,
-            centre: (h0 + h1) / 2.0,
-            full: (span - std::f32::consts::TAU).abs() < 1e-6,
-            sx: target.width() as f32 / span,
-            v1,
-            sy: target.height() as f32 / (v1 - v0),
-        })
-    }
-
-    /// Continuous pixel coordinates of a camera-space point (OMAF axes); may lie outside.
-    #[inline(always)]
-    fn project(&self, q: DVec3) -> Option<(f32, f32)> {
-        use std::f32::consts::{PI, TAU};
-        let (x, y, z) = (q.x as f32, q.y as f32, q.z as f32);
-        let rxy = (x * x + y * y).sqrt();
-        if rxy == 0.0 && z == 0.0 {
-            return None;
+impl WarpPlan {
+    fn new(cloud: &PointCloud, target: &Camera, words_per_row: usize, miss: u32) -> Self {
+        let (a, b) = relative_transform(&cloud.camera, target);
+        let cols: Vec<DVec3> = cloud.col_dir.iter().map(|&c| a * c).collect();
+        let f32s = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32];
+        Self {
+            col: [0, 1, 2].map(|k| cols.iter().map(|c| c[k] as f32).collect()),
+            row_scale: cloud.row_scale.iter().map(|&s| s as f32).collect(),
+            row_add: cloud.row_z.iter().map(|&t| f32s(a.z_axis * t)).collect(),
+            offset: f32s(b),
+            proj: Projector::new(target, cloud.d, words_per_row, miss),
         }
-        let phi = fast_atan2(y, x);
-        let theta = fast_atan2(z, rxy);
-        // Wrapping by compare-and-add: `rem_euclid` is a libm call, as slow as the rest here.
-        let wrap = |mut v: f32, lo: f32| {
-            while v < lo {
-                v += TAU;
-            }
-            while v >= lo + TAU {
-                v -= TAU;
-            }
-            v
+    }
+
+    /// The mask bit index of each point of row `by`, the plan's `miss` index for points that
+    /// miss.
+    fn row(&self, cloud: &PointCloud, by: usize, out: &mut [u32]) {
+        let n = cloud.cols;
+        let row = RowInput {
+            depth: &cloud.depth[by * n..(by + 1) * n],
+            col: [&self.col[0][..n], &self.col[1][..n], &self.col[2][..n]],
+            scale: self.row_scale[by],
+            add: self.row_add[by],
+            offset: self.offset,
         };
-        let u = if self.full {
-            wrap(self.h1 - phi, 0.0) * self.sx
+        self.proj.indices(&row, &mut out[..n]);
+    }
+}
+
+/// One row of points: `q = depth * (scale * col + add) + offset` in target camera space.
+struct RowInput<'a> {
+    depth: &'a [f32],
+    col: [&'a [f32]; 3],
+    scale: f32,
+    add: [f32; 3],
+    offset: [f32; 3],
+}
+
+/// A target camera's camera-space-to-mask-pixel map in `f32`.
+struct Projector {
+    kind: Kind,
+    /// Image size, pixels.
+    w: f32,
+    h: f32,
+    /// `1 / d`, and the mask's last column / row and its row stride in bits.
+    inv_d: f32,
+    last_x: u32,
+    last_y: u32,
+    stride_bits: u32,
+    /// The index given to points that miss.
+    miss: u32,
+}
+
+#[derive(Clone, Copy)]
+enum Kind {
+    /// A full 360-degree panorama: `x = ((h1 - phi) mod 2 pi) * sx`, with `c = h1 mod 2 pi`.
+    ErpFull { c: f32, sx: f32, v1: f32, sy: f32 },
+    /// A partial range: `x = (half - wrap(phi - centre)) * sx`, `centre` reduced to `[-pi, pi)`.
+    /// A range of at most 180 degrees holds only points with `ahead . (x, y) >= 0`, `ahead` the
+    /// centre's direction (for wider ranges `ahead` is zero: no point is culled).
+    ErpPart {
+        centre: f32,
+        half: f32,
+        sx: f32,
+        v1: f32,
+        sy: f32,
+        ahead: [f32; 2],
+    },
+    /// Perspective: `x = cx - fx y / x`, `y = cy - fy z / x`, for points ahead (`x > 0`).
+    Persp { fx: f32, fy: f32, cx: f32, cy: f32 },
+}
+
+impl Projector {
+    fn new(target: &Camera, d: usize, words_per_row: usize, miss: u32) -> Self {
+        use std::f64::consts::{PI, TAU};
+        let (w, h) = (target.width(), target.height());
+        let kind = match target.projection {
+            Projection::Equirect {
+                hor_range_deg,
+                ver_range_deg,
+            } => {
+                let [h0, h1] = hor_range_deg.map(f64::to_radians);
+                let [v0, v1] = ver_range_deg.map(f64::to_radians);
+                let sx = (w as f64 / (h1 - h0)) as f32;
+                let sy = (h as f64 / (v1 - v0)) as f32;
+                if ((h1 - h0) - TAU).abs() < 1e-9 {
+                    Kind::ErpFull {
+                        c: h1.rem_euclid(TAU) as f32,
+                        sx,
+                        v1: v1 as f32,
+                        sy,
+                    }
+                } else {
+                    let centre = ((h0 + h1) / 2.0 + PI).rem_euclid(TAU) - PI;
+                    let half = (h1 - h0) / 2.0;
+                    Kind::ErpPart {
+                        centre: centre as f32,
+                        half: half as f32,
+                        sx,
+                        v1: v1 as f32,
+                        sy,
+                        ahead: if half <= PI / 2.0 {
+                            [centre.cos() as f32, centre.sin() as f32]
+                        } else {
+                            [0.0; 2]
+                        },
+                    }
+                }
+            }
+            Projection::Perspective { focal, principal } => Kind::Persp {
+                fx: focal[0] as f32,
+                fy: focal[1] as f32,
+                cx: principal[0] as f32,
+                cy: principal[1] as f32,
+            },
+        };
+        Self {
+            kind,
+            w: w as f32,
+            h: h as f32,
+            inv_d: 1.0 / d as f32,
+            last_x: (w.div_ceil(d) - 1) as u32,
+            last_y: (h.div_ceil(d) - 1) as u32,
+            stride_bits: (words_per_row * 64) as u32,
+            miss,
+        }
+    }
+
+    /// The mask bit index of each point, `miss` for points that miss the target.
+    fn indices(&self, row: &RowInput, out: &mut [u32]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked above.
+            unsafe { self.indices_avx2(row, out) };
+            return;
+        }
+        self.indices_generic(row, out);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn indices_avx2(&self, row: &RowInput, out: &mut [u32]) {
+        self.indices_generic(row, out);
+    }
+
+    #[inline(always)]
+    fn indices_generic(&self, row: &RowInput, out: &mut [u32]) {
+        match self.kind {
+            Kind::ErpFull { c, sx, v1, sy } => self.each(
+                row,
+                out,
+                |_, _, _| true,
+                |qx, qy, qz| {
+                    use std::f32::consts::TAU;
+                    let rxy = (qx * qx + qy * qy).sqrt();
+                    let (phi, theta) = fast_atan2_pair(qy, qx, qz, rxy);
+                    let mut u = c - phi;
+                    u = if u < 0.0 { u + TAU } else { u };
+                    u = if u >= TAU { u - TAU } else { u };
+                    let v = (v1 - theta) * sy;
+                    (u * sx, v, rxy > 0.0 || qz != 0.0)
+                },
+            ),
+            Kind::ErpPart {
+                centre,
+                half,
+                sx,
+                v1,
+                sy,
+                ahead: [dx, dy],
+            } => self.each(
+                row,
+                out,
+                |qx, qy, _| dx * qx + dy * qy >= -1e-3 * (qx.abs() + qy.abs()),
+                |qx, qy, qz| {
+                    use std::f32::consts::{PI, TAU};
+                    let rxy = (qx * qx + qy * qy).sqrt();
+                    let (phi, theta) = fast_atan2_pair(qy, qx, qz, rxy);
+                    let mut a = phi - centre;
+                    a = if a < -PI { a + TAU } else { a };
+                    a = if a >= PI { a - TAU } else { a };
+                    let v = (v1 - theta) * sy;
+                    ((half - a) * sx, v, rxy > 0.0 || qz != 0.0)
+                },
+            ),
+            Kind::Persp { fx, fy, cx, cy } => self.each(
+                row,
+                out,
+                |qx, _, _| qx > 0.0,
+                |qx, qy, qz| {
+                    let inv = 1.0 / qx;
+                    (cx - fx * qy * inv, cy - fy * qz * inv, qx > 0.0)
+                },
+            ),
+        }
+    }
+
+    /// Forms each point `q` of the row, applies the projection `f` (continuous pixel and
+    /// validity) and the mask index. Blocks of 16 neighbouring points that all fail `ahead`
+    /// (a cheap necessary condition for landing) skip the projection: about a third of a
+    /// 180-degree reference's points are behind a 180-degree target.
+    #[inline(always)]
+    fn each(
+        &self,
+        row: &RowInput,
+        out: &mut [u32],
+        ahead: impl Fn(f32, f32, f32) -> bool,
+        f: impl Fn(f32, f32, f32) -> (f32, f32, bool),
+    ) {
+        const BLOCK: usize = 16;
+        let n = out.len();
+        // Pass 1 marks the points that may land; pass 2 projects the runs of blocks holding
+        // one (both loops vectorize).
+        for i in 0..n {
+            let (qx, qy, qz) = row.point(i);
+            out[i] = ahead(qx, qy, qz) as u32;
+        }
+        let live = |out: &[u32], b: usize| {
+            out[b * BLOCK..((b + 1) * BLOCK).min(n)]
+                .iter()
+                .any(|&a| a != 0)
+        };
+        let blocks = n.div_ceil(BLOCK);
+        let (mut b, mut runs) = (0, [(0usize, 0usize); 64]);
+        let mut count = 0;
+        // The live runs, then one vectorized loop over each.
+        while b < blocks {
+            let state = live(out, b);
+            let mut e = b + 1;
+            while e < blocks && live(out, e) == state {
+                e += 1;
+            }
+            let (start, end) = (b * BLOCK, (e * BLOCK).min(n));
+            if !state {
+                out[start..end].fill(self.miss);
+            } else if count < runs.len() {
+                runs[count] = (start, end);
+                count += 1;
+            } else {
+                // Too many runs to list: project the rest of the row.
+                runs[count - 1].1 = n;
+                break;
+            }
+            b = e;
+        }
+        for &(start, end) in &runs[..count] {
+            for i in start..end {
+                let (qx, qy, qz) = row.point(i);
+                let (u, v, ok) = f(qx, qy, qz);
+                out[i] = self.index(u, v, ok);
+            }
+        }
+    }
+
+    /// The mask bit index of continuous target pixel `(u, v)`, `miss` unless `ok` and inside.
+    #[inline(always)]
+    fn index(&self, u: f32, v: f32, ok: bool) -> u32 {
+        let inside = ok && u >= 0.0 && u < self.w && v >= 0.0 && v < self.h;
+        // Saturating `as` conversions do not vectorize; unchecked ones do, and the selects
+        // make every converted value finite and within [0, 2^31).
+        let (u, v) = if inside { (u, v) } else { (0.0, 0.0) };
+        // SAFETY: `u` and `v` are finite and in `[0, W)` and `[0, H)` (or zero), so after the
+        // scaling by `1 / d` they fit `i32`.
+        let (mx, my) = unsafe {
+            (
+                (u * self.inv_d).to_int_unchecked::<i32>() as u32,
+                (v * self.inv_d).to_int_unchecked::<i32>() as u32,
+            )
+        };
+        let (mx, my) = (mx.min(self.last_x), my.min(self.last_y));
+        if inside {
+            my * self.stride_bits + mx
         } else {
-            (self.h1 - (self.centre + wrap(phi - self.centre, -PI))) * self.sx
-        };
-        Some((u, (self.v1 - theta) * self.sy))
+            self.miss
+        }
+    }
+}
+
+impl RowInput<'_> {
+    /// Point `i` in target camera space.
+    #[inline(always)]
+    fn point(&self, i: usize) -> (f32, f32, f32) {
+        let z = self.depth[i];
+        let (s, [ax, ay, az], [bx, by, bz]) = (self.scale, self.add, self.offset);
+        (
+            z * (s * self.col[0][i] + ax) + bx,
+            z * (s * self.col[1][i] + ay) + by,
+            z * (s * self.col[2][i] + az) + bz,
+        )
     }
 }
 
 /// The coverage mask of a reference view in a target camera: the warped mask, hole filtered.
 pub fn coverage_mask(cloud: &PointCloud, target: &Camera, filter: HoleFilter) -> Mask {
     cloud.warp(target).hole_filter(filter)
+}
+
+/// [`coverage_mask`] of every reference view's cloud in `target`, one view per task in
+/// parallel (rayon).
+pub fn coverage_masks(clouds: &[PointCloud], target: &Camera, filter: HoleFilter) -> Vec<Mask> {
+    clouds
+        .par_iter()
+        .map(|c| coverage_mask(c, target, filter))
+        .collect()
 }
 
 #[cfg(test)]
@@ -319,38 +707,161 @@ mod tests {
     }
 
     #[test]
-    fn fast_projection_matches_the_exact_camera_projection() {
+    fn fast_warp_matches_the_exact_camera_projection() {
         let mut seed = 3u64;
         let mut r = || {
             seed = seed
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            (seed >> 11) as f64 / (1u64 << 53) as f64
         };
-        for hor in [[-90.0, 90.0], [-180.0, 180.0], [100.0, 260.0]] {
-            let cam = erp("t", DVec3::ZERO, [0.0; 3], hor, [2048, 2048]);
-            let fast = ErpProjector::new(&cam).unwrap();
-            for _ in 0..20_000 {
-                let q = DVec3::new(r(), r(), r()) * 5.0;
-                let exact = cam.project(q).filter(|(p, _)| cam.in_image(*p));
-                let (x, y) = fast.project(q).unwrap();
-                match exact {
-                    Some((p, _)) => {
-                        assert!(
-                            (p.x - x as f64).abs() < 0.02 && (p.y - y as f64).abs() < 0.02,
-                            "{q}: {p} vs ({x}, {y})"
-                        );
-                    }
-                    // Outside the range: the fast path lands outside the image too (or on its edge).
-                    None => assert!(
-                        !(0.01..2047.99).contains(&x) || !(0.01..2047.99).contains(&y),
-                        "{q}: ({x}, {y})"
-                    ),
-                }
+        let perspective = |name: &str, position, ypr, res: [u32; 2]| {
+            Camera::new(
+                name,
+                position,
+                ypr,
+                res,
+                Projection::Perspective {
+                    focal: [res[0] as f64 * 0.6, res[0] as f64 * 0.62],
+                    principal: [res[0] as f64 / 2.0, res[1] as f64 / 2.0 + 3.0],
+                },
+                [0.5, 25.0],
+            )
+        };
+        let references = [
+            erp(
+                "r180",
+                DVec3::new(0.05, 0.0, 0.0),
+                [10.0, 0.0, 0.0],
+                [-90.0, 90.0],
+                [300, 256],
+            ),
+            erp(
+                "r360",
+                DVec3::new(-0.1, 0.1, 0.02),
+                [0.0, 5.0, 3.0],
+                [-180.0, 180.0],
+                [400, 200],
+            ),
+            perspective(
+                "rp",
+                DVec3::new(0.0, 0.2, 0.0),
+                [-20.0, 0.0, 0.0],
+                [320, 240],
+            ),
+        ];
+        let targets = [
+            erp("half", DVec3::ZERO, [0.0; 3], [-90.0, 90.0], [2048, 2048]),
+            erp(
+                "full",
+                DVec3::new(0.1, 0.2, -0.1),
+                [40.0, 20.0, -10.0],
+                [-180.0, 180.0],
+                [1024, 512],
+            ),
+            erp("seam", DVec3::ZERO, [0.0; 3], [100.0, 260.0], [512, 512]),
+            erp(
+                "odd",
+                DVec3::new(-0.3, 0.0, 0.1),
+                [-75.0, 5.0, 0.0],
+                [-60.0, 50.0],
+                [333, 211],
+            ),
+            perspective(
+                "p",
+                DVec3::new(0.2, -0.1, 0.3),
+                [25.0, -10.0, 5.0],
+                [640, 480],
+            ),
+        ];
+        for reference in &references {
+            let depth: Vec<f32> = (0..reference.width() * reference.height())
+                .map(|_| match r() {
+                    v if v < 0.01 => f32::NAN,
+                    v if v < 0.02 => 0.0,
+                    v => (0.3 + 8.0 * v) as f32,
+                })
+                .collect();
+            for d in [1, 4, 16] {
+                let cloud = PointCloud::from_depth(reference, &depth, d).unwrap();
+                let landed: usize = targets.iter().map(|t| check_warp(&cloud, t)).sum();
+                assert!(
+                    landed > cloud.len(),
+                    "{} d {d}: only {landed} points land",
+                    reference.name
+                );
             }
         }
         assert!((fast_atan2(1.0, -1.0) - 3.0 * std::f32::consts::FRAC_PI_4).abs() < 2e-5);
         assert!((fast_atan2(-1e-3, -1.0) + std::f32::consts::PI).abs() < 2e-3);
+        assert_eq!(fast_atan2(0.0, 0.0), 0.0);
+    }
+
+    /// Every point's fast mask pixel holds its exact projection (to 0.02 pixel), in/out
+    /// disagreements are on the image's edge, and the warp sets exactly those pixels. Returns
+    /// how many points land.
+    fn check_warp(cloud: &PointCloud, target: &Camera) -> usize {
+        let d = cloud.d;
+        let name = format!("{} -> {} d {d}", cloud.camera.name, target.name);
+        let m = Mask::new(target.width().div_ceil(d), target.height().div_ceil(d));
+        let plan = WarpPlan::new(cloud, target, m.words_per_row(), u32::MAX);
+        let (w, h) = (target.width() as f64, target.height() as f64);
+        let mut want = m.clone();
+        let (mut landed, mut points) = (0, cloud.points());
+        let mut idx = vec![0u32; cloud.cols];
+        for by in 0..cloud.rows {
+            plan.row(cloud, by, &mut idx);
+            for bx in 0..cloud.cols {
+                let i = idx[bx];
+                if cloud.depth[by * cloud.cols + bx].is_nan() {
+                    assert_eq!(i, u32::MAX, "{name}: an invalid depth landed");
+                    continue;
+                }
+                let p = points.next().unwrap();
+                let exact = target.project(target.to_camera(p)).map(|(px, _)| px);
+                let inside = exact.filter(|px| target.in_image(*px));
+                match (i != u32::MAX, inside) {
+                    (true, Some(px)) => {
+                        landed += 1;
+                        let s = plan.proj.stride_bits as usize;
+                        let (mx, my) = (i as usize % s, i as usize / s);
+                        let x1 = if mx as u32 == plan.proj.last_x {
+                            w
+                        } else {
+                            ((mx + 1) * d) as f64
+                        };
+                        let y1 = if my as u32 == plan.proj.last_y {
+                            h
+                        } else {
+                            ((my + 1) * d) as f64
+                        };
+                        assert!(
+                            ((mx * d) as f64 - 0.02..=x1 + 0.02).contains(&px.x)
+                                && ((my * d) as f64 - 0.02..=y1 + 0.02).contains(&px.y),
+                            "{name}: {p} -> {px}, fast pixel ({mx}, {my})"
+                        );
+                        want.set(mx, my);
+                    }
+                    (false, None) => {}
+                    (fast, _) => {
+                        if fast {
+                            want.words_mut()[(i >> 6) as usize] |= 1 << (i & 63);
+                        }
+                        if let Some(px) = exact {
+                            let edge =
+                                px.x.abs()
+                                    .min((px.x - w).abs())
+                                    .min(px.y.abs())
+                                    .min((px.y - h).abs());
+                            assert!(edge < 0.05, "{name}: {p} -> {px}: in/out disagree");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(points.next().is_none());
+        assert_eq!(cloud.warp(target), want, "{name}");
+        landed
     }
 
     #[test]
@@ -361,12 +872,6 @@ mod tests {
         let mut depth = vec![2.0f32; 256];
         depth[5] = f32::NAN;
         depth[6] = 0.0;
-        assert_eq!(
-            PointCloud::from_depth(&cam, &depth, 1)
-                .unwrap()
-                .points
-                .len(),
-            254
-        );
+        assert_eq!(PointCloud::from_depth(&cam, &depth, 1).unwrap().len(), 254);
     }
 }
