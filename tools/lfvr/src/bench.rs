@@ -32,11 +32,13 @@ fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
     )
 }
 
-/// The median of non-empty samples.
+/// The median of the samples (NaN when there are none).
 pub(crate) fn median(mut t: Vec<f64>) -> f64 {
     t.sort_by(f64::total_cmp);
     let n = t.len();
-    if n % 2 == 1 {
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
         t[n / 2]
     } else {
         (t[n / 2 - 1] + t[n / 2]) / 2.0

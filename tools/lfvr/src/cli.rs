@@ -35,6 +35,75 @@ pub enum Command {
     /// Benchmarks, each figure next to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(Bench),
+    /// Reproduce the thesis's experiments: CSV tables, PNG plots and a markdown report.
+    #[command(subcommand)]
+    Reproduce(Reproduce),
+}
+
+/// `lfvr reproduce ...`
+#[derive(Subcommand, Debug)]
+pub enum Reproduce {
+    /// The 3DoF+ view-selection experiments (thesis 4.4, Figs. 4.8, 4.9, 4.11-4.14) over a
+    /// head trace on a generated Museum-rig dataset.
+    Selection(ReproduceSelection),
+}
+
+/// `lfvr reproduce selection`
+#[derive(Args, Debug)]
+pub struct ReproduceSelection {
+    /// MPEG camera file of the rig.
+    #[arg(
+        long,
+        default_value = "../shared/data/mpeg_cameras/TechnicolorMuseum.json"
+    )]
+    pub cameras: PathBuf,
+    /// Scene the dataset is rendered from (built-in name or scene JSON); rendered once and
+    /// cached.
+    #[arg(long, default_value = "museum")]
+    pub scene: String,
+    /// Resolution scale of the dataset (1 = the rig's 2048x2048) [default: 1, --quick: 0.25].
+    #[arg(long)]
+    pub scale: Option<f64>,
+    /// Pose trace (RVS CSV: X,Y,Z,Yaw,Pitch,Roll); default: a generated one
+    /// (`lfvr generate trace` defaults and `--seed`).
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    /// Frames of the generated trace [default: 1200, the thesis's user trace; --quick: 120].
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Seed of the generated trace.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Views per set.
+    #[arg(short, default_value_t = 4)]
+    pub k: usize,
+    /// The camera of the camera file whose projection and size the target view has (e.g.
+    /// `viewport`, the rig's 90-degree perspective view, or `v0`, a 180-degree source view);
+    /// default: the 360-degree `center` panorama (the thesis's player shows the synthesized
+    /// view on a sphere), else the first source view's.
+    #[arg(long)]
+    pub target_camera: Option<String>,
+    /// Mask down-sampling ratio of the selection (the thesis recommends 8).
+    #[arg(short, default_value_t = 8)]
+    pub d: usize,
+    /// Down-sampling ratio of the masks that coverage is measured on [default: 2, --quick: 1].
+    #[arg(long)]
+    pub eval_d: Option<usize>,
+    /// Time every d in {1, 2, 4, 8, 16} on every N-th frame (Figs. 4.11, 4.12).
+    #[arg(long, default_value_t = 10)]
+    pub timing_every: usize,
+    /// Time brute force on every N-th frame at each d (it takes seconds at d = 1).
+    #[arg(long, default_value_t = 100)]
+    pub optimal_every: usize,
+    /// A smaller run for a first look: scale 0.25, 120 frames, coverage at d = 1.
+    #[arg(long)]
+    pub quick: bool,
+    /// Output folder (written whole at the end).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `lfvr generate ...`

@@ -31,6 +31,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Offline(Offline::Merge(args)) => offline_merge(&args),
         Command::Bench(Bench::Refocus(args)) => crate::bench::refocus(&args),
         Command::Bench(Bench::Select(args)) => bench_select(&args),
+        Command::Reproduce(Reproduce::Selection(args)) => crate::reproduce::selection(&args),
     }
 }
 
@@ -594,15 +595,54 @@ fn generate_target(args: &GenerateTarget) -> Result<()> {
     Ok(())
 }
 
+/// A multi-view + depth dataset of every source camera of `file`, rendered from a scene
+/// (built-in name or JSON file) at `scale` once into the cache folder, then reused. The cache
+/// key is the camera file's content, the scene and the scale (the built-in `lab` scene keeps
+/// its older key).
+pub(crate) fn cached_mvd(
+    file: &lightfield::mpeg::CameraFile,
+    scene: &str,
+    scale: f64,
+) -> Result<std::path::PathBuf> {
+    let key = if scene == "lab" {
+        format!("{}|{scale}", file.to_json_string())
+    } else {
+        let scene_json = serde_json::to_string(&load_scene(scene)?)?;
+        format!("{}|{scale}|{scene_json}", file.to_json_string())
+    };
+    let dir = cache_dir().join(format!(
+        "mvd-{}-{:016x}",
+        file.content_name.clone().unwrap_or_else(|| "rig".into()),
+        fnv1a(key.as_bytes())
+    ));
+    if !dir.join(lightfield::mvd::CAMERAS_FILE).exists() {
+        eprintln!(
+            "rendering the {scene} dataset ({} views at scale {scale}) into {} (once)...",
+            file.source_cameras().len(),
+            dir.display()
+        );
+        lightfield::mvd::write_mvd(
+            &dir,
+            &load_scene(scene)?,
+            file,
+            &[],
+            scale,
+            &RenderOptions::default(),
+            true,
+        )?;
+    }
+    Ok(dir)
+}
+
 /// A dataset's source views with their point clouds at down-sampling `d`.
-struct Rig {
-    file: lightfield::mpeg::CameraFile,
-    sources: Vec<lightfield::mpeg::Camera>,
-    clouds: Vec<lightfield::select::PointCloud>,
+pub(crate) struct Rig {
+    pub(crate) file: lightfield::mpeg::CameraFile,
+    pub(crate) sources: Vec<lightfield::mpeg::Camera>,
+    pub(crate) clouds: Vec<lightfield::select::PointCloud>,
 }
 
 impl Rig {
-    fn load(dataset: &Path, d: usize) -> Result<Self> {
+    pub(crate) fn load(dataset: &Path, d: usize) -> Result<Self> {
         use lightfield::mvd::MvdDataset;
         if !matches!(d, 1 | 2 | 4 | 8 | 16) {
             bail!("-d must be one of 1, 2, 4, 8, 16, got {d}");
@@ -631,11 +671,20 @@ impl Rig {
     }
 
     /// The first source camera's projection at a pose relative to the rig centre.
-    fn target(&self, pose: [f64; 6]) -> lightfield::mpeg::Camera {
+    pub(crate) fn target(&self, pose: [f64; 6]) -> lightfield::mpeg::Camera {
         lightfield::mvd::target_camera(&self.file, &self.sources[0], pose)
     }
 
-    fn masks(&self, target: &lightfield::mpeg::Camera) -> Vec<lightfield::select::Mask> {
+    /// Camera `like`'s projection and size at a pose relative to the rig centre.
+    pub(crate) fn target_like(
+        &self,
+        like: &lightfield::mpeg::Camera,
+        pose: [f64; 6],
+    ) -> lightfield::mpeg::Camera {
+        lightfield::mvd::target_camera(&self.file, like, pose)
+    }
+
+    pub(crate) fn masks(&self, target: &lightfield::mpeg::Camera) -> Vec<lightfield::select::Mask> {
         use lightfield::select::{HoleFilter, coverage_masks};
         coverage_masks(&self.clouds, target, HoleFilter::default())
     }
@@ -799,19 +848,9 @@ fn select(args: &SelectArgs) -> Result<()> {
 /// rig (cached in the cache folder), for a pose 10 cm off the rig centre.
 fn bench_select(args: &BenchSelect) -> Result<()> {
     use lightfield::mpeg::CameraFile;
-    use lightfield::mvd::write_mvd;
     use lightfield::select as sel;
     let file = CameraFile::from_json_file(&args.cameras)?;
-    let dir = cache_dir().join(format!(
-        "mvd-{}-{:016x}",
-        file.content_name.clone().unwrap_or_else(|| "rig".into()),
-        fnv1a(format!("{}|{}", file.to_json_string(), args.scale).as_bytes())
-    ));
-    if !dir.join(lightfield::mvd::CAMERAS_FILE).exists() {
-        eprintln!("rendering the dataset into {} (once)...", dir.display());
-        let opts = RenderOptions::default();
-        write_mvd(&dir, &Scene::lab(), &file, &[], args.scale, &opts, true)?;
-    }
+    let dir = cached_mvd(&file, "lab", args.scale)?;
     let runs = args.runs.max(1);
     let median = crate::bench::median;
     let pose = [0.1, -0.05, 0.0, 20.0, -10.0, 0.0];

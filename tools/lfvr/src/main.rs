@@ -7,7 +7,9 @@
 mod bench;
 mod cli;
 mod commands;
+mod plot;
 mod progress;
+mod reproduce;
 
 use clap::Parser;
 

@@ -645,3 +645,86 @@ fn bench_select_reports_every_d() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn reproduce_selection_writes_tables_plots_and_report() {
+    let dir = tmp("reproduce");
+    let cameras = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/mpeg_cameras/TechnicolorMuseum.json");
+    let out = dir.join("repro");
+    let args = [
+        "reproduce",
+        "selection",
+        "--cameras",
+        cameras.to_str().unwrap(),
+        "--scale",
+        "0.0625",
+        "--frames",
+        "8",
+        "--timing-every",
+        "4",
+        "--optimal-every",
+        "8",
+        "--eval-d",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let stdout = ok(&lfvr(&dir, &args));
+    assert!(stdout.contains("Against the thesis"), "{stdout}");
+    for f in [
+        "frames.csv",
+        "per_d.csv",
+        "summary.json",
+        "report.md",
+        "trace.csv",
+        "offline_greedy.json",
+        "offline_optimal.json",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    for f in [
+        "fig4_8a_coverage_trace.png",
+        "fig4_8b_coverage_pdf_cdf.png",
+        "fig4_9_average_coverage.png",
+        "fig4_11_downsampling.png",
+        "fig4_12_selector_times.png",
+        "fig4_13a_offline_online_average.png",
+        "fig4_13b_offline_online_minimum.png",
+        "fig4_14a_deviation_distribution.png",
+        "fig4_14b_max_deviation.png",
+    ] {
+        assert_eq!(png_size(&out.join(f)), (1000, 620), "{f}");
+    }
+    // One row per frame; on the selection masks brute force bounds every algorithm, greedy
+    // keeps its 1 - 1/e guarantee, and all views bound every set on the evaluation masks.
+    let csv = std::fs::read_to_string(out.join("frames.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 8);
+    let num = |r: &Vec<&str>, name: &str| r[col(name)].parse::<f64>().unwrap();
+    for r in &rows {
+        let opt = num(r, "sel_cov_optimal");
+        for a in ["greedy", "importance", "geometry"] {
+            assert!(num(r, &format!("sel_cov_{a}")) <= opt + 1e-9, "{a}: {r:?}");
+            assert!(num(r, &format!("cov_{a}")) <= num(r, "cov_all") + 1e-9);
+        }
+        assert!(num(r, "sel_cov_greedy") >= (1.0 - 1.0 / std::f64::consts::E) * opt);
+        assert_eq!(r[col("views_greedy")].split(' ').count(), 4);
+        let dev = num(r, "dev_greedy");
+        assert!((num(r, "cov_greedy") - num(r, "cov_offline_greedy") - dev).abs() < 1e-3);
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["frames"], 8);
+    assert_eq!(s["dataset"]["target_like"], "center");
+    assert_eq!(s["per_d"].as_array().unwrap().len(), 5);
+    assert_eq!(s["offline"]["grid_viewpoints"], 5929);
+    // The output is never overwritten without --force.
+    let again = lfvr(&dir, &args);
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -121,6 +121,47 @@ impl Mask {
         popcount(&self.words, &other.words, |a, b| b & !a)
     }
 
+    /// Widens the covered runs of row `y`: every covered pixel `x` also covers
+    /// `x - left ..= x + right` (wrapping around the row when `wrap`, for a 360-degree panorama;
+    /// clipped otherwise). Word-wide shifts, doubling the reach each step.
+    pub fn dilate_row(&mut self, y: usize, left: usize, right: usize, wrap: bool) {
+        let (w, s) = (self.width, self.stride);
+        if w == 0 || (left == 0 && right == 0) {
+            return;
+        }
+        let (left, right) = (left.min(w - 1), right.min(w - 1));
+        let row = y * s..(y + 1) * s;
+        let original: Vec<u64> = self.words[row.clone()].to_vec();
+        let mut cur = original.clone();
+        // Towards higher x by `right`, then towards lower x by `left`.
+        for (reach, up) in [(right, true), (left, false)] {
+            let mut covered = 1;
+            while covered < reach + 1 {
+                let step = covered.min(reach + 1 - covered);
+                let shifted = shift_row(&cur, step, up);
+                cur.iter_mut().zip(&shifted).for_each(|(a, b)| *a |= b);
+                covered += step;
+            }
+        }
+        if let Some(last) = cur.last_mut() {
+            *last &= row_bits(s - 1, w);
+        }
+        self.words[row].copy_from_slice(&cur);
+        if wrap {
+            let get = |x: usize| original[x / 64] >> (x % 64) & 1 == 1;
+            for x in w - right..w {
+                if get(x) {
+                    (0..=x + right - w).for_each(|t| self.set(t, y));
+                }
+            }
+            for x in 0..left {
+                if get(x) {
+                    (w - (left - x)..w).for_each(|t| self.set(t, y));
+                }
+            }
+        }
+    }
+
     /// Hole filtering, thesis Alg. 1: every uncovered pixel whose `k x k` neighbourhood holds at
     /// least `tau` covered pixels is filled.
     ///
@@ -327,6 +368,39 @@ fn popcount_generic(a: &[u64], b: &[u64], f: impl Fn(u64, u64) -> u64 + Copy) ->
         .zip(b)
         .map(|(&a, &b)| f(a, b).count_ones() as usize)
         .sum()
+}
+
+/// A row of words shifted by `by` bits towards higher (`up`) or lower bit indices, zeros
+/// shifted in.
+fn shift_row(row: &[u64], by: usize, up: bool) -> Vec<u64> {
+    let (q, r) = (by / 64, by % 64);
+    let n = row.len();
+    let at = |i: isize| {
+        if i >= 0 && (i as usize) < n {
+            row[i as usize]
+        } else {
+            0
+        }
+    };
+    (0..n as isize)
+        .map(|j| {
+            if up {
+                let (a, b) = (at(j - q as isize), at(j - q as isize - 1));
+                if r == 0 {
+                    a
+                } else {
+                    (a << r) | (b >> (64 - r))
+                }
+            } else {
+                let (a, b) = (at(j + q as isize), at(j + q as isize + 1));
+                if r == 0 {
+                    a
+                } else {
+                    (a >> r) | (b << (64 - r))
+                }
+            }
+        })
+        .collect()
 }
 
 /// Binary digits needed for the numbers `0..=n`.
@@ -552,6 +626,37 @@ mod tests {
         let a = Mask::from_fn(70, 3, |x, _| x < 10);
         assert_eq!(a.gain(&m), 180);
         assert_eq!(m.gain(&a), 0);
+    }
+
+    #[test]
+    fn row_dilation_equals_the_per_pixel_definition() {
+        let mut seed = 5u64;
+        for &w in &[1usize, 7, 64, 100, 200] {
+            let m = Mask::from_fn(w, 3, |_, _| rng(&mut seed) % 100 < 4);
+            for (left, right) in [(0, 0), (1, 1), (0, 3), (2, 0), (5, 7), (40, 70), (300, 2)] {
+                for wrap in [false, true] {
+                    let mut got = m.clone();
+                    got.dilate_row(1, left, right, wrap);
+                    let (l, r) = (left.min(w - 1) as isize, right.min(w - 1) as isize);
+                    let want = Mask::from_fn(w, 3, |x, y| {
+                        if y != 1 {
+                            return m.get(x, y);
+                        }
+                        (-l..=r).any(|dx| {
+                            // Pixel x is covered by a source at x - dx.
+                            let src = x as isize - dx;
+                            let src = if wrap {
+                                src.rem_euclid(w as isize)
+                            } else {
+                                src
+                            };
+                            (0..w as isize).contains(&src) && m.get(src as usize, y)
+                        })
+                    });
+                    assert_eq!(got, want, "w {w} left {left} right {right} wrap {wrap}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -26,7 +26,7 @@ mod warp;
 
 pub use geometry::{GeometryWeights, geometry_baseline};
 pub use mask::{HoleFilter, Mask};
-pub use warp::{PointCloud, coverage_mask, coverage_masks};
+pub use warp::{PointCloud, coverage_mask, coverage_masks, pole_footprints};
 
 use rayon::prelude::*;
 use std::time::{Duration, Instant};

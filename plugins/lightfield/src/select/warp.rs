@@ -10,6 +10,9 @@
 //!    (`A c(x)` per column, `A t(y)` per row), then each point is `depth * (s A c + A t) + b`,
 //!    projected; each point that lands inside the target image sets its pixel in a mask of
 //!    `ceil(W / d) x ceil(H / d)` target pixels.
+//!    In equirectangular targets each point covers one equatorial pixel's width of its row
+//!    ([`pole_footprints`]), so the rows near the poles, whose pixels are narrower, are not
+//!    left full of holes.
 //! 4. *Hole filtering* ([`Mask::hole_filter`], thesis Alg. 1) closes the holes that the sparse
 //!    point cloud leaves inside covered areas ([`coverage_mask`]).
 
@@ -195,6 +198,7 @@ impl PointCloud {
             }
             tail.iter().for_each(|&i| set(i));
         }
+        widen_near_poles(&mut mask, target, d);
         mask
     }
 
@@ -214,7 +218,57 @@ impl PointCloud {
                 );
             }
         }
+        widen_near_poles(&mut m, target, d);
         m
+    }
+}
+
+/// The horizontal footprint, in mask pixels, of one point in each mask row of an
+/// equirectangular target: `round(1 / cos(latitude))` at the row's centre, at most the row's
+/// width. `None` for perspective targets (no such stretch).
+///
+/// An equirectangular row at latitude `t` spans the same longitudes as the equator in
+/// `cos(t)` of its length, so its pixels are `1 / cos(t)` times narrower than the points that
+/// land there are apart: near the poles the warped mask would be mostly holes that no `k x k`
+/// hole filter can tell from uncovered space (a 2048-row target at 88 degrees gets one point
+/// in 29 pixels). Each point therefore covers one equatorial pixel's width of its row. The
+/// thesis's Alg. 1 is silent on this; without it even all 24 Museum views leave the top and
+/// bottom rows of every target uncovered.
+pub fn pole_footprints(target: &Camera, d: usize) -> Option<Vec<usize>> {
+    let Projection::Equirect { ver_range_deg, .. } = target.projection else {
+        return None;
+    };
+    let (mw, mh, h) = (
+        target.width().div_ceil(d),
+        target.height().div_ceil(d),
+        target.height() as f64,
+    );
+    let [v0, v1] = ver_range_deg.map(f64::to_radians);
+    Some(
+        (0..mh)
+            .map(|my| {
+                let y = ((my as f64 + 0.5) * d as f64).min(h);
+                let lat = v1 - y / h * (v1 - v0);
+                let c = lat.cos().abs().max(1.0 / mw as f64);
+                ((1.0 / c).round() as usize).clamp(1, mw)
+            })
+            .collect(),
+    )
+}
+
+/// Applies [`pole_footprints`] to a raw warped mask (centred runs; wrapping on 360-degree
+/// targets).
+fn widen_near_poles(mask: &mut Mask, target: &Camera, d: usize) {
+    let Some(widths) = pole_footprints(target, d) else {
+        return;
+    };
+    let wrap = matches!(target.projection, Projection::Equirect { hor_range_deg, .. }
+        if ((hor_range_deg[1] - hor_range_deg[0]) - 360.0).abs() < 1e-9);
+    for (y, &n) in widths.iter().enumerate() {
+        if n > 1 {
+            let left = (n - 1) / 2;
+            mask.dilate_row(y, left, n - 1 - left, wrap);
+        }
     }
 }
 
@@ -860,8 +914,54 @@ mod tests {
             }
         }
         assert!(points.next().is_none());
+        widen_near_poles(&mut want, target, d);
         assert_eq!(cloud.warp(target), want, "{name}");
         landed
+    }
+
+    #[test]
+    fn a_convex_room_seen_from_nearby_covers_the_poles_too() {
+        // Inside a sphere every direction is visible from every point: a full panorama 12 cm
+        // away, pitched and rolled, must be covered everywhere, polar rows included.
+        let reference = erp("r", DVec3::ZERO, [0.0; 3], [-180.0, 180.0], [512, 256]);
+        let target = erp(
+            "t",
+            DVec3::new(0.1, 0.05, 0.05),
+            [20.0, 15.0, 5.0],
+            [-180.0, 180.0],
+            [512, 256],
+        );
+        let cloud = PointCloud::from_depth(&reference, &room_depth(&reference), 1).unwrap();
+        let m = coverage_mask(&cloud, &target, HoleFilter::default());
+        let rows = |r: std::ops::Range<usize>| {
+            let n = r.len() * 512;
+            r.flat_map(|y| (0..512).map(move |x| (x, y)))
+                .filter(|&(x, y)| m.get(x, y))
+                .count() as f64
+                / n as f64
+        };
+        assert!(rows(0..8) > 0.99, "north polar rows {}", rows(0..8));
+        assert!(rows(248..256) > 0.99, "south polar rows {}", rows(248..256));
+        assert!(m.coverage() > 0.999, "{}", m.coverage());
+        assert_eq!(pole_footprints(&target, 1).unwrap()[128], 1);
+        assert!(pole_footprints(&target, 1).unwrap()[0] > 50);
+        assert!(
+            pole_footprints(
+                &Camera::new(
+                    "p",
+                    DVec3::ZERO,
+                    [0.0; 3],
+                    [8, 8],
+                    Projection::Perspective {
+                        focal: [4.0, 4.0],
+                        principal: [4.0, 4.0]
+                    },
+                    [0.5, 25.0]
+                ),
+                1
+            )
+            .is_none()
+        );
     }
 
     #[test]

@@ -1,0 +1,894 @@
+//! `lfvr reproduce selection`: the view-selection experiments of thesis 4.4 over a head trace.
+//!
+//! On a generated multi-view + depth dataset of the Museum rig (cached), for every frame of a
+//! pose trace (the thesis's user trace has 1200), the target view's masks are generated at the
+//! selection ratio `d` and every algorithm picks `k` views: hole-aware greedy with temporal
+//! coherence (the online system), brute-force optimal, pixel importance, the geometry baseline,
+//! all views, and the offline tables (greedy and optimal sets precomputed on the Table 4.4 grid,
+//! looked up at the nearest grid viewpoint). Each set's coverage is then measured on masks at a
+//! finer ratio (`--eval-d`), so that selecting on coarse masks is judged on fine ones; the
+//! synthesized view's coverage (RVS) would be the thesis's measure, and it needs the synthesizer.
+//! Every N-th frame is also timed at each d in {1, 2, 4, 8, 16}.
+//!
+//! Written whole at the end into `--out`: `frames.csv`, `per_d.csv`, `summary.json`,
+//! `report.md` (our figures beside the thesis's), the plots `fig4_*.png`, the trace used and
+//! the two offline tables.
+
+use crate::cli::ReproduceSelection;
+use crate::commands::{Rig, cached_mvd};
+use crate::plot::{self, Series};
+use crate::progress::bar;
+use anyhow::{Context, Result, bail};
+use lightfield::mpeg::{Camera, CameraFile};
+use lightfield::select::offline::{OfflineGrid, OfflineTable};
+use lightfield::select::{self as sel, Mask, Selection};
+use lightfield::trace::{Pose, TraceSettings, generate_trace, read_pose_trace, write_pose_trace};
+use rayon::prelude::*;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+/// The online algorithms, as (column id, label).
+const ALGOS: [(&str, &str); 5] = [
+    ("greedy", "hole-aware (greedy)"),
+    ("optimal", "optimal (brute force)"),
+    ("importance", "pixel importance"),
+    ("geometry", "geometry baseline"),
+    ("all", "all views"),
+];
+
+/// The ratios timed for Figs. 4.11 and 4.12.
+const RATIOS: [usize; 5] = [1, 2, 4, 8, 16];
+
+/// One frame's results.
+struct Frame {
+    pose: [f64; 6],
+    /// Per algorithm: coverage on the evaluation masks and on the selection masks (percent),
+    /// selection time (ms) and the views chosen.
+    cov: [f64; 5],
+    sel_cov: [f64; 5],
+    ms: [f64; 5],
+    views: [Vec<usize>; 5],
+    /// Mask generation at the selection ratio, ms.
+    mask_ms: f64,
+    /// Whether coherence kept the previous frame's greedy set.
+    kept: bool,
+    /// Coverage of the offline greedy and optimal sets (percent).
+    offline: [f64; 2],
+}
+
+impl Frame {
+    /// Online minus offline coverage, percentage points, for greedy and optimal.
+    fn deviation(&self) -> [f64; 2] {
+        [self.cov[0] - self.offline[0], self.cov[1] - self.offline[1]]
+    }
+}
+
+/// One ratio's timings over the timing frames.
+struct PerD {
+    d: usize,
+    frames: usize,
+    mask_ms: f64,
+    greedy_ms: f64,
+    /// Coverage of the greedy set measured on the evaluation masks (percent, mean).
+    coverage: f64,
+    optimal_ms: f64,
+    optimal_frames: usize,
+    geometry_ms: f64,
+}
+
+fn percent(masks: &[Mask], views: &[usize]) -> f64 {
+    let total = masks.first().map_or(1, Mask::len).max(1);
+    100.0 * sel::union_count(masks, views) as f64 / total as f64
+}
+
+fn mean(v: impl IntoIterator<Item = f64>) -> f64 {
+    let (s, n) = v
+        .into_iter()
+        .fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 { f64::NAN } else { s / n as f64 }
+}
+
+fn min(v: impl IntoIterator<Item = f64>) -> f64 {
+    v.into_iter().fold(f64::INFINITY, f64::min)
+}
+
+fn max(v: impl IntoIterator<Item = f64>) -> f64 {
+    v.into_iter().fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The `p`-quantile (`0..=1`, nearest rank) of `v`.
+fn quantile(v: impl IntoIterator<Item = f64>, p: f64) -> f64 {
+    let mut v: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let i = ((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+    v[i]
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+fn pose_array(p: &Pose) -> [f64; 6] {
+    [
+        p.position.x,
+        p.position.y,
+        p.position.z,
+        p.yaw_deg,
+        p.pitch_deg,
+        p.roll_deg,
+    ]
+}
+
+/// Runs `lfvr reproduce selection`.
+pub fn selection(args: &ReproduceSelection) -> Result<()> {
+    let scale = args.scale.unwrap_or(if args.quick { 0.25 } else { 1.0 });
+    let frames_n = args.frames.unwrap_or(if args.quick { 120 } else { 1200 });
+    let eval_d = args.eval_d.unwrap_or(if args.quick { 1 } else { 2 });
+    if args.k == 0 {
+        bail!("-k must be at least 1");
+    }
+    if args.timing_every == 0 || args.optimal_every == 0 {
+        bail!("--timing-every and --optimal-every must be at least 1");
+    }
+    if !(scale.is_finite() && scale > 0.0 && scale <= 1.0) {
+        bail!("--scale must be in (0, 1], got {scale}");
+    }
+    if args.out.exists() && !args.force {
+        bail!(
+            "{} exists: choose another --out or pass --force to replace it",
+            args.out.display()
+        );
+    }
+    let started = Instant::now();
+    let file = CameraFile::from_json_file(&args.cameras)?;
+    let dir = cached_mvd(&file, &args.scene, scale)?;
+    let poses = match &args.trace {
+        Some(path) => read_pose_trace(path)?,
+        None => {
+            if frames_n == 0 {
+                bail!("--frames must be at least 1");
+            }
+            generate_trace(&TraceSettings {
+                frames: frames_n,
+                seed: args.seed,
+                ..Default::default()
+            })
+        }
+    };
+    if poses.is_empty() {
+        bail!("the trace has no poses");
+    }
+    let rig = Rig::load(&dir, args.d)?;
+    let eval = if eval_d == args.d {
+        None
+    } else {
+        Some(Rig::load(&dir, eval_d)?)
+    };
+    let names: Vec<String> = rig.sources.iter().map(|c| c.name.clone()).collect();
+    let like = match &args.target_camera {
+        Some(name) => rig.file.camera(name).cloned().with_context(|| {
+            format!(
+                "--target-camera {name}: the camera file has no such camera (it has {})",
+                rig.file
+                    .cameras
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })?,
+        // The thesis's player shows the synthesized view as a panorama on a sphere: the rig's
+        // 360-degree `center` camera where the file has one.
+        None => rig
+            .file
+            .camera("center")
+            .filter(|c| {
+                matches!(c.projection, lightfield::mpeg::Projection::Equirect { hor_range_deg, .. }
+                    if (hor_range_deg[1] - hor_range_deg[0] - 360.0).abs() < 1e-9)
+            })
+            .unwrap_or(&rig.sources[0])
+            .clone(),
+    };
+    eprintln!(
+        "{} views of {}x{}, target like `{}` ({}x{}), {} frames, k = {}, selection at d = {}, coverage at d = {eval_d}",
+        names.len(),
+        rig.sources[0].resolution[0],
+        rig.sources[0].resolution[1],
+        like.name,
+        like.resolution[0],
+        like.resolution[1],
+        poses.len(),
+        args.k,
+        args.d
+    );
+    let target = |rig: &Rig, pose: [f64; 6]| rig.target_like(&like, pose);
+
+    let (tables, offline_ms) = offline_tables(&rig, &target, args.k, args.d, &names)?;
+    let frames = online(&rig, eval.as_ref(), &target, &poses, args.k, &tables)?;
+    let per_d = timings(&dir, &target, &poses, args, eval.as_ref().unwrap_or(&rig))?;
+
+    let elapsed = started.elapsed().as_secs_f64();
+    let summary = summary(
+        args, scale, eval_d, &rig, &like.name, &frames, &per_d, offline_ms, elapsed,
+    );
+    let report = report(&summary, &frames, &per_d);
+    lightfield::atomic::write_dir_with(&args.out, args.force, |out| {
+        let io = |e: anyhow::Error| lightfield::LfError::Invalid(format!("{e:#}"));
+        write_pose_trace(&out.join("trace.csv"), &poses)?;
+        tables[0].write(&out.join("offline_greedy.json"))?;
+        tables[1].write(&out.join("offline_optimal.json"))?;
+        lightfield::atomic::write_file(
+            &out.join("frames.csv"),
+            frames_csv(&frames, &names).as_bytes(),
+        )?;
+        lightfield::atomic::write_file(&out.join("per_d.csv"), per_d_csv(&per_d).as_bytes())?;
+        lightfield::atomic::write_file(
+            &out.join("summary.json"),
+            serde_json::to_string_pretty(&summary)
+                .map_err(|e| io(e.into()))?
+                .as_bytes(),
+        )?;
+        lightfield::atomic::write_file(&out.join("report.md"), report.as_bytes())?;
+        plots(out, &frames, &per_d, args.d).map_err(io)
+    })
+    .with_context(|| format!("writing the results to {}", args.out.display()))?;
+    println!("{report}");
+    println!(
+        "wrote {} ({elapsed:.0} s)",
+        args.out.join("report.md").display()
+    );
+    Ok(())
+}
+
+/// The offline greedy and optimal tables on the Table 4.4 grid (thesis 4.3.2), viewpoints in
+/// parallel. Returns them with the time they took (ms).
+fn offline_tables(
+    rig: &Rig,
+    target_at: &(dyn Fn(&Rig, [f64; 6]) -> Camera + Sync),
+    k: usize,
+    d: usize,
+    names: &[String],
+) -> Result<([OfflineTable; 2], f64)> {
+    let grid = OfflineGrid::table_4_4();
+    let t = Instant::now();
+    let pb = bar(grid.len() as u64, "offline grid");
+    let done = AtomicU64::new(0);
+    let sets: Vec<[Vec<usize>; 2]> = (0..grid.len())
+        .into_par_iter()
+        .map(|i| {
+            let v = grid.viewpoint(i);
+            let target = target_at(rig, [v[0], v[1], 0.0, v[2], v[3], 0.0]);
+            let masks = masks_here(rig, &target);
+            let out = [sel::greedy(&masks, k).views, sel::optimal(&masks, k).views];
+            pb.set_position(done.fetch_add(1, Ordering::Relaxed) + 1);
+            out
+        })
+        .collect();
+    pb.finish_and_clear();
+    let elapsed = ms(t);
+    let table = |a: usize, algo: &str| {
+        OfflineTable::precompute(
+            grid,
+            algo,
+            k,
+            d,
+            names.to_vec(),
+            (0, 1),
+            |v| Ok(sets[grid.nearest(v)][a].clone()),
+            &mut |_, _| {},
+        )
+    };
+    Ok(([table(0, "greedy")?, table(1, "optimal")?], elapsed))
+}
+
+/// Masks on the calling thread (callers run viewpoints in parallel).
+fn masks_here(rig: &Rig, target: &Camera) -> Vec<Mask> {
+    let f = sel::HoleFilter::default();
+    rig.clouds
+        .iter()
+        .map(|c| sel::coverage_mask(c, target, f))
+        .collect()
+}
+
+/// Every frame of the trace, in order (greedy's coherence carries the previous set).
+fn online(
+    rig: &Rig,
+    eval: Option<&Rig>,
+    target_at: &(dyn Fn(&Rig, [f64; 6]) -> Camera + Sync),
+    poses: &[Pose],
+    k: usize,
+    tables: &[OfflineTable; 2],
+) -> Result<Vec<Frame>> {
+    let pb = bar(poses.len() as u64, "trace frames");
+    let refs: Vec<&Camera> = rig.sources.iter().collect();
+    let mut previous: Option<Vec<usize>> = None;
+    let mut frames = Vec::with_capacity(poses.len());
+    for (i, p) in poses.iter().enumerate() {
+        let pose = pose_array(p);
+        let target = target_at(rig, pose);
+        let t = Instant::now();
+        let masks = rig.masks(&target);
+        let mask_ms = ms(t);
+        let eval_masks = eval.map(|e| e.masks(&target));
+        let eval_masks = eval_masks.as_deref().unwrap_or(&masks);
+        let g = sel::greedy_coherent(
+            &masks,
+            k,
+            previous.as_deref(),
+            sel::DEFAULT_COHERENCE_PERCENT,
+        );
+        let runs: [Selection; 5] = [
+            g,
+            sel::optimal(&masks, k),
+            sel::pixel_importance(&masks, k),
+            sel::geometry_baseline(&refs, &target, k, sel::GeometryWeights::default(), &masks),
+            sel::all_views(&masks),
+        ];
+        previous = Some(runs[0].views.clone());
+        let [x, y, _, yaw, pitch, _] = pose;
+        let offline = [0, 1].map(|a| {
+            tables[a]
+                .lookup([x, y, yaw, pitch])
+                .map_or(f64::NAN, |v| percent(eval_masks, v))
+        });
+        frames.push(Frame {
+            pose,
+            cov: std::array::from_fn(|a| percent(eval_masks, &runs[a].views)),
+            sel_cov: std::array::from_fn(|a| 100.0 * runs[a].coverage),
+            ms: std::array::from_fn(|a| runs[a].time.as_secs_f64() * 1e3),
+            kept: runs[0].kept_previous,
+            views: runs.map(|r| r.views),
+            mask_ms,
+            offline,
+        });
+        pb.set_position(i as u64 + 1);
+    }
+    pb.finish_and_clear();
+    Ok(frames)
+}
+
+/// Figs. 4.11 and 4.12: mask generation, greedy and brute force at every ratio, on every
+/// `timing_every`-th frame (brute force on every `optimal_every`-th).
+fn timings(
+    dir: &Path,
+    target_at: &(dyn Fn(&Rig, [f64; 6]) -> Camera + Sync),
+    poses: &[Pose],
+    args: &ReproduceSelection,
+    eval: &Rig,
+) -> Result<Vec<PerD>> {
+    let timed: Vec<usize> = (0..poses.len()).step_by(args.timing_every).collect();
+    let pb = bar((timed.len() * RATIOS.len()) as u64, "timing d");
+    let mut out = Vec::new();
+    let mut step = 0;
+    for d in RATIOS {
+        let rig = Rig::load(dir, d)?;
+        let refs: Vec<&Camera> = rig.sources.iter().collect();
+        let (mut mask_t, mut greedy_t, mut cov, mut opt_t, mut geo_t) =
+            (vec![], vec![], vec![], vec![], vec![]);
+        for &i in &timed {
+            let target = target_at(&rig, pose_array(&poses[i]));
+            let t = Instant::now();
+            let masks = rig.masks(&target);
+            mask_t.push(ms(t));
+            let g = sel::greedy(&masks, args.k);
+            greedy_t.push(g.time.as_secs_f64() * 1e3);
+            cov.push(percent(&eval.masks(&target), &g.views));
+            let geo = sel::geometry_baseline(
+                &refs,
+                &target,
+                args.k,
+                sel::GeometryWeights::default(),
+                &masks,
+            );
+            geo_t.push(geo.time.as_secs_f64() * 1e3);
+            if i % args.optimal_every == 0 {
+                opt_t.push(sel::optimal(&masks, args.k).time.as_secs_f64() * 1e3);
+            }
+            step += 1;
+            pb.set_position(step);
+        }
+        out.push(PerD {
+            d,
+            frames: timed.len(),
+            mask_ms: crate::bench::median(mask_t),
+            greedy_ms: crate::bench::median(greedy_t),
+            coverage: mean(cov),
+            optimal_frames: opt_t.len(),
+            optimal_ms: crate::bench::median(opt_t),
+            geometry_ms: crate::bench::median(geo_t),
+        });
+    }
+    pb.finish_and_clear();
+    Ok(out)
+}
+
+fn frames_csv(frames: &[Frame], names: &[String]) -> String {
+    let mut s = String::from("frame,x,y,z,yaw,pitch,roll,mask_ms");
+    for (id, _) in ALGOS {
+        write!(s, ",cov_{id},sel_cov_{id},ms_{id},views_{id}").unwrap();
+    }
+    s.push_str(
+        ",greedy_kept_previous,cov_offline_greedy,cov_offline_optimal,dev_greedy,dev_optimal\n",
+    );
+    for (i, f) in frames.iter().enumerate() {
+        let p = f.pose;
+        write!(
+            s,
+            "{i},{},{},{},{},{},{},{:.3}",
+            p[0], p[1], p[2], p[3], p[4], p[5], f.mask_ms
+        )
+        .unwrap();
+        for a in 0..ALGOS.len() {
+            let views: Vec<&str> = f.views[a].iter().map(|&v| names[v].as_str()).collect();
+            write!(
+                s,
+                ",{:.4},{:.4},{:.4},{}",
+                f.cov[a],
+                f.sel_cov[a],
+                f.ms[a],
+                views.join(" ")
+            )
+            .unwrap();
+        }
+        let dev = f.deviation();
+        writeln!(
+            s,
+            ",{},{:.4},{:.4},{:.4},{:.4}",
+            f.kept, f.offline[0], f.offline[1], dev[0], dev[1]
+        )
+        .unwrap();
+    }
+    s
+}
+
+fn per_d_csv(per_d: &[PerD]) -> String {
+    let mut s = String::from(
+        "d,frames,mask_ms,greedy_ms,total_ms,coverage,optimal_ms,optimal_frames,geometry_ms\n",
+    );
+    for p in per_d {
+        writeln!(
+            s,
+            "{},{},{:.3},{:.4},{:.3},{:.4},{:.3},{},{:.4}",
+            p.d,
+            p.frames,
+            p.mask_ms,
+            p.greedy_ms,
+            p.mask_ms + p.greedy_ms,
+            p.coverage,
+            p.optimal_ms,
+            p.optimal_frames,
+            p.geometry_ms
+        )
+        .unwrap();
+    }
+    s
+}
+
+#[allow(clippy::too_many_arguments)]
+fn summary(
+    args: &ReproduceSelection,
+    scale: f64,
+    eval_d: usize,
+    rig: &Rig,
+    like_name: &str,
+    frames: &[Frame],
+    per_d: &[PerD],
+    offline_ms: f64,
+    elapsed_s: f64,
+) -> serde_json::Value {
+    let col = |a: usize| frames.iter().map(move |f| f.cov[a]);
+    let algos: serde_json::Map<String, serde_json::Value> = ALGOS
+        .iter()
+        .enumerate()
+        .map(|(a, (id, label))| {
+            (
+                id.to_string(),
+                serde_json::json!({
+                    "label": label,
+                    "mean_coverage": mean(col(a)),
+                    "min_coverage": min(col(a)),
+                    "p10_coverage": quantile(col(a), 0.1),
+                    "mean_selection_coverage": mean(frames.iter().map(|f| f.sel_cov[a])),
+                    "median_ms": crate::bench::median(frames.iter().map(|f| f.ms[a]).collect()),
+                }),
+            )
+        })
+        .collect();
+    let dev = |a: usize| frames.iter().map(move |f| f.deviation()[a]);
+    let off = |a: usize| frames.iter().map(move |f| f.offline[a]);
+    let at = |d: usize| per_d.iter().find(|p| p.d == d);
+    let sel_d = at(args.d);
+    serde_json::json!({
+        "dataset": {
+            "cameras": args.cameras.display().to_string(),
+            "scene": args.scene,
+            "scale": scale,
+            "views": rig.sources.len(),
+            "size": rig.sources[0].resolution,
+            "target_like": like_name,
+        },
+        "frames": frames.len(),
+        "k": args.k,
+        "d": args.d,
+        "eval_d": eval_d,
+        "threads": rayon::current_num_threads(),
+        "algorithms": algos,
+        "frames_at_least_99": 100.0 * frames.iter().filter(|f| f.cov[0] >= 99.0).count() as f64 / frames.len().max(1) as f64,
+        "greedy_kept_previous": frames.iter().filter(|f| f.kept).count(),
+        "gap_all_minus_greedy": mean(col(4)) - mean(col(0)),
+        "gap_greedy_minus_geometry": mean(col(0)) - mean(col(3)),
+        "gap_optimal_minus_greedy_selection": mean(frames.iter().map(|f| f.sel_cov[1] - f.sel_cov[0])),
+        "mask_ms_median": crate::bench::median(frames.iter().map(|f| f.mask_ms).collect()),
+        "offline": {
+            "grid_viewpoints": OfflineGrid::table_4_4().len(),
+            "build_ms": offline_ms,
+            "greedy": {"mean_online": mean(col(0)), "mean_offline": mean(off(0)), "min_online": min(col(0)), "min_offline": min(off(0)),
+                       "deviation_p90": quantile(dev(0), 0.9), "deviation_max": max(dev(0)), "deviation_min": min(dev(0))},
+            "optimal": {"mean_online": mean(col(1)), "mean_offline": mean(off(1)), "min_online": min(col(1)), "min_offline": min(off(1)),
+                        "deviation_p90": quantile(dev(1), 0.9), "deviation_max": max(dev(1)), "deviation_min": min(dev(1))},
+        },
+        "per_d": per_d.iter().map(|p| serde_json::json!({
+            "d": p.d, "mask_ms": p.mask_ms, "greedy_ms": p.greedy_ms, "total_ms": p.mask_ms + p.greedy_ms,
+            "coverage": p.coverage, "optimal_ms": p.optimal_ms, "geometry_ms": p.geometry_ms,
+        })).collect::<Vec<_>>(),
+        "optimal_over_greedy_selection": sel_d.map(|p| p.optimal_ms / p.greedy_ms),
+        "optimal_over_greedy_with_masks": sel_d.map(|p| (p.mask_ms + p.optimal_ms) / (p.mask_ms + p.greedy_ms)),
+        "elapsed_s": elapsed_s,
+    })
+}
+
+/// The markdown report: our figures beside the thesis's.
+fn report(s: &serde_json::Value, frames: &[Frame], per_d: &[PerD]) -> String {
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let a = |id: &str, key: &str| f(&s["algorithms"][id][key]);
+    let mut r = String::new();
+    let ds = &s["dataset"];
+    writeln!(r, "# View selection (thesis 4.4), reproduced\n").unwrap();
+    writeln!(
+        r,
+        "{} views of {}x{} (scene `{}`, scale {}), target views shaped like camera `{}`, {} trace \
+         frames, k = {}, selection masks at d = {}, coverage measured on hole-filtered masks at d = {} (the union of the chosen views' \
+         masks, in percent of the target's pixels). {} threads, {:.0} s.\n",
+        ds["views"],
+        ds["size"][0],
+        ds["size"][1],
+        ds["scene"].as_str().unwrap_or(""),
+        ds["scale"],
+        ds["target_like"].as_str().unwrap_or(""),
+        s["frames"],
+        s["k"],
+        s["d"],
+        s["eval_d"],
+        s["threads"],
+        f(&s["elapsed_s"])
+    )
+    .unwrap();
+    writeln!(r, "## Coverage per algorithm (Figs. 4.8, 4.9)\n").unwrap();
+    writeln!(
+        r,
+        "| algorithm | mean % | min % | 10th percentile % | mean on selection masks % | median time ms |\n|---|---|---|---|---|---|"
+    )
+    .unwrap();
+    for (id, label) in ALGOS {
+        writeln!(
+            r,
+            "| {label} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            a(id, "mean_coverage"),
+            a(id, "min_coverage"),
+            a(id, "p10_coverage"),
+            a(id, "mean_selection_coverage"),
+            a(id, "median_ms")
+        )
+        .unwrap();
+    }
+    let off = &s["offline"];
+    let sel_ratio = f(&s["optimal_over_greedy_selection"]);
+    let with_masks = f(&s["optimal_over_greedy_with_masks"]);
+    let at = |d: usize| per_d.iter().find(|p| p.d == d);
+    let total = |d: usize| at(d).map_or(f64::NAN, |p| p.mask_ms + p.greedy_ms);
+    writeln!(r, "\n## Against the thesis\n").unwrap();
+    writeln!(r, "| quantity | thesis | here |\n|---|---|---|").unwrap();
+    let rows = [
+        (
+            "hole-aware average coverage",
+            "99.67 %".to_string(),
+            format!("{:.3} %", a("greedy", "mean_coverage")),
+        ),
+        (
+            "all views minus hole-aware",
+            "0.1 points".into(),
+            format!("{:.3} points", f(&s["gap_all_minus_greedy"])),
+        ),
+        (
+            "hole-aware minus geometry baseline",
+            "15.5 points".into(),
+            format!("{:.3} points", f(&s["gap_greedy_minus_geometry"])),
+        ),
+        (
+            "optimal minus greedy (selection masks, mean)",
+            "target <= 0.1 points".into(),
+            format!("{:.4} points", f(&s["gap_optimal_minus_greedy_selection"])),
+        ),
+        (
+            "frames with hole-aware coverage >= 99 %",
+            "> 80 %".into(),
+            format!("{:.1} %", f(&s["frames_at_least_99"])),
+        ),
+        (
+            "brute force / greedy time",
+            "17.8x".into(),
+            format!(
+                "{sel_ratio:.1}x selection only, {with_masks:.2}x with mask generation (d = {})",
+                s["d"]
+            ),
+        ),
+        (
+            "masks + greedy at d = 1",
+            "2.5 s".into(),
+            format!("{:.0} ms", total(1)),
+        ),
+        (
+            "masks + greedy at d = 16",
+            "30 ms".into(),
+            format!("{:.2} ms", total(16)),
+        ),
+        (
+            "offline greedy below online (mean)",
+            "about 1 point".into(),
+            format!(
+                "{:.3} points",
+                f(&off["greedy"]["mean_online"]) - f(&off["greedy"]["mean_offline"])
+            ),
+        ),
+        (
+            "90 % of online - offline deviations below",
+            "4.88 points".into(),
+            format!(
+                "{:.3} points (greedy), {:.3} (optimal)",
+                f(&off["greedy"]["deviation_p90"]),
+                f(&off["optimal"]["deviation_p90"])
+            ),
+        ),
+        (
+            "max deviation, optimal minus greedy",
+            "16.8 points".into(),
+            format!(
+                "{:.3} points",
+                f(&off["optimal"]["deviation_max"]) - f(&off["greedy"]["deviation_max"])
+            ),
+        ),
+    ];
+    for (q, t, h) in rows {
+        writeln!(r, "| {q} | {t} | {h} |").unwrap();
+    }
+    writeln!(r, "\n## Down-sampling ratio (Figs. 4.11, 4.12)\n").unwrap();
+    writeln!(
+        r,
+        "Medians over {} frames (brute force over {}).\n\n| d | masks ms | greedy ms | total ms | coverage % | brute force ms | geometry ms |\n|---|---|---|---|---|---|---|",
+        per_d.first().map_or(0, |p| p.frames),
+        per_d.first().map_or(0, |p| p.optimal_frames)
+    )
+    .unwrap();
+    for p in per_d {
+        writeln!(
+            r,
+            "| {} | {:.2} | {:.4} | {:.2} | {:.3} | {:.2} | {:.4} |",
+            p.d,
+            p.mask_ms,
+            p.greedy_ms,
+            p.mask_ms + p.greedy_ms,
+            p.coverage,
+            p.optimal_ms,
+            p.geometry_ms
+        )
+        .unwrap();
+    }
+    writeln!(r, "\n## Offline vs online (Figs. 4.13, 4.14)\n").unwrap();
+    writeln!(
+        r,
+        "Offline sets from the Table 4.4 grid ({} viewpoints, built in {:.1} s), looked up at the nearest grid viewpoint of each frame.\n\n| algorithm | online mean % | offline mean % | online min % | offline min % | deviation p90 | deviation max | deviation min |\n|---|---|---|---|---|---|---|---|",
+        off["grid_viewpoints"],
+        f(&off["build_ms"]) / 1e3
+    )
+    .unwrap();
+    for id in ["greedy", "optimal"] {
+        let o = &off[id];
+        writeln!(
+            r,
+            "| {id} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            f(&o["mean_online"]),
+            f(&o["mean_offline"]),
+            f(&o["min_online"]),
+            f(&o["min_offline"]),
+            f(&o["deviation_p90"]),
+            f(&o["deviation_max"]),
+            f(&o["deviation_min"])
+        )
+        .unwrap();
+    }
+    let kept = frames.iter().filter(|f| f.kept).count();
+    writeln!(
+        r,
+        "\nTemporal coherence kept the previous greedy set on {kept} of {} frames.\n\nPlots: \
+         `fig4_8a_coverage_trace.png`, `fig4_8b_coverage_pdf_cdf.png`, \
+         `fig4_9_average_coverage.png`, `fig4_11_downsampling.png`, `fig4_12_selector_times.png`, \
+         `fig4_13a_offline_online_average.png`, `fig4_13b_offline_online_minimum.png`, \
+         `fig4_14a_deviation_distribution.png`, `fig4_14b_max_deviation.png`. Fig. 4.10 (PSNR and \
+         SSIM of the synthesized views) needs the view synthesizer.",
+        frames.len()
+    )
+    .unwrap();
+    r
+}
+
+fn plots(out: &Path, frames: &[Frame], per_d: &[PerD], d: usize) -> Result<()> {
+    let col = |a: usize| frames.iter().map(|f| f.cov[a]).collect::<Vec<f64>>();
+    let greedy = col(0);
+    let trace_series = vec![
+        Series::new(
+            ALGOS[0].1,
+            greedy
+                .iter()
+                .enumerate()
+                .map(|(i, &c)| (i as f64, c))
+                .collect(),
+        ),
+        Series::new(
+            ALGOS[3].1,
+            col(3)
+                .iter()
+                .enumerate()
+                .map(|(i, &c)| (i as f64, c))
+                .collect(),
+        ),
+    ];
+    plot::lines(
+        &out.join("fig4_8a_coverage_trace.png"),
+        "Fig. 4.8(a): coverage along the trace",
+        "frame",
+        "coverage (%)",
+        &trace_series,
+        None,
+        false,
+    )?;
+    let lo = min(greedy.iter().copied()).floor().min(99.0);
+    plot::pdf_cdf(
+        &out.join("fig4_8b_coverage_pdf_cdf.png"),
+        "Fig. 4.8(b): PDF and CDF of the hole-aware coverage",
+        "coverage (%)",
+        &[(ALGOS[0].1.to_string(), greedy.clone())],
+        lo..100.0,
+        20,
+    )?;
+    let labels: Vec<String> = ALGOS.iter().map(|a| a.1.to_string()).collect();
+    let means: Vec<f64> = (0..ALGOS.len()).map(|a| mean(col(a))).collect();
+    let floor = min(means.iter().copied()).floor() - 1.0;
+    plot::bars(
+        &out.join("fig4_9_average_coverage.png"),
+        "Fig. 4.9: average coverage per algorithm",
+        "coverage (%)",
+        &labels,
+        &[("mean coverage".into(), means)],
+        Some(floor.max(0.0)..100.5),
+        false,
+        " %",
+    )?;
+    let pts = |f: &dyn Fn(&PerD) -> f64| per_d.iter().map(|p| (p.d as f64, f(p))).collect();
+    plot::two_axes(
+        &out.join("fig4_11_downsampling.png"),
+        "Fig. 4.11: latency and coverage against the down-sampling ratio d",
+        "d",
+        (
+            "latency, masks + greedy (ms)",
+            &[Series::new("latency", pts(&|p| p.mask_ms + p.greedy_ms))],
+            true,
+        ),
+        (
+            "coverage (%)",
+            &[Series::new("coverage", pts(&|p| p.coverage))],
+            None,
+        ),
+    )?;
+    let groups: Vec<String> = per_d.iter().map(|p| format!("d = {}", p.d)).collect();
+    plot::bars(
+        &out.join("fig4_12_selector_times.png"),
+        "Fig. 4.12: time of the view selector's parts",
+        "time (ms, log)",
+        &groups,
+        &[
+            (
+                "mask generation".into(),
+                per_d.iter().map(|p| p.mask_ms).collect(),
+            ),
+            (
+                "greedy selection".into(),
+                per_d.iter().map(|p| p.greedy_ms).collect(),
+            ),
+            (
+                "brute-force selection".into(),
+                per_d.iter().map(|p| p.optimal_ms).collect(),
+            ),
+            (
+                "geometry baseline".into(),
+                per_d.iter().map(|p| p.geometry_ms).collect(),
+            ),
+        ],
+        None,
+        true,
+        "",
+    )?;
+    let off = |a: usize| frames.iter().map(move |f| f.offline[a]);
+    let groups = vec!["hole-aware (greedy)".to_string(), "optimal".to_string()];
+    let avg = [
+        ("online".to_string(), vec![mean(col(0)), mean(col(1))]),
+        ("offline".to_string(), vec![mean(off(0)), mean(off(1))]),
+    ];
+    let lo = min(avg.iter().flat_map(|s| s.1.iter().copied())).floor() - 1.0;
+    plot::bars(
+        &out.join("fig4_13a_offline_online_average.png"),
+        &format!("Fig. 4.13(a): average coverage, online vs offline (d = {d})"),
+        "coverage (%)",
+        &groups,
+        &avg,
+        Some(lo.max(0.0)..100.5),
+        false,
+        " %",
+    )?;
+    let mins = [
+        (
+            "online".to_string(),
+            vec![min(col(0).into_iter()), min(col(1).into_iter())],
+        ),
+        ("offline".to_string(), vec![min(off(0)), min(off(1))]),
+    ];
+    let lo = min(mins.iter().flat_map(|s| s.1.iter().copied())).floor() - 1.0;
+    plot::bars(
+        &out.join("fig4_13b_offline_online_minimum.png"),
+        "Fig. 4.13(b): minimum coverage, online vs offline",
+        "coverage (%)",
+        &groups,
+        &mins,
+        Some(lo.max(0.0)..100.5),
+        false,
+        " %",
+    )?;
+    let dev = |a: usize| {
+        frames
+            .iter()
+            .map(|f| f.deviation()[a])
+            .collect::<Vec<f64>>()
+    };
+    let (d0, d1) = (dev(0), dev(1));
+    let lo = min(d0.iter().chain(&d1).copied()).min(0.0);
+    let hi = max(d0.iter().chain(&d1).copied()).max(lo + 1.0);
+    plot::pdf_cdf(
+        &out.join("fig4_14a_deviation_distribution.png"),
+        "Fig. 4.14(a): online - offline coverage deviation",
+        "deviation (percentage points)",
+        &[
+            ("hole-aware (greedy)".into(), d0.clone()),
+            ("optimal".into(), d1.clone()),
+        ],
+        lo..hi,
+        20,
+    )?;
+    plot::bars(
+        &out.join("fig4_14b_max_deviation.png"),
+        "Fig. 4.14(b): maximum deviation over the trace",
+        "deviation (percentage points)",
+        &groups,
+        &[(
+            "max deviation".into(),
+            vec![max(d0.iter().copied()), max(d1.iter().copied())],
+        )],
+        None,
+        false,
+        "",
+    )?;
+    Ok(())
+}
