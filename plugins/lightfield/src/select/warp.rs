@@ -41,6 +41,33 @@ pub struct PointCloud {
     valid: usize,
 }
 
+/// Sets the mask bit of every index (indices past the mask are misses and skipped).
+///
+/// Neighbouring points mostly land in the same word, and each bit set there is a
+/// read-modify-write that waits for the previous one: four interleaved runs through the row
+/// keep four such chains in flight. Misses come in runs, so their one bounds test predicts
+/// well.
+#[inline(never)]
+fn scatter(words: &mut [u64], idx: &[u32]) {
+    let q = idx.len() / 4;
+    let (a, rest) = idx.split_at(q);
+    let (b, rest) = rest.split_at(q);
+    let (c, rest) = rest.split_at(q);
+    let (e, tail) = rest.split_at(q);
+    let mut set = |i: u32| {
+        if let Some(w) = words.get_mut((i >> 6) as usize) {
+            *w |= 1 << (i & 63);
+        }
+    };
+    for j in 0..q {
+        set(a[j]);
+        set(b[j]);
+        set(c[j]);
+        set(e[j]);
+    }
+    tail.iter().for_each(|&i| set(i));
+}
+
 /// The pixel sampled for block `b` of size `d` in an image `n` pixels long: the block's centre
 /// pixel, clamped to the image.
 fn sample(b: usize, d: usize, n: usize) -> usize {
@@ -172,31 +199,10 @@ impl PointCloud {
         }
         let plan = WarpPlan::new(self, target, mask.words_per_row(), u32::MAX);
         let words = mask.words_mut();
-        let mut idx = vec![0u32; self.cols];
+        let (mut idx, mut scratch) = (vec![0u32; self.cols], vec![0f32; 2 * self.cols]);
         for by in 0..self.rows {
-            plan.row(self, by, &mut idx);
-            // Neighbouring points mostly land in the same word, and each bit set there is a
-            // read-modify-write that waits for the previous one: four interleaved runs through
-            // the row keep four such chains in flight.
-            let q = idx.len() / 4;
-            let (a, rest) = idx.split_at(q);
-            let (b, rest) = rest.split_at(q);
-            let (c, rest) = rest.split_at(q);
-            let (e, tail) = rest.split_at(q);
-            // Missed points have an index past the mask: one bounds test skips them (they
-            // come in runs, so the branch predicts well).
-            let mut set = |i: u32| {
-                if let Some(w) = words.get_mut((i >> 6) as usize) {
-                    *w |= 1 << (i & 63);
-                }
-            };
-            for j in 0..q {
-                set(a[j]);
-                set(b[j]);
-                set(c[j]);
-                set(e[j]);
-            }
-            tail.iter().for_each(|&i| set(i));
+            plan.row(self, by, &mut idx, &mut scratch);
+            scatter(words, &idx);
         }
         widen_near_poles(&mut mask, target, d);
         mask
@@ -345,7 +351,7 @@ impl WarpPlan {
 
     /// The mask bit index of each point of row `by`, the plan's `miss` index for points that
     /// miss.
-    fn row(&self, cloud: &PointCloud, by: usize, out: &mut [u32]) {
+    fn row(&self, cloud: &PointCloud, by: usize, out: &mut [u32], scratch: &mut [f32]) {
         let n = cloud.cols;
         let row = RowInput {
             depth: &cloud.depth[by * n..(by + 1) * n],
@@ -354,7 +360,8 @@ impl WarpPlan {
             add: self.row_add[by],
             offset: self.offset,
         };
-        self.proj.indices(&row, &mut out[..n]);
+        self.proj
+            .indices(&row, &mut out[..n], &mut scratch[..2 * n]);
     }
 }
 
@@ -458,28 +465,30 @@ impl Projector {
     }
 
     /// The mask bit index of each point, `miss` for points that miss the target.
-    fn indices(&self, row: &RowInput, out: &mut [u32]) {
+    /// `scratch` (twice as long as `out`) holds intermediate values.
+    fn indices(&self, row: &RowInput, out: &mut [u32], scratch: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked above.
-            unsafe { self.indices_avx2(row, out) };
+            unsafe { self.indices_avx2(row, out, scratch) };
             return;
         }
-        self.indices_generic(row, out);
+        self.indices_generic(row, out, scratch);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn indices_avx2(&self, row: &RowInput, out: &mut [u32]) {
-        self.indices_generic(row, out);
+    fn indices_avx2(&self, row: &RowInput, out: &mut [u32], scratch: &mut [f32]) {
+        self.indices_generic(row, out, scratch);
     }
 
     #[inline(always)]
-    fn indices_generic(&self, row: &RowInput, out: &mut [u32]) {
+    fn indices_generic(&self, row: &RowInput, out: &mut [u32], scratch: &mut [f32]) {
         match self.kind {
             Kind::ErpFull { c, sx, v1, sy } => self.each(
                 row,
                 out,
+                scratch,
                 |_, _, _| true,
                 |qx, qy, qz| {
                     use std::f32::consts::TAU;
@@ -502,6 +511,7 @@ impl Projector {
             } => self.each(
                 row,
                 out,
+                scratch,
                 |qx, qy, _| dx * qx + dy * qy >= -1e-3 * (qx.abs() + qy.abs()),
                 |qx, qy, qz| {
                     use std::f32::consts::{PI, TAU};
@@ -517,6 +527,7 @@ impl Projector {
             Kind::Persp { fx, fy, cx, cy } => self.each(
                 row,
                 out,
+                scratch,
                 |qx, _, _| qx > 0.0,
                 |qx, qy, qz| {
                     let inv = 1.0 / qx;
@@ -535,6 +546,7 @@ impl Projector {
         &self,
         row: &RowInput,
         out: &mut [u32],
+        scratch: &mut [f32],
         ahead: impl Fn(f32, f32, f32) -> bool,
         f: impl Fn(f32, f32, f32) -> (f32, f32, bool),
     ) {
@@ -574,11 +586,24 @@ impl Projector {
             }
             b = e;
         }
+        // Points, projection and indexing in three loops: one loop holding all their
+        // constants runs out of vector registers.
+        let (s1, s2) = scratch.split_at_mut(n);
+        let s2 = &mut s2[..n];
         for &(start, end) in &runs[..count] {
             for i in start..end {
                 let (qx, qy, qz) = row.point(i);
-                let (u, v, ok) = f(qx, qy, qz);
-                out[i] = self.index(u, v, ok);
+                out[i] = qx.to_bits();
+                s1[i] = qy;
+                s2[i] = qz;
+            }
+            for i in start..end {
+                let (u, v, ok) = f(f32::from_bits(out[i]), s1[i], s2[i]);
+                out[i] = if ok { u } else { f32::NAN }.to_bits();
+                s1[i] = v;
+            }
+            for i in start..end {
+                out[i] = self.index(f32::from_bits(out[i]), s1[i], true);
             }
         }
     }
@@ -862,9 +887,9 @@ mod tests {
         let (w, h) = (target.width() as f64, target.height() as f64);
         let mut want = m.clone();
         let (mut landed, mut points) = (0, cloud.points());
-        let mut idx = vec![0u32; cloud.cols];
+        let (mut idx, mut scratch) = (vec![0u32; cloud.cols], vec![0f32; 2 * cloud.cols]);
         for by in 0..cloud.rows {
-            plan.row(cloud, by, &mut idx);
+            plan.row(cloud, by, &mut idx, &mut scratch);
             for bx in 0..cloud.cols {
                 let i = idx[bx];
                 if cloud.depth[by * cloud.cols + bx].is_nan() {
