@@ -199,7 +199,7 @@ impl PointCloud {
         }
         let plan = WarpPlan::new(self, target, mask.words_per_row(), u32::MAX);
         let words = mask.words_mut();
-        let (mut idx, mut scratch) = (vec![0u32; self.cols], vec![0f32; 2 * self.cols]);
+        let (mut idx, mut scratch) = (vec![0u32; self.cols], vec![0f32; 3 * self.cols]);
         for by in 0..self.rows {
             plan.row(self, by, &mut idx, &mut scratch);
             scatter(words, &idx);
@@ -361,7 +361,7 @@ impl WarpPlan {
             offset: self.offset,
         };
         self.proj
-            .indices(&row, &mut out[..n], &mut scratch[..2 * n]);
+            .indices(&row, &mut out[..n], &mut scratch[..3 * n]);
     }
 }
 
@@ -465,7 +465,7 @@ impl Projector {
     }
 
     /// The mask bit index of each point, `miss` for points that miss the target.
-    /// `scratch` (twice as long as `out`) holds intermediate values.
+    /// `scratch` (three times as long as `out`) holds intermediate values.
     fn indices(&self, row: &RowInput, out: &mut [u32], scratch: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -552,59 +552,47 @@ impl Projector {
     ) {
         const BLOCK: usize = 16;
         let n = out.len();
-        // Pass 1 marks the points that may land; pass 2 projects the runs of blocks holding
-        // one (both loops vectorize).
+        // Pass 1 forms every point (x in `out`'s bits, y and z in the scratch) and marks
+        // those that may land; then the runs of blocks holding one are projected and indexed,
+        // in loops of their own (one loop holding all their constants runs out of vector
+        // registers). Every loop vectorizes.
+        let (s1, rest) = scratch.split_at_mut(n);
+        let (s2, flags) = rest.split_at_mut(n);
+        let flags = &mut flags[..n];
         for i in 0..n {
             let (qx, qy, qz) = row.point(i);
-            out[i] = ahead(qx, qy, qz) as u32;
+            out[i] = qx.to_bits();
+            s1[i] = qy;
+            s2[i] = qz;
+            flags[i] = if ahead(qx, qy, qz) { 1.0 } else { 0.0 };
         }
-        let live = |out: &[u32], b: usize| {
-            out[b * BLOCK..((b + 1) * BLOCK).min(n)]
+        let live = |b: usize| {
+            flags[b * BLOCK..((b + 1) * BLOCK).min(n)]
                 .iter()
-                .any(|&a| a != 0)
+                .any(|&a| a != 0.0)
         };
         let blocks = n.div_ceil(BLOCK);
-        let (mut b, mut runs) = (0, [(0usize, 0usize); 64]);
-        let mut count = 0;
-        // The live runs, then one vectorized loop over each.
+        let mut b = 0;
         while b < blocks {
-            let state = live(out, b);
+            let state = live(b);
             let mut e = b + 1;
-            while e < blocks && live(out, e) == state {
+            while e < blocks && live(e) == state {
                 e += 1;
             }
             let (start, end) = (b * BLOCK, (e * BLOCK).min(n));
-            if !state {
-                out[start..end].fill(self.miss);
-            } else if count < runs.len() {
-                runs[count] = (start, end);
-                count += 1;
+            if state {
+                for i in start..end {
+                    let (u, v, ok) = f(f32::from_bits(out[i]), s1[i], s2[i]);
+                    out[i] = if ok { u } else { f32::NAN }.to_bits();
+                    s1[i] = v;
+                }
+                for i in start..end {
+                    out[i] = self.index(f32::from_bits(out[i]), s1[i], true);
+                }
             } else {
-                // Too many runs to list: project the rest of the row.
-                runs[count - 1].1 = n;
-                break;
+                out[start..end].fill(self.miss);
             }
             b = e;
-        }
-        // Points, projection and indexing in three loops: one loop holding all their
-        // constants runs out of vector registers.
-        let (s1, s2) = scratch.split_at_mut(n);
-        let s2 = &mut s2[..n];
-        for &(start, end) in &runs[..count] {
-            for i in start..end {
-                let (qx, qy, qz) = row.point(i);
-                out[i] = qx.to_bits();
-                s1[i] = qy;
-                s2[i] = qz;
-            }
-            for i in start..end {
-                let (u, v, ok) = f(f32::from_bits(out[i]), s1[i], s2[i]);
-                out[i] = if ok { u } else { f32::NAN }.to_bits();
-                s1[i] = v;
-            }
-            for i in start..end {
-                out[i] = self.index(f32::from_bits(out[i]), s1[i], true);
-            }
         }
     }
 
@@ -887,7 +875,7 @@ mod tests {
         let (w, h) = (target.width() as f64, target.height() as f64);
         let mut want = m.clone();
         let (mut landed, mut points) = (0, cloud.points());
-        let (mut idx, mut scratch) = (vec![0u32; cloud.cols], vec![0f32; 2 * cloud.cols]);
+        let (mut idx, mut scratch) = (vec![0u32; cloud.cols], vec![0f32; 3 * cloud.cols]);
         for by in 0..cloud.rows {
             plan.row(cloud, by, &mut idx, &mut scratch);
             for bx in 0..cloud.cols {
