@@ -146,6 +146,19 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
     }
     let started = Instant::now();
     let file = CameraFile::from_json_file(&args.cameras)?;
+    if let Some(name) = &args.target_camera
+        && file.camera(name).is_none()
+    {
+        bail!(
+            "--target-camera {name}: {} has no such camera (it has {})",
+            args.cameras.display(),
+            file.cameras
+                .iter()
+                .map(|c| c.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     let dir = cached_mvd(&file, &args.scene, scale)?;
     let poses = match &args.trace {
         Some(path) => read_pose_trace(path)?,
@@ -171,17 +184,11 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
     };
     let names: Vec<String> = rig.sources.iter().map(|c| c.name.clone()).collect();
     let like = match &args.target_camera {
-        Some(name) => rig.file.camera(name).cloned().with_context(|| {
-            format!(
-                "--target-camera {name}: the camera file has no such camera (it has {})",
-                rig.file
-                    .cameras
-                    .iter()
-                    .map(|c| c.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
-        })?,
+        Some(name) => rig
+            .file
+            .camera(name)
+            .cloned()
+            .with_context(|| format!("{}: no camera {name}", dir.display()))?,
         // The thesis's player shows the synthesized view as a panorama on a sphere: the rig's
         // 360-degree `center` camera where the file has one.
         None => rig

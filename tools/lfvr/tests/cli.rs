@@ -726,5 +726,26 @@ fn reproduce_selection_writes_tables_plots_and_report() {
     let again = lfvr(&dir, &args);
     assert!(!again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    // Bad input: an unknown target camera and a missing trace are named, nothing is written.
+    let other = dir.join("other");
+    let mut bad: Vec<&str> = args.to_vec();
+    *bad.iter_mut().find(|a| a.ends_with("repro")).unwrap() = other.to_str().unwrap();
+    let mut unknown = bad.clone();
+    unknown.extend(["--target-camera", "nope"]);
+    let e = lfvr(&dir, &unknown);
+    assert!(!e.status.success());
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(err.contains("nope") && err.contains("viewport"), "{err}");
+    let mut missing = bad.clone();
+    missing.extend(["--trace", "/nonexistent/trace.csv"]);
+    let e = lfvr(&dir, &missing);
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(
+        !e.status.success() && err.contains("/nonexistent/trace.csv"),
+        "{err}"
+    );
+    // Each cause once.
+    assert_eq!(err.matches("No such file").count(), 1, "{err}");
+    assert!(!other.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
