@@ -289,7 +289,9 @@ fn fast_atan2(y: f32, x: f32) -> f32 {
 }
 
 /// [`fast_atan2`] of two points with one division (`a / b = a d / (b d)`): mask generation
-/// needs both angles of every point, and division is the slowest vector operation.
+/// needs both angles of every point, and division is the slowest vector operation. `NaN` when
+/// either point is the origin (or a product underflows, within 1e-19 of it): such points are
+/// the camera centre or on its vertical axis, and miss.
 #[inline(always)]
 fn fast_atan2_pair(y1: f32, x1: f32, y2: f32, x2: f32) -> (f32, f32) {
     let ((lo1, hi1), (lo2, hi2)) = (fold(y1, x1), fold(y2, x2));
@@ -300,13 +302,11 @@ fn fast_atan2_pair(y1: f32, x1: f32, y2: f32, x2: f32) -> (f32, f32) {
     )
 }
 
-/// The smaller and larger of `|x|`, `|y|`, the larger at least `1e-18` so that a product of
-/// two stays a normal `f32` (and at most 1e19, metres, for it to stay finite).
+/// The smaller and larger of `|x|`, `|y|`.
 #[inline(always)]
 fn fold(y: f32, x: f32) -> (f32, f32) {
     let (ax, ay) = (x.abs(), y.abs());
-    let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
-    (lo, if hi > 1e-18 { hi } else { 1e-18 })
+    if ax < ay { (ax, ay) } else { (ay, ax) }
 }
 
 /// `atan2(y, x)` from `a = min(|x|, |y|) / max(|x|, |y|)`.
@@ -498,7 +498,8 @@ impl Projector {
                     u = if u < 0.0 { u + TAU } else { u };
                     u = if u >= TAU { u - TAU } else { u };
                     let v = (v1 - theta) * sy;
-                    (u * sx, v, rxy > 0.0 || qz != 0.0)
+                    // The camera centre and its vertical axis give NaN: a miss.
+                    (u * sx, v, true)
                 },
             ),
             Kind::ErpPart {
@@ -521,7 +522,7 @@ impl Projector {
                     a = if a < -PI { a + TAU } else { a };
                     a = if a >= PI { a - TAU } else { a };
                     let v = (v1 - theta) * sy;
-                    ((half - a) * sx, v, rxy > 0.0 || qz != 0.0)
+                    ((half - a) * sx, v, true)
                 },
             ),
             Kind::Persp { fx, fy, cx, cy } => self.each(
@@ -861,7 +862,7 @@ mod tests {
         }
         assert!((fast_atan2(1.0, -1.0) - 3.0 * std::f32::consts::FRAC_PI_4).abs() < 2e-5);
         assert!((fast_atan2(-1e-3, -1.0) + std::f32::consts::PI).abs() < 2e-3);
-        assert_eq!(fast_atan2(0.0, 0.0), 0.0);
+        assert!(fast_atan2(0.0, 0.0).is_nan());
     }
 
     /// Every point's fast mask pixel holds its exact projection (to 0.02 pixel), in/out
