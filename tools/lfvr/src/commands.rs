@@ -887,6 +887,27 @@ fn bench_select(args: &BenchSelect) -> Result<()> {
             debug_assert_eq!(filtered, masks);
         }
         let (warp_ms, filter_ms) = (median(warp_t), median(filter_t));
+        // The naive baseline in the same run: f64 `Camera::project` point by point and the
+        // summed-area hole filter (views in parallel too); skipped at d <= 2, where it takes
+        // seconds.
+        let naive_ms = (d >= 4).then(|| {
+            use rayon::prelude::*;
+            let f = sel::HoleFilter::default();
+            median(
+                (0..runs.min(3))
+                    .map(|_| {
+                        let t = Instant::now();
+                        let naive: Vec<sel::Mask> = rig
+                            .clouds
+                            .par_iter()
+                            .map(|c| c.warp_reference(&target).hole_filter_reference(f))
+                            .collect();
+                        std::hint::black_box(naive);
+                        t.elapsed().as_secs_f64() * 1e3
+                    })
+                    .collect(),
+            )
+        });
         let mut sel_t = Vec::new();
         let mut g = sel::greedy(&masks, args.k);
         for _ in 0..runs * 4 {
@@ -895,7 +916,11 @@ fn bench_select(args: &BenchSelect) -> Result<()> {
         }
         let (mask_ms, select_ms) = (median(mask_t), median(sel_t));
         println!(
-            "d {d:2}: mask {mask_ms:9.2} ms (warp {warp_ms:8.2}, filter {filter_ms:8.2})  greedy {select_ms:8.3} ms  coverage {:.3} %",
+            "d {d:2}: mask {mask_ms:9.2} ms (warp {warp_ms:8.2}, filter {filter_ms:8.2}){}  greedy {select_ms:8.3} ms  coverage {:.3} %",
+            naive_ms.map_or(String::new(), |n| format!(
+                ", naive {n:.1} ms = {:.0}x",
+                n / mask_ms
+            )),
             100.0 * g.coverage
         );
         per_d.insert(
@@ -904,6 +929,7 @@ fn bench_select(args: &BenchSelect) -> Result<()> {
                 "mask_ms": mask_ms,
                 "warp_ms": warp_ms,
                 "filter_ms": filter_ms,
+                "naive_mask_ms": naive_ms,
                 "select_ms": select_ms,
                 "coverage": 100.0 * g.coverage,
             }),

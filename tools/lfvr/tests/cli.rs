@@ -633,6 +633,11 @@ fn bench_select_reports_every_d() {
     for d in ["1", "2", "4", "8", "16"] {
         let c = j["d"][d]["coverage"].as_f64().unwrap();
         assert!((0.0..=100.0).contains(&c), "d {d}: {c}");
+        // The naive baseline is measured at d >= 4 only.
+        assert_eq!(
+            j["d"][d]["naive_mask_ms"].is_f64(),
+            d.len() == 2 || d == "4" || d == "8"
+        );
     }
     let (g, o) = (
         j["coverage_greedy"].as_f64().unwrap(),
