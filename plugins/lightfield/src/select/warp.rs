@@ -43,29 +43,30 @@ pub struct PointCloud {
 
 /// Sets the mask bit of every index (indices past the mask are misses and skipped).
 ///
-/// Neighbouring points mostly land in the same word, and each bit set there is a
-/// read-modify-write that waits for the previous one: four interleaved runs through the row
-/// keep four such chains in flight. Misses come in runs, so their one bounds test predicts
-/// well.
+/// Misses come in runs (points behind the target, culled blocks): groups of 16 that all miss
+/// are skipped with one vector test. In the others, neighbouring points mostly land in the
+/// same word, and each bit set there is a read-modify-write that waits for the previous one:
+/// four interleaved runs through the group keep four such chains in flight.
 #[inline(never)]
 fn scatter(words: &mut [u64], idx: &[u32]) {
-    let q = idx.len() / 4;
-    let (a, rest) = idx.split_at(q);
-    let (b, rest) = rest.split_at(q);
-    let (c, rest) = rest.split_at(q);
-    let (e, tail) = rest.split_at(q);
     let mut set = |i: u32| {
         if let Some(w) = words.get_mut((i >> 6) as usize) {
             *w |= 1 << (i & 63);
         }
     };
-    for j in 0..q {
-        set(a[j]);
-        set(b[j]);
-        set(c[j]);
-        set(e[j]);
+    let mut groups = idx.chunks_exact(16);
+    for g in &mut groups {
+        if g.iter().fold(u32::MAX, |a, &i| a & i) == u32::MAX {
+            continue;
+        }
+        for j in 0..4 {
+            set(g[j]);
+            set(g[j + 4]);
+            set(g[j + 8]);
+            set(g[j + 12]);
+        }
     }
-    tail.iter().for_each(|&i| set(i));
+    groups.remainder().iter().for_each(|&i| set(i));
 }
 
 /// The pixel sampled for block `b` of size `d` in an image `n` pixels long: the block's centre
@@ -374,6 +375,104 @@ struct RowInput<'a> {
     offset: [f32; 3],
 }
 
+/// The longitude `atan2(y, x)` and latitude `atan2(z, |(x, y)|)` of camera-space points, in
+/// place: `x` (as `f32` bits) becomes the longitude, `y` the latitude ([`fast_atan2_pair`];
+/// `NaN` for the origin and points on the vertical axis). With AVX2 and FMA, in explicit
+/// 8-lane code: reciprocal estimate plus a Newton step for the one division, fused
+/// multiply-adds for the polynomials.
+#[inline(always)]
+fn angles(x: &mut [u32], y: &mut [f32], z: &[f32]) {
+    let n = x.len().min(y.len()).min(z.len());
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has AVX2 and FMA, checked above; the slices hold `n` values.
+        done = unsafe { angles_avx2(&mut x[..n], &mut y[..n], &z[..n]) };
+    }
+    for i in done..n {
+        let (qx, qy, qz) = (f32::from_bits(x[i]), y[i], z[i]);
+        let rxy = (qx * qx + qy * qy).sqrt();
+        let (phi, theta) = fast_atan2_pair(qy, qx, qz, rxy);
+        x[i] = phi.to_bits();
+        y[i] = theta;
+    }
+}
+
+/// [`angles`] of the first multiple of 8 points; returns how many it did.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn angles_avx2(x: &mut [u32], y: &mut [f32], z: &[f32]) -> usize {
+    use std::arch::x86_64::*;
+    use std::f32::consts::{FRAC_PI_2, PI};
+    let n = x.len().min(y.len()).min(z.len()) / 8 * 8;
+    let abs = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+    let sign = _mm256_castsi256_ps(_mm256_set1_epi32(i32::MIN));
+    let (two, zero) = (_mm256_set1_ps(2.0), _mm256_setzero_ps());
+    let (half_pi, pi) = (_mm256_set1_ps(FRAC_PI_2), _mm256_set1_ps(PI));
+    let c = [
+        _mm256_set1_ps(0.020_835_1),
+        _mm256_set1_ps(-0.085_133),
+        _mm256_set1_ps(0.180_141),
+        _mm256_set1_ps(-0.330_299_5),
+        _mm256_set1_ps(0.999_866),
+    ];
+    // Abramowitz & Stegun 4.4.49, as in `unfold`.
+    let poly = |a: __m256| {
+        let s = _mm256_mul_ps(a, a);
+        let mut p = _mm256_fmadd_ps(s, c[0], c[1]);
+        p = _mm256_fmadd_ps(s, p, c[2]);
+        p = _mm256_fmadd_ps(s, p, c[3]);
+        p = _mm256_fmadd_ps(s, p, c[4]);
+        _mm256_mul_ps(a, p)
+    };
+    for i in (0..n).step_by(8) {
+        // SAFETY: `i + 8 <= n` and every slice holds at least `n` values.
+        unsafe {
+            let qx = _mm256_loadu_ps(x.as_ptr().add(i).cast());
+            let qy = _mm256_loadu_ps(y.as_ptr().add(i));
+            let qz = _mm256_loadu_ps(z.as_ptr().add(i));
+            let rxy = _mm256_sqrt_ps(_mm256_fmadd_ps(qx, qx, _mm256_mul_ps(qy, qy)));
+            let (ax, ay, az) = (
+                _mm256_and_ps(qx, abs),
+                _mm256_and_ps(qy, abs),
+                _mm256_and_ps(qz, abs),
+            );
+            let (lo1, hi1) = (_mm256_min_ps(ax, ay), _mm256_max_ps(ax, ay));
+            let (lo2, hi2) = (_mm256_min_ps(az, rxy), _mm256_max_ps(az, rxy));
+            // 1 / (hi1 hi2): the estimate and one Newton step (relative error ~1e-7).
+            let den = _mm256_mul_ps(hi1, hi2);
+            let r = _mm256_rcp_ps(den);
+            let inv = _mm256_mul_ps(r, _mm256_fnmadd_ps(den, r, two));
+            let a1 = _mm256_mul_ps(_mm256_mul_ps(lo1, hi2), inv);
+            let a2 = _mm256_mul_ps(_mm256_mul_ps(lo2, hi1), inv);
+            let mut phi = poly(a1);
+            phi = _mm256_blendv_ps(
+                phi,
+                _mm256_sub_ps(half_pi, phi),
+                _mm256_cmp_ps::<_CMP_GT_OQ>(ay, ax),
+            );
+            phi = _mm256_blendv_ps(
+                phi,
+                _mm256_sub_ps(pi, phi),
+                _mm256_cmp_ps::<_CMP_LT_OQ>(qx, zero),
+            );
+            // The angle so far is non-negative: the sign is y's.
+            phi = _mm256_or_ps(phi, _mm256_and_ps(qy, sign));
+            // |(x, y)| >= 0: the latitude never needs the x < 0 fold.
+            let mut theta = poly(a2);
+            theta = _mm256_blendv_ps(
+                theta,
+                _mm256_sub_ps(half_pi, theta),
+                _mm256_cmp_ps::<_CMP_GT_OQ>(az, rxy),
+            );
+            theta = _mm256_or_ps(theta, _mm256_and_ps(qz, sign));
+            _mm256_storeu_ps(x.as_mut_ptr().add(i).cast(), phi);
+            _mm256_storeu_ps(y.as_mut_ptr().add(i), theta);
+        }
+    }
+    n
+}
+
 /// A target camera's camera-space-to-mask-pixel map in `f32`.
 struct Projector {
     kind: Kind,
@@ -489,11 +588,10 @@ impl Projector {
                 row,
                 out,
                 scratch,
+                true,
                 |_, _, _| true,
-                |qx, qy, qz| {
+                |phi, theta, _| {
                     use std::f32::consts::TAU;
-                    let rxy = (qx * qx + qy * qy).sqrt();
-                    let (phi, theta) = fast_atan2_pair(qy, qx, qz, rxy);
                     let mut u = c - phi;
                     u = if u < 0.0 { u + TAU } else { u };
                     u = if u >= TAU { u - TAU } else { u };
@@ -513,11 +611,10 @@ impl Projector {
                 row,
                 out,
                 scratch,
+                true,
                 |qx, qy, _| dx * qx + dy * qy >= -1e-3 * (qx.abs() + qy.abs()),
-                |qx, qy, qz| {
+                |phi, theta, _| {
                     use std::f32::consts::{PI, TAU};
-                    let rxy = (qx * qx + qy * qy).sqrt();
-                    let (phi, theta) = fast_atan2_pair(qy, qx, qz, rxy);
                     let mut a = phi - centre;
                     a = if a < -PI { a + TAU } else { a };
                     a = if a >= PI { a - TAU } else { a };
@@ -529,6 +626,7 @@ impl Projector {
                 row,
                 out,
                 scratch,
+                false,
                 |qx, _, _| qx > 0.0,
                 |qx, qy, qz| {
                     let inv = 1.0 / qx;
@@ -539,7 +637,8 @@ impl Projector {
     }
 
     /// Forms each point `q` of the row, applies the projection `f` (continuous pixel and
-    /// validity) and the mask index. Blocks of 16 neighbouring points that all fail `ahead`
+    /// validity; given the angles `(phi, theta)` of [`angles`] instead of `q` when `erp`) and
+    /// the mask index. Blocks of 16 neighbouring points that all fail `ahead`
     /// (a cheap necessary condition for landing) skip the projection: about a third of a
     /// 180-degree reference's points are behind a 180-degree target.
     #[inline(always)]
@@ -548,6 +647,7 @@ impl Projector {
         row: &RowInput,
         out: &mut [u32],
         scratch: &mut [f32],
+        erp: bool,
         ahead: impl Fn(f32, f32, f32) -> bool,
         f: impl Fn(f32, f32, f32) -> (f32, f32, bool),
     ) {
@@ -567,10 +667,12 @@ impl Projector {
             s2[i] = qz;
             flags[i] = if ahead(qx, qy, qz) { 1.0 } else { 0.0 };
         }
+        // An OR of the flags' bits (0.0 is all zeros): a branch-free reduction.
         let live = |b: usize| {
             flags[b * BLOCK..((b + 1) * BLOCK).min(n)]
                 .iter()
-                .any(|&a| a != 0.0)
+                .fold(0u32, |acc, a| acc | a.to_bits())
+                != 0
         };
         let blocks = n.div_ceil(BLOCK);
         let mut b = 0;
@@ -582,6 +684,9 @@ impl Projector {
             }
             let (start, end) = (b * BLOCK, (e * BLOCK).min(n));
             if state {
+                if erp {
+                    angles(&mut out[start..end], &mut s1[start..end], &s2[start..end]);
+                }
                 for i in start..end {
                     let (u, v, ok) = f(f32::from_bits(out[i]), s1[i], s2[i]);
                     out[i] = if ok { u } else { f32::NAN }.to_bits();
@@ -976,6 +1081,54 @@ mod tests {
             )
             .is_none()
         );
+    }
+
+    #[test]
+    fn vector_angles_equal_the_scalar_ones() {
+        let mut seed = 17u64;
+        let mut r = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) as f32
+        };
+        // Random points, points on the axes and planes, the origin, and a NaN.
+        let mut pts: Vec<[f32; 3]> = (0..4000)
+            .map(|_| [r() * 5.0, r() * 5.0, r() * 5.0])
+            .collect();
+        pts.extend([
+            [1.0, 0.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+            [-2.0, -1e-7, 0.5],
+            [0.0, 0.0, 0.0],
+            [f32::NAN, f32::NAN, f32::NAN],
+            [3.0, -3.0, -3.0],
+        ]);
+        let mut x: Vec<u32> = pts.iter().map(|p| p[0].to_bits()).collect();
+        let mut y: Vec<f32> = pts.iter().map(|p| p[1]).collect();
+        let z: Vec<f32> = pts.iter().map(|p| p[2]).collect();
+        angles(&mut x, &mut y, &z);
+        for (i, p) in pts.iter().enumerate() {
+            let rxy = (p[0] * p[0] + p[1] * p[1]).sqrt();
+            let (phi, theta) = fast_atan2_pair(p[1], p[0], p[2], rxy);
+            let (gp, gt) = (f32::from_bits(x[i]), y[i]);
+            if phi.is_nan() || theta.is_nan() {
+                assert!(gp.is_nan() || gt.is_nan(), "{p:?}: ({gp}, {gt})");
+                continue;
+            }
+            assert!((gp - phi).abs() < 2e-6, "{p:?}: phi {gp} vs {phi}");
+            assert!((gt - theta).abs() < 2e-6, "{p:?}: theta {gt} vs {theta}");
+            // And both within the polynomial's 1e-5 of the exact angles.
+            let exact = (
+                (p[1] as f64).atan2(p[0] as f64),
+                (p[2] as f64).atan2(rxy as f64),
+            );
+            assert!((gp as f64 - exact.0).abs() < 2e-5 && (gt as f64 - exact.1).abs() < 2e-5);
+        }
     }
 
     #[test]
