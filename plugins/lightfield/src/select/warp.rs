@@ -190,8 +190,9 @@ impl PointCloud {
     ///
     /// Runs on the calling thread (one view is one task; [`coverage_masks`] runs the views in
     /// parallel). Rows of points are transformed and projected in `f32` loops that the compiler
-    /// vectorizes (AVX2 where the CPU has it), with a polynomial `atan2` good to 0.01 pixel on
-    /// a 2048-pixel 180-degree panorama; then their mask bits are set.
+    /// vectorizes (AVX2 where the CPU has it), the angles in explicit AVX2 + FMA
+    /// code, with a polynomial `atan2` good to 0.01 pixel on a 2048-pixel 180-degree panorama;
+    /// then their mask bits are set.
     pub fn warp(&self, target: &Camera) -> Mask {
         let d = self.d;
         let mut mask = Mask::new(target.width().div_ceil(d), target.height().div_ceil(d));
