@@ -689,7 +689,7 @@ impl Rig {
         coverage_masks(&self.clouds, target, HoleFilter::default())
     }
 
-    fn select(
+    pub(crate) fn select(
         &self,
         algo: SelectAlgo,
         k: usize,
@@ -941,14 +941,7 @@ fn bench_select(args: &BenchSelect) -> Result<()> {
                 o = sel::optimal(&masks, args.k);
                 opt_t.push(o.time.as_secs_f64() * 1e3);
             }
-            let refs: Vec<&lightfield::mpeg::Camera> = rig.sources.iter().collect();
-            let geo = sel::geometry_baseline(
-                &refs,
-                &target,
-                args.k,
-                sel::GeometryWeights::default(),
-                &masks,
-            );
+            let geo = rig.select(SelectAlgo::Geometry, args.k, &target, &masks)?;
             let imp = sel::pixel_importance(&masks, args.k);
             let optimal_ms = median(opt_t);
             // Greedy runs on one thread; brute force on one thread too, for the like-for-like

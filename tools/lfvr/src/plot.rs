@@ -44,6 +44,26 @@ macro_rules! legend {
     };
 }
 
+/// Draws each series as a line in its palette colour (with round marks when `marks`) and
+/// labels it for the legend.
+macro_rules! draw_lines {
+    ($chart:expr, $series:expr, $marks:expr) => {
+        for (i, s) in $series.iter().enumerate() {
+            let c = colour(i);
+            $chart
+                .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(2)))
+                .map_err(err)?
+                .label(&s.name)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
+            if $marks {
+                $chart
+                    .draw_series(s.points.iter().map(|&p| Circle::new(p, 4, c.filled())))
+                    .map_err(err)?;
+            }
+        }
+    };
+}
+
 /// A named series of `(x, y)` points.
 pub struct Series {
     /// Legend label.
@@ -142,19 +162,7 @@ pub fn lines(
             .axis_desc_style((FONT, 18))
             .draw()
             .map_err(err)?;
-        for (i, s) in series.iter().enumerate() {
-            let c = colour(i);
-            chart
-                .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(2)))
-                .map_err(err)?
-                .label(&s.name)
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
-            if marks {
-                chart
-                    .draw_series(s.points.iter().map(|&p| Circle::new(p, 4, c.filled())))
-                    .map_err(err)?;
-            }
-        }
+        draw_lines!(chart, series, marks);
         legend!(chart, SeriesLabelPosition::LowerRight)
     })
 }
@@ -207,19 +215,7 @@ pub fn two_axes(
                     .axis_desc_style((FONT, 18))
                     .draw()
                     .map_err(err)?;
-                for (i, s) in left.iter().enumerate() {
-                    let c = colour(i);
-                    chart
-                        .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(2)))
-                        .map_err(err)?
-                        .label(&s.name)
-                        .legend(move |(x, y)| {
-                            PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3))
-                        });
-                    chart
-                        .draw_series(s.points.iter().map(|&p| Circle::new(p, 4, c.filled())))
-                        .map_err(err)?;
-                }
+                draw_lines!(chart, left, true);
                 for (j, s) in right.iter().enumerate() {
                     let c = colour(left.len() + j);
                     chart

@@ -14,7 +14,7 @@
 //! `report.md` (our figures beside the thesis's), the plots `fig4_*.png`, the trace used and
 //! the two offline tables.
 
-use crate::cli::ReproduceSelection;
+use crate::cli::{ReproduceSelection, SelectAlgo};
 use crate::commands::{Rig, cached_mvd};
 use crate::plot::{self, Series};
 use crate::progress::bar;
@@ -312,7 +312,6 @@ fn online(
     tables: &[OfflineTable; 2],
 ) -> Result<Vec<Frame>> {
     let pb = bar(poses.len() as u64, "trace frames");
-    let refs: Vec<&Camera> = rig.sources.iter().collect();
     let mut previous: Option<Vec<usize>> = None;
     let mut frames = Vec::with_capacity(poses.len());
     for (i, p) in poses.iter().enumerate() {
@@ -333,7 +332,7 @@ fn online(
             g,
             sel::optimal(&masks, k),
             sel::pixel_importance(&masks, k),
-            sel::geometry_baseline(&refs, &target, k, sel::GeometryWeights::default(), &masks),
+            rig.select(SelectAlgo::Geometry, k, &target, &masks)?,
             sel::all_views(&masks),
         ];
         previous = Some(runs[0].views.clone());
@@ -374,7 +373,6 @@ fn timings(
     let mut step = 0;
     for d in RATIOS {
         let rig = Rig::load(dir, d)?;
-        let refs: Vec<&Camera> = rig.sources.iter().collect();
         let (mut mask_t, mut greedy_t, mut cov, mut opt_t, mut geo_t) =
             (vec![], vec![], vec![], vec![], vec![]);
         for &i in &timed {
@@ -385,13 +383,7 @@ fn timings(
             let g = sel::greedy(&masks, args.k);
             greedy_t.push(g.time.as_secs_f64() * 1e3);
             cov.push(percent(&eval.masks(&target), &g.views));
-            let geo = sel::geometry_baseline(
-                &refs,
-                &target,
-                args.k,
-                sel::GeometryWeights::default(),
-                &masks,
-            );
+            let geo = rig.select(SelectAlgo::Geometry, args.k, &target, &masks)?;
             geo_t.push(geo.time.as_secs_f64() * 1e3);
             if i % args.optimal_every == 0 {
                 opt_t.push(sel::optimal(&masks, args.k).time.as_secs_f64() * 1e3);
