@@ -258,7 +258,7 @@ pub fn two_axes(
 }
 
 /// Grouped bars: one group per `groups` entry, one bar per series in each group, the value
-/// printed above each bar (with `unit`). `y` is fitted from 0 unless given; `log` draws the
+/// printed above each bar by `value_label`. `y` is fitted from 0 unless given; `log` draws the
 /// y axis logarithmic (values must be positive).
 pub fn bars(
     path: &Path,
@@ -268,7 +268,7 @@ pub fn bars(
     series: &[(String, Vec<f64>)],
     y: Option<Range<f64>>,
     log: bool,
-    unit: &str,
+    value_label: fn(f64) -> String,
 ) -> Result<()> {
     let n = series.len().max(1) as f64;
     let width = 0.8 / n;
@@ -318,7 +318,7 @@ pub fn bars(
                     chart
                         .draw_series(vals.iter().enumerate().map(|(g, &v)| {
                             Text::new(
-                                format!("{}{unit}", fmt_value(v)),
+                                value_label(v),
                                 (x0(g) + width * 0.46, v),
                                 (FONT, 14)
                                     .into_font()
@@ -348,6 +348,12 @@ pub fn bars(
         }
         Ok(())
     })
+}
+
+/// A coverage label: three decimals and a percent sign (values near 100 % differ in the
+/// decimals).
+pub fn percent(v: f64) -> String {
+    format!("{v:.3} %")
 }
 
 /// A value with about three significant digits.
@@ -471,7 +477,7 @@ mod tests {
         lines(&files[0], "t", "x", "y", &s, None, true).unwrap();
         let groups = vec!["g1".to_string(), "g2".to_string()];
         let series = vec![("s".to_string(), vec![1.0, 2.5])];
-        bars(&files[1], "t", "y", &groups, &series, None, false, " %").unwrap();
+        bars(&files[1], "t", "y", &groups, &series, None, false, percent).unwrap();
         let values: Vec<f64> = (0..100).map(|i| 90.0 + i as f64 * 0.1).collect();
         pdf_cdf(
             &files[2],

@@ -775,7 +775,7 @@ fn plots(out: &Path, frames: &[Frame], per_d: &[PerD], d: usize) -> Result<()> {
         &[("mean coverage".into(), means)],
         Some(floor.max(0.0)..100.5),
         false,
-        " %",
+        plot::percent,
     )?;
     let pts = |f: &dyn Fn(&PerD) -> f64| per_d.iter().map(|p| (p.d as f64, f(p))).collect();
     plot::two_axes(
@@ -819,7 +819,7 @@ fn plots(out: &Path, frames: &[Frame], per_d: &[PerD], d: usize) -> Result<()> {
         ],
         None,
         true,
-        "",
+        plot::fmt_value,
     )?;
     let off = |a: usize| frames.iter().map(move |f| f.offline[a]);
     let groups = vec!["hole-aware (greedy)".to_string(), "optimal".to_string()];
@@ -836,7 +836,7 @@ fn plots(out: &Path, frames: &[Frame], per_d: &[PerD], d: usize) -> Result<()> {
         &avg,
         Some(lo.max(0.0)..100.5),
         false,
-        " %",
+        plot::percent,
     )?;
     let mins = [
         (
@@ -854,7 +854,7 @@ fn plots(out: &Path, frames: &[Frame], per_d: &[PerD], d: usize) -> Result<()> {
         &mins,
         Some(lo.max(0.0)..100.5),
         false,
-        " %",
+        plot::percent,
     )?;
     let dev = |a: usize| {
         frames
@@ -887,7 +887,7 @@ fn plots(out: &Path, frames: &[Frame], per_d: &[PerD], d: usize) -> Result<()> {
         )],
         None,
         false,
-        "",
+        plot::fmt_value,
     )?;
     Ok(())
 }
