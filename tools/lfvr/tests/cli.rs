@@ -32,6 +32,15 @@ fn last_json(stdout: &str) -> serde_json::Value {
     serde_json::from_str(stdout.lines().last().expect("output")).expect("JSON last line")
 }
 
+fn png_samples(path: &Path) -> Vec<u8> {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut r = dec.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size().unwrap()];
+    let info = r.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    buf
+}
+
 fn png_size(path: &Path) -> (u32, u32) {
     let bytes = std::fs::read(path).unwrap();
     assert_eq!(&bytes[1..4], b"PNG", "{} is not a PNG", path.display());
@@ -129,7 +138,8 @@ fn generate_info_refocus_convert() {
         ],
     ));
     assert_ne!(std::fs::read(&png2).unwrap(), std::fs::read(&png5).unwrap());
-    // The reference path writes the same 8-bit image as the fast path.
+    // The reference path writes the fast path's 8-bit image to within one level (the fast path
+    // is fixed point for 8-bit views, within 1/4 level before rounding).
     let png6 = dir.join("reference.png");
     let args = [
         "refocus",
@@ -141,7 +151,18 @@ fn generate_info_refocus_convert() {
         png6.to_str().unwrap(),
     ];
     ok(&lfvr(&dir, &args));
-    assert_eq!(std::fs::read(&png3).unwrap(), std::fs::read(&png6).unwrap());
+    let (fast, reference) = (png_samples(&png3), png_samples(&png6));
+    assert_eq!(fast.len(), reference.len());
+    let worst = fast
+        .iter()
+        .zip(&reference)
+        .map(|(a, b)| a.abs_diff(*b))
+        .max()
+        .unwrap();
+    assert!(
+        worst <= 1,
+        "fast and reference PNGs differ by {worst} levels"
+    );
 
     let packed = dir.join("lab.lfvr");
     ok(&lfvr(

@@ -46,6 +46,10 @@ fn zero_slope_is_the_mean_of_the_views() {
     assert!(refocus(&lf, 0.0).unwrap().max_abs_diff(&out) < 1e-6);
 }
 
+/// The fixed-point fast path's error bound for 8-bit views (`fast::run_fixed`): two roundings
+/// of one unit at scale 4 and the Q15 shifts, about 1/4 of a level.
+const FIXED_POINT_BOUND: f32 = 1.1e-3;
+
 #[test]
 fn fast_equals_reference() {
     for projection in [Projection::Planar, Projection::full_equirect()] {
@@ -59,9 +63,42 @@ fn fast_equals_reference() {
                 let r = refocus_reference(&lf, slope).unwrap();
                 let f = refocus(&lf, slope).unwrap();
                 let err = f.max_abs_diff(&r);
-                assert!(err < 1e-5, "{projection:?} {grid:?} slope {slope}: {err}");
+                // 8-bit views take the fixed-point path: at most about 1/4 level off.
+                assert!(
+                    err < FIXED_POINT_BOUND,
+                    "{projection:?} {grid:?} slope {slope}: {err}"
+                );
             }
         }
+    }
+}
+
+#[test]
+fn fixed_point_sums_do_not_overflow_and_large_grids_take_the_float_path() {
+    // 64 views of full white: the largest fixed-point sum (64 x 255 x 4 = 65280 < 65536).
+    let white = LightField::from_u8_views(
+        AngularGrid::new(8, 8),
+        33,
+        12,
+        Projection::full_equirect(),
+        Calibration::Uncalibrated,
+        |_, _| vec![255; 33 * 12 * 3],
+    )
+    .unwrap();
+    for slope in [0.0, 0.37, -2.2] {
+        let out = refocus(&white, slope).unwrap();
+        assert!(
+            out.data.iter().all(|&v| (v - 1.0).abs() < 1e-6),
+            "slope {slope}"
+        );
+    }
+    // 81 views: too many for the u16 sums, the f32 loop runs (float rounding only).
+    let lf = noise_lf(AngularGrid::new(9, 9), 29, 11, Projection::Planar);
+    for slope in [0.0, 0.61, -1.4] {
+        let err = refocus(&lf, slope)
+            .unwrap()
+            .max_abs_diff(&refocus_reference(&lf, slope).unwrap());
+        assert!(err < 1e-5, "slope {slope}: {err}");
     }
 }
 
@@ -93,7 +130,7 @@ fn fast_equals_reference_for_float_views() {
             refocus(&lf, slope)
                 .unwrap()
                 .max_abs_diff(&refocus(&lf8, slope).unwrap())
-                < 1e-5
+                < FIXED_POINT_BOUND
         );
     }
 }
