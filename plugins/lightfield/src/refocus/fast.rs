@@ -114,6 +114,86 @@ fn kernel_row<T: Sample, const FMA: bool>(
     }
 }
 
+/// A view's integer offset and layer, shared by the `f32` and fixed-point kernels.
+trait Offsets {
+    fn layer(&self) -> usize;
+    fn offset(&self) -> (i64, i64);
+}
+
+impl Offsets for Kernel {
+    fn layer(&self) -> usize {
+        self.layer
+    }
+    fn offset(&self) -> (i64, i64) {
+        (self.ox, self.oy)
+    }
+}
+
+/// Walks every view over rows `y_start..` of a band accumulator (full-width rows of the output),
+/// for the columns of each rect that intersects the band: zeroes the rect's part, then per view
+/// and row calls `inner(k, acc, a0, a1, b0, b1)` on the run of columns whose two taps are both
+/// inside the row, and `edge(k, acc_sample, row_a, row_b, xa, xb)` for each other column (taps
+/// wrapped or clamped).
+#[inline(always)]
+fn walk<T: Copy, A: Copy + Default, K: Offsets>(
+    views: &[T],
+    width: usize,
+    height: usize,
+    edge_x: Edge,
+    kernels: &[K],
+    rects: &[PixelRect],
+    y_start: usize,
+    band: &mut [A],
+    mut inner: impl FnMut(&K, &mut [A], &[T], &[T], &[T], &[T]),
+    mut edge: impl FnMut(&K, &mut [A], &[T], &[T], usize, usize),
+) {
+    let row_len = width * 3;
+    let per_view = row_len * height;
+    let rows = band.len() / row_len;
+    for r in rects {
+        let ya = r.y0.max(y_start);
+        let yb = r.y1.min(y_start + rows);
+        if ya >= yb || r.x0 >= r.x1 {
+            continue;
+        }
+        for y in ya..yb {
+            let o = (y - y_start) * row_len;
+            band[o + r.x0 * 3..o + r.x1 * 3].fill(A::default());
+        }
+        for k in kernels {
+            let (ox, oy) = k.offset();
+            let view = &views[k.layer() * per_view..(k.layer() + 1) * per_view];
+            // Columns whose two taps x + ox and x + ox + 1 are both inside the row.
+            let xs = (r.x0 as i64).max(-ox).min(r.x1 as i64) as usize;
+            let xe = (r.x1 as i64).min(width as i64 - 1 - ox).max(xs as i64) as usize;
+            for y in ya..yb {
+                let ra = Edge::Clamp.index(y as i64 + oy, height);
+                let rb = Edge::Clamp.index(y as i64 + oy + 1, height);
+                let row_a = &view[ra * row_len..(ra + 1) * row_len];
+                let row_b = &view[rb * row_len..(rb + 1) * row_len];
+                let acc_row = &mut band[(y - y_start) * row_len..(y - y_start + 1) * row_len];
+                if xs < xe {
+                    let s0 = ((xs as i64 + ox) * 3) as usize;
+                    let len = (xe - xs) * 3;
+                    inner(
+                        k,
+                        &mut acc_row[xs * 3..xe * 3],
+                        &row_a[s0..s0 + len],
+                        &row_a[s0 + 3..s0 + 3 + len],
+                        &row_b[s0..s0 + len],
+                        &row_b[s0 + 3..s0 + 3 + len],
+                    );
+                }
+                for x in (r.x0..xs).chain(xe.max(r.x0)..r.x1) {
+                    let xa = edge_x.index(x as i64 + ox, width) * 3;
+                    let xb = edge_x.index(x as i64 + ox + 1, width) * 3;
+                    edge(k, &mut acc_row[x * 3..x * 3 + 3], row_a, row_b, xa, xb);
+                }
+            }
+        }
+    }
+}
+
 /// Accumulates every view into rows `y_start..` of `band` (full-width rows of the output),
 /// for the columns of each rect that intersects the band.
 #[inline(always)]
@@ -127,54 +207,25 @@ fn band<T: Sample, const FMA: bool>(
     y_start: usize,
     band: &mut [f32],
 ) {
-    let row_len = width * 3;
-    let per_view = row_len * height;
-    let rows = band.len() / row_len;
-    for r in rects {
-        let ya = r.y0.max(y_start);
-        let yb = r.y1.min(y_start + rows);
-        if ya >= yb || r.x0 >= r.x1 {
-            continue;
-        }
-        for y in ya..yb {
-            band[(y - y_start) * row_len + r.x0 * 3..(y - y_start) * row_len + r.x1 * 3].fill(0.0);
-        }
-        for k in kernels {
-            let view = &views[k.layer * per_view..(k.layer + 1) * per_view];
-            // Columns whose two taps x + ox and x + ox + 1 are both inside the row.
-            let xs = (r.x0 as i64).max(-k.ox).min(r.x1 as i64) as usize;
-            let xe = (r.x1 as i64).min(width as i64 - 1 - k.ox).max(xs as i64) as usize;
-            for y in ya..yb {
-                let ra = Edge::Clamp.index(y as i64 + k.oy, height);
-                let rb = Edge::Clamp.index(y as i64 + k.oy + 1, height);
-                let row_a = &view[ra * row_len..(ra + 1) * row_len];
-                let row_b = &view[rb * row_len..(rb + 1) * row_len];
-                let acc_row = &mut band[(y - y_start) * row_len..(y - y_start + 1) * row_len];
-                if xs < xe {
-                    let s0 = ((xs as i64 + k.ox) * 3) as usize;
-                    let len = (xe - xs) * 3;
-                    kernel_row::<T, FMA>(
-                        &mut acc_row[xs * 3..xe * 3],
-                        &row_a[s0..s0 + len],
-                        &row_a[s0 + 3..s0 + 3 + len],
-                        &row_b[s0..s0 + len],
-                        &row_b[s0 + 3..s0 + 3 + len],
-                        k.w,
-                    );
-                }
-                for x in (r.x0..xs).chain(xe.max(r.x0)..r.x1) {
-                    let xa = edge_x.index(x as i64 + k.ox, width) * 3;
-                    let xb = edge_x.index(x as i64 + k.ox + 1, width) * 3;
-                    for c in 0..3 {
-                        let mut s = acc_row[x * 3 + c];
-                        s += k.w[0] * row_a[xa + c].get() + k.w[1] * row_a[xb + c].get();
-                        s += k.w[2] * row_b[xa + c].get() + k.w[3] * row_b[xb + c].get();
-                        acc_row[x * 3 + c] = s;
-                    }
-                }
+    walk(
+        views,
+        width,
+        height,
+        edge_x,
+        kernels,
+        rects,
+        y_start,
+        band,
+        |k, acc, a0, a1, b0, b1| kernel_row::<T, FMA>(acc, a0, a1, b0, b1, k.w),
+        |k, acc, row_a, row_b, xa, xb| {
+            for c in 0..3 {
+                let mut s = acc[c];
+                s += k.w[0] * row_a[xa + c].get() + k.w[1] * row_a[xb + c].get();
+                s += k.w[2] * row_b[xa + c].get() + k.w[3] * row_b[xb + c].get();
+                acc[c] = s;
             }
-        }
-    }
+        },
+    );
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -234,6 +285,15 @@ struct FixedKernel {
     oy: i64,
     fx: i16,
     fy: i16,
+}
+
+impl Offsets for FixedKernel {
+    fn layer(&self) -> usize {
+        self.layer
+    }
+    fn offset(&self) -> (i64, i64) {
+        (self.ox, self.oy)
+    }
 }
 
 /// `(a * b + 2^14) >> 15`, the rounding of `_mm256_mulhrs_epi16`.
@@ -357,7 +417,6 @@ fn run_fixed(
             return true;
         }
         let row_len = w * 3;
-        let per_view = row_len * h;
         let scale = 1.0 / ((255usize << shift) * n) as f32;
         out.data[y_min * row_len..y_max * row_len]
             .par_chunks_mut(BAND_ROWS * row_len)
@@ -366,63 +425,36 @@ fn run_fixed(
                 let y_start = y_min + bi * BAND_ROWS;
                 let rows = chunk.len() / row_len;
                 let mut acc = vec![0u16; chunk.len()];
-                for r in rects {
-                    let ya = r.y0.max(y_start);
-                    let yb = r.y1.min(y_start + rows);
-                    if ya >= yb || r.x0 >= r.x1 {
-                        continue;
-                    }
-                    for y in ya..yb {
-                        let o = (y - y_start) * row_len;
-                        acc[o + r.x0 * 3..o + r.x1 * 3].fill(0);
-                    }
-                    for k in &ks {
-                        let view = &views[k.layer * per_view..(k.layer + 1) * per_view];
-                        let xs = (r.x0 as i64).max(-k.ox).min(r.x1 as i64) as usize;
-                        let xe = (r.x1 as i64).min(w as i64 - 1 - k.ox).max(xs as i64) as usize;
-                        for y in ya..yb {
-                            let ra = Edge::Clamp.index(y as i64 + k.oy, h);
-                            let rb = Edge::Clamp.index(y as i64 + k.oy + 1, h);
-                            let row_a = &view[ra * row_len..(ra + 1) * row_len];
-                            let row_b = &view[rb * row_len..(rb + 1) * row_len];
-                            let acc_row =
-                                &mut acc[(y - y_start) * row_len..(y - y_start + 1) * row_len];
-                            if xs < xe {
-                                let s0 = ((xs as i64 + k.ox) * 3) as usize;
-                                let len = (xe - xs) * 3;
-                                // SAFETY: the CPU has AVX2 (checked above).
-                                unsafe {
-                                    fixed_row_avx2(
-                                        &mut acc_row[xs * 3..xe * 3],
-                                        &row_a[s0..s0 + len],
-                                        &row_a[s0 + 3..s0 + 3 + len],
-                                        &row_b[s0..s0 + len],
-                                        &row_b[s0 + 3..s0 + 3 + len],
-                                        k.fx,
-                                        k.fy,
-                                        shift,
-                                    )
-                                };
-                            }
-                            for x in (r.x0..xs).chain(xe.max(r.x0)..r.x1) {
-                                let xa = edge_x.index(x as i64 + k.ox, w) * 3;
-                                let xb = edge_x.index(x as i64 + k.ox + 1, w) * 3;
-                                for c in 0..3 {
-                                    let v = fixed_sample(
-                                        row_a[xa + c],
-                                        row_a[xb + c],
-                                        row_b[xa + c],
-                                        row_b[xb + c],
-                                        k.fx,
-                                        k.fy,
-                                        shift,
-                                    );
-                                    acc_row[x * 3 + c] = acc_row[x * 3 + c].wrapping_add(v);
-                                }
-                            }
+                walk(
+                    views,
+                    w,
+                    h,
+                    edge_x,
+                    &ks,
+                    rects,
+                    y_start,
+                    &mut acc,
+                    // SAFETY: the CPU has AVX2 (checked above).
+                    |k, acc, a0, a1, b0, b1| unsafe {
+                        fixed_row_avx2(acc, a0, a1, b0, b1, k.fx, k.fy, shift)
+                    },
+                    |k, acc, row_a, row_b, xa, xb| {
+                        for c in 0..3 {
+                            let v = fixed_sample(
+                                row_a[xa + c],
+                                row_a[xb + c],
+                                row_b[xa + c],
+                                row_b[xb + c],
+                                k.fx,
+                                k.fy,
+                                shift,
+                            );
+                            acc[c] = acc[c].wrapping_add(v);
                         }
-                    }
-                    for y in ya..yb {
+                    },
+                );
+                for r in rects {
+                    for y in r.y0.max(y_start)..r.y1.min(y_start + rows) {
                         let o = (y - y_start) * row_len;
                         for i in o + r.x0 * 3..o + r.x1 * 3 {
                             chunk[i] = acc[i] as f32 * scale;
