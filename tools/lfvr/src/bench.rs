@@ -88,9 +88,19 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
 
     let range = SlopeRange::of(&slope_map(&lf)?)?;
     let slope = range.slope(0.37);
-    let mut full_img = Ok(RgbImage::new(1, 1));
-    let full_ms = median_ms(runs, || full_img = refocus::refocus(&lf, slope));
-    let full_img = full_img?;
+    // Into one image reused across runs, as the engine's baseline mode renders; a fresh image
+    // per call (`refocus::refocus`) adds the page faults of a new buffer (`full_alloc_ms`).
+    let full_rect = [lightfield::gaze::PixelRect::full(w, h)];
+    let mut full_img = RgbImage::new(w, h);
+    let mut full_result = Ok(());
+    let full_ms = median_ms(runs, || {
+        full_result = refocus::refocus_rects(&lf, slope, &full_rect, &mut full_img)
+    });
+    full_result?;
+    let mut fresh = Ok(RgbImage::new(1, 1));
+    let full_alloc_ms = median_ms(runs, || fresh = refocus::refocus(&lf, slope));
+    fresh?;
+    let error_bound = refocus::fast_error_bound(&lf) as f64;
 
     let erp = Equirect::full(w, h);
     let rects = viewport_rects(&erp, DQuat::IDENTITY, FieldOfView::default());
@@ -197,6 +207,10 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
         full_ms / stream_ms
     );
     println!(
+        "  full_alloc_ms  {full_alloc_ms:10.2}   the same into a fresh image ({:.2}x stream)",
+        full_alloc_ms / stream_ms
+    );
+    println!(
         "  viewport_ms    {viewport_ms:10.2}   100x100 deg viewport ({:.1} % of pixels, {:.3}x full)",
         100.0 * viewport_px as f64 / (w * h) as f64,
         viewport_ms / full_ms
@@ -206,7 +220,9 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
             "  reference_ms   {r:10.2}   scalar reference           ({:.1}x full)",
             r / full_ms
         );
-        println!("  max_abs_err    {e:10.2e}   fast vs reference (0..1 units)");
+        println!(
+            "  max_abs_err    {e:10.2e}   fast vs reference (0..1 units; planned bound {error_bound:.2e})"
+        );
     }
     println!("  hit_ms         {hit_ms:10.4}   cache hit");
     println!("  miss_ms        {miss_ms:10.2}   cache miss (viewport + background)");
@@ -227,6 +243,7 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
             "stream_ms": stream_ms,
             "reference_ms": reference_ms,
             "full_ms": full_ms,
+            "full_alloc_ms": full_alloc_ms,
             "viewport_ms": viewport_ms,
             "viewport_fraction": viewport_px as f64 / (w * h) as f64,
             "hit_ms": hit_ms,
@@ -236,6 +253,7 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
             "cache_build_ms": cache_build_ms,
             "cache_slices": engine.cache().slices().len(),
             "max_abs_err": max_abs_err,
+            "error_bound": error_bound,
         });
         println!("{j}");
     }

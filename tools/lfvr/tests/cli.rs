@@ -327,6 +327,7 @@ fn demo_and_bench_report_json() {
         "stream_ms",
         "reference_ms",
         "full_ms",
+        "full_alloc_ms",
         "viewport_ms",
         "hit_ms",
         "cache_build_ms",
@@ -335,7 +336,11 @@ fn demo_and_bench_report_json() {
     }
     assert_eq!(j["grid"], serde_json::json!([3, 3]));
     assert_eq!(j["size"], serde_json::json!([128, 64]));
-    assert!(j["max_abs_err"].as_f64().unwrap() <= 1.0 / 255.0);
+    let (err, bound) = (
+        j["max_abs_err"].as_f64().unwrap(),
+        j["error_bound"].as_f64().unwrap(),
+    );
+    assert!(err <= bound && bound <= 0.5 / 255.0 + 1e-9, "{err} {bound}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -4,7 +4,7 @@ use super::cache::{
     DEFAULT_CACHE_SIZE, DEFAULT_TOLERANCE, FocalCache, SlopeRange, normalized_depths, robust_value,
     slope_map,
 };
-use super::fast::{refocus, refocus_rects};
+use super::fast::refocus_rects;
 use super::reference::horizontal_edge;
 use crate::error::{LfError, Result};
 use crate::gaze::{Equirect, FieldOfView, PixelRect, viewport_rects};
@@ -377,11 +377,13 @@ impl RefocusEngine {
         }
         timings.lookup = start.elapsed();
         let (outcome, viewport) = if self.settings.mode == RefocusMode::Baseline {
+            // Into the display buffer in place: a fresh 3840 x 1920 image costs ~20 ms of page
+            // faults alone.
+            let full = vec![PixelRect::full(self.lf.width(), self.lf.height())];
             let t = Instant::now();
-            self.display = refocus(&self.lf, slope)?;
+            refocus_rects(&self.lf, slope, &full, &mut self.display)?;
             timings.render = t.elapsed();
             self.background = Background::None;
-            let full = vec![PixelRect::full(self.lf.width(), self.lf.height())];
             self.last_rects = full.clone();
             (CacheOutcome::Uncached, full)
         } else {

@@ -3,23 +3,29 @@
 //!
 //! The shift of one view is constant over the image, so for view `(u, v)` every output pixel
 //! reads the same 2 x 2 bilinear kernel at the same integer offset `(ox, oy)`. The image is cut
-//! into bands of rows processed in parallel; within a band the views are summed one after the
-//! other, each as four multiply-adds per sample over contiguous row slices (auto-vectorised, with
-//! AVX2 + FMA when the CPU has them). A band's accumulator stays in cache while every view's rows
-//! stream through it in order, so the light field is read about once per refocus. Only the
-//! pixels at the seam or the border (where the kernel leaves the image) take a per-pixel path.
+//! into bands of rows processed in parallel, and within a band every view's rows stream through
+//! in order, so the light field is read about once per refocus.
 //!
-//! 8-bit views (up to 64 of them) take a fixed-point variant when the CPU has AVX2: each
-//! view's sample is blended horizontally then vertically in 16-bit lanes (`vpmulhrsw`, shifts
-//! in Q15) at a scale of at least 4 and summed in `u16`, converted to `f32` once per pixel.
-//! Its error against the reference is at most about 1/4 level (two roundings of a quarter
-//! level and the Q15 shifts; 5e-4 measured on the 7 x 7 lab panorama), inside the 1/255 the
-//! fast path promises, for 1.7x the speed of the `f32` loop on the development machine.
+//! 8-bit views take a separable fixed-point path when the CPU has AVX2. The shifts are
+//! separable too ([`AngularGrid::shift`](crate::AngularGrid::shift): the horizontal one depends
+//! on `u`, the vertical one on `v`), so the views of one grid row share their vertical kernel:
+//! each view is blended horizontally only (16-bit lanes, `vpmulhrsw`, shift in Q15), the row's
+//! views are summed in registers, and that sum is blended vertically once. A 7 x 7 grid costs
+//! 49 + 7 blends a sample instead of 49 x 3. Sums stay in `u16`, converted to `f32` once per
+//! pixel; the worst-case error is planned per grid ([`fast_error_bound`]: 0.072 level for 7 x 7,
+//! at most half a level for any grid that takes the path).
 //!
-//! Measured alternatives that were slower on the 2-core development machine (see the README):
-//! converting each view's tile to `f32` once before the four taps (the scattered tile reads stall
-//! on memory), and summing two to four views per accumulator pass (more streams, register
-//! spills).
+//! Float views (and 8-bit views without AVX2, or grids whose bound would pass half a level) take
+//! the `f32` path: four multiply-adds per view and sample over contiguous row slices
+//! (auto-vectorised, with AVX2 + FMA when the CPU has them) into a band accumulator that stays
+//! in cache. In both paths only the pixels at the seam or the border (where the kernel leaves
+//! the image) read wrapped or clamped taps.
+//!
+//! Measured on the 2-core development machine (see the README): the separable path is 2.2x the
+//! speed of the previous fixed-point path, which blended every view in both directions; whole
+//! rows beat 512-column tiles by 25 % (longer runs for the prefetcher); non-temporal stores of
+//! the output did not help. Slower `f32` variants: converting each view's tile to `f32` once
+//! before the four taps, and summing two to four views per accumulator pass.
 
 use super::reference::{Edge, check_output, check_slope, clip, horizontal_edge};
 use crate::error::Result;
@@ -114,38 +120,23 @@ fn kernel_row<T: Sample, const FMA: bool>(
     }
 }
 
-/// A view's integer offset and layer, shared by the `f32` and fixed-point kernels.
-trait Offsets {
-    fn layer(&self) -> usize;
-    fn offset(&self) -> (i64, i64);
-}
-
-impl Offsets for Kernel {
-    fn layer(&self) -> usize {
-        self.layer
-    }
-    fn offset(&self) -> (i64, i64) {
-        (self.ox, self.oy)
-    }
-}
-
 /// Walks every view over rows `y_start..` of a band accumulator (full-width rows of the output),
 /// for the columns of each rect that intersects the band: zeroes the rect's part, then per view
 /// and row calls `inner(k, acc, a0, a1, b0, b1)` on the run of columns whose two taps are both
 /// inside the row, and `edge(k, acc_sample, row_a, row_b, xa, xb)` for each other column (taps
 /// wrapped or clamped).
 #[inline(always)]
-fn walk<T: Copy, A: Copy + Default, K: Offsets>(
+fn walk<T: Copy>(
     views: &[T],
     width: usize,
     height: usize,
     edge_x: Edge,
-    kernels: &[K],
+    kernels: &[Kernel],
     rects: &[PixelRect],
     y_start: usize,
-    band: &mut [A],
-    mut inner: impl FnMut(&K, &mut [A], &[T], &[T], &[T], &[T]),
-    mut edge: impl FnMut(&K, &mut [A], &[T], &[T], usize, usize),
+    band: &mut [f32],
+    mut inner: impl FnMut(&Kernel, &mut [f32], &[T], &[T], &[T], &[T]),
+    mut edge: impl FnMut(&Kernel, &mut [f32], &[T], &[T], usize, usize),
 ) {
     let row_len = width * 3;
     let per_view = row_len * height;
@@ -158,11 +149,11 @@ fn walk<T: Copy, A: Copy + Default, K: Offsets>(
         }
         for y in ya..yb {
             let o = (y - y_start) * row_len;
-            band[o + r.x0 * 3..o + r.x1 * 3].fill(A::default());
+            band[o + r.x0 * 3..o + r.x1 * 3].fill(0.0);
         }
         for k in kernels {
-            let (ox, oy) = k.offset();
-            let view = &views[k.layer() * per_view..(k.layer() + 1) * per_view];
+            let (ox, oy) = (k.ox, k.oy);
+            let view = &views[k.layer * per_view..(k.layer + 1) * per_view];
             // Columns whose two taps x + ox and x + ox + 1 are both inside the row.
             let xs = (r.x0 as i64).max(-ox).min(r.x1 as i64) as usize;
             let xe = (r.x1 as i64).min(width as i64 - 1 - ox).max(xs as i64) as usize;
@@ -277,23 +268,131 @@ fn run<T: Sample>(
         });
 }
 
-/// The fixed-point kernel of one view: integer offset and the fractional shift in Q15.
+/// Rows per parallel task of the fixed-point path. Each task streams every view's rows once
+/// (plus one row a grid row), so taller bands read less twice; whole rows (no column tiles) keep
+/// the hardware prefetcher on long runs, which measured 25 % faster than 512-column tiles.
+const FIXED_BAND_ROWS: usize = 32;
+/// Most views in one grid row (the grid's limit per axis).
+const MAX_ROW_VIEWS: usize = crate::lightfield::MAX_GRID;
+
+/// Largest value of one row group's horizontal sum (`i16`, the operand range of `vpmulhrsw`).
+const GROUP_SUM_MAX: usize = i16::MAX as usize;
+
+/// One view of a row group: its layer, integer horizontal offset and fractional shift in Q15.
 #[derive(Clone, Copy, Debug)]
-struct FixedKernel {
+struct Tap {
     layer: usize,
     ox: i64,
-    oy: i64,
     fx: i16,
-    fy: i16,
 }
 
-impl Offsets for FixedKernel {
-    fn layer(&self) -> usize {
-        self.layer
+/// The views that share one vertical shift (a row `v` of the grid, [`AngularGrid::shift`]):
+/// blended horizontally and summed, then blended vertically once, with weights `w0 + w1 = W`.
+///
+/// [`AngularGrid::shift`]: crate::AngularGrid::shift
+#[derive(Clone, Debug)]
+struct RowGroup {
+    oy: i64,
+    w0: i16,
+    w1: i16,
+    taps: Vec<Tap>,
+}
+
+/// The fixed-point plan of one refocus: the row groups, the scale `2^shift` of the horizontal
+/// sums and the factor from the `u16` accumulator to `0..=1`.
+#[derive(Clone, Debug)]
+struct FixedPlan {
+    groups: Vec<RowGroup>,
+    shift: u32,
+    scale: f32,
+    /// Worst-case error against the exact mean, in levels (1/255).
+    bound_levels: f64,
+}
+
+/// Plans the fixed-point path for `lf` at `slope`, or `None` where its worst-case error would
+/// pass half a level (rows of more than 64 views) and the `f32` loop runs instead.
+///
+/// Stage 1 sums a grid row's horizontally blended samples at scale `2^shift` (the largest with
+/// `U * 255 * 2^shift <= 32767`): one `vpmulhrsw` rounding per view, `0.5 / 2^shift` level.
+/// Stage 2 blends each row group's sum vertically into the accumulator with weights of total `W`
+/// (Q15), the largest power of two with which a full-white accumulator fits `u16` (1 unit =
+/// 1/129 to 1/257 level): two roundings and the weight's quantisation, at most 1.5 units a
+/// group. Integer shifts (zero slope included) are exact up to the final `f32` scaling.
+fn fixed_plan(lf: &LightField, slope: f64) -> Option<FixedPlan> {
+    let grid = lf.grid();
+    let n = grid.len();
+    if n == 0 {
+        return None;
     }
-    fn offset(&self) -> (i64, i64) {
-        (self.ox, self.oy)
+    let shift = (0..8u32)
+        .rev()
+        .find(|&s| grid.u * (255usize << s) <= GROUP_SUM_MAX)?;
+    let ngroups = grid.v;
+    let full = (n * (255usize << shift)) as f64;
+    // The largest power of two that fits: then a whole vertical shift (w1 = 0) divides the
+    // scaled sums exactly for grids of up to 256 views, and so do zero and integer slopes.
+    let w_max = (((65535 - 2 * ngroups) as f64 * 32768.0 / full).floor() as i64).min(32767);
+    if w_max < 1 {
+        return None;
     }
+    let w_total = 1i64 << w_max.ilog2();
+    // One accumulator unit in levels, and the worst case of both stages plus Q15 shifts.
+    let unit = 32768.0 / (n as f64 * (1u64 << shift) as f64 * w_total as f64);
+    let bound_levels = 0.5 / (1u64 << shift) as f64 + 1.5 * ngroups as f64 * unit + 255.0 / 65536.0;
+    if shift < 1 || bound_levels > 0.5 {
+        return None;
+    }
+    let q15 = |f: f64| ((f * 32768.0).round() as i32).clamp(0, 32767) as i16;
+    let groups = (0..grid.v)
+        .map(|v| {
+            let sv = grid.shift(0, v, slope).1;
+            let oy = sv.floor();
+            let w1 = ((sv - oy) * w_total as f64).round() as i64;
+            RowGroup {
+                oy: oy as i64,
+                w0: (w_total - w1) as i16,
+                w1: w1 as i16,
+                taps: (0..grid.u)
+                    .map(|u| {
+                        let su = grid.shift(u, v, slope).0;
+                        let ox = su.floor();
+                        Tap {
+                            layer: grid.index(u, v),
+                            ox: ox as i64,
+                            fx: q15(su - ox),
+                        }
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    Some(FixedPlan {
+        groups,
+        shift,
+        scale: (32768.0 / (full * w_total as f64)) as f32,
+        bound_levels,
+    })
+}
+
+/// Bound on the float rounding of the `f32` path against the `f64` reference (`0..=1` units).
+pub const FLOAT_ERROR_BOUND: f32 = 1e-5;
+
+/// The worst-case error of the fast path ([`refocus`], [`refocus_rects`]) against
+/// [`refocus_reference`](super::refocus_reference) for `lf`, in `0..=1` units (1/255 is one
+/// level of an 8-bit view): the planned bound of the fixed-point path where it runs (it does
+/// not depend on the slope), [`FLOAT_ERROR_BOUND`] where the `f32` path runs.
+pub fn fast_error_bound(lf: &LightField) -> f32 {
+    fixed_point_bound(lf).unwrap_or(FLOAT_ERROR_BOUND)
+}
+
+/// The worst-case error of the fixed-point path for `lf` (in `0..=1` units), `None` where the
+/// `f32` path runs.
+pub(crate) fn fixed_point_bound(lf: &LightField) -> Option<f32> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && matches!(lf.views(), ViewData::U8(_)) {
+        return fixed_plan(lf, 0.0).map(|p| (p.bound_levels / 255.0) as f32);
+    }
+    None
 }
 
 /// `(a * b + 2^14) >> 15`, the rounding of `_mm256_mulhrs_epi16`.
@@ -302,72 +401,257 @@ fn mulhrs(a: i16, b: i16) -> i16 {
     ((a as i32 * b as i32 + (1 << 14)) >> 15) as i16
 }
 
-/// One sample of one view in fixed point: the bilinear value at scale `1 << shift`, blended
-/// horizontally then vertically (the same as the four-weight form, rounded twice).
+/// One view's horizontal blend of `a` (left tap) and `b` at scale `2^shift`, in two parts:
+/// `a` and `round((b - a) 2^shift fx / 2^15)`; the blend is `(a << shift) + part`.
 #[inline(always)]
-fn fixed_sample(a0: u8, a1: u8, b0: u8, b1: u8, fx: i16, fy: i16, shift: u32) -> u16 {
-    let up = |v: u8| (v as i16) << shift;
-    let (a0, a1, b0, b1) = (up(a0), up(a1), up(b0), up(b1));
-    let ha = a0 + mulhrs(a1 - a0, fx);
-    let hb = b0 + mulhrs(b1 - b0, fx);
-    (ha + mulhrs(hb - ha, fy)) as u16
+fn blend_parts(a: u8, b: u8, fx: i16, shift: u32) -> (i16, i16) {
+    (a as i16, mulhrs((b as i16 - a as i16) << shift, fx))
 }
 
-/// `acc[i] += fixed_sample(a0[i], a1[i], b0[i], b1[i])` over equal-length slices, 16 samples a
-/// step with AVX2.
+/// A row group's horizontal sum over `out.len()` samples: `out[i] = sum over taps of the blend
+/// of a[i] and a[i + 3]` (the next pixel's sample), 32 then 16 samples a step with AVX2; every
+/// tap's slice holds `out.len() + 3` samples.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn fixed_row_avx2(
-    acc: &mut [u16],
-    a0: &[u8],
-    a1: &[u8],
-    b0: &[u8],
-    b1: &[u8],
-    fx: i16,
-    fy: i16,
-    shift: u32,
-) {
+fn group_row_avx2(out: &mut [i16], taps: &[(&[u8], i16)], shift: u32) {
     use std::arch::x86_64::*;
-    let n = acc
-        .len()
-        .min(a0.len())
-        .min(a1.len())
-        .min(b0.len())
-        .min(b1.len());
-    let (vfx, vfy) = (_mm256_set1_epi16(fx), _mm256_set1_epi16(fy));
+    let n = out.len();
+    assert!(taps.iter().all(|(a, _)| a.len() >= n + 3));
     let sh = _mm_cvtsi32_si128(shift as i32);
-    let load = |s: &[u8], i: usize| {
-        // SAFETY: `i + 16 <= n <= s.len()`.
-        unsafe {
-            _mm256_sll_epi16(
-                _mm256_cvtepu8_epi16(_mm_loadu_si128(s.as_ptr().add(i).cast())),
-                sh,
-            )
-        }
+    let load = |a: &[u8], i: usize| {
+        // SAFETY: callers keep `i + 3 + 16 <= n + 3 <= a.len()`.
+        unsafe { _mm256_cvtepu8_epi16(_mm_loadu_si128(a.as_ptr().add(i).cast())) }
+    };
+    let part = |x0: __m256i, x1: __m256i, f: __m256i| {
+        _mm256_mulhrs_epi16(_mm256_sll_epi16(_mm256_sub_epi16(x1, x0), sh), f)
+    };
+    let store = |out: &mut [i16], i: usize, sa: __m256i, sm: __m256i| {
+        let v = _mm256_add_epi16(_mm256_sll_epi16(sa, sh), sm);
+        // SAFETY: `i + 16 <= n == out.len()`.
+        unsafe { _mm256_storeu_si256(out.as_mut_ptr().add(i).cast(), v) }
     };
     let mut i = 0;
+    while i + 32 <= n {
+        let z = _mm256_setzero_si256();
+        let (mut sa0, mut sm0, mut sa1, mut sm1) = (z, z, z, z);
+        for &(a, fx) in taps {
+            let f = _mm256_set1_epi16(fx);
+            let (x0, x1) = (load(a, i), load(a, i + 3));
+            let (y0, y1) = (load(a, i + 16), load(a, i + 19));
+            sa0 = _mm256_add_epi16(sa0, x0);
+            sm0 = _mm256_add_epi16(sm0, part(x0, x1, f));
+            sa1 = _mm256_add_epi16(sa1, y0);
+            sm1 = _mm256_add_epi16(sm1, part(y0, y1, f));
+        }
+        store(out, i, sa0, sm0);
+        store(out, i + 16, sa1, sm1);
+        i += 32;
+    }
+    if i + 16 <= n {
+        let z = _mm256_setzero_si256();
+        let (mut sa, mut sm) = (z, z);
+        for &(a, fx) in taps {
+            let (x0, x1) = (load(a, i), load(a, i + 3));
+            sa = _mm256_add_epi16(sa, x0);
+            sm = _mm256_add_epi16(sm, part(x0, x1, _mm256_set1_epi16(fx)));
+        }
+        store(out, i, sa, sm);
+        i += 16;
+    }
+    for (j, o) in out.iter_mut().enumerate().skip(i) {
+        let (mut sa, mut sm) = (0i16, 0i16);
+        for &(a, fx) in taps {
+            let (pa, pm) = blend_parts(a[j], a[j + 3], fx, shift);
+            sa = sa.wrapping_add(pa);
+            sm = sm.wrapping_add(pm);
+        }
+        *o = (sa << shift).wrapping_add(sm);
+    }
+}
+
+/// `acc[i] += round(h0[i] w0 / 2^15) + round(h1[i] w1 / 2^15)` (wrapping `u16`; the plan keeps
+/// the true sums below 2^16), 16 samples a step with AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn vertical_avx2(acc: &mut [u16], h0: &[i16], h1: &[i16], w0: i16, w1: i16) {
+    use std::arch::x86_64::*;
+    let n = acc.len();
+    let (h0, h1) = (&h0[..n], &h1[..n]);
+    let (v0, v1) = (_mm256_set1_epi16(w0), _mm256_set1_epi16(w1));
+    let mut i = 0;
     while i + 16 <= n {
-        let (x0, x1, y0, y1) = (load(a0, i), load(a1, i), load(b0, i), load(b1, i));
-        let ha = _mm256_add_epi16(x0, _mm256_mulhrs_epi16(_mm256_sub_epi16(x1, x0), vfx));
-        let hb = _mm256_add_epi16(y0, _mm256_mulhrs_epi16(_mm256_sub_epi16(y1, y0), vfx));
-        let v = _mm256_add_epi16(ha, _mm256_mulhrs_epi16(_mm256_sub_epi16(hb, ha), vfy));
-        // SAFETY: `i + 16 <= n <= acc.len()`.
+        // SAFETY: `i + 16 <= n`, the length of all three slices.
         unsafe {
+            let a = _mm256_loadu_si256(h0.as_ptr().add(i).cast());
+            let b = _mm256_loadu_si256(h1.as_ptr().add(i).cast());
             let p = acc.as_mut_ptr().add(i).cast::<__m256i>();
-            _mm256_storeu_si256(p, _mm256_add_epi16(_mm256_loadu_si256(p), v));
+            let s = _mm256_add_epi16(_mm256_mulhrs_epi16(a, v0), _mm256_mulhrs_epi16(b, v1));
+            _mm256_storeu_si256(p, _mm256_add_epi16(_mm256_loadu_si256(p), s));
         }
         i += 16;
     }
     for j in i..n {
-        acc[j] = acc[j].wrapping_add(fixed_sample(a0[j], a1[j], b0[j], b1[j], fx, fy, shift));
+        let s = mulhrs(h0[j], w0).wrapping_add(mulhrs(h1[j], w1));
+        acc[j] = acc[j].wrapping_add(s as u16);
     }
 }
 
-/// The fixed-point fast path for 8-bit views: each view's bilinear sample in 16-bit fixed
-/// point at scale `2^shift` (`shift` as large as lets every view's sum fit `u16`; at least 2,
-/// so the two roundings of a view stay within 1/4 level and the mean within 1/255), summed in
-/// `u16`, converted once per pixel. `false` (nothing done) without AVX2 or for more than 64
-/// views, where the `f32` path runs.
+/// A tile's row-group sums and accumulator, and the wrapped or clamped taps of edge columns,
+/// reused across the bands of one thread.
+#[derive(Default)]
+struct FixedScratch {
+    sums: Vec<i16>,
+    acc: Vec<u16>,
+    edge: Vec<u8>,
+}
+
+/// One row group's horizontal sum of source row `sr` over output columns `x0..x1` into `out`
+/// (`(x1 - x0) * 3` samples) with the AVX2 loop: the columns whose taps are inside the row for
+/// every view read the rows in place; the others (seam, borders) read copies of their wrapped
+/// or clamped taps.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+fn group_row(
+    views: &[u8],
+    width: usize,
+    height: usize,
+    edge_x: Edge,
+    group: &RowGroup,
+    shift: u32,
+    sr: usize,
+    (x0, x1): (usize, usize),
+    edge: &mut Vec<u8>,
+    out: &mut [i16],
+) {
+    let row_len = width * 3;
+    let per_view = row_len * height;
+    let row = |t: &Tap| &views[t.layer * per_view + sr * row_len..][..row_len];
+    // Columns whose two taps x + ox and x + ox + 1 are inside the row for every view.
+    let mut cs = x0 as i64;
+    let mut ce = x1 as i64;
+    for t in &group.taps {
+        cs = cs.max(-t.ox);
+        ce = ce.min(width as i64 - 1 - t.ox);
+    }
+    let (cs, ce) = if cs < ce {
+        (cs as usize, ce as usize)
+    } else {
+        (x1, x1)
+    };
+    let mut slices: [(&[u8], i16); MAX_ROW_VIEWS] = [(&[], 0); MAX_ROW_VIEWS];
+    let taps = &mut slices[..group.taps.len()];
+    if cs < ce {
+        for (s, t) in taps.iter_mut().zip(&group.taps) {
+            let a = ((cs as i64 + t.ox) * 3) as usize;
+            *s = (&row(t)[a..a + (ce - cs) * 3 + 3], t.fx);
+        }
+        group_row_avx2(&mut out[(cs - x0) * 3..(ce - x0) * 3], taps, shift);
+    }
+    for (ea, eb) in [(x0, cs.min(x1)), (ce.max(x0), x1)] {
+        if ea >= eb {
+            continue;
+        }
+        // Each tap's samples for columns ea..=eb, wrapped or clamped, side by side in `edge`.
+        let len = (eb - ea + 1) * 3;
+        edge.clear();
+        for t in &group.taps {
+            let r = row(t);
+            for x in ea..=eb {
+                let i = edge_x.index(x as i64 + t.ox, width) * 3;
+                edge.extend_from_slice(&r[i..i + 3]);
+            }
+        }
+        let mut copies: [(&[u8], i16); MAX_ROW_VIEWS] = [(&[], 0); MAX_ROW_VIEWS];
+        let copies = &mut copies[..group.taps.len()];
+        for ((s, t), e) in copies
+            .iter_mut()
+            .zip(&group.taps)
+            .zip(edge.chunks_exact(len))
+        {
+            *s = (e, t.fx);
+        }
+        group_row_avx2(&mut out[(ea - x0) * 3..(eb - x0) * 3], copies, shift);
+    }
+}
+
+/// The fixed-point path over rows `y_start..` of `band` (full-width rows of the output), for
+/// the columns of each rect that intersects the band.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+fn fixed_band(
+    views: &[u8],
+    width: usize,
+    height: usize,
+    edge_x: Edge,
+    plan: &FixedPlan,
+    rects: &[PixelRect],
+    y_start: usize,
+    band: &mut [f32],
+    scratch: &mut FixedScratch,
+) {
+    let row_len = width * 3;
+    let rows = band.len() / row_len;
+    let clamp_row = |y: i64| Edge::Clamp.index(y, height);
+    for r in rects {
+        let ya = r.y0.max(y_start);
+        let yb = r.y1.min(y_start + rows);
+        if ya >= yb {
+            continue;
+        }
+        let n = (r.x1 - r.x0) * 3;
+        scratch.acc.clear();
+        scratch.acc.resize((yb - ya) * n, 0);
+        scratch.sums.resize(2 * n, 0);
+        for g in &plan.groups {
+            // Output row y blends the group's sums of source rows clamp(y + oy) and
+            // clamp(y + oy + 1) (clamped at the poles). The sums live in a ring of two: once
+            // row `sr` is summed, every output row whose lower tap is `sr` has both rows.
+            let lo = clamp_row(ya as i64 + g.oy);
+            let hi = clamp_row(yb as i64 + g.oy);
+            let mut y = ya;
+            for sr in lo..=hi {
+                let out = &mut scratch.sums[(sr % 2) * n..][..n];
+                group_row(
+                    views,
+                    width,
+                    height,
+                    edge_x,
+                    g,
+                    plan.shift,
+                    sr,
+                    (r.x0, r.x1),
+                    &mut scratch.edge,
+                    out,
+                );
+                while y < yb && clamp_row(y as i64 + g.oy + 1) == sr {
+                    let a = clamp_row(y as i64 + g.oy);
+                    let acc = &mut scratch.acc[(y - ya) * n..][..n];
+                    let h0 = &scratch.sums[(a % 2) * n..][..n];
+                    let h1 = &scratch.sums[(sr % 2) * n..][..n];
+                    vertical_avx2(acc, h0, h1, g.w0, g.w1);
+                    y += 1;
+                }
+            }
+            debug_assert_eq!(y, yb);
+        }
+        for y in ya..yb {
+            let o = (y - y_start) * row_len + r.x0 * 3;
+            let acc = &scratch.acc[(y - ya) * n..][..n];
+            for (d, &s) in band[o..o + n].iter_mut().zip(acc) {
+                *d = s as f32 * plan.scale;
+            }
+        }
+    }
+}
+
+/// The fixed-point fast path for 8-bit views (AVX2), separable by grid rows: the views of one
+/// grid row share their vertical shift, so each is blended horizontally only and the row's sum
+/// is blended vertically once (49 + 7 blends a sample for a 7 x 7 grid instead of 49 x 3); the
+/// rows' blends add up in `u16`, converted once per pixel. Its worst-case error is planned
+/// ([`fixed_plan`]; 0.072 level for 7 x 7). `false` (nothing done) without AVX2 or where the
+/// bound passes half a level, where the `f32` path runs.
 fn run_fixed(
     lf: &LightField,
     views: &[u8],
@@ -382,33 +666,12 @@ fn run_fixed(
     }
     #[cfg(target_arch = "x86_64")]
     {
-        let n = lf.grid().len();
-        if !std::arch::is_x86_feature_detected!("avx2") || n == 0 {
+        if !std::arch::is_x86_feature_detected!("avx2") {
             return false;
         }
-        // The largest shift with n * 255 << shift <= 65535.
-        let Some(shift) = (0..8u32).rev().find(|&s| n * (255usize << s) <= 65535) else {
+        let Some(plan) = fixed_plan(lf, slope) else {
             return false;
         };
-        if shift < 2 {
-            return false;
-        }
-        let grid = lf.grid();
-        let mut ks = Vec::with_capacity(n);
-        for v in 0..grid.v {
-            for u in 0..grid.u {
-                let (su, sv) = grid.shift(u, v, slope);
-                let (ox, oy) = (su.floor(), sv.floor());
-                let q15 = |f: f64| ((f * 32768.0).round() as i32).clamp(0, 32767) as i16;
-                ks.push(FixedKernel {
-                    layer: grid.index(u, v),
-                    ox: ox as i64,
-                    oy: oy as i64,
-                    fx: q15(su - ox),
-                    fy: q15(sv - oy),
-                });
-            }
-        }
         let (w, h) = (lf.width(), lf.height());
         let edge_x = horizontal_edge(lf);
         let y_min = rects.iter().map(|r| r.y0).min().unwrap_or(0);
@@ -417,50 +680,13 @@ fn run_fixed(
             return true;
         }
         let row_len = w * 3;
-        let scale = 1.0 / ((255usize << shift) * n) as f32;
         out.data[y_min * row_len..y_max * row_len]
-            .par_chunks_mut(BAND_ROWS * row_len)
+            .par_chunks_mut(FIXED_BAND_ROWS * row_len)
             .enumerate()
-            .for_each(|(bi, chunk)| {
-                let y_start = y_min + bi * BAND_ROWS;
-                let rows = chunk.len() / row_len;
-                let mut acc = vec![0u16; chunk.len()];
-                walk(
-                    views,
-                    w,
-                    h,
-                    edge_x,
-                    &ks,
-                    rects,
-                    y_start,
-                    &mut acc,
-                    // SAFETY: the CPU has AVX2 (checked above).
-                    |k, acc, a0, a1, b0, b1| unsafe {
-                        fixed_row_avx2(acc, a0, a1, b0, b1, k.fx, k.fy, shift)
-                    },
-                    |k, acc, row_a, row_b, xa, xb| {
-                        for c in 0..3 {
-                            let v = fixed_sample(
-                                row_a[xa + c],
-                                row_a[xb + c],
-                                row_b[xa + c],
-                                row_b[xb + c],
-                                k.fx,
-                                k.fy,
-                                shift,
-                            );
-                            acc[c] = acc[c].wrapping_add(v);
-                        }
-                    },
-                );
-                for r in rects {
-                    for y in r.y0.max(y_start)..r.y1.min(y_start + rows) {
-                        let o = (y - y_start) * row_len;
-                        for i in o + r.x0 * 3..o + r.x1 * 3 {
-                            chunk[i] = acc[i] as f32 * scale;
-                        }
-                    }
-                }
+            .for_each_init(FixedScratch::default, |scratch, (bi, chunk)| {
+                let y_start = y_min + bi * FIXED_BAND_ROWS;
+                // SAFETY: the CPU has AVX2 (checked above).
+                unsafe { fixed_band(views, w, h, edge_x, &plan, rects, y_start, chunk, scratch) };
             });
         true
     }

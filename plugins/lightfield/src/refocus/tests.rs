@@ -46,9 +46,18 @@ fn zero_slope_is_the_mean_of_the_views() {
     assert!(refocus(&lf, 0.0).unwrap().max_abs_diff(&out) < 1e-6);
 }
 
-/// The fixed-point fast path's error bound for 8-bit views (`fast::run_fixed`): two roundings
-/// of one unit at scale 4 and the Q15 shifts, about 1/4 of a level.
-const FIXED_POINT_BOUND: f32 = 1.1e-3;
+/// The fast path's error bound for `lf`: the planned worst case of the fixed-point path for
+/// 8-bit views (`fast::fixed_plan`), float rounding otherwise.
+fn fast_bound(lf: &LightField) -> f32 {
+    let bound = fast_error_bound(lf) + 1e-6;
+    // The fast path promises 1/255 at most; the plan keeps it within half a level.
+    assert!(
+        bound <= 0.5 / 255.0 + 1e-6,
+        "{:?}: bound {bound}",
+        lf.grid()
+    );
+    bound
+}
 
 #[test]
 fn fast_equals_reference() {
@@ -57,16 +66,18 @@ fn fast_equals_reference() {
             AngularGrid::new(7, 7),
             AngularGrid::new(5, 3),
             AngularGrid::new(1, 1),
+            AngularGrid::new(9, 9),
+            AngularGrid::new(1, 6),
         ] {
             let lf = noise_lf(grid, 61, 30, projection.clone());
+            let bound = fast_bound(&lf);
             for slope in [0.0, 0.37, -1.3, 2.9, -7.6, 25.0] {
                 let r = refocus_reference(&lf, slope).unwrap();
                 let f = refocus(&lf, slope).unwrap();
                 let err = f.max_abs_diff(&r);
-                // 8-bit views take the fixed-point path: at most about 1/4 level off.
                 assert!(
-                    err < FIXED_POINT_BOUND,
-                    "{projection:?} {grid:?} slope {slope}: {err}"
+                    err <= bound,
+                    "{projection:?} {grid:?} slope {slope}: {err} > {bound}"
                 );
             }
         }
@@ -74,31 +85,70 @@ fn fast_equals_reference() {
 }
 
 #[test]
-fn fixed_point_sums_do_not_overflow_and_large_grids_take_the_float_path() {
-    // 64 views of full white: the largest fixed-point sum (64 x 255 x 4 = 65280 < 65536).
-    let white = LightField::from_u8_views(
-        AngularGrid::new(8, 8),
-        33,
-        12,
+fn fast_long_rows_bands_and_seams_match_the_reference() {
+    // Long rows (32- and 16-sample AVX2 steps and scalar tails), more than two bands of 32
+    // rows, the seam (wrapped tap copies) and the pole rows (clamped) all take part.
+    let lf = noise_lf(
+        AngularGrid::new(7, 7),
+        1100,
+        70,
         Projection::full_equirect(),
-        Calibration::Uncalibrated,
-        |_, _| vec![255; 33 * 12 * 3],
-    )
-    .unwrap();
-    for slope in [0.0, 0.37, -2.2] {
-        let out = refocus(&white, slope).unwrap();
-        assert!(
-            out.data.iter().all(|&v| (v - 1.0).abs() < 1e-6),
-            "slope {slope}"
-        );
-    }
-    // 81 views: too many for the u16 sums, the f32 loop runs (float rounding only).
-    let lf = noise_lf(AngularGrid::new(9, 9), 29, 11, Projection::Planar);
-    for slope in [0.0, 0.61, -1.4] {
+    );
+    let bound = fast_bound(&lf);
+    for slope in [0.0, 1.45, -3.3, 40.0] {
         let err = refocus(&lf, slope)
             .unwrap()
             .max_abs_diff(&refocus_reference(&lf, slope).unwrap());
-        assert!(err < 1e-5, "slope {slope}: {err}");
+        assert!(err <= bound, "slope {slope}: {err} > {bound}");
+    }
+}
+
+#[test]
+fn fixed_point_sums_do_not_overflow_and_huge_grids_take_the_float_path() {
+    // Full white: the largest row sums (64 x 255 x 2 = 32640 for rows of 64 views) and
+    // accumulators the plan allows, for grids of 64 to 4096 views.
+    for (u, v) in [
+        (8, 8),
+        (9, 9),
+        (16, 16),
+        (1, 64),
+        (64, 1),
+        (64, 8),
+        (64, 64),
+    ] {
+        let (w, h) = (37, 5);
+        let white = LightField::from_u8_views(
+            AngularGrid::new(u, v),
+            w,
+            h,
+            Projection::full_equirect(),
+            Calibration::Uncalibrated,
+            |_, _| vec![255; w * h * 3],
+        )
+        .unwrap();
+        for slope in [0.0, 0.37, -2.2] {
+            let out = refocus(&white, slope).unwrap();
+            let worst = out
+                .data
+                .iter()
+                .map(|&v| (v - 1.0).abs())
+                .fold(0.0, f32::max);
+            assert!(
+                worst <= fast_bound(&white),
+                "{u}x{v} slope {slope}: {worst}"
+            );
+        }
+    }
+    // 64 x 64 views: 64 row groups of 64 views would pass half a level, the f32 loop runs
+    // (float rounding only).
+    let lf = noise_lf(AngularGrid::new(64, 64), 7, 3, Projection::Planar);
+    assert_eq!(fast::fixed_point_bound(&lf), None);
+    assert_eq!(fast_error_bound(&lf), FLOAT_ERROR_BOUND);
+    for slope in [0.0, 0.061, -0.14] {
+        let err = refocus(&lf, slope)
+            .unwrap()
+            .max_abs_diff(&refocus_reference(&lf, slope).unwrap());
+        assert!(err < FLOAT_ERROR_BOUND, "slope {slope}: {err}");
     }
 }
 
@@ -130,7 +180,7 @@ fn fast_equals_reference_for_float_views() {
             refocus(&lf, slope)
                 .unwrap()
                 .max_abs_diff(&refocus(&lf8, slope).unwrap())
-                < FIXED_POINT_BOUND
+                <= fast_bound(&lf8) + 1e-5
         );
     }
 }
