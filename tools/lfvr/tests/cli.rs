@@ -139,7 +139,7 @@ fn generate_info_refocus_convert() {
     ));
     assert_ne!(std::fs::read(&png2).unwrap(), std::fs::read(&png5).unwrap());
     // The reference path writes the fast path's 8-bit image to within one level (the fast path
-    // is fixed point for 8-bit views, within 1/4 level before rounding).
+    // is fixed point for 8-bit views, within half a level before rounding).
     let png6 = dir.join("reference.png");
     let args = [
         "refocus",

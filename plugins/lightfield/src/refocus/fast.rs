@@ -12,8 +12,10 @@
 //! each view is blended horizontally only (16-bit lanes, `vpmulhrsw`, shift in Q15), the row's
 //! views are summed in registers, and that sum is blended vertically once. A 7 x 7 grid costs
 //! 49 + 7 blends a sample instead of 49 x 3. Sums stay in `u16`, converted to `f32` once per
-//! pixel; the worst-case error is planned per grid ([`fast_error_bound`]: 0.072 level for 7 x 7,
+//! pixel; the worst-case error is planned per grid ([`fast_error_bound`]: 0.089 level for 7 x 7,
 //! at most half a level for any grid that takes the path).
+//!
+//! Every grid up to 32 x 32 views takes this path (larger ones where their bound allows).
 //!
 //! Float views (and 8-bit views without AVX2, or grids whose bound would pass half a level) take
 //! the `f32` path: four multiply-adds per view and sample over contiguous row slices
@@ -310,7 +312,8 @@ struct FixedPlan {
 }
 
 /// Plans the fixed-point path for `lf` at `slope`, or `None` where its worst-case error would
-/// pass half a level (rows of more than 64 views) and the `f32` loop runs instead.
+/// pass half a level (grids of many rows of many views, such as 64 x 64; never up to 32 x 32)
+/// and the `f32` loop runs instead.
 ///
 /// Stage 1 sums a grid row's horizontally blended samples at scale `2^shift` (the largest with
 /// `U * 255 * 2^shift <= 32767`): one `vpmulhrsw` rounding per view, `0.5 / 2^shift` level.
@@ -496,8 +499,8 @@ fn vertical_avx2(acc: &mut [u16], h0: &[i16], h1: &[i16], w0: i16, w1: i16) {
     }
 }
 
-/// A tile's row-group sums and accumulator, and the wrapped or clamped taps of edge columns,
-/// reused across the bands of one thread.
+/// A band's accumulator, the ring of two row-group sums and the wrapped or clamped taps of edge
+/// columns, reused across the bands of one thread.
 #[derive(Default)]
 struct FixedScratch {
     sums: Vec<i16>,
@@ -650,7 +653,7 @@ fn fixed_band(
 /// grid row share their vertical shift, so each is blended horizontally only and the row's sum
 /// is blended vertically once (49 + 7 blends a sample for a 7 x 7 grid instead of 49 x 3); the
 /// rows' blends add up in `u16`, converted once per pixel. Its worst-case error is planned
-/// ([`fixed_plan`]; 0.072 level for 7 x 7). `false` (nothing done) without AVX2 or where the
+/// ([`fixed_plan`]; 0.089 level for 7 x 7). `false` (nothing done) without AVX2 or where the
 /// bound passes half a level, where the `f32` path runs.
 fn run_fixed(
     lf: &LightField,
@@ -693,8 +696,9 @@ fn run_fixed(
 }
 
 /// Refocuses the whole image at `slope` (Eq. 2.4 units); equal to
-/// [`refocus_reference`](super::refocus_reference) within float rounding (about `1e-6`) for
-/// float views and within about 1/4 level (`1.1e-3`) for 8-bit views (fixed point).
+/// [`refocus_reference`](super::refocus_reference) within [`fast_error_bound`] (float rounding,
+/// about `1e-6`, for float views; the planned fixed-point bound for 8-bit views, `3.5e-4` for a
+/// 7 x 7 grid, at most half a level). Allocates the image; [`refocus_rects`] renders into one.
 pub fn refocus(lf: &LightField, slope: f64) -> Result<RgbImage> {
     let mut out = RgbImage::new(lf.width(), lf.height());
     refocus_rects(

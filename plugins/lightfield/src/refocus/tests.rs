@@ -150,6 +150,17 @@ fn fixed_point_sums_do_not_overflow_and_huge_grids_take_the_float_path() {
             .max_abs_diff(&refocus_reference(&lf, slope).unwrap());
         assert!(err < FLOAT_ERROR_BOUND, "slope {slope}: {err}");
     }
+    // Every grid up to 32 x 32 takes the fixed-point path (where the CPU has AVX2).
+    if fast::fixed_point_bound(&noise_lf(AngularGrid::new(1, 1), 1, 1, Projection::Planar))
+        .is_some()
+    {
+        for u in 1..=32 {
+            for v in 1..=32 {
+                let lf = noise_lf(AngularGrid::new(u, v), 1, 1, Projection::Planar);
+                assert!(fast::fixed_point_bound(&lf).is_some(), "{u}x{v}");
+            }
+        }
+    }
 }
 
 #[test]
