@@ -104,6 +104,48 @@ fn fast_long_rows_bands_and_seams_match_the_reference() {
 }
 
 #[test]
+fn fast_equals_reference_on_tiny_images_and_rects() {
+    // Images narrower than one AVX2 step or the taps' spread, and rects that touch every edge.
+    for (w, h) in [(1, 1), (2, 1), (1, 3), (5, 2), (17, 4)] {
+        for projection in [Projection::Planar, Projection::full_equirect()] {
+            let lf = noise_lf(AngularGrid::new(3, 5), w, h, projection.clone());
+            let bound = fast_bound(&lf);
+            for slope in [0.0, 0.49, -1.7, 6.2] {
+                let exact = refocus_reference(&lf, slope).unwrap();
+                let err = refocus(&lf, slope).unwrap().max_abs_diff(&exact);
+                assert!(err <= bound, "{w}x{h} {projection:?} slope {slope}: {err}");
+                let rects = [
+                    PixelRect {
+                        x0: 0,
+                        y0: 0,
+                        x1: 1,
+                        y1: h,
+                    },
+                    PixelRect {
+                        x0: w - 1,
+                        y0: h - 1,
+                        x1: w,
+                        y1: h,
+                    },
+                ];
+                let mut out = RgbImage::new(w, h);
+                refocus_rects(&lf, slope, &rects, &mut out).unwrap();
+                for r in rects {
+                    for y in r.y0..r.y1 {
+                        for x in r.x0..r.x1 {
+                            for c in 0..3 {
+                                let d = (out.pixel(x, y)[c] - exact.pixel(x, y)[c]).abs();
+                                assert!(d <= bound, "{w}x{h} rect {r:?} ({x}, {y}): {d}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
 fn fixed_point_sums_do_not_overflow_and_huge_grids_take_the_float_path() {
     // Full white: the largest row sums (64 x 255 x 2 = 32640 for rows of 64 views) and
     // accumulators the plan allows, for grids of 64 to 4096 views.
