@@ -97,6 +97,14 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
         full_result = refocus::refocus_rects(&lf, slope, &full_rect, &mut full_img)
     });
     full_result?;
+    // The portable f32 kernel on the same views (what CPUs without AVX2 run).
+    let mut f32_img = RgbImage::new(w, h);
+    let mut f32_result = Ok(());
+    let full_f32_ms = median_ms(runs, || {
+        f32_result = refocus::refocus_rects_f32(&lf, slope, &full_rect, &mut f32_img)
+    });
+    f32_result?;
+    drop(f32_img);
     let mut fresh = Ok(RgbImage::new(1, 1));
     let full_alloc_ms = median_ms(runs, || fresh = refocus::refocus(&lf, slope));
     fresh?;
@@ -211,6 +219,10 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
         full_alloc_ms / stream_ms
     );
     println!(
+        "  full_f32_ms    {full_f32_ms:10.2}   the f32 kernel (CPUs without AVX2) ({:.2}x stream)",
+        full_f32_ms / stream_ms
+    );
+    println!(
         "  viewport_ms    {viewport_ms:10.2}   100x100 deg viewport ({:.1} % of pixels, {:.3}x full)",
         100.0 * viewport_px as f64 / (w * h) as f64,
         viewport_ms / full_ms
@@ -244,6 +256,7 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
             "reference_ms": reference_ms,
             "full_ms": full_ms,
             "full_alloc_ms": full_alloc_ms,
+            "full_f32_ms": full_f32_ms,
             "viewport_ms": viewport_ms,
             "viewport_fraction": viewport_px as f64 / (w * h) as f64,
             "hit_ms": hit_ms,

@@ -328,6 +328,7 @@ fn demo_and_bench_report_json() {
         "reference_ms",
         "full_ms",
         "full_alloc_ms",
+        "full_f32_ms",
         "viewport_ms",
         "hit_ms",
         "cache_build_ms",

@@ -18,7 +18,7 @@ pub mod focus_filter;
 mod reference;
 
 pub use engine::*;
-pub use fast::{FLOAT_ERROR_BOUND, fast_error_bound, refocus, refocus_rects};
+pub use fast::{FLOAT_ERROR_BOUND, fast_error_bound, refocus, refocus_rects, refocus_rects_f32};
 pub use reference::{
     Edge, MAX_SLOPE, check_slope, horizontal_edge, in_aperture, refocus_reference,
     refocus_reference_aperture, refocus_reference_aperture_rect, refocus_reference_rect,

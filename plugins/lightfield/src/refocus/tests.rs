@@ -104,6 +104,29 @@ fn fast_long_rows_bands_and_seams_match_the_reference() {
 }
 
 #[test]
+fn float_kernel_on_8_bit_views_equals_the_reference() {
+    // What CPUs without AVX2 run for 8-bit views: float rounding only, on every edge case.
+    for projection in [Projection::Planar, Projection::full_equirect()] {
+        for (grid, w, h) in [
+            (AngularGrid::new(7, 7), 75, 40),
+            (AngularGrid::new(2, 5), 3, 2),
+            (AngularGrid::new(1, 1), 9, 4),
+        ] {
+            let lf = noise_lf(grid, w, h, projection.clone());
+            for slope in [0.0, 0.37, -2.9, 25.0] {
+                let mut out = RgbImage::new(w, h);
+                refocus_rects_f32(&lf, slope, &[PixelRect::full(w, h)], &mut out).unwrap();
+                let err = out.max_abs_diff(&refocus_reference(&lf, slope).unwrap());
+                assert!(
+                    err < FLOAT_ERROR_BOUND,
+                    "{projection:?} {grid:?} slope {slope}: {err}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
 fn fast_equals_reference_on_tiny_images_and_rects() {
     // Images narrower than one AVX2 step or the taps' spread, and rects that touch every edge.
     for (w, h) in [(1, 1), (2, 1), (1, 3), (5, 2), (17, 4)] {
