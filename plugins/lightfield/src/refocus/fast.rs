@@ -663,43 +663,7 @@ pub fn refocus_rects(
     rects: &[PixelRect],
     out: &mut RgbImage,
 ) -> Result<()> {
-    let clipped = checked(lf, slope, rects, out)?;
-    match lf.views() {
-        ViewData::U8(s) => match fixed_plan(lf, slope) {
-            Some(plan) => run(lf, s.as_slice(), &plan, &clipped, out),
-            None => run(
-                lf,
-                s.as_slice(),
-                &float_plan::<u8>(lf, slope),
-                &clipped,
-                out,
-            ),
-        },
-        ViewData::F32(s) => run(
-            lf,
-            s.as_slice(),
-            &float_plan::<f32>(lf, slope),
-            &clipped,
-            out,
-        ),
-    }
-    Ok(())
-}
-
-/// Checks the slope and the output image, and clips `rects` to the image (empty ones dropped).
-fn checked(
-    lf: &LightField,
-    slope: f64,
-    rects: &[PixelRect],
-    out: &RgbImage,
-) -> Result<Vec<PixelRect>> {
-    check_slope(slope)?;
-    check_output(lf, out)?;
-    Ok(rects
-        .iter()
-        .map(|r| clip(*r, lf.width(), lf.height()))
-        .filter(|r| r.x0 < r.x1 && r.y0 < r.y1)
-        .collect())
+    render(lf, slope, rects, out, true)
 }
 
 /// [`refocus_rects`] with the portable `f32` kernel whatever the views and the CPU: what CPUs
@@ -711,15 +675,36 @@ pub fn refocus_rects_f32(
     rects: &[PixelRect],
     out: &mut RgbImage,
 ) -> Result<()> {
-    let clipped = checked(lf, slope, rects, out)?;
+    render(lf, slope, rects, out, false)
+}
+
+/// Checks the slope and the output image, clips `rects` to the image and renders them with the
+/// fixed-point kernel where `fixed` allows and it is planned, the `f32` kernel otherwise.
+fn render(
+    lf: &LightField,
+    slope: f64,
+    rects: &[PixelRect],
+    out: &mut RgbImage,
+    fixed: bool,
+) -> Result<()> {
+    check_slope(slope)?;
+    check_output(lf, out)?;
+    let clipped: Vec<PixelRect> = rects
+        .iter()
+        .map(|r| clip(*r, lf.width(), lf.height()))
+        .filter(|r| r.x0 < r.x1 && r.y0 < r.y1)
+        .collect();
     match lf.views() {
-        ViewData::U8(s) => run(
-            lf,
-            s.as_slice(),
-            &float_plan::<u8>(lf, slope),
-            &clipped,
-            out,
-        ),
+        ViewData::U8(s) => match fixed_plan(lf, slope).filter(|_| fixed) {
+            Some(plan) => run(lf, s.as_slice(), &plan, &clipped, out),
+            None => run(
+                lf,
+                s.as_slice(),
+                &float_plan::<u8>(lf, slope),
+                &clipped,
+                out,
+            ),
+        },
         ViewData::F32(s) => run(
             lf,
             s.as_slice(),
