@@ -325,6 +325,7 @@ fn run<K: Separable>(
 /// `s = SCALE / (U V)`, sums and accumulator in `f32`.
 struct FloatKernel<T> {
     /// Whether the CPU has AVX2 and FMA.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     simd: bool,
     _sample: std::marker::PhantomData<T>,
 }
@@ -430,9 +431,6 @@ struct FixedKernel {
     bound_levels: f64,
 }
 
-/// Largest value of one grid row's horizontal sum (`i16`, the operand range of `vpmulhrsw`).
-const GROUP_SUM_MAX: usize = i16::MAX as usize;
-
 /// Plans the fixed-point kernel for `lf` at `slope`, or `None` without AVX2 or where its
 /// worst-case error would pass half a level (grids of many rows of many views, such as 64 x 64;
 /// never up to 32 x 32), where the `f32` kernel runs instead.
@@ -454,6 +452,8 @@ fn fixed_plan(lf: &LightField, slope: f64) -> Option<Plan<FixedKernel>> {
         if !std::arch::is_x86_feature_detected!("avx2") || !matches!(lf.views(), ViewData::U8(_)) {
             return None;
         }
+        // Largest value of one grid row's horizontal sum (`i16`, the operands of `vpmulhrsw`).
+        const GROUP_SUM_MAX: usize = i16::MAX as usize;
         let grid = lf.grid();
         let n = grid.len();
         if n == 0 {
@@ -496,7 +496,6 @@ fn fixed_plan(lf: &LightField, slope: f64) -> Option<Plan<FixedKernel>> {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
 impl Separable for FixedKernel {
     type In = u8;
     type Sum = i16;
@@ -506,12 +505,23 @@ impl Separable for FixedKernel {
 
     fn row(&self, out: &mut [i16], taps: &[(&[u8], i16)]) {
         // SAFETY: `fixed_plan` makes this kernel only where the CPU has AVX2.
-        unsafe { group_row_avx2(out, taps, self.shift) }
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            group_row_avx2(out, taps, self.shift)
+        };
+        // Elsewhere `fixed_plan` makes no kernel; the scalar loop keeps the code portable.
+        #[cfg(not(target_arch = "x86_64"))]
+        group_row_scalar(out, taps, self.shift, 0);
     }
 
     fn vertical(&self, acc: &mut [u16], h0: &[i16], h1: &[i16], (w0, w1): (i16, i16)) {
         // SAFETY: as above.
-        unsafe { vertical_avx2(acc, h0, h1, w0, w1) }
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            vertical_avx2(acc, h0, h1, w0, w1)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        vertical_scalar(acc, h0, h1, w0, w1, 0);
     }
 
     fn finish(&self, dst: &mut [f32], acc: &[u16]) {
@@ -601,7 +611,12 @@ fn group_row_avx2(out: &mut [i16], taps: &[(&[u8], i16)], shift: u32) {
         store(out, i, sa, sm);
         i += 16;
     }
-    for (j, o) in out.iter_mut().enumerate().skip(i) {
+    group_row_scalar(out, taps, shift, i);
+}
+
+/// [`group_row_avx2`] from sample `from` on, one sample at a time (the same integers).
+fn group_row_scalar(out: &mut [i16], taps: &[(&[u8], i16)], shift: u32, from: usize) {
+    for (j, o) in out.iter_mut().enumerate().skip(from) {
         let (mut sa, mut sm) = (0i16, 0i16);
         for &(a, fx) in taps {
             let (pa, pm) = blend_parts(a[j], a[j + 3], fx, shift);
@@ -633,7 +648,13 @@ fn vertical_avx2(acc: &mut [u16], h0: &[i16], h1: &[i16], w0: i16, w1: i16) {
         }
         i += 16;
     }
-    for j in i..n {
+    vertical_scalar(acc, h0, h1, w0, w1, i);
+}
+
+/// [`vertical_avx2`] from sample `from` on, one sample at a time (the same integers).
+fn vertical_scalar(acc: &mut [u16], h0: &[i16], h1: &[i16], w0: i16, w1: i16, from: usize) {
+    let n = acc.len();
+    for j in from..n {
         let s = mulhrs(h0[j], w0).wrapping_add(mulhrs(h1[j], w1));
         acc[j] = acc[j].wrapping_add(s as u16);
     }
