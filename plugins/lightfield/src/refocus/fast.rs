@@ -20,7 +20,7 @@
 //!   of a grid row summed in registers, the rows' blends summed in `u16` and converted to `f32`
 //!   once per pixel. The worst-case error is planned per grid ([`fast_error_bound`]: 0.089
 //!   level for 7 x 7, at most half a level for any grid that takes the path, which every grid
-//!   up to 32 x 32 does); zero and integer slopes are exact.
+//!   up to 32 x 32 does); whole-pixel shifts (the zero slope) are exact up to 256 views.
 //! - Float views, and 8-bit views without AVX2 (other CPUs) or on grids whose bound would pass
 //!   half a level: `f32` with two multiply-adds per view and sample (auto-vectorised, AVX2 +
 //!   FMA when the CPU has them); float rounding only.
@@ -113,32 +113,30 @@ struct Plan<K: Separable> {
     groups: Vec<RowGroup<K>>,
 }
 
-/// Plans the grid rows of `lf` at `slope` for `kernel`, with its weights for the fractional
-/// shifts `fx` (of each view) and `fy` (of each grid row), both in `0..1`.
+/// Plans the grid rows of `lf` at `slope` for `kernel`. `split_x` maps a view's horizontal
+/// shift to its integer offset and weight, `split_y` a grid row's vertical shift likewise.
 fn plan<K: Separable>(
     lf: &LightField,
     slope: f64,
     kernel: K,
-    tap_w: impl Fn(f64) -> K::TapW,
-    row_w: impl Fn(f64) -> K::RowW,
+    split_x: impl Fn(f64) -> (i64, K::TapW),
+    split_y: impl Fn(f64) -> (i64, K::RowW),
 ) -> Plan<K> {
     let grid = lf.grid();
     let groups = (0..grid.v)
         .map(|v| {
             // Output pixel (x, y) reads the view at (x + su, y + sv) = (x + ox + fx, y + oy + fy).
-            let sv = grid.shift(0, v, slope).1;
-            let oy = sv.floor();
+            let (oy, w) = split_y(grid.shift(0, v, slope).1);
             RowGroup {
-                oy: oy as i64,
-                w: row_w(sv - oy),
+                oy,
+                w,
                 taps: (0..grid.u)
                     .map(|u| {
-                        let su = grid.shift(u, v, slope).0;
-                        let ox = su.floor();
+                        let (ox, w) = split_x(grid.shift(u, v, slope).0);
                         Tap {
                             layer: grid.index(u, v),
-                            ox: ox as i64,
-                            w: tap_w(su - ox),
+                            ox,
+                            w,
                         }
                     })
                     .collect(),
@@ -146,6 +144,12 @@ fn plan<K: Separable>(
         })
         .collect();
     Plan { kernel, groups }
+}
+
+/// A shift split into its integer part and its fraction in `0..1`.
+fn floor_split(s: f64) -> (i64, f64) {
+    let i = s.floor();
+    (i as i64, s - i)
 }
 
 /// A band's accumulator, the ring of two row sums and the wrapped or clamped taps of edge
@@ -345,8 +349,14 @@ fn float_plan<T: Sample>(lf: &LightField, slope: f64) -> Plan<FloatKernel<T>> {
             simd,
             _sample: std::marker::PhantomData,
         },
-        |fx| ((1.0 - fx) as f32, fx as f32),
-        |fy| (((1.0 - fy) * s) as f32, (fy * s) as f32),
+        |su| {
+            let (ox, fx) = floor_split(su);
+            (ox, ((1.0 - fx) as f32, fx as f32))
+        },
+        |sv| {
+            let (oy, fy) = floor_split(sv);
+            (oy, (((1.0 - fy) * s) as f32, (fy * s) as f32))
+        },
     )
 }
 
@@ -427,72 +437,83 @@ impl<T: Sample> Separable for FloatKernel<T> {
 struct FixedKernel {
     shift: u32,
     scale: f32,
-    /// Worst-case error against the exact mean, in levels (1/255).
-    bound_levels: f64,
 }
 
-/// Plans the fixed-point kernel for `lf` at `slope`, or `None` without AVX2 or where its
-/// worst-case error would pass half a level (grids of many rows of many views, such as 64 x 64;
-/// never up to 32 x 32), where the `f32` kernel runs instead.
+/// The fixed-point parameters of a `U x V` grid: the scale `2^shift` of the row sums, the total
+/// `W` of the vertical weights and the worst-case error in levels; `None` where that error would
+/// pass half a level (grids of many rows of many views, such as 64 x 64; never up to 32 x 32).
 ///
 /// Stage 1 sums a grid row's horizontally blended samples at scale `2^shift` (the largest with
-/// `U * 255 * 2^shift <= 32767`): one `vpmulhrsw` rounding per view, `0.5 / 2^shift` level.
-/// Stage 2 blends each grid row's sum vertically into the accumulator with weights of total `W`
-/// (Q15), the largest power of two with which a full-white accumulator fits `u16` (1 unit =
-/// 1/129 to 1/257 level): two roundings and the weight's quantisation, at most 1.5 units a
-/// grid row. Integer shifts (zero slope included) are exact up to the final `f32` scaling.
-fn fixed_plan(lf: &LightField, slope: f64) -> Option<Plan<FixedKernel>> {
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        let _ = (lf, slope);
-        None
+/// `U * 255 * 2^shift <= 32767`, the operands of `vpmulhrsw`): one rounding per view, at most
+/// `0.5 / 2^shift` level, plus the Q15 rounding of the shift (`255 / 65536` level). Stage 2
+/// blends each grid row's sum vertically into the accumulator with weights of total `W`
+/// (Q15), the largest power of two up to 2^14 with which a full-white accumulator fits `u16`
+/// (1 unit = 1/33 to 1/257 level): two roundings and the weight's quantisation, at most 1.5
+/// units a grid row. The final `f32` scaling adds at most `2^-23` of full scale. Whole-pixel
+/// shifts (the zero slope, whole disparities on odd grids) are exact for grids of up to 256
+/// views, where `2^shift W >= 2^15`.
+fn fixed_params(u: usize, v: usize) -> Option<(u32, i64, f64)> {
+    let n = u * v;
+    if n == 0 {
+        return None;
     }
+    let shift = (1..8u32)
+        .rev()
+        .find(|&s| u * (255usize << s) <= i16::MAX as usize)?;
+    let full = (n * (255usize << shift)) as f64;
+    // Room for the half-unit round-ups of two blends a grid row.
+    let w_max = (((65535 - 2 * v) as f64 * 32768.0 / full).floor() as i64).min(1 << 14);
+    if w_max < 1 {
+        return None;
+    }
+    let w_total = 1i64 << w_max.ilog2();
+    let unit = 32768.0 / (n as f64 * (1u64 << shift) as f64 * w_total as f64);
+    let bound = 0.5 / (1u64 << shift) as f64
+        + 255.0 / 65536.0
+        + 1.5 * v as f64 * unit
+        + 255.0 * f32::EPSILON as f64;
+    (bound <= 0.5).then_some((shift, w_total, bound))
+}
+
+/// Plans the fixed-point kernel for `lf` at `slope` ([`fixed_params`]), or `None` without AVX2,
+/// for float views, or where the bound would pass half a level; the `f32` kernel runs there.
+fn fixed_plan(lf: &LightField, slope: f64) -> Option<Plan<FixedKernel>> {
+    if !fixed_kernel_available(lf) {
+        return None;
+    }
+    let grid = lf.grid();
+    let (shift, w_total, _) = fixed_params(grid.u, grid.v)?;
+    let kernel = FixedKernel {
+        shift,
+        scale: (32768.0 / ((grid.len() * (255usize << shift)) as f64 * w_total as f64)) as f32,
+    };
+    Some(plan(
+        lf,
+        slope,
+        kernel,
+        |su| {
+            // The shift rounded to Q15 first, so the fraction is a whole 0..=32767.
+            let q = (su * 32768.0).round() as i64;
+            (q.div_euclid(32768), q.rem_euclid(32768) as i16)
+        },
+        |sv| {
+            let (oy, fy) = floor_split(sv);
+            let w1 = (fy * w_total as f64).round() as i64;
+            (oy, ((w_total - w1) as i16, w1 as i16))
+        },
+    ))
+}
+
+/// Whether the fixed-point kernel can run for `lf`: 8-bit views on a CPU with AVX2.
+fn fixed_kernel_available(lf: &LightField) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        if !std::arch::is_x86_feature_detected!("avx2") || !matches!(lf.views(), ViewData::U8(_)) {
-            return None;
-        }
-        // Largest value of one grid row's horizontal sum (`i16`, the operands of `vpmulhrsw`).
-        const GROUP_SUM_MAX: usize = i16::MAX as usize;
-        let grid = lf.grid();
-        let n = grid.len();
-        if n == 0 {
-            return None;
-        }
-        let shift = (1..8u32)
-            .rev()
-            .find(|&s| grid.u * (255usize << s) <= GROUP_SUM_MAX)?;
-        let ngroups = grid.v;
-        let full = (n * (255usize << shift)) as f64;
-        // The largest power of two that fits: then a whole vertical shift (w1 = 0) divides the
-        // scaled sums exactly for grids of up to 256 views, and so do zero and integer slopes.
-        let w_max = (((65535 - 2 * ngroups) as f64 * 32768.0 / full).floor() as i64).min(32767);
-        if w_max < 1 {
-            return None;
-        }
-        let w_total = 1i64 << w_max.ilog2();
-        // One accumulator unit in levels, and the worst case of both stages plus Q15 shifts.
-        let unit = 32768.0 / (n as f64 * (1u64 << shift) as f64 * w_total as f64);
-        let bound_levels =
-            0.5 / (1u64 << shift) as f64 + 1.5 * ngroups as f64 * unit + 255.0 / 65536.0;
-        if bound_levels > 0.5 {
-            return None;
-        }
-        let kernel = FixedKernel {
-            shift,
-            scale: (32768.0 / (full * w_total as f64)) as f32,
-            bound_levels,
-        };
-        Some(plan(
-            lf,
-            slope,
-            kernel,
-            |fx| ((fx * 32768.0).round() as i32).clamp(0, 32767) as i16,
-            |fy| {
-                let w1 = (fy * w_total as f64).round() as i64;
-                ((w_total - w1) as i16, w1 as i16)
-            },
-        ))
+        std::arch::is_x86_feature_detected!("avx2") && matches!(lf.views(), ViewData::U8(_))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = lf;
+        false
     }
 }
 
@@ -545,7 +566,10 @@ pub fn fast_error_bound(lf: &LightField) -> f32 {
 /// The worst-case error of the fixed-point kernel for `lf` (in `0..=1` units), `None` where the
 /// `f32` kernel runs.
 pub(crate) fn fixed_point_bound(lf: &LightField) -> Option<f32> {
-    fixed_plan(lf, 0.0).map(|p| (p.kernel.bound_levels / 255.0) as f32)
+    if !fixed_kernel_available(lf) {
+        return None;
+    }
+    fixed_params(lf.grid().u, lf.grid().v).map(|(_, _, bound)| (bound / 255.0) as f32)
 }
 
 /// `(a * b + 2^14) >> 15`, the rounding of `_mm256_mulhrs_epi16`.

@@ -2,7 +2,8 @@
 //!
 //! - [`refocus_reference`]: the scalar oracle, exactly Eq. 2.4 with bilinear interpolation.
 //! - [`refocus`] / [`refocus_rects`]: the fast path, full panorama or viewport rectangles only
-//!   (thesis 3.2.2), matching the oracle to float rounding.
+//!   (thesis 3.2.2), matching the oracle within [`fast_error_bound`] (float rounding for float
+//!   views, a planned bound of at most half a level for the fixed-point kernel of 8-bit views).
 //! - [`cache`]: the focal cache of pre-rendered slices at k-means depths (thesis 3.2.1).
 //! - [`RefocusEngine`]: gaze in, refocused panorama out, with hit/miss and timings.
 //! - [`focus_filter`]: optional saccade filter and smooth accommodation between gaze and focus.

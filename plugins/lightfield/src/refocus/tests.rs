@@ -71,7 +71,8 @@ fn fast_equals_reference() {
         ] {
             let lf = noise_lf(grid, 61, 30, projection.clone());
             let bound = fast_bound(&lf);
-            for slope in [0.0, 0.37, -1.3, 2.9, -7.6, 25.0] {
+            // Tiny slopes put fractions just below 1 (rounded up to the next whole pixel).
+            for slope in [0.0, 0.37, -1.3, 2.9, -7.6, 25.0, 1e-6, -3e-7] {
                 let r = refocus_reference(&lf, slope).unwrap();
                 let f = refocus(&lf, slope).unwrap();
                 let err = f.max_abs_diff(&r);
@@ -79,6 +80,10 @@ fn fast_equals_reference() {
                     err <= bound,
                     "{projection:?} {grid:?} slope {slope}: {err} > {bound}"
                 );
+                // Whole-pixel shifts are exact (float rounding only).
+                if slope == 0.0 {
+                    assert!(err < 1e-6, "{grid:?} zero slope: {err}");
+                }
             }
         }
     }
