@@ -65,18 +65,23 @@ fn mean(v: &[f64]) -> f64 {
     }
 }
 
-/// Runs the benchmark and prints the table (and the JSON line).
-pub fn refocus(args: &BenchRefocus) -> Result<()> {
-    let spec = LightFieldSpec {
+/// The generated lab panorama of the benchmarks and experiments: `grid` views of `size`, the
+/// 4 mm baseline of 3840-pixel views scaled with the width (the same parallax in degrees).
+pub(crate) fn lab_spec(grid: (usize, usize), size: (usize, usize)) -> LightFieldSpec {
+    LightFieldSpec {
         scene: "lab".into(),
-        grid: args.grid,
-        size: args.size,
-        baseline_mm: 4.0 * 3840.0 / args.size.0 as f64,
+        grid,
+        size,
+        baseline_mm: 4.0 * 3840.0 / size.0 as f64,
         projection: GenProjection::Equirect,
         fov_deg: 60.0,
         spp: 1,
-    };
-    let lf = cached_light_field(&spec)?;
+    }
+}
+
+/// Runs the benchmark and prints the table (and the JSON line).
+pub fn refocus(args: &BenchRefocus) -> Result<()> {
+    let lf = cached_light_field(&lab_spec(args.grid, args.size))?;
     let (w, h) = (lf.width(), lf.height());
     let runs = args.runs.max(1);
     eprintln!("benchmarking on {} threads", rayon::current_num_threads());

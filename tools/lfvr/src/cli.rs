@@ -46,6 +46,44 @@ pub enum Reproduce {
     /// The 3DoF+ view-selection experiments (thesis 4.4, Figs. 4.8, 4.9, 4.11-4.14) over a
     /// head trace on a generated Museum-rig dataset.
     Selection(ReproduceSelection),
+    /// The auto-refocus experiments (thesis 3.3: Table 3.1, Figs. 3.5-3.7) on the generated lab
+    /// panorama: the proposed system and the baseline over random gaze pixels, N and eps varied.
+    Refocus(ReproduceRefocus),
+}
+
+/// `lfvr reproduce refocus`
+#[derive(Args, Debug)]
+pub struct ReproduceRefocus {
+    /// Angular grid of the lab panorama, `UxV`.
+    #[arg(long, default_value = "7x7", value_parser = parse_pair)]
+    pub grid: (usize, usize),
+    /// View size, `WxH` [default: 3840x1920, the thesis's testbed; --quick: 960x480].
+    #[arg(long, value_parser = parse_pair)]
+    pub size: Option<(usize, usize)>,
+    /// Runs [default: 6, as the thesis; --quick: 2].
+    #[arg(long)]
+    pub runs: Option<usize>,
+    /// Random gaze pixels per run [default: 50, as the thesis; --quick: 25].
+    #[arg(long)]
+    pub pixels: Option<usize>,
+    /// Seed of the pixels.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Cache sizes N of Fig. 3.6 (at the default eps).
+    #[arg(long, value_delimiter = ',', default_values_t = [5usize, 10, 15, 20])]
+    pub cache_sizes: Vec<usize>,
+    /// Depth tolerances eps of Fig. 3.7, in normalised depth (at the default N).
+    #[arg(long, value_delimiter = ',', default_values_t = [0.005f64, 0.001, 0.0005])]
+    pub tolerances: Vec<f64>,
+    /// A smaller run for a first look: 960x480 views, 2 runs of 25 pixels.
+    #[arg(long)]
+    pub quick: bool,
+    /// Output folder (written whole at the end).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `lfvr reproduce selection`

@@ -32,6 +32,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(Bench::Refocus(args)) => crate::bench::refocus(&args),
         Command::Bench(Bench::Select(args)) => bench_select(&args),
         Command::Reproduce(Reproduce::Selection(args)) => crate::reproduce::selection(&args),
+        Command::Reproduce(Reproduce::Refocus(args)) => crate::reproduce_refocus::refocus(&args),
     }
 }
 
@@ -421,15 +422,7 @@ pub(crate) fn head_towards(lf: &LightField, x: f64, y: f64) -> DQuat {
 fn demo(args: &DemoArgs) -> Result<()> {
     let lf = match &args.input {
         Some(p) => read(p)?,
-        None => cached_light_field(&LightFieldSpec {
-            scene: "lab".into(),
-            grid: args.grid,
-            size: args.size,
-            baseline_mm: 4.0 * 3840.0 / args.size.0 as f64,
-            projection: GenProjection::Equirect,
-            fov_deg: 60.0,
-            spp: 1,
-        })?,
+        None => cached_light_field(&crate::bench::lab_spec(args.grid, args.size))?,
     };
     let settings = EngineSettings {
         cache_size: args.cache_size,

@@ -10,6 +10,7 @@ mod commands;
 mod plot;
 mod progress;
 mod reproduce;
+mod reproduce_refocus;
 
 use clap::Parser;
 

@@ -781,3 +781,98 @@ fn reproduce_selection_writes_tables_plots_and_report() {
     assert!(!other.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn reproduce_refocus_writes_table_3_1_and_the_sweeps() {
+    let dir = tmp("reproduce-refocus");
+    let out = dir.join("repro");
+    let args = [
+        "reproduce",
+        "refocus",
+        "--grid",
+        "3x3",
+        "--size",
+        "128x64",
+        "--runs",
+        "2",
+        "--pixels",
+        "8",
+        "--cache-sizes",
+        "2,4",
+        "--tolerances",
+        "0.005,0,0.05",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let stdout = ok(&lfvr(&dir, &args));
+    assert!(stdout.contains("Table 3.1"), "{stdout}");
+    for f in ["requests.csv", "summary.json", "report.md"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    for f in [
+        "fig3_5a", "fig3_5b", "fig3_6a", "fig3_6b", "fig3_6c", "fig3_6d", "fig3_7a", "fig3_7b",
+        "fig3_7c", "fig3_7d",
+    ] {
+        assert_eq!(png_size(&out.join(format!("{f}.png"))), (1000, 620), "{f}");
+    }
+    // N = 2, 4 and the default 20 at eps 0.005, eps = 0 and 0.05 at N = 20: 5 configurations
+    // of 2 runs x 8 pixels, the same pixels in each.
+    let csv = std::fs::read_to_string(out.join("requests.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 5 * 2 * 8);
+    let num = |r: &Vec<&str>, name: &str| r[col(name)].parse::<f64>().unwrap();
+    let mut hits = std::collections::BTreeMap::<String, usize>::new();
+    for r in &rows {
+        let (eps, dev) = (num(r, "tolerance"), num(r, "depth_deviation"));
+        // A hit shows a slice within eps of the requested depth; a miss renders the requested
+        // depth itself.
+        match r[col("outcome")] {
+            "hit" => assert!(dev <= eps + 1e-6, "{r:?}"),
+            "miss" => assert!(dev < 1e-6, "{r:?}"),
+            o => panic!("outcome {o}"),
+        }
+        assert!((num(r, "shown_normalized_depth") - num(r, "normalized_depth")).abs() - dev < 1e-5);
+        assert!(
+            num(r, "psnr_db") <= 100.0 && num(r, "psnr_db") > 10.0,
+            "{r:?}"
+        );
+        assert!(num(r, "proposed_ms") >= 0.0 && num(r, "baseline_ms") > 0.0);
+        let key = format!("{}/{}", r[col("cache_size")], r[col("tolerance")]);
+        *hits.entry(key).or_default() += (r[col("outcome")] == "hit") as usize;
+    }
+    // For one cache, a larger tolerance hits at least where a smaller one did.
+    assert!(
+        hits["20/0"] <= hits["20/0.005"] && hits["20/0.005"] <= hits["20/0.05"],
+        "{hits:?}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["configs"].as_array().unwrap().len(), 5);
+    assert_eq!(s["per_run"].as_array().unwrap().len(), 2);
+    assert_eq!(s["table_3_1"]["baseline_ms"]["n"], 16);
+    // Never overwritten without --force; bad sweeps are named and write nothing.
+    let again = lfvr(&dir, &args);
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    let other = dir.join("other");
+    let bad = lfvr(
+        &dir,
+        &[
+            "reproduce",
+            "refocus",
+            "--size",
+            "128x64",
+            "--cache-sizes",
+            "0",
+            "--out",
+            other.to_str().unwrap(),
+        ],
+    );
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--cache-sizes"));
+    assert!(!other.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
