@@ -467,6 +467,18 @@ fn ms_or_dash(s: &Stat) -> String {
     }
 }
 
+/// A bar's time label; `-` for a run without such requests (drawn as zero).
+fn bar_label(ms: f64) -> String {
+    if ms <= 0.0 {
+        "-".into()
+    } else if ms < 0.01 {
+        // Cache hits take microseconds.
+        format!("{ms:.4}")
+    } else {
+        plot::fmt_value(ms)
+    }
+}
+
 /// Figs. 3.5(a, b), 3.6(a-d) and 3.7(a-d) as PNGs.
 fn plots(
     out: &Path,
@@ -495,7 +507,7 @@ fn plots(
         ],
         None,
         true,
-        plot::fmt_value,
+        bar_label,
     )?;
     plot::bars(
         &out.join("fig3_5b.png"),
@@ -508,7 +520,7 @@ fn plots(
         ],
         None,
         true,
-        plot::fmt_value,
+        bar_label,
     )?;
     let sweep = |fig: &str,
                  name: &str,
