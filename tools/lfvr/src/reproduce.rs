@@ -138,12 +138,7 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
     if !(scale.is_finite() && scale > 0.0 && scale <= 1.0) {
         bail!("--scale must be in (0, 1], got {scale}");
     }
-    if args.out.exists() && !args.force {
-        bail!(
-            "{} exists: choose another --out or pass --force to replace it",
-            args.out.display()
-        );
-    }
+    check_out(&args.out, args.force)?;
     let started = Instant::now();
     let file = CameraFile::from_json_file(&args.cameras)?;
     if let Some(name) = &args.target_camera
@@ -224,32 +219,60 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
         args, scale, eval_d, &rig, &like.name, &frames, &per_d, offline_ms, elapsed,
     );
     let report = report(&summary, &frames, &per_d);
-    lightfield::atomic::write_dir_with(&args.out, args.force, |out| {
-        let io = |e: anyhow::Error| lightfield::LfError::Invalid(format!("{e:#}"));
-        write_pose_trace(&out.join("trace.csv"), &poses)?;
-        tables[0].write(&out.join("offline_greedy.json"))?;
-        tables[1].write(&out.join("offline_optimal.json"))?;
-        lightfield::atomic::write_file(
-            &out.join("frames.csv"),
-            frames_csv(&frames, &names).as_bytes(),
-        )?;
-        lightfield::atomic::write_file(&out.join("per_d.csv"), per_d_csv(&per_d).as_bytes())?;
-        lightfield::atomic::write_file(
-            &out.join("summary.json"),
-            serde_json::to_string_pretty(&summary)
-                .map_err(|e| io(e.into()))?
-                .as_bytes(),
-        )?;
-        lightfield::atomic::write_file(&out.join("report.md"), report.as_bytes())?;
-        plots(out, &frames, &per_d, args.d).map_err(io)
-    })
-    .with_context(|| format!("writing the results to {}", args.out.display()))?;
+    write_results(
+        &args.out,
+        args.force,
+        &summary,
+        &[
+            ("frames.csv", &frames_csv(&frames, &names)),
+            ("per_d.csv", &per_d_csv(&per_d)),
+            ("report.md", &report),
+        ],
+        |out| {
+            write_pose_trace(&out.join("trace.csv"), &poses)?;
+            tables[0].write(&out.join("offline_greedy.json"))?;
+            tables[1].write(&out.join("offline_optimal.json"))?;
+            plots(out, &frames, &per_d, args.d)
+        },
+    )?;
     println!("{report}");
     println!(
         "wrote {} ({elapsed:.0} s)",
         args.out.join("report.md").display()
     );
     Ok(())
+}
+
+/// Refuses an existing output folder without `--force` (checked before any work).
+pub(crate) fn check_out(out: &Path, force: bool) -> Result<()> {
+    if out.exists() && !force {
+        bail!(
+            "{} exists: choose another --out or pass --force to replace it",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Writes an experiment's folder whole or not at all: `summary.json`, the text files, then
+/// what `rest` writes (tables, plots).
+pub(crate) fn write_results(
+    out: &Path,
+    force: bool,
+    summary: &serde_json::Value,
+    texts: &[(&str, &str)],
+    rest: impl FnOnce(&Path) -> Result<()>,
+) -> Result<()> {
+    lightfield::atomic::write_dir_with(out, force, |dir| {
+        let io = |e: anyhow::Error| lightfield::LfError::Invalid(format!("{e:#}"));
+        let json = serde_json::to_string_pretty(summary).map_err(|e| io(e.into()))?;
+        lightfield::atomic::write_file(&dir.join("summary.json"), json.as_bytes())?;
+        for (name, text) in texts {
+            lightfield::atomic::write_file(&dir.join(name), text.as_bytes())?;
+        }
+        rest(dir).map_err(io)
+    })
+    .with_context(|| format!("writing the results to {}", out.display()))
 }
 
 /// The offline greedy and optimal tables on the Table 4.4 grid (thesis 4.3.2), viewpoints in

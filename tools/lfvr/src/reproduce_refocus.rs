@@ -14,7 +14,8 @@ use crate::bench::lab_spec;
 use crate::cli::ReproduceRefocus;
 use crate::commands::{cached_light_field, head_towards};
 use crate::plot::{self, Series};
-use anyhow::{Context, Result, bail};
+use crate::reproduce::{check_out, write_results};
+use anyhow::{Result, bail};
 use lightfield::refocus::cache::{DEFAULT_CACHE_SIZE, DEFAULT_TOLERANCE};
 use lightfield::refocus::{
     CacheOutcome, EngineSettings, RefocusEngine, RefocusMode, RefocusRequest,
@@ -149,12 +150,7 @@ pub fn refocus(args: &ReproduceRefocus) -> Result<()> {
     {
         bail!("--tolerances must be non-negative numbers, got {e}");
     }
-    if args.out.exists() && !args.force {
-        bail!(
-            "{} exists: choose another --out or pass --force to replace it",
-            args.out.display()
-        );
-    }
+    check_out(&args.out, args.force)?;
     let started = Instant::now();
     let lf = cached_light_field(&lab_spec(args.grid, size))?;
     let (w, h) = (lf.width(), lf.height());
@@ -278,19 +274,16 @@ pub fn refocus(args: &ReproduceRefocus) -> Result<()> {
         "elapsed_s": elapsed,
     });
     let report = report(&summary, &def_summary, &per_run, &configs, size, args);
-    lightfield::atomic::write_dir_with(&args.out, args.force, |out| {
-        let io = |e: anyhow::Error| lightfield::LfError::Invalid(format!("{e:#}"));
-        lightfield::atomic::write_file(&out.join("requests.csv"), requests_csv(&reqs).as_bytes())?;
-        lightfield::atomic::write_file(
-            &out.join("summary.json"),
-            serde_json::to_string_pretty(&summary)
-                .map_err(|e| io(e.into()))?
-                .as_bytes(),
-        )?;
-        lightfield::atomic::write_file(&out.join("report.md"), report.as_bytes())?;
-        plots(out, &def_summary, &per_run, &configs).map_err(io)
-    })
-    .with_context(|| format!("writing the results to {}", args.out.display()))?;
+    write_results(
+        &args.out,
+        args.force,
+        &summary,
+        &[
+            ("requests.csv", &requests_csv(&reqs)),
+            ("report.md", &report),
+        ],
+        |out| plots(out, &def_summary, &per_run, &configs),
+    )?;
     println!("{report}");
     println!(
         "wrote {} ({elapsed:.0} s)",
