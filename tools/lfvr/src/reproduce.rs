@@ -235,12 +235,17 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
             plots(out, &frames, &per_d, args.d)
         },
     )?;
+    print_report(&report, &args.out, elapsed);
+    Ok(())
+}
+
+/// Prints an experiment's report and where it was written.
+pub(crate) fn print_report(report: &str, out: &Path, elapsed_s: f64) {
     println!("{report}");
     println!(
-        "wrote {} ({elapsed:.0} s)",
-        args.out.join("report.md").display()
+        "wrote {} ({elapsed_s:.0} s)",
+        out.join("report.md").display()
     );
-    Ok(())
 }
 
 /// Refuses an existing output folder without `--force` (checked before any work).

@@ -14,7 +14,7 @@ use crate::bench::lab_spec;
 use crate::cli::ReproduceRefocus;
 use crate::commands::{cached_light_field, head_towards};
 use crate::plot::{self, Series};
-use crate::reproduce::{check_out, write_results};
+use crate::reproduce::{check_out, print_report, write_results};
 use anyhow::{Result, bail};
 use lightfield::refocus::cache::{DEFAULT_CACHE_SIZE, DEFAULT_TOLERANCE};
 use lightfield::refocus::{
@@ -284,11 +284,7 @@ pub fn refocus(args: &ReproduceRefocus) -> Result<()> {
         ],
         |out| plots(out, &def_summary, &per_run, &configs),
     )?;
-    println!("{report}");
-    println!(
-        "wrote {} ({elapsed:.0} s)",
-        args.out.join("report.md").display()
-    );
+    print_report(&report, &args.out, elapsed);
     Ok(())
 }
 
@@ -489,31 +485,34 @@ fn plots(
             .map(|x| if x.is_finite() { x } else { 0.0 })
             .collect::<Vec<f64>>()
     };
-    plot::bars(
-        &out.join("fig3_5a.png"),
+    // Fig. 3.5: per run and on average, on a log axis.
+    let time_bars = |file: &str, title: &str, series: [(String, Vec<f64>); 2]| {
+        plot::bars(
+            &out.join(file),
+            title,
+            "ms (log)",
+            &groups,
+            &series,
+            None,
+            true,
+            bar_label,
+        )
+    };
+    time_bars(
+        "fig3_5a.png",
         "Fig. 3.5(a): refocusing time",
-        "ms (log)",
-        &groups,
-        &[
+        [
             ("baseline".into(), with_avg(&|c| c.baseline_ms.mean)),
             ("proposed".into(), with_avg(&|c| c.refocus_ms.mean)),
         ],
-        None,
-        true,
-        bar_label,
     )?;
-    plot::bars(
-        &out.join("fig3_5b.png"),
+    time_bars(
+        "fig3_5b.png",
         "Fig. 3.5(b): cache-hit and cache-miss time",
-        "ms (log)",
-        &groups,
-        &[
+        [
             ("cache hit".into(), with_avg(&|c| c.hit_ms.mean)),
             ("cache miss".into(), with_avg(&|c| c.miss_ms.mean)),
         ],
-        None,
-        true,
-        bar_label,
     )?;
     let sweep = |fig: &str,
                  name: &str,

@@ -46,7 +46,7 @@ const BAND_ROWS: usize = 32;
 const MAX_ROW_VIEWS: usize = crate::lightfield::MAX_GRID;
 
 /// A sample type of the views.
-trait Sample: Copy + Default + Send + Sync {
+trait Sample: Copy + Send + Sync {
     /// Factor that maps the stored value to `0..=1`.
     const SCALE: f32;
     fn get(self) -> f32;
@@ -72,7 +72,7 @@ impl Sample for f32 {
 /// such sums into the accumulator, and the accumulator's conversion to `0..=1`.
 trait Separable: Sync {
     /// Sample type of the views.
-    type In: Copy + Default + Send + Sync;
+    type In: Copy + Send + Sync;
     /// A grid row's horizontal sum of one sample.
     type Sum: Copy + Default + Send;
     /// The accumulator of one output sample.
