@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! cargo run --release --example auto_refocus                 # built-in lab panorama
-//! cargo run --release --example auto_refocus -- ../shared/data/lytro_2067 --slope -0.5
+//! cargo run --release --example auto_refocus -- path/to/lytro_folder --slope -0.5   # your own Lytro folder
 //! cargo run --release --example auto_refocus -- --gaze 0.5,0.55 --frames 30 --screenshot out.png
 //! cargo run --release --example auto_refocus -- --xr         # OpenXR headset, window fallback
 //! ```

@@ -9,17 +9,22 @@
 //!
 //! Each figure is the median over `--runs` passes of the GPU time from submission to
 //! completion (a queue callback), one pass per frame, in a windowless app with no camera, so
-//! the pass is the only GPU work. `stream_ms` copies the whole view texture array once
-//! (every texel read and written), the floor any refocus of all views sits on. The views are
-//! a deterministic pattern: timings do not depend on the content. With `--json` the last
-//! stdout line is one JSON object with a row per size.
+//! the pass is the only GPU work. The baseline `stream_ms` is the floor any refocus of all
+//! views sits on: the faster of two ways of touching every texel of the view array once, each
+//! the fastest of at least ten runs: `read_ms`, a compute pass that loads every texel of every
+//! layer once and writes nothing (the refocus's access pattern without its arithmetic), and
+//! `copy_ms`, a texture-to-texture copy of the array (every texel read and written; a copy
+//! engine or `memcpy` may do it faster than shaders read). The views are a deterministic
+//! pattern: timings do not depend on the content. With `--json` the last stdout line is one
+//! JSON object with a row per size.
 
 use bevy::prelude::*;
+use bevy::render::render_asset::RenderAssets;
 use bevy::render::render_resource::{
-    CommandEncoderDescriptor, Extent3d, PollType, TextureDescriptor, TextureDimension,
-    TextureUsages,
+    CommandEncoderDescriptor, PollType, TextureDescriptor, TextureDimension, TextureUsages,
 };
 use bevy::render::renderer::{RenderDevice, RenderQueue};
+use bevy::render::texture::GpuImage;
 use clap::Parser;
 use lightfield_vr::headless;
 use lightfield_vr::lfvr_assets::{
@@ -108,33 +113,41 @@ fn pass_times(app: &mut App, mode: RefocusMode, runs: usize) -> Vec<f64> {
     out
 }
 
-/// GPU time to copy the whole view array once (read and write every texel).
-fn stream_times(app: &mut App, views: &Handle<Image>, runs: usize) -> Vec<f64> {
-    let image = app
-        .world()
-        .resource::<Assets<Image>>()
-        .get(views)
-        .expect("views")
-        .texture_descriptor
-        .clone();
-    let device = app.world().resource::<RenderDevice>().clone();
-    let queue = app.world().resource::<RenderQueue>().clone();
-    let size: Extent3d = image.size;
-    let desc = TextureDescriptor {
-        label: Some("stream"),
-        size,
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: TextureDimension::D2,
-        format: image.format,
-        usage: TextureUsages::COPY_SRC | TextureUsages::COPY_DST,
-        view_formats: &[],
-    };
-    let (a, b) = (device.create_texture(&desc), device.create_texture(&desc));
+/// The read floor's shader: each invocation loads its texel in every layer once and writes
+/// only if the sum of the loads is negative, which unorm or float views never give, so no load
+/// can be optimised away and nothing is written.
+const READ_SHADER: &str = r#"
+@group(0) @binding(0) var views: texture_2d_array<f32>;
+@group(0) @binding(1) var<storage, read_write> sink: array<u32>;
+
+@compute @workgroup_size(16, 16, 1)
+fn read_all(@builtin(global_invocation_id) id: vec3<u32>) {
+    let size = textureDimensions(views);
+    if (id.x >= size.x || id.y >= size.y) {
+        return;
+    }
+    var acc = vec4<f32>(0.0);
+    for (var l = 0u; l < textureNumLayers(views); l++) {
+        acc += textureLoad(views, id.xy, l, 0);
+    }
+    if (acc.x + acc.y + acc.z + acc.w < 0.0) {
+        sink[0] = 1u;
+    }
+}
+"#;
+
+/// GPU time (ms) of each of `runs` submissions of the commands `record` writes, after one
+/// warm-up submission.
+fn submit_times(
+    device: &RenderDevice,
+    queue: &RenderQueue,
+    runs: usize,
+    mut record: impl FnMut(&mut wgpu::CommandEncoder),
+) -> Vec<f64> {
     (0..runs + 1)
         .map(|_| {
             let mut enc = device.create_command_encoder(&CommandEncoderDescriptor::default());
-            enc.copy_texture_to_texture(a.as_image_copy(), b.as_image_copy(), size);
+            record(&mut enc);
             let t = Instant::now();
             queue.submit([enc.finish()]);
             device
@@ -148,6 +161,85 @@ fn stream_times(app: &mut App, views: &Handle<Image>, runs: usize) -> Vec<f64> {
         })
         .skip(1)
         .collect()
+}
+
+/// The fastest of the samples (a floor is the least the device needed).
+fn fastest(v: &[f64]) -> f64 {
+    v.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+/// GPU times to read the uploaded view array once (`read`, a compute pass) and to copy it once
+/// (`copy`, read and write every texel), `runs` of each.
+fn stream_times(app: &mut App, views: &Handle<Image>, runs: usize) -> (Vec<f64>, Vec<f64>) {
+    let device = app.world().resource::<RenderDevice>().clone();
+    let queue = app.world().resource::<RenderQueue>().clone();
+    let render_world = app.sub_app(bevy::render::RenderApp).world();
+    let gpu = render_world
+        .resource::<RenderAssets<GpuImage>>()
+        .get(views)
+        .expect("the view array is uploaded");
+    let (texture, size, format) = (
+        gpu.texture.clone(),
+        gpu.texture_descriptor.size,
+        gpu.texture_descriptor.format,
+    );
+    let wgpu_device = device.wgpu_device();
+    let module = wgpu_device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("read floor"),
+        source: wgpu::ShaderSource::Wgsl(READ_SHADER.into()),
+    });
+    let pipeline = wgpu_device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("read floor"),
+        layout: None,
+        module: &module,
+        entry_point: Some("read_all"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let view = texture.create_view(&wgpu::TextureViewDescriptor {
+        dimension: Some(wgpu::TextureViewDimension::D2Array),
+        ..Default::default()
+    });
+    let sink = wgpu_device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("read floor sink"),
+        size: 16,
+        usage: wgpu::BufferUsages::STORAGE,
+        mapped_at_creation: false,
+    });
+    let bind = wgpu_device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("read floor"),
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(&view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: sink.as_entire_binding(),
+            },
+        ],
+    });
+    let read = submit_times(&device, &queue, runs, |enc| {
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bind, &[]);
+        pass.dispatch_workgroups(size.width.div_ceil(16), size.height.div_ceil(16), 1);
+    });
+    let target = device.create_texture(&TextureDescriptor {
+        label: Some("stream copy"),
+        size,
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: TextureDimension::D2,
+        format,
+        usage: TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    let copy = submit_times(&device, &queue, runs, |enc| {
+        enc.copy_texture_to_texture(texture.as_image_copy(), target.as_image_copy(), size);
+    });
+    (read, copy)
 }
 
 fn main() -> anyhow::Result<()> {
@@ -193,7 +285,9 @@ fn main() -> anyhow::Result<()> {
         eprintln!("  uploading and pre-rendering the cache");
         settle(&mut app);
         eprintln!("  timing");
-        let stream = median(stream_times(&mut app, &views, runs));
+        let (read, copy) = stream_times(&mut app, &views, runs.max(10));
+        let (read, copy) = (fastest(&read), fastest(&copy));
+        let stream = read.min(copy);
         let full = median(pass_times(&mut app, RefocusMode::Baseline, runs));
         let viewport = median(pass_times(&mut app, RefocusMode::ViewportOnly, runs));
         // A cache hit: the gaze moves to the other depth's slice; the time of that whole frame
@@ -245,7 +339,7 @@ fn main() -> anyhow::Result<()> {
             .resource_mut::<Assets<Image>>()
             .remove(&views);
         eprintln!(
-            "  stream {stream:.2} ms, full {full:.2} ms ({:.2}x stream), viewport {viewport:.2} ms ({:.3}x full), hit frame {hit:.2} ms, gaze-to-display {latency:.1} ms",
+            "  stream {stream:.2} ms (read {read:.2}, copy {copy:.2}), full {full:.2} ms ({:.2}x stream), viewport {viewport:.2} ms ({:.3}x full), hit frame {hit:.2} ms, gaze-to-display {latency:.1} ms",
             full / stream,
             viewport / full
         );
@@ -253,6 +347,8 @@ fn main() -> anyhow::Result<()> {
             "size": format!("{w}x{h}"),
             "grid": format!("{gu}x{gv}"),
             "stream_ms": stream,
+            "read_ms": read,
+            "copy_ms": copy,
             "full_ms": full,
             "full_over_stream": full / stream,
             "viewport_ms": viewport,

@@ -3,7 +3,8 @@
 //! format, and the mouse gaze mapping.
 //!
 //! Each test builds its own Bevy app (and wgpu device); they run one at a time (a lock), as
-//! lavapipe uses every core. A machine without any Vulkan/GL adapter skips them with a message.
+//! lavapipe uses every core. A machine without any Vulkan/GL adapter skips them with a message
+//! (or fails them, with `LFVR_REQUIRE_GPU=1`).
 
 use bevy::asset::RenderAssetUsages;
 use bevy::camera::RenderTarget;
@@ -23,7 +24,7 @@ use lightfield_vr::lfvr_refocus::{
 use lightfield_vr::lightfield::gaze::Equirect;
 use lightfield_vr::lightfield::refocus::refocus_reference;
 use lightfield_vr::lightfield::{AngularGrid, Calibration, LightField, Projection, RgbImage};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 static GPU: Mutex<()> = Mutex::new(());
@@ -37,10 +38,17 @@ fn has_adapter() -> bool {
     found.is_ok()
 }
 
+/// Whether to skip a GPU test: there is no adapter. With `LFVR_REQUIRE_GPU=1` (set by CI,
+/// which installs lavapipe) a missing adapter fails the test instead, so a broken adapter setup
+/// cannot pass silently.
 fn skip() -> bool {
     if has_adapter() {
         return false;
     }
+    assert!(
+        std::env::var_os("LFVR_REQUIRE_GPU").is_none_or(|v| v.is_empty() || v == "0"),
+        "LFVR_REQUIRE_GPU is set but no GPU adapter was found (is mesa-vulkan-drivers installed?)"
+    );
     eprintln!("no GPU adapter (install mesa-vulkan-drivers for lavapipe): GPU test skipped");
     true
 }
@@ -378,7 +386,8 @@ fn asset_loader_reads_every_format() {
     write_light_field(&dir.join("field"), &lf, Format::Manifest, false).unwrap();
     write_light_field(&dir.join("field.lfvr"), &lf, Format::Packed, false).unwrap();
     std::fs::write(dir.join("broken.lfvr"), b"LFVR but not really").unwrap();
-    let lytro = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/lytro_2067");
+    // The real Lytro capture, when `LFVR_TEST_DATA` names the folder that holds it.
+    let lytro = lightfield_vr::lightfield::test_data::real_data("lytro_2067");
 
     let mut app = headless(false);
     let rel = |p: &Path| p.strip_prefix("/").unwrap().to_string_lossy().into_owned();
@@ -393,10 +402,9 @@ fn asset_loader_reads_every_format() {
         ),
         (server.load(rel(&dir.join("broken.lfvr"))), None),
     ];
-    if let Ok(lytro) = std::fs::canonicalize(&lytro) {
+    if let Some(lytro) = lytro {
+        let lytro = std::fs::canonicalize(&lytro).expect("an absolute path to the Lytro folder");
         cases.push((server.load(rel(&lytro)), Some((9, 9, 552, 383))));
-    } else {
-        eprintln!("{} missing: Lytro case skipped", lytro.display());
     }
     run_until(&mut app, 400, |_| {
         cases.iter().all(|(h, _)| {

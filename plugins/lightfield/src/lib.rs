@@ -13,6 +13,7 @@
 //! - [`select`]: 3DoF+ view selection on coverage masks: hole filtering (thesis Alg. 1), greedy
 //!   maximum coverage (Alg. 2) with temporal coherence, brute-force optimal, pixel importance.
 //! - [`trace`]: head-pose traces (the RVS pose-trace CSV) and a seeded trace generator.
+//! - [`test_data`]: where tests find third-party data (`LFVR_TEST_DATA`); none is needed.
 //!
 //! The Bevy plugins and the `lfvr` CLI call this crate; every GPU pass has its CPU reference here.
 
@@ -28,6 +29,7 @@ pub mod refocus;
 pub mod render;
 pub mod resample;
 pub mod select;
+pub mod test_data;
 pub mod trace;
 
 pub use error::{LfError, Result};

@@ -232,12 +232,9 @@ impl MvdDataset {
 mod tests {
     use super::*;
 
+    /// The built-in Museum-like rig (24 outward-facing ERP 180 x 180 views of 2048 x 2048).
     fn museum() -> CameraFile {
-        CameraFile::from_json_file(
-            Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("../../../shared/data/mpeg_cameras/TechnicolorMuseum.json"),
-        )
-        .unwrap()
+        crate::mpeg::RigLayout::Museum.default_file()
     }
 
     #[test]

@@ -1,15 +1,19 @@
-//! View selection on the real Technicolor Museum rig (24 ERP 180 x 180 degree source views)
-//! around a synthetic room, at a small resolution.
+//! View selection on Museum-like rigs (24 ERP 180 x 180 degree source views) around a
+//! synthetic room, at a small resolution: the built-in rig always, MPEG's Technicolor Museum
+//! rig too when `LFVR_TEST_DATA` names the folder that holds `mpeg_cameras/`.
 
 use glam::{DVec2, DVec3};
-use lightfield::mpeg::{Camera, CameraFile};
+use lightfield::mpeg::{Camera, CameraFile, RigLayout};
 use lightfield::select::*;
-use std::path::Path;
+use lightfield::test_data::real_data;
 
-fn museum() -> CameraFile {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/mpeg_cameras/TechnicolorMuseum.json");
-    CameraFile::from_json_file(&p).expect("the shared Museum camera file")
+/// The built-in Museum-like rig, and MPEG's Technicolor Museum rig when available.
+fn museum_rigs() -> Vec<CameraFile> {
+    let mut rigs = vec![RigLayout::Museum.default_file()];
+    if let Some(p) = real_data("mpeg_cameras/TechnicolorMuseum.json") {
+        rigs.push(CameraFile::from_json_file(&p).expect("MPEG's Museum camera file"));
+    }
+    rigs
 }
 
 /// The camera at `1 / scale` of its resolution (ERP: the ranges stay).
@@ -36,8 +40,13 @@ fn room_depth(camera: &Camera, centre: DVec3) -> Vec<f32> {
 }
 
 #[test]
-fn algorithms_on_the_museum_rig_keep_their_order() {
-    let file = museum();
+fn algorithms_on_museum_rigs_keep_their_order() {
+    for file in museum_rigs() {
+        algorithms_keep_their_order(&file);
+    }
+}
+
+fn algorithms_keep_their_order(file: &CameraFile) {
     let centre = file.bounding_box_center.expect("BoundingBox_center");
     let sources: Vec<Camera> = file
         .source_cameras()
@@ -88,7 +97,7 @@ fn algorithms_on_the_museum_rig_keep_their_order() {
 #[test]
 #[ignore]
 fn museum_rig_timing() {
-    let file = museum();
+    let file = RigLayout::Museum.default_file();
     let centre = file.bounding_box_center.unwrap();
     let sources: Vec<Camera> = file.source_cameras().into_iter().cloned().collect();
     let depths: Vec<Vec<f32>> = sources.iter().map(|c| room_depth(c, centre)).collect();

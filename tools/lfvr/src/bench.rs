@@ -1,9 +1,9 @@
 //! `lfvr bench refocus`: every refocus path timed next to the memory-bandwidth limit.
 //!
 //! Figures are medians of several runs on a generated lab light field (cached on disk). The
-//! baseline `stream_ms` is the time to read every byte of the views once with the same threads,
-//! the least any full refocus can take; report ratios against it, since absolute times on a
-//! shared machine drift.
+//! baseline `stream_ms` is the time to read every byte of the views once with the same threads
+//! and 256-bit loads, the fastest of at least ten runs: the least any full refocus can take.
+//! Report ratios against it, since absolute times on a shared machine drift.
 
 use crate::cli::{BenchRefocus, GenProjection, LightFieldSpec};
 use crate::commands::cached_light_field;
@@ -45,16 +45,98 @@ pub(crate) fn median(mut t: Vec<f64>) -> f64 {
     }
 }
 
-/// Reads every byte of the views once (parallel sum): the memory-bandwidth floor.
-fn stream(lf: &LightField) -> u64 {
-    let bytes: &[u8] = match lf.views() {
+/// Fastest wall time of `runs` calls of `f`, in milliseconds: for a floor, the least the
+/// machine needed is the figure (the other runs lost time to the shared machine's neighbours).
+fn min_ms(runs: usize, mut f: impl FnMut()) -> f64 {
+    (0..runs.max(1))
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64() * 1e3
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The bytes of the views, as they sit in memory (a memory map or a buffer).
+fn view_bytes(lf: &LightField) -> &[u8] {
+    match lf.views() {
         ViewData::U8(s) => s.as_slice(),
         ViewData::F32(s) => bytemuck::cast_slice(s.as_slice()),
-    };
+    }
+}
+
+/// Reads every byte of the views once, as fast as this machine reads memory: the floor of a
+/// full refocus, which must read every view sample at least once. The threads of the refocus
+/// (rayon's pool) fold contiguous chunks (four per thread, at least 64 KiB, a multiple of 128
+/// bytes) with 256-bit loads (AVX2, four independent XOR accumulators, 128 bytes an
+/// iteration) or, without AVX2, 8-byte words that the compiler turns into 128-bit SSE2 loads.
+/// The XOR keeps every load alive and costs less than the load.
+fn stream(bytes: &[u8]) -> u64 {
+    let per_chunk = bytes.len() / (4 * rayon::current_num_threads()).max(1);
+    let chunk = per_chunk.next_multiple_of(128).max(64 << 10);
     bytes
-        .par_chunks(1 << 20)
-        .map(|c| c.iter().map(|&b| b as u32).sum::<u32>() as u64)
-        .sum()
+        .par_chunks(chunk)
+        .map(fold_bytes)
+        .reduce(|| 0, |a, b| a ^ b)
+}
+
+/// The XOR of `bytes` taken as little-endian 64-bit words (a zero-padded tail).
+fn fold_bytes(bytes: &[u8]) -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 is present on this CPU (checked just above).
+        return unsafe { fold_avx2(bytes) };
+    }
+    fold_words(bytes)
+}
+
+/// The loads [`fold_bytes`] uses on this CPU, as the report names them.
+fn load_width() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        return "256-bit loads";
+    }
+    "64-bit words"
+}
+
+/// [`fold_bytes`] with plain 64-bit words.
+fn fold_words(bytes: &[u8]) -> u64 {
+    let words = bytes.chunks_exact(8);
+    let mut tail = [0u8; 8];
+    tail[..words.remainder().len()].copy_from_slice(words.remainder());
+    words.fold(u64::from_le_bytes(tail), |a, w| {
+        a ^ u64::from_le_bytes(w.try_into().expect("8 bytes"))
+    })
+}
+
+/// [`fold_bytes`] with 256-bit loads.
+///
+/// # Safety
+///
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn fold_avx2(bytes: &[u8]) -> u64 {
+    use std::arch::x86_64::*;
+    let blocks = bytes.chunks_exact(128);
+    let rest = blocks.remainder();
+    let mut acc = [_mm256_setzero_si256(); 4];
+    for b in blocks {
+        let p = b.as_ptr().cast::<__m256i>();
+        for (i, a) in acc.iter_mut().enumerate() {
+            // SAFETY: `b` holds 128 bytes, so `p + i` for i < 4 is in bounds; `loadu` needs no
+            // alignment.
+            *a = _mm256_xor_si256(*a, unsafe { _mm256_loadu_si256(p.add(i)) });
+        }
+    }
+    let x = _mm256_xor_si256(
+        _mm256_xor_si256(acc[0], acc[1]),
+        _mm256_xor_si256(acc[2], acc[3]),
+    );
+    let mut lanes = [0u64; 4];
+    // SAFETY: `lanes` is 32 bytes; `storeu` needs no alignment.
+    unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), x) };
+    lanes.iter().fold(fold_words(rest), |a, &l| a ^ l)
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -86,9 +168,12 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
     let runs = args.runs.max(1);
     eprintln!("benchmarking on {} threads", rayon::current_num_threads());
 
-    black_box(stream(&lf)); // warm the page cache / memory map
-    let stream_ms = median_ms(runs, || {
-        black_box(stream(&lf));
+    // The floor: the fastest of at least 10 reads (each takes a few tens of ms), after one
+    // read that maps every page.
+    let bytes = view_bytes(&lf);
+    black_box(stream(bytes));
+    let stream_ms = min_ms(runs.max(10), || {
+        black_box(stream(black_box(bytes)));
     });
 
     let range = SlopeRange::of(&slope_map(&lf)?)?;
@@ -210,11 +295,15 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
     let hit_rate = hits as f64 / proposed.len().max(1) as f64;
 
     println!(
-        "refocus benchmark: {}x{} views of {w}x{h} (8-bit), median of {runs} runs",
+        "refocus benchmark: {}x{} views of {w}x{h} (8-bit), medians of {runs} runs (stream_ms: the fastest of {})",
         lf.grid().u,
-        lf.grid().v
+        lf.grid().v,
+        runs.max(10)
     );
-    println!("  stream_ms      {stream_ms:10.2}   read every byte once (baseline)");
+    println!(
+        "  stream_ms      {stream_ms:10.2}   read every byte once, {} (baseline)",
+        load_width()
+    );
     println!(
         "  full_ms        {full_ms:10.2}   fast path, full panorama   ({:.2}x stream)",
         full_ms / stream_ms
@@ -258,6 +347,7 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
             "threads": rayon::current_num_threads(),
             "runs": runs,
             "stream_ms": stream_ms,
+            "stream_loads": load_width(),
             "reference_ms": reference_ms,
             "full_ms": full_ms,
             "full_alloc_ms": full_alloc_ms,
@@ -276,4 +366,35 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
         println!("{j}");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_wide_fold_reads_every_byte_as_the_word_fold() {
+        #[cfg(target_arch = "x86_64")]
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: the 256-bit fold is not exercised");
+        }
+        let bytes: Vec<u8> = (0..(9u32 << 20) + 5)
+            .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+            .collect();
+        for n in [0, 1, 7, 8, 9, 127, 128, 129, 1000, 4097] {
+            assert_eq!(
+                fold_bytes(&bytes[..n]),
+                fold_words(&bytes[..n]),
+                "{n} bytes"
+            );
+        }
+        // Any flipped byte changes the fold, wherever it is.
+        let whole = stream(&bytes);
+        assert_eq!(whole, fold_words(&bytes));
+        for at in [0, 127, 128, 3 << 20, 4 << 20, bytes.len() - 1] {
+            let mut b = bytes.clone();
+            b[at] ^= 0x10;
+            assert_ne!(stream(&b), whole, "byte {at}");
+        }
+    }
 }

@@ -89,12 +89,9 @@ pub struct ReproduceRefocus {
 /// `lfvr reproduce selection`
 #[derive(Args, Debug)]
 pub struct ReproduceSelection {
-    /// MPEG camera file of the rig.
-    #[arg(
-        long,
-        default_value = "../shared/data/mpeg_cameras/TechnicolorMuseum.json"
-    )]
-    pub cameras: PathBuf,
+    /// The camera rig (a built-in one or an MPEG camera file).
+    #[command(flatten)]
+    pub rig: RigArgs,
     /// Scene the dataset is rendered from (built-in name or scene JSON); rendered once and
     /// cached.
     #[arg(long, default_value = "museum")]
@@ -116,7 +113,7 @@ pub struct ReproduceSelection {
     #[arg(short, default_value_t = 4)]
     pub k: usize,
     /// The camera of the camera file whose projection and size the target view has (e.g.
-    /// `viewport`, the rig's 90-degree perspective view, or `v0`, a 180-degree source view);
+    /// `viewport`, the rig's 90-degree perspective view, or a source view such as `v0`);
     /// default: the 360-degree `center` panorama (the thesis's player shows the synthesized
     /// view on a sphere), else the first source view's.
     #[arg(long)]
@@ -157,6 +154,61 @@ pub enum Generate {
     /// The ground-truth view of a dataset's scene at a head pose (the reference for synthesis
     /// and selection experiments): colour PNG and optional depth (EXR, metres).
     Target(GenerateTarget),
+    /// An MPEG camera file (RVS 3.0 JSON) of a built-in rig: `museum` (outward-facing
+    /// 180-degree ERP cameras on a sphere, like TechnicolorMuseum) or `classroom` (360-degree
+    /// ERP cameras on a small hexagonal grid, like ClassroomVideo).
+    Rig(GenerateRig),
+}
+
+/// The built-in rig layouts.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RigChoice {
+    /// 24 outward-facing 180 x 180-degree ERP cameras of 2048 x 2048 on a 0.3 m sphere around
+    /// (0, 0, 1.65), like TechnicolorMuseum.
+    Museum,
+    /// 15 360-degree ERP cameras of 4096 x 2048 on a hexagonal grid of 6 cm spacing around
+    /// the origin, like ClassroomVideo.
+    Classroom,
+}
+
+/// Which camera rig a 3DoF+ command works on: an MPEG camera file, or a built-in rig.
+#[derive(Args, Debug, Clone)]
+pub struct RigArgs {
+    /// MPEG camera parameter file (RVS or TMIV JSON) of the rig, e.g. TechnicolorMuseum.json
+    /// from MPEG's content [default: the built-in rig named by --rig].
+    #[arg(long, conflicts_with = "rig")]
+    pub cameras: Option<PathBuf>,
+    /// The built-in rig used when no --cameras file is given (`lfvr generate rig` writes it
+    /// as a camera file).
+    #[arg(long, value_enum, default_value_t = RigChoice::Museum)]
+    pub rig: RigChoice,
+}
+
+/// `lfvr generate rig`
+#[derive(Args, Debug)]
+pub struct GenerateRig {
+    /// The rig layout.
+    #[arg(long, value_enum, default_value_t = RigChoice::Museum)]
+    pub layout: RigChoice,
+    /// Number of source cameras (museum layout) [default: 24].
+    #[arg(long)]
+    pub views: Option<usize>,
+    /// Distance of the cameras from the rig centre, metres (museum layout) [default: 0.3].
+    #[arg(long)]
+    pub radius: Option<f64>,
+    /// Half-angle of the spherical cap the cameras sit on, degrees, around the forward axis;
+    /// 180 is the whole sphere (museum layout) [default: 180].
+    #[arg(long)]
+    pub cap_deg: Option<f64>,
+    /// Grid spacing, metres (classroom layout) [default: 0.06].
+    #[arg(long)]
+    pub spacing: Option<f64>,
+    /// Output camera file (JSON).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace an existing output file.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `lfvr generate target`
@@ -190,10 +242,9 @@ pub struct GenerateTarget {
 /// `lfvr generate mvd`
 #[derive(Args, Debug)]
 pub struct GenerateMvd {
-    /// MPEG camera parameter file (RVS or TMIV JSON), e.g.
-    /// ../shared/data/mpeg_cameras/TechnicolorMuseum.json.
-    #[arg(long)]
-    pub cameras: PathBuf,
+    /// The camera rig (a built-in one or an MPEG camera file).
+    #[command(flatten)]
+    pub rig: RigArgs,
     /// Resolution scale of every camera (0.25 turns 2048x2048 into 512x512).
     #[arg(long, default_value_t = 0.25)]
     pub scale: f64,
@@ -514,12 +565,9 @@ pub enum Bench {
 /// `lfvr bench select`
 #[derive(Args, Debug)]
 pub struct BenchSelect {
-    /// MPEG camera file of the rig.
-    #[arg(
-        long,
-        default_value = "../shared/data/mpeg_cameras/TechnicolorMuseum.json"
-    )]
-    pub cameras: PathBuf,
+    /// The camera rig (a built-in one or an MPEG camera file).
+    #[command(flatten)]
+    pub rig: RigArgs,
     /// Resolution scale of the generated dataset (1 = the rig's 2048x2048).
     #[arg(long, default_value_t = 1.0)]
     pub scale: f64,

@@ -22,6 +22,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Generate(Generate::Trace(args)) => generate_trace(&args),
         Command::Generate(Generate::Mvd(args)) => generate_mvd(&args),
         Command::Generate(Generate::Target(args)) => generate_target(&args),
+        Command::Generate(Generate::Rig(args)) => generate_rig(&args),
         Command::Refocus(args) => refocus_cmd(&args),
         Command::Convert(args) => convert(&args),
         Command::Info(args) => info(&args),
@@ -49,6 +50,75 @@ pub fn load_scene(name: &str) -> Result<Scene> {
         );
     }
     Ok(Scene::from_json_file(path)?)
+}
+
+/// The core's layout of a command-line rig choice.
+fn rig_layout(choice: RigChoice) -> lightfield::mpeg::RigLayout {
+    match choice {
+        RigChoice::Museum => lightfield::mpeg::RigLayout::Museum,
+        RigChoice::Classroom => lightfield::mpeg::RigLayout::Classroom,
+    }
+}
+
+/// The camera file a 3DoF+ command works on, and how to name it in logs and reports: the
+/// `--cameras` file, or else the built-in rig of `--rig`.
+pub(crate) fn load_rig(args: &RigArgs) -> Result<(lightfield::mpeg::CameraFile, String)> {
+    match &args.cameras {
+        Some(path) => Ok((
+            lightfield::mpeg::CameraFile::from_json_file(path)?,
+            path.display().to_string(),
+        )),
+        None => {
+            let layout = rig_layout(args.rig);
+            Ok((
+                layout.default_file(),
+                format!("the built-in {} rig", layout.name()),
+            ))
+        }
+    }
+}
+
+/// `lfvr generate rig`: a built-in rig's camera file.
+fn generate_rig(args: &GenerateRig) -> Result<()> {
+    use lightfield::mpeg::{ClassroomRig, MuseumRig};
+    refuse_existing(&args.output, args.force)?;
+    let museum_only = args.views.is_some() || args.radius.is_some() || args.cap_deg.is_some();
+    let file = match args.layout {
+        RigChoice::Museum => {
+            if args.spacing.is_some() {
+                bail!("--spacing applies to the classroom layout only");
+            }
+            let d = MuseumRig::default();
+            MuseumRig {
+                views: args.views.unwrap_or(d.views),
+                radius_m: args.radius.unwrap_or(d.radius_m),
+                cap_deg: args.cap_deg.unwrap_or(d.cap_deg),
+                ..d
+            }
+            .camera_file()
+            .context("check --views, --radius and --cap-deg")?
+        }
+        RigChoice::Classroom => {
+            if museum_only {
+                bail!("--views, --radius and --cap-deg apply to the museum layout only");
+            }
+            let d = ClassroomRig::default();
+            ClassroomRig {
+                spacing_m: args.spacing.unwrap_or(d.spacing_m),
+                ..d
+            }
+            .camera_file()
+            .context("check --spacing")?
+        }
+    };
+    file.write(&args.output)?;
+    println!(
+        "wrote the {} rig ({} source cameras, plus `viewport` and `center`) to {}",
+        rig_layout(args.layout).name(),
+        file.source_cameras().len(),
+        args.output.display()
+    );
+    Ok(())
 }
 
 /// The light-field camera of a spec.
@@ -159,20 +229,18 @@ fn generate_light_field(args: &GenerateLightField) -> Result<()> {
 }
 
 fn generate_mvd(args: &GenerateMvd) -> Result<()> {
-    use lightfield::mpeg::CameraFile;
     use lightfield::mvd::{MvdDataset, write_mvd};
     refuse_existing(&args.output, args.force)?;
-    let file = CameraFile::from_json_file(&args.cameras)?;
+    let (file, rig_name) = load_rig(&args.rig)?;
     let scene = load_scene(&args.scene)?;
     let t = Instant::now();
     eprintln!(
-        "rendering {} views of {} at scale {}...",
+        "rendering {} views of {rig_name} at scale {}...",
         if args.views.is_empty() {
             file.source_cameras().len()
         } else {
             args.views.len()
         },
-        args.cameras.display(),
         args.scale
     );
     let opts = RenderOptions {
@@ -840,9 +908,8 @@ fn select(args: &SelectArgs) -> Result<()> {
 /// `lfvr bench select`: mask generation and selection times per d on a generated dataset of the
 /// rig (cached in the cache folder), for a pose 10 cm off the rig centre.
 fn bench_select(args: &BenchSelect) -> Result<()> {
-    use lightfield::mpeg::CameraFile;
     use lightfield::select as sel;
-    let file = CameraFile::from_json_file(&args.cameras)?;
+    let (file, _) = load_rig(&args.rig)?;
     let dir = cached_mvd(&file, "lab", args.scale)?;
     let runs = args.runs.max(1);
     let median = crate::bench::median;

@@ -15,11 +15,11 @@
 //! the two offline tables.
 
 use crate::cli::{ReproduceSelection, SelectAlgo};
-use crate::commands::{Rig, cached_mvd};
+use crate::commands::{Rig, cached_mvd, load_rig};
 use crate::plot::{self, Series};
 use crate::progress::bar;
 use anyhow::{Context, Result, bail};
-use lightfield::mpeg::{Camera, CameraFile};
+use lightfield::mpeg::Camera;
 use lightfield::select::offline::{OfflineGrid, OfflineTable};
 use lightfield::select::{self as sel, Mask, Selection};
 use lightfield::trace::{Pose, TraceSettings, generate_trace, read_pose_trace, write_pose_trace};
@@ -140,13 +140,12 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
     }
     check_out(&args.out, args.force)?;
     let started = Instant::now();
-    let file = CameraFile::from_json_file(&args.cameras)?;
+    let (file, rig_name) = load_rig(&args.rig)?;
     if let Some(name) = &args.target_camera
         && file.camera(name).is_none()
     {
         bail!(
-            "--target-camera {name}: {} has no such camera (it has {})",
-            args.cameras.display(),
+            "--target-camera {name}: {rig_name} has no such camera (it has {})",
             file.cameras
                 .iter()
                 .map(|c| c.name.as_str())
@@ -216,7 +215,7 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
 
     let elapsed = started.elapsed().as_secs_f64();
     let summary = summary(
-        args, scale, eval_d, &rig, &like.name, &frames, &per_d, offline_ms, elapsed,
+        args, &rig_name, scale, eval_d, &rig, &like.name, &frames, &per_d, offline_ms, elapsed,
     );
     let report = report(&summary, &frames, &per_d);
     write_results(
@@ -499,6 +498,7 @@ fn per_d_csv(per_d: &[PerD]) -> String {
 #[allow(clippy::too_many_arguments)]
 fn summary(
     args: &ReproduceSelection,
+    rig_name: &str,
     scale: f64,
     eval_d: usize,
     rig: &Rig,
@@ -532,7 +532,8 @@ fn summary(
     let sel_d = at(args.d);
     serde_json::json!({
         "dataset": {
-            "cameras": args.cameras.display().to_string(),
+            "cameras": args.rig.cameras.as_ref().map(|p| p.display().to_string()),
+            "rig": rig_name,
             "scene": args.scene,
             "scale": scale,
             "views": rig.sources.len(),

@@ -383,8 +383,21 @@ fn generate_trace_writes_the_rvs_csv() {
 fn generate_mvd_writes_an_mpeg_dataset() {
     let dir = tmp("mvd");
     let out = dir.join("museum");
-    let cameras = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/mpeg_cameras/TechnicolorMuseum.json");
+    // The built-in Museum-like rig as a camera file, read back through --cameras.
+    let cameras = dir.join("cameras.json");
+    let stdout = ok(&lfvr(
+        &dir,
+        &["generate", "rig", "-o", cameras.to_str().unwrap()],
+    ));
+    assert!(stdout.contains("24 source cameras"), "{stdout}");
+    let rig = lightfield::mpeg::CameraFile::from_json_file(&cameras).unwrap();
+    assert_eq!(rig, lightfield::mpeg::RigLayout::Museum.default_file());
+    assert!(
+        !lfvr(&dir, &["generate", "rig", "-o", cameras.to_str().unwrap()])
+            .status
+            .success(),
+        "an existing camera file is kept without --force"
+    );
     let args = [
         "generate",
         "mvd",
@@ -540,15 +553,12 @@ fn generate_mvd_writes_an_mpeg_dataset() {
 fn offline_shards_merge_and_serve_lookups() {
     let dir = tmp("offline");
     let ds = dir.join("museum");
-    let cameras = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/mpeg_cameras/TechnicolorMuseum.json");
+    // No --cameras: the built-in Museum-like rig.
     ok(&lfvr(
         &dir,
         &[
             "generate",
             "mvd",
-            "--cameras",
-            cameras.to_str().unwrap(),
             "--scale",
             "0.03125",
             "-o",
@@ -641,18 +651,9 @@ fn offline_shards_merge_and_serve_lookups() {
 #[test]
 fn bench_select_reports_every_d() {
     let dir = tmp("bench-select");
-    let cameras = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/mpeg_cameras/TechnicolorMuseum.json");
+    // No --cameras: the built-in Museum-like rig.
     let args = [
-        "bench",
-        "select",
-        "--cameras",
-        cameras.to_str().unwrap(),
-        "--scale",
-        "0.0625",
-        "--runs",
-        "1",
-        "--json",
+        "bench", "select", "--scale", "0.0625", "--runs", "1", "--json",
     ];
     let j = last_json(&ok(&lfvr(&dir, &args)));
     assert_eq!(j["views"], 24);
@@ -681,14 +682,12 @@ fn bench_select_reports_every_d() {
 #[test]
 fn reproduce_selection_writes_tables_plots_and_report() {
     let dir = tmp("reproduce");
-    let cameras = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/mpeg_cameras/TechnicolorMuseum.json");
     let out = dir.join("repro");
     let args = [
         "reproduce",
         "selection",
-        "--cameras",
-        cameras.to_str().unwrap(),
+        "--rig",
+        "museum",
         "--scale",
         "0.0625",
         "--frames",
@@ -874,5 +873,136 @@ fn reproduce_refocus_writes_table_3_1_and_the_sweeps() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--cache-sizes"));
     assert!(!other.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn classroom_rig_datasets_select_views_all_around() {
+    let dir = tmp("classroom");
+    let ds = dir.join("classroom");
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "mvd",
+            "--rig",
+            "classroom",
+            "--scale",
+            "0.015625",
+            "-o",
+            ds.to_str().unwrap(),
+        ],
+    ));
+    // 15 full-360 views of 4096 x 2048 at 1/64: 64 x 32.
+    assert!(ds.join("v14_texture_64x32_yuv420p10le.yuv").is_file());
+    // A head turned backwards still finds views: 360-degree sources see behind the viewer.
+    let j = last_json(&ok(&lfvr(
+        &dir,
+        &[
+            "select",
+            "--dataset",
+            ds.to_str().unwrap(),
+            "--pose",
+            "0.02,0.01,0,180,0,0",
+            "-k",
+            "2",
+            "-d",
+            "1",
+            "--json",
+        ],
+    )));
+    assert_eq!(j["views"].as_array().unwrap().len(), 2);
+    assert!(j["coverage"].as_f64().unwrap() > 90.0, "{j}");
+    // --cameras and --rig name the rig twice: refused before anything is read or written.
+    let cameras = dir.join("cameras.json");
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "rig",
+            "--layout",
+            "classroom",
+            "-o",
+            cameras.to_str().unwrap(),
+        ],
+    ));
+    let both = dir.join("both");
+    let r = lfvr(
+        &dir,
+        &[
+            "generate",
+            "mvd",
+            "--rig",
+            "classroom",
+            "--cameras",
+            cameras.to_str().unwrap(),
+            "-o",
+            both.to_str().unwrap(),
+        ],
+    );
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        !r.status.success() && err.contains("cannot be used with"),
+        "{err}"
+    );
+    assert!(!both.exists());
+    // Museum-only parameters are refused for the classroom layout, naming them.
+    let r = lfvr(
+        &dir,
+        &[
+            "generate",
+            "rig",
+            "--layout",
+            "classroom",
+            "--views",
+            "8",
+            "-o",
+            dir.join("c.json").to_str().unwrap(),
+        ],
+    );
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("--views"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// MPEG's own camera file works wherever a camera file is taken (`LFVR_TEST_DATA` set).
+#[test]
+fn mpeg_camera_files_drive_the_dataset_generator() {
+    let Some(cameras) = lightfield::test_data::real_data("mpeg_cameras/TechnicolorMuseum.json")
+    else {
+        return;
+    };
+    let dir = tmp("mpeg-museum");
+    let out = dir.join("museum");
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "mvd",
+            "--cameras",
+            cameras.to_str().unwrap(),
+            "--scale",
+            "0.03125",
+            "--views",
+            "v0,v1,v2,v3",
+            "-o",
+            out.to_str().unwrap(),
+        ],
+    ));
+    assert!(out.join("v3_depth_64x64_yuv420p10le.yuv").is_file());
+    let j = last_json(&ok(&lfvr(
+        &dir,
+        &[
+            "select",
+            "--dataset",
+            out.to_str().unwrap(),
+            "--pose",
+            "0,0,0,0,0,0",
+            "-k",
+            "2",
+            "--json",
+        ],
+    )));
+    assert_eq!(j["views"].as_array().unwrap().len(), 2);
     std::fs::remove_dir_all(&dir).unwrap();
 }

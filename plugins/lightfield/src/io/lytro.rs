@@ -160,19 +160,16 @@ mod tests {
     use crate::io::test_util::*;
     use crate::lightfield::ViewData;
 
-    /// The real capture in the project's shared data, beside the repository root.
-    fn lytro_dir() -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/lytro_2067")
+    /// The real Lytro Illum capture (`lytro_2067/`), when `LFVR_TEST_DATA` names its folder.
+    fn lytro_dir() -> Option<PathBuf> {
+        crate::test_data::real_data("lytro_2067")
     }
 
     #[test]
     fn reads_the_real_lytro_capture() {
-        let dir = &lytro_dir();
-        assert!(
-            dir.is_dir(),
-            "{} is missing: the shared data must sit beside the repository",
-            dir.display()
-        );
+        let Some(dir) = &lytro_dir() else {
+            return;
+        };
         assert_eq!(
             crate::io::detect_format(dir).unwrap(),
             crate::io::Format::Lytro

@@ -27,6 +27,8 @@
 //! - [`omaf_to_bevy`], [`bevy_to_omaf`], [`Camera::to_render_camera`]: the one place where OMAF
 //!   axes meet the Bevy frame (`x` right, `y` up, `-z` forward) of [`crate::gaze`] and
 //!   [`crate::render`].
+//! - [`rig`]: built-in rigs ([`MuseumRig`], [`ClassroomRig`]): camera files generated from a
+//!   rig's description, the default of every command that takes a camera file.
 //! - [`yuv`]: planar YUV 4:2:0 / 4:0:0 texture and depth files as RVS and TMIV read them
 //!   ([`read_frame`], [`frame_count`], [`write_frames`]), BT.709 limited-range conversion to and
 //!   from RGB ([`rgb_to_yuv_frame`], [`yuv_frame_to_rgb`]) and depth maps in metres
@@ -35,6 +37,7 @@
 mod camera;
 mod depth;
 mod json;
+pub mod rig;
 pub mod yuv;
 
 #[cfg(test)]
@@ -43,6 +46,7 @@ mod tests;
 pub use camera::{Camera, Projection, relative_transform, rotation_from_ypr_deg};
 pub use depth::{FAR_INFINITY_M, depth_from_level, is_infinite_far, level_from_depth};
 pub use json::CameraFile;
+pub use rig::{ClassroomRig, MuseumRig, RigLayout};
 pub use yuv::{
     Chroma, YuvFormat, YuvFrame, depth_to_frame, frame_count, frame_to_depth, read_frame,
     rgb_to_yuv_frame, write_frames, yuv_frame_to_rgb,

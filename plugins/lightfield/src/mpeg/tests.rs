@@ -1,23 +1,27 @@
-//! Tests on the real MPEG camera files of `shared/data/mpeg_cameras/`.
+//! Tests of the camera-file reader, writer and geometry.
+//!
+//! The generic properties (round trips, pixel round trips, relative transforms, agreement with
+//! the renderer, error messages) run on the built-in rigs always and also on MPEG's own camera
+//! files when `LFVR_TEST_DATA` names the folder that holds `mpeg_cameras/`
+//! ([`crate::test_data`]); the tests of those files' exact contents run only then.
 
 use super::*;
 use crate::error::LfError;
+use crate::test_data::real_data;
 use glam::{DVec2, DVec3};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-fn data_dir() -> PathBuf {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/mpeg_cameras");
-    assert!(
-        dir.is_dir(),
-        "missing camera files folder {}",
-        dir.display()
-    );
-    dir
+/// The folder of MPEG's camera files, when `LFVR_TEST_DATA` is set.
+fn data_dir() -> Option<PathBuf> {
+    real_data("mpeg_cameras")
 }
 
-fn all_files() -> Vec<PathBuf> {
-    let dir = data_dir();
+/// MPEG's eight camera files, when `LFVR_TEST_DATA` is set.
+fn real_files() -> Vec<PathBuf> {
+    let Some(dir) = data_dir() else {
+        return Vec::new();
+    };
     let mut files = Vec::new();
     for d in [dir.clone(), dir.join("tmiv_ctc")] {
         for e in std::fs::read_dir(&d).unwrap() {
@@ -32,12 +36,41 @@ fn all_files() -> Vec<PathBuf> {
     files
 }
 
-fn load(rel: &str) -> CameraFile {
-    CameraFile::from_json_file(data_dir().join(rel)).unwrap()
+/// Runs `test` on every camera file the generic tests cover: the built-in rigs (written into a
+/// fresh folder named after `tag`, removed afterwards), then MPEG's files if available.
+fn with_all_files(tag: &str, test: impl FnOnce(&[PathBuf])) {
+    let dir = std::env::temp_dir().join(format!("lf-mpeg-rigs-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut files: Vec<PathBuf> = [RigLayout::Museum, RigLayout::Classroom]
+        .into_iter()
+        .map(|l| {
+            let p = dir.join(format!("{}.json", l.name()));
+            l.default_file().write(&p).unwrap();
+            p
+        })
+        .collect();
+    files.extend(real_files());
+    test(&files);
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
-fn raw(rel: &str) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(data_dir().join(rel)).unwrap()).unwrap()
+/// The Museum rigs: the built-in one, and MPEG's TechnicolorMuseum when available.
+fn museum_rigs() -> Vec<CameraFile> {
+    let mut rigs = vec![RigLayout::Museum.default_file()];
+    if let Some(dir) = data_dir() {
+        rigs.push(CameraFile::from_json_file(dir.join("TechnicolorMuseum.json")).unwrap());
+    }
+    rigs
+}
+
+/// One of MPEG's files (only called after [`data_dir`] returned a folder).
+fn load(dir: &Path, rel: &str) -> CameraFile {
+    CameraFile::from_json_file(dir.join(rel)).unwrap()
+}
+
+fn raw(dir: &Path, rel: &str) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join(rel)).unwrap()).unwrap()
 }
 
 fn names(cams: &[&Camera]) -> Vec<String> {
@@ -60,39 +93,44 @@ fn erp_ranges(c: &Camera) -> ([f64; 2], [f64; 2]) {
 
 #[test]
 fn every_file_parses() {
-    for f in all_files() {
-        let file = CameraFile::from_json_file(&f).unwrap_or_else(|e| panic!("{e}"));
-        assert!(!file.cameras.is_empty(), "{}", f.display());
-        assert!(!file.source_cameras().is_empty(), "{}", f.display());
-        assert!(file.camera("viewport").is_some(), "{}", f.display());
-        let tmiv = f.parent().unwrap().ends_with("tmiv_ctc");
-        assert_eq!(file.version, if tmiv { "4.0" } else { "3.0" });
-        assert_eq!(file.extra.contains_key("sourceCameraNames"), tmiv);
-        assert_eq!(file.extra.get("lengthsInMeters").is_some(), tmiv);
-        // Every camera matches the raw JSON on its core numbers.
-        let raw: Value = serde_json::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap();
-        for (c, r) in file.cameras.iter().zip(raw["cameras"].as_array().unwrap()) {
-            assert_eq!(c.name, r["Name"].as_str().unwrap());
-            assert_eq!(c.resolution[0] as u64, r["Resolution"][0].as_u64().unwrap());
-            assert_eq!(c.resolution[1] as u64, r["Resolution"][1].as_u64().unwrap());
-            assert_eq!(c.position.y, r["Position"][1].as_f64().unwrap());
-            assert_eq!(c.rotation_deg[1], r["Rotation"][1].as_f64().unwrap());
-            assert_eq!(
-                c.bit_depth_depth as u64,
-                r["BitDepthDepth"].as_u64().unwrap()
-            );
-            let hid = r
-                .get("HasInvalidDepth")
-                .is_none_or(|v| v.as_bool().unwrap());
-            assert_eq!(c.has_invalid_depth, hid);
+    with_all_files("parse", |files| {
+        for f in files {
+            let file = CameraFile::from_json_file(f).unwrap_or_else(|e| panic!("{e}"));
+            assert!(!file.cameras.is_empty(), "{}", f.display());
+            assert!(!file.source_cameras().is_empty(), "{}", f.display());
+            assert!(file.camera("viewport").is_some(), "{}", f.display());
+            let tmiv = f.parent().unwrap().ends_with("tmiv_ctc");
+            assert_eq!(file.version, if tmiv { "4.0" } else { "3.0" });
+            assert_eq!(file.extra.contains_key("sourceCameraNames"), tmiv);
+            assert_eq!(file.extra.get("lengthsInMeters").is_some(), tmiv);
+            // Every camera matches the raw JSON on its core numbers.
+            let raw: Value = serde_json::from_str(&std::fs::read_to_string(f).unwrap()).unwrap();
+            for (c, r) in file.cameras.iter().zip(raw["cameras"].as_array().unwrap()) {
+                assert_eq!(c.name, r["Name"].as_str().unwrap());
+                assert_eq!(c.resolution[0] as u64, r["Resolution"][0].as_u64().unwrap());
+                assert_eq!(c.resolution[1] as u64, r["Resolution"][1].as_u64().unwrap());
+                assert_eq!(c.position.y, r["Position"][1].as_f64().unwrap());
+                assert_eq!(c.rotation_deg[1], r["Rotation"][1].as_f64().unwrap());
+                assert_eq!(
+                    c.bit_depth_depth as u64,
+                    r["BitDepthDepth"].as_u64().unwrap()
+                );
+                let hid = r
+                    .get("HasInvalidDepth")
+                    .is_none_or(|v| v.as_bool().unwrap());
+                assert_eq!(c.has_invalid_depth, hid);
+            }
         }
-    }
+    });
 }
 
 #[test]
 fn technicolor_museum() {
-    let file = load("TechnicolorMuseum.json");
-    let raw = raw("TechnicolorMuseum.json");
+    let Some(dir) = data_dir() else {
+        return;
+    };
+    let file = load(&dir, "TechnicolorMuseum.json");
+    let raw_json = raw(&dir, "TechnicolorMuseum.json");
     assert_eq!(file.content_name.as_deref(), Some("TechnicolorMuseum"));
     assert_eq!(file.bounding_box_center, Some(DVec3::new(0.0, 0.0, 1.65)));
     assert_eq!((file.fps, file.frames_number), (Some(30.0), Some(300)));
@@ -100,7 +138,7 @@ fn technicolor_museum() {
     let src = file.source_cameras();
     assert_eq!(names(&src), vn(24));
     for c in &src {
-        let r = raw["cameras"]
+        let r = raw_json["cameras"]
             .as_array()
             .unwrap()
             .iter()
@@ -155,7 +193,10 @@ fn technicolor_museum() {
 
 #[test]
 fn museum_optical_axis_and_pitch_sign() {
-    let file = load("TechnicolorMuseum.json");
+    let Some(data) = data_dir() else {
+        return;
+    };
+    let file = load(&data, "TechnicolorMuseum.json");
     let v0 = file.camera("v0").unwrap();
     // The centre pixel of v0 looks along its optical axis R * (1, 0, 0).
     let centre = DVec2::new(1024.0, 1024.0);
@@ -177,7 +218,7 @@ fn museum_optical_axis_and_pitch_sign() {
         );
     }
     // And the TMIV version of the rig is the same.
-    let b01 = load("tmiv_ctc/B01.json");
+    let b01 = load(&data, "tmiv_ctc/B01.json");
     for c in b01.source_cameras() {
         let r = file.camera(&c.name).unwrap();
         assert_eq!((c.position, c.rotation_deg), (r.position, r.rotation_deg));
@@ -186,7 +227,10 @@ fn museum_optical_axis_and_pitch_sign() {
 
 #[test]
 fn tmiv_museum_b01() {
-    let file = load("tmiv_ctc/B01.json");
+    let Some(dir) = data_dir() else {
+        return;
+    };
+    let file = load(&dir, "tmiv_ctc/B01.json");
     assert_eq!(file.content_name.as_deref(), Some("Museum"));
     assert_eq!(file.extra["lengthsInMeters"], true);
     let src = file.source_cameras();
@@ -210,7 +254,10 @@ fn tmiv_museum_b01() {
 
 #[test]
 fn hijack_classroom_and_tmiv_a01_c01() {
-    let hijack = load("TechnicolorHijack.json");
+    let Some(dir) = data_dir() else {
+        return;
+    };
+    let hijack = load(&dir, "TechnicolorHijack.json");
     assert_eq!(names(&hijack.source_cameras()), vn(10));
     let v0 = hijack.camera("v0").unwrap();
     assert_eq!(v0.position, DVec3::new(0.3, 0.0, 1.65));
@@ -222,7 +269,7 @@ fn hijack_classroom_and_tmiv_a01_c01() {
     );
     assert_eq!(hijack.cameras.len(), 27);
 
-    let classroom = load("ClassroomVideo.json");
+    let classroom = load(&dir, "ClassroomVideo.json");
     assert_eq!(names(&classroom.source_cameras()), vn(15));
     let v1 = classroom.camera("v1").unwrap();
     assert_eq!(v1.position, DVec3::new(-0.0519615242, 0.03, 0.0));
@@ -235,7 +282,7 @@ fn hijack_classroom_and_tmiv_a01_c01() {
     assert!((z - 0.8 * 1023.0).abs() < 1e-9);
     assert_eq!(classroom.informative["Document"], "MPEG2018/M42415");
 
-    let a01 = load("tmiv_ctc/A01.json");
+    let a01 = load(&dir, "tmiv_ctc/A01.json");
     assert_eq!(a01.content_name.as_deref(), Some("ClassroomVideo"));
     assert_eq!(names(&a01.source_cameras()), vn(15));
     for c in &a01.cameras {
@@ -252,7 +299,7 @@ fn hijack_classroom_and_tmiv_a01_c01() {
     let back = CameraFile::from_json_str(&text, "A01.json").unwrap();
     assert_eq!(back.camera("v14").unwrap().depth_range[1], f64::INFINITY);
 
-    let c01 = load("tmiv_ctc/C01.json");
+    let c01 = load(&dir, "tmiv_ctc/C01.json");
     assert_eq!(c01.content_name.as_deref(), Some("Hijack"));
     assert_eq!(names(&c01.source_cameras()), vn(10));
     for c in c01.source_cameras() {
@@ -263,7 +310,10 @@ fn hijack_classroom_and_tmiv_a01_c01() {
 
 #[test]
 fn perspective_d01_and_j01() {
-    let d01 = load("tmiv_ctc/D01.json");
+    let Some(dir) = data_dir() else {
+        return;
+    };
+    let d01 = load(&dir, "tmiv_ctc/D01.json");
     assert_eq!(d01.content_name.as_deref(), Some("Painter"));
     let src = d01.source_cameras();
     assert_eq!(names(&src), vn(16));
@@ -287,7 +337,7 @@ fn perspective_d01_and_j01() {
     let (p, z) = v5.warp(v0, DVec2::new(1043.09, 480.55), 3.0).unwrap();
     assert!(p.x > 1041.39 && (z - 3.0).abs() < 1e-12, "{p}");
 
-    let j01 = load("tmiv_ctc/J01.json");
+    let j01 = load(&dir, "tmiv_ctc/J01.json");
     assert_eq!(j01.content_name.as_deref(), Some("Kitchen"));
     let src = j01.source_cameras();
     let want: Vec<String> = (0..25).map(|i| format!("v{i:02}")).collect();
@@ -310,115 +360,131 @@ fn perspective_d01_and_j01() {
 #[test]
 fn json_round_trip() {
     let dir = std::env::temp_dir().join(format!("lf-mpeg-rt-{}", std::process::id()));
-    for f in all_files() {
-        let a = CameraFile::from_json_file(&f).unwrap();
-        let b = CameraFile::from_json_str(&a.to_json_string(), &f).unwrap();
-        assert_eq!(a, b, "{}", f.display());
-        let out = dir.join(f.file_name().unwrap());
-        a.write(&out).unwrap();
-        let c = CameraFile::from_json_file(&out).unwrap();
-        assert_eq!(a.cameras, c.cameras, "{}", f.display());
-        assert_eq!(a, c);
-        // The keys of every camera survive (HasInvalidDepth may be added).
-        let raw: Value = serde_json::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap();
-        let written: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
-        for (r, w) in raw["cameras"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .zip(written["cameras"].as_array().unwrap())
-        {
-            for (k, v) in r.as_object().unwrap() {
-                let same = match (v.as_f64(), w[k].as_f64()) {
-                    (Some(x), Some(y)) => x == y,
-                    _ => v == &w[k],
-                };
-                let same = same
-                    || v.as_array().is_some_and(|a| {
-                        a.iter().zip(w[k].as_array().unwrap()).all(|(x, y)| {
-                            x == y || x.as_f64().is_some() && x.as_f64() == y.as_f64()
-                        })
-                    });
-                assert!(same, "{}: {k}: {v} vs {}", f.display(), w[k]);
+    with_all_files("rt", |files| {
+        for f in files {
+            let a = CameraFile::from_json_file(f).unwrap();
+            let b = CameraFile::from_json_str(&a.to_json_string(), f).unwrap();
+            assert_eq!(a, b, "{}", f.display());
+            let out = dir.join(f.file_name().unwrap());
+            a.write(&out).unwrap();
+            let c = CameraFile::from_json_file(&out).unwrap();
+            assert_eq!(a.cameras, c.cameras, "{}", f.display());
+            assert_eq!(a, c);
+            // The keys of every camera survive (HasInvalidDepth may be added).
+            let raw: Value = serde_json::from_str(&std::fs::read_to_string(f).unwrap()).unwrap();
+            let written: Value =
+                serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+            for (r, w) in raw["cameras"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .zip(written["cameras"].as_array().unwrap())
+            {
+                for (k, v) in r.as_object().unwrap() {
+                    let same = match (v.as_f64(), w[k].as_f64()) {
+                        (Some(x), Some(y)) => x == y,
+                        _ => v == &w[k],
+                    };
+                    let same = same
+                        || v.as_array().is_some_and(|a| {
+                            a.iter().zip(w[k].as_array().unwrap()).all(|(x, y)| {
+                                x == y || x.as_f64().is_some() && x.as_f64() == y.as_f64()
+                            })
+                        });
+                    assert!(same, "{}: {k}: {v} vs {}", f.display(), w[k]);
+                }
+            }
+            for k in raw.as_object().unwrap().keys() {
+                assert!(
+                    written.get(k).is_some(),
+                    "{}: top-level {k} lost",
+                    f.display()
+                );
             }
         }
-        for k in raw.as_object().unwrap().keys() {
-            assert!(
-                written.get(k).is_some(),
-                "{}: top-level {k} lost",
-                f.display()
-            );
-        }
-    }
+    });
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn every_camera_pixel_round_trip() {
-    for f in all_files() {
-        let file = CameraFile::from_json_file(&f).unwrap();
-        for c in &file.cameras {
-            let (w, h) = (c.width() as f64, c.height() as f64);
-            let [near, far] = c.depth_range;
-            let far = if c.far_is_infinite() { 100.0 } else { far };
-            for (fx, fy) in [
-                (0.5, 0.5),
-                (0.0, 0.0),
-                (1.0, 1.0),
-                (0.13, 0.71),
-                (0.86, 0.22),
-                (0.5, 0.0),
-            ] {
-                let p = DVec2::new(
-                    (fx * w).floor().min(w - 1.0) + 0.5,
-                    (fy * h).floor().min(h - 1.0) + 0.5,
-                );
-                for d in [near, (near + far) / 2.0, far] {
-                    let x = c.unproject(p, d);
-                    let (q, d2) = c
-                        .project(x)
-                        .unwrap_or_else(|| panic!("{}: {}: {p} at {d}", f.display(), c.name));
-                    assert!((q - p).length() < 1e-6, "{}: {p} -> {q}", c.name);
-                    assert!((d2 - d).abs() < 1e-9 * d, "{}: {d} -> {d2}", c.name);
-                    assert!(c.in_image(q));
-                    // Through the world and back.
-                    let y = c.to_camera(c.to_world(x));
-                    assert!((y - x).length() < 1e-9);
+    with_all_files("px", |files| {
+        for f in files {
+            let file = CameraFile::from_json_file(f).unwrap();
+            for c in &file.cameras {
+                let (w, h) = (c.width() as f64, c.height() as f64);
+                let [near, far] = c.depth_range;
+                let far = if c.far_is_infinite() { 100.0 } else { far };
+                for (fx, fy) in [
+                    (0.5, 0.5),
+                    (0.0, 0.0),
+                    (1.0, 1.0),
+                    (0.13, 0.71),
+                    (0.86, 0.22),
+                    (0.5, 0.0),
+                ] {
+                    let p = DVec2::new(
+                        (fx * w).floor().min(w - 1.0) + 0.5,
+                        (fy * h).floor().min(h - 1.0) + 0.5,
+                    );
+                    for d in [near, (near + far) / 2.0, far] {
+                        let x = c.unproject(p, d);
+                        let (q, d2) = c
+                            .project(x)
+                            .unwrap_or_else(|| panic!("{}: {}: {p} at {d}", f.display(), c.name));
+                        assert!((q - p).length() < 1e-6, "{}: {p} -> {q}", c.name);
+                        assert!((d2 - d).abs() < 1e-9 * d, "{}: {d} -> {d2}", c.name);
+                        assert!(c.in_image(q));
+                        // Through the world and back.
+                        let y = c.to_camera(c.to_world(x));
+                        assert!((y - x).length() < 1e-9);
+                    }
                 }
             }
         }
-    }
+    });
 }
 
 #[test]
-fn relative_transform_on_real_cameras() {
-    let file = load("TechnicolorMuseum.json");
-    let (v0, v1) = (file.camera("v0").unwrap(), file.camera("v1").unwrap());
-    let (a, b) = relative_transform(v0, v1);
-    let r1 = v0.rotation();
-    let r2 = v1.rotation();
-    assert!((a - r2.transpose() * r1).abs_diff_eq(glam::DMat3::ZERO, 1e-15));
-    assert!((b + r2.transpose() * (v1.position - v0.position)).length() < 1e-15);
-    for (px, d) in [
-        ((1024.0, 1024.0), 2.0),
-        ((300.5, 1700.5), 5.0),
-        ((1900.5, 80.5), 0.7),
-    ] {
-        let x = v0.unproject(DVec2::new(px.0, px.1), d);
-        let y = a * x + b;
-        assert!((y - v1.to_camera(v0.to_world(x))).length() < 1e-12);
-        assert!((v1.to_world(y) - v0.to_world(x)).length() < 1e-12);
+fn relative_transform_between_rig_cameras() {
+    for file in museum_rigs() {
+        let (v0, v1) = (file.camera("v0").unwrap(), file.camera("v1").unwrap());
+        let (a, b) = relative_transform(v0, v1);
+        let r1 = v0.rotation();
+        let r2 = v1.rotation();
+        assert!((a - r2.transpose() * r1).abs_diff_eq(glam::DMat3::ZERO, 1e-15));
+        assert!((b + r2.transpose() * (v1.position - v0.position)).length() < 1e-15);
+        for (px, d) in [
+            ((1024.0, 1024.0), 2.0),
+            ((300.5, 1700.5), 5.0),
+            ((1900.5, 80.5), 0.7),
+        ] {
+            let x = v0.unproject(DVec2::new(px.0, px.1), d);
+            let y = a * x + b;
+            assert!((y - v1.to_camera(v0.to_world(x))).length() < 1e-12);
+            assert!((v1.to_world(y) - v0.to_world(x)).length() < 1e-12);
+        }
+        // A world point 3 m along v0's axis, seen by the camera that looks most like v0,
+        // warps from one view onto the other.
+        let world = v0.position + 3.0 * v0.forward();
+        let other = file
+            .source_cameras()
+            .into_iter()
+            .filter(|c| c.name != "v0")
+            .max_by(|p, q| {
+                let dp = p.forward().dot(v0.forward());
+                dp.total_cmp(&q.forward().dot(v0.forward()))
+            })
+            .unwrap();
+        let (pa, da) = v2_project(v0, world);
+        let (pb, db) = v2_project(other, world);
+        let (q, dq) = v0.warp(other, pa, da).unwrap();
+        assert!(
+            (q - pb).length() < 1e-6 && (dq - db).abs() < 1e-9,
+            "{:?}",
+            file.content_name
+        );
     }
-    // A world point seen by two views warps from one onto the other.
-    let world = DVec3::new(3.0, 0.5, 1.7);
-    let (pa, da) = v2_project(file.camera("v8").unwrap(), world);
-    let (pb, db) = v2_project(file.camera("v2").unwrap(), world);
-    let (q, dq) = file
-        .camera("v8")
-        .unwrap()
-        .warp(file.camera("v2").unwrap(), pa, da)
-        .unwrap();
-    assert!((q - pb).length() < 1e-6 && (dq - db).abs() < 1e-9);
 }
 
 fn v2_project(c: &Camera, world: DVec3) -> (DVec2, f64) {
@@ -426,16 +492,20 @@ fn v2_project(c: &Camera, world: DVec3) -> (DVec2, f64) {
 }
 
 #[test]
-fn real_cameras_agree_with_render() {
-    let museum = load("TechnicolorMuseum.json");
-    let d01 = load("tmiv_ctc/D01.json");
-    for c in [
-        museum.camera("v0").unwrap(),
-        museum.camera("v13").unwrap(),
-        museum.camera("center").unwrap(),
-        museum.camera("viewport").unwrap(),
-        d01.camera("v3").unwrap(),
-    ] {
+fn rig_cameras_agree_with_render() {
+    let mut files = museum_rigs();
+    files.push(RigLayout::Classroom.default_file());
+    if let Some(dir) = data_dir() {
+        files.push(load(&dir, "tmiv_ctc/D01.json"));
+    }
+    let mut cameras: Vec<&Camera> = Vec::new();
+    for f in &files {
+        for name in ["v0", "v3", "v13", "center", "viewport"] {
+            cameras.extend(f.camera(name));
+        }
+    }
+    assert!(cameras.len() >= 9);
+    for c in cameras {
         let rc = c.to_render_camera();
         rc.validate().unwrap();
         for p in [
@@ -453,8 +523,10 @@ fn real_cameras_agree_with_render() {
 
 #[test]
 fn errors_name_file_and_field() {
-    let text = std::fs::read_to_string(data_dir().join("TechnicolorMuseum.json")).unwrap();
+    // The built-in Museum-like rig: `viewport`, `center`, then `v0` at index 2.
+    let text = RigLayout::Museum.default_file().to_json_string();
     let mut v: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["cameras"][2]["Name"], "v0");
     let check = |v: &Value, field: &str| {
         let e = CameraFile::from_json_value(v, "Museum.json").unwrap_err();
         match &e {
@@ -514,7 +586,7 @@ fn errors_name_file_and_field() {
         other => panic!("{other:?}"),
     }
     // A missing file: an I/O error naming it.
-    let e = CameraFile::from_json_file(data_dir().join("no_such.json")).unwrap_err();
+    let e = CameraFile::from_json_file(std::env::temp_dir().join("no_such.json")).unwrap_err();
     assert!(matches!(e, LfError::Io { .. }) && e.to_string().contains("no_such.json"));
 }
 
