@@ -12,6 +12,8 @@
 //!   focal cache (thesis 3.2.1) and the [`refocus::RefocusEngine`].
 //! - [`select`]: 3DoF+ view selection on coverage masks: hole filtering (thesis Alg. 1), greedy
 //!   maximum coverage (Alg. 2) with temporal coherence, brute-force optimal, pixel importance.
+//! - [`synth`]: RVS-style view synthesis from reference views with depth (triangle warp,
+//!   soft depth test, blending, inpainting).
 //! - [`trace`]: head-pose traces (the RVS pose-trace CSV) and a seeded trace generator.
 //! - [`test_data`]: where tests find third-party data (`LFVR_TEST_DATA`); none is needed.
 //!
@@ -29,6 +31,7 @@ pub mod refocus;
 pub mod render;
 pub mod resample;
 pub mod select;
+pub mod synth;
 pub mod test_data;
 pub mod trace;
 
