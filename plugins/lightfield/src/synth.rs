@@ -10,8 +10,9 @@
 //!    vertices gives two triangles. A full 360-degree reference also joins its last column to
 //!    its first (the seam stitch), and a triangle that straddles a 360-degree target's seam is
 //!    drawn on both sides. Triangles with a vertex the target cannot see (behind a perspective
-//!    camera, outside an equirectangular range) or whose winding flips (seen from behind) are
-//!    dropped.
+//!    camera, more than a few pixels outside an equirectangular range) or whose winding flips
+//!    (seen from behind) are dropped; triangles across the edge of a partial equirectangular
+//!    target are drawn up to the edge.
 //! 2. **Rasterize** at pixel centres with barycentric interpolation of colour and depth.
 //!    Vertices are snapped to 1/256 pixel and edge functions are exact integers with the
 //!    top-left fill rule, so a pixel centre on an edge shared by two triangles is drawn once
@@ -19,7 +20,9 @@
 //! 3. **Triangle quality** from stretch, as RVS: `q = clamp(10000 - 1000 L, 1, 10000)` with `L`
 //!    the longest edge, measured against the view's median triangle (scaled to RVS's
 //!    same-resolution diagonal of sqrt 2 pixels, so a target of another resolution keeps the
-//!    formula's meaning), so the long triangles that span a depth discontinuity lose to real
+//!    formula's meaning; on equirectangular targets horizontal steps count times the cosine
+//!    of the latitude, so triangles near a pole are not taken for stretched), so the long
+//!    triangles that span a depth discontinuity lose to real
 //!    surfaces. A triangle more than [`MAX_STRETCH`] times the median is not drawn at all:
 //!    where RVS would smear foreground and background colours across a disocclusion, this
 //!    leaves a hole for the other views or the inpainting. Within one view a soft depth test
@@ -174,10 +177,49 @@ struct Warped {
     quality: Vec<f64>,
 }
 
+/// Pixels beyond each edge of a partial equirectangular target that vertices may still project
+/// to, so that triangles across the edge of its field of view are drawn up to the edge.
+const ERP_MARGIN_PX: f64 = 4.0;
+
+/// The camera vertices are projected with: the target itself, or for an equirectangular target
+/// that does not span 360 x 180 degrees the same mapping over a range [`ERP_MARGIN_PX`] wider
+/// on each open side, with the offset `(dx, dy)` of its pixels from the target's.
+fn projection_camera(target: &Camera) -> (Camera, DVec2) {
+    let Projection::Equirect {
+        hor_range_deg: [h0, h1],
+        ver_range_deg: [v0, v1],
+    } = target.projection
+    else {
+        return (target.clone(), DVec2::ZERO);
+    };
+    let (w, h) = (target.width() as f64, target.height() as f64);
+    let (per_x, per_y) = ((h1 - h0) / w, (v1 - v0) / h);
+    // Whole pixels, so the extended image keeps the target's degrees per pixel exactly; at most
+    // 360 degrees in all, latitudes within +-90 degrees.
+    let mx = if is_full_360(target) {
+        0.0
+    } else {
+        ERP_MARGIN_PX
+            .min((360.0 - (h1 - h0)) / (2.0 * per_x))
+            .max(0.0)
+            .floor()
+    };
+    let top = ERP_MARGIN_PX.min((90.0 - v1) / per_y).max(0.0).floor();
+    let bottom = ERP_MARGIN_PX.min((v0 + 90.0) / per_y).max(0.0).floor();
+    let mut ext = target.clone();
+    ext.projection = Projection::Equirect {
+        hor_range_deg: [h0 - mx * per_x, h1 + mx * per_x],
+        ver_range_deg: [v0 - bottom * per_y, v1 + top * per_y],
+    };
+    ext.resolution = [(w + 2.0 * mx) as u32, (h + top + bottom) as u32];
+    (ext, DVec2::new(mx, top))
+}
+
 /// The warped vertex of reference pixel `(x, y)`, if it has a valid depth the target can see.
 fn warp_vertex(
     view: &SourceView<'_>,
     target: &Camera,
+    (proj, offset): (&Camera, DVec2),
     a: glam::DMat3,
     b: DVec3,
     x: usize,
@@ -189,7 +231,8 @@ fn warp_vertex(
         return None;
     }
     let p = c.unproject(DVec2::new(x as f64 + 0.5, y as f64 + 0.5), z);
-    let (px, depth) = target.project(a * p + b)?;
+    let (px, depth) = proj.project(a * p + b)?;
+    let px = px - offset;
     // Far outside the image (a perspective target's near-plane blow-up): no useful triangle,
     // and the integer edge functions stay far from overflow.
     let (tw, th) = (target.width() as f64, target.height() as f64);
@@ -285,12 +328,42 @@ impl Warped {
     }
 }
 
-/// The longest edge of a triangle, in target pixels.
-fn longest_edge(v: &[Vertex; 3]) -> f64 {
-    let len = |a: Vertex, b: Vertex| {
-        (((a.x - b.x) as f64).powi(2) + ((a.y - b.y) as f64).powi(2)).sqrt() / SUBPIXEL
-    };
-    len(v[0], v[1]).max(len(v[1], v[2])).max(len(v[2], v[0]))
+/// How edge lengths are measured in a target: in pixels, except that on an equirectangular
+/// target horizontal steps are scaled by the cosine of the latitude (an ERP pixel near a pole
+/// spans a small angle), so that a triangle is long only where it spans a long arc.
+#[derive(Clone, Copy, Debug)]
+enum Metric {
+    Pixels,
+    /// Latitude `theta(y) = top - per_px * y` in radians.
+    Equirect {
+        top: f64,
+        per_px: f64,
+    },
+}
+
+impl Metric {
+    fn of(target: &Camera) -> Self {
+        match target.projection {
+            Projection::Perspective { .. } => Self::Pixels,
+            Projection::Equirect { ver_range_deg, .. } => Self::Equirect {
+                top: ver_range_deg[1].to_radians(),
+                per_px: (ver_range_deg[1] - ver_range_deg[0]).to_radians() / target.height() as f64,
+            },
+        }
+    }
+
+    /// The longest edge of a triangle, in (latitude-corrected) target pixels.
+    fn longest_edge(self, v: &[Vertex; 3]) -> f64 {
+        let len = |a: Vertex, b: Vertex| {
+            let (mut dx, dy) = ((a.x - b.x) as f64 / SUBPIXEL, (a.y - b.y) as f64 / SUBPIXEL);
+            if let Self::Equirect { top, per_px } = self {
+                let y = (a.y + b.y) as f64 / (2.0 * SUBPIXEL);
+                dx *= (top - per_px * y).cos().abs();
+            }
+            (dx * dx + dy * dy).sqrt()
+        };
+        len(v[0], v[1]).max(len(v[1], v[2])).max(len(v[2], v[0]))
+    }
 }
 
 /// A triangle whose longest edge is more than this many times the view's median is stretched
@@ -369,14 +442,18 @@ fn warp_view(view: &SourceView<'_>, target: &Camera) -> Warped {
     let c = view.camera;
     let (w, h) = (c.width(), c.height());
     let (a, b) = relative_transform(c, target);
+    let (proj, offset) = projection_camera(target);
     let verts: Vec<Option<Vertex>> = (0..h)
         .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| warp_vertex(view, target, a, b, x, y))
+        .map(|(x, y)| warp_vertex(view, target, (&proj, offset), a, b, x, y))
         .collect();
     let mut out = Warped::new(target.width() * target.height());
     // The view's typical triangle size in the target: the median longest edge.
+    let metric = Metric::of(target);
     let mut edges = Vec::new();
-    for_each_triangle(view, &verts, target, |t, _, _| edges.push(longest_edge(&t)));
+    for_each_triangle(view, &verts, target, |t, _, _| {
+        edges.push(metric.longest_edge(&t))
+    });
     if edges.is_empty() {
         return out;
     }
@@ -385,7 +462,7 @@ fn warp_view(view: &SourceView<'_>, target: &Camera) -> Warped {
     let median = median.max(1.0 / SUBPIXEL);
     drop(edges);
     for_each_triangle(view, &verts, target, |t, col, shifts| {
-        let longest = longest_edge(&t);
+        let longest = metric.longest_edge(&t);
         if longest > MAX_STRETCH * median {
             return;
         }

@@ -28,6 +28,9 @@ pub enum Command {
     Demo(DemoArgs),
     /// 3DoF+ view selection for one head pose on an MPEG multi-view + depth dataset.
     Select(SelectArgs),
+    /// Synthesize the view at a head pose from a dataset's reference views (RVS-style: triangle
+    /// warp, blending, inpainting), chosen by name or by the view selector.
+    Synth(SynthArgs),
     /// Offline view selection (thesis 4.3.2): precompute sets on the Table 4.4 viewpoint grid
     /// (sharded), merge the shards.
     #[command(subcommand)]
@@ -543,6 +546,67 @@ pub struct SelectArgs {
     /// The offline table for `--algo offline` (from `lfvr offline merge`).
     #[arg(long)]
     pub offline: Option<PathBuf>,
+    /// Print one JSON object as the last stdout line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Hole filling of `lfvr synth`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InpaintChoice {
+    /// From the background side of each hole (depth-aware).
+    Background,
+    /// RVS's fill from the nearest covered pixel.
+    Nearest,
+    /// No filling (holes stay black).
+    None,
+}
+
+/// `lfvr synth`
+#[derive(Args, Debug)]
+pub struct SynthArgs {
+    /// A dataset folder (cameras.json + YUV files, e.g. from `lfvr generate mvd`).
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Head pose `X,Y,Z,YAW,PITCH,ROLL`: metres from the camera file's BoundingBox_center (MPEG
+    /// axes: x forward, y left, z up) and degrees (positive pitch looks down), as `lfvr select`.
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+    pub pose: [f64; 6],
+    /// The reference views (comma-separated names); default: the views `--select` chooses.
+    #[arg(long, value_delimiter = ',')]
+    pub views: Vec<String>,
+    /// The selector that picks the views when `--views` is not given.
+    #[arg(long, value_enum, default_value_t = SelectAlgo::Greedy)]
+    pub select: SelectAlgo,
+    /// Views the selector picks.
+    #[arg(short, default_value_t = 4)]
+    pub k: usize,
+    /// Mask down-sampling ratio of the selector (1, 2, 4, 8 or 16).
+    #[arg(short, default_value_t = 8)]
+    pub d: usize,
+    /// The camera of the dataset whose projection and size the target has (e.g. `center`, the
+    /// rig's 360-degree panorama); default: the first source view's.
+    #[arg(long)]
+    pub target_camera: Option<String>,
+    /// RVS's BlendingFactor: the exponent of the blending weight (quality / depth)^f
+    /// [default: 5].
+    #[arg(long)]
+    pub blending_factor: Option<f64>,
+    /// How pixels no view covers are filled.
+    #[arg(long, value_enum, default_value_t = InpaintChoice::Background)]
+    pub inpaint: InpaintChoice,
+    /// Output colour PNG.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Also write the synthesized depth (EXR, metres; radial for ERP targets).
+    #[arg(long)]
+    pub depth: Option<PathBuf>,
+    /// Also write the coverage mask before inpainting (1-bit PNG, white = covered).
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Replace existing outputs.
+    #[arg(long)]
+    pub force: bool,
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
     pub json: bool,

@@ -28,6 +28,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Info(args) => info(&args),
         Command::Demo(args) => demo(&args),
         Command::Select(args) => select(&args),
+        Command::Synth(args) => synth(&args),
         Command::Offline(Offline::Build(args)) => offline_build(&args),
         Command::Offline(Offline::Merge(args)) => offline_merge(&args),
         Command::Bench(Bench::Refocus(args)) => crate::bench::refocus(&args),
@@ -899,6 +900,144 @@ fn select(args: &SelectArgs) -> Result<()> {
             "coverage": 100.0 * s.coverage,
             "mask_ms": mask_ms,
             "select_ms": select_ms,
+        });
+        println!("{j}");
+    }
+    Ok(())
+}
+
+/// `lfvr synth`: the view at a head pose from a dataset's reference views.
+fn synth(args: &SynthArgs) -> Result<()> {
+    use lightfield::mvd::{MvdDataset, target_camera};
+    use lightfield::synth::{Inpaint, SourceView, SynthSettings, synthesize_reference};
+    let outputs: Vec<&Path> = std::iter::once(args.output.as_path())
+        .chain(args.depth.as_deref())
+        .chain(args.mask.as_deref())
+        .collect();
+    for (i, o) in outputs.iter().enumerate() {
+        refuse_existing(o, args.force)?;
+        if outputs[..i].contains(o) {
+            bail!("{} is named as two outputs", o.display());
+        }
+    }
+    let defaults = SynthSettings::default();
+    let settings = SynthSettings {
+        blending_factor: args.blending_factor.unwrap_or(defaults.blending_factor),
+        inpaint: match args.inpaint {
+            InpaintChoice::Background => Inpaint::Background,
+            InpaintChoice::Nearest => Inpaint::Nearest,
+            InpaintChoice::None => Inpaint::None,
+        },
+    };
+    let ds = MvdDataset::open(&args.dataset)?;
+    let sources: Vec<lightfield::mpeg::Camera> = ds.source_views().into_iter().cloned().collect();
+    let first = sources.first().with_context(|| {
+        format!(
+            "{}: no source view has both its texture and depth file",
+            args.dataset.display()
+        )
+    })?;
+    let like = match &args.target_camera {
+        Some(name) => ds.cameras.camera(name).with_context(|| {
+            format!(
+                "--target-camera {name}: {} has no such camera",
+                args.dataset.join(lightfield::mvd::CAMERAS_FILE).display()
+            )
+        })?,
+        None => first,
+    };
+    let target = target_camera(&ds.cameras, like, args.pose);
+    let t = Instant::now();
+    let (names, coverage): (Vec<String>, Option<f64>) = if args.views.is_empty() {
+        if args.k == 0 {
+            bail!("-k must be at least 1");
+        }
+        if matches!(args.select, SelectAlgo::Offline) {
+            bail!(
+                "--select offline needs a table: pick the views with `lfvr select --algo offline` and pass them as --views"
+            );
+        }
+        let rig = Rig::load(&args.dataset, args.d)?;
+        let masks = rig.masks(&target);
+        let s = rig.select(args.select, args.k, &target, &masks)?;
+        (
+            s.views
+                .iter()
+                .map(|&i| rig.sources[i].name.clone())
+                .collect(),
+            Some(s.coverage),
+        )
+    } else {
+        for n in &args.views {
+            if !sources.iter().any(|c| &c.name == n) {
+                bail!(
+                    "--views: {} has no source view `{n}` with texture and depth (it has {})",
+                    args.dataset.display(),
+                    sources
+                        .iter()
+                        .map(|c| c.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            }
+        }
+        (args.views.clone(), None)
+    };
+    let select_ms = t.elapsed().as_secs_f64() * 1e3;
+    let loaded: Vec<(lightfield::mpeg::Camera, RgbImage, Vec<f32>)> = names
+        .iter()
+        .map(|n| {
+            let c = sources
+                .iter()
+                .find(|c| &c.name == n)
+                .expect("checked above")
+                .clone();
+            Ok((c, ds.texture(n, 0)?, ds.depth(n, 0)?))
+        })
+        .collect::<Result<_>>()?;
+    let views: Vec<SourceView<'_>> = loaded
+        .iter()
+        .map(|(camera, color, depth)| SourceView {
+            camera,
+            color,
+            depth,
+        })
+        .collect();
+    let t = Instant::now();
+    let out = synthesize_reference(&views, &target, &settings)?;
+    let synth_ms = t.elapsed().as_secs_f64() * 1e3;
+    out.color.save_png(&args.output)?;
+    if let Some(path) = &args.depth {
+        let map = lightfield::DepthMap::new(
+            target.width(),
+            target.height(),
+            out.depth.clone(),
+            lightfield::DepthKind::Distance,
+        )?;
+        io::write_depth(path, &map, 1000.0)?;
+    }
+    if let Some(path) = &args.mask {
+        let w = target.width();
+        lightfield::select::Mask::from_fn(w, target.height(), |x, y| out.covered[y * w + x])
+            .save_png(path)?;
+    }
+    println!(
+        "synthesized the {}x{} view at pose {:?} from {} in {synth_ms:.0} ms: {:.3} % covered before inpainting; {}",
+        target.width(),
+        target.height(),
+        args.pose,
+        names.join(", "),
+        100.0 * out.coverage(),
+        args.output.display()
+    );
+    if args.json {
+        let j = serde_json::json!({
+            "views": names,
+            "size": [target.width(), target.height()],
+            "coverage": 100.0 * out.coverage(),
+            "selection_coverage": coverage.map(|c| 100.0 * c),
+            "select_ms": select_ms,
+            "synth_ms": synth_ms,
         });
         println!("{j}");
     }

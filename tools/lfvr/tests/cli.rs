@@ -1006,3 +1006,126 @@ fn mpeg_camera_files_drive_the_dataset_generator() {
     assert_eq!(j["views"].as_array().unwrap().len(), 2);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Luma of an 8-bit PNG, 0..1.
+fn luma_of_png(path: &Path) -> Vec<f64> {
+    png_samples(path)
+        .chunks_exact(3)
+        .map(|p| (0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64) / 255.0)
+        .collect()
+}
+
+fn psnr(a: &[f64], b: &[f64]) -> f64 {
+    let mse = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64;
+    10.0 * (1.0 / mse).log10()
+}
+
+#[test]
+fn synth_makes_the_view_at_a_pose_close_to_the_true_one() {
+    let dir = tmp("synth");
+    let ds = dir.join("museum");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "mvd",
+            "--scene",
+            "museum",
+            "--scale",
+            "0.0625",
+            "--spp",
+            "2",
+            "-o",
+            &s(&ds),
+        ],
+    ));
+    let pose = "0.1,-0.1,0,20,-10,0";
+    let truth = dir.join("truth.png");
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "target",
+            "--dataset",
+            &s(&ds),
+            "--scene",
+            "museum",
+            "--spp",
+            "2",
+            "--pose",
+            pose,
+            "-o",
+            &s(&truth),
+        ],
+    ));
+    let (out, mask, depth) = (
+        dir.join("synth.png"),
+        dir.join("mask.png"),
+        dir.join("d.exr"),
+    );
+    let args = [
+        "synth",
+        "--dataset",
+        &s(&ds),
+        "--pose",
+        pose,
+        "-k",
+        "4",
+        "-d",
+        "2",
+        "--mask",
+        &s(&mask),
+        "--depth",
+        &s(&depth),
+        "-o",
+        &s(&out),
+        "--json",
+    ];
+    let j = last_json(&ok(&lfvr(&dir, &args)));
+    assert_eq!(j["views"].as_array().unwrap().len(), 4);
+    assert!(j["coverage"].as_f64().unwrap() > 97.0, "{j}");
+    assert_eq!(png_size(&out), (128, 128));
+    assert_eq!(png_size(&mask), (128, 128));
+    assert!(depth.is_file());
+    // Against the ground-truth renderer's view at the same pose, in luma.
+    let p = psnr(&luma_of_png(&out), &luma_of_png(&truth));
+    assert!(p > 22.0, "synthesized vs true view: {p:.1} dB");
+    // One view far from the pose does worse than the four selected ones.
+    let one = dir.join("one.png");
+    ok(&lfvr(
+        &dir,
+        &[
+            "synth",
+            "--dataset",
+            &s(&ds),
+            "--pose",
+            pose,
+            "--views",
+            "v23",
+            "-o",
+            &s(&one),
+        ],
+    ));
+    let p1 = psnr(&luma_of_png(&one), &luma_of_png(&truth));
+    assert!(p1 < p, "one far view {p1:.1} dB, four selected {p:.1} dB");
+    // Outputs are kept without --force; unknown views are named.
+    assert!(!lfvr(&dir, &args).status.success());
+    let r = lfvr(
+        &dir,
+        &[
+            "synth",
+            "--dataset",
+            &s(&ds),
+            "--pose",
+            pose,
+            "--views",
+            "v0,v99",
+            "-o",
+            &s(&dir.join("x.png")),
+        ],
+    );
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("v99"));
+    assert!(!dir.join("x.png").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
