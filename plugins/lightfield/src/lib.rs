@@ -6,6 +6,7 @@
 //! - [`resample`]: integer down-scaling of light fields (views, depth, calibration).
 //! - [`render`]: a deterministic ground-truth ray tracer for analytic scenes with exact depth.
 //! - [`gaze`]: gaze direction to equirectangular pixel (thesis Eq. 3.1-3.3) and viewports.
+//! - [`metrics`]: image quality of synthesized views (PSNR, luma PSNR, WS-PSNR, SSIM).
 //! - [`mpeg`]: MPEG (RVS/TMIV) camera files, depth coding and 3D warping (thesis 4.2.1).
 //! - [`mvd`]: multi-view + depth datasets in the MPEG format, rendered by [`render`].
 //! - [`refocus`]: shift-sum refocusing (thesis Eq. 2.4), its fast path, viewport rendering, the
@@ -25,6 +26,7 @@ pub mod gaze;
 pub mod image;
 pub mod io;
 pub mod lightfield;
+pub mod metrics;
 pub mod mpeg;
 pub mod mvd;
 pub mod refocus;
