@@ -1007,17 +1007,13 @@ fn mpeg_camera_files_drive_the_dataset_generator() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Luma of an 8-bit PNG, 0..1.
-fn luma_of_png(path: &Path) -> Vec<f64> {
-    png_samples(path)
-        .chunks_exact(3)
-        .map(|p| (0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64) / 255.0)
-        .collect()
-}
-
-fn psnr(a: &[f64], b: &[f64]) -> f64 {
-    let mse = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64;
-    10.0 * (1.0 / mse).log10()
+/// Luma PSNR of two 8-bit PNGs (`lightfield::metrics::psnr_luma`).
+fn psnr_luma_png(a: &Path, b: &Path) -> f64 {
+    let read = |p: &Path| {
+        let (w, h) = png_size(p);
+        lightfield::RgbImage::from_rgb8(w as usize, h as usize, &png_samples(p))
+    };
+    lightfield::metrics::psnr_luma(&read(a), &read(b), None).unwrap()
 }
 
 #[test]
@@ -1089,7 +1085,7 @@ fn synth_makes_the_view_at_a_pose_close_to_the_true_one() {
     assert_eq!(png_size(&mask), (128, 128));
     assert!(depth.is_file());
     // Against the ground-truth renderer's view at the same pose, in luma.
-    let p = psnr(&luma_of_png(&out), &luma_of_png(&truth));
+    let p = psnr_luma_png(&out, &truth);
     assert!(p > 22.0, "synthesized vs true view: {p:.1} dB");
     // One view far from the pose does worse than the four selected ones.
     let one = dir.join("one.png");
@@ -1107,7 +1103,7 @@ fn synth_makes_the_view_at_a_pose_close_to_the_true_one() {
             &s(&one),
         ],
     ));
-    let p1 = psnr(&luma_of_png(&one), &luma_of_png(&truth));
+    let p1 = psnr_luma_png(&one, &truth);
     assert!(p1 < p, "one far view {p1:.1} dB, four selected {p:.1} dB");
     // Outputs are kept without --force; unknown views are named.
     assert!(!lfvr(&dir, &args).status.success());

@@ -180,7 +180,7 @@ fn check_common(centre: DVec3, depth_range: [f64; 2], bit_depths: [u32; 2]) -> R
 
 /// The `viewport` and `center` cameras of a rig centred at `centre`.
 fn target_cameras(centre: DVec3, depth_range: [f64; 2], bit_depths: [u32; 2]) -> [Camera; 2] {
-    let mut viewport = Camera::new(
+    let viewport = rig_camera(
         "viewport",
         centre,
         [0.0; 3],
@@ -190,8 +190,9 @@ fn target_cameras(centre: DVec3, depth_range: [f64; 2], bit_depths: [u32; 2]) ->
             principal: [1024.0, 1024.0],
         },
         depth_range,
+        bit_depths,
     );
-    let mut center = Camera::new(
+    let center = rig_camera(
         "center",
         centre,
         [0.0; 3],
@@ -201,19 +202,35 @@ fn target_cameras(centre: DVec3, depth_range: [f64; 2], bit_depths: [u32; 2]) ->
             ver_range_deg: [-90.0, 90.0],
         },
         depth_range,
+        bit_depths,
     );
-    for c in [&mut viewport, &mut center] {
-        finish(c, bit_depths);
-    }
     [viewport, center]
 }
 
-/// Bit depths and the per-camera keys the RVS-era files carry.
-fn finish(c: &mut Camera, bit_depths: [u32; 2]) {
+/// A camera of a rig: [`Camera::new`] with the rig's bit depths and the per-camera keys the
+/// RVS-era files carry.
+fn rig_camera(
+    name: impl Into<String>,
+    position: DVec3,
+    rotation_deg: [f64; 3],
+    resolution: [u32; 2],
+    projection: Projection,
+    depth_range: [f64; 2],
+    bit_depths: [u32; 2],
+) -> Camera {
+    let mut c = Camera::new(
+        name,
+        position,
+        rotation_deg,
+        resolution,
+        projection,
+        depth_range,
+    );
     c.bit_depth_color = bit_depths[0];
     c.bit_depth_depth = bit_depths[1];
     c.extra.insert("Depthmap".into(), Value::from(1));
     c.extra.insert("Background".into(), Value::from(1));
+    c
 }
 
 fn file(content_name: &str, centre: DVec3, informative: Value, cameras: Vec<Camera>) -> CameraFile {
@@ -282,7 +299,7 @@ impl MuseumRig {
             let p = self.centre + self.radius_m * d;
             let yaw = d.y.atan2(d.x).to_degrees();
             let pitch = -d.z.clamp(-1.0, 1.0).asin().to_degrees();
-            let mut c = Camera::new(
+            cameras.push(rig_camera(
                 format!("v{i}"),
                 DVec3::new(round7(p.x), round7(p.y), round7(p.z)),
                 [round7(yaw), round7(pitch), 0.0],
@@ -292,9 +309,8 @@ impl MuseumRig {
                     ver_range_deg: [-90.0, 90.0],
                 },
                 self.depth_range,
-            );
-            finish(&mut c, self.bit_depths);
-            cameras.push(c);
+                self.bit_depths,
+            ));
         }
         let info = json!({
             "Cameras_number": self.views,
@@ -346,7 +362,7 @@ impl ClassroomRig {
         let mut cameras = target_cameras(self.centre, self.depth_range, self.bit_depths).to_vec();
         for (i, o) in self.offsets().into_iter().enumerate() {
             let p = self.centre + o;
-            let mut c = Camera::new(
+            cameras.push(rig_camera(
                 format!("v{i}"),
                 DVec3::new(round7(p.x), round7(p.y), round7(p.z)),
                 [0.0; 3],
@@ -356,9 +372,8 @@ impl ClassroomRig {
                     ver_range_deg: [-90.0, 90.0],
                 },
                 self.depth_range,
-            );
-            finish(&mut c, self.bit_depths);
-            cameras.push(c);
+                self.bit_depths,
+            ));
         }
         let info = json!({
             "Cameras_number": cameras.len() - 2,
