@@ -2,7 +2,10 @@
 //! Synthesizer (RVS 4; thesis 2.3.1 and 4.1.2): the selected views of a 3DoF+ capture become
 //! the image the viewer sees at their head pose.
 //!
-//! [`synthesize_reference`] is the straightforward reference (one thread, clear code):
+//! [`synthesize_reference`] is the straightforward reference (one thread, clear code, `f64`);
+//! [`synthesize`] and [`Synthesizer`] are the fast path (all cores, bands of target rows that
+//! stay in the cache, buffers kept between frames; see [`Synthesizer::synthesize_into`]), held
+//! to the reference by the tests. The method, as both implement it:
 //!
 //! 1. **Warp** each reference view as a triangle mesh: every pixel centre with a valid depth is
 //!    a vertex, unprojected with the reference camera and projected with the target's
@@ -490,16 +493,8 @@ fn canonical_order(views: &[SourceView<'_>]) -> Vec<usize> {
     order
 }
 
-/// Synthesizes the view of `target` from `views` (the straightforward reference; see the module
-/// docs for the method).
-///
-/// Errors: no views; a view whose colour or depth size differs from its camera's resolution; a
-/// camera whose `Depth_range` is not `0 < near < far` (each naming the view and the field).
-pub fn synthesize_reference(
-    views: &[SourceView<'_>],
-    target: &Camera,
-    settings: &SynthSettings,
-) -> Result<Synthesis> {
+/// The checks both synthesizers make before drawing anything.
+fn check_inputs(views: &[SourceView<'_>], target: &Camera, settings: &SynthSettings) -> Result<()> {
     if views.is_empty() {
         return Err(LfError::Invalid(
             "view synthesis needs at least one reference view".into(),
@@ -515,6 +510,21 @@ pub fn synthesize_reference(
             "`BlendingFactor` must be a non-negative number, got {f}"
         )));
     }
+    Ok(())
+}
+
+/// Synthesizes the view of `target` from `views` (the straightforward reference; see the module
+/// docs for the method).
+///
+/// Errors: no views; a view whose colour or depth size differs from its camera's resolution; a
+/// camera whose `Depth_range` is not `0 < near < far` (each naming the view and the field).
+pub fn synthesize_reference(
+    views: &[SourceView<'_>],
+    target: &Camera,
+    settings: &SynthSettings,
+) -> Result<Synthesis> {
+    check_inputs(views, target, settings)?;
+    let f = settings.blending_factor;
     let n = target.width() * target.height();
     let mut sum_c = vec![[0f64; 3]; n];
     let mut sum_z = vec![0f64; n];
@@ -663,6 +673,9 @@ fn inpaint(color: &mut RgbImage, depth: &mut [f32], covered: &[bool], wrap: bool
         depth[p] = (z / sw) as f32;
     }
 }
+
+mod fast;
+pub use fast::{BAND, MEDIAN_ROWS, SEGMENT, Synthesizer, synthesize};
 
 #[cfg(test)]
 mod tests;

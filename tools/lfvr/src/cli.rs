@@ -595,6 +595,10 @@ pub struct SynthArgs {
     /// How pixels no view covers are filled.
     #[arg(long, value_enum, default_value_t = InpaintChoice::Background)]
     pub inpaint: InpaintChoice,
+    /// Use the straightforward single-threaded reference synthesizer instead of the fast path
+    /// (same method; for checking results).
+    #[arg(long)]
+    pub reference: bool,
     /// Output colour PNG.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -624,6 +628,8 @@ pub enum Bench {
     Refocus(BenchRefocus),
     /// Mask generation and view selection on a generated Museum-rig dataset.
     Select(BenchSelect),
+    /// View synthesis (fast path against the reference) and its quality against the true view.
+    Synth(BenchSynth),
 }
 
 /// `lfvr bench select`
@@ -641,6 +647,43 @@ pub struct BenchSelect {
     /// Timed runs per figure (medians; d = 1 runs at most 3 times).
     #[arg(long, default_value_t = 5)]
     pub runs: usize,
+    /// Print one JSON object as the last stdout line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `lfvr bench synth`
+#[derive(Args, Debug)]
+pub struct BenchSynth {
+    /// The camera rig (a built-in one or an MPEG camera file).
+    #[command(flatten)]
+    pub rig: RigArgs,
+    /// Built-in scene name or scene JSON file the dataset and the true view are rendered from.
+    #[arg(long, default_value = "museum")]
+    pub scene: String,
+    /// Resolution scale of the generated dataset (1 = the rig's 2048x2048).
+    #[arg(long, default_value_t = 1.0)]
+    pub scale: f64,
+    /// Supersamples per pixel and axis of the dataset and the true view (anti-aliased ground
+    /// truth: with 1 the scenes' textures alias and every synthesizer is capped near 25 dB).
+    #[arg(long, default_value_t = 4)]
+    pub spp: usize,
+    /// Head pose `X,Y,Z,YAW,PITCH,ROLL` (metres from the rig centre, degrees, MPEG axes).
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true,
+          default_value = "0.1,-0.1,0,20,-10,0")]
+    pub pose: [f64; 6],
+    /// Views selected by the hole-aware greedy algorithm.
+    #[arg(short, default_value_t = 4)]
+    pub k: usize,
+    /// Down-sampling ratio of the selection's masks.
+    #[arg(short, default_value_t = 8)]
+    pub d: usize,
+    /// Timed runs of the fast path (median; the reference runs once).
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Skip the single-threaded reference (then `reference_ms` is null).
+    #[arg(long)]
+    pub no_reference: bool,
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
     pub json: bool,

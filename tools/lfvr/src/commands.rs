@@ -33,6 +33,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Offline(Offline::Merge(args)) => offline_merge(&args),
         Command::Bench(Bench::Refocus(args)) => crate::bench::refocus(&args),
         Command::Bench(Bench::Select(args)) => bench_select(&args),
+        Command::Bench(Bench::Synth(args)) => bench_synth(&args),
         Command::Reproduce(Reproduce::Selection(args)) => crate::reproduce::selection(&args),
         Command::Reproduce(Reproduce::Refocus(args)) => crate::reproduce_refocus::refocus(&args),
     }
@@ -665,13 +666,17 @@ pub(crate) fn cached_mvd(
     file: &lightfield::mpeg::CameraFile,
     scene: &str,
     scale: f64,
+    spp: usize,
 ) -> Result<std::path::PathBuf> {
-    let key = if scene == "lab" {
+    let mut key = if scene == "lab" {
         format!("{}|{scale}", file.to_json_string())
     } else {
         let scene_json = serde_json::to_string(&load_scene(scene)?)?;
         format!("{}|{scale}|{scene_json}", file.to_json_string())
     };
+    if spp > 1 {
+        key.push_str(&format!("|spp{spp}"));
+    }
     let dir = cache_dir().join(format!(
         "mvd-{}-{:016x}",
         file.content_name.clone().unwrap_or_else(|| "rig".into()),
@@ -679,7 +684,8 @@ pub(crate) fn cached_mvd(
     ));
     if !dir.join(lightfield::mvd::CAMERAS_FILE).exists() {
         eprintln!(
-            "rendering the {scene} dataset ({} views at scale {scale}) into {} (once)...",
+            "rendering the {scene} dataset ({} views at scale {scale}, {spp}x{spp} samples per \
+             pixel) into {} (once)...",
             file.source_cameras().len(),
             dir.display()
         );
@@ -689,7 +695,10 @@ pub(crate) fn cached_mvd(
             file,
             &[],
             scale,
-            &RenderOptions::default(),
+            &RenderOptions {
+                samples_per_axis: spp.max(1),
+                ..Default::default()
+            },
             true,
         )?;
     }
@@ -909,7 +918,7 @@ fn select(args: &SelectArgs) -> Result<()> {
 /// `lfvr synth`: the view at a head pose from a dataset's reference views.
 fn synth(args: &SynthArgs) -> Result<()> {
     use lightfield::mvd::{MvdDataset, target_camera};
-    use lightfield::synth::{Inpaint, SourceView, SynthSettings, synthesize_reference};
+    use lightfield::synth::{Inpaint, SynthSettings, synthesize, synthesize_reference};
     let outputs: Vec<&Path> = std::iter::once(args.output.as_path())
         .chain(args.depth.as_deref())
         .chain(args.mask.as_deref())
@@ -995,16 +1004,13 @@ fn synth(args: &SynthArgs) -> Result<()> {
             Ok((c, ds.texture(n, 0)?, ds.depth(n, 0)?))
         })
         .collect::<Result<_>>()?;
-    let views: Vec<SourceView<'_>> = loaded
-        .iter()
-        .map(|(camera, color, depth)| SourceView {
-            camera,
-            color,
-            depth,
-        })
-        .collect();
+    let views = source_views(&loaded);
     let t = Instant::now();
-    let out = synthesize_reference(&views, &target, &settings)?;
+    let out = if args.reference {
+        synthesize_reference(&views, &target, &settings)?
+    } else {
+        synthesize(&views, &target, &settings)?
+    };
     let synth_ms = t.elapsed().as_secs_f64() * 1e3;
     out.color.save_png(&args.output)?;
     if let Some(path) = &args.depth {
@@ -1049,7 +1055,7 @@ fn synth(args: &SynthArgs) -> Result<()> {
 fn bench_select(args: &BenchSelect) -> Result<()> {
     use lightfield::select as sel;
     let (file, _) = load_rig(&args.rig)?;
-    let dir = cached_mvd(&file, "lab", args.scale)?;
+    let dir = cached_mvd(&file, "lab", args.scale, 1)?;
     let runs = args.runs.max(1);
     let median = crate::bench::median;
     let pose = [0.1, -0.05, 0.0, 20.0, -10.0, 0.0];
@@ -1188,4 +1194,177 @@ fn bench_select(args: &BenchSelect) -> Result<()> {
         println!("{}", serde_json::Value::Object(j));
     }
     Ok(())
+}
+
+/// `lfvr bench synth`: the fast synthesizer against the reference on the greedy-selected views
+/// of a generated dataset (cached), and the quality of its view against the true view.
+fn bench_synth(args: &BenchSynth) -> Result<()> {
+    use lightfield::metrics;
+    use lightfield::mvd::{MvdDataset, render_view, scene_origin, target_camera};
+    use lightfield::synth::{SynthSettings, Synthesis, Synthesizer, synthesize_reference};
+    if args.k == 0 {
+        bail!("-k must be at least 1");
+    }
+    let (file, _) = load_rig(&args.rig)?;
+    let dir = cached_mvd(&file, &args.scene, args.scale, args.spp)?;
+    let ds = MvdDataset::open(&dir)?;
+    let rig = Rig::load(&dir, args.d)?;
+    let first = rig
+        .sources
+        .first()
+        .with_context(|| format!("{}: no source views", dir.display()))?;
+    let target = target_camera(&ds.cameras, first, args.pose);
+    let masks = rig.masks(&target);
+    let greedy = rig.select(SelectAlgo::Greedy, args.k, &target, &masks)?;
+    let load = |names: &[usize]| -> Result<Vec<(lightfield::mpeg::Camera, RgbImage, Vec<f32>)>> {
+        names
+            .iter()
+            .map(|&i| {
+                let c = rig.sources[i].clone();
+                let (t, d) = (ds.texture(&c.name, 0)?, ds.depth(&c.name, 0)?);
+                Ok((c, t, d))
+            })
+            .collect()
+    };
+    let chosen = load(&greedy.views)?;
+    let views = source_views(&chosen);
+    let settings = SynthSettings::default();
+    let mut synth = Synthesizer::new();
+    let mut out = Synthesis {
+        color: RgbImage::new(0, 0),
+        depth: Vec::new(),
+        covered: Vec::new(),
+    };
+    // The first run allocates the buffers (page faults included): reported on its own.
+    let t = Instant::now();
+    synth.synthesize_into(&views, &target, &settings, &mut out)?;
+    let first_ms = t.elapsed().as_secs_f64() * 1e3;
+    let mut times = Vec::new();
+    for _ in 0..args.runs.max(1) {
+        let t = Instant::now();
+        synth.synthesize_into(&views, &target, &settings, &mut out)?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let synth_ms = crate::bench::median(times);
+    let reference = if args.no_reference {
+        None
+    } else {
+        eprintln!("running the single-threaded reference synthesizer once...");
+        let t = Instant::now();
+        let r = synthesize_reference(&views, &target, &settings)?;
+        Some((t.elapsed().as_secs_f64() * 1e3, r))
+    };
+    eprintln!(
+        "rendering the true target view ({0}x{0} samples per pixel)...",
+        args.spp.max(1)
+    );
+    let scene = load_scene(&args.scene)?;
+    let opts = RenderOptions {
+        samples_per_axis: args.spp.max(1),
+        ..Default::default()
+    };
+    let (truth, _) = render_view(&scene, &target, scene_origin(&ds.cameras), &opts);
+    eprintln!("synthesizing from all {} views...", rig.sources.len());
+    let all_idx: Vec<usize> = (0..rig.sources.len()).collect();
+    let all = load(&all_idx)?;
+    let mut all_out = Synthesis {
+        color: RgbImage::new(0, 0),
+        depth: Vec::new(),
+        covered: Vec::new(),
+    };
+    synth.synthesize_into(&source_views(&all), &target, &settings, &mut all_out)?;
+    let psnr_gt = metrics::psnr_rgb(&out.color, &truth, None)?;
+    let psnr_luma_gt = metrics::psnr_luma(&out.color, &truth, None)?;
+    let wspsnr_gt = metrics::ws_psnr(&out.color, &truth, None)?;
+    let ssim_gt = metrics::ssim(&out.color, &truth, None)?;
+    let psnr_all = metrics::psnr_rgb(&out.color, &all_out.color, None)?;
+    let psnr_all_gt = metrics::psnr_luma(&all_out.color, &truth, None)?;
+    let (reference_ms, fast_vs_reference) = match &reference {
+        Some((ms, r)) => (
+            Some(*ms),
+            Some(metrics::psnr_rgb(&out.color, &r.color, None)?),
+        ),
+        None => (None, None),
+    };
+    let names: Vec<&str> = greedy
+        .views
+        .iter()
+        .map(|&i| rig.sources[i].name.as_str())
+        .collect();
+    let (w, h) = (target.width(), target.height());
+    println!(
+        "view synthesis, {w}x{h} target at pose {:?} from {} ({}; greedy, d = {}), {} threads:",
+        args.pose,
+        names.len(),
+        names.join(", "),
+        args.d,
+        rayon::current_num_threads()
+    );
+    println!(
+        "  synth_ms        {synth_ms:9.1}   fast path, median of {} runs (buffers reused)",
+        args.runs.max(1)
+    );
+    println!("  first_ms        {first_ms:9.1}   fast path, first run (fresh buffers)");
+    if let (Some(r), Some(p)) = (reference_ms, fast_vs_reference) {
+        println!(
+            "  reference_ms    {r:9.1}   = {:.1}x synth_ms; the fast path's view is {p:.1} dB from the reference's",
+            r / synth_ms
+        );
+    }
+    println!(
+        "  coverage        {:9.3} % before inpainting",
+        100.0 * out.coverage()
+    );
+    println!(
+        "  psnr_gt         {psnr_gt:9.2} dB RGB against the true view ({0}x{0} spp)",
+        args.spp.max(1)
+    );
+    println!("  psnr_luma_gt    {psnr_luma_gt:9.2} dB luma (BT.709)");
+    println!("  wspsnr_gt       {wspsnr_gt:9.2} dB WS-PSNR RGB");
+    println!("  ssim_gt         {ssim_gt:9.4}");
+    println!(
+        "  psnr_all        {psnr_all:9.2} dB RGB against the all-views synthesis (thesis Fig. 4.10)"
+    );
+    println!(
+        "  psnr_luma_all_gt {psnr_all_gt:8.2} dB luma, all-views synthesis against the true view"
+    );
+    if args.json {
+        let j = serde_json::json!({
+            "size": [w, h],
+            "views": names,
+            "pose": args.pose,
+            "d": args.d,
+            "spp": args.spp,
+            "scene": args.scene,
+            "rig": file.content_name,
+            "threads": rayon::current_num_threads(),
+            "synth_ms": synth_ms,
+            "first_ms": first_ms,
+            "reference_ms": reference_ms,
+            "reference_over_synth": reference_ms.map(|r| r / synth_ms),
+            "psnr_fast_vs_reference": fast_vs_reference,
+            "coverage": out.coverage(),
+            "psnr_gt": psnr_gt,
+            "psnr_luma_gt": psnr_luma_gt,
+            "wspsnr_gt": wspsnr_gt,
+            "ssim_gt": ssim_gt,
+            "psnr_all": psnr_all,
+            "psnr_luma_all_gt": psnr_all_gt,
+        });
+        println!("{j}");
+    }
+    Ok(())
+}
+
+/// Borrowed synthesizer inputs of loaded views.
+fn source_views(
+    v: &[(lightfield::mpeg::Camera, RgbImage, Vec<f32>)],
+) -> Vec<lightfield::synth::SourceView<'_>> {
+    v.iter()
+        .map(|(camera, color, depth)| lightfield::synth::SourceView {
+            camera,
+            color,
+            depth,
+        })
+        .collect()
 }

@@ -153,7 +153,7 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
                 .join(", ")
         );
     }
-    let dir = cached_mvd(&file, &args.scene, scale)?;
+    let dir = cached_mvd(&file, &args.scene, scale, 1)?;
     let poses = match &args.trace {
         Some(path) => read_pose_trace(path)?,
         None => {

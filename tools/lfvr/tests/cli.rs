@@ -680,6 +680,47 @@ fn bench_select_reports_every_d() {
 }
 
 #[test]
+fn bench_synth_reports_speed_and_quality_against_the_true_view() {
+    let dir = tmp("bench-synth");
+    let args = [
+        "bench", "synth", "--scale", "0.0625", "--spp", "2", "--runs", "2", "--json",
+    ];
+    let j = last_json(&ok(&lfvr(&dir, &args)));
+    assert_eq!(j["size"], serde_json::json!([128, 128]));
+    assert_eq!(j["views"].as_array().unwrap().len(), 4);
+    for key in [
+        "synth_ms",
+        "first_ms",
+        "reference_ms",
+        "reference_over_synth",
+    ] {
+        assert!(j[key].as_f64().unwrap() > 0.0, "{key}: {}", j[key]);
+    }
+    // The fast path's view is the reference's, and both are close to the true view.
+    let same = j["psnr_fast_vs_reference"].as_f64().unwrap();
+    assert!(same > 50.0, "fast path {same} dB from the reference");
+    let c = j["coverage"].as_f64().unwrap();
+    assert!((0.9..=1.0).contains(&c), "coverage {c}");
+    let (gt, luma, all) = (
+        j["psnr_gt"].as_f64().unwrap(),
+        j["psnr_luma_gt"].as_f64().unwrap(),
+        j["psnr_all"].as_f64().unwrap(),
+    );
+    assert!(
+        gt > 22.0 && luma > 22.0 && all > gt,
+        "{gt} / {luma} / {all} dB"
+    );
+    let s = j["ssim_gt"].as_f64().unwrap();
+    assert!((0.5..=1.0).contains(&s), "SSIM {s}");
+    // --no-reference leaves the reference's figures out.
+    let mut args = args.to_vec();
+    args.push("--no-reference");
+    let j = last_json(&ok(&lfvr(&dir, &args)));
+    assert!(j["reference_ms"].is_null() && j["psnr_fast_vs_reference"].is_null());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn reproduce_selection_writes_tables_plots_and_report() {
     let dir = tmp("reproduce");
     let out = dir.join("repro");

@@ -26,6 +26,7 @@ mod warp;
 
 pub use geometry::{GeometryWeights, geometry_baseline};
 pub use mask::{HoleFilter, Mask};
+pub(crate) use warp::RowProjection;
 pub use warp::{PointCloud, coverage_mask, coverage_masks, pole_footprints};
 
 use rayon::prelude::*;

@@ -95,17 +95,21 @@ impl PointCloud {
             ));
         }
         let (cols, rows) = (w.div_ceil(d), h.div_ceil(d));
+        let valid_or_nan = |z: f32| {
+            if z.is_finite() && z > 0.0 {
+                z
+            } else {
+                f32::NAN
+            }
+        };
         let mut samples = Vec::with_capacity(cols * rows);
-        for by in 0..rows {
+        if d == 1 {
+            // Every pixel: one pass that vectorizes.
+            samples.extend(depth.iter().map(|&z| valid_or_nan(z)));
+        }
+        for by in (0..rows).filter(|_| d > 1) {
             let y = sample(by, d, h);
-            samples.extend((0..cols).map(|bx| {
-                let z = depth[y * w + sample(bx, d, w)];
-                if z.is_finite() && z > 0.0 {
-                    z
-                } else {
-                    f32::NAN
-                }
-            }));
+            samples.extend((0..cols).map(|bx| valid_or_nan(depth[y * w + sample(bx, d, w)])));
         }
         let valid = samples.iter().filter(|z| !z.is_nan()).count();
         // The ray at (x, y) is s(y) c(x) + (0, 0, t(y)): ERP `(cos t cos p, cos t sin p, sin t)`,
@@ -351,19 +355,77 @@ impl WarpPlan {
         }
     }
 
-    /// The mask bit index of each point of row `by`, the plan's `miss` index for points that
-    /// miss.
-    fn row(&self, cloud: &PointCloud, by: usize, out: &mut [u32], scratch: &mut [f32]) {
+    /// Row `by` of the cloud with the plan's tables.
+    fn input<'a>(&'a self, cloud: &'a PointCloud, by: usize) -> RowInput<'a> {
         let n = cloud.cols;
-        let row = RowInput {
+        RowInput {
             depth: &cloud.depth[by * n..(by + 1) * n],
             col: [&self.col[0][..n], &self.col[1][..n], &self.col[2][..n]],
             scale: self.row_scale[by],
             add: self.row_add[by],
             offset: self.offset,
-        };
+        }
+    }
+
+    /// The mask bit index of each point of row `by`, the plan's `miss` index for points that
+    /// miss.
+    fn row(&self, cloud: &PointCloud, by: usize, out: &mut [u32], scratch: &mut [f32]) {
+        let n = cloud.cols;
+        let row = self.input(cloud, by);
         self.proj
             .indices(&row, &mut out[..n], &mut scratch[..3 * n]);
+    }
+}
+
+/// A cloud's rows projected to continuous pixel coordinates of a camera, in `f32`: the fast
+/// path of [`Camera::project`] for whole rows (the same tables and `atan2` as
+/// [`PointCloud::warp`]), used by the synthesizer's fast path. Build the cloud with `d = 1` to
+/// project every pixel.
+pub(crate) struct RowProjection {
+    plan: WarpPlan,
+    erp: bool,
+}
+
+impl RowProjection {
+    /// The projection of `cloud`'s points into `camera`.
+    pub(crate) fn new(cloud: &PointCloud, camera: &Camera) -> Self {
+        Self {
+            plan: WarpPlan::new(cloud, camera, 0, u32::MAX),
+            erp: matches!(camera.projection, Projection::Equirect { .. }),
+        }
+    }
+
+    /// For each point of row `by`: its continuous pixel coordinates `(u, v)` (`u` is `NaN`
+    /// where [`Camera::project`] gives `None` or the point is invalid; equirectangular `u` is
+    /// not range-checked, `v` is not checked at all) and its depth in the camera's convention
+    /// (radial for equirectangular, forward for perspective). `scratch` holds twice a row.
+    pub(crate) fn row(
+        &self,
+        cloud: &PointCloud,
+        by: usize,
+        u: &mut [f32],
+        v: &mut [f32],
+        depth: &mut [f32],
+        scratch: &mut [f32],
+    ) {
+        let n = cloud.cols;
+        let row = self.plan.input(cloud, by);
+        for (i, d) in depth[..n].iter_mut().enumerate() {
+            let (x, y, z) = row.point(i);
+            *d = if self.erp {
+                (x * x + y * y + z * z).sqrt()
+            } else {
+                x
+            };
+        }
+        let (s2, flags) = scratch[..2 * n].split_at_mut(n);
+        self.plan.proj.pixels(
+            &row,
+            bytemuck::cast_slice_mut(&mut u[..n]),
+            &mut v[..n],
+            s2,
+            flags,
+        );
     }
 }
 
@@ -567,28 +629,69 @@ impl Projector {
     /// The mask bit index of each point, `miss` for points that miss the target.
     /// `scratch` (three times as long as `out`) holds intermediate values.
     fn indices(&self, row: &RowInput, out: &mut [u32], scratch: &mut [f32]) {
+        let n = out.len();
+        let (s1, rest) = scratch[..3 * n].split_at_mut(n);
+        let (s2, flags) = rest.split_at_mut(n);
+        self.dispatch::<true>(row, out, s1, s2, flags);
+    }
+
+    /// The continuous pixel coordinates of each point: `u` (as `f32` bits) in `u_bits`, `NaN`
+    /// for points that miss, and `v` in `v`; `s2` and `flags` are scratch, as long as `v`.
+    fn pixels(
+        &self,
+        row: &RowInput,
+        u_bits: &mut [u32],
+        v: &mut [f32],
+        s2: &mut [f32],
+        flags: &mut [f32],
+    ) {
+        self.dispatch::<false>(row, u_bits, v, s2, flags);
+    }
+
+    fn dispatch<const INDEX: bool>(
+        &self,
+        row: &RowInput,
+        out: &mut [u32],
+        s1: &mut [f32],
+        s2: &mut [f32],
+        flags: &mut [f32],
+    ) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked above.
-            unsafe { self.indices_avx2(row, out, scratch) };
+            unsafe { self.project_avx2::<INDEX>(row, out, s1, s2, flags) };
             return;
         }
-        self.indices_generic(row, out, scratch);
+        self.project_generic::<INDEX>(row, out, s1, s2, flags);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn indices_avx2(&self, row: &RowInput, out: &mut [u32], scratch: &mut [f32]) {
-        self.indices_generic(row, out, scratch);
+    fn project_avx2<const INDEX: bool>(
+        &self,
+        row: &RowInput,
+        out: &mut [u32],
+        s1: &mut [f32],
+        s2: &mut [f32],
+        flags: &mut [f32],
+    ) {
+        self.project_generic::<INDEX>(row, out, s1, s2, flags);
     }
 
     #[inline(always)]
-    fn indices_generic(&self, row: &RowInput, out: &mut [u32], scratch: &mut [f32]) {
+    fn project_generic<const INDEX: bool>(
+        &self,
+        row: &RowInput,
+        out: &mut [u32],
+        s1: &mut [f32],
+        s2: &mut [f32],
+        flags: &mut [f32],
+    ) {
+        let bufs = (out, s1, s2, flags);
         match self.kind {
-            Kind::ErpFull { c, sx, v1, sy } => self.each(
+            Kind::ErpFull { c, sx, v1, sy } => self.each::<INDEX>(
                 row,
-                out,
-                scratch,
+                bufs,
                 true,
                 |_, _, _| true,
                 |phi, theta, _| {
@@ -608,10 +711,9 @@ impl Projector {
                 v1,
                 sy,
                 ahead: [dx, dy],
-            } => self.each(
+            } => self.each::<INDEX>(
                 row,
-                out,
-                scratch,
+                bufs,
                 true,
                 |qx, qy, _| dx * qx + dy * qy >= -1e-3 * (qx.abs() + qy.abs()),
                 |phi, theta, _| {
@@ -623,10 +725,9 @@ impl Projector {
                     ((half - a) * sx, v, true)
                 },
             ),
-            Kind::Persp { fx, fy, cx, cy } => self.each(
+            Kind::Persp { fx, fy, cx, cy } => self.each::<INDEX>(
                 row,
-                out,
-                scratch,
+                bufs,
                 false,
                 |qx, _, _| qx > 0.0,
                 |qx, qy, qz| {
@@ -638,29 +739,27 @@ impl Projector {
     }
 
     /// Forms each point `q` of the row, applies the projection `f` (continuous pixel and
-    /// validity; given the angles `(phi, theta)` of [`angles`] instead of `q` when `erp`) and
-    /// the mask index. Blocks of 16 neighbouring points that all fail `ahead`
+    /// validity; given the angles `(phi, theta)` of [`angles`] instead of `q` when `erp`) and,
+    /// with `INDEX`, the mask index (into `out`); without, `out` keeps `u`'s bits (`NaN` for
+    /// misses) and `s1` keeps `v`. Blocks of 16 neighbouring points that all fail `ahead`
     /// (a cheap necessary condition for landing) skip the projection: about a third of a
     /// 180-degree reference's points are behind a 180-degree target.
     #[inline(always)]
-    fn each(
+    fn each<const INDEX: bool>(
         &self,
         row: &RowInput,
-        out: &mut [u32],
-        scratch: &mut [f32],
+        (out, s1, s2, flags): (&mut [u32], &mut [f32], &mut [f32], &mut [f32]),
         erp: bool,
         ahead: impl Fn(f32, f32, f32) -> bool,
         f: impl Fn(f32, f32, f32) -> (f32, f32, bool),
     ) {
         const BLOCK: usize = 16;
         let n = out.len();
+        let (s1, s2, flags) = (&mut s1[..n], &mut s2[..n], &mut flags[..n]);
         // Pass 1 forms every point (x in `out`'s bits, y and z in the scratch) and marks
         // those that may land; then the runs of blocks holding one are projected and indexed,
         // in loops of their own (one loop holding all their constants runs out of vector
         // registers). Every loop vectorizes.
-        let (s1, rest) = scratch.split_at_mut(n);
-        let (s2, flags) = rest.split_at_mut(n);
-        let flags = &mut flags[..n];
         for i in 0..n {
             let (qx, qy, qz) = row.point(i);
             out[i] = qx.to_bits();
@@ -693,11 +792,15 @@ impl Projector {
                     out[i] = if ok { u } else { f32::NAN }.to_bits();
                     s1[i] = v;
                 }
-                for i in start..end {
-                    out[i] = self.index(f32::from_bits(out[i]), s1[i], true);
+                if INDEX {
+                    for i in start..end {
+                        out[i] = self.index(f32::from_bits(out[i]), s1[i], true);
+                    }
                 }
-            } else {
+            } else if INDEX {
                 out[start..end].fill(self.miss);
+            } else {
+                out[start..end].fill(f32::NAN.to_bits());
             }
             b = e;
         }

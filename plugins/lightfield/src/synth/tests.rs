@@ -14,6 +14,12 @@ fn render(scene: &Scene, camera: &Camera, origin: DVec3, spp: usize) -> (RgbImag
     render_view(scene, camera, origin, &opts)
 }
 
+/// A synthesizer: [`synthesize_reference`] or the fast path [`synthesize`].
+type Synth = fn(&[SourceView<'_>], &Camera, &SynthSettings) -> Result<Synthesis>;
+
+/// Both synthesizers: every property test holds for each.
+const BOTH: [(&str, Synth); 2] = [("reference", synthesize_reference), ("fast", synthesize)];
+
 fn views<'a>(cams: &'a [Camera], imgs: &'a [(RgbImage, Vec<f32>)]) -> Vec<SourceView<'a>> {
     cams.iter()
         .zip(imgs)
@@ -98,28 +104,36 @@ fn a_target_equal_to_a_reference_reproduces_it() {
 
 #[test]
 fn a_textured_plane_warps_to_the_true_target_view() {
-    let scene = Scene {
-        objects: vec![plane("wall", -3.0, noise(3), None)],
-        background: [0.0; 3],
-    };
-    // Two references 10 cm left and right; the target between them, turned 5 degrees.
-    let refs = [
-        pinhole("a", DVec3::new(0.0, 0.1, 0.0), 0.0, 96, 64),
-        pinhole("b", DVec3::new(0.0, -0.1, 0.0), 0.0, 96, 64),
-    ];
-    let target = pinhole("t", DVec3::new(0.05, 0.03, 0.02), 0.0, 96, 64);
-    let imgs: Vec<_> = refs
-        .iter()
-        .map(|c| render(&scene, c, DVec3::ZERO, 4))
-        .collect();
-    let truth = render(&scene, &target, DVec3::ZERO, 4);
-    let s = synthesize_reference(&views(&refs, &imgs), &target, &SynthSettings::default()).unwrap();
-    assert!(s.coverage() > 0.97, "coverage {}", s.coverage());
-    let psnr = s.color.psnr(&truth.0);
-    assert!(psnr > 33.0, "{psnr} dB against the true target view");
-    for (p, (&a, &b)) in s.depth.iter().zip(&truth.1).enumerate() {
-        if s.covered[p] {
-            assert!((a - b).abs() < 2e-3 * b, "pixel {p}: depth {a} vs {b}");
+    for (name, synth) in BOTH {
+        let scene = Scene {
+            objects: vec![plane("wall", -3.0, noise(3), None)],
+            background: [0.0; 3],
+        };
+        // Two references 10 cm left and right; the target between them, turned 5 degrees.
+        let refs = [
+            pinhole("a", DVec3::new(0.0, 0.1, 0.0), 0.0, 96, 64),
+            pinhole("b", DVec3::new(0.0, -0.1, 0.0), 0.0, 96, 64),
+        ];
+        let target = pinhole("t", DVec3::new(0.05, 0.03, 0.02), 0.0, 96, 64);
+        let imgs: Vec<_> = refs
+            .iter()
+            .map(|c| render(&scene, c, DVec3::ZERO, 4))
+            .collect();
+        let truth = render(&scene, &target, DVec3::ZERO, 4);
+        let s = synth(&views(&refs, &imgs), &target, &SynthSettings::default()).unwrap();
+        assert!(s.coverage() > 0.97, "{name}: coverage {}", s.coverage());
+        let psnr = s.color.psnr(&truth.0);
+        assert!(
+            psnr > 33.0,
+            "{name}: {psnr} dB against the true target view"
+        );
+        for (p, (&a, &b)) in s.depth.iter().zip(&truth.1).enumerate() {
+            if s.covered[p] {
+                assert!(
+                    (a - b).abs() < 2e-3 * b,
+                    "{name}: pixel {p}: depth {a} vs {b}"
+                );
+            }
         }
     }
 }
@@ -146,55 +160,57 @@ fn occlusion_scene() -> Scene {
 
 #[test]
 fn a_box_leaves_no_foreground_colour_on_the_background() {
-    let scene = occlusion_scene();
-    let refs = [
-        pinhole("left", DVec3::new(0.0, 0.15, 0.0), 0.0, 96, 64),
-        pinhole("right", DVec3::new(0.0, -0.15, 0.0), 0.0, 96, 64),
-        pinhole("up", DVec3::new(0.0, 0.0, 0.12), 0.0, 96, 64),
-    ];
-    // The target outside the references' span sees wall the references saw past the box.
-    let target = pinhole("t", DVec3::new(0.1, -0.05, -0.03), 3.0, 96, 64);
-    let imgs: Vec<_> = refs
-        .iter()
-        .map(|c| render(&scene, c, DVec3::ZERO, 1))
-        .collect();
-    let truth = render(&scene, &target, DVec3::ZERO, 1);
-    for inpaint in [Inpaint::Background, Inpaint::Nearest] {
-        let settings = SynthSettings {
-            inpaint,
-            ..Default::default()
-        };
-        let s = synthesize_reference(&views(&refs, &imgs), &target, &settings).unwrap();
-        let (w, h) = (target.width(), target.height());
-        let is_box = |z: f32| z < 3.0;
-        let mut bleed = 0;
-        for y in 1..h - 1 {
-            for x in 1..w - 1 {
-                // Background pixels of the true view away from the box's silhouette (one pixel).
-                let near_box = (y - 1..=y + 1)
-                    .any(|yy| (x - 1..=x + 1).any(|xx| is_box(truth.1[yy * w + xx])));
-                if near_box {
-                    continue;
-                }
-                let c = s.color.pixel(x, y);
-                if c[0] > c[1] {
-                    bleed += 1;
+    for (name, synth) in BOTH {
+        let scene = occlusion_scene();
+        let refs = [
+            pinhole("left", DVec3::new(0.0, 0.15, 0.0), 0.0, 96, 64),
+            pinhole("right", DVec3::new(0.0, -0.15, 0.0), 0.0, 96, 64),
+            pinhole("up", DVec3::new(0.0, 0.0, 0.12), 0.0, 96, 64),
+        ];
+        // The target outside the references' span sees wall the references saw past the box.
+        let target = pinhole("t", DVec3::new(0.1, -0.05, -0.03), 3.0, 96, 64);
+        let imgs: Vec<_> = refs
+            .iter()
+            .map(|c| render(&scene, c, DVec3::ZERO, 1))
+            .collect();
+        let truth = render(&scene, &target, DVec3::ZERO, 1);
+        for inpaint in [Inpaint::Background, Inpaint::Nearest] {
+            let settings = SynthSettings {
+                inpaint,
+                ..Default::default()
+            };
+            let s = synth(&views(&refs, &imgs), &target, &settings).unwrap();
+            let (w, h) = (target.width(), target.height());
+            let is_box = |z: f32| z < 3.0;
+            let mut bleed = 0;
+            for y in 1..h - 1 {
+                for x in 1..w - 1 {
+                    // Background pixels of the true view away from the box's silhouette (one pixel).
+                    let near_box = (y - 1..=y + 1)
+                        .any(|yy| (x - 1..=x + 1).any(|xx| is_box(truth.1[yy * w + xx])));
+                    if near_box {
+                        continue;
+                    }
+                    let c = s.color.pixel(x, y);
+                    if c[0] > c[1] {
+                        bleed += 1;
+                    }
                 }
             }
-        }
-        if inpaint == Inpaint::Background {
-            assert_eq!(bleed, 0, "{inpaint:?}: red on {bleed} wall pixels");
-        }
-        // Covered wall pixels are wall-coloured whatever the fill.
-        for p in 0..w * h {
-            if s.covered[p] && !is_box(truth.1[p]) && truth.1[p].is_finite() {
-                let (x, y) = (p % w, p / w);
-                let near_box = (y.saturating_sub(1)..=(y + 1).min(h - 1)).any(|yy| {
-                    (x.saturating_sub(1)..=(x + 1).min(w - 1))
-                        .any(|xx| is_box(truth.1[yy * w + xx]))
-                });
-                let c = s.color.pixel(x, y);
-                assert!(near_box || c[1] > c[0], "({x}, {y}): {c:?}");
+            if inpaint == Inpaint::Background {
+                assert_eq!(bleed, 0, "{name} {inpaint:?}: red on {bleed} wall pixels");
+            }
+            // Covered wall pixels are wall-coloured whatever the fill.
+            for p in 0..w * h {
+                if s.covered[p] && !is_box(truth.1[p]) && truth.1[p].is_finite() {
+                    let (x, y) = (p % w, p / w);
+                    let near_box = (y.saturating_sub(1)..=(y + 1).min(h - 1)).any(|yy| {
+                        (x.saturating_sub(1)..=(x + 1).min(w - 1))
+                            .any(|xx| is_box(truth.1[yy * w + xx]))
+                    });
+                    let c = s.color.pixel(x, y);
+                    assert!(near_box || c[1] > c[0], "{name}: ({x}, {y}): {c:?}");
+                }
             }
         }
     }
@@ -202,196 +218,341 @@ fn a_box_leaves_no_foreground_colour_on_the_background() {
 
 #[test]
 fn a_disocclusion_seen_by_no_view_is_filled_from_the_background() {
-    // One reference; the target moves 20 cm right, uncovering wall right of the box that the
-    // reference never saw.
-    let scene = occlusion_scene();
-    let refs = [pinhole("only", DVec3::ZERO, 0.0, 96, 64)];
-    let target = pinhole("t", DVec3::new(0.0, -0.2, 0.0), 0.0, 96, 64);
-    let imgs: Vec<_> = refs
-        .iter()
-        .map(|c| render(&scene, c, DVec3::ZERO, 1))
-        .collect();
-    let truth = render(&scene, &target, DVec3::ZERO, 1);
-    let (w, h) = (target.width(), target.height());
-    let is_box = |z: f32| z < 3.0;
-    let red_on_wall = |s: &Synthesis| {
-        (0..w * h)
-            .filter(|&p| {
-                let (x, y) = (p % w, p / w);
-                // True wall pixels two or more pixels from the box's true silhouette.
-                let clear = (y.saturating_sub(2)..=(y + 2).min(h - 1)).all(|yy| {
-                    (x.saturating_sub(2)..=(x + 2).min(w - 1))
-                        .all(|xx| !is_box(truth.1[yy * w + xx]))
-                });
-                let c = s.color.pixel(x, y);
-                clear && c[0] > c[1]
-            })
-            .count()
-    };
-    let background =
-        synthesize_reference(&views(&refs, &imgs), &target, &SynthSettings::default()).unwrap();
-    // The disocclusion is a hole (no stretched triangle smears red into it)...
-    // (the box's side that the move turns towards the target is new too).
-    let holes = background.covered.iter().filter(|&&c| !c).count();
-    let wall_holes = (0..w * h)
-        .filter(|&p| !background.covered[p] && !is_box(truth.1[p]))
-        .count();
-    assert!(
-        wall_holes > 50 && wall_holes * 2 > holes,
-        "{wall_holes} of {holes} holes"
-    );
-    // ...filled with wall colour from its background side.
-    assert_eq!(red_on_wall(&background), 0);
-    // The nearest-pixel fill of RVS takes the box's colour into part of it.
-    let nearest = SynthSettings {
-        inpaint: Inpaint::Nearest,
-        ..Default::default()
-    };
-    let s = synthesize_reference(&views(&refs, &imgs), &target, &nearest).unwrap();
-    assert!(red_on_wall(&s) > 0, "the nearest fill should bleed here");
-}
-
-#[test]
-fn the_result_does_not_depend_on_the_order_of_the_views() {
-    let scene = occlusion_scene();
-    let refs = vec![
-        pinhole("a", DVec3::new(0.0, 0.15, 0.0), 0.0, 48, 32),
-        pinhole("b", DVec3::new(0.0, -0.15, 0.0), 4.0, 48, 32),
-        pinhole("c", DVec3::new(0.05, 0.0, 0.12), -3.0, 48, 32),
-    ];
-    let target = pinhole("t", DVec3::new(0.1, -0.05, -0.03), 3.0, 48, 32);
-    let imgs: Vec<_> = refs
-        .iter()
-        .map(|c| render(&scene, c, DVec3::ZERO, 1))
-        .collect();
-    let base = views(&refs, &imgs);
-    let first = synthesize_reference(&base, &target, &SynthSettings::default()).unwrap();
-    for perm in [[2usize, 0, 1], [1, 2, 0], [2, 1, 0]] {
-        let v: Vec<SourceView<'_>> = perm.iter().map(|&i| base[i]).collect();
-        let s = synthesize_reference(&v, &target, &SynthSettings::default()).unwrap();
-        assert_eq!(s, first, "order {perm:?}");
-    }
-}
-
-#[test]
-fn a_360_input_leaves_no_gap_at_the_seam_of_a_rotated_360_target() {
-    let file: CameraFile = RigLayout::Classroom.default_file();
-    let origin = scene_origin(&file);
-    let scene = Scene::lab();
-    let src: Vec<Camera> = ["v0", "v1", "v4"]
-        .iter()
-        .map(|n| scaled_camera(file.camera(n).unwrap(), 1.0 / 32.0).unwrap())
-        .collect();
-    let imgs: Vec<_> = src.iter().map(|c| render(&scene, c, origin, 1)).collect();
-    let mut target = src[0].clone();
-    target.name = "target".into();
-    target.position = origin + DVec3::new(0.01, 0.02, 0.0);
-    target.rotation_deg = [100.0, 0.0, 0.0];
-    let settings = SynthSettings {
-        inpaint: Inpaint::None,
-        ..Default::default()
-    };
-    let s = synthesize_reference(&views(&src, &imgs), &target, &settings).unwrap();
-    let (w, h) = (target.width(), target.height());
-    // The sources' seam (behind them) now lies about 100 degrees to the side of the target, and
-    // the target's own seam behind it: every pixel away from the poles is covered.
-    for y in 2..h - 2 {
-        for x in 0..w {
-            assert!(s.covered[y * w + x], "hole at ({x}, {y}) of {w}x{h}");
-        }
-    }
-    // And the colours at both seams are as right as anywhere else: the PSNR against the true
-    // view in a band of 4 columns around the target's seam (its left and right edges) and
-    // around the sources' seam (longitude 180 - 100 = 80 degrees left of the target's axis,
-    // column 0.278 W) is within 3 dB of the whole image's.
-    let truth = render(&scene, &target, origin, 1);
-    let mse = |cols: &[usize]| {
-        let (mut e, mut n) = (0f64, 0usize);
-        for y in 2..h - 2 {
-            for &x in cols {
-                let (a, b) = (s.color.pixel(x, y), truth.0.pixel(x, y));
-                for k in 0..3 {
-                    e += ((a[k] - b[k]) as f64).powi(2);
-                }
-                n += 3;
-            }
-        }
-        e / n as f64
-    };
-    let psnr = |m: f64| 10.0 * (1.0 / m).log10();
-    let all: Vec<usize> = (0..w).collect();
-    let target_seam: Vec<usize> = (0..2).chain(w - 2..w).collect();
-    let c = (0.278 * w as f64) as usize;
-    let source_seam: Vec<usize> = (c - 2..c + 2).collect();
-    let whole = psnr(mse(&all));
-    for (name, band) in [("target", &target_seam), ("source", &source_seam)] {
-        let p = psnr(mse(band));
+    for (name, synth) in BOTH {
+        // One reference; the target moves 20 cm right, uncovering wall right of the box that the
+        // reference never saw.
+        let scene = occlusion_scene();
+        let refs = [pinhole("only", DVec3::ZERO, 0.0, 96, 64)];
+        let target = pinhole("t", DVec3::new(0.0, -0.2, 0.0), 0.0, 96, 64);
+        let imgs: Vec<_> = refs
+            .iter()
+            .map(|c| render(&scene, c, DVec3::ZERO, 1))
+            .collect();
+        let truth = render(&scene, &target, DVec3::ZERO, 1);
+        let (w, h) = (target.width(), target.height());
+        let is_box = |z: f32| z < 3.0;
+        let red_on_wall = |s: &Synthesis| {
+            (0..w * h)
+                .filter(|&p| {
+                    let (x, y) = (p % w, p / w);
+                    // True wall pixels two or more pixels from the box's true silhouette.
+                    let clear = (y.saturating_sub(2)..=(y + 2).min(h - 1)).all(|yy| {
+                        (x.saturating_sub(2)..=(x + 2).min(w - 1))
+                            .all(|xx| !is_box(truth.1[yy * w + xx]))
+                    });
+                    let c = s.color.pixel(x, y);
+                    clear && c[0] > c[1]
+                })
+                .count()
+        };
+        let background = synth(&views(&refs, &imgs), &target, &SynthSettings::default()).unwrap();
+        // The disocclusion is a hole (no stretched triangle smears red into it)...
+        // (the box's side that the move turns towards the target is new too).
+        let holes = background.covered.iter().filter(|&&c| !c).count();
+        let wall_holes = (0..w * h)
+            .filter(|&p| !background.covered[p] && !is_box(truth.1[p]))
+            .count();
         assert!(
-            p > whole - 3.0,
-            "{name} seam {p:.1} dB, whole view {whole:.1} dB"
+            wall_holes > 50 && wall_holes * 2 > holes,
+            "{name}: {wall_holes} of {holes} holes"
+        );
+        // ...filled with wall colour from its background side.
+        assert_eq!(red_on_wall(&background), 0, "{name}");
+        // The nearest-pixel fill of RVS takes the box's colour into part of it.
+        let nearest = SynthSettings {
+            inpaint: Inpaint::Nearest,
+            ..Default::default()
+        };
+        let s = synth(&views(&refs, &imgs), &target, &nearest).unwrap();
+        assert!(
+            red_on_wall(&s) > 0,
+            "{name}: the nearest fill should bleed here"
         );
     }
 }
 
 #[test]
+fn the_result_does_not_depend_on_the_order_of_the_views() {
+    for (name, synth) in BOTH {
+        let scene = occlusion_scene();
+        let refs = vec![
+            pinhole("a", DVec3::new(0.0, 0.15, 0.0), 0.0, 48, 32),
+            pinhole("b", DVec3::new(0.0, -0.15, 0.0), 4.0, 48, 32),
+            pinhole("c", DVec3::new(0.05, 0.0, 0.12), -3.0, 48, 32),
+        ];
+        let target = pinhole("t", DVec3::new(0.1, -0.05, -0.03), 3.0, 48, 32);
+        let imgs: Vec<_> = refs
+            .iter()
+            .map(|c| render(&scene, c, DVec3::ZERO, 1))
+            .collect();
+        let base = views(&refs, &imgs);
+        let first = synth(&base, &target, &SynthSettings::default()).unwrap();
+        for perm in [[2usize, 0, 1], [1, 2, 0], [2, 1, 0]] {
+            let v: Vec<SourceView<'_>> = perm.iter().map(|&i| base[i]).collect();
+            let s = synth(&v, &target, &SynthSettings::default()).unwrap();
+            assert_eq!(s, first, "{name}: order {perm:?}");
+        }
+    }
+}
+
+#[test]
+fn a_360_input_leaves_no_gap_at_the_seam_of_a_rotated_360_target() {
+    for (name, synth) in BOTH {
+        let file: CameraFile = RigLayout::Classroom.default_file();
+        let origin = scene_origin(&file);
+        let scene = Scene::lab();
+        let src: Vec<Camera> = ["v0", "v1", "v4"]
+            .iter()
+            .map(|n| scaled_camera(file.camera(n).unwrap(), 1.0 / 32.0).unwrap())
+            .collect();
+        let imgs: Vec<_> = src.iter().map(|c| render(&scene, c, origin, 1)).collect();
+        let mut target = src[0].clone();
+        target.name = "target".into();
+        target.position = origin + DVec3::new(0.01, 0.02, 0.0);
+        target.rotation_deg = [100.0, 0.0, 0.0];
+        let settings = SynthSettings {
+            inpaint: Inpaint::None,
+            ..Default::default()
+        };
+        let s = synth(&views(&src, &imgs), &target, &settings).unwrap();
+        let (w, h) = (target.width(), target.height());
+        // The sources' seam (behind them) now lies about 100 degrees to the side of the target, and
+        // the target's own seam behind it: every pixel away from the poles is covered.
+        for y in 2..h - 2 {
+            for x in 0..w {
+                assert!(
+                    s.covered[y * w + x],
+                    "{name}: hole at ({x}, {y}) of {w}x{h}"
+                );
+            }
+        }
+        // And the colours at both seams are as right as anywhere else: the PSNR against the true
+        // view in a band of 4 columns around the target's seam (its left and right edges) and
+        // around the sources' seam (longitude 180 - 100 = 80 degrees left of the target's axis,
+        // column 0.278 W) is within 3 dB of the whole image's.
+        let truth = render(&scene, &target, origin, 1);
+        let mse = |cols: &[usize]| {
+            let (mut e, mut n) = (0f64, 0usize);
+            for y in 2..h - 2 {
+                for &x in cols {
+                    let (a, b) = (s.color.pixel(x, y), truth.0.pixel(x, y));
+                    for k in 0..3 {
+                        e += ((a[k] - b[k]) as f64).powi(2);
+                    }
+                    n += 3;
+                }
+            }
+            e / n as f64
+        };
+        let psnr = |m: f64| 10.0 * (1.0 / m).log10();
+        let all: Vec<usize> = (0..w).collect();
+        let target_seam: Vec<usize> = (0..2).chain(w - 2..w).collect();
+        let c = (0.278 * w as f64) as usize;
+        let source_seam: Vec<usize> = (c - 2..c + 2).collect();
+        let whole = psnr(mse(&all));
+        for (seam, band) in [("target", &target_seam), ("source", &source_seam)] {
+            let p = psnr(mse(band));
+            assert!(
+                p > whole - 3.0,
+                "{name}: {seam} seam {p:.1} dB, whole view {whole:.1} dB"
+            );
+        }
+    }
+}
+
+#[test]
 fn bad_inputs_are_errors_that_name_the_view_and_the_field() {
-    let cam = pinhole("v7", DVec3::ZERO, 0.0, 8, 6);
-    let img = RgbImage::new(8, 6);
-    let depth = vec![1.0f32; 48];
-    let ok = SourceView {
-        camera: &cam,
-        color: &img,
-        depth: &depth,
-    };
+    for (name, synth) in BOTH {
+        let cam = pinhole("v7", DVec3::ZERO, 0.0, 8, 6);
+        let img = RgbImage::new(8, 6);
+        let depth = vec![1.0f32; 48];
+        let ok = SourceView {
+            camera: &cam,
+            color: &img,
+            depth: &depth,
+        };
+        let settings = SynthSettings::default();
+        let e = synth(&[], &cam, &settings).unwrap_err();
+        assert!(e.to_string().contains("at least one"), "{name}: {e}");
+        let small = RgbImage::new(4, 6);
+        let e = synth(
+            &[SourceView {
+                color: &small,
+                ..ok
+            }],
+            &cam,
+            &settings,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("`v7`") && e.to_string().contains("Resolution"),
+            "{e}"
+        );
+        let short = vec![1.0f32; 47];
+        let e = synth(
+            &[SourceView {
+                depth: &short,
+                ..ok
+            }],
+            &cam,
+            &settings,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("`v7`") && e.to_string().contains("depth"),
+            "{e}"
+        );
+        let mut flat = cam.clone();
+        flat.depth_range = [2.0, 2.0];
+        let e = synth(
+            &[SourceView {
+                camera: &flat,
+                ..ok
+            }],
+            &cam,
+            &settings,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("Depth_range"), "{name}: {e}");
+        let bad = SynthSettings {
+            blending_factor: f64::NAN,
+            ..Default::default()
+        };
+        assert!(synth(&[ok], &cam, &bad).is_err(), "{name}");
+        // And a good view works.
+        let s = synth(&[ok], &cam, &settings).unwrap();
+        assert_eq!(s.color.width, 8, "{name}");
+    }
+}
+
+/// Rendered views: colour and depth.
+type Images = Vec<(RgbImage, Vec<f32>)>;
+
+/// Four views of the built-in Museum rig at `scale` and a target off the rig's centre.
+fn museum_case(scale: f64) -> (Vec<Camera>, Images, Camera) {
+    let file = RigLayout::Museum.default_file();
+    let origin = scene_origin(&file);
+    let scene = Scene::museum();
+    let src: Vec<Camera> = ["v0", "v3", "v7", "v12"]
+        .iter()
+        .map(|n| scaled_camera(file.camera(n).unwrap(), scale).unwrap())
+        .collect();
+    let imgs: Vec<_> = src.iter().map(|c| render(&scene, c, origin, 1)).collect();
+    let mut target = src[0].clone();
+    target.name = "target".into();
+    target.position += DVec3::new(0.1, -0.1, 0.0);
+    target.rotation_deg = [target.rotation_deg[0] + 20.0, -10.0, 0.0];
+    (src, imgs, target)
+}
+
+#[test]
+fn the_fast_path_equals_the_reference() {
+    let (src, imgs, museum_target) = museum_case(1.0 / 16.0);
+    let mut cases = vec![("museum", src.clone(), imgs.clone(), museum_target)];
+    // A perspective target inside the rig, and a 360-degree rig warped to a rotated 360 target.
+    let file = RigLayout::Museum.default_file();
+    let mut pin = pinhole("t", scene_origin(&file), 30.0, 96, 72);
+    pin.depth_range = [0.5, 25.0];
+    cases.push(("perspective", src, imgs, pin));
+    let room = RigLayout::Classroom.default_file();
+    let origin = scene_origin(&room);
+    let src360: Vec<Camera> = ["v0", "v1", "v4"]
+        .iter()
+        .map(|n| scaled_camera(room.camera(n).unwrap(), 1.0 / 32.0).unwrap())
+        .collect();
+    let imgs360: Vec<_> = src360
+        .iter()
+        .map(|c| render(&Scene::lab(), c, origin, 1))
+        .collect();
+    let mut t360 = src360[0].clone();
+    t360.position = origin + DVec3::new(0.01, 0.02, 0.0);
+    t360.rotation_deg = [100.0, 0.0, 0.0];
+    cases.push(("360", src360, imgs360, t360));
+    for (case, cams, imgs, target) in cases {
+        for inpaint in [Inpaint::None, Inpaint::Background, Inpaint::Nearest] {
+            let settings = SynthSettings {
+                inpaint,
+                ..Default::default()
+            };
+            let v = views(&cams, &imgs);
+            let r = synthesize_reference(&v, &target, &settings).unwrap();
+            let f = synthesize(&v, &target, &settings).unwrap();
+            let differ = r
+                .covered
+                .iter()
+                .zip(&f.covered)
+                .filter(|(a, b)| a != b)
+                .count();
+            let n = r.covered.len();
+            assert!(
+                differ * 2000 <= n,
+                "{case} {inpaint:?}: coverage differs at {differ} of {n} pixels"
+            );
+            let mask: Vec<bool> = r
+                .covered
+                .iter()
+                .zip(&f.covered)
+                .map(|(a, b)| *a && *b)
+                .collect();
+            let psnr = crate::metrics::psnr_rgb(&f.color, &r.color, Some(&mask)).unwrap();
+            assert!(
+                psnr > 50.0,
+                "{case} {inpaint:?}: {psnr:.1} dB on the covered pixels"
+            );
+            let psnr_all = crate::metrics::psnr_rgb(&f.color, &r.color, None).unwrap();
+            if inpaint != Inpaint::None {
+                assert!(
+                    psnr_all > 40.0,
+                    "{case} {inpaint:?}: {psnr_all:.1} dB with the fills"
+                );
+            }
+            // Depths agree to 0.1 % but where views of different depths blend (at depth edges)
+            // and their weights differ in the last bits: at most 0.1 % of the pixels.
+            let zdiff = r
+                .depth
+                .iter()
+                .zip(&f.depth)
+                .zip(&mask)
+                .filter(|((a, b), m)| **m && ((*a - *b) / *a).abs() > 1e-3)
+                .count();
+            assert!(
+                zdiff * 1000 <= n,
+                "{case} {inpaint:?}: depth differs at {zdiff} of {n} pixels"
+            );
+            eprintln!(
+                "{case} {inpaint:?}: coverage {:.4} / {:.4}, {differ} pixels differ, \
+                 {psnr:.1} dB covered, {psnr_all:.1} dB all, depth differs at {zdiff}",
+                r.coverage(),
+                f.coverage()
+            );
+        }
+    }
+}
+
+#[test]
+fn a_reused_synthesizer_gives_what_a_fresh_one_gives() {
+    // A large view first, then a smaller one of another projection, then the first again: the
+    // buffers kept from one call must not leak into the next.
+    let (src, imgs, museum_target) = museum_case(1.0 / 16.0);
+    let pin = pinhole("t", museum_target.position, 10.0, 40, 30);
     let settings = SynthSettings::default();
-    let e = synthesize_reference(&[], &cam, &settings).unwrap_err();
-    assert!(e.to_string().contains("at least one"), "{e}");
-    let small = RgbImage::new(4, 6);
-    let e = synthesize_reference(
-        &[SourceView {
-            color: &small,
-            ..ok
-        }],
-        &cam,
-        &settings,
-    )
-    .unwrap_err();
-    assert!(
-        e.to_string().contains("`v7`") && e.to_string().contains("Resolution"),
-        "{e}"
-    );
-    let short = vec![1.0f32; 47];
-    let e = synthesize_reference(
-        &[SourceView {
-            depth: &short,
-            ..ok
-        }],
-        &cam,
-        &settings,
-    )
-    .unwrap_err();
-    assert!(
-        e.to_string().contains("`v7`") && e.to_string().contains("depth"),
-        "{e}"
-    );
-    let mut flat = cam.clone();
-    flat.depth_range = [2.0, 2.0];
-    let e = synthesize_reference(
-        &[SourceView {
-            camera: &flat,
-            ..ok
-        }],
-        &cam,
-        &settings,
-    )
-    .unwrap_err();
-    assert!(e.to_string().contains("Depth_range"), "{e}");
-    let bad = SynthSettings {
-        blending_factor: f64::NAN,
-        ..Default::default()
+    let v = views(&src, &imgs);
+    let mut synth = Synthesizer::new();
+    let mut out = Synthesis {
+        color: RgbImage::new(0, 0),
+        depth: Vec::new(),
+        covered: Vec::new(),
     };
-    assert!(synthesize_reference(&[ok], &cam, &bad).is_err());
-    // And a good view works.
-    let s = synthesize_reference(&[ok], &cam, &settings).unwrap();
-    assert_eq!(s.color.width, 8);
+    for target in [&museum_target, &pin, &museum_target] {
+        synth
+            .synthesize_into(&v, target, &settings, &mut out)
+            .unwrap();
+        let fresh = synthesize(&v, target, &settings).unwrap();
+        assert_eq!(out, fresh, "{}x{}", target.width(), target.height());
+    }
+    // Fewer views than before.
+    synth
+        .synthesize_into(&v[..2], &museum_target, &settings, &mut out)
+        .unwrap();
+    assert_eq!(out, synthesize(&v[..2], &museum_target, &settings).unwrap());
 }
