@@ -675,7 +675,7 @@ fn inpaint(color: &mut RgbImage, depth: &mut [f32], covered: &[bool], wrap: bool
 }
 
 mod fast;
-pub use fast::{BAND, MEDIAN_ROWS, SEGMENT, Synthesizer, synthesize};
+pub use fast::{BAND, MEDIAN_ROWS, SEGMENT, SynthTimings, Synthesizer, synthesize};
 
 #[cfg(test)]
 mod tests;

@@ -1246,6 +1246,7 @@ fn bench_synth(args: &BenchSynth) -> Result<()> {
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     let synth_ms = crate::bench::median(times);
+    let stages = synth.timings();
     let reference = if args.no_reference {
         None
     } else {
@@ -1304,6 +1305,10 @@ fn bench_synth(args: &BenchSynth) -> Result<()> {
         "  synth_ms        {synth_ms:9.1}   fast path, median of {} runs (buffers reused)",
         args.runs.max(1)
     );
+    println!(
+        "                            last run: meshes {:.1}, raster + blend {:.1}, inpaint {:.1}",
+        stages.mesh_ms, stages.raster_ms, stages.inpaint_ms
+    );
     println!("  first_ms        {first_ms:9.1}   fast path, first run (fresh buffers)");
     if let (Some(r), Some(p)) = (reference_ms, fast_vs_reference) {
         println!(
@@ -1340,6 +1345,9 @@ fn bench_synth(args: &BenchSynth) -> Result<()> {
             "threads": rayon::current_num_threads(),
             "synth_ms": synth_ms,
             "first_ms": first_ms,
+            "mesh_ms": stages.mesh_ms,
+            "raster_ms": stages.raster_ms,
+            "inpaint_ms": stages.inpaint_ms,
             "reference_ms": reference_ms,
             "reference_over_synth": reference_ms.map(|r| r / synth_ms),
             "psnr_fast_vs_reference": fast_vs_reference,

@@ -30,7 +30,7 @@
 
 use super::{
     Inpaint, MAX_STRETCH, SUBPIXEL, SourceView, SynthSettings, Synthesis, canonical_order,
-    check_inputs, is_full_360, projection_camera, quality,
+    check_inputs, is_full_360, projection_camera,
 };
 use crate::error::Result;
 use crate::image::RgbImage;
@@ -361,6 +361,7 @@ fn build_mesh(
 
 /// A band's buffers: one view's warp (colour, depth, quality; quality 0 is no fragment) and
 /// the blend's sums.
+#[derive(Debug)]
 struct Band {
     color: Vec<[f32; 3]>,
     depth: Vec<f32>,
@@ -384,7 +385,7 @@ impl Band {
 }
 
 /// A triangle's setup, made when a pixel centre first falls inside it.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Default)]
 struct Setup {
     inv_area: f32,
     z: [f32; 3],
@@ -392,12 +393,15 @@ struct Setup {
     q: f32,
 }
 
-/// What is known of one of a quad's triangles.
-#[derive(Clone, Copy)]
-enum Tri {
-    Unknown,
-    Skip,
-    Ready(Setup),
+/// What is known of a quad's triangle: not yet looked at, not drawn, or set up.
+const UNKNOWN: u8 = 0;
+const SKIP: u8 = 1;
+const READY: u8 = 2;
+
+/// A quad's two triangles: their states and setups.
+struct Tris {
+    state: [u8; 2],
+    setup: [Setup; 2],
 }
 
 /// One band's view of the target and one view's mesh: what a quad needs to draw itself.
@@ -405,16 +409,31 @@ struct Drawer<'a> {
     mesh: &'a Mesh,
     img: &'a [f32],
     metric: &'a EdgeMetric,
-    /// Target width in pixels, and in sub-pixels when the target spans 360 degrees.
+    /// Target width in pixels.
     tw: i64,
+    /// The target's width in sub-pixels when it spans 360 degrees.
     seam: Option<i64>,
     r0: i64,
     r1: i64,
     cutoff: f32,
-    median: f64,
+    median: f32,
 }
 
 impl Drawer<'_> {
+    /// Draws the quads of the segments `segs`, in order.
+    #[inline(never)]
+    fn segments(&self, band: &mut Band, segs: &[u32]) {
+        let m = self.mesh;
+        for &s in segs {
+            let s = s as usize;
+            let qy = s / m.segments_per_row;
+            let qx0 = (s % m.segments_per_row) * SEGMENT;
+            for qx in qx0..(qx0 + SEGMENT).min(m.quads_x) {
+                self.quad(band, qx, qy);
+            }
+        }
+    }
+
     /// Draws quad `(qx, qy)`: both triangles, as the reference draws them.
     #[inline(always)]
     fn quad(&self, band: &mut Band, qx: usize, qy: usize) {
@@ -427,27 +446,43 @@ impl Drawer<'_> {
             (qy + 1) * w + qx,
             (qy + 1) * w + x1,
         ];
-        let xs = idx.map(|i| m.x[i]);
-        let valid = xs.map(|x| x != INVALID);
+        let (xa, xb, xc, xd) = (m.x[idx[0]], m.x[idx[1]], m.x[idx[2]], m.x[idx[3]]);
+        let (va, vd) = (xa != INVALID, xd != INVALID);
         // Triangle (a, b, c) needs a, b, c; (b, d, c) needs b, d, c.
-        if !(valid[1] && valid[2] && (valid[0] || valid[3])) {
+        if xb == INVALID || xc == INVALID || !(va || vd) {
             return;
         }
-        let mut v = [0, 1, 2, 3].map(|k| V {
-            x: if valid[k] { xs[k] as i64 } else { xs[1] as i64 },
-            y: if valid[k] {
-                m.y[idx[k]] as i64
-            } else {
-                m.y[idx[1]] as i64
-            },
-        });
-        let min_y = v[0].y.min(v[1].y).min(v[2].y).min(v[3].y);
-        let max_y = v[0].y.max(v[1].y).max(v[2].y).max(v[3].y);
+        let (yb, yc) = (m.y[idx[1]] as i64, m.y[idx[2]] as i64);
+        // A missing corner takes b's place: the bounds stay the other triangle's.
+        let (xa, ya) = if va {
+            (xa as i64, m.y[idx[0]] as i64)
+        } else {
+            (xb as i64, yb)
+        };
+        let (xd, yd) = if vd {
+            (xd as i64, m.y[idx[3]] as i64)
+        } else {
+            (xb as i64, yb)
+        };
+        let min_y = ya.min(yb).min(yc).min(yd);
+        let max_y = ya.max(yb).max(yc).max(yd);
         let y0 = first_centre(min_y).max(self.r0);
         let y1 = last_centre(max_y).min(self.r1 - 1);
         if y0 > y1 {
             return;
         }
+        let mut v = [
+            V { x: xa, y: ya },
+            V {
+                x: xb as i64,
+                y: yb,
+            },
+            V {
+                x: xc as i64,
+                y: yc,
+            },
+            V { x: xd, y: yd },
+        ];
         let mut seamed = false;
         if let Some(tws) = self.seam {
             let min_x = v[0].x.min(v[1].x).min(v[2].x).min(v[3].x);
@@ -461,10 +496,13 @@ impl Drawer<'_> {
                 seamed = true;
             }
         }
-        let mut tris = [
-            if valid[0] { Tri::Unknown } else { Tri::Skip },
-            if valid[3] { Tri::Unknown } else { Tri::Skip },
-        ];
+        let mut tris = Tris {
+            state: [
+                if va { UNKNOWN } else { SKIP },
+                if vd { UNKNOWN } else { SKIP },
+            ],
+            setup: [Setup::default(); 2],
+        };
         self.draw(band, &v, &idx, &mut tris, (y0, y1), 0);
         if seamed {
             self.draw(band, &v, &idx, &mut tris, (y0, y1), -self.tw * S);
@@ -478,7 +516,7 @@ impl Drawer<'_> {
         band: &mut Band,
         v: &[V; 4],
         idx: &[usize; 4],
-        tris: &mut [Tri; 2],
+        tris: &mut Tris,
         (y0, y1): (i64, i64),
         dx: i64,
     ) {
@@ -489,10 +527,11 @@ impl Drawer<'_> {
         if x0 > x1 {
             return;
         }
-        let [a, b, c, d] = v.map(|p| V {
+        let shift = |p: V| V {
             x: p.x + dx,
             y: p.y,
-        });
+        };
+        let (a, b, c, d) = (shift(v[0]), shift(v[1]), shift(v[2]), shift(v[3]));
         // The triangles' edges in the order of their vertices' opposite corners:
         // t0 = (a, b, c): (b, c), (c, a), (a, b); t1 = (b, d, c): (d, c), (c, b), (b, d).
         let diag_t0 = top_left(b, c);
@@ -511,81 +550,90 @@ impl Drawer<'_> {
                 };
                 let e_diag = area2(b, c, p);
                 // Which side of the diagonal (on it: the triangle the fill rule gives it to).
-                let t = if e_diag > 0 || (e_diag == 0 && diag_t0) {
-                    0
-                } else {
-                    1
-                };
-                let (p0, p1, p2) = if t == 0 { (a, b, c) } else { (b, d, c) };
+                let t = usize::from(!(e_diag > 0 || (e_diag == 0 && diag_t0)));
                 let e = if t == 0 {
                     [e_diag, area2(c, a, p), area2(a, b, p)]
                 } else {
                     [area2(d, c, p), -e_diag, area2(b, d, p)]
                 };
-                let pts = [p0, p1, p2];
-                let bias = &biases[t];
-                if (e[0] + bias[0]) | (e[1] + bias[1]) | (e[2] + bias[2]) < 0 {
+                let bs = &biases[t];
+                if (e[0] + bs[0]) | (e[1] + bs[1]) | (e[2] + bs[2]) < 0 {
                     continue;
                 }
-                let setup = match tris[t] {
-                    Tri::Skip => continue,
-                    Tri::Ready(s) => s,
-                    Tri::Unknown => match self.setup(pts, idx, t) {
-                        Some(s) => {
-                            tris[t] = Tri::Ready(s);
-                            s
-                        }
-                        None => {
-                            tris[t] = Tri::Skip;
+                match tris.state[t] {
+                    SKIP => continue,
+                    READY => {}
+                    _ => {
+                        let pts = if t == 0 { [a, b, c] } else { [b, d, c] };
+                        if self.setup(pts, idx, t, &mut tris.setup[t]) {
+                            tris.state[t] = READY;
+                        } else {
+                            tris.state[t] = SKIP;
                             continue;
                         }
-                    },
-                };
-                let l = e.map(|e| e as f32 * setup.inv_area);
-                let z = l[0] * setup.z[0] + l[1] * setup.z[1] + l[2] * setup.z[2];
+                    }
+                }
+                let s = &tris.setup[t];
+                let (l0, l1, l2) = (
+                    e[0] as f32 * s.inv_area,
+                    e[1] as f32 * s.inv_area,
+                    e[2] as f32 * s.inv_area,
+                );
+                let z = l0 * s.z[0] + l1 * s.z[1] + l2 * s.z[2];
                 let i = row + px as usize;
                 let (z_old, q_old) = (band.depth[i], band.quality[i]);
                 if q_old > 0.0 {
                     let r = z / z_old;
-                    if r * r * r * q_old >= setup.q {
+                    if r * r * r * q_old >= s.q {
                         continue;
                     }
                 }
-                let col = &setup.col;
-                band.color[i] =
-                    [0, 1, 2].map(|k| l[0] * col[0][k] + l[1] * col[1][k] + l[2] * col[2][k]);
+                let col = &s.col;
+                band.color[i] = [
+                    l0 * col[0][0] + l1 * col[1][0] + l2 * col[2][0],
+                    l0 * col[0][1] + l1 * col[1][1] + l2 * col[2][1],
+                    l0 * col[0][2] + l1 * col[1][2] + l2 * col[2][2],
+                ];
                 band.depth[i] = z;
-                band.quality[i] = setup.q;
+                band.quality[i] = s.q;
             }
         }
     }
 
-    /// Triangle `t`'s setup, `None` if it is not drawn (flipped, or stretched beyond
-    /// [`MAX_STRETCH`] medians).
-    #[cold]
-    fn setup(&self, pts: [V; 3], idx: &[usize; 4], t: usize) -> Option<Setup> {
+    /// Triangle `t`'s setup into `out`; `false` if it is not drawn (flipped, or stretched
+    /// beyond [`MAX_STRETCH`] medians).
+    #[inline(always)]
+    fn setup(&self, pts: [V; 3], idx: &[usize; 4], t: usize, out: &mut Setup) -> bool {
         let area = area2(pts[0], pts[1], pts[2]);
         if area <= 0 {
-            return None;
+            return false;
         }
-        // Unshifted, unwrapped coordinates give the same lengths.
+        // Shifted, unwrapped coordinates give the same lengths.
         let st = self.metric.longest(&pts);
         if st.is_nan() || st > self.cutoff {
-            return None;
+            return false;
         }
-        let corners = if t == 0 {
-            [idx[0], idx[1], idx[2]]
+        let (i0, i1, i2) = if t == 0 {
+            (idx[0], idx[1], idx[2])
         } else {
-            [idx[1], idx[3], idx[2]]
+            (idx[1], idx[3], idx[2])
         };
-        let px = |i: usize| [self.img[3 * i], self.img[3 * i + 1], self.img[3 * i + 2]];
-        Some(Setup {
-            inv_area: (1.0 / area as f64) as f32,
-            z: corners.map(|i| self.mesh.z[i]),
-            col: corners.map(px),
-            q: quality(st as f64, self.median) as f32,
-        })
+        let img = self.img;
+        let px = |i: usize| [img[3 * i], img[3 * i + 1], img[3 * i + 2]];
+        let z = &self.mesh.z;
+        out.inv_area = 1.0 / area as f32;
+        out.z = [z[i0], z[i1], z[i2]];
+        out.col = [px(i0), px(i1), px(i2)];
+        out.q = quality_f32(st, self.median);
+        true
     }
+}
+
+/// The reference's `quality` in `f32`.
+#[inline(always)]
+fn quality_f32(longest: f32, median: f32) -> f32 {
+    let l = longest / median * std::f32::consts::SQRT_2;
+    (10000.0 - 1000.0 * l).clamp(1.0, 10000.0)
 }
 
 /// The blending weight `(q 1e-4 / z)^f` of the reference, with integer exponents (RVS's
@@ -606,12 +654,52 @@ fn weight(q: f32, z: f32, f: f64, int_f: Option<i32>) -> f64 {
 #[derive(Default)]
 pub struct Synthesizer {
     meshes: Vec<Mesh>,
+    /// Band buffers, lent to the raster pass's tasks and returned (fresh multi-megabyte
+    /// buffers per task cost more in page faults than the drawing).
+    bands: std::sync::Mutex<Vec<Band>>,
+    timings: SynthTimings,
+}
+
+/// A band buffer lent from a pool, returned to it when dropped.
+struct Lease<'a> {
+    band: Option<Band>,
+    pool: &'a std::sync::Mutex<Vec<Band>>,
+}
+
+impl Lease<'_> {
+    fn band(&mut self) -> &mut Band {
+        self.band.as_mut().expect("held until dropped")
+    }
+}
+
+impl Drop for Lease<'_> {
+    fn drop(&mut self) {
+        if let (Some(b), Ok(mut pool)) = (self.band.take(), self.pool.lock()) {
+            pool.push(b);
+        }
+    }
+}
+
+/// Where the last [`Synthesizer::synthesize_into`] spent its time, in milliseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SynthTimings {
+    /// Vertices, median triangles and band lists of every view (steps 1-2).
+    pub mesh_ms: f64,
+    /// Rasterizing and blending (step 3).
+    pub raster_ms: f64,
+    /// Inpainting (step 4).
+    pub inpaint_ms: f64,
 }
 
 impl Synthesizer {
     /// A synthesizer with no buffers yet.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// The stage times of the last successful call.
+    pub fn timings(&self) -> SynthTimings {
+        self.timings
     }
 
     /// Synthesizes the view of `target` from `views` into `out` (resized to the target): the
@@ -630,12 +718,17 @@ impl Synthesizer {
         let (tw, th) = (target.width(), target.height());
         let metric = EdgeMetric::of(target);
         let order = canonical_order(views);
+        let ms = |t: std::time::Instant| t.elapsed().as_secs_f64() * 1e3;
+        let t = std::time::Instant::now();
         self.meshes
             .resize_with(views.len().max(self.meshes.len()), Mesh::default);
         for (mesh, &i) in self.meshes.iter_mut().zip(&order) {
             build_mesh(&views[i], target, &metric, mesh)?;
         }
+        let mesh_ms = ms(t);
+        let t = std::time::Instant::now();
         let meshes = &self.meshes[..views.len()];
+        let pool = &self.bands;
         let f = settings.blending_factor;
         let int_f = (f.fract() == 0.0 && f <= 64.0).then_some(f as i32);
         let seam = is_full_360(target).then_some(tw as i64 * S);
@@ -657,8 +750,20 @@ impl Synthesizer {
             .zip(covered.par_chunks_mut(BAND * tw))
             .enumerate()
             .for_each_init(
-                || Band::new(BAND * tw),
-                |band, (b, ((out_c, out_z), out_cov))| {
+                || {
+                    let band = pool
+                        .lock()
+                        .ok()
+                        .and_then(|mut p| p.pop())
+                        .filter(|b| b.depth.len() == BAND * tw)
+                        .unwrap_or_else(|| Band::new(BAND * tw));
+                    Lease {
+                        band: Some(band),
+                        pool,
+                    }
+                },
+                |lease, (b, ((out_c, out_z), out_cov))| {
+                    let band = lease.band();
                     let m = out_z.len();
                     let (r0, r1) = ((b * BAND) as i64, (b * BAND + m / tw) as i64);
                     band.sum_c[..m].fill([0.0; 3]);
@@ -679,16 +784,9 @@ impl Synthesizer {
                             r0,
                             r1,
                             cutoff: MAX_STRETCH as f32 * mesh.median,
-                            median: mesh.median as f64,
+                            median: mesh.median,
                         };
-                        for &s in segs {
-                            let s = s as usize;
-                            let qy = s / mesh.segments_per_row;
-                            let qx0 = (s % mesh.segments_per_row) * SEGMENT;
-                            for qx in qx0..(qx0 + SEGMENT).min(mesh.quads_x) {
-                                drawer.quad(band, qx, qy);
-                            }
-                        }
+                        drawer.segments(band, segs);
                         for p in 0..m {
                             let q = band.quality[p];
                             if q > 0.0 {
@@ -719,7 +817,14 @@ impl Synthesizer {
                     }
                 },
             );
+        let raster_ms = ms(t);
+        let t = std::time::Instant::now();
         inpaint(color, depth, covered, is_full_360(target), settings.inpaint);
+        self.timings = SynthTimings {
+            mesh_ms,
+            raster_ms,
+            inpaint_ms: ms(t),
+        };
         Ok(())
     }
 }
