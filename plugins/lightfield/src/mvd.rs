@@ -8,7 +8,13 @@
 //! DIR/v0_texture_512x512_yuv420p10le.yuv         planar YUV 4:2:0 texture (BitDepthColor)
 //! DIR/v0_depth_512x512_yuv420p16le.yuv           normalised inverse depth (BitDepthDepth)
 //! ...
+//! DIR/render.json                                how it was rendered (RenderRecord)
 //! ```
+//!
+//! `cameras.json` says `Frames_number: 1` (one frame is written, whatever the source file's
+//! sequence length) and gives an infinite far plane as RVS's 1000. `render.json`, which MPEG's
+//! tools ignore, records the scene, the supersampling and the scale, so a true target view
+//! (`lfvr generate target`) is rendered from the same scene as the views.
 //!
 //! The scene is placed with its origin (the built-in scenes' eye point) at the camera file's
 //! `BoundingBox_center`, so a rig centred there looks around the room from inside. Texture and
@@ -26,6 +32,28 @@ use std::path::{Path, PathBuf};
 
 /// The camera file name inside a dataset folder.
 pub const CAMERAS_FILE: &str = "cameras.json";
+
+/// The name of the file inside a dataset folder that records how it was rendered.
+pub const RENDER_FILE: &str = "render.json";
+
+/// How [`write_mvd`] rendered a dataset (its `render.json`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderRecord {
+    /// The scene, in full (the scene JSON format), placed with its origin at the camera file's
+    /// `BoundingBox_center`.
+    pub scene: Scene,
+    /// Supersamples per pixel and axis.
+    pub samples_per_axis: usize,
+    /// The resolution scale applied to the source camera file.
+    pub scale: f64,
+    /// How the textures' YUV samples code colour: `"BT.709 limited range"` (RVS and TMIV's
+    /// convention for YUV 4:2:0 video).
+    pub texture_coding: String,
+}
+
+/// The texture coding [`write_mvd`] uses.
+pub const TEXTURE_CODING: &str = "BT.709 limited range";
 
 /// The camera with its resolution multiplied by `scale` (rounded to even sizes for 4:2:0;
 /// focal length and principal point scaled with it).
@@ -133,6 +161,8 @@ pub fn write_mvd(
         ));
     }
     let mut out_file = file.clone();
+    // One frame is written.
+    out_file.frames_number = Some(1);
     for c in out_file.cameras.iter_mut() {
         *c = scaled_camera(c, scale)?;
     }
@@ -148,6 +178,15 @@ pub fn write_mvd(
             let depth = depth_to_frame(&depth, c.width(), c.height(), c)?;
             write_frames(tmp.join(depth_file_name(c)), &[depth])?;
         }
+        let record = RenderRecord {
+            scene: scene.clone(),
+            samples_per_axis: opts.samples_per_axis.max(1),
+            scale,
+            texture_coding: TEXTURE_CODING.into(),
+        };
+        let json = serde_json::to_string_pretty(&record)
+            .map_err(|e| LfError::Invalid(format!("cannot encode {RENDER_FILE}: {e}")))?;
+        crate::atomic::write_file(&tmp.join(RENDER_FILE), json.as_bytes())?;
         out_file.write(tmp.join(CAMERAS_FILE))
     })?;
     Ok(out_file)
@@ -181,6 +220,20 @@ impl MvdDataset {
             dir: dir.to_path_buf(),
             cameras: CameraFile::from_json_file(dir.join(CAMERAS_FILE))?,
         })
+    }
+
+    /// How the dataset was rendered (its `render.json`), `None` for a folder without one (a
+    /// real capture, or a dataset from another tool).
+    pub fn render_record(&self) -> Result<Option<RenderRecord>> {
+        let path = self.dir.join(RENDER_FILE);
+        let text = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(LfError::io(&path, e)),
+        };
+        serde_json::from_str(&text)
+            .map(Some)
+            .map_err(|e| LfError::Invalid(format!("{}: {e}", path.display())))
     }
 
     /// The source cameras whose texture and depth files are in the folder (a dataset may hold a
@@ -235,6 +288,42 @@ mod tests {
     /// The built-in Museum-like rig (24 outward-facing ERP 180 x 180 views of 2048 x 2048).
     fn museum() -> CameraFile {
         crate::mpeg::RigLayout::Museum.default_file()
+    }
+
+    #[test]
+    fn a_dataset_records_its_render_and_writes_what_rvs_reads() {
+        let mut file = crate::mpeg::RigLayout::Classroom.default_file();
+        // A sequence's camera file: the dataset has one frame, whatever the source says.
+        file.frames_number = Some(300);
+        for c in file.cameras.iter_mut() {
+            c.depth_range[1] = f64::INFINITY;
+        }
+        let dir = std::env::temp_dir().join(format!("lf-mvd-rec-{}", std::process::id()));
+        let scene = Scene::museum();
+        let opts = RenderOptions {
+            samples_per_axis: 2,
+            ..Default::default()
+        };
+        let views = vec!["v0".to_string()];
+        write_mvd(&dir, &scene, &file, &views, 1.0 / 64.0, &opts, true).unwrap();
+        let ds = MvdDataset::open(&dir).unwrap();
+        let text = std::fs::read_to_string(dir.join(CAMERAS_FILE)).unwrap();
+        assert!(!text.contains("inf"), "RVS aborts on \"inf\": {text}");
+        assert_eq!(ds.cameras.frames_number, Some(1));
+        let v0 = ds.cameras.camera("v0").unwrap();
+        assert_eq!(v0.depth_range[1], crate::mpeg::FAR_INFINITY_M);
+        let rec = ds.render_record().unwrap().unwrap();
+        assert_eq!(rec.scene, scene);
+        assert_eq!((rec.samples_per_axis, rec.scale), (2, 1.0 / 64.0));
+        assert_eq!(rec.texture_coding, TEXTURE_CODING);
+        // A folder without the record (a real capture) has none; a broken one is an error that
+        // names the file.
+        std::fs::remove_file(dir.join(RENDER_FILE)).unwrap();
+        assert_eq!(ds.render_record().unwrap(), None);
+        std::fs::write(dir.join(RENDER_FILE), "{\"scene\": 3}").unwrap();
+        let e = ds.render_record().unwrap_err().to_string();
+        assert!(e.contains(RENDER_FILE), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -221,16 +221,18 @@ pub struct GenerateTarget {
     /// projection at the pose.
     #[arg(long)]
     pub dataset: PathBuf,
-    /// The scene the dataset was rendered from (built-in name or scene JSON).
-    #[arg(long, default_value = "lab")]
-    pub scene: String,
+    /// The scene (built-in name or scene JSON) [default: the one the dataset's `render.json`
+    /// records; needed for a dataset without one].
+    #[arg(long)]
+    pub scene: Option<String>,
     /// Head pose `X,Y,Z,YAW,PITCH,ROLL`: metres from the camera file's BoundingBox_center (MPEG
     /// axes: x forward, y left, z up) and degrees (positive pitch looks down, as in RVS).
     #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
     pub pose: [f64; 6],
-    /// Supersamples per pixel and axis.
-    #[arg(long, default_value_t = 1)]
-    pub spp: usize,
+    /// Supersamples per pixel and axis [default: the dataset's, at least 4: an anti-aliased
+    /// truth for measuring synthesis].
+    #[arg(long)]
+    pub spp: Option<usize>,
     /// Also write the target's depth (metres; radial for ERP) to this EXR file.
     #[arg(long)]
     pub depth: Option<PathBuf>,
@@ -258,8 +260,10 @@ pub struct GenerateMvd {
     /// Only these cameras (comma-separated names); default: every source camera.
     #[arg(long, value_delimiter = ',')]
     pub views: Vec<String>,
-    /// Supersamples per pixel and axis.
-    #[arg(long, default_value_t = 1)]
+    /// Supersamples per pixel and axis: 4 (16 samples) anti-aliases the built-in scenes'
+    /// textures, so synthesized views can be measured against the true view (with 1 every
+    /// synthesizer is capped near 25 dB by aliasing); 1 renders 16 times faster.
+    #[arg(long, default_value_t = 4)]
     pub spp: usize,
     /// Also write PNG previews of the textures into DIR/previews/.
     #[arg(long)]

@@ -629,11 +629,23 @@ fn generate_target(args: &GenerateTarget) -> Result<()> {
                 args.dataset.display()
             )
         })?;
-    let scene = load_scene(&args.scene)?;
+    let record = ds.render_record()?;
+    let scene = match (&args.scene, &record) {
+        (Some(name), _) => load_scene(name)?,
+        (None, Some(r)) => r.scene.clone(),
+        (None, None) => bail!(
+            "{}: the dataset has no {} saying which scene rendered it: pass --scene",
+            args.dataset.display(),
+            lightfield::mvd::RENDER_FILE
+        ),
+    };
+    let spp = args
+        .spp
+        .unwrap_or_else(|| record.as_ref().map_or(4, |r| r.samples_per_axis.max(4)));
     let target = target_camera(&ds.cameras, &reference, args.pose);
     let t = Instant::now();
     let opts = RenderOptions {
-        samples_per_axis: args.spp.max(1),
+        samples_per_axis: spp.max(1),
         ..Default::default()
     };
     let (image, depth) = render_view(&scene, &target, scene_origin(&ds.cameras), &opts);

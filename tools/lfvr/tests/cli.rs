@@ -1086,8 +1086,7 @@ fn synth_makes_the_view_at_a_pose_close_to_the_true_one() {
             "target",
             "--dataset",
             &s(&ds),
-            "--scene",
-            "museum",
+            // No --scene: the dataset's render.json says it is the museum.
             "--spp",
             "2",
             "--pose",
@@ -1096,6 +1095,31 @@ fn synth_makes_the_view_at_a_pose_close_to_the_true_one() {
             &s(&truth),
         ],
     ));
+    // Without the record (a dataset from elsewhere) the scene must be named.
+    let rec = ds.join("render.json");
+    let saved = std::fs::read(&rec).unwrap();
+    std::fs::remove_file(&rec).unwrap();
+    let no_record = dir.join("no_record.png");
+    let out = lfvr(
+        &dir,
+        &[
+            "generate",
+            "target",
+            "--dataset",
+            &s(&ds),
+            "--pose",
+            pose,
+            "-o",
+            &s(&no_record),
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("render.json") && err.contains("--scene"),
+        "{err}"
+    );
+    assert!(!no_record.exists());
+    std::fs::write(&rec, saved).unwrap();
     let (out, mask, depth) = (
         dir.join("synth.png"),
         dir.join("mask.png"),

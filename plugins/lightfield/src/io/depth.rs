@@ -96,9 +96,14 @@ pub fn write_depth(path: &Path, depth: &DepthMap, png_scale: f64) -> Result<()> 
         )));
     }
     match format_of(path)? {
-        DepthFormat::Exr => {
-            views::write_exr_single(path, depth.width, depth.height, "Z", &depth.values)
-        }
+        // `Z` for renderers and compositors, and the same values as `Y`, the one float
+        // channel OpenCV (and so MPEG's RVS) reads from an EXR: with `Z` alone it reads zeros.
+        DepthFormat::Exr => views::write_exr_planes(
+            path,
+            depth.width,
+            depth.height,
+            vec![("Y", depth.values.clone()), ("Z", depth.values.clone())],
+        ),
         DepthFormat::Pfm => write_pfm(path, depth.width, depth.height, &depth.values),
         DepthFormat::Png => {
             check_scale(path, png_scale)?;
@@ -357,6 +362,30 @@ mod tests {
                 assert!(same_f32(&back.values, &d.values), "{name}");
                 assert!(back.values.iter().any(|v| v.is_nan()));
             }
+        }
+    }
+
+    #[test]
+    fn exr_depth_carries_the_values_as_y_for_opencv_and_as_z() {
+        use exr::prelude::{ReadChannels, ReadLayers, read};
+        let t = TempDir::new("depth-y");
+        let d = depth_with_specials(6, 4, DepthKind::Distance);
+        let p = t.join("d.exr");
+        write_depth(&p, &d, DEFAULT_PNG_SCALE).unwrap();
+        let image = read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_file(&p)
+            .unwrap();
+        let channels = &image.layer_data.channel_data.list;
+        let names: Vec<String> = channels.iter().map(|c| c.name.to_string()).collect();
+        assert_eq!(names, ["Y", "Z"]);
+        for c in channels {
+            let v: Vec<f32> = c.sample_data.values_as_f32().collect();
+            assert!(same_f32(&v, &d.values), "{}", c.name);
         }
     }
 

@@ -650,7 +650,8 @@ pub(crate) fn write_exr_rgb(path: &Path, width: usize, height: usize, rgb: &[f32
     )
 }
 
-/// Writes one float channel named `name` as an EXR.
+/// Writes one float channel named `name` as an EXR (tests: files as other tools write them).
+#[cfg(test)]
 pub(crate) fn write_exr_single(
     path: &Path,
     width: usize,

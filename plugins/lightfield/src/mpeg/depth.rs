@@ -6,7 +6,8 @@
 //! `z = near / v`. Level `0` marks an invalid sample unless `HasInvalidDepth` is false.
 
 /// Far depths of at least this many metres mean an infinite far plane (RVS's rule; TMIV writes
-/// `"inf"`, read as `f64::INFINITY`).
+/// `"inf"`, read as `f64::INFINITY`). Camera files we write give an infinite far plane as this
+/// number, which RVS and TMIV both read.
 pub const FAR_INFINITY_M: f64 = 1000.0;
 
 /// Whether a far depth (metres) means infinity: `far >= 1000` (including `f64::INFINITY`).

@@ -305,7 +305,8 @@ impl Camera {
     }
 
     /// This camera as a JSON object with the files' keys (`extra` keys included verbatim);
-    /// an infinite far depth is written as `"inf"`, `HasInvalidDepth` always.
+    /// an infinite far depth is written as 1000 (RVS's infinite far plane; `"inf"` is read but
+    /// not written), `HasInvalidDepth` always.
     pub fn to_json_value(&self) -> Value {
         let mut o = self.extra.clone();
         let mut put = |k: &str, v: Value| {
@@ -339,8 +340,10 @@ impl Camera {
             }
         }
         let [near, far] = self.depth_range;
+        // RVS reads only numbers here (TMIV's "inf" aborts it) and takes any far plane of at
+        // least 1000 m as infinite: an infinite far plane is written as that number.
         let far = if far.is_infinite() {
-            Value::from("inf")
+            num(super::depth::FAR_INFINITY_M)
         } else {
             num(far)
         };

@@ -293,11 +293,20 @@ fn hijack_classroom_and_tmiv_a01_c01() {
     assert_eq!(v14.position, DVec3::new(0.1039230485, 0.0, 0.0));
     assert_eq!(v14.depth_from_level(65535), Some(0.8));
     assert_eq!(v14.depth_from_level(0), Some(f64::INFINITY));
-    // "inf" is written back as "inf".
+    // "inf" is written as RVS's infinite far plane, 1000, which RVS reads (it aborts on
+    // "inf") and which decodes to the same depths.
     let text = a01.to_json_string();
-    assert!(text.contains("\"inf\""));
+    assert!(!text.contains("inf"), "{text}");
     let back = CameraFile::from_json_str(&text, "A01.json").unwrap();
-    assert_eq!(back.camera("v14").unwrap().depth_range[1], f64::INFINITY);
+    let b14 = back.camera("v14").unwrap();
+    assert_eq!(b14.depth_range[1], 1000.0);
+    for level in [0, 1, 100, 40000, 65535] {
+        assert_eq!(
+            b14.depth_from_level(level),
+            v14.depth_from_level(level),
+            "{level}"
+        );
+    }
 
     let c01 = load(&dir, "tmiv_ctc/C01.json");
     assert_eq!(c01.content_name.as_deref(), Some("Hijack"));
@@ -362,7 +371,13 @@ fn json_round_trip() {
     let dir = std::env::temp_dir().join(format!("lf-mpeg-rt-{}", std::process::id()));
     with_all_files("rt", |files| {
         for f in files {
-            let a = CameraFile::from_json_file(f).unwrap();
+            let mut a = CameraFile::from_json_file(f).unwrap();
+            // An infinite far plane ("inf") is written as RVS's 1000, which means the same.
+            for c in a.cameras.iter_mut() {
+                if c.depth_range[1].is_infinite() {
+                    c.depth_range[1] = crate::mpeg::FAR_INFINITY_M;
+                }
+            }
             let b = CameraFile::from_json_str(&a.to_json_string(), f).unwrap();
             assert_eq!(a, b, "{}", f.display());
             let out = dir.join(f.file_name().unwrap());
@@ -388,7 +403,10 @@ fn json_round_trip() {
                     let same = same
                         || v.as_array().is_some_and(|a| {
                             a.iter().zip(w[k].as_array().unwrap()).all(|(x, y)| {
-                                x == y || x.as_f64().is_some() && x.as_f64() == y.as_f64()
+                                x == y
+                                    || x.as_f64().is_some() && x.as_f64() == y.as_f64()
+                                    // "inf" is written as RVS's 1000.
+                                    || x == "inf" && y.as_f64() == Some(1000.0)
                             })
                         });
                     assert!(same, "{}: {k}: {v} vs {}", f.display(), w[k]);
