@@ -31,6 +31,9 @@ pub enum Command {
     /// Synthesize the view at a head pose from a dataset's reference views (RVS-style: triangle
     /// warp, blending, inpainting), chosen by name or by the view selector.
     Synth(SynthArgs),
+    /// Image quality of one image against a reference: PSNR (RGB, BT.709 luma), SSIM, and
+    /// WS-PSNR for equirectangular images, optionally over a mask.
+    Metrics(MetricsArgs),
     /// Offline view selection (thesis 4.3.2): precompute sets on the Table 4.4 viewpoint grid
     /// (sharded), merge the shards.
     #[command(subcommand)]
@@ -615,6 +618,26 @@ pub struct SynthArgs {
     /// Replace existing outputs.
     #[arg(long)]
     pub force: bool,
+    /// Print one JSON object as the last stdout line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `lfvr metrics`
+#[derive(Args, Debug)]
+pub struct MetricsArgs {
+    /// The image to measure (PNG of any bit depth, or EXR).
+    pub image: PathBuf,
+    /// The reference image, of the same size (e.g. the true view from `lfvr generate target`).
+    pub reference: PathBuf,
+    /// Measure only where this mask image is white (e.g. the coverage mask of `lfvr synth
+    /// --mask`, or the pixels a source camera can see).
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// The images are equirectangular panoramas spanning 180 degrees vertically: also report
+    /// WS-PSNR (rows weighted by the cosine of their latitude, as MPEG measures 360 video).
+    #[arg(long)]
+    pub equirect: bool,
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
     pub json: bool,

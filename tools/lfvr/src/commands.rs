@@ -29,6 +29,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Demo(args) => demo(&args),
         Command::Select(args) => select(&args),
         Command::Synth(args) => synth(&args),
+        Command::Metrics(args) => metrics(&args),
         Command::Offline(Offline::Build(args)) => offline_build(&args),
         Command::Offline(Offline::Merge(args)) => offline_merge(&args),
         Command::Bench(Bench::Refocus(args)) => crate::bench::refocus(&args),
@@ -1387,4 +1388,83 @@ fn source_views(
             depth,
         })
         .collect()
+}
+
+/// `lfvr metrics`: PSNR, luma PSNR, SSIM (and WS-PSNR) of an image against a reference.
+fn metrics(args: &MetricsArgs) -> Result<()> {
+    use lightfield::metrics;
+    let a = io::read_rgb_image(&args.image)?;
+    let b = io::read_rgb_image(&args.reference)?;
+    if (a.width, a.height) != (b.width, b.height) {
+        bail!(
+            "{} is {}x{} pixels but the reference {} is {}x{}",
+            args.image.display(),
+            a.width,
+            a.height,
+            args.reference.display(),
+            b.width,
+            b.height
+        );
+    }
+    let mask = match &args.mask {
+        Some(path) => {
+            let (w, h, m) = io::read_mask_image(path)?;
+            if (w, h) != (a.width, a.height) {
+                bail!(
+                    "the mask {} is {w}x{h} pixels, the images {}x{}",
+                    path.display(),
+                    a.width,
+                    a.height
+                );
+            }
+            Some(m)
+        }
+        None => None,
+    };
+    let m = mask.as_deref();
+    let pixels = m.map_or(a.width * a.height, |m| m.iter().filter(|&&v| v).count());
+    if pixels == 0 {
+        bail!("the mask selects no pixels");
+    }
+    let psnr = metrics::psnr_rgb(&a, &b, m)?;
+    let psnr_luma = metrics::psnr_luma(&a, &b, m)?;
+    let ssim = metrics::ssim(&a, &b, m)?;
+    let ws = if args.equirect {
+        Some(metrics::ws_psnr(&a, &b, m)?)
+    } else {
+        None
+    };
+    let total = a.width * a.height;
+    println!(
+        "{} against {}, {} of {} pixels{}:",
+        args.image.display(),
+        args.reference.display(),
+        pixels,
+        total,
+        match &args.mask {
+            Some(p) => format!(" (the mask {})", p.display()),
+            None => String::new(),
+        }
+    );
+    println!("  psnr_rgb   {psnr:8.3} dB");
+    println!("  psnr_luma  {psnr_luma:8.3} dB (BT.709)");
+    if let Some(ws) = ws {
+        println!("  ws_psnr    {ws:8.3} dB (RGB, latitude-weighted)");
+    }
+    println!("  ssim       {ssim:8.5} (luma, 11x11 Gaussian window, sigma 1.5)");
+    if args.json {
+        let j = serde_json::json!({
+            "image": args.image,
+            "reference": args.reference,
+            "mask": args.mask,
+            "pixels": pixels,
+            "total_pixels": total,
+            "psnr_rgb": psnr,
+            "psnr_luma": psnr_luma,
+            "ws_psnr": ws,
+            "ssim": ssim,
+        });
+        println!("{j}");
+    }
+    Ok(())
 }

@@ -1190,3 +1190,73 @@ fn synth_makes_the_view_at_a_pose_close_to_the_true_one() {
     assert!(!dir.join("x.png").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn metrics_measures_two_images_against_known_values() {
+    let dir = tmp("metrics");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let (w, h) = (40usize, 30usize);
+    // A textured image and the same with every sample 4 levels brighter, except the right half
+    // of the rows, which is 16 levels brighter: known PSNRs (8-bit, peak 255).
+    let base: Vec<u8> = (0..w * h * 3)
+        .map(|i| (40 + (i * 37 % 150)) as u8)
+        .collect();
+    let shifted: Vec<u8> = base
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| v + if (i / 3) % w < w / 2 { 4 } else { 16 })
+        .collect();
+    let (a, b, m) = (dir.join("a.png"), dir.join("b.png"), dir.join("left.png"));
+    lightfield::RgbImage::from_rgb8(w, h, &base)
+        .save_png(&a)
+        .unwrap();
+    lightfield::RgbImage::from_rgb8(w, h, &shifted)
+        .save_png(&b)
+        .unwrap();
+    let mask: Vec<u8> = (0..w * h * 3)
+        .map(|i| if (i / 3) % w < w / 2 { 255 } else { 0 })
+        .collect();
+    lightfield::RgbImage::from_rgb8(w, h, &mask)
+        .save_png(&m)
+        .unwrap();
+    let j = last_json(&ok(&lfvr(&dir, &["metrics", &s(&b), &s(&a), "--json"])));
+    let mse = (4.0f64.powi(2) + 16.0f64.powi(2)) / 2.0;
+    let expect = 10.0 * (255.0f64.powi(2) / mse).log10();
+    for key in ["psnr_rgb", "psnr_luma"] {
+        let v = j[key].as_f64().unwrap();
+        assert!((v - expect).abs() < 1e-6, "{key}: {v} vs {expect}");
+    }
+    assert!(j["ws_psnr"].is_null());
+    let ssim = j["ssim"].as_f64().unwrap();
+    assert!(ssim < 1.0 && ssim > 0.5, "{ssim}");
+    // Over the left half only: the 4-level offset.
+    let args = [
+        "metrics",
+        &s(&b),
+        &s(&a),
+        "--mask",
+        &s(&m),
+        "--equirect",
+        "--json",
+    ];
+    let j = last_json(&ok(&lfvr(&dir, &args)));
+    let left = 20.0 * (255.0f64 / 4.0).log10();
+    assert!((j["psnr_rgb"].as_f64().unwrap() - left).abs() < 1e-6);
+    // A uniform error has the same WS-PSNR whatever the row weights.
+    assert!((j["ws_psnr"].as_f64().unwrap() - left).abs() < 1e-6);
+    assert_eq!(j["pixels"], (w / 2 * h) as u64);
+    // An image against itself: SSIM 1, PSNR infinite (null in JSON).
+    let j = last_json(&ok(&lfvr(&dir, &["metrics", &s(&a), &s(&a), "--json"])));
+    assert_eq!(j["ssim"].as_f64(), Some(1.0));
+    assert!(j["psnr_rgb"].is_null());
+    // Images of different sizes: an error naming both files.
+    let small = dir.join("small.png");
+    lightfield::RgbImage::new(8, 8).save_png(&small).unwrap();
+    let out = lfvr(&dir, &["metrics", &s(&small), &s(&a)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("small.png") && err.contains("a.png"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

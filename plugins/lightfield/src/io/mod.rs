@@ -73,6 +73,7 @@ pub use manifest::{MANIFEST_FILE, read_manifest_dir, write_manifest_dir};
 pub use packed::{PACKED_EXTENSION, PACKED_MAGIC, read_packed, write_packed};
 
 use crate::error::{LfError, Result};
+use crate::image::RgbImage;
 use crate::lightfield::{
     AngularGrid, Calibration, LightField, Projection, ViewData, check_dimensions, check_payload,
 };
@@ -218,6 +219,24 @@ pub fn read_view_image(path: &Path) -> Result<(usize, usize, ViewSamples)> {
         view.decode_f32(&mut out)?;
         Ok((w, h, ViewSamples::F32(out)))
     }
+}
+
+/// An image file (PNG of any bit depth or colour type, or EXR) as RGB in `0..1` (EXR samples as
+/// stored): for comparing images ([`crate::metrics`]).
+pub fn read_rgb_image(path: &Path) -> Result<RgbImage> {
+    let (w, h, samples) = read_view_image(path)?;
+    match samples {
+        ViewSamples::U8(v) => Ok(RgbImage::from_rgb8(w, h, &v)),
+        ViewSamples::F32(v) => RgbImage::from_data(w, h, v),
+    }
+}
+
+/// A mask image (e.g. a coverage mask from `lfvr synth --mask` or `lfvr select --masks`): a
+/// pixel is in the mask where its first channel is at least one half.
+pub fn read_mask_image(path: &Path) -> Result<(usize, usize, Vec<bool>)> {
+    let img = read_rgb_image(path)?;
+    let mask = img.data.chunks_exact(3).map(|p| p[0] >= 0.5).collect();
+    Ok((img.width, img.height, mask))
 }
 
 /// Which format `path` holds.
