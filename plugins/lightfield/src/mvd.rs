@@ -52,6 +52,25 @@ pub struct RenderRecord {
     pub texture_coding: String,
 }
 
+impl RenderRecord {
+    /// The record of a render of `scene` with `opts` at `scale`.
+    pub fn new(scene: &Scene, opts: &RenderOptions, scale: f64) -> Self {
+        Self {
+            scene: scene.clone(),
+            samples_per_axis: opts.samples_per_axis.max(1),
+            scale,
+            texture_coding: TEXTURE_CODING.into(),
+        }
+    }
+
+    /// Writes it as `dir/render.json` (atomically).
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        let json = serde_json::to_string_pretty(self)
+            .map_err(|e| LfError::Invalid(format!("cannot encode {RENDER_FILE}: {e}")))?;
+        crate::atomic::write_file(&dir.join(RENDER_FILE), json.as_bytes())
+    }
+}
+
 /// The texture coding [`write_mvd`] uses.
 pub const TEXTURE_CODING: &str = "BT.709 limited range";
 
@@ -178,15 +197,7 @@ pub fn write_mvd(
             let depth = depth_to_frame(&depth, c.width(), c.height(), c)?;
             write_frames(tmp.join(depth_file_name(c)), &[depth])?;
         }
-        let record = RenderRecord {
-            scene: scene.clone(),
-            samples_per_axis: opts.samples_per_axis.max(1),
-            scale,
-            texture_coding: TEXTURE_CODING.into(),
-        };
-        let json = serde_json::to_string_pretty(&record)
-            .map_err(|e| LfError::Invalid(format!("cannot encode {RENDER_FILE}: {e}")))?;
-        crate::atomic::write_file(&tmp.join(RENDER_FILE), json.as_bytes())?;
+        RenderRecord::new(scene, opts, scale).write(tmp)?;
         out_file.write(tmp.join(CAMERAS_FILE))
     })?;
     Ok(out_file)

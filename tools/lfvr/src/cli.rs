@@ -136,6 +136,10 @@ pub struct ReproduceSelection {
     /// Time brute force on every N-th frame at each d (it takes seconds at d = 1).
     #[arg(long, default_value_t = 100)]
     pub optimal_every: usize,
+    /// Frames (evenly spread over the trace) whose views are synthesized from each algorithm's
+    /// set and measured (Fig. 4.10) [default: 10; --quick: 6]; 0 skips Fig. 4.10.
+    #[arg(long)]
+    pub synth_frames: Option<usize>,
     /// A smaller run for a first look: scale 0.25, 120 frames, coverage at d = 1.
     #[arg(long)]
     pub quick: bool,
@@ -572,13 +576,18 @@ pub enum InpaintChoice {
 /// `lfvr synth`
 #[derive(Args, Debug)]
 pub struct SynthArgs {
+    /// An RVS synthesis configuration (JSON, as MPEG's RVS 4 takes it) to run instead of
+    /// `--dataset`: its cameras, images, outputs (YUV 4:2:0 at the virtual camera's bit depth,
+    /// or PNG / EXR by extension), pose trace and frames.
+    #[arg(conflicts_with_all = ["dataset", "pose", "views", "target_camera", "depth", "mask"])]
+    pub config: Option<PathBuf>,
     /// A dataset folder (cameras.json + YUV files, e.g. from `lfvr generate mvd`).
-    #[arg(long)]
-    pub dataset: PathBuf,
+    #[arg(long, required_unless_present = "config")]
+    pub dataset: Option<PathBuf>,
     /// Head pose `X,Y,Z,YAW,PITCH,ROLL`: metres from the camera file's BoundingBox_center (MPEG
     /// axes: x forward, y left, z up) and degrees (positive pitch looks down), as `lfvr select`.
-    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
-    pub pose: [f64; 6],
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true, required_unless_present = "config")]
+    pub pose: Option<[f64; 6]>,
     /// The reference views (comma-separated names); default: the views `--select` chooses.
     #[arg(long, value_delimiter = ',')]
     pub views: Vec<String>,
@@ -607,8 +616,13 @@ pub struct SynthArgs {
     #[arg(long)]
     pub reference: bool,
     /// Output colour PNG.
-    #[arg(short, long)]
-    pub output: PathBuf,
+    #[arg(
+        short,
+        long,
+        required_unless_present = "config",
+        conflicts_with = "config"
+    )]
+    pub output: Option<PathBuf>,
     /// Also write the synthesized depth (EXR, metres; radial for ERP targets).
     #[arg(long)]
     pub depth: Option<PathBuf>,

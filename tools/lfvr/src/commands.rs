@@ -12,7 +12,7 @@ use lightfield::refocus::{
 use lightfield::render::{Camera, LightFieldCamera, RenderOptions, Scene, render_light_field};
 use lightfield::{AngularGrid, LightField, Projection, RgbImage};
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Runs the parsed command line.
@@ -714,6 +714,13 @@ pub(crate) fn cached_mvd(
             },
             true,
         )?;
+    } else if !dir.join(lightfield::mvd::RENDER_FILE).exists() {
+        // Cached by an lfvr from before datasets recorded their render: the key says how.
+        let opts = RenderOptions {
+            samples_per_axis: spp.max(1),
+            ..Default::default()
+        };
+        lightfield::mvd::RenderRecord::new(&load_scene(scene)?, &opts, scale).write(&dir)?;
     }
     Ok(dir)
 }
@@ -931,8 +938,15 @@ fn select(args: &SelectArgs) -> Result<()> {
 /// `lfvr synth`: the view at a head pose from a dataset's reference views.
 fn synth(args: &SynthArgs) -> Result<()> {
     use lightfield::mvd::{MvdDataset, target_camera};
-    use lightfield::synth::{Inpaint, SynthSettings, synthesize, synthesize_reference};
-    let outputs: Vec<&Path> = std::iter::once(args.output.as_path())
+    use lightfield::synth::{synthesize, synthesize_reference};
+    if let Some(config) = &args.config {
+        return synth_config(config, args);
+    }
+    // clap requires these without a config.
+    let (Some(dataset), Some(pose), Some(output)) = (&args.dataset, args.pose, &args.output) else {
+        bail!("--dataset, --pose and -o are needed without an RVS configuration file");
+    };
+    let outputs: Vec<&Path> = std::iter::once(output.as_path())
         .chain(args.depth.as_deref())
         .chain(args.mask.as_deref())
         .collect();
@@ -942,33 +956,25 @@ fn synth(args: &SynthArgs) -> Result<()> {
             bail!("{} is named as two outputs", o.display());
         }
     }
-    let defaults = SynthSettings::default();
-    let settings = SynthSettings {
-        blending_factor: args.blending_factor.unwrap_or(defaults.blending_factor),
-        inpaint: match args.inpaint {
-            InpaintChoice::Background => Inpaint::Background,
-            InpaintChoice::Nearest => Inpaint::Nearest,
-            InpaintChoice::None => Inpaint::None,
-        },
-    };
-    let ds = MvdDataset::open(&args.dataset)?;
+    let settings = synth_settings(args, None);
+    let ds = MvdDataset::open(dataset)?;
     let sources: Vec<lightfield::mpeg::Camera> = ds.source_views().into_iter().cloned().collect();
     let first = sources.first().with_context(|| {
         format!(
             "{}: no source view has both its texture and depth file",
-            args.dataset.display()
+            dataset.display()
         )
     })?;
     let like = match &args.target_camera {
         Some(name) => ds.cameras.camera(name).with_context(|| {
             format!(
                 "--target-camera {name}: {} has no such camera",
-                args.dataset.join(lightfield::mvd::CAMERAS_FILE).display()
+                dataset.join(lightfield::mvd::CAMERAS_FILE).display()
             )
         })?,
         None => first,
     };
-    let target = target_camera(&ds.cameras, like, args.pose);
+    let target = target_camera(&ds.cameras, like, pose);
     let t = Instant::now();
     let (names, coverage): (Vec<String>, Option<f64>) = if args.views.is_empty() {
         if args.k == 0 {
@@ -979,7 +985,7 @@ fn synth(args: &SynthArgs) -> Result<()> {
                 "--select offline needs a table: pick the views with `lfvr select --algo offline` and pass them as --views"
             );
         }
-        let rig = Rig::load(&args.dataset, args.d)?;
+        let rig = Rig::load(dataset, args.d)?;
         let masks = rig.masks(&target);
         let s = rig.select(args.select, args.k, &target, &masks)?;
         (
@@ -994,7 +1000,7 @@ fn synth(args: &SynthArgs) -> Result<()> {
             if !sources.iter().any(|c| &c.name == n) {
                 bail!(
                     "--views: {} has no source view `{n}` with texture and depth (it has {})",
-                    args.dataset.display(),
+                    dataset.display(),
                     sources
                         .iter()
                         .map(|c| c.name.as_str())
@@ -1025,7 +1031,7 @@ fn synth(args: &SynthArgs) -> Result<()> {
         synthesize(&views, &target, &settings)?
     };
     let synth_ms = t.elapsed().as_secs_f64() * 1e3;
-    out.color.save_png(&args.output)?;
+    out.color.save_png(output)?;
     if let Some(path) = &args.depth {
         let map = lightfield::DepthMap::new(
             target.width(),
@@ -1044,10 +1050,10 @@ fn synth(args: &SynthArgs) -> Result<()> {
         "synthesized the {}x{} view at pose {:?} from {} in {synth_ms:.0} ms: {:.3} % covered before inpainting; {}",
         target.width(),
         target.height(),
-        args.pose,
+        pose,
         names.join(", "),
         100.0 * out.coverage(),
-        args.output.display()
+        output.display()
     );
     if args.json {
         let j = serde_json::json!({
@@ -1059,6 +1065,248 @@ fn synth(args: &SynthArgs) -> Result<()> {
             "synth_ms": synth_ms,
         });
         println!("{j}");
+    }
+    Ok(())
+}
+
+/// The synthesizer settings of the command line (`config_factor`: an RVS configuration's
+/// `BlendingFactor`, which `--blending-factor` overrides).
+fn synth_settings(
+    args: &SynthArgs,
+    config_factor: Option<f64>,
+) -> lightfield::synth::SynthSettings {
+    use lightfield::synth::{Inpaint, SynthSettings};
+    let defaults = SynthSettings::default();
+    SynthSettings {
+        blending_factor: args
+            .blending_factor
+            .or(config_factor)
+            .unwrap_or(defaults.blending_factor),
+        inpaint: match args.inpaint {
+            InpaintChoice::Background => Inpaint::Background,
+            InpaintChoice::Nearest => Inpaint::Nearest,
+            InpaintChoice::None => Inpaint::None,
+        },
+    }
+}
+
+/// `lfvr synth CONFIG.json`: an RVS synthesis configuration, run as RVS runs it (see
+/// `lightfield::mpeg::config`): every frame from `StartFrame` on, every virtual camera, at the
+/// pose trace's row for the frame when there is a trace (its position added to the virtual
+/// camera's, its rotation replacing the camera's). A YUV input of a single frame is a still
+/// capture: it serves every frame.
+fn synth_config(path: &Path, args: &SynthArgs) -> Result<()> {
+    use lightfield::mpeg::{
+        CameraFile, SynthesisConfig, YuvFormat, config::frame_file_name, frame_to_depth,
+        read_frame, rgb_to_yuv_frame, write_frames, yuv_frame_to_rgb,
+    };
+    use lightfield::synth::{SourceView, Synthesis, Synthesizer};
+    let cfg = SynthesisConfig::from_json_file(path)?;
+    for w in &cfg.warnings {
+        eprintln!("warning: {w}");
+    }
+    let inputs = CameraFile::from_json_file(&cfg.input_cameras)?;
+    let virtuals = CameraFile::from_json_file(&cfg.virtual_cameras)?;
+    let find = |file: &CameraFile, at: &Path, name: &str, key: &str| {
+        file.camera(name).cloned().with_context(|| {
+            format!(
+                "{}: `{key}` names `{name}`, which {} does not have",
+                path.display(),
+                at.display()
+            )
+        })
+    };
+    let cams: Vec<lightfield::mpeg::Camera> = cfg
+        .input_names
+        .iter()
+        .map(|n| find(&inputs, &cfg.input_cameras, n, "InputCameraNames"))
+        .collect::<Result<_>>()?;
+    let vcams: Vec<lightfield::mpeg::Camera> = cfg
+        .virtual_names
+        .iter()
+        .map(|n| find(&virtuals, &cfg.virtual_cameras, n, "VirtualCameraNames"))
+        .collect::<Result<_>>()?;
+    let trace = match &cfg.pose_trace {
+        Some(p) => {
+            let t = lightfield::trace::read_pose_trace(p)?;
+            if t.len() < cfg.start_frame + cfg.frames {
+                bail!(
+                    "{}: the pose trace has {} rows, but frames {}..{} are asked for \
+                     (`StartFrame`, `NumberOfFrames` in {})",
+                    p.display(),
+                    t.len(),
+                    cfg.start_frame,
+                    cfg.start_frame + cfg.frames,
+                    path.display()
+                );
+            }
+            Some(t)
+        }
+        None => None,
+    };
+    // Every output is checked before anything is written; image outputs of several frames
+    // need a frame pattern.
+    let inputs_all: Vec<&Path> = cfg
+        .view_images
+        .iter()
+        .chain(&cfg.depth_maps)
+        .map(PathBuf::as_path)
+        .chain([
+            path,
+            cfg.input_cameras.as_path(),
+            cfg.virtual_cameras.as_path(),
+        ])
+        .collect();
+    let is_yuv = |p: &Path| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("yuv"));
+    for (i, o) in cfg.outputs.iter().enumerate() {
+        if inputs_all.contains(&o.as_path()) {
+            bail!(
+                "{}: `OutputFiles` names the input {}",
+                path.display(),
+                o.display()
+            );
+        }
+        if cfg.outputs[..i].contains(o) {
+            bail!(
+                "{}: `OutputFiles` names {} twice",
+                path.display(),
+                o.display()
+            );
+        }
+        let per_frame = frame_file_name(o, 0).is_some();
+        if !is_yuv(o) && cfg.frames > 1 && !per_frame {
+            bail!(
+                "{}: `OutputFiles` {}: {} frames need a frame pattern such as %04d in an image \
+                 file name (or a .yuv file, which holds them all)",
+                path.display(),
+                o.display(),
+                cfg.frames
+            );
+        }
+        if per_frame {
+            for f in 0..cfg.frames {
+                refuse_existing(
+                    &frame_file_name(o, cfg.start_frame + f).expect("a pattern"),
+                    args.force,
+                )?;
+            }
+        } else {
+            refuse_existing(o, args.force)?;
+        }
+    }
+    let settings = synth_settings(args, Some(cfg.blending_factor));
+    let file_for = |p: &Path, frame: usize| -> (PathBuf, usize) {
+        match frame_file_name(p, frame) {
+            Some(f) => (f, 0),
+            None => (p.to_path_buf(), frame),
+        }
+    };
+    let mut synth = Synthesizer::new();
+    let mut out = Synthesis {
+        color: RgbImage::new(0, 0),
+        depth: Vec::new(),
+        covered: Vec::new(),
+    };
+    let mut yuv: Vec<Vec<lightfield::mpeg::YuvFrame>> = vec![Vec::new(); vcams.len()];
+    let pb = bar((cfg.frames * vcams.len()) as u64, "synthesizing");
+    let t = Instant::now();
+    for f in 0..cfg.frames {
+        let frame = cfg.start_frame + f;
+        let loaded: Vec<(RgbImage, Vec<f32>)> = cams
+            .iter()
+            .zip(cfg.view_images.iter().zip(&cfg.depth_maps))
+            .map(|(c, (tex, dep))| {
+                let (tex, ti) = file_for(tex, frame);
+                let color = if is_yuv(&tex) {
+                    let format = YuvFormat::from_camera_texture(c)?;
+                    let ti = still_frame(&tex, format, ti)?;
+                    yuv_frame_to_rgb(&read_frame(&tex, format, ti)?)
+                } else {
+                    io::read_rgb_image(&tex)?
+                };
+                let (dep, di) = file_for(dep, frame);
+                let depth = if is_yuv(&dep) {
+                    let format = YuvFormat::from_camera_depth(c)?;
+                    let di = still_frame(&dep, format, di)?;
+                    frame_to_depth(&read_frame(&dep, format, di)?, c)
+                } else {
+                    io::read_depth(&dep, lightfield::DepthKind::Distance, 1000.0)?.values
+                };
+                Ok((color, depth))
+            })
+            .collect::<Result<_>>()?;
+        let views: Vec<SourceView<'_>> = cams
+            .iter()
+            .zip(&loaded)
+            .map(|(camera, (color, depth))| SourceView {
+                camera,
+                color,
+                depth,
+            })
+            .collect();
+        for (v, vc) in vcams.iter().enumerate() {
+            let mut target = vc.clone();
+            if let Some(trace) = &trace {
+                let p = &trace[frame];
+                target.position += p.position;
+                target.rotation_deg = [p.yaw_deg, p.pitch_deg, p.roll_deg];
+            }
+            synth.synthesize_into(&views, &target, &settings, &mut out)?;
+            let o = &cfg.outputs[v];
+            if is_yuv(o) {
+                yuv[v].push(rgb_to_yuv_frame(&out.color, vc.bit_depth_color)?);
+            } else {
+                let (name, _) = file_for(o, frame);
+                write_rgb_image(&name, &out.color)?;
+            }
+            pb.inc(1);
+        }
+    }
+    pb.finish_and_clear();
+    for (v, frames) in yuv.iter().enumerate() {
+        if !frames.is_empty() {
+            write_frames(&cfg.outputs[v], frames)?;
+        }
+    }
+    println!(
+        "synthesized {} frame(s) of {} virtual camera(s) from {} input views in {:.1} s: {}",
+        cfg.frames,
+        vcams.len(),
+        cams.len(),
+        t.elapsed().as_secs_f64(),
+        cfg.outputs
+            .iter()
+            .map(|o| o.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Ok(())
+}
+
+/// The frame of a YUV file to read for frame `frame`: itself, or frame 0 of a file that holds
+/// a single frame (a still capture seen along a pose trace); past the end of a sequence, an
+/// error naming the file.
+fn still_frame(path: &Path, format: lightfield::mpeg::YuvFormat, frame: usize) -> Result<usize> {
+    let n = lightfield::mpeg::frame_count(path, format)?;
+    match n {
+        1 => Ok(0),
+        n if frame < n => Ok(frame),
+        n => bail!(
+            "{}: frame {frame} is asked for, the file holds {n} frames",
+            path.display()
+        ),
+    }
+}
+
+/// Writes an RGB image as PNG (8-bit) or EXR (float) by the file's extension.
+fn write_rgb_image(path: &Path, img: &RgbImage) -> Result<()> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"))
+    {
+        io::write_rgb_exr(path, img)?;
+    } else {
+        img.save_png(path)?;
     }
     Ok(())
 }

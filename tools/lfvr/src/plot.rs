@@ -258,7 +258,7 @@ pub fn two_axes(
 }
 
 /// Grouped bars: one group per `groups` entry, one bar per series in each group, the value
-/// printed above each bar by `value_label`. `y` is fitted from 0 unless given; `log` draws the
+/// printed above each bar by `value_label` (a value that is not finite leaves its bar out). `y` is fitted from 0 unless given; `log` draws the
 /// y axis logarithmic (values must be positive).
 pub fn bars(
     path: &Path,
@@ -307,25 +307,32 @@ pub fn bars(
                     let c = colour(j);
                     let x0 = |g: usize| g as f64 - 0.4 + width * j as f64;
                     chart
-                        .draw_series(vals.iter().enumerate().map(|(g, &v)| {
-                            Rectangle::new([(x0(g), $base), (x0(g) + width * 0.92, v)], c.filled())
-                        }))
+                        .draw_series(vals.iter().enumerate().filter(|(_, v)| v.is_finite()).map(
+                            |(g, &v)| {
+                                Rectangle::new(
+                                    [(x0(g), $base), (x0(g) + width * 0.92, v)],
+                                    c.filled(),
+                                )
+                            },
+                        ))
                         .map_err(err)?
                         .label(name)
                         .legend(move |(x, y)| {
                             Rectangle::new([(x, y - 6), (x + 14, y + 6)], c.filled())
                         });
                     chart
-                        .draw_series(vals.iter().enumerate().map(|(g, &v)| {
-                            Text::new(
-                                value_label(v),
-                                (x0(g) + width * 0.46, v),
-                                (FONT, 14)
-                                    .into_font()
-                                    .color(&BLACK)
-                                    .pos(Pos::new(HPos::Center, VPos::Bottom)),
-                            )
-                        }))
+                        .draw_series(vals.iter().enumerate().filter(|(_, v)| v.is_finite()).map(
+                            |(g, &v)| {
+                                Text::new(
+                                    value_label(v),
+                                    (x0(g) + width * 0.46, v),
+                                    (FONT, 14)
+                                        .into_font()
+                                        .color(&BLACK)
+                                        .pos(Pos::new(HPos::Center, VPos::Bottom)),
+                                )
+                            },
+                        ))
                         .map_err(err)?;
                 }
                 if series.len() > 1 {

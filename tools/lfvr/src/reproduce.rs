@@ -6,9 +6,12 @@
 //! coherence (the online system), brute-force optimal, pixel importance, the geometry baseline,
 //! all views, and the offline tables (greedy and optimal sets precomputed on the Table 4.4 grid,
 //! looked up at the nearest grid viewpoint). Each set's coverage is then measured on masks at a
-//! finer ratio (`--eval-d`), so that selecting on coarse masks is judged on fine ones; the
-//! synthesized view's coverage (RVS) would be the thesis's measure, and it needs the synthesizer.
-//! Every N-th frame is also timed at each d in {1, 2, 4, 8, 16}.
+//! finer ratio (`--eval-d`), so that selecting on coarse masks is judged on fine ones.
+//! Every N-th frame is also timed at each d in {1, 2, 4, 8, 16}. On a few frames spread over the
+//! trace (`--synth-frames`), each algorithm's views are synthesized ([`lightfield::synth`]) and
+//! measured as the thesis's Fig. 4.10 does, against the all-views synthesis, and also against
+//! the true view from the ground-truth renderer, which the thesis could not do. The dataset is
+//! rendered with 4 x 4 samples per pixel (and the true views too), so the textures do not alias.
 //!
 //! Written whole at the end into `--out`: `frames.csv`, `per_d.csv`, `summary.json`,
 //! `report.md` (our figures beside the thesis's), the plots `fig4_*.png`, the trace used and
@@ -37,6 +40,36 @@ const ALGOS: [(&str, &str); 5] = [
     ("geometry", "geometry baseline"),
     ("all", "all views"),
 ];
+
+/// Supersamples per pixel and axis of the dataset and of the true views: enough that the
+/// scenes' textures do not alias, so synthesis quality can be measured.
+const SYNTH_SPP: usize = 4;
+
+/// The view sets whose synthesis Fig. 4.10 measures, as (id, label): the online algorithms, the
+/// offline greedy table, and all views (the thesis's reference).
+const QUALITY_SETS: [(&str, &str); 6] = [
+    ("greedy", "hole-aware (greedy)"),
+    ("optimal", "optimal (brute force)"),
+    ("importance", "pixel importance"),
+    ("geometry", "geometry baseline"),
+    ("offline", "offline greedy"),
+    ("all", "all views"),
+];
+
+/// One synthesized frame's quality, per [`QUALITY_SETS`] entry.
+struct QualityFrame {
+    frame: usize,
+    /// Against the all-views synthesis (the thesis's measure): PSNR (RGB) and SSIM.
+    psnr_all: [f64; 6],
+    ssim_all: [f64; 6],
+    /// Against the true view: PSNR (RGB and BT.709 luma), WS-PSNR and SSIM.
+    psnr_gt: [f64; 6],
+    psnr_luma_gt: [f64; 6],
+    wspsnr_gt: [f64; 6],
+    ssim_gt: [f64; 6],
+    /// Synthesized pixels some view covered, before inpainting (percent).
+    coverage: [f64; 6],
+}
 
 /// The ratios timed for Figs. 4.11 and 4.12.
 const RATIOS: [usize; 5] = [1, 2, 4, 8, 16];
@@ -153,7 +186,8 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
                 .join(", ")
         );
     }
-    let dir = cached_mvd(&file, &args.scene, scale, 1)?;
+    let dir = cached_mvd(&file, &args.scene, scale, SYNTH_SPP)?;
+    let synth_n = args.synth_frames.unwrap_or(if args.quick { 6 } else { 10 });
     let poses = match &args.trace {
         Some(path) => read_pose_trace(path)?,
         None => {
@@ -212,11 +246,13 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
     let (tables, offline_ms) = offline_tables(&rig, &target, args.k, args.d, &names)?;
     let frames = online(&rig, eval.as_ref(), &target, &poses, args.k, &tables)?;
     let per_d = timings(&dir, &target, &poses, args, eval.as_ref().unwrap_or(&rig))?;
+    let quality = synthesis_quality(&dir, &rig, &target, &frames, &tables[0], synth_n)?;
 
     let elapsed = started.elapsed().as_secs_f64();
-    let summary = summary(
+    let mut summary = summary(
         args, &rig_name, scale, eval_d, &rig, &like.name, &frames, &per_d, offline_ms, elapsed,
     );
+    summary["synthesis"] = quality_summary(&quality);
     let report = report(&summary, &frames, &per_d);
     write_results(
         &args.out,
@@ -225,13 +261,15 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
         &[
             ("frames.csv", &frames_csv(&frames, &names)),
             ("per_d.csv", &per_d_csv(&per_d)),
+            ("synthesis.csv", &quality_csv(&quality)),
             ("report.md", &report),
         ],
         |out| {
             write_pose_trace(&out.join("trace.csv"), &poses)?;
             tables[0].write(&out.join("offline_greedy.json"))?;
             tables[1].write(&out.join("offline_optimal.json"))?;
-            plots(out, &frames, &per_d, args.d)
+            plots(out, &frames, &per_d, args.d)?;
+            quality_plots(out, &quality)
         },
     )?;
     print_report(&report, &args.out, elapsed);
@@ -746,11 +784,16 @@ fn report(s: &serde_json::Value, frames: &[Frame], per_d: &[PerD]) -> String {
          `fig4_8a_coverage_trace.png`, `fig4_8b_coverage_pdf_cdf.png`, \
          `fig4_9_average_coverage.png`, `fig4_11_downsampling.png`, `fig4_12_selector_times.png`, \
          `fig4_13a_offline_online_average.png`, `fig4_13b_offline_online_minimum.png`, \
-         `fig4_14a_deviation_distribution.png`, `fig4_14b_max_deviation.png`. Fig. 4.10 (PSNR and \
-         SSIM of the synthesized views) needs the view synthesizer.",
-        frames.len()
+         `fig4_14a_deviation_distribution.png`, `fig4_14b_max_deviation.png`{}.",
+        frames.len(),
+        if s["synthesis"]["frames"].as_u64().unwrap_or(0) > 0 {
+            ", `fig4_10_psnr.png`, `fig4_10_ssim.png`"
+        } else {
+            ""
+        }
     )
     .unwrap();
+    quality_report(&mut r, &s["synthesis"]);
     r
 }
 
@@ -919,4 +962,280 @@ fn plots(out: &Path, frames: &[Frame], per_d: &[PerD], d: usize) -> Result<()> {
         plot::fmt_value,
     )?;
     Ok(())
+}
+
+/// Fig. 4.10: on `n` frames spread evenly over the trace, the view each algorithm's set (and the
+/// offline greedy table's, and all views) synthesizes, measured against the all-views synthesis
+/// and against the true view.
+fn synthesis_quality(
+    dir: &Path,
+    rig: &Rig,
+    target_at: &(dyn Fn(&Rig, [f64; 6]) -> Camera + Sync),
+    frames: &[Frame],
+    offline_greedy: &OfflineTable,
+    n: usize,
+) -> Result<Vec<QualityFrame>> {
+    use lightfield::metrics;
+    use lightfield::mvd::{MvdDataset, render_view, scene_origin};
+    use lightfield::synth::{SourceView, SynthSettings, Synthesis, Synthesizer};
+    let n = n.min(frames.len());
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let ds = MvdDataset::open(dir)?;
+    let record = ds.render_record()?.with_context(|| {
+        format!(
+            "{}: no {} to render the true views from",
+            dir.display(),
+            lightfield::mvd::RENDER_FILE
+        )
+    })?;
+    let pb = bar(n as u64, "synthesis (Fig. 4.10)");
+    let loaded: Vec<(Camera, lightfield::RgbImage, Vec<f32>)> = rig
+        .sources
+        .iter()
+        .map(|c| Ok((c.clone(), ds.texture(&c.name, 0)?, ds.depth(&c.name, 0)?)))
+        .collect::<Result<_>>()?;
+    let views: Vec<SourceView<'_>> = loaded
+        .iter()
+        .map(|(camera, color, depth)| SourceView {
+            camera,
+            color,
+            depth,
+        })
+        .collect();
+    let opts = lightfield::render::RenderOptions {
+        samples_per_axis: SYNTH_SPP,
+        ..Default::default()
+    };
+    let settings = SynthSettings::default();
+    let mut synth = Synthesizer::new();
+    let mut out = Vec::with_capacity(n);
+    for j in 0..n {
+        let i = j * frames.len() / n;
+        let f = &frames[i];
+        let target = target_at(rig, f.pose);
+        let [x, y, _, yaw, pitch, _] = f.pose;
+        let offline = offline_greedy
+            .lookup([x, y, yaw, pitch])
+            .map(<[usize]>::to_vec)
+            .unwrap_or_default();
+        let sets: [&[usize]; 6] = [
+            &f.views[0],
+            &f.views[1],
+            &f.views[2],
+            &f.views[3],
+            &offline,
+            &f.views[4],
+        ];
+        let mut images = Vec::with_capacity(6);
+        for set in sets {
+            let chosen: Vec<SourceView<'_>> = set.iter().map(|&v| views[v]).collect();
+            let mut s = Synthesis {
+                color: lightfield::RgbImage::new(0, 0),
+                depth: Vec::new(),
+                covered: Vec::new(),
+            };
+            if !chosen.is_empty() {
+                synth.synthesize_into(&chosen, &target, &settings, &mut s)?;
+            }
+            images.push(s);
+        }
+        let (truth, _) = render_view(&record.scene, &target, scene_origin(&ds.cameras), &opts);
+        let all = &images[5].color;
+        let measure = |m: fn(
+            &lightfield::RgbImage,
+            &lightfield::RgbImage,
+            Option<&[bool]>,
+        ) -> lightfield::Result<f64>,
+                       reference: &lightfield::RgbImage|
+         -> [f64; 6] {
+            std::array::from_fn(|a| {
+                let img = &images[a].color;
+                if img.width == 0 {
+                    f64::NAN
+                } else {
+                    m(img, reference, None).unwrap_or(f64::NAN)
+                }
+            })
+        };
+        out.push(QualityFrame {
+            frame: i,
+            psnr_all: measure(metrics::psnr_rgb, all),
+            ssim_all: measure(metrics::ssim, all),
+            psnr_gt: measure(metrics::psnr_rgb, &truth),
+            psnr_luma_gt: measure(metrics::psnr_luma, &truth),
+            wspsnr_gt: measure(metrics::ws_psnr, &truth),
+            ssim_gt: measure(metrics::ssim, &truth),
+            coverage: std::array::from_fn(|a| 100.0 * images[a].coverage()),
+        });
+        pb.set_position(j as u64 + 1);
+    }
+    pb.finish_and_clear();
+    Ok(out)
+}
+
+/// The mean of the finite values (PSNR is infinite where two images are equal: the all-views
+/// set against itself).
+fn finite_mean(v: impl IntoIterator<Item = f64>) -> f64 {
+    mean(v.into_iter().filter(|x| x.is_finite()))
+}
+
+fn quality_summary(q: &[QualityFrame]) -> serde_json::Value {
+    let sets: serde_json::Map<String, serde_json::Value> = QUALITY_SETS
+        .iter()
+        .enumerate()
+        .map(|(a, (id, label))| {
+            let col = |f: fn(&QualityFrame) -> &[f64; 6]| finite_mean(q.iter().map(|x| f(x)[a]));
+            (
+                id.to_string(),
+                serde_json::json!({
+                    "label": label,
+                    "psnr_all": col(|x| &x.psnr_all),
+                    "ssim_all": col(|x| &x.ssim_all),
+                    "psnr_gt": col(|x| &x.psnr_gt),
+                    "psnr_luma_gt": col(|x| &x.psnr_luma_gt),
+                    "wspsnr_gt": col(|x| &x.wspsnr_gt),
+                    "ssim_gt": col(|x| &x.ssim_gt),
+                    "coverage": col(|x| &x.coverage),
+                }),
+            )
+        })
+        .collect();
+    serde_json::json!({
+        "frames": q.len(),
+        "frame_indices": q.iter().map(|x| x.frame).collect::<Vec<_>>(),
+        "spp": SYNTH_SPP,
+        "sets": sets,
+    })
+}
+
+fn quality_csv(q: &[QualityFrame]) -> String {
+    let mut s = String::from(
+        "frame,set,psnr_all,ssim_all,psnr_gt,psnr_luma_gt,wspsnr_gt,ssim_gt,coverage\n",
+    );
+    for x in q {
+        for (a, (id, _)) in QUALITY_SETS.iter().enumerate() {
+            writeln!(
+                s,
+                "{},{id},{:.4},{:.6},{:.4},{:.4},{:.4},{:.6},{:.4}",
+                x.frame,
+                x.psnr_all[a],
+                x.ssim_all[a],
+                x.psnr_gt[a],
+                x.psnr_luma_gt[a],
+                x.wspsnr_gt[a],
+                x.ssim_gt[a],
+                x.coverage[a]
+            )
+            .unwrap();
+        }
+    }
+    s
+}
+
+fn quality_report(r: &mut String, s: &serde_json::Value) {
+    let n = s["frames"].as_u64().unwrap_or(0);
+    if n == 0 {
+        return;
+    }
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    writeln!(
+        r,
+        "\n## Synthesized views (Fig. 4.10)\n\nOn {n} frames spread over the trace, each set's \
+         view synthesized by `lightfield::synth` (RVS-style; blending factor 5, background-side \
+         inpainting), measured against the all-views synthesis (the thesis's reference) and \
+         against the true view rendered with {0}x{0} samples per pixel (which the thesis could \
+         not do). Means over the frames; PSNR against the all-views synthesis is infinite for \
+         all views themselves.\n\n| set | PSNR vs all views dB | SSIM vs all views | PSNR vs \
+         true view dB | luma PSNR vs true view dB | WS-PSNR vs true view dB | SSIM vs true view \
+         | coverage % |\n|---|---|---|---|---|---|---|---|",
+        s["spp"]
+    )
+    .unwrap();
+    for (id, label) in QUALITY_SETS {
+        let x = &s["sets"][id];
+        let vs_all = f(&x["psnr_all"]);
+        let vs_all = if vs_all.is_finite() {
+            format!("{vs_all:.2}")
+        } else {
+            "-".into()
+        };
+        writeln!(
+            r,
+            "| {label} | {vs_all} | {:.4} | {:.2} | {:.2} | {:.2} | {:.4} | {:.3} |",
+            f(&x["ssim_all"]),
+            f(&x["psnr_gt"]),
+            f(&x["psnr_luma_gt"]),
+            f(&x["wspsnr_gt"]),
+            f(&x["ssim_gt"]),
+            f(&x["coverage"])
+        )
+        .unwrap();
+    }
+    writeln!(
+        r,
+        "\nThe thesis (Fig. 4.10, against the all-views synthesis): the hole-aware selection \
+         performs best and pixel importance poorly (its figure gives no numbers in the text)."
+    )
+    .unwrap();
+}
+
+/// Fig. 4.10 as two bar charts: PSNR and SSIM per set, against the all-views synthesis and the
+/// true view.
+fn quality_plots(out: &Path, q: &[QualityFrame]) -> Result<()> {
+    if q.is_empty() {
+        return Ok(());
+    }
+    // All views is the thesis's reference: left out of its own comparison, kept against the
+    // true view.
+    let labels: Vec<String> = QUALITY_SETS.iter().map(|a| a.1.to_string()).collect();
+    let col = |f: fn(&QualityFrame) -> &[f64; 6], a: usize| finite_mean(q.iter().map(|x| f(x)[a]));
+    let series = |f_all: fn(&QualityFrame) -> &[f64; 6], f_gt: fn(&QualityFrame) -> &[f64; 6]| {
+        let all: Vec<f64> = (0..6)
+            .map(|a| if a == 5 { f64::NAN } else { col(f_all, a) })
+            .collect();
+        let gt: Vec<f64> = (0..6).map(|a| col(f_gt, a)).collect();
+        vec![
+            ("against the all-views synthesis".to_string(), all),
+            ("against the true view".to_string(), gt),
+        ]
+    };
+    let psnr = series(|x| &x.psnr_all, |x| &x.psnr_gt);
+    let lo = psnr
+        .iter()
+        .flat_map(|s| s.1.iter().copied())
+        .filter(|v| v.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let hi = psnr
+        .iter()
+        .flat_map(|s| s.1.iter().copied())
+        .filter(|v| v.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
+    plot::bars(
+        &out.join("fig4_10_psnr.png"),
+        "Fig. 4.10: PSNR of the synthesized views (RGB)",
+        "PSNR (dB)",
+        &labels,
+        &psnr,
+        Some((lo - 3.0).max(0.0)..hi + 2.0),
+        false,
+        plot::fmt_value,
+    )?;
+    let ssim = series(|x| &x.ssim_all, |x| &x.ssim_gt);
+    let lo = ssim
+        .iter()
+        .flat_map(|s| s.1.iter().copied())
+        .filter(|v| v.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    plot::bars(
+        &out.join("fig4_10_ssim.png"),
+        "Fig. 4.10: SSIM of the synthesized views (luma)",
+        "SSIM",
+        &labels,
+        &ssim,
+        Some((lo - 0.02).max(0.0)..1.005),
+        false,
+        plot::fmt_value,
+    )
 }

@@ -739,11 +739,14 @@ fn reproduce_selection_writes_tables_plots_and_report() {
         "8",
         "--eval-d",
         "1",
+        "--synth-frames",
+        "2",
         "--out",
         out.to_str().unwrap(),
     ];
     let stdout = ok(&lfvr(&dir, &args));
     assert!(stdout.contains("Against the thesis"), "{stdout}");
+    assert!(stdout.contains("Synthesized views (Fig. 4.10)"), "{stdout}");
     for f in [
         "frames.csv",
         "per_d.csv",
@@ -765,8 +768,29 @@ fn reproduce_selection_writes_tables_plots_and_report() {
         "fig4_13b_offline_online_minimum.png",
         "fig4_14a_deviation_distribution.png",
         "fig4_14b_max_deviation.png",
+        "fig4_10_psnr.png",
+        "fig4_10_ssim.png",
     ] {
         assert_eq!(png_size(&out.join(f)), (1000, 620), "{f}");
+    }
+    // Fig. 4.10: per synthesized frame, the all-views synthesis is its own reference (SSIM 1,
+    // PSNR infinite), and covers every pixel any subset of the views covers.
+    let csv = std::fs::read_to_string(out.join("synthesis.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2 * 6, "{csv}");
+    for frame in rows.chunks(6) {
+        let all = frame.iter().find(|r| r[1] == "all").unwrap();
+        assert_eq!((all[2], all[3]), ("inf", "1.000000"), "{all:?}");
+        let cov = |r: &Vec<&str>| r[8].parse::<f64>().unwrap();
+        for r in frame {
+            assert!(cov(r) <= cov(all) + 1e-9, "{r:?}");
+            let (psnr_gt, ssim_gt) = (r[4].parse::<f64>().unwrap(), r[7].parse::<f64>().unwrap());
+            assert!(psnr_gt > 10.0 && (0.0..=1.0).contains(&ssim_gt), "{r:?}");
+        }
     }
     // One row per frame; on the selection masks brute force bounds every algorithm, greedy
     // keeps its 1 - 1/e guarantee, and all views bound every set on the evaluation masks.
@@ -794,6 +818,13 @@ fn reproduce_selection_writes_tables_plots_and_report() {
     assert_eq!(s["dataset"]["target_like"], "center");
     assert_eq!(s["per_d"].as_array().unwrap().len(), 5);
     assert_eq!(s["offline"]["grid_viewpoints"], 5929);
+    assert_eq!(s["synthesis"]["frames"], 2);
+    assert!(
+        s["synthesis"]["sets"]["greedy"]["psnr_gt"]
+            .as_f64()
+            .unwrap()
+            > 10.0
+    );
     // The output is never overwritten without --force.
     let again = lfvr(&dir, &args);
     assert!(!again.status.success());
@@ -1258,5 +1289,114 @@ fn metrics_measures_two_images_against_known_values() {
         !out.status.success() && err.contains("small.png") && err.contains("a.png"),
         "{err}"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn synth_runs_an_rvs_configuration_with_a_pose_trace() {
+    let dir = tmp("synth-config");
+    let ds = dir.join("ds");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "mvd",
+            "--scene",
+            "museum",
+            "--scale",
+            "0.0625",
+            "--spp",
+            "1",
+            "-o",
+            &s(&ds),
+        ],
+    ));
+    let poses = [
+        [0.1, -0.1, 0.0, 20.0, -10.0, 0.0],
+        [0.0, 0.05, 0.0, -15.0, 5.0, 0.0],
+    ];
+    let trace: String = std::iter::once("X,Y,Z,Yaw,Pitch,Roll".to_string())
+        .chain(poses.iter().map(|p| {
+            p.iter()
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        }))
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(dir.join("trace.csv"), trace).unwrap();
+    let views = ["v0", "v3", "v7", "v16"];
+    let files = |kind: &str| -> Vec<String> {
+        views
+            .iter()
+            .map(|v| format!("ds/{v}_{kind}_128x128_yuv420p10le.yuv"))
+            .collect()
+    };
+    // Paths relative to the configuration's folder, as RVS is run from there.
+    let config = serde_json::json!({
+        "Version": "3.0",
+        "InputCameraParameterFile": "ds/cameras.json",
+        "VirtualCameraParameterFile": "ds/cameras.json",
+        "InputCameraNames": views,
+        "VirtualCameraNames": ["center"],
+        "ViewImageNames": files("texture"),
+        "DepthMapNames": files("depth"),
+        "OutputFiles": ["out.yuv"],
+        "VirtualPoseTraceName": "trace.csv",
+        "NumberOfFrames": 2,
+        "Precision": 2.0,
+    });
+    let cfg = dir.join("config.json");
+    std::fs::write(&cfg, config.to_string()).unwrap();
+    let run = lfvr(&dir, &["synth", &s(&cfg)]);
+    ok(&run);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        err.contains("warning") && err.contains("`Precision`"),
+        "{err}"
+    );
+    // Two frames of the virtual camera's size and bit depth (256 x 128, 10-bit 4:2:0).
+    let out = dir.join("out.yuv");
+    assert_eq!(std::fs::metadata(&out).unwrap().len(), 2 * 256 * 128 * 3);
+    let cams = lightfield::mpeg::CameraFile::from_json_file(ds.join("cameras.json")).unwrap();
+    let center = cams.camera("center").unwrap();
+    let format = lightfield::mpeg::YuvFormat::from_camera_texture(center).unwrap();
+    // Each frame is the view `lfvr synth --dataset` makes at the trace's pose (the rig's
+    // `center` sits at its BoundingBox_center), up to 4:2:0 and 8-bit PNG rounding.
+    for (f, p) in poses.iter().enumerate() {
+        let png = dir.join(format!("ref{f}.png"));
+        let pose = p.map(|v| v.to_string()).join(",");
+        ok(&lfvr(
+            &dir,
+            &[
+                "synth",
+                "--dataset",
+                &s(&ds),
+                "--views",
+                &views.join(","),
+                "--target-camera",
+                "center",
+                "--pose",
+                &pose,
+                "-o",
+                &s(&png),
+            ],
+        ));
+        let frame = lightfield::mpeg::read_frame(&out, format, f).unwrap();
+        let yuv = lightfield::mpeg::yuv_frame_to_rgb(&frame);
+        let (w, h) = png_size(&png);
+        let reference = lightfield::RgbImage::from_rgb8(w as usize, h as usize, &png_samples(&png));
+        let psnr = lightfield::metrics::psnr_luma(&yuv, &reference, None).unwrap();
+        assert!(psnr > 40.0, "frame {f}: {psnr} dB");
+    }
+    // Existing outputs are kept without --force; a config naming an input as output is refused.
+    assert!(!lfvr(&dir, &["synth", &s(&cfg)]).status.success());
+    let mut bad = config.clone();
+    bad["OutputFiles"] = serde_json::json!(["trace.csv"]);
+    std::fs::write(&cfg, bad.to_string()).unwrap();
+    let e = lfvr(&dir, &["synth", &s(&cfg), "--force"]);
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(!e.status.success() && err.contains("trace.csv"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

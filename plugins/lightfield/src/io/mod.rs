@@ -231,6 +231,11 @@ pub fn read_rgb_image(path: &Path) -> Result<RgbImage> {
     }
 }
 
+/// Writes an RGB image as a float EXR (`R`, `G`, `B` channels, lossless), atomically.
+pub fn write_rgb_exr(path: &Path, img: &RgbImage) -> Result<()> {
+    views::write_exr_rgb(path, img.width, img.height, &img.data)
+}
+
 /// A mask image (e.g. a coverage mask from `lfvr synth --mask` or `lfvr select --masks`): a
 /// pixel is in the mask where its first channel is at least one half.
 pub fn read_mask_image(path: &Path) -> Result<(usize, usize, Vec<bool>)> {

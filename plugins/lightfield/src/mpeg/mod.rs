@@ -27,6 +27,7 @@
 //! - [`omaf_to_bevy`], [`bevy_to_omaf`], [`Camera::to_render_camera`]: the one place where OMAF
 //!   axes meet the Bevy frame (`x` right, `y` up, `-z` forward) of [`crate::gaze`] and
 //!   [`crate::render`].
+//! - [`config`]: RVS synthesis configuration files ([`SynthesisConfig`]).
 //! - [`rig`]: built-in rigs ([`MuseumRig`], [`ClassroomRig`]): camera files generated from a
 //!   rig's description, the default of every command that takes a camera file.
 //! - [`yuv`]: planar YUV 4:2:0 / 4:0:0 texture and depth files as RVS and TMIV read them
@@ -35,6 +36,7 @@
 //!   ([`depth_to_frame`], [`frame_to_depth`]).
 
 mod camera;
+pub mod config;
 mod depth;
 mod json;
 pub mod rig;
@@ -44,6 +46,7 @@ pub mod yuv;
 mod tests;
 
 pub use camera::{Camera, Projection, relative_transform, rotation_from_ypr_deg};
+pub use config::SynthesisConfig;
 pub use depth::{FAR_INFINITY_M, depth_from_level, is_infinite_far, level_from_depth};
 pub use json::CameraFile;
 pub use rig::{ClassroomRig, MuseumRig, RigLayout};
