@@ -639,39 +639,46 @@ fn inpaint(color: &mut RgbImage, depth: &mut [f32], covered: &[bool], wrap: bool
         if covered[p] {
             continue;
         }
-        let cand: Vec<(usize, u32)> = near[p].iter().flatten().copied().collect();
-        if cand.is_empty() {
-            continue;
+        if let Some((c, z)) = fill(&near[p], how, &src_color, &src_depth) {
+            color.set_pixel(p % w, p / w, c);
+            depth[p] = z;
         }
-        let chosen: Vec<(usize, u32)> = match how {
-            Inpaint::Nearest => {
-                let best = cand.iter().copied().min_by_key(|c| c.1).expect("not empty");
-                vec![best]
-            }
-            Inpaint::Background => {
-                let far = cand
-                    .iter()
-                    .map(|&(i, _)| src_depth[i])
-                    .fold(f32::NEG_INFINITY, f32::max);
-                cand.into_iter()
-                    .filter(|&(i, _)| src_depth[i] >= 0.95 * far)
-                    .collect()
-            }
-            Inpaint::None => unreachable!("returned above"),
-        };
-        let (mut c, mut z, mut sw) = ([0f64; 3], 0f64, 0f64);
-        for (i, dist) in chosen {
-            let wgt = 1.0 / dist as f64;
-            let px = src_color.pixel(i % w, i / w);
-            for k in 0..3 {
-                c[k] += wgt * px[k] as f64;
-            }
-            z += wgt * src_depth[i] as f64;
-            sw += wgt;
-        }
-        color.set_pixel(p % w, p / w, c.map(|v| (v / sw) as f32));
-        depth[p] = (z / sw) as f32;
     }
+}
+
+/// The fill of one uncovered pixel (step 5 of the module docs) from its candidates: the nearest
+/// covered pixel in each direction (left, right, up, down) as `(index, distance in pixels)`.
+/// `Nearest` takes the closest (the first of equals); `Background` averages those whose depth
+/// is within 5 % of the farthest, weighted by inverse distance. `None` without candidates.
+fn fill(
+    cand: &[Option<(usize, u32)>; 4],
+    how: Inpaint,
+    color: &RgbImage,
+    depth: &[f32],
+) -> Option<([f32; 3], f32)> {
+    let cands = || cand.iter().flatten().copied();
+    let best = cands().min_by_key(|c| c.1)?;
+    let far = cands()
+        .map(|(i, _)| depth[i])
+        .fold(f32::NEG_INFINITY, f32::max);
+    let (mut c, mut z, mut sw) = ([0f64; 3], 0f64, 0f64);
+    let mut add = |(i, dist): (usize, u32)| {
+        let wgt = 1.0 / dist as f64;
+        let px = &color.data[3 * i..3 * i + 3];
+        for k in 0..3 {
+            c[k] += wgt * px[k] as f64;
+        }
+        z += wgt * depth[i] as f64;
+        sw += wgt;
+    };
+    match how {
+        Inpaint::None => return None,
+        Inpaint::Nearest => add(best),
+        Inpaint::Background => cands()
+            .filter(|&(i, _)| depth[i] >= 0.95 * far)
+            .for_each(&mut add),
+    }
+    Some((c.map(|v| (v / sw) as f32), (z / sw) as f32))
 }
 
 mod fast;

@@ -30,7 +30,7 @@
 
 use super::{
     Inpaint, MAX_STRETCH, SUBPIXEL, SourceView, SynthSettings, Synthesis, canonical_order,
-    check_inputs, is_full_360, projection_camera,
+    check_inputs, fill, is_full_360, projection_camera,
 };
 use crate::error::Result;
 use crate::image::RgbImage;
@@ -944,32 +944,8 @@ fn fill_row(
             vert(up[p]),
             vert(down[p]),
         ];
-        let far = cand
-            .iter()
-            .flatten()
-            .map(|&(i, _)| depth[i])
-            .fold(f32::NEG_INFINITY, f32::max);
-        let best = cand.iter().flatten().min_by_key(|c| c.1).copied();
-        let Some(best) = best else { continue };
-        let (mut c, mut z, mut sw) = ([0f64; 3], 0f64, 0f64);
-        let mut add = |(i, dist): (usize, u32)| {
-            let wgt = 1.0 / dist as f64;
-            let px = color.pixel(i % w, i / w);
-            for k in 0..3 {
-                c[k] += wgt * px[k] as f64;
-            }
-            z += wgt * depth[i] as f64;
-            sw += wgt;
-        };
-        match how {
-            Inpaint::Nearest => add(best),
-            Inpaint::Background => cand
-                .iter()
-                .flatten()
-                .filter(|&&(i, _)| depth[i] >= 0.95 * far)
-                .for_each(|&cd| add(cd)),
-            Inpaint::None => return,
+        if let Some((c, z)) = fill(&cand, how, color, depth) {
+            fills.push((p, c, z));
         }
-        fills.push((p, c.map(|v| (v / sw) as f32), (z / sw) as f32));
     }
 }
