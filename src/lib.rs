@@ -28,6 +28,8 @@
 //! The algorithms live in the Bevy-free core crate [`lightfield`], where each GPU pass has its
 //! CPU reference; the `lfvr` command-line tool runs the thesis's experiments on the same code.
 
+#![forbid(unsafe_code)]
+
 pub mod headless;
 pub mod script;
 

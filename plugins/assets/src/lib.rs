@@ -34,6 +34,8 @@
 //! allocation) is down-scaled by the smallest integer factor that fits, with a warning
 //! ([`lightfield::resample::downscale`]).
 
+#![forbid(unsafe_code)]
+
 use bevy::asset::io::file::FileAssetReader;
 use bevy::asset::io::{AssetSourceId, Reader};
 use bevy::asset::{AssetLoader, LoadContext, RenderAssetUsages};

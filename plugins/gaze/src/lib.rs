@@ -31,6 +31,8 @@
 //!     .run();
 //! ```
 
+#![forbid(unsafe_code)]
+
 pub mod hid;
 #[cfg(feature = "hid")]
 mod hid_device;

@@ -15,6 +15,8 @@
 //! control, gaze source, hit rate, refocus and frame times, the focal depth, a depth-map
 //! toggle and a plot of recent refocus times.
 
+#![forbid(unsafe_code)]
+
 mod panel;
 #[cfg(feature = "xr")]
 pub mod xr;

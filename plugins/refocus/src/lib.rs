@@ -42,6 +42,8 @@
 //!     .run();
 //! ```
 
+#![forbid(unsafe_code)]
+
 pub mod pass;
 mod plan;
 
