@@ -11,7 +11,8 @@
 //!    a vertex, unprojected with the reference camera and projected with the target's
 //!    ([`Camera::unproject`], [`Camera::project`], MPEG conventions); each 2 x 2 quad of
 //!    vertices gives two triangles. A full 360-degree reference also joins its last column to
-//!    its first (the seam stitch), and a triangle that straddles a 360-degree target's seam is
+//!    its first (the seam stitch; the poles of a full sphere are stitched too, see below), and a
+//!    triangle that straddles a 360-degree target's seam is
 //!    drawn on both sides. Triangles with a vertex the target cannot see (behind a perspective
 //!    camera, more than a few pixels outside an equirectangular range) or whose winding flips
 //!    (seen from behind) are dropped; triangles across the edge of a partial equirectangular
@@ -43,9 +44,14 @@
 //! Outputs ([`Synthesis`]): colour, depth (metres, the target camera's convention: radial for
 //! equirectangular, forward for perspective) and the coverage mask before inpainting.
 //!
-//! Known limit: the poles of a full-sphere equirectangular reference are not stitched (above the
-//! first row's centres and below the last's there is no geometry); inpainting fills the small
-//! caps this leaves in a target.
+//! The poles of a full-sphere (360 x 180 degree) reference are stitched too: above the first
+//! row's pixel centres and below the last's there is no sample, so each pole is a vertex
+//! straight up (down) at the mean depth of that row, coloured with its mean colour, joined to
+//! the row by a fan of triangles; a target looking up or down at the rig's poles has no hole
+//! there. Known limit: a triangle around a 360 x 180-degree *target's* own pole is no triangle
+//! in its equirectangular image, so part of the target's first and last pixel rows can be left
+//! to the inpainting (a target pitched 70 degrees inside a Classroom-like rig: 0.47 % of its
+//! pixels, all in those two rows).
 
 use crate::error::{LfError, Result};
 use crate::image::RgbImage;
@@ -128,6 +134,57 @@ fn is_full_360(c: &Camera) -> bool {
         }
         Projection::Perspective { .. } => false,
     }
+}
+
+/// Whether an equirectangular camera covers the whole sphere (360 x 180 degrees): its first
+/// and last rows then meet at the poles.
+fn is_full_sphere(c: &Camera) -> bool {
+    match c.projection {
+        Projection::Equirect { ver_range_deg, .. } => {
+            is_full_360(c)
+                && (ver_range_deg[1] - 90.0).abs() < 1e-9
+                && (ver_range_deg[0] + 90.0).abs() < 1e-9
+        }
+        Projection::Perspective { .. } => false,
+    }
+}
+
+/// A pole of a full-sphere reference: the camera-space point straight up (or down) at the mean
+/// depth of the first (last) row's valid pixels, with their mean colour. Stitching it to that
+/// row (a fan of triangles) closes the cap above the first row's pixel centres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Pole {
+    point: DVec3,
+    color: [f32; 3],
+}
+
+/// The two poles (top, bottom) of a full-sphere reference; `None` for other cameras, or for a
+/// pole whose row has no valid depth.
+fn poles(view: &SourceView<'_>) -> Option<[Option<Pole>; 2]> {
+    let c = view.camera;
+    if !is_full_sphere(c) {
+        return None;
+    }
+    let (w, h) = (c.width(), c.height());
+    let pole = |y: usize, up: f64| {
+        let (mut z, mut col, mut n) = (0f64, [0f64; 3], 0usize);
+        for x in 0..w {
+            let d = view.depth[y * w + x] as f64;
+            if d.is_finite() && d > 0.0 {
+                z += d;
+                let p = view.color.pixel(x, y);
+                for k in 0..3 {
+                    col[k] += p[k] as f64;
+                }
+                n += 1;
+            }
+        }
+        (n > 0).then(|| Pole {
+            point: DVec3::new(0.0, 0.0, up * z / n as f64),
+            color: col.map(|v| (v / n as f64) as f32),
+        })
+    };
+    Some([pole(0, 1.0), pole(h - 1, -1.0)])
 }
 
 /// Checks a view against its camera; errors name the view and the field.
@@ -234,7 +291,12 @@ fn warp_vertex(
         return None;
     }
     let p = c.unproject(DVec2::new(x as f64 + 0.5, y as f64 + 0.5), z);
-    let (px, depth) = proj.project(a * p + b)?;
+    warp_point(target, (proj, offset), a * p + b)
+}
+
+/// The warped vertex of a point in the target's camera space, if the target can see it.
+fn warp_point(target: &Camera, (proj, offset): (&Camera, DVec2), q: DVec3) -> Option<Vertex> {
+    let (px, depth) = proj.project(q)?;
     let px = px - offset;
     // Far outside the image (a perspective target's near-plane blow-up): no useful triangle,
     // and the integer edge functions stay far from overflow.
@@ -384,17 +446,78 @@ fn quality(longest: f64, median: f64) -> f64 {
     (10000.0 - 1000.0 * l).clamp(1.0, 10000.0)
 }
 
+/// A view's warped vertex grid: its rows, with a row of copies of each pole vertex above and
+/// below on a full-sphere reference (so the quads between a pole row and the image's first or
+/// last row are the pole's fan: one of their two triangles is degenerate and dropped).
+struct Grid {
+    w: usize,
+    rows: usize,
+    /// Rows added above the image's first row (1 on a full-sphere reference, else 0).
+    row0: usize,
+    verts: Vec<Option<Vertex>>,
+    poles: [Option<Pole>; 2],
+}
+
+impl Grid {
+    fn new(view: &SourceView<'_>, target: &Camera) -> Self {
+        let c = view.camera;
+        let (w, h) = (c.width(), c.height());
+        let (a, b) = relative_transform(c, target);
+        let (proj, offset) = projection_camera(target);
+        let image = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| warp_vertex(view, target, (&proj, offset), a, b, x, y));
+        match poles(view) {
+            None => Self {
+                w,
+                rows: h,
+                row0: 0,
+                verts: image.collect(),
+                poles: [None, None],
+            },
+            Some(poles) => {
+                let pole_row = |p: Option<Pole>| {
+                    let v = p.and_then(|p| warp_point(target, (&proj, offset), a * p.point + b));
+                    std::iter::repeat_n(v, w)
+                };
+                Self {
+                    w,
+                    rows: h + 2,
+                    row0: 1,
+                    verts: pole_row(poles[0])
+                        .chain(image)
+                        .chain(pole_row(poles[1]))
+                        .collect(),
+                    poles,
+                }
+            }
+        }
+    }
+
+    /// The colour of grid vertex `(x, row)`.
+    fn color(&self, view: &SourceView<'_>, x: usize, row: usize) -> [f32; 3] {
+        let h = view.camera.height();
+        if row < self.row0 {
+            self.poles[0].map_or([0.0; 3], |p| p.color)
+        } else if row >= self.row0 + h {
+            self.poles[1].map_or([0.0; 3], |p| p.color)
+        } else {
+            view.color.pixel(x, row - self.row0)
+        }
+    }
+}
+
 /// Calls `f` with every drawable triangle of a warped mesh (steps 1 of the module docs): its
 /// vertices (unwrapped across a 360-degree target's seam), the vertex colours and the
 /// horizontal shifts (in target widths) to draw it at.
 fn for_each_triangle(
     view: &SourceView<'_>,
-    verts: &[Option<Vertex>],
+    grid: &Grid,
     target: &Camera,
     mut f: impl FnMut([Vertex; 3], [[f32; 3]; 3], &[i64]),
 ) {
     let c = view.camera;
-    let (w, h) = (c.width(), c.height());
+    let w = grid.w;
     let target_360 = is_full_360(target);
     let tw = target.width() as i64 * SUBPIXEL as i64;
     // Columns of quads: the last one joins column W-1 to column 0 on a 360-degree reference.
@@ -403,11 +526,11 @@ fn for_each_triangle(
     } else {
         w.saturating_sub(1)
     };
-    for y in 0..h.saturating_sub(1) {
+    for y in 0..grid.rows.saturating_sub(1) {
         for x in 0..quads_x {
             let x1 = (x + 1) % w;
             let idx = [(x, y), (x1, y), (x, y + 1), (x1, y + 1)];
-            let vs = idx.map(|(x, y)| verts[y * w + x]);
+            let vs = idx.map(|(x, y)| grid.verts[y * w + x]);
             // Triangles (a, b, c) and (b, d, c) of the quad a b / c d: positive winding.
             for tri in [[0usize, 1, 2], [1, 3, 2]] {
                 let (Some(p0), Some(p1), Some(p2)) = (vs[tri[0]], vs[tri[1]], vs[tri[2]]) else {
@@ -433,7 +556,7 @@ fn for_each_triangle(
                 if area2(t[0], t[1], t[2]) <= 0 {
                     continue;
                 }
-                let col = tri.map(|k| view.color.pixel(idx[k].0, idx[k].1));
+                let col = tri.map(|k| grid.color(view, idx[k].0, idx[k].1));
                 f(t, col, shifts);
             }
         }
@@ -442,19 +565,12 @@ fn for_each_triangle(
 
 /// Warps one view into the target (steps 1-3 of the module docs).
 fn warp_view(view: &SourceView<'_>, target: &Camera) -> Warped {
-    let c = view.camera;
-    let (w, h) = (c.width(), c.height());
-    let (a, b) = relative_transform(c, target);
-    let (proj, offset) = projection_camera(target);
-    let verts: Vec<Option<Vertex>> = (0..h)
-        .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| warp_vertex(view, target, (&proj, offset), a, b, x, y))
-        .collect();
+    let grid = Grid::new(view, target);
     let mut out = Warped::new(target.width() * target.height());
     // The view's typical triangle size in the target: the median longest edge.
     let metric = Metric::of(target);
     let mut edges = Vec::new();
-    for_each_triangle(view, &verts, target, |t, _, _| {
+    for_each_triangle(view, &grid, target, |t, _, _| {
         edges.push(metric.longest_edge(&t))
     });
     if edges.is_empty() {
@@ -464,7 +580,7 @@ fn warp_view(view: &SourceView<'_>, target: &Camera) -> Warped {
     let median = *edges.select_nth_unstable_by(mid, f64::total_cmp).1;
     let median = median.max(1.0 / SUBPIXEL);
     drop(edges);
-    for_each_triangle(view, &verts, target, |t, col, shifts| {
+    for_each_triangle(view, &grid, target, |t, col, shifts| {
         let longest = metric.longest_edge(&t);
         if longest > MAX_STRETCH * median {
             return;

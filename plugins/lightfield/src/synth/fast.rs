@@ -97,6 +97,12 @@ struct Mesh {
     x: Vec<i32>,
     y: Vec<i32>,
     z: Vec<f32>,
+    /// Vertex rows above the image's first row (1 on a full-sphere reference: its top pole),
+    /// and the image's rows.
+    row0: usize,
+    h: usize,
+    /// The colours of the top and bottom pole vertices, if any.
+    pole_colors: [Option<[f32; 3]>; 2],
     /// Per vertex row and segment, the range of the target `y` (sub-pixels) its vertices reach.
     reach: Vec<[i32; 2]>,
     /// The view's median longest edge (at least 1/256 pixel).
@@ -243,20 +249,29 @@ fn build_mesh(
         w.saturating_sub(1)
     };
     let segments_per_row = quads_x.div_ceil(SEGMENT).max(1);
+    // A full-sphere reference gets a row of pole vertices above and below (its fans), as the
+    // reference's grid.
+    let poles = super::poles(view);
+    let row0 = usize::from(poles.is_some());
+    let grid_rows = h + 2 * row0;
     // Buffers of the previous call are reused (every value is written below).
     for buf in [&mut mesh.x, &mut mesh.y] {
-        buf.resize(w * h, 0);
+        buf.resize(w * grid_rows, 0);
     }
-    mesh.z.resize(w * h, 0.0);
+    mesh.z.resize(w * grid_rows, 0.0);
     // Per vertex row and segment, the range of its vertices' target y (sub-pixels).
     mesh.reach.clear();
     mesh.reach
-        .resize(h * segments_per_row, [i32::MAX, i32::MIN]);
-    mesh.x
+        .resize(grid_rows * segments_per_row, [i32::MAX, i32::MIN]);
+    let image = row0 * w..(row0 + h) * w;
+    mesh.x[image.clone()]
         .par_chunks_mut(w)
-        .zip(mesh.y.par_chunks_mut(w))
-        .zip(mesh.z.par_chunks_mut(w))
-        .zip(mesh.reach.par_chunks_mut(segments_per_row))
+        .zip(mesh.y[image.clone()].par_chunks_mut(w))
+        .zip(mesh.z[image].par_chunks_mut(w))
+        .zip(
+            mesh.reach[row0 * segments_per_row..(row0 + h) * segments_per_row]
+                .par_chunks_mut(segments_per_row),
+        )
         .enumerate()
         .for_each_init(
             || (vec![0f32; w], vec![0f32; w], vec![0f32; 2 * w]),
@@ -305,8 +320,30 @@ fn build_mesh(
                 }
             },
         );
-    let quad_rows = h.saturating_sub(1);
+    mesh.pole_colors = [None, None];
+    if let Some(poles) = poles {
+        // The pole vertices in f64, as the reference warps them.
+        let (a, b) = crate::mpeg::relative_transform(c, target);
+        for (k, (pole, row)) in poles.iter().zip([0, grid_rows - 1]).enumerate() {
+            let v = pole.and_then(|p| super::warp_point(target, (&proj, offset), a * p.point + b));
+            mesh.pole_colors[k] = pole.map(|p| p.color);
+            let r = row * w..(row + 1) * w;
+            match v {
+                Some(v) => {
+                    mesh.x[r.clone()].fill(v.x as i32);
+                    mesh.y[r.clone()].fill(v.y as i32);
+                    mesh.z[r].fill(v.z as f32);
+                    mesh.reach[row * segments_per_row..(row + 1) * segments_per_row]
+                        .fill([v.y as i32; 2]);
+                }
+                None => mesh.x[r].fill(INVALID),
+            }
+        }
+    }
+    let quad_rows = grid_rows.saturating_sub(1);
     mesh.w = w;
+    mesh.row0 = row0;
+    mesh.h = h;
     mesh.quads_x = quads_x;
     mesh.segments_per_row = segments_per_row;
     mesh.median = 1.0;
@@ -618,8 +655,19 @@ impl Drawer<'_> {
         } else {
             (idx[1], idx[3], idx[2])
         };
-        let img = self.img;
-        let px = |i: usize| [img[3 * i], img[3 * i + 1], img[3 * i + 2]];
+        let (img, m) = (self.img, self.mesh);
+        // Grid index to colour: the pole rows' colours, else the image's pixel.
+        let (first, end) = (m.row0 * m.w, (m.row0 + m.h) * m.w);
+        let px = |i: usize| {
+            if i < first {
+                m.pole_colors[0].unwrap_or_default()
+            } else if i >= end {
+                m.pole_colors[1].unwrap_or_default()
+            } else {
+                let j = i - first;
+                [img[3 * j], img[3 * j + 1], img[3 * j + 2]]
+            }
+        };
         let z = &self.mesh.z;
         out.inv_area = 1.0 / area as f32;
         out.z = [z[i0], z[i1], z[i2]];
