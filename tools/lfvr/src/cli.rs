@@ -29,7 +29,8 @@ pub enum Command {
     /// 3DoF+ view selection for one head pose on an MPEG multi-view + depth dataset.
     Select(SelectArgs),
     /// Synthesize the view at a head pose from a dataset's reference views (RVS-style: triangle
-    /// warp, blending, inpainting), chosen by name or by the view selector.
+    /// warp, blending, inpainting), chosen by name or by the view selector; or run an RVS
+    /// synthesis configuration file.
     Synth(SynthArgs),
     /// Image quality of one image against a reference: PSNR (RGB, BT.709 luma), SSIM, and
     /// WS-PSNR for equirectangular images, optionally over a mask.

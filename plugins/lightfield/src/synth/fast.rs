@@ -5,8 +5,10 @@
 //! 1. **Vertices**, per view, row by row in parallel: the separable ray tables and the
 //!    vectorized projection of view selection's masks ([`RowProjection`], a polynomial
 //!    `atan2` good to 1e-5 rad), snapped to 1/256 pixel as the reference does, in loops that
-//!    vectorize. Each row also records, per segment of [`SEGMENT`] columns, the target rows its
-//!    vertices reach, so each band of target rows knows which segments of quads to draw.
+//!    vectorize; the pole vertices of a full-sphere reference as the reference makes them, in
+//!    rows of their own above and below. Each row also records, per segment of [`SEGMENT`]
+//!    columns, the target rows its vertices reach, so each band of target rows knows which
+//!    segments of quads to draw.
 //! 2. **Median triangle** per view from at most [`MEDIAN_ROWS`] evenly spaced quad rows (all of
 //!    them in views up to that height, where it is the reference's exact median): the edge
 //!    lengths of a view are so alike that the sampled median differs from the full one by far
@@ -24,7 +26,7 @@
 //! It equals the reference up to the vertices' `f32` rounding (a few 1/256-pixel steps, which
 //! can move a pixel centre on a triangle edge to the neighbouring triangle) and the sampled
 //! median; the tests hold the two to a PSNR of 50 dB and the same coverage within 0.05 % of the
-//! pixels.
+//! pixels (71 to 94 dB and no pixel's coverage differs, in the tests' cases).
 //!
 //! [`synthesize_reference`]: super::synthesize_reference
 
@@ -38,8 +40,9 @@ use crate::mpeg::{Camera, Projection};
 use crate::select::{PointCloud, RowProjection};
 use rayon::prelude::*;
 
-/// Target rows per band of the raster pass: a band's buffers (about 60 bytes a pixel) stay in
-/// a core's L2 cache at 2048 columns.
+/// Target rows per band of the raster pass. A band's buffers (about 60 bytes a pixel, 4 MB at
+/// 2048 columns) are drawn and blended view after view while they are warm; bands of 16, 32
+/// and 64 rows (and segments of 16, 32 and 64 quads) measured alike at 2048 x 2048.
 pub const BAND: usize = 32;
 
 /// Quads per segment: the unit a band's list of work is made of.
@@ -55,7 +58,7 @@ const S: i64 = SUBPIXEL as i64;
 const HALF: i64 = S / 2;
 const SHIFT: u32 = 8;
 
-/// A warped vertex in target sub-pixels, and its depth.
+/// A warped vertex in target sub-pixels.
 #[derive(Clone, Copy, Debug)]
 struct V {
     x: i64,
