@@ -241,7 +241,8 @@ pub struct GenerateTarget {
     /// truth for measuring synthesis].
     #[arg(long)]
     pub spp: Option<usize>,
-    /// Also write the target's depth (metres; radial for ERP) to this EXR file.
+    /// Also write the target's depth (metres; radial for ERP): EXR or PFM, or a 16-bit PNG
+    /// of millimetres.
     #[arg(long)]
     pub depth: Option<PathBuf>,
     /// Output PNG.
@@ -624,7 +625,8 @@ pub struct SynthArgs {
         conflicts_with = "config"
     )]
     pub output: Option<PathBuf>,
-    /// Also write the synthesized depth (EXR, metres; radial for ERP targets).
+    /// Also write the synthesized depth (metres; radial for ERP targets): EXR or PFM, or a
+    /// 16-bit PNG of millimetres.
     #[arg(long)]
     pub depth: Option<PathBuf>,
     /// Also write the coverage mask before inpainting (1-bit PNG, white = covered).

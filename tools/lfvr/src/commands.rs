@@ -650,7 +650,8 @@ fn generate_target(args: &GenerateTarget) -> Result<()> {
         ..Default::default()
     };
     let (image, depth) = render_view(&scene, &target, scene_origin(&ds.cameras), &opts);
-    image.save_png(&args.output)?;
+    // The depth first: its writer checks the values (a 16-bit PNG holds 0-65.535 m in
+    // millimetres), the colour PNG cannot fail on them.
     if let Some(path) = &args.depth {
         let map = lightfield::DepthMap::new(
             image.width,
@@ -658,8 +659,9 @@ fn generate_target(args: &GenerateTarget) -> Result<()> {
             depth,
             lightfield::DepthKind::Distance,
         )?;
-        io::write_depth(path, &map, 1000.0)?;
+        io::write_depth(path, &map, io::DEFAULT_PNG_SCALE)?;
     }
+    image.save_png(&args.output)?;
     println!(
         "rendered the {}x{} target view at pose {:?} in {:.1} s: {}",
         image.width,
@@ -1031,7 +1033,6 @@ fn synth(args: &SynthArgs) -> Result<()> {
         synthesize(&views, &target, &settings)?
     };
     let synth_ms = t.elapsed().as_secs_f64() * 1e3;
-    out.color.save_png(output)?;
     if let Some(path) = &args.depth {
         let map = lightfield::DepthMap::new(
             target.width(),
@@ -1039,8 +1040,9 @@ fn synth(args: &SynthArgs) -> Result<()> {
             out.depth.clone(),
             lightfield::DepthKind::Distance,
         )?;
-        io::write_depth(path, &map, 1000.0)?;
+        io::write_depth(path, &map, io::DEFAULT_PNG_SCALE)?;
     }
+    out.color.save_png(output)?;
     if let Some(path) = &args.mask {
         let w = target.width();
         lightfield::select::Mask::from_fn(w, target.height(), |x, y| out.covered[y * w + x])
@@ -1230,7 +1232,8 @@ fn synth_config(path: &Path, args: &SynthArgs) -> Result<()> {
                     let di = still_frame(&dep, format, di)?;
                     frame_to_depth(&read_frame(&dep, format, di)?, c)
                 } else {
-                    io::read_depth(&dep, lightfield::DepthKind::Distance, 1000.0)?.values
+                    io::read_depth(&dep, lightfield::DepthKind::Distance, io::DEFAULT_PNG_SCALE)?
+                        .values
                 };
                 Ok((color, depth))
             })

@@ -1400,3 +1400,86 @@ fn synth_runs_an_rvs_configuration_with_a_pose_trace() {
     assert!(!e.status.success() && err.contains("trace.csv"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn depth_outputs_are_written_as_png_millimetres_too() {
+    let dir = tmp("depth-png");
+    let ds = dir.join("ds");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "mvd",
+            "--scale",
+            "0.03125",
+            "--spp",
+            "1",
+            "--views",
+            "v0,v3",
+            "-o",
+            &s(&ds),
+        ],
+    ));
+    let pose = "0.05,0,0,10,0,0";
+    let (exr, png, color) = (dir.join("t.exr"), dir.join("t.png"), dir.join("c.png"));
+    for depth in [&exr, &png] {
+        let args = [
+            "generate",
+            "target",
+            "--dataset",
+            &s(&ds),
+            "--pose",
+            pose,
+            "--spp",
+            "1",
+            "--depth",
+            &s(depth),
+            "-o",
+            &s(&color),
+            "--force",
+        ];
+        ok(&lfvr(&dir, &args));
+    }
+    let read = |p: &Path| {
+        lightfield::io::read_depth(
+            p,
+            lightfield::DepthKind::Distance,
+            lightfield::io::DEFAULT_PNG_SCALE,
+        )
+        .unwrap()
+        .values
+    };
+    let (a, b) = (read(&exr), read(&png));
+    assert_eq!(a.len(), b.len());
+    let mut finite = 0;
+    for (x, y) in a.iter().zip(&b) {
+        if x.is_finite() && *x < 65.0 {
+            assert!((x - y).abs() <= 0.0005 + 1e-6, "{x} m vs {y} m in the PNG");
+            finite += 1;
+        }
+    }
+    assert!(
+        finite > a.len() / 2,
+        "{finite} of {} depths compared",
+        a.len()
+    );
+    // And `lfvr synth --depth` likewise.
+    let synth_png = dir.join("s.png");
+    let args = [
+        "synth",
+        "--dataset",
+        &s(&ds),
+        "--pose",
+        pose,
+        "--views",
+        "v0,v3",
+        "--depth",
+        &s(&synth_png),
+        "-o",
+        &s(&dir.join("sc.png")),
+    ];
+    ok(&lfvr(&dir, &args));
+    assert!(read(&synth_png).iter().any(|z| z.is_finite() && *z > 0.1));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
