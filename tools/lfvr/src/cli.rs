@@ -643,7 +643,7 @@ pub struct SynthArgs {
 /// `lfvr metrics`
 #[derive(Args, Debug)]
 pub struct MetricsArgs {
-    /// The image to measure (PNG of any bit depth, or EXR).
+    /// The image to measure (PNG of any bit depth, EXR, or YUV with `--yuv-camera`).
     pub image: PathBuf,
     /// The reference image, of the same size (e.g. the true view from `lfvr generate target`).
     pub reference: PathBuf,
@@ -655,6 +655,14 @@ pub struct MetricsArgs {
     /// WS-PSNR (rows weighted by the cosine of their latitude, as MPEG measures 360 video).
     #[arg(long)]
     pub equirect: bool,
+    /// For `.yuv` images: `CAMERAS.json:NAME`, the MPEG camera whose `Resolution`,
+    /// `BitDepthColor` and `ColorSpace` the YUV file has (planar 4:2:0 or 4:0:0, BT.709 limited
+    /// range, as RVS and TMIV write it).
+    #[arg(long)]
+    pub yuv_camera: Option<String>,
+    /// For `.yuv` images: the frame to compare.
+    #[arg(long, default_value_t = 0)]
+    pub frame: usize,
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
     pub json: bool,

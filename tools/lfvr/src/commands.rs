@@ -1644,8 +1644,40 @@ fn source_views(
 /// `lfvr metrics`: PSNR, luma PSNR, SSIM (and WS-PSNR) of an image against a reference.
 fn metrics(args: &MetricsArgs) -> Result<()> {
     use lightfield::metrics;
-    let a = io::read_rgb_image(&args.image)?;
-    let b = io::read_rgb_image(&args.reference)?;
+    // A YUV file's camera, from `--yuv-camera FILE:NAME`.
+    let camera = match &args.yuv_camera {
+        None => None,
+        Some(spec) => {
+            let (file, name) = spec
+                .rsplit_once(':')
+                .with_context(|| format!("--yuv-camera {spec}: expected CAMERAS.json:NAME"))?;
+            let cams = lightfield::mpeg::CameraFile::from_json_file(file)?;
+            Some(
+                cams.camera(name)
+                    .cloned()
+                    .with_context(|| format!("--yuv-camera: {file} has no camera `{name}`"))?,
+            )
+        }
+    };
+    let read = |path: &Path| -> Result<RgbImage> {
+        let yuv = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("yuv"));
+        if !yuv {
+            return Ok(io::read_rgb_image(path)?);
+        }
+        let c = camera.as_ref().with_context(|| {
+            format!(
+                "{}: a YUV file needs --yuv-camera CAMERAS.json:NAME for its size and bit depth",
+                path.display()
+            )
+        })?;
+        let format = lightfield::mpeg::YuvFormat::from_camera_texture(c)?;
+        let frame = lightfield::mpeg::read_frame(path, format, args.frame)?;
+        Ok(lightfield::mpeg::yuv_frame_to_rgb(&frame))
+    };
+    let a = read(&args.image)?;
+    let b = read(&args.reference)?;
     if (a.width, a.height) != (b.width, b.height) {
         bail!(
             "{} is {}x{} pixels but the reference {} is {}x{}",

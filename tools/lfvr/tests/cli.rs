@@ -1389,7 +1389,28 @@ fn synth_runs_an_rvs_configuration_with_a_pose_trace() {
         let reference = lightfield::RgbImage::from_rgb8(w as usize, h as usize, &png_samples(&png));
         let psnr = lightfield::metrics::psnr_luma(&yuv, &reference, None).unwrap();
         assert!(psnr > 40.0, "frame {f}: {psnr} dB");
+        // `lfvr metrics` reads the YUV frame the same way.
+        let camera = format!("{}:center", s(&ds.join("cameras.json")));
+        let frame = f.to_string();
+        let args = [
+            "metrics",
+            &s(&out),
+            &s(&png),
+            "--yuv-camera",
+            &camera,
+            "--frame",
+            &frame,
+            "--json",
+        ];
+        let j = last_json(&ok(&lfvr(&dir, &args)));
+        assert!(
+            (j["psnr_luma"].as_f64().unwrap() - psnr).abs() < 1e-9,
+            "{j}"
+        );
     }
+    let e = lfvr(&dir, &["metrics", &s(&out), &s(&dir.join("ref0.png"))]);
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(!e.status.success() && err.contains("--yuv-camera"), "{err}");
     // Existing outputs are kept without --force; a config naming an input as output is refused.
     assert!(!lfvr(&dir, &["synth", &s(&cfg)]).status.success());
     let mut bad = config.clone();
