@@ -2,8 +2,11 @@
 //! realistic seeded 3DoF+ traces.
 //!
 //! Poses use the MPEG conventions of the camera files (OMAF axes: x forward, y left, z up,
-//! metres; yaw, pitch, roll in degrees with `R = Rz(yaw) Ry(pitch) Rx(roll)`), absolute in the
-//! camera file's world frame, one row per frame.
+//! metres; yaw, pitch, roll in degrees with `R = Rz(yaw) Ry(pitch) Rx(roll)`), one row per
+//! frame. A row's position is an offset, as RVS reads a pose trace (it adds the row to its
+//! virtual camera's position): `lfvr` adds it to the camera file's `BoundingBox_center`
+//! ([`crate::mvd::target_camera`]), where the built-in rigs' `center` and `viewport` cameras
+//! sit.
 
 use crate::atomic;
 use crate::error::{LfError, Result};
@@ -99,7 +102,8 @@ pub struct TraceSettings {
     pub fps: f64,
     /// Seed of the motion.
     pub seed: u64,
-    /// The pose the motion is centred on (e.g. the camera file's `viewport` camera).
+    /// The pose the motion is centred on, as an offset from the rig centre (see the module docs;
+    /// default: the centre itself, looking along the rig's `+x`).
     pub centre: Pose,
     /// Largest offset from the centre along x, y, z, metres.
     pub max_offset_m: [f64; 3],

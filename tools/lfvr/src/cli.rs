@@ -297,7 +297,10 @@ pub struct GenerateTrace {
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Centre position `X,Y,Z` in metres (MPEG axes: x forward, y left, z up).
+    /// Centre of the motion `X,Y,Z` in metres (MPEG axes: x forward, y left, z up), as an
+    /// offset: trace rows are offsets from the rig centre (`lfvr ... --trace` adds them to the
+    /// camera file's BoundingBox_center, RVS to its virtual camera's position), so 0,0,0 is a
+    /// head moving around the centre.
     #[arg(long, default_value = "0,0,0", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub centre: [f64; 3],
     /// Largest offsets from the centre `X,Y,Z` in metres.
