@@ -1504,3 +1504,44 @@ fn depth_outputs_are_written_as_png_millimetres_too() {
     assert!(read(&synth_png).iter().any(|z| z.is_finite() && *z > 0.1));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_readme_trace_command_replays_inside_the_rig() {
+    // `lfvr generate trace` as the README gives it, replayed by `reproduce selection --trace`:
+    // its rows are offsets from the rig centre, so the head stays inside the rig and the views
+    // cover it.
+    let dir = tmp("trace-replay");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let trace = dir.join("trace.csv");
+    ok(&lfvr(
+        &dir,
+        &["generate", "trace", "--frames", "6", "-o", &s(&trace)],
+    ));
+    let out = dir.join("repro");
+    let args = [
+        "reproduce",
+        "selection",
+        "--scale",
+        "0.0625",
+        "--trace",
+        &s(&trace),
+        "--timing-every",
+        "6",
+        "--optimal-every",
+        "6",
+        "--eval-d",
+        "1",
+        "--synth-frames",
+        "0",
+        "--out",
+        &s(&out),
+    ];
+    ok(&lfvr(&dir, &args));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(j["frames"], 6);
+    assert_eq!(j["synthesis"]["frames"], 0);
+    let c = j["algorithms"]["greedy"]["mean_coverage"].as_f64().unwrap();
+    assert!(c > 95.0, "greedy covers {c} % along the README's trace");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
