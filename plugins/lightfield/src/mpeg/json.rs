@@ -177,6 +177,17 @@ impl Camera {
         let req = |key: &str| cx.required(obj, key, &f(key));
 
         let name = cx.string(req("Name")?, &f("Name"))?;
+        // A name becomes part of file names (`NAME_texture_WxH_FMT.yuv`, mask PNGs): it must not
+        // lead out of the folder.
+        if name.is_empty() || name.contains(['/', '\\', '\0']) || name.contains("..") {
+            return Err(cx.err(
+                &f("Name"),
+                format_args!(
+                    "a camera name usable in a file name (not empty, no `/`, `\\` or `..`), \
+                     found {name:?}"
+                ),
+            ));
+        }
         let position = cx.vec3(req("Position")?, &f("Position"))?;
         let rotation_deg = cx.f64s::<3>(req("Rotation")?, &f("Rotation"))?;
 

@@ -580,6 +580,12 @@ fn errors_name_file_and_field() {
     let mut v = good.clone();
     v["cameras"][4]["Name"] = serde_json::json!("v0");
     check(&v, "cameras[4].Name");
+    // Names that would lead out of a dataset folder once they are part of a file name.
+    for bad in ["../../escaped_v0", "/tmp/abs", "a\\b", "", "v..0"] {
+        let mut v = good.clone();
+        v["cameras"][4]["Name"] = serde_json::json!(bad);
+        check(&v, "cameras[4].Name");
+    }
     let mut v = good.clone();
     v["cameras"][4]["BitDepthDepth"] = serde_json::json!(0);
     check(&v, "cameras[4].BitDepthDepth");

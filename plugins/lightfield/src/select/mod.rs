@@ -91,7 +91,7 @@ pub fn greedy(masks: &[Mask], k: usize) -> Selection {
         return Selection::measure(masks, Vec::new(), start);
     };
     let mut canvas = Mask::new(first.width(), first.height());
-    let mut chosen = Vec::with_capacity(k);
+    let mut chosen = Vec::with_capacity(k.min(masks.len()));
     // Per view: the gain bound and the stage it was computed at (None once chosen).
     let mut bound: Vec<Option<(usize, usize)>> =
         masks.iter().map(|m| Some((m.count(), 0))).collect();
@@ -328,6 +328,22 @@ mod tests {
             }
         }
         best
+    }
+
+    #[test]
+    fn a_k_beyond_the_views_selects_every_view_without_allocating_for_k() {
+        let masks = instance(7, 6);
+        let all = all_views(&masks);
+        for s in [
+            greedy(&masks, usize::MAX),
+            greedy_coherent(&masks, usize::MAX, None, DEFAULT_COHERENCE_PERCENT),
+            optimal(&masks, usize::MAX),
+            pixel_importance(&masks, usize::MAX),
+        ] {
+            assert!(s.views.len() <= masks.len(), "{:?}", s.views);
+            assert!(s.covered <= all.covered);
+        }
+        assert_eq!(greedy(&masks, usize::MAX).covered, all.covered);
     }
 
     #[test]
