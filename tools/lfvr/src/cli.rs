@@ -396,9 +396,12 @@ pub struct RefocusArgs {
     /// Use the scalar reference instead of the fast path.
     #[arg(long)]
     pub reference: bool,
-    /// Output PNG.
+    /// Output PNG (never the input).
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `lfvr convert`
@@ -501,9 +504,12 @@ pub struct OfflineBuild {
     /// This shard, `I/N` (0-based): every viewpoint index with index % N == I.
     #[arg(long, default_value = "0/1", value_parser = parse_shard)]
     pub shard: (usize, usize),
-    /// Output JSON.
+    /// Output JSON (not inside the dataset).
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `lfvr offline merge`
@@ -512,9 +518,12 @@ pub struct OfflineMerge {
     /// The shard files.
     #[arg(required = true)]
     pub parts: Vec<PathBuf>,
-    /// Output JSON.
+    /// Output JSON (never one of the shards).
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Parses `I/N` with `I < N`.

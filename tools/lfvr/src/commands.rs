@@ -176,6 +176,49 @@ fn refuse_existing(path: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
+/// Refuses, even with `--force`, an output that is one of the inputs or lies inside an input
+/// folder (compared as absolute paths with links resolved, so `o/./in.lfvr` is `o/in.lfvr`).
+fn refuse_inputs_as_output(output: &Path, inputs: &[&Path]) -> Result<()> {
+    // The longest existing ancestor resolved, the rest appended: outputs need not exist yet.
+    let resolve = |p: &Path| -> PathBuf {
+        let mut rest = Vec::new();
+        let mut at = p.to_path_buf();
+        loop {
+            if let Ok(c) = at.canonicalize() {
+                return rest.iter().rev().fold(c, |acc, part| acc.join(part));
+            }
+            match (at.parent(), at.file_name()) {
+                (Some(parent), Some(name)) => {
+                    rest.push(name.to_os_string());
+                    at = if parent.as_os_str().is_empty() {
+                        PathBuf::from(".")
+                    } else {
+                        parent.to_path_buf()
+                    };
+                }
+                _ => return p.to_path_buf(),
+            }
+        }
+    };
+    let out = resolve(output);
+    for input in inputs {
+        let i = resolve(input);
+        if out == i || out.starts_with(&i) {
+            bail!(
+                "{} is {} {}: choose another output (inputs are never overwritten)",
+                output.display(),
+                if out == i {
+                    "the input"
+                } else {
+                    "inside the input"
+                },
+                input.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 pub use lightfield::render::cached::{cache_dir, fnv1a};
 
 /// A generated light field, rendered once and then loaded (memory-mapped) from the cache.
@@ -353,6 +396,8 @@ fn slope_at_pixel(lf: &LightField, x: usize, y: usize) -> Result<f64> {
 }
 
 fn refocus_cmd(args: &RefocusArgs) -> Result<()> {
+    refuse_inputs_as_output(&args.output, &[&args.input])?;
+    refuse_existing(&args.output, args.force)?;
     let lf = read(&args.input)?;
     let slope = match (args.slope, args.depth, args.pixel) {
         (Some(s), _, _) => s,
@@ -808,6 +853,8 @@ impl Rig {
 
 fn offline_build(args: &OfflineBuild) -> Result<()> {
     use lightfield::select::offline::{OfflineGrid, OfflineTable};
+    refuse_inputs_as_output(&args.output, &[&args.dataset])?;
+    refuse_existing(&args.output, args.force)?;
     if args.algo == SelectAlgo::Offline || args.algo == SelectAlgo::All {
         bail!("--algo must be greedy, optimal, importance or geometry");
     }
@@ -848,6 +895,9 @@ fn offline_build(args: &OfflineBuild) -> Result<()> {
 
 fn offline_merge(args: &OfflineMerge) -> Result<()> {
     use lightfield::select::offline::OfflineTable;
+    let inputs: Vec<&Path> = args.parts.iter().map(PathBuf::as_path).collect();
+    refuse_inputs_as_output(&args.output, &inputs)?;
+    refuse_existing(&args.output, args.force)?;
     let parts = args
         .parts
         .iter()

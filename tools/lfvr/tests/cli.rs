@@ -1545,3 +1545,123 @@ fn the_readme_trace_command_replays_inside_the_rig() {
     assert!(c > 95.0, "greedy covers {c} % along the README's trace");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn outputs_never_replace_inputs_or_existing_files_unasked() {
+    let dir = tmp("guard");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let packed = dir.join("in.lfvr");
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "lightfield",
+            "--grid",
+            "3x3",
+            "--size",
+            "64x32",
+            "--format",
+            "packed",
+            "-o",
+            &s(&packed),
+        ],
+    ));
+    let before = std::fs::read(&packed).unwrap();
+    // The input as the output, spelt two ways: refused even with --force, the input kept.
+    let dotted = dir.join(".").join("in.lfvr");
+    for out in [&packed, &dotted] {
+        let e = lfvr(
+            &dir,
+            &[
+                "refocus",
+                &s(&packed),
+                "--slope",
+                "0.3",
+                "-o",
+                &s(out),
+                "--force",
+            ],
+        );
+        let err = String::from_utf8_lossy(&e.stderr);
+        assert!(!e.status.success() && err.contains("the input"), "{err}");
+    }
+    assert_eq!(std::fs::read(&packed).unwrap(), before);
+    // An existing output needs --force.
+    let png = dir.join("focus.png");
+    ok(&lfvr(
+        &dir,
+        &["refocus", &s(&packed), "--slope", "0.3", "-o", &s(&png)],
+    ));
+    let e = lfvr(
+        &dir,
+        &["refocus", &s(&packed), "--slope", "0.1", "-o", &s(&png)],
+    );
+    assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("--force"));
+    ok(&lfvr(
+        &dir,
+        &[
+            "refocus",
+            &s(&packed),
+            "--slope",
+            "0.1",
+            "-o",
+            &s(&png),
+            "--force",
+        ],
+    ));
+    // Offline tables: never over the dataset's own files or a shard.
+    let ds = dir.join("ds");
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "mvd",
+            "--scale",
+            "0.03125",
+            "--spp",
+            "1",
+            "-o",
+            &s(&ds),
+        ],
+    ));
+    let cameras = ds.join("cameras.json");
+    let kept = std::fs::read(&cameras).unwrap();
+    let e = lfvr(
+        &dir,
+        &[
+            "offline",
+            "build",
+            "--dataset",
+            &s(&ds),
+            "-d",
+            "16",
+            "-o",
+            &s(&cameras),
+            "--force",
+        ],
+    );
+    assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("inside"));
+    assert_eq!(std::fs::read(&cameras).unwrap(), kept);
+    let part = dir.join("part.json");
+    ok(&lfvr(
+        &dir,
+        &[
+            "offline",
+            "build",
+            "--dataset",
+            &s(&ds),
+            "-d",
+            "16",
+            "-o",
+            &s(&part),
+        ],
+    ));
+    let shard = std::fs::read(&part).unwrap();
+    let e = lfvr(
+        &dir,
+        &["offline", "merge", &s(&part), "-o", &s(&part), "--force"],
+    );
+    assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("the input"));
+    assert_eq!(std::fs::read(&part).unwrap(), shard);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
