@@ -111,7 +111,7 @@ pub struct ReproduceSelection {
     #[arg(long)]
     pub trace: Option<PathBuf>,
     /// Frames of the generated trace [default: 1200, the thesis's user trace; --quick: 120].
-    #[arg(long)]
+    #[arg(long, value_parser = frames_range())]
     pub frames: Option<usize>,
     /// Seed of the generated trace.
     #[arg(long, default_value_t = 1)]
@@ -239,7 +239,7 @@ pub struct GenerateTarget {
     pub pose: [f64; 6],
     /// Supersamples per pixel and axis [default: the dataset's, at least 4: an anti-aliased
     /// truth for measuring synthesis].
-    #[arg(long)]
+    #[arg(long, value_parser = spp_range())]
     pub spp: Option<usize>,
     /// Also write the target's depth (metres; radial for ERP): EXR or PFM, or a 16-bit PNG
     /// of millimetres.
@@ -272,7 +272,7 @@ pub struct GenerateMvd {
     /// Supersamples per pixel and axis: 4 (16 samples) anti-aliases the built-in scenes'
     /// textures, so synthesized views can be measured against the true view (with 1 every
     /// synthesizer is capped near 25 dB by aliasing); 1 renders 16 times faster.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, value_parser = spp_range(), default_value_t = 4)]
     pub spp: usize,
     /// Also write PNG previews of the textures into DIR/previews/.
     #[arg(long)]
@@ -289,7 +289,7 @@ pub struct GenerateMvd {
 #[derive(Args, Debug)]
 pub struct GenerateTrace {
     /// Number of frames (the thesis's user trace has 1200).
-    #[arg(long, default_value_t = 1200)]
+    #[arg(long, value_parser = frames_range(), default_value_t = 1200)]
     pub frames: usize,
     /// Frames per second.
     #[arg(long, default_value_t = 30.0)]
@@ -357,7 +357,7 @@ pub struct LightFieldSpec {
     #[arg(long, default_value_t = 60.0)]
     pub fov_deg: f64,
     /// Supersamples per pixel and axis (1 = pixel centres only).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, value_parser = spp_range(), default_value_t = 1)]
     pub spp: usize,
 }
 
@@ -524,6 +524,16 @@ pub struct OfflineMerge {
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
+}
+
+/// Supersamples per pixel and axis: 1 to 16 (256 samples a pixel; more only takes longer).
+fn spp_range() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(1..=16)
+}
+
+/// Frames of a trace: 1 to 1 000 000 (nine hours at 30 fps).
+fn frames_range() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1_000_000)
 }
 
 /// Parses `I/N` with `I < N`.
@@ -730,7 +740,7 @@ pub struct BenchSynth {
     pub scale: f64,
     /// Supersamples per pixel and axis of the dataset and the true view (anti-aliased ground
     /// truth: with 1 the scenes' textures alias and every synthesizer is capped near 25 dB).
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, value_parser = spp_range(), default_value_t = 4)]
     pub spp: usize,
     /// Head pose `X,Y,Z,YAW,PITCH,ROLL` (metres from the rig centre, degrees, MPEG axes).
     #[arg(long, value_parser = parse_pose, allow_hyphen_values = true,

@@ -1665,3 +1665,25 @@ fn outputs_never_replace_inputs_or_existing_files_unasked() {
     assert_eq!(std::fs::read(&part).unwrap(), shard);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn counts_are_bounded_when_parsed() {
+    let dir = tmp("bounds");
+    let out = dir.join("never");
+    let o = out.to_str().unwrap();
+    for args in [
+        vec!["generate", "mvd", "--spp", "1000000", "-o", o],
+        vec!["generate", "trace", "--frames", "100000000000", "-o", o],
+        vec!["generate", "trace", "--frames", "0", "-o", o],
+        vec!["bench", "synth", "--spp", "17"],
+    ] {
+        let e = lfvr(&dir, &args);
+        let err = String::from_utf8_lossy(&e.stderr);
+        assert!(
+            !e.status.success() && err.contains("is not in 1..="),
+            "{args:?}: {err}"
+        );
+    }
+    assert!(!out.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
