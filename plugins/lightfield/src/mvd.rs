@@ -23,8 +23,7 @@
 use crate::error::{LfError, Result};
 use crate::image::RgbImage;
 use crate::mpeg::{
-    self, Camera, CameraFile, Projection, YuvFormat, depth_to_frame, read_frame, rgb_to_yuv_frame,
-    write_frames, yuv_frame_to_rgb,
+    self, Camera, CameraFile, Projection, depth_to_frame, rgb_to_yuv_frame, write_frames,
 };
 use crate::render::{self, RenderOptions, Scene};
 use glam::DVec3;
@@ -272,29 +271,20 @@ impl MvdDataset {
     /// Frame `frame` of a view's texture as RGB.
     pub fn texture(&self, name: &str, frame: usize) -> Result<RgbImage> {
         let c = self.camera(name)?;
-        let f = read_frame(
-            self.dir.join(texture_file_name(c)),
-            YuvFormat::from_camera_texture(c)?,
-            frame,
-        )?;
-        Ok(yuv_frame_to_rgb(&f))
+        mpeg::read_texture(self.dir.join(texture_file_name(c)), c, frame)
     }
 
     /// Frame `frame` of a view's depth map in metres (NaN where invalid).
     pub fn depth(&self, name: &str, frame: usize) -> Result<Vec<f32>> {
         let c = self.camera(name)?;
-        let f = read_frame(
-            self.dir.join(depth_file_name(c)),
-            YuvFormat::from_camera_depth(c)?,
-            frame,
-        )?;
-        Ok(mpeg::frame_to_depth(&f, c))
+        mpeg::read_depth_frame(self.dir.join(depth_file_name(c)), c, frame)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mpeg::yuv_frame_to_rgb;
 
     /// The built-in Museum-like rig (24 outward-facing ERP 180 x 180 views of 2048 x 2048).
     fn museum() -> CameraFile {

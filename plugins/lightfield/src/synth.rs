@@ -118,6 +118,17 @@ pub struct Synthesis {
     pub covered: Vec<bool>,
 }
 
+impl Default for Synthesis {
+    /// An empty synthesis (0 x 0), to be filled by [`Synthesizer::synthesize_into`].
+    fn default() -> Self {
+        Self {
+            color: RgbImage::new(0, 0),
+            depth: Vec::new(),
+            covered: Vec::new(),
+        }
+    }
+}
+
 impl Synthesis {
     /// The fraction of target pixels some view covered (before inpainting), in 0..=1.
     pub fn coverage(&self) -> f64 {
@@ -609,6 +620,20 @@ fn canonical_order(views: &[SourceView<'_>]) -> Vec<usize> {
     order
 }
 
+/// The blending weight of a fragment of quality `q` at depth `z` (step 4 of the module docs):
+/// `(q / z)^f`, with `q` scaled by 1e-4 into (0, 1] so that 1e-4^5 stays far from underflow,
+/// and never zero; whole exponents (RVS's default 5) by repeated multiplication.
+#[inline(always)]
+fn blend_weight(q: f64, z: f64, f: f64) -> f64 {
+    let b = q * 1e-4 / z;
+    let w = if f.fract() == 0.0 && f <= 64.0 {
+        b.powi(f as i32)
+    } else {
+        b.powf(f)
+    };
+    w.max(f64::MIN_POSITIVE)
+}
+
 /// The checks both synthesizers make before drawing anything.
 fn check_inputs(views: &[SourceView<'_>], target: &Camera, settings: &SynthSettings) -> Result<()> {
     if views.is_empty() {
@@ -653,8 +678,7 @@ pub fn synthesize_reference(
                 continue;
             }
             let z = warped.depth[p];
-            // (q / z)^f, scaled by 1e-4 so q is in (0, 1] and 1e-4^5 stays far from underflow.
-            let wgt = (q * 1e-4 / z).powf(f).max(f64::MIN_POSITIVE);
+            let wgt = blend_weight(q, z, f);
             for k in 0..3 {
                 sum_c[p][k] += wgt * warped.color[p][k] as f64;
             }

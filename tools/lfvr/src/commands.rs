@@ -1149,8 +1149,8 @@ fn synth_settings(
 /// capture: it serves every frame.
 fn synth_config(path: &Path, args: &SynthArgs) -> Result<()> {
     use lightfield::mpeg::{
-        CameraFile, SynthesisConfig, YuvFormat, config::frame_file_name, frame_to_depth,
-        read_frame, rgb_to_yuv_frame, write_frames, yuv_frame_to_rgb,
+        CameraFile, SynthesisConfig, YuvFormat, config::frame_file_name, read_depth_frame,
+        read_texture, rgb_to_yuv_frame, write_frames,
     };
     use lightfield::synth::{SourceView, Synthesis, Synthesizer};
     let cfg = SynthesisConfig::from_json_file(path)?;
@@ -1254,11 +1254,7 @@ fn synth_config(path: &Path, args: &SynthArgs) -> Result<()> {
         }
     };
     let mut synth = Synthesizer::new();
-    let mut out = Synthesis {
-        color: RgbImage::new(0, 0),
-        depth: Vec::new(),
-        covered: Vec::new(),
-    };
+    let mut out = Synthesis::default();
     let mut yuv: Vec<Vec<lightfield::mpeg::YuvFrame>> = vec![Vec::new(); vcams.len()];
     let pb = bar((cfg.frames * vcams.len()) as u64, "synthesizing");
     let t = Instant::now();
@@ -1270,17 +1266,15 @@ fn synth_config(path: &Path, args: &SynthArgs) -> Result<()> {
             .map(|(c, (tex, dep))| {
                 let (tex, ti) = file_for(tex, frame);
                 let color = if is_yuv(&tex) {
-                    let format = YuvFormat::from_camera_texture(c)?;
-                    let ti = still_frame(&tex, format, ti)?;
-                    yuv_frame_to_rgb(&read_frame(&tex, format, ti)?)
+                    let ti = still_frame(&tex, YuvFormat::from_camera_texture(c)?, ti)?;
+                    read_texture(&tex, c, ti)?
                 } else {
                     io::read_rgb_image(&tex)?
                 };
                 let (dep, di) = file_for(dep, frame);
                 let depth = if is_yuv(&dep) {
-                    let format = YuvFormat::from_camera_depth(c)?;
-                    let di = still_frame(&dep, format, di)?;
-                    frame_to_depth(&read_frame(&dep, format, di)?, c)
+                    let di = still_frame(&dep, YuvFormat::from_camera_depth(c)?, di)?;
+                    read_depth_frame(&dep, c, di)?
                 } else {
                     io::read_depth(&dep, lightfield::DepthKind::Distance, io::DEFAULT_PNG_SCALE)?
                         .values
@@ -1544,11 +1538,7 @@ fn bench_synth(args: &BenchSynth) -> Result<()> {
     let views = source_views(&chosen);
     let settings = SynthSettings::default();
     let mut synth = Synthesizer::new();
-    let mut out = Synthesis {
-        color: RgbImage::new(0, 0),
-        depth: Vec::new(),
-        covered: Vec::new(),
-    };
+    let mut out = Synthesis::default();
     // The first run allocates the buffers (page faults included): reported on its own.
     let t = Instant::now();
     synth.synthesize_into(&views, &target, &settings, &mut out)?;
@@ -1582,11 +1572,7 @@ fn bench_synth(args: &BenchSynth) -> Result<()> {
     eprintln!("synthesizing from all {} views...", rig.sources.len());
     let all_idx: Vec<usize> = (0..rig.sources.len()).collect();
     let all = load(&all_idx)?;
-    let mut all_out = Synthesis {
-        color: RgbImage::new(0, 0),
-        depth: Vec::new(),
-        covered: Vec::new(),
-    };
+    let mut all_out = Synthesis::default();
     synth.synthesize_into(&source_views(&all), &target, &settings, &mut all_out)?;
     let psnr_gt = metrics::psnr_rgb(&out.color, &truth, None)?;
     let psnr_luma_gt = metrics::psnr_luma(&out.color, &truth, None)?;
@@ -1679,7 +1665,7 @@ fn bench_synth(args: &BenchSynth) -> Result<()> {
 }
 
 /// Borrowed synthesizer inputs of loaded views.
-fn source_views(
+pub(crate) fn source_views(
     v: &[(lightfield::mpeg::Camera, RgbImage, Vec<f32>)],
 ) -> Vec<lightfield::synth::SourceView<'_>> {
     v.iter()
@@ -1722,9 +1708,7 @@ fn metrics(args: &MetricsArgs) -> Result<()> {
                 path.display()
             )
         })?;
-        let format = lightfield::mpeg::YuvFormat::from_camera_texture(c)?;
-        let frame = lightfield::mpeg::read_frame(path, format, args.frame)?;
-        Ok(lightfield::mpeg::yuv_frame_to_rgb(&frame))
+        Ok(lightfield::mpeg::read_texture(path, c, args.frame)?)
     };
     let a = read(&args.image)?;
     let b = read(&args.reference)?;

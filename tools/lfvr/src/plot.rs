@@ -119,7 +119,7 @@ fn pad(range: Range<f64>) -> Range<f64> {
 }
 
 /// The extent of values (ignoring non-finite ones).
-fn extent(values: impl Iterator<Item = f64>) -> Range<f64> {
+pub(crate) fn extent(values: impl Iterator<Item = f64>) -> Range<f64> {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {

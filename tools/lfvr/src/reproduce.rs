@@ -996,14 +996,7 @@ fn synthesis_quality(
         .iter()
         .map(|c| Ok((c.clone(), ds.texture(&c.name, 0)?, ds.depth(&c.name, 0)?)))
         .collect::<Result<_>>()?;
-    let views: Vec<SourceView<'_>> = loaded
-        .iter()
-        .map(|(camera, color, depth)| SourceView {
-            camera,
-            color,
-            depth,
-        })
-        .collect();
+    let views = crate::commands::source_views(&loaded);
     let opts = lightfield::render::RenderOptions {
         samples_per_axis: SYNTH_SPP,
         ..Default::default()
@@ -1031,11 +1024,7 @@ fn synthesis_quality(
         let mut images = Vec::with_capacity(6);
         for set in sets {
             let chosen: Vec<SourceView<'_>> = set.iter().map(|&v| views[v]).collect();
-            let mut s = Synthesis {
-                color: lightfield::RgbImage::new(0, 0),
-                depth: Vec::new(),
-                covered: Vec::new(),
-            };
+            let mut s = Synthesis::default();
             if !chosen.is_empty() {
                 synth.synthesize_into(&chosen, &target, &settings, &mut s)?;
             }
@@ -1202,16 +1191,10 @@ fn quality_plots(out: &Path, q: &[QualityFrame]) -> Result<()> {
         ]
     };
     let psnr = series(|x| &x.psnr_all, |x| &x.psnr_gt);
-    let lo = psnr
-        .iter()
-        .flat_map(|s| s.1.iter().copied())
-        .filter(|v| v.is_finite())
-        .fold(f64::INFINITY, f64::min);
-    let hi = psnr
-        .iter()
-        .flat_map(|s| s.1.iter().copied())
-        .filter(|v| v.is_finite())
-        .fold(f64::NEG_INFINITY, f64::max);
+    let values =
+        |s: &[(String, Vec<f64>)]| -> Vec<f64> { s.iter().flat_map(|s| s.1.clone()).collect() };
+    // The finite values' range (all views has no bar against itself).
+    let std::ops::Range { start: lo, end: hi } = plot::extent(values(&psnr).into_iter());
     plot::bars(
         &out.join("fig4_10_psnr.png"),
         "Fig. 4.10: PSNR of the synthesized views (RGB)",
@@ -1223,11 +1206,7 @@ fn quality_plots(out: &Path, q: &[QualityFrame]) -> Result<()> {
         plot::fmt_value,
     )?;
     let ssim = series(|x| &x.ssim_all, |x| &x.ssim_gt);
-    let lo = ssim
-        .iter()
-        .flat_map(|s| s.1.iter().copied())
-        .filter(|v| v.is_finite())
-        .fold(f64::INFINITY, f64::min);
+    let lo = plot::extent(values(&ssim).into_iter()).start;
     plot::bars(
         &out.join("fig4_10_ssim.png"),
         "Fig. 4.10: SSIM of the synthesized views (luma)",

@@ -51,8 +51,8 @@ pub use depth::{FAR_INFINITY_M, depth_from_level, is_infinite_far, level_from_de
 pub use json::CameraFile;
 pub use rig::{ClassroomRig, MuseumRig, RigLayout};
 pub use yuv::{
-    Chroma, YuvFormat, YuvFrame, depth_to_frame, frame_count, frame_to_depth, read_frame,
-    rgb_to_yuv_frame, write_frames, yuv_frame_to_rgb,
+    Chroma, YuvFormat, YuvFrame, depth_to_frame, frame_count, frame_to_depth, read_depth_frame,
+    read_frame, read_texture, rgb_to_yuv_frame, write_frames, yuv_frame_to_rgb,
 };
 
 use glam::{DMat3, DVec3};

@@ -609,6 +609,21 @@ pub fn frame_to_depth(frame: &YuvFrame, camera: &Camera) -> Vec<f32> {
         .collect()
 }
 
+/// Frame `frame` of a camera's texture file as RGB: the camera's `Resolution`,
+/// `BitDepthColor` and `ColorSpace`, BT.709 limited range ([`read_frame`],
+/// [`yuv_frame_to_rgb`]).
+pub fn read_texture(path: impl AsRef<Path>, camera: &Camera, frame: usize) -> Result<RgbImage> {
+    let f = read_frame(path, YuvFormat::from_camera_texture(camera)?, frame)?;
+    Ok(yuv_frame_to_rgb(&f))
+}
+
+/// Frame `frame` of a camera's depth file in metres, `NaN` where invalid ([`read_frame`],
+/// [`frame_to_depth`]).
+pub fn read_depth_frame(path: impl AsRef<Path>, camera: &Camera, frame: usize) -> Result<Vec<f32>> {
+    let f = read_frame(path, YuvFormat::from_camera_depth(camera)?, frame)?;
+    Ok(frame_to_depth(&f, camera))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -31,8 +31,8 @@
 //! [`synthesize_reference`]: super::synthesize_reference
 
 use super::{
-    Inpaint, MAX_STRETCH, SUBPIXEL, SourceView, SynthSettings, Synthesis, canonical_order,
-    check_inputs, fill, is_full_360, projection_camera,
+    Inpaint, MAX_STRETCH, SUBPIXEL, SourceView, SynthSettings, Synthesis, blend_weight,
+    canonical_order, check_inputs, fill, is_full_360, projection_camera, quality,
 };
 use crate::error::Result;
 use crate::image::RgbImage;
@@ -675,28 +675,9 @@ impl Drawer<'_> {
         out.inv_area = 1.0 / area as f32;
         out.z = [z[i0], z[i1], z[i2]];
         out.col = [px(i0), px(i1), px(i2)];
-        out.q = quality_f32(st, self.median);
+        out.q = quality(st as f64, self.median as f64) as f32;
         true
     }
-}
-
-/// The reference's `quality` in `f32`.
-#[inline(always)]
-fn quality_f32(longest: f32, median: f32) -> f32 {
-    let l = longest / median * std::f32::consts::SQRT_2;
-    (10000.0 - 1000.0 * l).clamp(1.0, 10000.0)
-}
-
-/// The blending weight `(q 1e-4 / z)^f` of the reference, with integer exponents (RVS's
-/// default 5) by repeated multiplication.
-#[inline(always)]
-fn weight(q: f32, z: f32, f: f64, int_f: Option<i32>) -> f64 {
-    let b = q as f64 * 1e-4 / z as f64;
-    let w = match int_f {
-        Some(n) => b.powi(n),
-        None => b.powf(f),
-    };
-    w.max(f64::MIN_POSITIVE)
 }
 
 /// The fast synthesizer with its buffers: a frame loop that keeps one and calls
@@ -781,7 +762,6 @@ impl Synthesizer {
         let meshes = &self.meshes[..views.len()];
         let pool = &self.bands;
         let f = settings.blending_factor;
-        let int_f = (f.fract() == 0.0 && f <= 64.0).then_some(f as i32);
         let seam = is_full_360(target).then_some(tw as i64 * S);
         let n = tw * th;
         let Synthesis {
@@ -842,7 +822,7 @@ impl Synthesizer {
                             let q = band.quality[p];
                             if q > 0.0 {
                                 let z = band.depth[p];
-                                let wgt = weight(q, z, f, int_f);
+                                let wgt = blend_weight(q as f64, z as f64, f);
                                 let c = band.color[p];
                                 let sc = &mut band.sum_c[p];
                                 for k in 0..3 {
@@ -890,11 +870,7 @@ pub fn synthesize(
     target: &Camera,
     settings: &SynthSettings,
 ) -> Result<Synthesis> {
-    let mut out = Synthesis {
-        color: RgbImage::new(0, 0),
-        depth: Vec::new(),
-        covered: Vec::new(),
-    };
+    let mut out = Synthesis::default();
     Synthesizer::new().synthesize_into(views, target, settings, &mut out)?;
     Ok(out)
 }

@@ -550,11 +550,7 @@ fn a_reused_synthesizer_gives_what_a_fresh_one_gives() {
     let settings = SynthSettings::default();
     let v = views(&src, &imgs);
     let mut synth = Synthesizer::new();
-    let mut out = Synthesis {
-        color: RgbImage::new(0, 0),
-        depth: Vec::new(),
-        covered: Vec::new(),
-    };
+    let mut out = Synthesis::default();
     for target in [&museum_target, &pin, &museum_target] {
         synth
             .synthesize_into(&v, target, &settings, &mut out)
