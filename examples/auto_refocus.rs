@@ -22,7 +22,7 @@ use bevy::window::{ExitCondition, WindowResolution};
 use clap::Parser;
 use lightfield_vr::lightfield::AngularGrid;
 use lightfield_vr::lightfield::render::cached::cached_light_field;
-use lightfield_vr::lightfield::render::{Camera, LightFieldCamera, Scene};
+use lightfield_vr::lightfield::render::{LightFieldCamera, Scene};
 use lightfield_vr::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -96,12 +96,7 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
 fn builtin_panorama(size: (u32, u32)) -> Result<PathBuf> {
     let scene = Scene::by_name("lab").context("the built-in lab scene")?;
     let (w, h) = (size.0 as usize, size.1 as usize);
-    let camera = LightFieldCamera {
-        base: Camera::full_equirect(w, h),
-        grid: AngularGrid::new(7, 7),
-        // 4 mm per step at 3840 px wide, scaled so the disparities in pixels stay the same.
-        baseline_m: 0.004 * 3840.0 / w as f64,
-    };
+    let camera = LightFieldCamera::lab_panorama(AngularGrid::new(7, 7), w, h);
     let path = lightfield_vr::lightfield::render::cached::cache_path(
         &lightfield_vr::lightfield::render::cached::cache_dir(),
         "lab",

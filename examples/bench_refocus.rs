@@ -35,6 +35,7 @@ use lightfield_vr::lfvr_refocus::{
     FocusControl, RefocusJobs, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
 };
 use lightfield_vr::lightfield::AngularGrid;
+use lightfield_vr::lightfield::stats::median;
 use std::time::Instant;
 
 #[derive(Parser, Debug)]
@@ -59,11 +60,6 @@ fn pair(s: &str) -> anyhow::Result<(usize, usize)> {
         .split_once('x')
         .ok_or_else(|| anyhow::anyhow!("expected `AxB`, got `{s}`"))?;
     Ok((a.trim().parse()?, b.trim().parse()?))
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn headless() -> App {
@@ -321,17 +317,13 @@ fn main() -> anyhow::Result<()> {
         };
         // End to end: from a gaze change (a new focus) until the refocused texture is done and
         // one more frame has been rendered with it.
-        let latency = median(
-            (0..runs)
-                .map(|i| {
-                    app.world_mut().resource_mut::<RefocusSettings>().focus =
-                        FocusControl::Slope(-0.2 - 0.01 * i as f64);
-                    let t = Instant::now();
-                    settle(&mut app);
-                    t.elapsed().as_secs_f64() * 1e3
-                })
-                .collect(),
-        );
+        let latency = median((0..runs).map(|i| {
+            app.world_mut().resource_mut::<RefocusSettings>().focus =
+                FocusControl::Slope(-0.2 - 0.01 * i as f64);
+            let t = Instant::now();
+            settle(&mut app);
+            t.elapsed().as_secs_f64() * 1e3
+        }));
         app.world_mut()
             .resource_mut::<Assets<LightFieldPanorama>>()
             .remove(&handle);

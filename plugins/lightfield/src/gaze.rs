@@ -371,6 +371,7 @@ pub fn viewport_rects(erp: &Equirect, head: DQuat, fov: FieldOfView) -> Vec<Pixe
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::RngExt;
 
     fn close(a: DVec3, b: DVec3) -> bool {
         (a - b).length() < 1e-9
@@ -436,14 +437,9 @@ mod tests {
     fn thesis_equations_agree_with_our_convention() {
         let (w, h) = (3840.0, 1920.0);
         let erp = Equirect::full(3840, 1920);
-        let mut seed = 1u64;
+        let mut rng = crate::stats::seeded_rng(1);
         for _ in 0..1000 {
-            let mut r = || {
-                seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-            };
+            let mut r = || rng.random_range(-1.0..1.0);
             let d = DVec3::new(r(), r(), r());
             if d.length() < 1e-3 {
                 continue;
@@ -511,15 +507,10 @@ mod tests {
     fn random_views_inside(head: DQuat, fov: FieldOfView, n: usize) -> Vec<DVec3> {
         let tx = (fov.horizontal_deg.to_radians() / 2.0).tan();
         let ty = (fov.vertical_deg.to_radians() / 2.0).tan();
-        let mut seed = 7u64;
+        let mut rng = crate::stats::seeded_rng(7);
         (0..n)
             .map(|_| {
-                let mut r = || {
-                    seed = seed
-                        .wrapping_mul(6364136223846793005)
-                        .wrapping_add(1442695040888963407);
-                    (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-                };
+                let mut r = || rng.random_range(-1.0..1.0);
                 head * DVec3::new(r() * tx, r() * ty, -1.0)
             })
             .collect()

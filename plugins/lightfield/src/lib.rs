@@ -15,6 +15,8 @@
 //!   maximum coverage (Alg. 2) with temporal coherence, brute-force optimal, pixel importance.
 //! - [`synth`]: RVS-style view synthesis from reference views with depth (triangle warp,
 //!   soft depth test, blending, inpainting).
+//! - [`pose`]: the one pose type (MPEG axes and angles) and its conversions to Bevy's frame.
+//! - [`stats`]: the one mean, median, quantile and summary, run timing, and the seeded RNG.
 //! - [`trace`]: head-pose traces (the RVS pose-trace CSV) and a seeded trace generator.
 //! - [`test_data`]: where tests find third-party data (`LFVR_TEST_DATA`); none is needed.
 //!
@@ -29,10 +31,12 @@ pub mod lightfield;
 pub mod metrics;
 pub mod mpeg;
 pub mod mvd;
+pub mod pose;
 pub mod refocus;
 pub mod render;
 pub mod resample;
 pub mod select;
+pub mod stats;
 pub mod synth;
 pub mod test_data;
 pub mod trace;

@@ -25,6 +25,7 @@ use crate::image::RgbImage;
 use crate::mpeg::{
     self, Camera, CameraFile, Projection, depth_to_frame, rgb_to_yuv_frame, write_frames,
 };
+use crate::pose::Pose;
 use crate::render::{self, RenderOptions, Scene};
 use glam::DVec3;
 use std::path::{Path, PathBuf};
@@ -202,14 +203,14 @@ pub fn write_mvd(
     Ok(out_file)
 }
 
-/// The target camera of a head pose: `reference`'s projection and size at `pose` =
-/// `[x, y, z, yaw, pitch, roll]`, metres from the camera file's `BoundingBox_center` (OMAF axes)
-/// and degrees (MPEG order and signs).
-pub fn target_camera(file: &CameraFile, reference: &Camera, pose: [f64; 6]) -> Camera {
+/// The target camera of a head pose: `reference`'s projection and size at `pose`, whose position
+/// is an offset in metres from the camera file's `BoundingBox_center` (OMAF axes) and whose
+/// rotation replaces the reference's, as RVS applies a pose-trace row to its virtual camera.
+pub fn target_camera(file: &CameraFile, reference: &Camera, pose: &Pose) -> Camera {
     let mut t = reference.clone();
     t.name = "target".into();
-    t.position = scene_origin(file) + DVec3::new(pose[0], pose[1], pose[2]);
-    t.rotation_deg = [pose[3], pose[4], pose[5]];
+    t.position = scene_origin(file) + pose.position;
+    t.rotation_deg = pose.ypr_deg();
     t
 }
 

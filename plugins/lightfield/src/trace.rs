@@ -11,21 +11,11 @@
 use crate::atomic;
 use crate::error::{LfError, Result};
 use glam::DVec3;
+use rand::RngExt;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// One head pose.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Pose {
-    /// Position in metres (OMAF axes).
-    pub position: DVec3,
-    /// Yaw in degrees (about +z, towards +y = left).
-    pub yaw_deg: f64,
-    /// Pitch in degrees (positive looks down, as in RVS).
-    pub pitch_deg: f64,
-    /// Roll in degrees.
-    pub roll_deg: f64,
-}
+pub use crate::pose::Pose;
 
 /// Reads a pose trace. A first line of column names (`X,Y,Z,Yaw,Pitch,Roll`, any case) is
 /// optional; blank lines are skipped. Errors name the file, the line and the column.
@@ -69,12 +59,7 @@ pub fn read_pose_trace(path: &Path) -> Result<Vec<Pose>> {
                     )
                 })?;
         }
-        poses.push(Pose {
-            position: DVec3::new(v[0], v[1], v[2]),
-            yaw_deg: v[3],
-            pitch_deg: v[4],
-            roll_deg: v[5],
-        });
+        poses.push(Pose::from_array(v));
     }
     Ok(poses)
 }
@@ -117,12 +102,7 @@ impl Default for TraceSettings {
             frames: 1200,
             fps: 30.0,
             seed: 1,
-            centre: Pose {
-                position: DVec3::ZERO,
-                yaw_deg: 0.0,
-                pitch_deg: 0.0,
-                roll_deg: 0.0,
-            },
+            centre: Pose::IDENTITY,
             max_offset_m: [0.25, 0.25, 0.05],
             max_angle_deg: [45.0, 30.0, 5.0],
         }
@@ -133,13 +113,8 @@ impl Default for TraceSettings {
 /// with random frequencies between 0.03 and 0.25 Hz (slow looking around, head sway) and random
 /// phases, scaled so that it never exceeds its bound. Deterministic for a seed.
 pub fn generate_trace(s: &TraceSettings) -> Vec<Pose> {
-    let mut state = s.seed ^ 0x9e37_79b9_7f4a_7c15;
-    let mut rnd = move || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = crate::stats::seeded_rng(s.seed);
+    let mut rnd = move || rng.random::<f64>();
     // Per DoF: three (frequency Hz, phase, weight), weights summing to 1.
     let dofs: Vec<[(f64, f64, f64); 3]> = (0..6)
         .map(|_| {
@@ -206,10 +181,18 @@ mod tests {
             assert!(p.yaw_deg.abs() <= 45.0 + 1e-9 && p.pitch_deg.abs() <= 30.0 + 1e-9);
             assert!(p.roll_deg.abs() <= 5.0 + 1e-9);
         }
+        // Smooth: a degree of freedom of bound b changes by at most b 2 pi f_max / fps per
+        // frame (f_max = 0.25 Hz), e.g. 1.3 cm and 2.4 degrees of yaw at 30 fps.
+        let step = |b: f64| b * std::f64::consts::TAU * 0.25 / s.fps + 1e-12;
         for w in t.windows(2) {
-            // At 30 fps: at most 1 cm and 2 degrees per frame.
-            assert!((w[1].position - w[0].position).length() < 0.01);
-            assert!((w[1].yaw_deg - w[0].yaw_deg).abs() < 2.0);
+            let (a, b) = (w[0].to_array(), w[1].to_array());
+            let bounds = [s.max_offset_m, s.max_angle_deg].concat();
+            for i in 0..6 {
+                assert!(
+                    (b[i] - a[i]).abs() <= step(bounds[i]),
+                    "dof {i}: {a:?} -> {b:?}"
+                );
+            }
         }
         // It moves: the trace spans a good part of its range.
         let (lo, hi) = t.iter().fold((f64::MAX, f64::MIN), |(a, b), p| {

@@ -6,6 +6,7 @@ use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use lfvr_assets::{ActivePanorama, LightFieldPanorama};
 use lfvr_gaze::{Gaze, GazeHead, GazeSettings, GazeSource};
 use lfvr_refocus::{FocusControl, Outcome, RefocusMode, RefocusSettings, RefocusState};
+use lightfield::stats::mean;
 use std::collections::VecDeque;
 
 /// Adds bevy_egui (if missing) and the control panel.
@@ -38,11 +39,6 @@ fn record_frame_time(time: Res<Time>, mut panel: ResMut<PanelState>) {
     while panel.frame_ms.len() > 120 {
         panel.frame_ms.pop_front();
     }
-}
-
-fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
-    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-    (n > 0).then(|| s / n as f64)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -259,8 +255,11 @@ fn draw_panel(
 
                 ui.separator();
                 ui.heading("Timing");
-                let frame = mean(panel.frame_ms.iter().copied()).unwrap_or(0.0);
-                let gpu = mean(state.stats.recent_gpu_ms.iter().copied());
+                let frame = Some(mean(panel.frame_ms.iter().copied()))
+                    .filter(|f| f.is_finite())
+                    .unwrap_or(0.0);
+                let gpu =
+                    Some(mean(state.stats.recent_gpu_ms.iter().copied())).filter(|g| g.is_finite());
                 ui.label(format!(
                     "frame {frame:.1} ms ({:.0} fps); refocus pass {}",
                     if frame > 0.0 { 1e3 / frame } else { 0.0 },

@@ -1,6 +1,8 @@
 //! Command-line arguments.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use lightfield::pose::Pose;
+use lightfield::select::Algorithm;
 use std::path::PathBuf;
 
 /// Light-field VR tools: ground-truth light fields, gaze-driven refocusing, benchmarks.
@@ -236,7 +238,7 @@ pub struct GenerateTarget {
     /// Head pose `X,Y,Z,YAW,PITCH,ROLL`: metres from the camera file's BoundingBox_center (MPEG
     /// axes: x forward, y left, z up) and degrees (positive pitch looks down, as in RVS).
     #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
-    pub pose: [f64; 6],
+    pub pose: Pose,
     /// Supersamples per pixel and axis [default: the dataset's, at least 4: an anti-aliased
     /// truth for measuring synthesis].
     #[arg(long, value_parser = spp_range())]
@@ -476,6 +478,20 @@ pub enum SelectAlgo {
     Offline,
 }
 
+impl SelectAlgo {
+    /// The core's algorithm (`None` for the offline table, which is looked up, not run).
+    pub fn algorithm(self) -> Option<Algorithm> {
+        Some(match self {
+            Self::Greedy => Algorithm::Greedy,
+            Self::Importance => Algorithm::Importance,
+            Self::Optimal => Algorithm::Optimal,
+            Self::Geometry => Algorithm::GEOMETRY,
+            Self::All => Algorithm::All,
+            Self::Offline => return None,
+        })
+    }
+}
+
 /// `lfvr offline ...`
 #[derive(Subcommand, Debug)]
 pub enum Offline {
@@ -564,7 +580,7 @@ pub struct SelectArgs {
     /// Head pose `X,Y,Z,YAW,PITCH,ROLL`: metres from the camera file's BoundingBox_center (MPEG
     /// axes: x forward, y left, z up) and degrees (positive pitch looks down, as in RVS).
     #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
-    pub pose: [f64; 6],
+    pub pose: Pose,
     /// Algorithm.
     #[arg(long, value_enum, default_value_t = SelectAlgo::Greedy)]
     pub algo: SelectAlgo,
@@ -611,7 +627,7 @@ pub struct SynthArgs {
     /// Head pose `X,Y,Z,YAW,PITCH,ROLL`: metres from the camera file's BoundingBox_center (MPEG
     /// axes: x forward, y left, z up) and degrees (positive pitch looks down), as `lfvr select`.
     #[arg(long, value_parser = parse_pose, allow_hyphen_values = true, required_unless_present = "config")]
-    pub pose: Option<[f64; 6]>,
+    pub pose: Option<Pose>,
     /// The reference views (comma-separated names); default: the views `--select` chooses.
     #[arg(long, value_delimiter = ',')]
     pub views: Vec<String>,
@@ -691,8 +707,8 @@ pub struct MetricsArgs {
 }
 
 /// Parses `X,Y,Z,YAW,PITCH,ROLL`.
-pub fn parse_pose(s: &str) -> Result<[f64; 6], String> {
-    parse_numbers(s, "X,Y,Z,YAW,PITCH,ROLL")
+pub fn parse_pose(s: &str) -> Result<Pose, String> {
+    parse_numbers(s, "X,Y,Z,YAW,PITCH,ROLL").map(Pose::from_array)
 }
 
 /// `lfvr bench ...`
@@ -745,7 +761,7 @@ pub struct BenchSynth {
     /// Head pose `X,Y,Z,YAW,PITCH,ROLL` (metres from the rig centre, degrees, MPEG axes).
     #[arg(long, value_parser = parse_pose, allow_hyphen_values = true,
           default_value = "0.1,-0.1,0,20,-10,0")]
-    pub pose: [f64; 6],
+    pub pose: Pose,
     /// Views selected by the hole-aware greedy algorithm.
     #[arg(short, default_value_t = 4)]
     pub k: usize,

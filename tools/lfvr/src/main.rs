@@ -4,19 +4,18 @@
 //! refocus demo and benchmarks the refocus paths. Every long step shows a progress bar on stderr;
 //! results go to stdout (with `--json`, the last stdout line is one JSON object).
 
-mod bench;
 mod cli;
 mod commands;
+mod data;
+mod output;
 mod plot;
 mod progress;
-mod reproduce;
-mod reproduce_refocus;
 
 use clap::Parser;
 
 fn main() {
     let cli = cli::Cli::parse();
-    if let Err(e) = commands::run(cli) {
+    if let Err(e) = run(cli) {
         eprintln!("error: {}", message(&e));
         std::process::exit(1);
     }
@@ -35,4 +34,33 @@ fn message(e: &anyhow::Error) -> String {
         }
         msg
     })
+}
+
+/// Runs the parsed command line.
+fn run(cli: cli::Cli) -> anyhow::Result<()> {
+    use cli::{Bench, Command, Generate, Offline, Reproduce};
+    use commands::{
+        bench, generate, lightfield, reproduce_refocus, reproduce_selection, select, synth,
+    };
+    match cli.command {
+        Command::Generate(Generate::Lightfield(args)) => generate::light_field(&args),
+        Command::Generate(Generate::Trace(args)) => generate::trace(&args),
+        Command::Generate(Generate::Mvd(args)) => generate::mvd(&args),
+        Command::Generate(Generate::Target(args)) => generate::target(&args),
+        Command::Generate(Generate::Rig(args)) => generate::rig(&args),
+        Command::Refocus(args) => lightfield::refocus(&args),
+        Command::Convert(args) => lightfield::convert(&args),
+        Command::Info(args) => lightfield::info(&args),
+        Command::Demo(args) => lightfield::demo(&args),
+        Command::Select(args) => select::select(&args),
+        Command::Offline(Offline::Build(args)) => select::offline_build(&args),
+        Command::Offline(Offline::Merge(args)) => select::offline_merge(&args),
+        Command::Synth(args) => synth::synth(&args),
+        Command::Metrics(args) => synth::metrics(&args),
+        Command::Bench(Bench::Refocus(args)) => bench::refocus(&args),
+        Command::Bench(Bench::Select(args)) => bench::select(&args),
+        Command::Bench(Bench::Synth(args)) => bench::synth(&args),
+        Command::Reproduce(Reproduce::Selection(args)) => reproduce_selection::selection(&args),
+        Command::Reproduce(Reproduce::Refocus(args)) => reproduce_refocus::refocus(&args),
+    }
 }

@@ -349,7 +349,10 @@ pub fn bars(
                 lo
             );
         } else {
-            let yr = y.clone().unwrap_or(0.0..top.max(1e-9) * 1.12);
+            // All values zero (or tiny): a unit axis, as plotters cannot place ticks on a
+            // vanishing range.
+            let span = if top > 1e-6 { top } else { 1.0 };
+            let yr = y.clone().unwrap_or(0.0..span * 1.12);
             let base = yr.start;
             draw!(b.build_cartesian_2d(xr.clone(), yr).map_err(err)?, base);
         }
@@ -407,7 +410,7 @@ pub fn pdf_cdf(
             .x_label_area_size(50)
             .y_label_area_size(80)
             .right_y_label_area_size(80)
-            .build_cartesian_2d(range.clone(), 0.0..(top * 1.1).max(1e-9))
+            .build_cartesian_2d(range.clone(), 0.0..if top > 0.0 { top * 1.1 } else { 1.0 })
             .map_err(err)?
             .set_secondary_coord(range.clone(), 0.0..1.02);
         chart
@@ -506,6 +509,32 @@ mod tests {
                 "{}: no series ink",
                 f.display()
             );
+        }
+        // Degenerate data still plots: all-zero bars (a trace whose online and offline sets
+        // agree everywhere), and a distribution with no values.
+        let zeros = vec![("s".to_string(), vec![0.0, 0.0])];
+        bars(
+            &dir.join("zeros.png"),
+            "t",
+            "y",
+            &groups,
+            &zeros,
+            None,
+            false,
+            percent,
+        )
+        .unwrap();
+        pdf_cdf(
+            &dir.join("empty.png"),
+            "t",
+            "x",
+            &[("v".into(), vec![])],
+            0.0..1.0,
+            20,
+        )
+        .unwrap();
+        for f in ["zeros.png", "empty.png"] {
+            assert_eq!(decode(&dir.join(f)).0, SIZE.0);
         }
         if std::env::var_os("LFVR_KEEP_PLOTS").is_none() {
             let _ = std::fs::remove_dir_all(&dir);

@@ -6,6 +6,7 @@
 //!   views, a planned bound of at most half a level for the fixed-point kernel of 8-bit views).
 //! - [`cache`]: the focal cache of pre-rendered slices at k-means depths (thesis 3.2.1).
 //! - [`RefocusEngine`]: gaze in, refocused panorama out, with hit/miss and timings.
+//! - [`protocol`]: the thesis's random-gaze protocol (3.3.2) of the benchmarks and experiments.
 //! - [`focus_filter`]: optional saccade filter and smooth accommodation between gaze and focus.
 //!
 //! Slopes are in Eq. 2.4 / LFToolbox `Slope` units: the refocused pixel `(x, y)` averages view
@@ -16,6 +17,7 @@ pub mod cache;
 mod engine;
 mod fast;
 pub mod focus_filter;
+pub mod protocol;
 mod reference;
 
 pub use engine::*;

@@ -11,15 +11,10 @@ pub(crate) fn noise_lf(
     h: usize,
     projection: Projection,
 ) -> LightField {
-    let mut seed = 0x9e3779b97f4a7c15u64;
+    let mut rng = crate::stats::seeded_rng(0x9e37);
     LightField::from_u8_views(grid, w, h, projection, Calibration::Uncalibrated, |_, _| {
         (0..w * h * 3)
-            .map(|_| {
-                seed ^= seed << 13;
-                seed ^= seed >> 7;
-                seed ^= seed << 17;
-                (seed >> 56) as u8
-            })
+            .map(|_| rand::RngExt::random::<u8>(&mut rng))
             .collect()
     })
     .unwrap()

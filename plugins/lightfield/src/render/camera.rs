@@ -238,6 +238,21 @@ pub struct LightFieldCamera {
 }
 
 impl LightFieldCamera {
+    /// The baseline of the lab panorama at 3840 pixels wide, metres.
+    pub const LAB_BASELINE_M_AT_3840: f64 = 0.004;
+
+    /// The lab panorama of the benchmarks, the experiments and the examples (thesis 3.3.1's
+    /// testbed): a full equirectangular light field of `grid` views of `width x height`, with
+    /// the 4 mm baseline of 3840-pixel views scaled with the width, so that disparities in
+    /// degrees are the same at every size. Render it of the built-in `lab` scene.
+    pub fn lab_panorama(grid: AngularGrid, width: usize, height: usize) -> Self {
+        Self {
+            base: Camera::full_equirect(width, height),
+            grid,
+            baseline_m: Self::LAB_BASELINE_M_AT_3840 * 3840.0 / width.max(1) as f64,
+        }
+    }
+
     /// Aperture offset `(a.x, a.y)` of view `(u, v)` in metres (right, down).
     pub fn view_offset(&self, u: usize, v: usize) -> DVec2 {
         DVec2::new(

@@ -44,11 +44,8 @@ fn detailed(size_m: f64) -> Texture {
 }
 
 /// Deterministic pseudo-random numbers in `[-1, 1)`.
-fn lcg(seed: &mut u64) -> f64 {
-    *seed = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    (*seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+fn lcg(rng: &mut crate::stats::SeededRng) -> f64 {
+    rand::RngExt::random_range(rng, -1.0..1.0)
 }
 
 fn opts() -> RenderOptions<'static> {
@@ -279,7 +276,7 @@ fn rectangles_are_bounded_and_textures_follow_the_axes() {
 
 #[test]
 fn textures_are_deterministic_and_in_range() {
-    let mut seed = 5u64;
+    let mut seed = crate::stats::seeded_rng(5);
     for _ in 0..2000 {
         let (x, y) = (lcg(&mut seed) * 100.0, lcg(&mut seed) * 100.0);
         let n = fbm(x, y, 5, 9);
@@ -661,7 +658,7 @@ fn lab_is_closed_with_sane_depths() {
     assert!(scene.objects.len() < 40);
     scene.validate("lab").unwrap();
     let prepared = scene.prepare();
-    let mut seed = 42u64;
+    let mut seed = crate::stats::seeded_rng(42);
     let mut min_t = f64::INFINITY;
     let mut max_t = 0.0f64;
     let mut objects_seen = std::collections::BTreeSet::new();
@@ -871,7 +868,7 @@ fn museum_is_closed_with_occluders_at_many_depths() {
     let json = scene.to_json();
     assert_eq!(Scene::from_json_str(&json, "museum.json").unwrap(), scene);
     let prepared = scene.prepare();
-    let mut seed = 7u64;
+    let mut seed = crate::stats::seeded_rng(7);
     let mut seen = std::collections::BTreeSet::new();
     for _ in 0..20000 {
         let d = DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed));

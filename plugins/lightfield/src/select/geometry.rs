@@ -14,11 +14,16 @@ pub struct GeometryWeights {
     pub metres_per_radian: f64,
 }
 
+impl GeometryWeights {
+    /// 0.25 m per radian.
+    pub const DEFAULT: Self = Self {
+        metres_per_radian: 0.25,
+    };
+}
+
 impl Default for GeometryWeights {
     fn default() -> Self {
-        Self {
-            metres_per_radian: 0.25,
-        }
+        Self::DEFAULT
     }
 }
 

@@ -498,11 +498,8 @@ impl Default for HoleFilter {
 mod tests {
     use super::*;
 
-    fn rng(seed: &mut u64) -> u64 {
-        *seed ^= *seed << 13;
-        *seed ^= *seed >> 7;
-        *seed ^= *seed << 17;
-        *seed
+    fn rng(r: &mut crate::stats::SeededRng) -> u64 {
+        rand::Rng::next_u64(r)
     }
 
     #[test]
@@ -546,7 +543,7 @@ mod tests {
 
     #[test]
     fn hole_filter_equals_the_naive_convolution() {
-        let mut seed = 99u64;
+        let mut seed = crate::stats::seeded_rng(99);
         let m = Mask::from_fn(41, 23, |_, _| rng(&mut seed) % 10 < 7);
         let f = HoleFilter {
             kernel: 5,
@@ -571,7 +568,7 @@ mod tests {
 
     #[test]
     fn bit_sliced_hole_filter_equals_the_reference() {
-        let mut seed = 4242u64;
+        let mut seed = crate::stats::seeded_rng(4242);
         for &(w, h) in &[
             (1, 1),
             (3, 9),
@@ -630,7 +627,7 @@ mod tests {
 
     #[test]
     fn row_dilation_equals_the_per_pixel_definition() {
-        let mut seed = 5u64;
+        let mut seed = crate::stats::seeded_rng(5);
         for &w in &[1usize, 7, 64, 100, 200] {
             let m = Mask::from_fn(w, 3, |_, _| rng(&mut seed) % 100 < 4);
             for (left, right) in [(0, 0), (1, 1), (0, 3), (2, 0), (5, 7), (40, 70), (300, 2)] {
@@ -664,7 +661,7 @@ mod tests {
         // The left half is covered, with 8 % scattered single-pixel holes; the right half is
         // outside the view.
         let (w, h) = (64, 48);
-        let mut seed = 7u64;
+        let mut seed = crate::stats::seeded_rng(7);
         let m = Mask::from_fn(w, h, |x, _| x < w / 2 && rng(&mut seed) % 100 >= 8);
         let out = m.hole_filter(HoleFilter::default());
         for y in 0..h {

@@ -16,16 +16,21 @@
 //! - [`all_views`]: every view (the thesis's ground-truth synthesis input).
 //! - [`offline`]: sets precomputed on a viewpoint grid (thesis 4.3.2, Table 4.4), sharded.
 //!
+//! [`Selector`] holds a dataset's source views and point clouds and runs any [`Algorithm`] for a
+//! target pose: the one entry point of the CLI, the experiments and the Bevy plugins.
+//!
 //! Every algorithm returns a [`Selection`]: the views in the order chosen, the pixels their
 //! union covers, the fraction of the target that is, and the time it took.
 
 mod geometry;
 mod mask;
 pub mod offline;
+mod selector;
 mod warp;
 
 pub use geometry::{GeometryWeights, geometry_baseline};
 pub use mask::{HoleFilter, Mask};
+pub use selector::{Algorithm, MASK_RATIOS, Selector};
 pub(crate) use warp::RowProjection;
 pub use warp::{PointCloud, coverage_mask, coverage_masks, pole_footprints};
 

@@ -862,6 +862,7 @@ pub fn coverage_masks(clouds: &[PointCloud], target: &Camera, filter: HoleFilter
 mod tests {
     use super::*;
     use crate::mpeg::Projection;
+    use rand::RngExt;
 
     fn erp(name: &str, position: DVec3, ypr: [f64; 3], hor: [f64; 2], res: [u32; 2]) -> Camera {
         Camera::new(
@@ -985,13 +986,8 @@ mod tests {
 
     #[test]
     fn fast_warp_matches_the_exact_camera_projection() {
-        let mut seed = 3u64;
-        let mut r = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::stats::seeded_rng(3);
+        let mut r = || rng.random::<f64>();
         let perspective = |name: &str, position, ypr, res: [u32; 2]| {
             Camera::new(
                 name,
@@ -1189,13 +1185,8 @@ mod tests {
 
     #[test]
     fn vector_angles_equal_the_scalar_ones() {
-        let mut seed = 17u64;
-        let mut r = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) as f32
-        };
+        let mut rng = crate::stats::seeded_rng(17);
+        let mut r = || rng.random_range(-1.0f32..1.0);
         // Random points, points on the axes and planes, the origin, and a NaN.
         let mut pts: Vec<[f32; 3]> = (0..4000)
             .map(|_| [r() * 5.0, r() * 5.0, r() * 5.0])

@@ -10,16 +10,15 @@
 //! baseline's image). N and eps vary one at a time around the defaults N = 20, eps = 0.005
 //! (Figs. 3.6 and 3.7).
 
-use crate::bench::lab_spec;
 use crate::cli::ReproduceRefocus;
-use crate::commands::{cached_light_field, head_towards};
+use crate::data::cached_lab;
+use crate::output::{check_out, print_report, write_results};
 use crate::plot::{self, Series};
-use crate::reproduce::{check_out, print_report, write_results};
 use anyhow::{Result, bail};
 use lightfield::refocus::cache::{DEFAULT_CACHE_SIZE, DEFAULT_TOLERANCE};
-use lightfield::refocus::{
-    CacheOutcome, EngineSettings, RefocusEngine, RefocusMode, RefocusRequest,
-};
+use lightfield::refocus::protocol::{look_at_pixel, random_pixels};
+use lightfield::refocus::{CacheOutcome, EngineSettings, RefocusEngine, RefocusMode};
+use lightfield::stats::Summary;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
@@ -45,89 +44,33 @@ struct Request {
     psnr_db: f64,
 }
 
-/// Mean, sample standard deviation and 95 % confidence half-width (normal approximation).
-#[derive(Clone, Copy, Debug, serde::Serialize)]
-struct Stat {
-    mean: f64,
-    sd: f64,
-    ci95: f64,
-    n: usize,
-}
-
-fn stat(v: impl IntoIterator<Item = f64>) -> Stat {
-    let v: Vec<f64> = v.into_iter().collect();
-    let n = v.len();
-    let mean = if n == 0 {
-        f64::NAN
-    } else {
-        v.iter().sum::<f64>() / n as f64
-    };
-    let sd = if n < 2 {
-        0.0
-    } else {
-        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
-    };
-    Stat {
-        mean,
-        sd,
-        ci95: 1.96 * sd / (n.max(1) as f64).sqrt(),
-        n,
-    }
-}
-
 /// The results of one (N, eps) configuration.
 #[derive(Debug, serde::Serialize)]
 struct ConfigSummary {
     cache_size: usize,
     tolerance: f64,
-    refocus_ms: Stat,
-    hit_ms: Stat,
-    miss_ms: Stat,
-    baseline_ms: Stat,
+    refocus_ms: Summary,
+    hit_ms: Summary,
+    miss_ms: Summary,
+    baseline_ms: Summary,
     hit_rate: f64,
-    psnr_db: Stat,
-    depth_deviation: Stat,
+    psnr_db: Summary,
+    depth_deviation: Summary,
 }
 
 fn summarise(reqs: &[&Request]) -> ConfigSummary {
-    let by = |hit: bool| stat(reqs.iter().filter(|r| r.hit == hit).map(|r| r.proposed_ms));
+    let by = |hit: bool| Summary::of(reqs.iter().filter(|r| r.hit == hit).map(|r| r.proposed_ms));
     ConfigSummary {
         cache_size: reqs[0].cache_size,
         tolerance: reqs[0].tolerance,
-        refocus_ms: stat(reqs.iter().map(|r| r.proposed_ms)),
+        refocus_ms: Summary::of(reqs.iter().map(|r| r.proposed_ms)),
         hit_ms: by(true),
         miss_ms: by(false),
-        baseline_ms: stat(reqs.iter().map(|r| r.baseline_ms)),
+        baseline_ms: Summary::of(reqs.iter().map(|r| r.baseline_ms)),
         hit_rate: reqs.iter().filter(|r| r.hit).count() as f64 / reqs.len().max(1) as f64,
-        psnr_db: stat(reqs.iter().map(|r| r.psnr_db)),
-        depth_deviation: stat(reqs.iter().map(|r| r.deviation)),
+        psnr_db: Summary::of(reqs.iter().map(|r| r.psnr_db)),
+        depth_deviation: Summary::of(reqs.iter().map(|r| r.deviation)),
     }
-}
-
-/// `pixels` random pixels of a `w x h` panorama for run `run` (a seeded LCG, the same for
-/// every configuration).
-fn sample_pixels(
-    seed: u64,
-    run: usize,
-    pixels: usize,
-    (w, h): (usize, usize),
-) -> Vec<(usize, usize)> {
-    let mut s = seed
-        .wrapping_mul(0x9e37_79b9_7f4a_7c15)
-        .wrapping_add(run as u64 + 1);
-    let mut next = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
-    (0..pixels)
-        .map(|_| {
-            let x = ((next() * w as f64) as usize).min(w - 1);
-            let y = ((next() * h as f64) as usize).min(h - 1);
-            (x, y)
-        })
-        .collect()
 }
 
 /// Runs the experiments and writes the folder.
@@ -152,10 +95,13 @@ pub fn refocus(args: &ReproduceRefocus) -> Result<()> {
     }
     check_out(&args.out, args.force)?;
     let started = Instant::now();
-    let lf = cached_light_field(&lab_spec(args.grid, size))?;
+    let lf = cached_lab(args.grid, size)?;
     let (w, h) = (lf.width(), lf.height());
-    let runs_px: Vec<Vec<(usize, usize)>> = (0..runs)
-        .map(|r| sample_pixels(args.seed, r, pixels, (w, h)))
+    // One seeded stream for the whole experiment, `pixels` per run: the same pixels for every
+    // configuration.
+    let runs_px: Vec<Vec<(usize, usize)>> = random_pixels(args.seed, runs * pixels, (w, h))
+        .chunks(pixels)
+        .map(<[_]>::to_vec)
         .collect();
     let mut baseline = RefocusEngine::new(
         lf.clone(),
@@ -297,8 +243,7 @@ fn request(
     run: usize,
     (x, y): (usize, usize),
 ) -> Result<Request> {
-    let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
-    let req = RefocusRequest::at_pixel(px, py, head_towards(lf, px, py));
+    let req = look_at_pixel(lf, x, y);
     let truth = baseline.request(&req)?;
     let baseline_ms = truth.timings.total.as_secs_f64() * 1e3;
     let p = engine.request(&req)?;
@@ -344,7 +289,7 @@ fn requests_csv(reqs: &[Request]) -> String {
 }
 
 /// `mean (sd)` in ms, or `-` where nothing was measured.
-fn ms_sd(s: &Stat) -> String {
+fn ms_sd(s: &Summary) -> String {
     if s.n == 0 {
         "-".into()
     } else {
@@ -448,7 +393,7 @@ fn report(
     s
 }
 
-fn ms_or_dash(s: &Stat) -> String {
+fn ms_or_dash(s: &Summary) -> String {
     if s.n == 0 {
         "-".into()
     } else {

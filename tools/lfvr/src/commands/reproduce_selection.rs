@@ -17,15 +17,19 @@
 //! `report.md` (our figures beside the thesis's), the plots `fig4_*.png`, the trace used and
 //! the two offline tables.
 
-use crate::cli::{ReproduceSelection, SelectAlgo};
-use crate::commands::{Rig, cached_mvd, load_rig};
+use crate::cli::ReproduceSelection;
+use crate::data::{cached_mvd, load_rig, source_views};
+use crate::output::{check_out, print_report, write_results};
 use crate::plot::{self, Series};
 use crate::progress::bar;
 use anyhow::{Context, Result, bail};
 use lightfield::mpeg::Camera;
+use lightfield::pose::Pose;
 use lightfield::select::offline::{OfflineGrid, OfflineTable};
 use lightfield::select::{self as sel, Mask, Selection};
-use lightfield::trace::{Pose, TraceSettings, generate_trace, read_pose_trace, write_pose_trace};
+use lightfield::select::{Algorithm, Selector};
+use lightfield::stats::{finite_mean, max, mean, min, quantile};
+use lightfield::trace::{TraceSettings, generate_trace, read_pose_trace, write_pose_trace};
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -116,45 +120,8 @@ fn percent(masks: &[Mask], views: &[usize]) -> f64 {
     100.0 * sel::union_count(masks, views) as f64 / total as f64
 }
 
-fn mean(v: impl IntoIterator<Item = f64>) -> f64 {
-    let (s, n) = v
-        .into_iter()
-        .fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-    if n == 0 { f64::NAN } else { s / n as f64 }
-}
-
-fn min(v: impl IntoIterator<Item = f64>) -> f64 {
-    v.into_iter().fold(f64::INFINITY, f64::min)
-}
-
-fn max(v: impl IntoIterator<Item = f64>) -> f64 {
-    v.into_iter().fold(f64::NEG_INFINITY, f64::max)
-}
-
-/// The `p`-quantile (`0..=1`, nearest rank) of `v`.
-fn quantile(v: impl IntoIterator<Item = f64>, p: f64) -> f64 {
-    let mut v: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let i = ((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
-    v[i]
-}
-
 fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
-}
-
-fn pose_array(p: &Pose) -> [f64; 6] {
-    [
-        p.position.x,
-        p.position.y,
-        p.position.z,
-        p.yaw_deg,
-        p.pitch_deg,
-        p.roll_deg,
-    ]
 }
 
 /// Runs `lfvr reproduce selection`.
@@ -204,36 +171,36 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
     if poses.is_empty() {
         bail!("the trace has no poses");
     }
-    let rig = Rig::load(&dir, args.d)?;
+    let rig = Selector::open(&dir, args.d)?;
     let eval = if eval_d == args.d {
         None
     } else {
-        Some(Rig::load(&dir, eval_d)?)
+        Some(Selector::open(&dir, eval_d)?)
     };
-    let names: Vec<String> = rig.sources.iter().map(|c| c.name.clone()).collect();
+    let names: Vec<String> = rig.sources().iter().map(|c| c.name.clone()).collect();
     let like = match &args.target_camera {
         Some(name) => rig
-            .file
+            .file()
             .camera(name)
             .cloned()
             .with_context(|| format!("{}: no camera {name}", dir.display()))?,
         // The thesis's player shows the synthesized view as a panorama on a sphere: the rig's
         // 360-degree `center` camera where the file has one.
         None => rig
-            .file
+            .file()
             .camera("center")
             .filter(|c| {
                 matches!(c.projection, lightfield::mpeg::Projection::Equirect { hor_range_deg, .. }
                     if (hor_range_deg[1] - hor_range_deg[0] - 360.0).abs() < 1e-9)
             })
-            .unwrap_or(&rig.sources[0])
+            .unwrap_or(&rig.sources()[0])
             .clone(),
     };
     eprintln!(
         "{} views of {}x{}, target like `{}` ({}x{}), {} frames, k = {}, selection at d = {}, coverage at d = {eval_d}",
         names.len(),
-        rig.sources[0].resolution[0],
-        rig.sources[0].resolution[1],
+        rig.sources()[0].resolution[0],
+        rig.sources()[0].resolution[1],
         like.name,
         like.resolution[0],
         like.resolution[1],
@@ -241,7 +208,7 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
         args.k,
         args.d
     );
-    let target = |rig: &Rig, pose: [f64; 6]| rig.target_like(&like, pose);
+    let target = |rig: &Selector, pose: &Pose| rig.target_like(&like, pose);
 
     let (tables, offline_ms) = offline_tables(&rig, &target, args.k, args.d, &names)?;
     let frames = online(&rig, eval.as_ref(), &target, &poses, args.k, &tables)?;
@@ -276,52 +243,11 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
     Ok(())
 }
 
-/// Prints an experiment's report and where it was written.
-pub(crate) fn print_report(report: &str, out: &Path, elapsed_s: f64) {
-    println!("{report}");
-    println!(
-        "wrote {} ({elapsed_s:.0} s)",
-        out.join("report.md").display()
-    );
-}
-
-/// Refuses an existing output folder without `--force` (checked before any work).
-pub(crate) fn check_out(out: &Path, force: bool) -> Result<()> {
-    if out.exists() && !force {
-        bail!(
-            "{} exists: choose another --out or pass --force to replace it",
-            out.display()
-        );
-    }
-    Ok(())
-}
-
-/// Writes an experiment's folder whole or not at all: `summary.json`, the text files, then
-/// what `rest` writes (tables, plots).
-pub(crate) fn write_results(
-    out: &Path,
-    force: bool,
-    summary: &serde_json::Value,
-    texts: &[(&str, &str)],
-    rest: impl FnOnce(&Path) -> Result<()>,
-) -> Result<()> {
-    lightfield::atomic::write_dir_with(out, force, |dir| {
-        let io = |e: anyhow::Error| lightfield::LfError::Invalid(format!("{e:#}"));
-        let json = serde_json::to_string_pretty(summary).map_err(|e| io(e.into()))?;
-        lightfield::atomic::write_file(&dir.join("summary.json"), json.as_bytes())?;
-        for (name, text) in texts {
-            lightfield::atomic::write_file(&dir.join(name), text.as_bytes())?;
-        }
-        rest(dir).map_err(io)
-    })
-    .with_context(|| format!("writing the results to {}", out.display()))
-}
-
 /// The offline greedy and optimal tables on the Table 4.4 grid (thesis 4.3.2), viewpoints in
 /// parallel. Returns them with the time they took (ms).
 fn offline_tables(
-    rig: &Rig,
-    target_at: &(dyn Fn(&Rig, [f64; 6]) -> Camera + Sync),
+    rig: &Selector,
+    target_at: &(dyn Fn(&Selector, &Pose) -> Camera + Sync),
     k: usize,
     d: usize,
     names: &[String],
@@ -334,7 +260,7 @@ fn offline_tables(
         .into_par_iter()
         .map(|i| {
             let v = grid.viewpoint(i);
-            let target = target_at(rig, [v[0], v[1], 0.0, v[2], v[3], 0.0]);
+            let target = target_at(rig, &Pose::from_array([v[0], v[1], 0.0, v[2], v[3], 0.0]));
             let masks = masks_here(rig, &target);
             let out = [sel::greedy(&masks, k).views, sel::optimal(&masks, k).views];
             pb.set_position(done.fetch_add(1, Ordering::Relaxed) + 1);
@@ -359,9 +285,9 @@ fn offline_tables(
 }
 
 /// Masks on the calling thread (callers run viewpoints in parallel).
-fn masks_here(rig: &Rig, target: &Camera) -> Vec<Mask> {
+fn masks_here(rig: &Selector, target: &Camera) -> Vec<Mask> {
     let f = sel::HoleFilter::default();
-    rig.clouds
+    rig.clouds()
         .iter()
         .map(|c| sel::coverage_mask(c, target, f))
         .collect()
@@ -369,9 +295,9 @@ fn masks_here(rig: &Rig, target: &Camera) -> Vec<Mask> {
 
 /// Every frame of the trace, in order (greedy's coherence carries the previous set).
 fn online(
-    rig: &Rig,
-    eval: Option<&Rig>,
-    target_at: &(dyn Fn(&Rig, [f64; 6]) -> Camera + Sync),
+    rig: &Selector,
+    eval: Option<&Selector>,
+    target_at: &(dyn Fn(&Selector, &Pose) -> Camera + Sync),
     poses: &[Pose],
     k: usize,
     tables: &[OfflineTable; 2],
@@ -380,8 +306,8 @@ fn online(
     let mut previous: Option<Vec<usize>> = None;
     let mut frames = Vec::with_capacity(poses.len());
     for (i, p) in poses.iter().enumerate() {
-        let pose = pose_array(p);
-        let target = target_at(rig, pose);
+        let pose = p.to_array();
+        let target = target_at(rig, &Pose::from_array(pose));
         let t = Instant::now();
         let masks = rig.masks(&target);
         let mask_ms = ms(t);
@@ -397,7 +323,7 @@ fn online(
             g,
             sel::optimal(&masks, k),
             sel::pixel_importance(&masks, k),
-            rig.select(SelectAlgo::Geometry, k, &target, &masks)?,
+            rig.select(Algorithm::GEOMETRY, k, &target, &masks, None),
             sel::all_views(&masks),
         ];
         previous = Some(runs[0].views.clone());
@@ -427,28 +353,28 @@ fn online(
 /// `timing_every`-th frame (brute force on every `optimal_every`-th).
 fn timings(
     dir: &Path,
-    target_at: &(dyn Fn(&Rig, [f64; 6]) -> Camera + Sync),
+    target_at: &(dyn Fn(&Selector, &Pose) -> Camera + Sync),
     poses: &[Pose],
     args: &ReproduceSelection,
-    eval: &Rig,
+    eval: &Selector,
 ) -> Result<Vec<PerD>> {
     let timed: Vec<usize> = (0..poses.len()).step_by(args.timing_every).collect();
     let pb = bar((timed.len() * RATIOS.len()) as u64, "timing d");
     let mut out = Vec::new();
     let mut step = 0;
     for d in RATIOS {
-        let rig = Rig::load(dir, d)?;
+        let rig = Selector::open(dir, d)?;
         let (mut mask_t, mut greedy_t, mut cov, mut opt_t, mut geo_t) =
             (vec![], vec![], vec![], vec![], vec![]);
         for &i in &timed {
-            let target = target_at(&rig, pose_array(&poses[i]));
+            let target = target_at(&rig, &poses[i]);
             let t = Instant::now();
             let masks = rig.masks(&target);
             mask_t.push(ms(t));
             let g = sel::greedy(&masks, args.k);
             greedy_t.push(g.time.as_secs_f64() * 1e3);
             cov.push(percent(&eval.masks(&target), &g.views));
-            let geo = rig.select(SelectAlgo::Geometry, args.k, &target, &masks)?;
+            let geo = rig.select(Algorithm::GEOMETRY, args.k, &target, &masks, None);
             geo_t.push(geo.time.as_secs_f64() * 1e3);
             if i % args.optimal_every == 0 {
                 opt_t.push(sel::optimal(&masks, args.k).time.as_secs_f64() * 1e3);
@@ -459,12 +385,12 @@ fn timings(
         out.push(PerD {
             d,
             frames: timed.len(),
-            mask_ms: crate::bench::median(mask_t),
-            greedy_ms: crate::bench::median(greedy_t),
+            mask_ms: lightfield::stats::median(mask_t),
+            greedy_ms: lightfield::stats::median(greedy_t),
             coverage: mean(cov),
             optimal_frames: opt_t.len(),
-            optimal_ms: crate::bench::median(opt_t),
-            geometry_ms: crate::bench::median(geo_t),
+            optimal_ms: lightfield::stats::median(opt_t),
+            geometry_ms: lightfield::stats::median(geo_t),
         });
     }
     pb.finish_and_clear();
@@ -539,7 +465,7 @@ fn summary(
     rig_name: &str,
     scale: f64,
     eval_d: usize,
-    rig: &Rig,
+    rig: &Selector,
     like_name: &str,
     frames: &[Frame],
     per_d: &[PerD],
@@ -559,7 +485,7 @@ fn summary(
                     "min_coverage": min(col(a)),
                     "p10_coverage": quantile(col(a), 0.1),
                     "mean_selection_coverage": mean(frames.iter().map(|f| f.sel_cov[a])),
-                    "median_ms": crate::bench::median(frames.iter().map(|f| f.ms[a]).collect()),
+                    "median_ms": lightfield::stats::median(frames.iter().map(|f| f.ms[a])),
                 }),
             )
         })
@@ -574,8 +500,8 @@ fn summary(
             "rig": rig_name,
             "scene": args.scene,
             "scale": scale,
-            "views": rig.sources.len(),
-            "size": rig.sources[0].resolution,
+            "views": rig.sources().len(),
+            "size": rig.sources()[0].resolution,
             "target_like": like_name,
         },
         "frames": frames.len(),
@@ -589,7 +515,7 @@ fn summary(
         "gap_all_minus_greedy": mean(col(4)) - mean(col(0)),
         "gap_greedy_minus_geometry": mean(col(0)) - mean(col(3)),
         "gap_optimal_minus_greedy_selection": mean(frames.iter().map(|f| f.sel_cov[1] - f.sel_cov[0])),
-        "mask_ms_median": crate::bench::median(frames.iter().map(|f| f.mask_ms).collect()),
+        "mask_ms_median": lightfield::stats::median(frames.iter().map(|f| f.mask_ms)),
         "offline": {
             "grid_viewpoints": OfflineGrid::table_4_4().len(),
             "build_ms": offline_ms,
@@ -969,8 +895,8 @@ fn plots(out: &Path, frames: &[Frame], per_d: &[PerD], d: usize) -> Result<()> {
 /// and against the true view.
 fn synthesis_quality(
     dir: &Path,
-    rig: &Rig,
-    target_at: &(dyn Fn(&Rig, [f64; 6]) -> Camera + Sync),
+    rig: &Selector,
+    target_at: &(dyn Fn(&Selector, &Pose) -> Camera + Sync),
     frames: &[Frame],
     offline_greedy: &OfflineTable,
     n: usize,
@@ -992,11 +918,11 @@ fn synthesis_quality(
     })?;
     let pb = bar(n as u64, "synthesis (Fig. 4.10)");
     let loaded: Vec<(Camera, lightfield::RgbImage, Vec<f32>)> = rig
-        .sources
+        .sources()
         .iter()
         .map(|c| Ok((c.clone(), ds.texture(&c.name, 0)?, ds.depth(&c.name, 0)?)))
         .collect::<Result<_>>()?;
-    let views = crate::commands::source_views(&loaded);
+    let views = source_views(&loaded);
     let opts = lightfield::render::RenderOptions {
         samples_per_axis: SYNTH_SPP,
         ..Default::default()
@@ -1007,7 +933,7 @@ fn synthesis_quality(
     for j in 0..n {
         let i = j * frames.len() / n;
         let f = &frames[i];
-        let target = target_at(rig, f.pose);
+        let target = target_at(rig, &Pose::from_array(f.pose));
         let [x, y, _, yaw, pitch, _] = f.pose;
         let offline = offline_greedy
             .lookup([x, y, yaw, pitch])
@@ -1062,12 +988,6 @@ fn synthesis_quality(
     }
     pb.finish_and_clear();
     Ok(out)
-}
-
-/// The mean of the finite values (PSNR is infinite where two images are equal: the all-views
-/// set against itself).
-fn finite_mean(v: impl IntoIterator<Item = f64>) -> f64 {
-    mean(v.into_iter().filter(|x| x.is_finite()))
 }
 
 fn quality_summary(q: &[QualityFrame]) -> serde_json::Value {

@@ -1,0 +1,206 @@
+//! The one head or camera pose of the suite, in MPEG's conventions, and its one pair of
+//! conversions to and from Bevy's frame.
+//!
+//! # Conventions
+//!
+//! A [`Pose`] is what a row of an RVS pose trace, a `--pose` on the command line and an MPEG
+//! camera's `Position`/`Rotation` hold: OMAF axes (`x` forward, `y` left, `z` up, metres) and
+//! `[yaw, pitch, roll]` in degrees with the camera-to-world rotation
+//! `R = Rz(yaw) Ry(pitch) Rx(roll)` ([`crate::mpeg::rotation_from_ypr_deg`]): positive yaw turns
+//! left, positive pitch looks down, positive roll turns the head's up towards its right.
+//!
+//! Bevy's frame (and the [`crate::gaze`] panorama convention) is `x` right, `y` up, `-z`
+//! forward. [`omaf_to_bevy`] maps a vector, [`Pose::to_bevy`] a pose (a translation and the
+//! rotation of a Bevy `Transform`), and [`Pose::from_bevy`] maps one back. Nothing else in the
+//! suite converts between the two frames.
+
+use crate::mpeg::rotation_from_ypr_deg;
+use glam::{DMat3, DQuat, DVec3};
+
+/// A position and orientation in MPEG's conventions (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Pose {
+    /// Position in metres (OMAF axes).
+    pub position: DVec3,
+    /// Yaw in degrees (about `+z`; positive turns left, towards `+y`).
+    pub yaw_deg: f64,
+    /// Pitch in degrees (about `+y`; positive looks down, as in RVS).
+    pub pitch_deg: f64,
+    /// Roll in degrees (about `+x`; positive turns the head's up towards its right).
+    pub roll_deg: f64,
+}
+
+impl Default for Pose {
+    fn default() -> Self {
+        Self::IDENTITY
+    }
+}
+
+/// The OMAF-to-Bevy change of axes: OMAF `x` (forward) is Bevy `-z`, `y` (left) is `-x`, `z`
+/// (up) is `y`.
+const OMAF_TO_BEVY: DMat3 = DMat3::from_cols(
+    DVec3::new(0.0, 0.0, -1.0),
+    DVec3::new(-1.0, 0.0, 0.0),
+    DVec3::new(0.0, 1.0, 0.0),
+);
+
+/// A vector in OMAF axes as a vector in Bevy's frame.
+pub fn omaf_to_bevy(v: DVec3) -> DVec3 {
+    OMAF_TO_BEVY * v
+}
+
+/// A vector in Bevy's frame as a vector in OMAF axes.
+pub fn bevy_to_omaf(v: DVec3) -> DVec3 {
+    OMAF_TO_BEVY.transpose() * v
+}
+
+impl Pose {
+    /// At the origin, looking along `+x`.
+    pub const IDENTITY: Self = Self {
+        position: DVec3::ZERO,
+        yaw_deg: 0.0,
+        pitch_deg: 0.0,
+        roll_deg: 0.0,
+    };
+
+    /// A pose from a position and a `[yaw, pitch, roll]` triple in degrees.
+    pub fn new(position: DVec3, ypr_deg: [f64; 3]) -> Self {
+        Self {
+            position,
+            yaw_deg: ypr_deg[0],
+            pitch_deg: ypr_deg[1],
+            roll_deg: ypr_deg[2],
+        }
+    }
+
+    /// A pose from `[x, y, z, yaw, pitch, roll]`, the order of a pose-trace row and of `--pose`.
+    pub fn from_array(v: [f64; 6]) -> Self {
+        Self::new(DVec3::new(v[0], v[1], v[2]), [v[3], v[4], v[5]])
+    }
+
+    /// `[x, y, z, yaw, pitch, roll]`.
+    pub fn to_array(&self) -> [f64; 6] {
+        let p = self.position;
+        [p.x, p.y, p.z, self.yaw_deg, self.pitch_deg, self.roll_deg]
+    }
+
+    /// `[yaw, pitch, roll]` in degrees: an MPEG camera's `Rotation`.
+    pub fn ypr_deg(&self) -> [f64; 3] {
+        [self.yaw_deg, self.pitch_deg, self.roll_deg]
+    }
+
+    /// The camera-to-world rotation in OMAF axes.
+    pub fn rotation(&self) -> DMat3 {
+        rotation_from_ypr_deg(self.ypr_deg())
+    }
+
+    /// The same orientation at another position.
+    pub fn at(self, position: DVec3) -> Self {
+        Self { position, ..self }
+    }
+
+    /// The translation and rotation of a Bevy `Transform` for this pose: head space (Bevy's
+    /// `-z` forward, `+y` up) to world space, both in Bevy's frame.
+    pub fn to_bevy(&self) -> (DVec3, DQuat) {
+        let r = OMAF_TO_BEVY * self.rotation() * OMAF_TO_BEVY.transpose();
+        (
+            omaf_to_bevy(self.position),
+            DQuat::from_mat3(&r).normalize(),
+        )
+    }
+
+    /// The pose of a Bevy translation and rotation: the inverse of [`Pose::to_bevy`]. Angles come
+    /// back with yaw and roll in `(-180, 180]` and pitch in `[-90, 90]`.
+    pub fn from_bevy(translation: DVec3, rotation: DQuat) -> Self {
+        let r = OMAF_TO_BEVY.transpose() * DMat3::from_quat(rotation.normalize()) * OMAF_TO_BEVY;
+        // R = Rz(yaw) Ry(pitch) Rx(roll): R e_x = (cy cp, sy cp, -sp), rows 2 of R e_y and
+        // R e_z are cp sr and cp cr.
+        let (fwd, up, side) = (r.x_axis, r.z_axis, r.y_axis);
+        let pitch = (-fwd.z).clamp(-1.0, 1.0).asin();
+        let (yaw, roll) = if fwd.z.abs() < 1.0 - 1e-12 {
+            (fwd.y.atan2(fwd.x), side.z.atan2(up.z))
+        } else {
+            // Looking straight up or down: yaw and roll turn about one axis; put it all in yaw.
+            ((-side.x).atan2(side.y), 0.0)
+        };
+        Self {
+            position: bevy_to_omaf(translation),
+            yaw_deg: yaw.to_degrees(),
+            pitch_deg: pitch.to_degrees(),
+            roll_deg: roll.to_degrees(),
+        }
+    }
+
+    /// The Bevy head rotation of this pose (see [`Pose::to_bevy`]).
+    pub fn head_rotation(&self) -> DQuat {
+        self.to_bevy().1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gaze::head_from_yaw_pitch_roll;
+    use crate::stats::seeded_rng;
+    use rand::RngExt;
+
+    fn close(a: DVec3, b: DVec3) -> bool {
+        (a - b).length() < 1e-9
+    }
+
+    #[test]
+    fn known_poses_look_where_mpeg_says() {
+        let fwd = |p: Pose| p.head_rotation() * DVec3::NEG_Z;
+        let up = |p: Pose| p.head_rotation() * DVec3::Y;
+        let ypr = |y, p, r| Pose::new(DVec3::ZERO, [y, p, r]);
+        // Identity: OMAF forward (+x) is Bevy -z.
+        assert!(close(fwd(Pose::IDENTITY), DVec3::NEG_Z));
+        // Yaw +90 turns left (Bevy -x); pitch +30 looks down; roll +90 turns up to the right.
+        assert!(close(fwd(ypr(90.0, 0.0, 0.0)), DVec3::NEG_X));
+        let down = fwd(ypr(0.0, 30.0, 0.0));
+        assert!((down.y - (-30f64).to_radians().sin()).abs() < 1e-12);
+        assert!(close(up(ypr(0.0, 0.0, 90.0)), DVec3::X));
+        // Positions change axes: OMAF (1, 2, 3) is Bevy (-2, 3, -1).
+        let (t, _) = Pose::from_array([1.0, 2.0, 3.0, 0.0, 0.0, 0.0]).to_bevy();
+        assert!(close(t, DVec3::new(-2.0, 3.0, -1.0)));
+        // The Bevy rotation is the OMAF rotation seen in Bevy's frame.
+        let p = ypr(20.0, -10.0, 5.0);
+        let v = DVec3::new(0.3, -0.5, 0.8);
+        assert!(close(
+            p.head_rotation() * omaf_to_bevy(v),
+            omaf_to_bevy(p.rotation() * v)
+        ));
+        // The panorama convention's yaw right and pitch up are MPEG's yaw and pitch negated.
+        let q = head_from_yaw_pitch_roll(-20.0, 10.0, 5.0);
+        assert!(close(q * DVec3::NEG_Z, fwd(p)));
+        assert!(close(q * DVec3::Y, up(p)));
+    }
+
+    #[test]
+    fn bevy_round_trips_keep_the_pose() {
+        let mut rng = seeded_rng(3);
+        for _ in 0..500 {
+            let p = Pose::from_array([
+                rng.random_range(-2.0..2.0),
+                rng.random_range(-2.0..2.0),
+                rng.random_range(-2.0..2.0),
+                rng.random_range(-179.0..179.0),
+                rng.random_range(-89.0..89.0),
+                rng.random_range(-179.0..179.0),
+            ]);
+            let (t, q) = p.to_bevy();
+            let back = Pose::from_bevy(t, q);
+            for (a, b) in p.to_array().iter().zip(back.to_array()) {
+                assert!((a - b).abs() < 1e-7, "{p:?} came back as {back:?}");
+            }
+            // And Bevy -> pose -> Bevy keeps the transform.
+            let (t2, q2) = back.to_bevy();
+            assert!(close(t, t2) && q.dot(q2).abs() > 1.0 - 1e-12);
+        }
+        // Straight down: yaw and roll share an axis, the rotation still comes back.
+        let p = Pose::new(DVec3::ZERO, [30.0, 90.0, 0.0]);
+        let (t, q) = p.to_bevy();
+        let (_, q2) = Pose::from_bevy(t, q).to_bevy();
+        assert!(q.dot(q2).abs() > 1.0 - 1e-9);
+    }
+}

@@ -1,0 +1,101 @@
+//! The thesis's random-gaze protocol (3.3.2): panorama pixels drawn uniformly at random, the
+//! head turned towards each, one refocus request per pixel. The benchmarks, the demo and the
+//! reproduction of Table 3.1 and Figs. 3.5-3.7 all draw their requests here.
+
+use super::RefocusRequest;
+use crate::gaze::{Equirect, direction_to_lonlat, head_from_yaw_pitch_roll};
+use crate::lightfield::{LightField, Projection};
+use crate::stats::seeded_rng;
+use glam::{DQuat, DVec2};
+use rand::RngExt;
+
+/// Gaze samples per run in the thesis's evaluation.
+pub const THESIS_SAMPLES_PER_RUN: usize = 50;
+
+/// The head orientation that looks at continuous panorama pixel `(x, y)` of `lf`: yaw and pitch
+/// towards it, no roll (the identity for planar fields, whose pixels are all in front).
+pub fn head_towards(lf: &LightField, x: f64, y: f64) -> DQuat {
+    match *lf.projection() {
+        Projection::Equirect {
+            hor_range_deg,
+            ver_range_deg,
+        } => {
+            let erp = Equirect {
+                width: lf.width(),
+                height: lf.height(),
+                hor_range_deg,
+                ver_range_deg,
+            };
+            let (lon, lat) = direction_to_lonlat(erp.pixel_to_direction(DVec2::new(x, y)));
+            head_from_yaw_pitch_roll(lon.to_degrees(), lat.to_degrees(), 0.0)
+        }
+        _ => DQuat::IDENTITY,
+    }
+}
+
+/// The request that looks at pixel `(x, y)` (its centre) of `lf`, the head turned towards it.
+pub fn look_at_pixel(lf: &LightField, x: usize, y: usize) -> RefocusRequest {
+    let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
+    RefocusRequest::at_pixel(px, py, head_towards(lf, px, py))
+}
+
+/// `count` pixels of a `width x height` panorama, each drawn uniformly, from `seed` (the same
+/// pixels for the same seed on every machine).
+pub fn random_pixels(
+    seed: u64,
+    count: usize,
+    (width, height): (usize, usize),
+) -> Vec<(usize, usize)> {
+    let mut rng = seeded_rng(seed);
+    (0..count)
+        .map(|_| {
+            (
+                rng.random_range(0..width.max(1)),
+                rng.random_range(0..height.max(1)),
+            )
+        })
+        .collect()
+}
+
+/// The protocol's requests: `count` random pixels of `lf` from `seed`, each looked at with
+/// [`look_at_pixel`].
+pub fn random_gaze(lf: &LightField, seed: u64, count: usize) -> Vec<RefocusRequest> {
+    random_pixels(seed, count, (lf.width(), lf.height()))
+        .into_iter()
+        .map(|(x, y)| look_at_pixel(lf, x, y))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::AngularGrid;
+    use crate::gaze::gaze_to_world;
+    use crate::render::{LightFieldCamera, RenderOptions, Scene, render_light_field};
+    use glam::DVec3;
+
+    #[test]
+    fn requests_look_at_their_pixels() {
+        let (w, h) = (64, 32);
+        let camera = LightFieldCamera::lab_panorama(AngularGrid::new(2, 2), w, h);
+        assert!((camera.baseline_m - 0.004 * 60.0).abs() < 1e-12);
+        let lf = render_light_field(&Scene::lab(), &camera, &RenderOptions::default()).unwrap();
+        let px = random_pixels(9, 200, (w, h));
+        assert_eq!(px, random_pixels(9, 200, (w, h)));
+        assert_ne!(px, random_pixels(10, 200, (w, h)));
+        assert!(px.iter().all(|&(x, y)| x < w && y < h));
+        // Uniform: every quarter of the panorama gets some of the 200.
+        for q in 0..4 {
+            assert!(px.iter().any(|&(x, _)| x * 4 / w == q));
+        }
+        let erp = Equirect::full(w, h);
+        for (r, &(x, y)) in random_gaze(&lf, 9, 200).iter().zip(&px) {
+            // The head looks straight at the pixel's centre.
+            let ahead = gaze_to_world(r.head, DVec3::NEG_Z);
+            let seen = erp.direction_to_pixel(ahead).unwrap();
+            let want = DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
+            let dx = (seen.x - want.x).abs();
+            assert!(dx.min(w as f64 - dx) < 1e-6 && (seen.y - want.y).abs() < 1e-6);
+        }
+    }
+}

@@ -1,0 +1,175 @@
+//! Data the commands load: scenes, rigs, light fields and datasets, rendered into the cache
+//! on first use.
+
+use crate::cli::{GenProjection, LightFieldSpec, RigArgs, RigChoice};
+use crate::progress::bar;
+use anyhow::{Context, Result, bail};
+use lightfield::io;
+use lightfield::render::cached::{self, CacheUse};
+use lightfield::render::{Camera, LightFieldCamera, RenderOptions, Scene, render_light_field};
+use lightfield::{AngularGrid, LightField, RgbImage};
+use std::path::{Path, PathBuf};
+
+/// A built-in scene by name, or a scene JSON file.
+pub(crate) fn load_scene(name: &str) -> Result<Scene> {
+    if let Some(scene) = Scene::by_name(name) {
+        return Ok(scene);
+    }
+    let path = Path::new(name);
+    if !path.exists() {
+        bail!(
+            "`{name}` is neither a built-in scene ({}) nor an existing scene JSON file",
+            Scene::builtin_names().join(", ")
+        );
+    }
+    Ok(Scene::from_json_file(path)?)
+}
+
+/// The core's layout of a command-line rig choice.
+pub(crate) fn rig_layout(choice: RigChoice) -> lightfield::mpeg::RigLayout {
+    match choice {
+        RigChoice::Museum => lightfield::mpeg::RigLayout::Museum,
+        RigChoice::Classroom => lightfield::mpeg::RigLayout::Classroom,
+    }
+}
+
+/// The camera file a 3DoF+ command works on, and how to name it in logs and reports: the
+/// `--cameras` file, or else the built-in rig of `--rig`.
+pub(crate) fn load_rig(args: &RigArgs) -> Result<(lightfield::mpeg::CameraFile, String)> {
+    match &args.cameras {
+        Some(path) => Ok((
+            lightfield::mpeg::CameraFile::from_json_file(path)?,
+            path.display().to_string(),
+        )),
+        None => {
+            let layout = rig_layout(args.rig);
+            Ok((
+                layout.default_file(),
+                format!("the built-in {} rig", layout.name()),
+            ))
+        }
+    }
+}
+
+/// The light-field camera of a spec.
+pub(crate) fn camera_for(spec: &LightFieldSpec) -> LightFieldCamera {
+    let (w, h) = spec.size;
+    let base = match spec.projection {
+        GenProjection::Equirect => Camera::full_equirect(w, h),
+        GenProjection::Perspective => Camera::perspective(w, h, spec.fov_deg),
+    };
+    LightFieldCamera {
+        base,
+        grid: AngularGrid::new(spec.grid.0, spec.grid.1),
+        baseline_m: spec.baseline_mm / 1000.0,
+    }
+}
+
+/// The scene and the light-field camera of a spec, its grid and size checked.
+pub(crate) fn scene_and_camera(spec: &LightFieldSpec) -> Result<(Scene, LightFieldCamera)> {
+    let scene = load_scene(&spec.scene)?;
+    lightfield::lightfield::check_dimensions(
+        Path::new(""),
+        AngularGrid::new(spec.grid.0, spec.grid.1),
+        spec.size.0,
+        spec.size.1,
+    )?;
+    Ok((scene, camera_for(spec)))
+}
+
+/// Renders a light field with a progress bar.
+pub(crate) fn render_spec(spec: &LightFieldSpec) -> Result<LightField> {
+    let (scene, cam) = scene_and_camera(spec)?;
+    let pb = bar(cam.progress_total(), "rendering views");
+    let tick = |n: u64| pb.inc(n);
+    let opts = RenderOptions {
+        samples_per_axis: spec.spp.max(1),
+        progress: Some(&tick),
+        ..Default::default()
+    };
+    let lf = render_light_field(&scene, &cam, &opts)?;
+    pb.finish_and_clear();
+    Ok(lf)
+}
+
+/// The lab panorama of `grid` views of `size` (the core's
+/// [`LightFieldCamera::lab_panorama`]), rendered once and then loaded from the cache.
+pub(crate) fn cached_lab(grid: (usize, usize), size: (usize, usize)) -> Result<LightField> {
+    lightfield::lightfield::check_dimensions(
+        Path::new(""),
+        AngularGrid::new(grid.0, grid.1),
+        size.0,
+        size.1,
+    )?;
+    let cam = LightFieldCamera::lab_panorama(AngularGrid::new(grid.0, grid.1), size.0, size.1);
+    cached_field("lab", &Scene::lab(), &cam, 1)
+}
+
+/// [`cached::cached_light_field`] with a progress bar and a log line.
+fn cached_field(
+    label: &str,
+    scene: &Scene,
+    cam: &LightFieldCamera,
+    spp: usize,
+) -> Result<LightField> {
+    let path = cached::cache_path(&cached::cache_dir(), label, scene, cam, spp);
+    if !path.exists() {
+        eprintln!(
+            "rendering {label} {}x{} light field of {}x{} (cached in {})",
+            cam.grid.u,
+            cam.grid.v,
+            cam.base.width(),
+            cam.base.height(),
+            path.display()
+        );
+    }
+    let pb = bar(cam.progress_total(), "rendering views");
+    let tick = |n: u64| pb.inc(n);
+    let (lf, used) = cached::cached_light_field(label, scene, cam, spp, Some(&tick))?;
+    pb.finish_and_clear();
+    if let CacheUse::Hit(p) = used {
+        eprintln!("using cached light field {}", p.display());
+    }
+    Ok(lf)
+}
+
+/// A multi-view + depth dataset of every source camera of `file`, rendered from a scene
+/// (built-in name or JSON file) at `scale` with `spp x spp` samples per pixel once into the
+/// cache folder, then reused ([`cached::cached_mvd`]).
+pub(crate) fn cached_mvd(
+    file: &lightfield::mpeg::CameraFile,
+    scene: &str,
+    scale: f64,
+    spp: usize,
+) -> Result<PathBuf> {
+    let loaded = load_scene(scene)?;
+    let path = cached::mvd_cache_path(&cached::cache_dir(), file, &loaded, scale, spp);
+    if !path.join(lightfield::mvd::CAMERAS_FILE).is_file() {
+        eprintln!(
+            "rendering the {scene} dataset ({} views at scale {scale}, {spp}x{spp} samples per \
+             pixel) into {} (once)...",
+            file.source_cameras().len(),
+            path.display()
+        );
+    }
+    Ok(cached::cached_mvd(file, &loaded, scale, spp)?
+        .path()
+        .clone())
+}
+
+pub(crate) fn read(path: &Path) -> Result<LightField> {
+    io::read_light_field(path).with_context(|| format!("reading light field {}", path.display()))
+}
+
+/// Borrowed synthesizer inputs of loaded views.
+pub(crate) fn source_views(
+    v: &[(lightfield::mpeg::Camera, RgbImage, Vec<f32>)],
+) -> Vec<lightfield::synth::SourceView<'_>> {
+    v.iter()
+        .map(|(camera, color, depth)| lightfield::synth::SourceView {
+            camera,
+            color,
+            depth,
+        })
+        .collect()
+}
