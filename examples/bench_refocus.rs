@@ -309,7 +309,7 @@ fn main() -> anyhow::Result<()> {
                     .focus
                     .as_ref()
                     .map(|f| f.outcome),
-                Some(lightfield_vr::lfvr_refocus::Outcome::Hit { .. })
+                Some(lightfield_vr::lfvr_refocus::CacheOutcome::Hit { .. })
             );
             let dispatched = app.world().resource::<RefocusJobs>().last_id() != before;
             assert!(hit && !dispatched, "the fixed gaze should hit a slice");

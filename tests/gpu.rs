@@ -21,7 +21,7 @@ use lightfield_vr::lfvr_player::{PlayerPlugin, exact_camera};
 use lightfield_vr::lfvr_refocus::{
     FocusControl, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
 };
-use lightfield_vr::lightfield::gaze::Equirect;
+use lightfield_vr::lightfield::panorama::Equirect;
 use lightfield_vr::lightfield::refocus::refocus_reference;
 use lightfield_vr::lightfield::{AngularGrid, Calibration, LightField, Projection, RgbImage};
 use std::path::Path;
@@ -211,12 +211,12 @@ fn gpu_refocus_equals_the_cpu_reference() {
     let slices = app.world().resource::<RefocusState>().slices.clone();
     for s in &slices {
         let gpu = read_back(&mut app, s.image.clone(), w, h);
-        let cpu = refocus_reference(&lf, s.slope).unwrap();
+        let cpu = refocus_reference(&lf, s.state.slope).unwrap();
         let err = max_err(&gpu, &cpu);
         assert!(
             err <= tol,
             "slice at slope {}: max abs error {err}",
-            s.slope
+            s.state.slope
         );
     }
 }
@@ -237,13 +237,15 @@ fn gpu_viewport_miss_draws_over_the_nearest_slice() {
         ..default()
     });
     add_panorama(&mut app, lf.clone());
+    // Until the slices are ready a miss draws over the centre background; then over a slice.
     run_until(&mut app, 80, |a| {
         refocus_idle(a)
+            && a.world().resource::<RefocusState>().cache_ready()
             && a.world()
                 .resource::<RefocusState>()
                 .focus
                 .as_ref()
-                .is_some_and(|f| f.outcome == lightfield_vr::lfvr_refocus::Outcome::Miss)
+                .is_some_and(|f| f.outcome == lightfield_vr::lfvr_refocus::CacheOutcome::Miss)
     });
     let state = app.world().resource::<RefocusState>().clone();
     let focus = state.focus.clone().unwrap();
@@ -255,12 +257,12 @@ fn gpu_viewport_miss_draws_over_the_nearest_slice() {
         .slices
         .iter()
         .min_by(|a, b| {
-            (a.normalized_depth - 0.5)
+            (a.state.normalized_depth - 0.5)
                 .abs()
-                .total_cmp(&(b.normalized_depth - 0.5).abs())
+                .total_cmp(&(b.state.normalized_depth - 0.5).abs())
         })
         .unwrap();
-    let outside = refocus_reference(&lf, bg.slope).unwrap();
+    let outside = refocus_reference(&lf, bg.state.slope).unwrap();
     let (mut n_in, mut n_out) = (0, 0);
     for y in 0..h {
         for x in 0..w {
@@ -283,6 +285,112 @@ fn gpu_viewport_miss_draws_over_the_nearest_slice() {
         }
     }
     assert!(n_in > 0 && n_out > 0, "{n_in} inside, {n_out} outside");
+}
+
+/// The viewport-only mode draws over the centre background, which the pass renders as the
+/// core's `centre_background` (an even grid: the mean of the middle views). Re-planning the
+/// cache many times leaves no job waiting for a removed texture, and a replaced panorama's view
+/// array leaves the GPU.
+#[test]
+fn gpu_centre_background_and_replans_free_their_textures() {
+    use bevy::render::RenderApp;
+    use bevy::render::render_asset::RenderAssets;
+    use bevy::render::texture::GpuImage;
+    use lightfield_vr::lfvr_refocus::pass::RefocusQueue;
+    use lightfield_vr::lightfield::refocus::policy::centre_background;
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let (w, h) = (96, 48);
+    let lf = test_field(AngularGrid::new(4, 2), w, h);
+    let mut app = headless(false);
+    app.insert_resource(RefocusSettings {
+        mode: RefocusMode::ViewportOnly,
+        focus: FocusControl::Depth(0.5),
+        ..default()
+    });
+    let first = add_panorama(&mut app, lf.clone());
+    run_until(&mut app, 80, |a| {
+        refocus_idle(a) && a.world().resource::<RefocusState>().focus.is_some()
+    });
+    let state = app.world().resource::<RefocusState>().clone();
+    let focus = state.focus.clone().unwrap();
+    let centre = centre_background(&lf).unwrap();
+    let gpu_centre = read_back(&mut app, state.centre.clone(), w, h);
+    let err = max_err(&gpu_centre, &centre);
+    assert!(err <= 1.0 / 255.0, "centre background: max abs error {err}");
+    let live = read_back(&mut app, state.live.clone(), w, h);
+    let outside = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .filter(|&(x, y)| !focus.viewport.iter().any(|r| r.contains(x, y)))
+        .collect::<Vec<_>>();
+    assert!(!outside.is_empty());
+    for &(x, y) in &outside {
+        let (a, b) = (live.pixel(x, y), centre.pixel(x, y));
+        assert!(
+            (0..3).all(|c| (a[c] - b[c]).abs() <= 1.0 / 255.0),
+            "({x}, {y})"
+        );
+    }
+    // The copy's strong handles would keep the textures below alive.
+    drop(state);
+
+    // Re-plans (every aperture change re-renders the cache) faster than the slices render
+    // (one per frame): superseded slice jobs are cancelled, not rendered into removed
+    // textures, and the removed textures leave the GPU.
+    app.world_mut().resource_mut::<RefocusSettings>().mode = RefocusMode::Proposed;
+    let mut removed = Vec::new();
+    for i in 0..12 {
+        let state = app.world().resource::<RefocusState>();
+        removed.extend(state.slices.iter().map(|s| s.image.id()));
+        app.world_mut().resource_mut::<RefocusSettings>().aperture = 1.0 + i as f64;
+        step(&mut app);
+    }
+    // Two more frames: a removal reaches the render world at the next extraction.
+    step(&mut app);
+    step(&mut app);
+    let render = app.sub_app(RenderApp).world();
+    let waiting = render.resource::<RefocusQueue>().waiting();
+    let slices = app.world().resource::<RefocusState>().slices.len();
+    assert!(
+        waiting <= slices,
+        "{waiting} jobs waiting for {slices} slices"
+    );
+    let gpu_images = render.resource::<RenderAssets<GpuImage>>();
+    let alive = removed
+        .iter()
+        .filter(|id| gpu_images.get(**id).is_some())
+        .count();
+    assert_eq!(
+        alive,
+        0,
+        "{alive} of {} removed slice textures still on the GPU",
+        removed.len()
+    );
+    run_until(&mut app, 200, refocus_idle);
+
+    // A new panorama replaces the first, whose asset is then dropped: its views leave the GPU.
+    let views = app
+        .world()
+        .resource::<Assets<LightFieldPanorama>>()
+        .get(&first)
+        .unwrap()
+        .views
+        .id();
+    add_panorama(&mut app, test_field(AngularGrid::new(3, 3), w, h));
+    app.world_mut()
+        .resource_mut::<Assets<LightFieldPanorama>>()
+        .remove(&first);
+    drop(first);
+    run_until(&mut app, 100, |a| {
+        refocus_idle(a)
+            && a.sub_app(RenderApp)
+                .world()
+                .resource::<RenderAssets<GpuImage>>()
+                .get(views)
+                .is_none()
+    });
 }
 
 /// The sphere shows, at the centre of the view, the panorama pixel of the view direction in the
@@ -334,7 +442,7 @@ fn sphere_shows_the_panorama_pixel_of_the_view_direction() {
     for (bx, by) in [(8usize, 4usize), (2, 1), (15, 6), (0, 3), (11, 2)] {
         let yaw = ((bx as f64 + 0.5) * block as f64 / w as f64) * 360.0 - 180.0;
         let pitch = 90.0 - ((by as f64 + 0.5) * block as f64 / h as f64) * 180.0;
-        let rot = lightfield_vr::lightfield::gaze::head_from_yaw_pitch_roll(yaw, pitch, 0.0);
+        let rot = lightfield_vr::lightfield::panorama::head_from_yaw_pitch_roll(yaw, pitch, 0.0);
         let cam = app
             .world_mut()
             .spawn((
@@ -463,7 +571,8 @@ fn mouse_gaze_maps_to_the_panorama_pixel() {
     app.world_mut().spawn((window, PrimaryWindow));
     let fov = 60f32.to_radians();
     let yaw = 30.0;
-    let rot = lightfield_vr::lightfield::gaze::head_from_yaw_pitch_roll(yaw, 0.0, 0.0).as_quat();
+    let rot =
+        lightfield_vr::lightfield::panorama::head_from_yaw_pitch_roll(yaw, 0.0, 0.0).as_quat();
     let mut target = Image::new_uninit(
         Extent3d {
             width: ww,

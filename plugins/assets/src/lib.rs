@@ -40,7 +40,6 @@ use bevy::asset::io::file::FileAssetReader;
 use bevy::asset::io::{AssetSourceId, Reader};
 use bevy::asset::{AssetLoader, LoadContext, RenderAssetUsages};
 use bevy::image::{ImageSampler, TextureFormatPixelInfo};
-use bevy::math::{DVec2, DVec3};
 use bevy::prelude::*;
 use bevy::render::RenderApp;
 use bevy::render::render_resource::{
@@ -48,6 +47,7 @@ use bevy::render::render_resource::{
     TextureViewDimension,
 };
 use bevy::render::renderer::RenderDevice;
+use lightfield::panorama::Display;
 use lightfield::refocus::cache::{SlopeRange, slope_map};
 use lightfield::{AngularGrid, Calibration, LightField, Projection, ViewData};
 use serde::{Deserialize, Serialize};
@@ -215,101 +215,11 @@ pub struct PanoramaInfo {
     pub source: PathBuf,
 }
 
-/// Assumed horizontal field of view (degrees) of a planar light field without intrinsics, so that
-/// it can be shown on a partial sphere and looked at (a Lytro Illum's lens covers about this).
-pub const PLANAR_FOV_DEG: f64 = 60.0;
-
-/// How view directions map to the panorama's pixels: the one mapping shared by the sphere
-/// shader, the gaze mapping and the viewport of the refocus pass. Directions are in Bevy's
-/// frame, the [`lightfield::gaze`] convention: `-z` forward, `+x` right, `+y` up.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum DisplayProjection {
-    /// Equirectangular (see [`lightfield::gaze::Equirect`]).
-    Equirect(lightfield::gaze::Equirect),
-    /// A pinhole image looking along `-z`: pixel `(cx + fx x/-z, cy - fy y/-z)`.
-    Pinhole {
-        /// Focal lengths `[fx, fy]` in pixels.
-        focal_px: [f64; 2],
-        /// Principal point `[cx, cy]` in pixels.
-        principal_px: [f64; 2],
-        /// Image size in pixels.
-        size: [usize; 2],
-    },
-}
-
-impl DisplayProjection {
-    /// Continuous pixel coordinates (pixel centres at `+0.5`) of a direction, if it is covered.
-    pub fn direction_to_pixel(&self, dir: DVec3) -> Option<DVec2> {
-        match *self {
-            Self::Equirect(e) => e.direction_to_pixel(dir),
-            Self::Pinhole {
-                focal_px,
-                principal_px,
-                size,
-            } => {
-                if dir.z >= 0.0 {
-                    return None;
-                }
-                let p = DVec2::new(
-                    principal_px[0] + focal_px[0] * dir.x / -dir.z,
-                    principal_px[1] - focal_px[1] * dir.y / -dir.z,
-                );
-                ((0.0..=size[0] as f64).contains(&p.x) && (0.0..=size[1] as f64).contains(&p.y))
-                    .then_some(p)
-            }
-        }
-    }
-
-    /// Unit direction through continuous pixel coordinates.
-    pub fn pixel_to_direction(&self, p: DVec2) -> DVec3 {
-        match *self {
-            Self::Equirect(e) => e.pixel_to_direction(p),
-            Self::Pinhole {
-                focal_px,
-                principal_px,
-                ..
-            } => DVec3::new(
-                (p.x - principal_px[0]) / focal_px[0],
-                -(p.y - principal_px[1]) / focal_px[1],
-                -1.0,
-            )
-            .normalize(),
-        }
-    }
-}
-
 impl PanoramaInfo {
-    /// The display mapping: equirectangular fields as they are, perspective fields by their
-    /// intrinsics, planar fields without intrinsics as a pinhole of [`PLANAR_FOV_DEG`].
-    pub fn display_projection(&self) -> DisplayProjection {
-        let (w, h) = (self.width as usize, self.height as usize);
-        match self.projection {
-            Projection::Equirect {
-                hor_range_deg,
-                ver_range_deg,
-            } => DisplayProjection::Equirect(lightfield::gaze::Equirect {
-                width: w,
-                height: h,
-                hor_range_deg,
-                ver_range_deg,
-            }),
-            Projection::Perspective {
-                focal_px,
-                principal_px,
-            } => DisplayProjection::Pinhole {
-                focal_px,
-                principal_px,
-                size: [w, h],
-            },
-            Projection::Planar => {
-                let f = w as f64 / 2.0 / (PLANAR_FOV_DEG.to_radians() / 2.0).tan();
-                DisplayProjection::Pinhole {
-                    focal_px: [f, f],
-                    principal_px: [w as f64 / 2.0, h as f64 / 2.0],
-                    size: [w, h],
-                }
-            }
-        }
+    /// The display mapping of the field ([`Display::new`]: a planar field without intrinsics
+    /// is a pinhole of [`lightfield::panorama::PLANAR_FOV_DEG`]).
+    pub fn display_projection(&self) -> Display {
+        Display::new(&self.projection, self.width as usize, self.height as usize)
     }
 }
 
@@ -568,8 +478,8 @@ pub fn depth_preview(slopes: &[f32], range: SlopeRange, width: usize, height: us
 /// Commonly used types.
 pub mod prelude {
     pub use crate::{
-        ActivePanorama, DisplayProjection, LightFieldAssetPlugin, LightFieldLoaderSettings,
-        LightFieldPanorama, PanoramaDepth, PanoramaInfo,
+        ActivePanorama, LightFieldAssetPlugin, LightFieldLoaderSettings, LightFieldPanorama,
+        PanoramaDepth, PanoramaInfo,
     };
 }
 
@@ -664,8 +574,8 @@ mod tests {
     }
 
     #[test]
-    fn display_projections_round_trip() {
-        let planar = PanoramaInfo {
+    fn the_display_is_the_cores() {
+        let info = PanoramaInfo {
             grid: AngularGrid::new(9, 9),
             width: 552,
             height: 383,
@@ -675,31 +585,10 @@ mod tests {
             eight_bit: true,
             source: PathBuf::new(),
         };
-        let erp = PanoramaInfo {
-            projection: Projection::full_equirect(),
-            ..planar.clone()
-        };
-        for info in [planar.clone(), erp] {
-            let proj = info.display_projection();
-            for p in [
-                DVec2::new(0.5, 0.5),
-                DVec2::new(300.25, 100.0),
-                DVec2::new(551.0, 382.5),
-            ] {
-                let q = proj.direction_to_pixel(proj.pixel_to_direction(p)).unwrap();
-                assert!((q - p).length() < 1e-9, "{p} -> {q}");
-            }
-        }
-        // The planar field spans PLANAR_FOV_DEG horizontally, centred on -z.
-        let proj = planar.display_projection();
-        let half = (PLANAR_FOV_DEG / 2.0).to_radians();
-        let right = DVec3::new(half.sin(), 0.0, -half.cos());
-        let p = proj.direction_to_pixel(right).unwrap();
-        assert!(
-            (p.x - 552.0).abs() < 1e-9 && (p.y - 191.5).abs() < 1e-9,
-            "{p}"
+        assert_eq!(
+            info.display_projection(),
+            Display::new(&Projection::Planar, 552, 383)
         );
-        assert_eq!(proj.direction_to_pixel(DVec3::Z), None);
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! [`GazeSystems::Sample`]; [`GazeSystems::Map`] then turns it into a world direction with the
 //! head's orientation (the [`GazeHead`] entity, usually the camera) and into continuous pixel
 //! coordinates on the [`ActivePanorama`] through the one display mapping
-//! ([`lfvr_assets::DisplayProjection`], the core's [`lightfield::gaze`] convention, thesis
+//! ([`lightfield::panorama::Display`], the core's [`lightfield::panorama`] convention, thesis
 //! Eq. 3.1-3.3).
 //!
 //! Sources ([`GazeSource`]):
@@ -341,7 +341,7 @@ mod tests {
     #[test]
     fn the_mapping_is_the_core_convention() {
         let info = erp(512, 256);
-        let e = lightfield::gaze::Equirect::full(512, 256);
+        let e = lightfield::panorama::Equirect::full(512, 256);
         for dir in [
             DVec3::new(0.3, -0.2, -0.9),
             DVec3::new(-0.7, 0.5, 0.4),
@@ -355,8 +355,8 @@ mod tests {
             let q = e.direction_to_pixel(dir.normalize()).unwrap();
             assert!((p.unwrap().as_dvec2() - q).length() < 1e-2, "{dir}");
             // And the thesis's Eq. 3.1-3.3 in its frame gives the same pixel.
-            let t = lightfield::gaze::thesis_gaze_to_pixel(
-                lightfield::gaze::to_thesis_frame(dir),
+            let t = lightfield::panorama::thesis_gaze_to_pixel(
+                lightfield::panorama::to_thesis_frame(dir),
                 512.0,
                 256.0,
             );

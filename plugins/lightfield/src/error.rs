@@ -86,6 +86,49 @@ pub enum LfError {
     /// An invalid argument or state that is not tied to a file.
     #[error("{0}")]
     Invalid(String),
+    /// A refocus request that cannot be served.
+    #[error(transparent)]
+    Refocus(#[from] RefocusError),
+}
+
+/// Why a refocus request cannot be served (the gaze is elsewhere, or there is nothing to focus
+/// on there): the callers that skip such requests tell these from real failures.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RefocusError {
+    /// The gaze direction falls outside the image.
+    #[error("gaze direction ({x:.4}, {y:.4}, {z:.4}) is outside the panorama")]
+    GazeOutside {
+        /// Direction `x` (Bevy frame).
+        x: f64,
+        /// Direction `y`.
+        y: f64,
+        /// Direction `z`.
+        z: f64,
+    },
+    /// A gaze pixel outside the image.
+    #[error("gaze pixel ({x}, {y}) is outside the {width}x{height} image")]
+    PixelOutside {
+        /// Column (continuous).
+        x: f64,
+        /// Row (continuous).
+        y: f64,
+        /// Image width in pixels.
+        width: usize,
+        /// Image height in pixels.
+        height: usize,
+    },
+    /// No valid depth in the neighbourhood of the gaze pixel.
+    #[error("no valid depth around gaze pixel ({x}, {y})")]
+    NoDepth {
+        /// Column.
+        x: usize,
+        /// Row.
+        y: usize,
+    },
+    /// A requested normalised depth that is not a number.
+    #[error("normalised depth must be finite, got {0}")]
+    NonFiniteDepth(f64),
 }
 
 impl LfError {

@@ -5,7 +5,8 @@
 //!   memory-mapped files, depth maps in EXR/PFM/16-bit PNG).
 //! - [`resample`]: integer down-scaling of light fields (views, depth, calibration).
 //! - [`render`]: a deterministic ground-truth ray tracer for analytic scenes with exact depth.
-//! - [`gaze`]: gaze direction to equirectangular pixel (thesis Eq. 3.1-3.3) and viewports.
+//! - [`panorama`]: the one panorama convention: directions, equirectangular and pinhole display
+//!   mappings ([`panorama::Display`]), gaze to pixel (thesis Eq. 3.1-3.3) and viewports.
 //! - [`metrics`]: image quality of synthesized views (PSNR, luma PSNR, WS-PSNR, SSIM).
 //! - [`mpeg`]: MPEG (RVS/TMIV) camera files, depth coding and 3D warping (thesis 4.2.1).
 //! - [`mvd`]: multi-view + depth datasets in the MPEG format, rendered by [`render`].
@@ -24,13 +25,13 @@
 
 pub mod atomic;
 pub mod error;
-pub mod gaze;
 pub mod image;
 pub mod io;
 pub mod lightfield;
 pub mod metrics;
 pub mod mpeg;
 pub mod mvd;
+pub mod panorama;
 pub mod pose;
 pub mod refocus;
 pub mod render;
@@ -41,7 +42,7 @@ pub mod synth;
 pub mod test_data;
 pub mod trace;
 
-pub use error::{LfError, Result};
+pub use error::{LfError, RefocusError, Result};
 pub use image::RgbImage;
 pub use lightfield::{
     AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection, Store, ViewData,

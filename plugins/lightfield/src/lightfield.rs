@@ -102,7 +102,7 @@ pub enum Projection {
     /// A planar light field whose intrinsics are unknown (e.g. a decoded Lytro capture).
     Planar,
     /// An equirectangular panorama covering the given longitude and latitude ranges (degrees);
-    /// see [`crate::gaze`] for the direction convention. Full panoramas are `[-180, 180] x [-90, 90]`.
+    /// see [`crate::panorama`] for the direction convention. Full panoramas are `[-180, 180] x [-90, 90]`.
     Equirect {
         /// Longitude range `[min, max]` in degrees, left edge to right edge.
         hor_range_deg: [f64; 2],

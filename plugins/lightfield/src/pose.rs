@@ -9,7 +9,7 @@
 //! `R = Rz(yaw) Ry(pitch) Rx(roll)` ([`crate::mpeg::rotation_from_ypr_deg`]): positive yaw turns
 //! left, positive pitch looks down, positive roll turns the head's up towards its right.
 //!
-//! Bevy's frame (and the [`crate::gaze`] panorama convention) is `x` right, `y` up, `-z`
+//! Bevy's frame (and the [`crate::panorama`] panorama convention) is `x` right, `y` up, `-z`
 //! forward. [`omaf_to_bevy`] maps a vector, [`Pose::to_bevy`] a pose (a translation and the
 //! rotation of a Bevy `Transform`), and [`Pose::from_bevy`] maps one back. Nothing else in the
 //! suite converts between the two frames.
@@ -36,22 +36,39 @@ impl Default for Pose {
     }
 }
 
-/// The OMAF-to-Bevy change of axes: OMAF `x` (forward) is Bevy `-z`, `y` (left) is `-x`, `z`
-/// (up) is `y`.
-const OMAF_TO_BEVY: DMat3 = DMat3::from_cols(
-    DVec3::new(0.0, 0.0, -1.0),
-    DVec3::new(-1.0, 0.0, 0.0),
-    DVec3::new(0.0, 1.0, 0.0),
-);
-
-/// A vector in OMAF axes as a vector in Bevy's frame.
+/// An OMAF vector (`x` forward, `y` left, `z` up) in the Bevy frame (`x` right, `y` up,
+/// `-z` forward): `(-y, z, -x)`. Lengths are unchanged (metres stay metres).
+#[inline]
 pub fn omaf_to_bevy(v: DVec3) -> DVec3 {
-    OMAF_TO_BEVY * v
+    DVec3::new(-v.y, v.z, -v.x)
 }
 
-/// A vector in Bevy's frame as a vector in OMAF axes.
+/// The inverse of [`omaf_to_bevy`]: a Bevy-frame vector in OMAF axes, `(-z, -x, y)`.
+#[inline]
 pub fn bevy_to_omaf(v: DVec3) -> DVec3 {
-    OMAF_TO_BEVY.transpose() * v
+    DVec3::new(-v.z, -v.x, v.y)
+}
+
+/// The matrix `M` of [`omaf_to_bevy`] (`omaf_to_bevy(v) = M v`); a proper rotation.
+pub fn omaf_to_bevy_matrix() -> DMat3 {
+    DMat3::from_cols(
+        omaf_to_bevy(DVec3::X),
+        omaf_to_bevy(DVec3::Y),
+        omaf_to_bevy(DVec3::Z),
+    )
+}
+
+/// An OMAF-frame rotation (e.g. a camera-to-world [`crate::mpeg::Camera::rotation`]) expressed
+/// in the Bevy frame: `M R M^T`, so that `omaf_to_bevy(R v) = (M R M^T) omaf_to_bevy(v)`.
+pub fn omaf_rotation_to_bevy(r: DMat3) -> DMat3 {
+    let m = omaf_to_bevy_matrix();
+    m * r * m.transpose()
+}
+
+/// The inverse of [`omaf_rotation_to_bevy`].
+pub fn bevy_rotation_to_omaf(r: DMat3) -> DMat3 {
+    let m = omaf_to_bevy_matrix();
+    m.transpose() * r * m
 }
 
 impl Pose {
@@ -102,7 +119,7 @@ impl Pose {
     /// The translation and rotation of a Bevy `Transform` for this pose: head space (Bevy's
     /// `-z` forward, `+y` up) to world space, both in Bevy's frame.
     pub fn to_bevy(&self) -> (DVec3, DQuat) {
-        let r = OMAF_TO_BEVY * self.rotation() * OMAF_TO_BEVY.transpose();
+        let r = omaf_rotation_to_bevy(self.rotation());
         (
             omaf_to_bevy(self.position),
             DQuat::from_mat3(&r).normalize(),
@@ -112,7 +129,7 @@ impl Pose {
     /// The pose of a Bevy translation and rotation: the inverse of [`Pose::to_bevy`]. Angles come
     /// back with yaw and roll in `(-180, 180]` and pitch in `[-90, 90]`.
     pub fn from_bevy(translation: DVec3, rotation: DQuat) -> Self {
-        let r = OMAF_TO_BEVY.transpose() * DMat3::from_quat(rotation.normalize()) * OMAF_TO_BEVY;
+        let r = bevy_rotation_to_omaf(DMat3::from_quat(rotation.normalize()));
         // R = Rz(yaw) Ry(pitch) Rx(roll): R e_x = (cy cp, sy cp, -sp), rows 2 of R e_y and
         // R e_z are cp sr and cp cr.
         let (fwd, up, side) = (r.x_axis, r.z_axis, r.y_axis);
@@ -140,12 +157,34 @@ impl Pose {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gaze::head_from_yaw_pitch_roll;
+    use crate::panorama::head_from_yaw_pitch_roll;
     use crate::stats::seeded_rng;
     use rand::RngExt;
 
     fn close(a: DVec3, b: DVec3) -> bool {
         (a - b).length() < 1e-9
+    }
+
+    #[test]
+    fn frame_conversion() {
+        // OMAF forward x -> Bevy -z; left y -> Bevy -x; up z -> Bevy y.
+        assert_eq!(omaf_to_bevy(DVec3::X), DVec3::NEG_Z);
+        assert_eq!(omaf_to_bevy(DVec3::Y), DVec3::NEG_X);
+        assert_eq!(omaf_to_bevy(DVec3::Z), DVec3::Y);
+        let v = DVec3::new(0.3, -1.2, 2.5);
+        assert_eq!(bevy_to_omaf(omaf_to_bevy(v)), v);
+        assert_eq!(omaf_to_bevy(bevy_to_omaf(v)), v);
+        let m = omaf_to_bevy_matrix();
+        assert!((m.determinant() - 1.0).abs() < 1e-15);
+        assert!((m * v - omaf_to_bevy(v)).length() < 1e-15);
+        let r = crate::mpeg::rotation_from_ypr_deg([33.0, -12.0, 70.0]);
+        assert!(close(
+            omaf_rotation_to_bevy(r) * omaf_to_bevy(v),
+            omaf_to_bevy(r * v)
+        ));
+        assert!(
+            (bevy_rotation_to_omaf(omaf_rotation_to_bevy(r)) - r).abs_diff_eq(DMat3::ZERO, 1e-12)
+        );
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //!
 //! [`PlayerPlugin`] spawns, for the [`ActivePanorama`], an inverted sphere whose
 //! [`PanoramaMaterial`] maps each fragment's direction from the eye to panorama coordinates
-//! with the core's one convention ([`lightfield::gaze`]; `panorama.wgsl`), showing the texture
+//! with the core's one convention ([`lightfield::panorama`]; `panorama.wgsl`), showing the texture
 //! the refocus plugin displays ([`lfvr_refocus::RefocusState::display`]) or, on request, the
 //! depth map. The panorama is at infinity, like a skybox: every eye of a stereo rig gets the
 //! exact colour of its own direction, with no seam.
@@ -34,9 +34,10 @@ use bevy::render::render_resource::{
     AsBindGroup, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
 };
 use bevy::shader::ShaderRef;
-use lfvr_assets::{ActivePanorama, DisplayProjection, LightFieldPanorama};
+use lfvr_assets::{ActivePanorama, LightFieldPanorama};
 use lfvr_gaze::GazeHead;
 use lfvr_refocus::RefocusState;
+use lightfield::panorama::Display;
 
 /// Radius in metres of the panorama sphere (any size works: the shader uses directions only;
 /// it must stay inside the camera's far plane).
@@ -104,8 +105,12 @@ pub struct PlayerCamera {
 impl PlayerCamera {
     /// The head rotation of this yaw and pitch (the core's `head_from_yaw_pitch_roll`).
     pub fn rotation(&self) -> Quat {
-        lightfield::gaze::head_from_yaw_pitch_roll(self.yaw_deg as f64, self.pitch_deg as f64, 0.0)
-            .as_quat()
+        lightfield::panorama::head_from_yaw_pitch_roll(
+            self.yaw_deg as f64,
+            self.pitch_deg as f64,
+            0.0,
+        )
+        .as_quat()
     }
 }
 
@@ -204,7 +209,7 @@ pub struct PanoramaParams {
 
 impl PanoramaParams {
     /// The parameters of a display mapping.
-    pub fn new(projection: DisplayProjection, decode_srgb: bool) -> Self {
+    pub fn new(projection: Display, decode_srgb: bool) -> Self {
         let mut p = Self {
             kind: 0,
             decode_srgb: u32::from(decode_srgb),
@@ -218,7 +223,7 @@ impl PanoramaParams {
             outside: Vec4::new(0.02, 0.02, 0.025, 1.0),
         };
         match projection {
-            DisplayProjection::Equirect(e) => {
+            Display::Equirect(e) => {
                 p.wraps = u32::from(e.wraps());
                 p.lon_range = Vec2::new(
                     e.hor_range_deg[0].to_radians() as f32,
@@ -230,7 +235,7 @@ impl PanoramaParams {
                 );
                 p.size = Vec2::new(e.width as f32, e.height as f32);
             }
-            DisplayProjection::Pinhole {
+            Display::Pinhole {
                 focal_px,
                 principal_px,
                 size,
@@ -379,12 +384,12 @@ mod tests {
 
     #[test]
     fn params_follow_the_display_projection() {
-        let e = lightfield::gaze::Equirect::full(512, 256);
-        let p = PanoramaParams::new(DisplayProjection::Equirect(e), true);
+        let e = lightfield::panorama::Equirect::full(512, 256);
+        let p = PanoramaParams::new(Display::Equirect(e), true);
         assert_eq!((p.kind, p.wraps, p.decode_srgb), (0, 1, 1));
         assert!((p.lon_range.y - std::f32::consts::PI).abs() < 1e-6);
         let q = PanoramaParams::new(
-            DisplayProjection::Pinhole {
+            Display::Pinhole {
                 focal_px: [100.0, 100.0],
                 principal_px: [50.0, 40.0],
                 size: [100, 80],

@@ -5,7 +5,7 @@ use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use lfvr_assets::{ActivePanorama, LightFieldPanorama};
 use lfvr_gaze::{Gaze, GazeHead, GazeSettings, GazeSource};
-use lfvr_refocus::{FocusControl, Outcome, RefocusMode, RefocusSettings, RefocusState};
+use lfvr_refocus::{CacheOutcome, FocusControl, RefocusMode, RefocusSettings, RefocusState};
 use lightfield::stats::mean;
 use std::collections::VecDeque;
 
@@ -195,9 +195,9 @@ fn draw_panel(
                 );
                 if let Some(f) = &state.focus {
                     let outcome = match f.outcome {
-                        Outcome::Hit { slice } => format!("hit (slice {slice})"),
-                        Outcome::Miss => "miss (viewport rendered)".into(),
-                        Outcome::Uncached => "rendered (no cache)".into(),
+                        CacheOutcome::Hit { slice } => format!("hit (slice {slice})"),
+                        CacheOutcome::Miss => "miss (viewport rendered)".into(),
+                        CacheOutcome::Uncached => "rendered (no cache)".into(),
                     };
                     ui.label(format!(
                         "focus: slope {:.4}{}{}\n{outcome}",
@@ -211,7 +211,7 @@ fn draw_panel(
                             .unwrap_or_default(),
                     ));
                 }
-                let ready = state.slices.iter().filter(|s| s.ready).count();
+                let ready = state.slices.iter().filter(|s| s.state.ready).count();
                 ui.label(format!(
                     "cache: {ready}/{} slices ready, hit rate {:.0} % of {} requests",
                     state.slices.len(),

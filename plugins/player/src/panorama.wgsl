@@ -3,7 +3,7 @@
 // The colour of a fragment is the panorama's colour in the direction from the eye to the
 // fragment: the panorama is at infinity (a skybox), exact and seam-free, and each eye of a
 // stereo rig gets its own correct direction. Directions follow the core's one convention
-// (`lightfield::gaze`, Bevy axes, -z forward, +x right, +y up):
+// (`lightfield::panorama`, Bevy axes, -z forward, +x right, +y up):
 //   lon = atan2(x, -z) (0 ahead, positive right), lat = atan2(y, |xz|),
 //   u = (lon - lon_min) / (lon_max - lon_min), v = (lat_max - lat) / (lat_max - lat_min).
 // Pinhole images (planar light fields) map by their intrinsics instead:

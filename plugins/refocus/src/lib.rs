@@ -47,9 +47,11 @@
 pub mod pass;
 mod plan;
 
-pub use lightfield::refocus::RefocusMode;
 pub use lightfield::refocus::focus_filter::{FocusFilter, FocusFilterSettings};
-pub use plan::{CacheSlice, Decision, gaze_depth, plan_request, slice_depths};
+pub use lightfield::refocus::policy::{Background, Decision};
+use lightfield::refocus::policy::{CENTRE_APERTURE, plan_slices};
+pub use lightfield::refocus::{CacheOutcome, PolicySettings, RefocusMode};
+pub use plan::{CacheSlice, gaze_depth, plan_request};
 
 use bevy::asset::RenderAssetUsages;
 use bevy::image::{ImageAddressMode, ImageFilterMode, ImageSampler, ImageSamplerDescriptor};
@@ -58,7 +60,7 @@ use bevy::render::extract_resource::ExtractResource;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat, TextureUsages};
 use lfvr_assets::{ActivePanorama, LightFieldPanorama};
 use lfvr_gaze::{Gaze, GazeSystems};
-use lightfield::gaze::{FieldOfView, PixelRect};
+use lightfield::panorama::{FieldOfView, PixelRect};
 use lightfield::refocus::Edge;
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
@@ -142,12 +144,13 @@ pub struct RefocusSettings {
 
 impl Default for RefocusSettings {
     fn default() -> Self {
+        let p = PolicySettings::default();
         Self {
-            cache_size: lightfield::refocus::cache::DEFAULT_CACHE_SIZE,
-            tolerance: lightfield::refocus::cache::DEFAULT_TOLERANCE,
-            mode: RefocusMode::Proposed,
-            fov: FieldOfView::default(),
-            depth_radius: 2,
+            cache_size: p.cache_size,
+            tolerance: p.tolerance,
+            mode: p.mode,
+            fov: p.fov,
+            depth_radius: p.depth_radius,
             focus: FocusControl::Gaze,
             aperture: f64::INFINITY,
             filter: FocusFilterSettings::default(),
@@ -155,18 +158,17 @@ impl Default for RefocusSettings {
     }
 }
 
-/// How the current focus is served.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Outcome {
-    /// A cached slice within eps is shown (no dispatch).
-    Hit {
-        /// Index into [`RefocusState::slices`].
-        slice: usize,
-    },
-    /// The viewport is rendered at the exact slope over the nearest slice.
-    Miss,
-    /// Rendered without the cache (viewport-only or baseline mode, or slices still rendering).
-    Uncached,
+impl RefocusSettings {
+    /// The core policy's settings of these (the refocus decisions are the core's).
+    pub fn policy(&self) -> PolicySettings {
+        PolicySettings {
+            cache_size: self.cache_size,
+            tolerance: self.tolerance,
+            fov: self.fov,
+            depth_radius: self.depth_radius,
+            mode: self.mode,
+        }
+    }
 }
 
 /// The focus being shown.
@@ -179,7 +181,7 @@ pub struct Focus {
     /// Distance in metres focused, when the calibration knows it.
     pub distance_m: Option<f64>,
     /// How it is served.
-    pub outcome: Outcome,
+    pub outcome: CacheOutcome,
     /// The gaze pixel it was read at.
     pub pixel: Option<Vec2>,
     /// The rectangles rendered (empty on a hit).
@@ -222,6 +224,10 @@ pub struct RefocusState {
     pub slices: Vec<CacheSlice>,
     /// The texture of misses and uncached renders.
     pub live: Handle<Image>,
+    /// The centre background ([`lightfield::refocus::policy::centre_background`]), rendered
+    /// once per panorama by the pass, under misses before any slice is ready and in the
+    /// viewport-only mode.
+    pub centre: Handle<Image>,
     /// The texture to display (a slice or `live`).
     pub display: Handle<Image>,
     /// The focus shown.
@@ -241,7 +247,7 @@ pub struct RefocusState {
 impl RefocusState {
     /// Whether every slice has been rendered.
     pub fn cache_ready(&self) -> bool {
-        self.slices.iter().all(|s| s.ready)
+        self.slices.iter().all(|s| s.state.ready)
     }
 
     /// The highest job id the GPU has finished (compare with [`RefocusJobs::last_id`]).
@@ -282,10 +288,20 @@ pub struct RefocusJob {
 pub struct RefocusJobs {
     /// The jobs, in order.
     pub jobs: Vec<RefocusJob>,
+    /// Textures removed this frame: render-world jobs that write or read them are dropped.
+    pub cancelled: Vec<AssetId<Image>>,
     next_id: u64,
 }
 
 impl RefocusJobs {
+    /// Removes a texture the refocus state owned and cancels the jobs that use it.
+    pub fn remove_texture(&mut self, images: &mut Assets<Image>, handle: &Handle<Image>) {
+        if *handle != Handle::default() {
+            self.cancelled.push(handle.id());
+            images.remove(handle);
+        }
+    }
+
     /// Queues a job, giving it an id.
     pub fn push(&mut self, mut job: RefocusJob) -> u64 {
         self.next_id += 1;
@@ -317,6 +333,7 @@ pub struct FeedbackInner {
 
 fn clear_sent_jobs(mut jobs: ResMut<RefocusJobs>) {
     jobs.jobs.clear();
+    jobs.cancelled.clear();
 }
 
 fn receive_feedback(feedback: Res<RefocusFeedback>, mut state: ResMut<RefocusState>) {
@@ -332,7 +349,7 @@ fn receive_feedback(feedback: Res<RefocusFeedback>, mut state: ResMut<RefocusSta
         if let Some(i) = slice
             && let Some(s) = state.slices.get_mut(i)
         {
-            s.ready = true;
+            s.state.ready = true;
         }
         let stats = &mut state.stats;
         stats.last_gpu_ms = Some(ms);
@@ -376,7 +393,7 @@ pub fn refocus_target(width: u32, height: u32, wraps: bool) -> Image {
 
 /// Plans the cache of a newly loaded panorama and queues its slices.
 fn prepare_cache(
-    mut settings: ResMut<RefocusSettings>,
+    settings: Res<RefocusSettings>,
     active: Option<Res<ActivePanorama>>,
     panoramas: Res<Assets<LightFieldPanorama>>,
     mut images: ResMut<Assets<Image>>,
@@ -394,23 +411,37 @@ fn prepare_cache(
         return;
     }
     let info = &pano.info;
-    if fresh {
-        // The previous panorama's live texture goes with it (slices are dropped below).
-        if state.live != Handle::default() {
-            images.remove(&state.live);
-        }
-        let live = images.add(refocus_target(
+    let target = || {
+        refocus_target(
             info.width,
             info.height,
             info.projection.wraps_horizontally(),
-        ));
+        )
+    };
+    if fresh {
+        // The previous panorama's live and centre textures go with it (slices are dropped
+        // below).
+        for old in [state.live.clone(), state.centre.clone()] {
+            jobs.remove_texture(&mut images, &old);
+        }
+        let live = images.add(target());
         state.live = live.clone();
         state.display = live;
+        state.centre = images.add(target());
+        jobs.push(job(
+            pano,
+            state.centre.clone(),
+            None,
+            0.0,
+            CENTRE_APERTURE,
+            full_rect(pano),
+            None,
+        ));
         state.focus = None;
         state.stats = RefocusStats::default();
     }
     for s in state.slices.drain(..) {
-        images.remove(&s.image);
+        jobs.remove_texture(&mut images, &s.image);
     }
     state.panorama = Some(id);
     state.planned = planned;
@@ -418,46 +449,34 @@ fn prepare_cache(
     state.last_key = None;
     let Some(depth) = &pano.depth else {
         info!(
-            "{}: no usable depth map; focused by slope (0 = the mean of the views) from the panel",
+            "{}: no usable depth map; focused by slope (0 = the mean of the views, also under \
+             gaze control) from the panel",
             info.source.display()
         );
-        if settings.focus == FocusControl::Gaze {
-            settings.focus = FocusControl::Slope(0.0);
-        }
         return;
     };
-    let centres = slice_depths(&depth.slopes, depth.range, settings.cache_size);
+    let planned_slices = plan_slices(&depth.slopes, depth.range, settings.cache_size);
     info!(
         "{}: {} focal slices at normalised depths {:?}",
         info.source.display(),
-        centres.len(),
-        centres
+        planned_slices.len(),
+        planned_slices
             .iter()
-            .map(|n| (n * 1000.0).round() / 1000.0)
+            .map(|s| (s.normalized_depth * 1000.0).round() / 1000.0)
             .collect::<Vec<_>>()
     );
-    for (i, n) in centres.into_iter().enumerate() {
-        let image = images.add(refocus_target(
-            info.width,
-            info.height,
-            info.projection.wraps_horizontally(),
-        ));
-        let slope = depth.range.slope(n);
+    for (i, st) in planned_slices.into_iter().enumerate() {
+        let image = images.add(target());
         jobs.push(job(
             pano,
             image.clone(),
             None,
-            slope,
+            st.slope,
             settings.aperture,
             full_rect(pano),
             Some(i),
         ));
-        state.slices.push(CacheSlice {
-            normalized_depth: n,
-            slope,
-            image,
-            ready: false,
-        });
+        state.slices.push(CacheSlice { state: st, image });
     }
 }
 
@@ -541,7 +560,7 @@ fn request_refocus(
     // Unchanged focus: nothing to do (a new head direction alone does not re-render; the
     // viewport of the last miss already covers what the thesis's system would show). A slice
     // finishing changes what the cache can serve, so it re-opens the request.
-    let ready = state.slices.iter().filter(|s| s.ready).count();
+    let ready = state.slices.iter().filter(|s| s.state.ready).count();
     let key = (
         (decision.slope() * 1.0e6).round() as i64,
         settings.mode,
@@ -563,12 +582,14 @@ fn request_refocus(
             if new_focus {
                 state.stats.hits += 1;
             }
-            state.display = state.slices[slice].image.clone();
+            let shown = &state.slices[slice];
+            let (image, slope) = (shown.image.clone(), shown.state.slope);
+            state.display = image;
             Focus {
                 normalized_depth: Some(n),
-                slope: state.slices[slice].slope,
-                distance_m: distance_m(state.slices[slice].slope),
-                outcome: Outcome::Hit { slice },
+                slope,
+                distance_m: distance_m(slope),
+                outcome: decision.outcome(settings.mode),
                 pixel: gaze.pixel,
                 viewport: Vec::new(),
             }
@@ -584,8 +605,12 @@ fn request_refocus(
             } else {
                 full_rect(pano)
             };
-            // The background slice is copied whole: it also restores the previous viewport.
-            let bg = background.map(|i| state.slices[i].image.clone());
+            // The background is copied whole: it also restores the previous viewport.
+            let bg = match background {
+                Background::None => None,
+                Background::Slice(i) => Some(state.slices[i].image.clone()),
+                Background::Centre => Some(state.centre.clone()),
+            };
             jobs.push(job(
                 pano,
                 state.live.clone(),
@@ -600,11 +625,7 @@ fn request_refocus(
                 normalized_depth: n,
                 slope,
                 distance_m: distance_m(slope),
-                outcome: if background.is_some() && settings.mode == RefocusMode::Proposed {
-                    Outcome::Miss
-                } else {
-                    Outcome::Uncached
-                },
+                outcome: decision.outcome(settings.mode),
                 pixel: gaze.pixel,
                 viewport: rects,
             }
@@ -616,7 +637,7 @@ fn request_refocus(
 /// Commonly used types.
 pub mod prelude {
     pub use crate::{
-        FocusControl, Outcome, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
+        CacheOutcome, FocusControl, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
         RefocusSystems,
     };
 }

@@ -135,7 +135,22 @@ struct PreparedJob {
 }
 
 fn extract_refocus_jobs(jobs: Extract<Res<RefocusJobs>>, mut queue: ResMut<RefocusQueue>) {
+    // Jobs that write or read a removed texture can never run: dropped, with the handles to
+    // their view array, so that an old panorama's GPU memory is freed.
+    if !jobs.cancelled.is_empty() {
+        let gone = |h: &Handle<Image>| jobs.cancelled.contains(&h.id());
+        queue
+            .waiting
+            .retain(|j| !gone(&j.target) && !j.background.as_ref().is_some_and(gone));
+    }
     queue.waiting.extend(jobs.jobs.iter().cloned());
+}
+
+impl RefocusQueue {
+    /// Jobs waiting in the render world (for their pipeline or textures).
+    pub fn waiting(&self) -> usize {
+        self.waiting.len()
+    }
 }
 
 fn prepare_refocus_jobs(
@@ -175,7 +190,13 @@ fn prepare_refocus_jobs(
             keep.push_back(job);
             continue;
         };
+        // A background that a waiting job still has to write waits for it.
+        let background_blocked = job
+            .background
+            .as_ref()
+            .is_some_and(|b| blocked.contains(&b.id()));
         if !background_ready
+            || background_blocked
             || blocked.contains(&job.target.id())
             || (job.slice.is_some() && slice_taken)
         {

@@ -1,87 +1,38 @@
-//! The request logic of the refocus plugin, free of GPU work so it can be tested directly.
+//! The plugin's side of the refocus policy: the core's [`lightfield::refocus::policy`] fed with
+//! the ECS's gaze, settings and slice textures. Free of GPU work so it can be tested directly.
 
-use crate::{FocusControl, RefocusMode, RefocusSettings};
+use crate::{FocusControl, RefocusSettings};
 use bevy::prelude::*;
-use lfvr_assets::{DisplayProjection, LightFieldPanorama, PanoramaInfo};
+use lfvr_assets::{LightFieldPanorama, PanoramaInfo};
 use lfvr_gaze::Gaze;
-use lightfield::gaze::{FieldOfView, PixelRect};
-use lightfield::refocus::Edge;
-use lightfield::refocus::cache::{SlopeRange, kmeans_1d, normalized_depths, robust_value};
+use lightfield::panorama::{FieldOfView, PixelRect};
+use lightfield::refocus::policy::{self, Decision, SliceState};
 
-/// One focal slice of the cache.
+/// One focal slice of the cache: its policy state and the texture it is rendered into.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CacheSlice {
-    /// Its normalised depth (a k-means centre).
-    pub normalized_depth: f64,
-    /// Its slope (Eq. 2.4 units).
-    pub slope: f64,
+    /// Normalised depth, slope and readiness.
+    pub state: SliceState,
     /// The texture it is rendered into.
     pub image: Handle<Image>,
-    /// Whether the GPU has finished rendering it.
-    pub ready: bool,
 }
 
-/// The slice depths of a slope map: the k-means centres (at most `n`) of its normalised depths,
-/// exactly the core's [`lightfield::refocus::cache::FocalCache`] choice.
-pub fn slice_depths(slopes: &[f32], range: SlopeRange, n: usize) -> Vec<f64> {
-    kmeans_1d(&normalized_depths(slopes, range), n)
-}
-
-/// How to serve one request.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Decision {
-    /// Show a ready slice within eps.
-    Hit {
-        /// The slice.
-        slice: usize,
-        /// The requested normalised depth.
-        n: f64,
-        /// The slice's slope.
-        slope: f64,
-    },
-    /// Render at the exact slope.
-    Render {
-        /// The requested normalised depth, if the field has depth.
-        n: Option<f64>,
-        /// The slope.
-        slope: f64,
-        /// The ready slice to copy underneath first (the nearest one), if any.
-        background: Option<usize>,
-        /// Only the viewport (`false`: the whole panorama).
-        viewport: bool,
-    },
-}
-
-impl Decision {
-    /// The slope this decision shows.
-    pub fn slope(&self) -> f64 {
-        match *self {
-            Self::Hit { slope, .. } | Self::Render { slope, .. } => slope,
-        }
-    }
-}
-
-/// The normalised depth under the gaze: the median slope of the `(2 r + 1)^2` neighbourhood,
-/// normalised over the map's range.
+/// The normalised depth under the gaze ([`policy::gaze_depth`] on the panorama's slope map).
 pub fn gaze_depth(pano: &LightFieldPanorama, pixel: Vec2, radius: usize) -> Option<f64> {
     let depth = pano.depth.as_ref()?;
-    let (w, h) = (pano.info.width as usize, pano.info.height as usize);
-    if !(pixel.x.is_finite() && pixel.y.is_finite()) {
-        return None;
-    }
-    let x = (pixel.x.floor().max(0.0) as usize).min(w - 1);
-    let y = (pixel.y.floor().max(0.0) as usize).min(h - 1);
-    let edge = if pano.info.projection.wraps_horizontally() {
-        Edge::Wrap
-    } else {
-        Edge::Clamp
-    };
-    let s = robust_value(&depth.slopes, w, h, x, y, radius, edge)?;
-    Some(depth.range.normalize(s))
+    policy::gaze_depth(
+        &depth.slopes,
+        (pano.info.width as usize, pano.info.height as usize),
+        depth.range,
+        pixel.as_dvec2(),
+        radius,
+        policy::edge_rule(&pano.info.projection),
+    )
 }
 
-/// Decides how to serve the current gaze (or fixed focus); `None` when there is nothing to
-/// focus on (no gaze pixel, no valid depth there, or no depth map under gaze control).
+/// Decides how to serve the current gaze (or fixed focus) with [`policy::decide`]; `None` when
+/// there is nothing to focus on (no gaze pixel, or no valid depth under it). A field without a
+/// depth map under gaze control is focused at slope 0 (the mean of the views).
 pub fn plan_request(
     settings: &RefocusSettings,
     gaze: &Gaze,
@@ -89,80 +40,35 @@ pub fn plan_request(
     slices: &[CacheSlice],
 ) -> Option<Decision> {
     let range = pano.depth.as_ref().map(|d| d.range);
-    let (n, slope) = match settings.focus {
-        FocusControl::Slope(s) => (range.map(|r| r.normalize(s)), s),
-        FocusControl::Depth(n) => (Some(n), range?.slope(n)),
-        FocusControl::Gaze => {
+    let (n, slope) = match (settings.focus, range) {
+        (FocusControl::Slope(s), _) => (range.map(|r| r.normalize(s)), s),
+        (FocusControl::Depth(n), Some(r)) => (Some(n), r.slope(n)),
+        (FocusControl::Gaze, Some(r)) => {
             let n = gaze_depth(pano, gaze.pixel?, settings.depth_radius)?;
-            (Some(n), range?.slope(n))
+            (Some(n), r.slope(n))
         }
+        (FocusControl::Depth(_) | FocusControl::Gaze, None) => (None, 0.0),
     };
     if !slope.is_finite() {
         return None;
     }
-    let nearest = |n: f64| {
-        slices
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.ready)
-            .map(|(i, s)| (i, (s.normalized_depth - n).abs()))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-    };
-    Some(match settings.mode {
-        RefocusMode::Proposed => {
-            let near = n.and_then(nearest);
-            if let (Some(n), Some((i, d))) = (n, near)
-                && d <= settings.tolerance
-            {
-                Decision::Hit {
-                    slice: i,
-                    n,
-                    slope: slices[i].slope,
-                }
-            } else {
-                // Without a ready slice there is no background: render everything once.
-                let background = near.map(|(i, _)| i);
-                Decision::Render {
-                    n,
-                    slope,
-                    background,
-                    viewport: background.is_some(),
-                }
-            }
-        }
-        RefocusMode::ViewportOnly => Decision::Render {
-            n,
-            slope,
-            background: None,
-            viewport: true,
-        },
-        RefocusMode::Baseline => Decision::Render {
-            n,
-            slope,
-            background: None,
-            viewport: false,
-        },
-    })
+    let states: Vec<SliceState> = slices.iter().map(|s| s.state).collect();
+    Some(policy::decide(&settings.policy(), n, slope, &states))
 }
 
-/// The panorama rectangles the viewport of `fov` around `head` covers (thesis 3.2.2): the
-/// core's [`lightfield::gaze::viewport_rects`] for equirectangular fields, the whole image for
-/// perspective ones (a planar capture is all in view).
+/// The panorama rectangles the viewport of `fov` around `head` covers (thesis 3.2.2; the
+/// display's [`lightfield::panorama::Display::viewport_rects`]).
 pub fn viewport_rects(info: &PanoramaInfo, head: Quat, fov: FieldOfView) -> Vec<PixelRect> {
-    match info.display_projection() {
-        DisplayProjection::Equirect(e) => {
-            lightfield::gaze::viewport_rects(&e, head.as_dquat(), fov)
-        }
-        DisplayProjection::Pinhole { .. } => {
-            vec![PixelRect::full(info.width as usize, info.height as usize)]
-        }
-    }
+    info.display_projection()
+        .viewport_rects(head.as_dquat(), fov)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::RefocusMode;
     use lfvr_assets::{GpuLimits, LightFieldLoaderSettings, panorama_from_field};
+    use lightfield::refocus::policy::Background;
     use lightfield::{AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection};
     use std::path::Path;
 
@@ -207,13 +113,14 @@ mod tests {
 
     fn slices(pano: &LightFieldPanorama, ready: bool) -> Vec<CacheSlice> {
         let d = pano.depth.as_ref().unwrap();
-        slice_depths(&d.slopes, d.range, 20)
+        policy::plan_slices(&d.slopes, d.range, 20)
             .into_iter()
-            .map(|n| CacheSlice {
-                normalized_depth: n,
-                slope: d.range.slope(n),
-                image: Handle::default(),
-                ready,
+            .map(|mut state| {
+                state.ready = ready;
+                CacheSlice {
+                    state,
+                    image: Handle::default(),
+                }
             })
             .collect()
     }
@@ -259,7 +166,7 @@ mod tests {
             Decision::Render {
                 n: Some(0.3),
                 slope: pano.depth.as_ref().unwrap().range.slope(0.3),
-                background: Some(0),
+                background: Background::Slice(0),
                 viewport: true
             }
         );
@@ -278,14 +185,14 @@ mod tests {
         };
         assert!(matches!(at(0.004), Decision::Hit { slice: 0, .. }));
         assert!(matches!(at(0.0051), Decision::Render { .. }));
-        // Slices still rendering: no background, the whole panorama is rendered.
+        // Slices still rendering: the viewport over the centre background.
         let pending = slices(&pano, false);
         let d = plan_request(&settings, &Gaze::default(), &pano, &pending).unwrap();
         assert!(matches!(
             d,
             Decision::Render {
-                background: None,
-                viewport: false,
+                background: Background::Centre,
+                viewport: true,
                 ..
             }
         ));
@@ -303,7 +210,7 @@ mod tests {
             plan_request(&baseline, &gaze_at(10.0, 16.0), &pano, &cache),
             Some(Decision::Render {
                 viewport: false,
-                background: None,
+                background: Background::None,
                 ..
             })
         ));
@@ -315,7 +222,7 @@ mod tests {
             plan_request(&vp, &gaze_at(10.0, 16.0), &pano, &cache),
             Some(Decision::Render {
                 viewport: true,
-                background: None,
+                background: Background::Centre,
                 ..
             })
         ));
@@ -337,10 +244,19 @@ mod tests {
             Some(Decision::Render {
                 n: None,
                 slope: -0.4,
-                background: None,
+                background: Background::None,
                 viewport: false
             })
         );
+        // Under gaze control a field without depth is focused at slope 0, the settings
+        // untouched.
+        let d = plan_request(
+            &RefocusSettings::default(),
+            &gaze_at(3.0, 3.0),
+            &no_depth,
+            &[],
+        );
+        assert_eq!(d.map(|d| d.slope()), Some(0.0));
     }
 
     #[test]
@@ -357,5 +273,81 @@ mod tests {
         );
         assert!(behind.iter().any(|r| r.contains(0, 16)));
         assert!(behind.iter().any(|r| r.contains(63, 16)));
+    }
+
+    /// The CPU engine and the plugin serve one request sequence the same way: same outcome,
+    /// same slope, same rendered rectangles, in every mode.
+    #[test]
+    fn the_engine_and_the_plugin_make_the_same_decisions() {
+        use lightfield::refocus::{PolicySettings, RefocusEngine, RefocusRequest};
+        let pano = panorama();
+        let lf = LightField::clone(pano.field.as_ref().expect("the CPU copy"));
+        let head = |yaw: f64| lightfield::panorama::head_from_yaw_pitch_roll(yaw, 0.0, 0.0);
+        // Pixels on both planes, at the seam and off the image.
+        let requests = [
+            (10.0, 16.0, 0.0),
+            (50.0, 3.0, 90.0),
+            (0.2, 20.0, 180.0),
+            (63.9, 20.0, -170.0),
+            (31.9, 31.9, 10.0),
+            (10.0, 16.0, -45.0),
+        ];
+        for mode in [
+            RefocusMode::Proposed,
+            RefocusMode::ViewportOnly,
+            RefocusMode::Baseline,
+        ] {
+            for tolerance in [0.005, 0.0] {
+                let policy = PolicySettings {
+                    mode,
+                    tolerance,
+                    ..Default::default()
+                };
+                let mut engine = RefocusEngine::new(lf.clone(), policy).unwrap();
+                let settings = RefocusSettings {
+                    mode,
+                    tolerance,
+                    ..Default::default()
+                };
+                assert_eq!(settings.policy(), policy);
+                let mut cache = slices(&pano, true);
+                if mode != RefocusMode::Proposed {
+                    cache.clear();
+                }
+                let engine_states: Vec<_> = engine.cache().states().to_vec();
+                let plugin_states: Vec<_> = cache.iter().map(|s| s.state).collect();
+                assert_eq!(engine_states, plugin_states, "{mode:?}: the same slices");
+                for &(x, y, yaw) in &requests {
+                    let q = head(yaw);
+                    let gaze = Gaze {
+                        pixel: Some(Vec2::new(x as f32, y as f32)),
+                        head_rotation: q.as_quat(),
+                        ..Gaze::default()
+                    };
+                    let want = engine
+                        .request(&RefocusRequest::at_pixel(x, y, q))
+                        .map(|r| (r.outcome, r.slope, r.viewport));
+                    let got = plan_request(&settings, &gaze, &pano, &cache).map(|d| {
+                        let rects = match d {
+                            Decision::Render { viewport: true, .. } => {
+                                viewport_rects(&pano.info, q.as_quat(), settings.fov)
+                            }
+                            Decision::Render { .. } => vec![PixelRect::full(64, 32)],
+                            Decision::Hit { .. } => Vec::new(),
+                        };
+                        (d.outcome(mode), d.slope(), rects)
+                    });
+                    match (want, got) {
+                        (Ok((o, s, r)), Some((o2, s2, r2))) => {
+                            assert_eq!(o, o2, "{mode:?} eps {tolerance} at ({x}, {y})");
+                            assert!((s - s2).abs() < 1e-12, "{mode:?} at ({x}, {y})");
+                            assert_eq!(r, r2, "{mode:?} at ({x}, {y})");
+                        }
+                        (Err(e), None) => panic!("both refused ({x}, {y}): {e}"),
+                        (want, got) => panic!("({x}, {y}): engine {want:?}, plugin {got:?}"),
+                    }
+                }
+            }
+        }
     }
 }

@@ -1,9 +1,11 @@
 //! One MPEG camera: intrinsics, pose, depth coding and the 3D-warping geometry.
 
-use super::{depth, omaf_rotation_to_bevy, omaf_to_bevy};
+use super::depth;
+use crate::panorama::wrap_pi;
+use crate::pose::Pose;
 use crate::render;
-use glam::{DMat3, DQuat, DVec2, DVec3};
-use std::f64::consts::{PI, TAU};
+use glam::{DMat3, DVec2, DVec3};
+use std::f64::consts::TAU;
 
 /// Tolerance, in pixels, of [`Camera::project`]'s range test on equirectangular images.
 const EDGE_EPS_PX: f64 = 1e-6;
@@ -87,12 +89,6 @@ pub fn relative_transform(reference: &Camera, target: &Camera) -> (DMat3, DVec3)
     (r2t * r1, -(r2t * (target.position - reference.position)))
 }
 
-/// `a` wrapped to `[-pi, pi)`.
-#[inline]
-fn wrap_pi(a: f64) -> f64 {
-    (a + PI).rem_euclid(TAU) - PI
-}
-
 impl Camera {
     /// Width in pixels.
     pub fn width(&self) -> usize {
@@ -107,6 +103,11 @@ impl Camera {
     /// Whether this is an equirectangular camera.
     pub fn is_equirect(&self) -> bool {
         matches!(self.projection, Projection::Equirect { .. })
+    }
+
+    /// The camera's position and rotation as a [`Pose`].
+    pub fn pose(&self) -> Pose {
+        Pose::new(self.position, self.rotation_deg)
     }
 
     /// The camera-to-world rotation matrix ([`rotation_from_ypr_deg`] of `rotation_deg`).
@@ -270,8 +271,7 @@ impl Camera {
     /// with `y` up, which is OMAF's `+x` forward with `z` up). Equirectangular: our longitude is
     /// `-phi`, so `Hor_range [a, b]` becomes our longitude range `[-b, -a]`; latitudes are equal.
     pub fn to_render_camera(&self) -> render::Camera {
-        let position = omaf_to_bevy(self.position);
-        let orientation = DQuat::from_mat3(&omaf_rotation_to_bevy(self.rotation())).normalize();
+        let (position, orientation) = self.pose().to_bevy();
         let (width, height) = (self.width(), self.height());
         match self.projection {
             Projection::Perspective { focal, principal } => render::Camera::Perspective {
@@ -328,7 +328,7 @@ impl Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mpeg::bevy_to_omaf;
+    use crate::pose::{bevy_to_omaf, omaf_to_bevy};
 
     fn close(a: DVec3, b: DVec3, tol: f64) -> bool {
         (a - b).length() < tol
@@ -483,26 +483,6 @@ mod tests {
         let (p, d) = a.warp(&b, q, 3.0).unwrap();
         let (p2, d2) = b.project(b.to_camera(world)).unwrap();
         assert!((p - p2).length() < 1e-9 && (d - d2).abs() < 1e-12);
-    }
-
-    #[test]
-    fn frame_conversion() {
-        // OMAF forward x -> Bevy -z; left y -> Bevy -x; up z -> Bevy y.
-        assert_eq!(omaf_to_bevy(DVec3::X), DVec3::NEG_Z);
-        assert_eq!(omaf_to_bevy(DVec3::Y), DVec3::NEG_X);
-        assert_eq!(omaf_to_bevy(DVec3::Z), DVec3::Y);
-        let v = DVec3::new(0.3, -1.2, 2.5);
-        assert_eq!(bevy_to_omaf(omaf_to_bevy(v)), v);
-        assert_eq!(omaf_to_bevy(bevy_to_omaf(v)), v);
-        let m = crate::mpeg::omaf_to_bevy_matrix();
-        assert!((m.determinant() - 1.0).abs() < 1e-15);
-        assert!(close(m * v, omaf_to_bevy(v), 1e-15));
-        let r = rotation_from_ypr_deg([33.0, -12.0, 70.0]);
-        assert!(close(
-            omaf_rotation_to_bevy(r) * omaf_to_bevy(v),
-            omaf_to_bevy(r * v),
-            1e-12
-        ));
     }
 
     /// `render::Camera::pixel_ray` and `mpeg::Camera` agree after the frame conversion.

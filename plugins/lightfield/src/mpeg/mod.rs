@@ -24,9 +24,8 @@
 //! - [`CameraFile`]: a whole camera parameter file, read with [`CameraFile::from_json_file`] and
 //!   written with [`CameraFile::write`]; unknown keys are kept verbatim.
 //! - [`depth_from_level`], [`level_from_depth`]: the depth-map sample coding.
-//! - [`omaf_to_bevy`], [`bevy_to_omaf`], [`Camera::to_render_camera`]: the one place where OMAF
-//!   axes meet the Bevy frame (`x` right, `y` up, `-z` forward) of [`crate::gaze`] and
-//!   [`crate::render`].
+//! - [`Camera::to_render_camera`]: an MPEG camera in the Bevy frame of [`crate::render`],
+//!   through [`crate::pose`]'s [`omaf_to_bevy`] (re-exported here).
 //! - [`config`]: RVS synthesis configuration files ([`SynthesisConfig`]).
 //! - [`rig`]: built-in rigs ([`MuseumRig`], [`ClassroomRig`]): camera files generated from a
 //!   rig's description, the default of every command that takes a camera file.
@@ -55,33 +54,5 @@ pub use yuv::{
     read_frame, read_texture, rgb_to_yuv_frame, write_frames, yuv_frame_to_rgb,
 };
 
-use glam::{DMat3, DVec3};
-
-/// An OMAF vector (`x` forward, `y` left, `z` up) in the Bevy frame (`x` right, `y` up,
-/// `-z` forward): `(-y, z, -x)`. Lengths are unchanged (metres stay metres).
-#[inline]
-pub fn omaf_to_bevy(v: DVec3) -> DVec3 {
-    DVec3::new(-v.y, v.z, -v.x)
-}
-
-/// The inverse of [`omaf_to_bevy`]: a Bevy-frame vector in OMAF axes, `(-z, -x, y)`.
-#[inline]
-pub fn bevy_to_omaf(v: DVec3) -> DVec3 {
-    DVec3::new(-v.z, -v.x, v.y)
-}
-
-/// The matrix `M` of [`omaf_to_bevy`] (`omaf_to_bevy(v) = M v`); a proper rotation.
-pub fn omaf_to_bevy_matrix() -> DMat3 {
-    DMat3::from_cols(
-        omaf_to_bevy(DVec3::X),
-        omaf_to_bevy(DVec3::Y),
-        omaf_to_bevy(DVec3::Z),
-    )
-}
-
-/// An OMAF-frame rotation (e.g. a camera-to-world [`Camera::rotation`]) expressed in the Bevy
-/// frame: `M R M^T`, so that `omaf_to_bevy(R v) = (M R M^T) omaf_to_bevy(v)`.
-pub fn omaf_rotation_to_bevy(r: DMat3) -> DMat3 {
-    let m = omaf_to_bevy_matrix();
-    m * r * m.transpose()
-}
+// The frame conversions live with the pose type; camera code reaches them here too.
+pub use crate::pose::{bevy_to_omaf, omaf_rotation_to_bevy, omaf_to_bevy, omaf_to_bevy_matrix};

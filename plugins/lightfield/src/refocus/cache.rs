@@ -11,6 +11,7 @@
 //! anything else is a *miss* and is rendered.
 
 use super::fast::refocus;
+use super::policy::{SliceState, plan_slices};
 use super::reference::Edge;
 use crate::error::{LfError, Result};
 use crate::image::RgbImage;
@@ -194,36 +195,40 @@ pub struct CachedSlice {
     pub image: RgbImage,
 }
 
-/// Pre-rendered focal slices and the hit rule.
+/// Pre-rendered focal slices, with their [`SliceState`]s for the policy (all ready).
 #[derive(Clone, Debug)]
 pub struct FocalCache {
     slices: Vec<CachedSlice>,
-    tolerance: f64,
+    states: Vec<SliceState>,
 }
 
 impl FocalCache {
-    /// Picks up to `size` slice depths by k-means on `normalized` and renders each with the fast
-    /// path, calling `progress` after every slice.
+    /// Plans up to `size` slices of the slope map ([`plan_slices`]: k-means on its normalised
+    /// depths) and renders each with the fast path, calling `progress` after every slice.
     pub fn build(
         lf: &LightField,
+        slopes: &[f32],
         range: SlopeRange,
-        normalized: &[f64],
         size: usize,
-        tolerance: f64,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Self> {
-        let centres = kmeans_1d(normalized, size);
-        let mut slices = Vec::with_capacity(centres.len());
-        for (i, &n) in centres.iter().enumerate() {
-            let slope = range.slope(n);
+        let mut states = if size > 0 {
+            plan_slices(slopes, range, size)
+        } else {
+            Vec::new()
+        };
+        let mut slices = Vec::with_capacity(states.len());
+        let total = states.len();
+        for (i, st) in states.iter_mut().enumerate() {
             slices.push(CachedSlice {
-                normalized_depth: n,
-                slope,
-                image: refocus(lf, slope)?,
+                normalized_depth: st.normalized_depth,
+                slope: st.slope,
+                image: refocus(lf, st.slope)?,
             });
-            progress(i + 1, centres.len());
+            st.ready = true;
+            progress(i + 1, total);
         }
-        Ok(Self { slices, tolerance })
+        Ok(Self { slices, states })
     }
 
     /// The slices, sorted by normalised depth.
@@ -231,35 +236,9 @@ impl FocalCache {
         &self.slices
     }
 
-    /// The depth tolerance eps (normalised depth).
-    pub fn tolerance(&self) -> f64 {
-        self.tolerance
-    }
-
-    /// Changes eps without re-rendering.
-    pub fn set_tolerance(&mut self, eps: f64) {
-        self.tolerance = eps;
-    }
-
-    /// The slice nearest to normalised depth `n` and its distance.
-    pub fn nearest(&self, n: f64) -> Option<(usize, f64)> {
-        let i = self
-            .slices
-            .partition_point(|s| s.normalized_depth < n)
-            .min(self.slices.len());
-        [i.checked_sub(1), (i < self.slices.len()).then_some(i)]
-            .into_iter()
-            .flatten()
-            .map(|j| (j, (self.slices[j].normalized_depth - n).abs()))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-    }
-
-    /// The slice that serves a request at normalised depth `n`: the nearest one if it is within
-    /// the tolerance (a hit).
-    pub fn lookup(&self, n: f64) -> Option<usize> {
-        self.nearest(n)
-            .filter(|&(_, d)| d <= self.tolerance)
-            .map(|(i, _)| i)
+    /// The slices as the policy sees them.
+    pub fn states(&self) -> &[SliceState] {
+        &self.states
     }
 }
 
@@ -306,28 +285,5 @@ mod tests {
         map[w - 1] = 5.0;
         assert_eq!(robust_value(&map, w, h, 0, 0, 1, Edge::Wrap), Some(5.0));
         assert_eq!(robust_value(&map, w, h, 0, 0, 1, Edge::Clamp), None);
-    }
-
-    #[test]
-    fn hit_and_miss_rule() {
-        let cache = FocalCache {
-            slices: [0.2, 0.5, 0.8]
-                .iter()
-                .map(|&n| CachedSlice {
-                    normalized_depth: n,
-                    slope: n,
-                    image: RgbImage::new(1, 1),
-                })
-                .collect(),
-            tolerance: 0.005,
-        };
-        assert_eq!(cache.lookup(0.5), Some(1));
-        assert_eq!(cache.lookup(0.504), Some(1));
-        assert_eq!(cache.lookup(0.196), Some(0));
-        assert_eq!(cache.lookup(0.51), None);
-        assert_eq!(cache.lookup(0.0), None);
-        assert_eq!(cache.nearest(0.99).unwrap().0, 2);
-        assert_eq!(cache.nearest(0.64).unwrap().0, 1);
-        assert_eq!(cache.nearest(0.66).unwrap().0, 2);
     }
 }

@@ -1,57 +1,18 @@
 //! The refocus engine: gaze and head pose in, refocused panorama out (thesis Fig. 3.3).
 
-use super::cache::{
-    DEFAULT_CACHE_SIZE, DEFAULT_TOLERANCE, FocalCache, SlopeRange, normalized_depths, robust_value,
-    slope_map,
-};
+use super::cache::{FocalCache, SlopeRange, slope_map};
 use super::fast::refocus_rects;
-use super::reference::horizontal_edge;
-use crate::error::{LfError, Result};
-use crate::gaze::{Equirect, FieldOfView, PixelRect, viewport_rects};
+use super::policy::{
+    Background, CacheOutcome, Decision, PolicySettings, centre_background, decide, edge_rule,
+    gaze_depth,
+};
+use crate::error::{LfError, RefocusError, Result};
 use crate::image::RgbImage;
-use crate::lightfield::{LightField, Projection};
+use crate::lightfield::LightField;
+use crate::panorama::{Display, PixelRect};
 use glam::{DQuat, DVec2, DVec3};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
-
-/// Which system answers requests.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum RefocusMode {
-    /// The thesis's proposed system: focal cache, and viewport-only rendering on a miss.
-    #[default]
-    Proposed,
-    /// No cache, viewport-only rendering on every request.
-    ViewportOnly,
-    /// The thesis's baseline: the whole panorama refocused on every request.
-    Baseline,
-}
-
-/// Settings of a [`RefocusEngine`], with the thesis's defaults.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct EngineSettings {
-    /// Number of pre-rendered slices N (thesis default 20).
-    pub cache_size: usize,
-    /// Depth tolerance eps in normalised depth (thesis default 0.005).
-    pub tolerance: f64,
-    /// Field of view of the viewport rendered on a miss (thesis: about 100 x 100 degrees).
-    pub fov: FieldOfView,
-    /// Radius in pixels of the neighbourhood whose median depth is the gaze depth (2: 5 x 5).
-    pub depth_radius: usize,
-    /// Which system runs.
-    pub mode: RefocusMode,
-}
-
-impl Default for EngineSettings {
-    fn default() -> Self {
-        Self {
-            cache_size: DEFAULT_CACHE_SIZE,
-            tolerance: DEFAULT_TOLERANCE,
-            fov: FieldOfView::default(),
-            depth_radius: 2,
-            mode: RefocusMode::Proposed,
-        }
-    }
-}
 
 /// Where the viewer looks.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -82,20 +43,6 @@ impl RefocusRequest {
             head,
         }
     }
-}
-
-/// How a request was served.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum CacheOutcome {
-    /// A cached slice within eps was shown as is.
-    Hit {
-        /// Index into [`FocalCache::slices`].
-        slice: usize,
-    },
-    /// No slice within eps: the viewport was rendered at the exact slope.
-    Miss,
-    /// The baseline or viewport-only modes (no cache involved).
-    Uncached,
 }
 
 /// Where the time of a request went.
@@ -142,14 +89,14 @@ pub struct Refocused<'a> {
 /// ```no_run
 /// # use lightfield::refocus::*;
 /// # fn demo(lf: lightfield::LightField) -> lightfield::Result<()> {
-/// let mut engine = RefocusEngine::new(lf, EngineSettings::default())?;
+/// let mut engine = RefocusEngine::new(lf, PolicySettings::default())?;
 /// let r = engine.request(&RefocusRequest::at_pixel(1920.0, 960.0, glam::DQuat::IDENTITY))?;
 /// println!("{:?} at slope {:.3} in {:?}", r.outcome, r.slope, r.timings.total);
 /// # Ok(()) }
 /// ```
 pub struct RefocusEngine {
     lf: LightField,
-    settings: EngineSettings,
+    settings: PolicySettings,
     slopes: Vec<f32>,
     range: SlopeRange,
     cache: FocalCache,
@@ -159,32 +106,21 @@ pub struct RefocusEngine {
     /// The rectangles of the last rendered viewport, restored from the background on the next
     /// miss so that no stale viewport survives.
     last_rects: Vec<PixelRect>,
-    /// The all-in-focus centre view, the background when no slice is cached.
+    /// The centre background ([`centre_background`]), made on first use.
     centre: Option<RgbImage>,
-}
-
-/// The content of the display buffer outside the last viewport.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Background {
-    /// Nothing valid yet (or a baseline full refocus).
-    None,
-    /// A cached slice.
-    Slice(usize),
-    /// The centre view.
-    CentreView,
 }
 
 impl RefocusEngine {
     /// Builds the engine and pre-renders the cache (the light field needs a depth map and a
     /// calibration).
-    pub fn new(lf: LightField, settings: EngineSettings) -> Result<Self> {
+    pub fn new(lf: LightField, settings: PolicySettings) -> Result<Self> {
         Self::with_progress(lf, settings, &mut |_, _| {})
     }
 
     /// Like [`Self::new`], reporting `(slices done, slices)` while pre-rendering.
     pub fn with_progress(
         lf: LightField,
-        settings: EngineSettings,
+        settings: PolicySettings,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Self> {
         let slopes = slope_map(&lf)?;
@@ -195,18 +131,7 @@ impl RefocusEngine {
                 settings.tolerance
             )));
         }
-        let size = if settings.mode == RefocusMode::Proposed {
-            settings.cache_size
-        } else {
-            0
-        };
-        // Only the cache's k-means needs every pixel's normalised depth.
-        let normalized = if size > 0 {
-            normalized_depths(&slopes, range)
-        } else {
-            Vec::new()
-        };
-        let cache = FocalCache::build(&lf, range, &normalized, size, settings.tolerance, progress)?;
+        let cache = FocalCache::build(&lf, &slopes, range, settings.slices_to_render(), progress)?;
         let display = RgbImage::new(lf.width(), lf.height());
         Ok(Self {
             lf,
@@ -226,7 +151,7 @@ impl RefocusEngine {
         &self.lf
     }
     /// The settings.
-    pub fn settings(&self) -> &EngineSettings {
+    pub fn settings(&self) -> &PolicySettings {
         &self.settings
     }
     /// The focal cache.
@@ -240,7 +165,6 @@ impl RefocusEngine {
     /// Changes eps (no re-rendering needed).
     pub fn set_tolerance(&mut self, eps: f64) {
         self.settings.tolerance = eps;
-        self.cache.set_tolerance(eps);
     }
 
     /// Continuous pixel coordinates of a gaze target.
@@ -250,71 +174,34 @@ impl RefocusEngine {
             GazeTarget::Head(d) => head * d,
             GazeTarget::World(d) => d,
         };
-        let (w, h) = (self.lf.width(), self.lf.height());
-        match *self.lf.projection() {
-            Projection::Equirect {
-                hor_range_deg,
-                ver_range_deg,
-            } => Equirect {
-                width: w,
-                height: h,
-                hor_range_deg,
-                ver_range_deg,
-            }
+        Display::of(&self.lf)
             .direction_to_pixel(dir)
-            .ok_or_else(|| LfError::Invalid(format!("gaze {dir} is outside the panorama"))),
-            Projection::Perspective {
-                focal_px,
-                principal_px,
-            } => {
-                if dir.z >= 0.0 {
-                    return Err(LfError::Invalid(format!(
-                        "gaze {dir} looks away from the image"
-                    )));
+            .ok_or_else(|| {
+                RefocusError::GazeOutside {
+                    x: dir.x,
+                    y: dir.y,
+                    z: dir.z,
                 }
-                Ok(DVec2::new(
-                    principal_px[0] + focal_px[0] * dir.x / -dir.z,
-                    principal_px[1] - focal_px[1] * dir.y / -dir.z,
-                ))
-            }
-            Projection::Planar => Err(LfError::Invalid(
-                "a planar light field without intrinsics takes the gaze as a pixel".into(),
-            )),
-        }
+                .into()
+            })
     }
 
-    /// Normalised depth at a pixel: the median of the valid depths around it.
-    pub fn normalized_depth_at(&self, x: usize, y: usize) -> Option<f64> {
-        let s = robust_value(
+    /// Normalised depth under continuous pixel `p` ([`gaze_depth`] with this engine's radius).
+    pub fn normalized_depth_at(&self, p: DVec2) -> Option<f64> {
+        gaze_depth(
             &self.slopes,
-            self.lf.width(),
-            self.lf.height(),
-            x,
-            y,
+            (self.lf.width(), self.lf.height()),
+            self.range,
+            p,
             self.settings.depth_radius,
-            horizontal_edge(&self.lf),
-        )?;
-        Some(self.range.normalize(s))
+            edge_rule(self.lf.projection()),
+        )
     }
 
-    /// The viewport rectangles for a head orientation (the whole image for planar fields).
+    /// The viewport rectangles for a head orientation ([`Display::viewport_rects`]: the whole
+    /// image for pinhole displays).
     pub fn viewport(&self, head: DQuat) -> Vec<PixelRect> {
-        match *self.lf.projection() {
-            Projection::Equirect {
-                hor_range_deg,
-                ver_range_deg,
-            } => viewport_rects(
-                &Equirect {
-                    width: self.lf.width(),
-                    height: self.lf.height(),
-                    hor_range_deg,
-                    ver_range_deg,
-                },
-                head,
-                self.settings.fov,
-            ),
-            _ => vec![PixelRect::full(self.lf.width(), self.lf.height())],
-        }
+        Display::of(&self.lf).viewport_rects(head, self.settings.fov)
     }
 
     /// Serves one request.
@@ -323,16 +210,19 @@ impl RefocusEngine {
         let p = self.gaze_pixel(req.target, req.head)?;
         let (w, h) = (self.lf.width(), self.lf.height());
         if !((0.0..=w as f64).contains(&p.x) && (0.0..=h as f64).contains(&p.y)) {
-            return Err(LfError::Invalid(format!(
-                "gaze pixel ({}, {}) is outside the {w}x{h} image",
-                p.x, p.y
-            )));
+            return Err(RefocusError::PixelOutside {
+                x: p.x,
+                y: p.y,
+                width: w,
+                height: h,
+            }
+            .into());
         }
         let x = (p.x.floor().max(0.0) as usize).min(w - 1);
         let y = (p.y.floor().max(0.0) as usize).min(h - 1);
-        let n = self.normalized_depth_at(x, y).ok_or_else(|| {
-            LfError::Invalid(format!("no valid depth around gaze pixel ({x}, {y})"))
-        })?;
+        let n = self
+            .normalized_depth_at(p)
+            .ok_or(RefocusError::NoDepth { x, y })?;
         self.serve(n, (x, y), req.head, start)
     }
 
@@ -349,59 +239,56 @@ impl RefocusEngine {
         start: Instant,
     ) -> Result<Refocused<'_>> {
         if !n.is_finite() {
-            return Err(LfError::Invalid(format!(
-                "normalised depth must be finite, got {n}"
-            )));
+            return Err(RefocusError::NonFiniteDepth(n).into());
         }
         let mut timings = RefocusTimings::default();
-        let slope = self.range.slope(n);
         let grid = self.lf.grid();
-        if self.settings.mode == RefocusMode::Proposed
-            && let Some(i) = self.cache.lookup(n)
-        {
-            timings.lookup = start.elapsed();
-            timings.total = timings.lookup;
-            let s = &self.cache.slices()[i];
-            return Ok(Refocused {
-                image: &s.image,
-                outcome: CacheOutcome::Hit { slice: i },
-                pixel,
-                normalized_depth: n,
-                shown_normalized_depth: s.normalized_depth,
-                slope: s.slope,
-                distance_m: self.lf.calibration().depth_for_slope(grid, s.slope),
-                depth_deviation: (s.normalized_depth - n).abs(),
-                viewport: Vec::new(),
-                timings,
-            });
-        }
+        let decision = decide(
+            &self.settings,
+            Some(n),
+            self.range.slope(n),
+            self.cache.states(),
+        );
         timings.lookup = start.elapsed();
-        let (outcome, viewport) = if self.settings.mode == RefocusMode::Baseline {
-            // Into the display buffer in place: a fresh 3840 x 1920 image costs ~20 ms of page
-            // faults alone.
-            let full = vec![PixelRect::full(self.lf.width(), self.lf.height())];
-            let t = Instant::now();
-            refocus_rects(&self.lf, slope, &full, &mut self.display)?;
-            timings.render = t.elapsed();
-            self.background = Background::None;
-            self.last_rects = full.clone();
-            (CacheOutcome::Uncached, full)
-        } else {
-            let rects = self.viewport(head);
-            let t = Instant::now();
-            self.paste_background(n);
-            timings.background = t.elapsed();
-            let t = Instant::now();
-            refocus_rects(&self.lf, slope, &rects, &mut self.display)?;
-            timings.render = t.elapsed();
-            self.last_rects = rects.clone();
-            let outcome = if self.settings.mode == RefocusMode::Proposed {
-                CacheOutcome::Miss
-            } else {
-                CacheOutcome::Uncached
-            };
-            (outcome, rects)
+        let outcome = decision.outcome(self.settings.mode);
+        let (slope, background, viewport) = match decision {
+            Decision::Hit { slice, .. } => {
+                timings.total = timings.lookup;
+                let s = &self.cache.slices()[slice];
+                return Ok(Refocused {
+                    image: &s.image,
+                    outcome,
+                    pixel,
+                    normalized_depth: n,
+                    shown_normalized_depth: s.normalized_depth,
+                    slope: s.slope,
+                    distance_m: self.lf.calibration().depth_for_slope(grid, s.slope),
+                    depth_deviation: (s.normalized_depth - n).abs(),
+                    viewport: Vec::new(),
+                    timings,
+                });
+            }
+            Decision::Render {
+                slope,
+                background,
+                viewport,
+                ..
+            } => (slope, background, viewport),
         };
+        let rects = if viewport {
+            self.viewport(head)
+        } else {
+            vec![PixelRect::full(self.lf.width(), self.lf.height())]
+        };
+        let t = Instant::now();
+        self.paste_background(background)?;
+        timings.background = t.elapsed();
+        // Into the display buffer in place: a fresh 3840 x 1920 image costs ~20 ms of page
+        // faults alone.
+        let t = Instant::now();
+        refocus_rects(&self.lf, slope, &rects, &mut self.display)?;
+        timings.render = t.elapsed();
+        self.last_rects = rects.clone();
         timings.total = start.elapsed();
         Ok(Refocused {
             image: &self.display,
@@ -412,22 +299,25 @@ impl RefocusEngine {
             slope,
             distance_m: self.lf.calibration().depth_for_slope(grid, slope),
             depth_deviation: 0.0,
-            viewport,
+            viewport: rects,
             timings,
         })
     }
 
-    /// Makes `display` show the background for a miss at normalised depth `n` everywhere: the
-    /// nearest cached slice (or the centre view without a cache). A new background is copied
-    /// whole; an unchanged one only restores the pixels of the previous viewport.
-    fn paste_background(&mut self, n: f64) {
-        let want = match self.cache.nearest(n) {
-            Some((i, _)) => Background::Slice(i),
-            None => Background::CentreView,
-        };
+    /// Makes `display` show `want` outside the rectangles about to be rendered. A new
+    /// background is copied whole; an unchanged one only restores the pixels of the previous
+    /// viewport. [`Background::None`] (the whole image is rendered) copies nothing.
+    fn paste_background(&mut self, want: Background) -> Result<()> {
         let src = match want {
+            Background::None => {
+                self.background = Background::None;
+                return Ok(());
+            }
             Background::Slice(i) => &self.cache.slices()[i].image,
-            _ => self.centre.get_or_insert_with(|| self.lf.centre_view()),
+            Background::Centre => match &mut self.centre {
+                Some(c) => &*c,
+                slot @ None => &*slot.insert(centre_background(&self.lf)?),
+            },
         };
         let row = self.lf.width() * 3;
         if want != self.background {
@@ -445,5 +335,6 @@ impl RefocusEngine {
                 }
             }
         }
+        Ok(())
     }
 }

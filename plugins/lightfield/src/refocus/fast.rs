@@ -32,9 +32,9 @@
 
 use super::reference::{Edge, check_output, check_slope, clip, horizontal_edge};
 use crate::error::Result;
-use crate::gaze::PixelRect;
 use crate::image::RgbImage;
 use crate::lightfield::{LightField, ViewData};
+use crate::panorama::PixelRect;
 use rayon::prelude::*;
 
 /// Rows per parallel task. Each task streams every view's rows once (plus one row a grid row),

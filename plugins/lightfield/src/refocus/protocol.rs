@@ -3,8 +3,8 @@
 //! reproduction of Table 3.1 and Figs. 3.5-3.7 all draw their requests here.
 
 use super::RefocusRequest;
-use crate::gaze::{Equirect, direction_to_lonlat, head_from_yaw_pitch_roll};
-use crate::lightfield::{LightField, Projection};
+use crate::lightfield::LightField;
+use crate::panorama::Display;
 use crate::stats::seeded_rng;
 use glam::{DQuat, DVec2};
 use rand::RngExt;
@@ -12,25 +12,10 @@ use rand::RngExt;
 /// Gaze samples per run in the thesis's evaluation.
 pub const THESIS_SAMPLES_PER_RUN: usize = 50;
 
-/// The head orientation that looks at continuous panorama pixel `(x, y)` of `lf`: yaw and pitch
-/// towards it, no roll (the identity for planar fields, whose pixels are all in front).
+/// The head orientation that looks at continuous pixel `(x, y)` of `lf`: yaw and pitch towards
+/// it, no roll ([`Display::head_towards`]).
 pub fn head_towards(lf: &LightField, x: f64, y: f64) -> DQuat {
-    match *lf.projection() {
-        Projection::Equirect {
-            hor_range_deg,
-            ver_range_deg,
-        } => {
-            let erp = Equirect {
-                width: lf.width(),
-                height: lf.height(),
-                hor_range_deg,
-                ver_range_deg,
-            };
-            let (lon, lat) = direction_to_lonlat(erp.pixel_to_direction(DVec2::new(x, y)));
-            head_from_yaw_pitch_roll(lon.to_degrees(), lat.to_degrees(), 0.0)
-        }
-        _ => DQuat::IDENTITY,
-    }
+    Display::of(lf).head_towards(DVec2::new(x, y))
 }
 
 /// The request that looks at pixel `(x, y)` (its centre) of `lf`, the head turned towards it.
@@ -70,7 +55,7 @@ pub fn random_gaze(lf: &LightField, seed: u64, count: usize) -> Vec<RefocusReque
 mod tests {
     use super::*;
     use crate::AngularGrid;
-    use crate::gaze::gaze_to_world;
+    use crate::panorama::{Equirect, gaze_to_world};
     use crate::render::{LightFieldCamera, RenderOptions, Scene, render_light_field};
     use glam::DVec3;
 

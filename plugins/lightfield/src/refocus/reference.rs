@@ -6,9 +6,9 @@
 //! panorama clamps at the poles), like LFToolbox's `LFFiltShiftSum`.
 
 use crate::error::{LfError, Result};
-use crate::gaze::PixelRect;
 use crate::image::RgbImage;
 use crate::lightfield::{LightField, ViewData};
+use crate::panorama::PixelRect;
 
 /// How a sample coordinate outside the image is brought back in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -30,13 +30,9 @@ impl Edge {
     }
 }
 
-/// The horizontal edge rule of a light field (wrap for full panoramas).
+/// The horizontal edge rule of a light field ([`super::policy::edge_rule`] of its projection).
 pub fn horizontal_edge(lf: &LightField) -> Edge {
-    if lf.projection().wraps_horizontally() {
-        Edge::Wrap
-    } else {
-        Edge::Clamp
-    }
+    super::policy::edge_rule(lf.projection())
 }
 
 /// Largest accepted `|slope|`: a shift of this many pixels per view is far beyond any image.

@@ -1,8 +1,8 @@
 use super::cache::DEFAULT_TOLERANCE;
 use super::*;
-use crate::RgbImage;
-use crate::gaze::PixelRect;
 use crate::lightfield::*;
+use crate::panorama::PixelRect;
+use crate::{LfError, RefocusError, RgbImage};
 
 /// A deterministic pseudo-random light field with fine detail.
 pub(crate) fn noise_lf(
@@ -459,7 +459,7 @@ fn layered_lf() -> LightField {
 #[test]
 fn engine_hits_cached_depths_and_renders_misses() {
     let lf = layered_lf();
-    let settings = EngineSettings {
+    let settings = PolicySettings {
         cache_size: 3,
         ..Default::default()
     };
@@ -486,8 +486,8 @@ fn engine_hits_cached_depths_and_renders_misses() {
     }
     // A depth between the slices misses and renders the viewport at the exact slope.
     let n = 0.3;
-    let head = crate::gaze::head_from_yaw_pitch_roll(20.0, 5.0, 0.0);
-    let (base, _) = engine.cache().nearest(n).unwrap();
+    let head = crate::panorama::head_from_yaw_pitch_roll(20.0, 5.0, 0.0);
+    let (base, _) = policy::nearest_ready(engine.cache().states(), n).unwrap();
     let base_img = engine.cache().slices()[base].image.clone();
     let exact = refocus(&lf, engine.slope_range().slope(n)).unwrap();
     let r = engine.request_depth(n, head).unwrap();
@@ -500,7 +500,7 @@ fn tolerance_decides_hit_or_miss() {
     let lf = layered_lf();
     let mut engine = RefocusEngine::new(
         lf,
-        EngineSettings {
+        PolicySettings {
             cache_size: 3,
             ..Default::default()
         },
@@ -526,7 +526,7 @@ fn tolerance_decides_hit_or_miss() {
 #[test]
 fn baseline_mode_refocuses_the_whole_panorama() {
     let lf = layered_lf();
-    let settings = EngineSettings {
+    let settings = PolicySettings {
         mode: RefocusMode::Baseline,
         ..Default::default()
     };
@@ -535,7 +535,7 @@ fn baseline_mode_refocuses_the_whole_panorama() {
     let r = engine
         .request(&RefocusRequest {
             target: GazeTarget::Head(glam::DVec3::NEG_Z),
-            head: crate::gaze::head_from_yaw_pitch_roll(-100.0, 0.0, 0.0),
+            head: crate::panorama::head_from_yaw_pitch_roll(-100.0, 0.0, 0.0),
         })
         .unwrap();
     assert_eq!(r.outcome, CacheOutcome::Uncached);
@@ -549,7 +549,7 @@ fn baseline_mode_refocuses_the_whole_panorama() {
 #[test]
 fn uncalibrated_or_depthless_fields_are_refused_with_a_reason() {
     let lf = noise_lf(AngularGrid::new(3, 3), 8, 4, Projection::Planar);
-    let err = RefocusEngine::new(lf, EngineSettings::default())
+    let err = RefocusEngine::new(lf, PolicySettings::default())
         .err()
         .unwrap();
     assert!(err.to_string().contains("no depth map"), "{err}");
@@ -559,19 +559,19 @@ fn uncalibrated_or_depthless_fields_are_refused_with_a_reason() {
 fn consecutive_misses_leave_no_stale_viewport() {
     let lf = layered_lf();
     for mode in [RefocusMode::Proposed, RefocusMode::ViewportOnly] {
-        let settings = EngineSettings {
+        let settings = PolicySettings {
             cache_size: 3,
             mode,
             ..Default::default()
         };
         let mut engine = RefocusEngine::new(lf.clone(), settings).unwrap();
-        let background = match engine.cache().nearest(0.3) {
+        let background = match policy::nearest_ready(engine.cache().states(), 0.3) {
             Some((i, _)) => engine.cache().slices()[i].image.clone(),
-            None => lf.centre_view(),
+            None => policy::centre_background(&lf).unwrap(),
         };
         let exact = refocus(&lf, engine.slope_range().slope(0.3)).unwrap();
-        let left = crate::gaze::head_from_yaw_pitch_roll(-90.0, 0.0, 0.0);
-        let right = crate::gaze::head_from_yaw_pitch_roll(90.0, 0.0, 0.0);
+        let left = crate::panorama::head_from_yaw_pitch_roll(-90.0, 0.0, 0.0);
+        let right = crate::panorama::head_from_yaw_pitch_roll(90.0, 0.0, 0.0);
         engine.request_depth(0.31, left).unwrap();
         let r = engine.request_depth(0.3, right).unwrap();
         assert_ne!(r.outcome, CacheOutcome::Hit { slice: 0 });
@@ -581,16 +581,19 @@ fn consecutive_misses_leave_no_stale_viewport() {
 
 #[test]
 fn gaze_outside_the_image_is_an_error() {
-    let settings = EngineSettings {
+    let settings = PolicySettings {
         cache_size: 3,
         ..Default::default()
     };
     let mut engine = RefocusEngine::new(layered_lf(), settings).unwrap();
     let id = glam::DQuat::IDENTITY;
     for (x, y) in [(-1.0, 5.0), (121.0, 5.0), (5.0, f64::NAN)] {
+        let e = engine
+            .request(&RefocusRequest::at_pixel(x, y, id))
+            .unwrap_err();
         assert!(
-            engine.request(&RefocusRequest::at_pixel(x, y, id)).is_err(),
-            "({x}, {y})"
+            matches!(e, LfError::Refocus(RefocusError::PixelOutside { .. })),
+            "({x}, {y}): {e}"
         );
     }
     assert!(

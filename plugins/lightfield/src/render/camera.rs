@@ -2,8 +2,8 @@
 //! thin lens with a square aperture.
 
 use crate::error::{LfError, Result};
-use crate::gaze;
 use crate::lightfield::{AngularGrid, Calibration, Projection};
+use crate::panorama;
 use glam::{DMat3, DQuat, DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
@@ -32,7 +32,7 @@ pub enum Camera {
         principal_px: [f64; 2],
     },
     /// An equirectangular panorama: continuous pixel `p` looks along
-    /// [`gaze::Equirect::pixel_to_direction`]`(p)` in camera space. Depth is the radial distance
+    /// [`panorama::Equirect::pixel_to_direction`]`(p)` in camera space. Depth is the radial distance
     /// in metres.
     Equirect {
         /// Centre of projection in metres.
@@ -223,7 +223,7 @@ impl Camera {
 ///   `Z` moves by exactly `-f_px b / Z` pixels per angular step;
 /// - equirectangular: each ray of pixel direction `(lon, lat)` (camera space) starts at
 ///   `position + a.x cos(lat) east + a.y south` with `(east, south)` =
-///   [`gaze::tangent_frame`]`(lon, lat)` (rotated by the orientation): tangential offsets, so a
+///   [`panorama::tangent_frame`]`(lon, lat)` (rotated by the orientation): tangential offsets, so a
 ///   point at radial distance `Z` moves by about `-b / Z` radians per step in every direction,
 ///   `-b / Z * W / hor_span` pixels horizontally.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -387,7 +387,7 @@ pub(crate) struct Rig {
 #[derive(Clone, Debug)]
 enum Model {
     Perspective { fx: f64, fy: f64, cx: f64, cy: f64 },
-    Equirect(gaze::Equirect),
+    Equirect(panorama::Equirect),
 }
 
 /// A primary ray: unit world direction, metres of depth per metre along it, and the world
@@ -421,7 +421,7 @@ impl Rig {
                 hor_range_deg,
                 ver_range_deg,
                 ..
-            } => Model::Equirect(gaze::Equirect {
+            } => Model::Equirect(panorama::Equirect {
                 width,
                 height,
                 hor_range_deg,
@@ -456,9 +456,9 @@ impl Rig {
             }
             Model::Equirect(erp) => {
                 let (lon, lat) = erp.pixel_to_lonlat(DVec2::new(px, py));
-                let local = gaze::lonlat_to_direction(lon, lat);
+                let local = panorama::lonlat_to_direction(lon, lat);
                 let (ex, ey) = if frame {
-                    let (east, south) = gaze::tangent_frame(lon, lat);
+                    let (east, south) = panorama::tangent_frame(lon, lat);
                     (self.rot * (east * lat.cos()), self.rot * south)
                 } else {
                     (DVec3::ZERO, DVec3::ZERO)

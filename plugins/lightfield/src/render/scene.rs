@@ -85,7 +85,7 @@ pub enum Shape {
         yaw_deg: f64,
     },
     /// A sphere. Surface coordinates are longitude and latitude (radians, the
-    /// [`crate::gaze`] convention around the centre) times the radius: metres along the equator
+    /// [`crate::panorama`] convention around the centre) times the radius: metres along the equator
     /// and the meridians.
     Sphere {
         /// Centre in metres.

@@ -1,6 +1,6 @@
 use super::*;
-use crate::gaze;
 use crate::lightfield::{AngularGrid, Projection};
+use crate::panorama;
 use crate::{LfError, RgbImage};
 use glam::DQuat;
 use std::f64::consts::{PI, TAU};
@@ -68,7 +68,7 @@ fn perspective_depth_is_forward_and_equirect_depth_is_radial() {
 
     let erp = Camera::full_equirect(128, 64);
     let r = render(&scene, &erp, &opts());
-    let geo = gaze::Equirect::full(128, 64);
+    let geo = panorama::Equirect::full(128, 64);
     for (x, y) in [(64, 32), (70, 30), (50, 40), (80, 20)] {
         let dir = geo.pixel_to_direction(DVec2::new(x as f64 + 0.5, y as f64 + 0.5));
         let expected = z / -dir.z;
@@ -104,7 +104,7 @@ fn perspective_depth_is_forward_and_equirect_depth_is_radial() {
 #[test]
 fn equirect_camera_uses_the_gaze_convention() {
     let cam = Camera::full_equirect(96, 48);
-    let geo = gaze::Equirect::full(96, 48);
+    let geo = panorama::Equirect::full(96, 48);
     for y in 0..48 {
         for x in 0..96 {
             let p = DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
@@ -114,7 +114,7 @@ fn equirect_camera_uses_the_gaze_convention() {
         }
     }
     // Rotated: the orientation maps camera directions to world directions.
-    let q = gaze::head_from_yaw_pitch_roll(30.0, 10.0, 0.0);
+    let q = panorama::head_from_yaw_pitch_roll(30.0, 10.0, 0.0);
     let cam = cam.with_pose(DVec3::new(0.1, 0.0, 0.0), q);
     let (_, d) = cam.pixel_ray(48.0, 24.0);
     assert!((d - q * DVec3::NEG_Z).length() < 1e-12);
@@ -501,9 +501,9 @@ fn equirect_light_field_disparity_is_minus_b_over_z_in_every_direction() {
 
     // Analytic, at the equator: the ray of the view offset by a (metres east) that meets the
     // point at longitude lon0 and distance Z has longitude lon0 - asin(a / Z).
-    let geo = gaze::Equirect::full(w, h);
+    let geo = panorama::Equirect::full(w, h);
     let lon0 = 0.7;
-    let p = gaze::lonlat_to_direction(lon0, 0.0) * r;
+    let p = panorama::lonlat_to_direction(lon0, 0.0) * r;
     for u in 0..3 {
         let a = lf_cam.view_offset(u, 1).x;
         let lon = lon0 - (a / r).asin();
@@ -645,8 +645,8 @@ fn thin_lens_samples_the_light_field_view_positions() {
     let (vo, vd) = lf.view_ray(4, 0, px, py);
     // The view ray starts at the same aperture point the lens uses.
     let a = lf.view_offset(4, 0);
-    let (lon, lat) = gaze::direction_to_lonlat(d);
-    let (east, south) = gaze::tangent_frame(lon, lat);
+    let (lon, lat) = panorama::direction_to_lonlat(d);
+    let (east, south) = panorama::tangent_frame(lon, lat);
     assert!((vo - (east * lat.cos() * a.x + south * a.y)).length() < 1e-12);
     assert!((vd - d).length() < 1e-15);
     assert!(scene.intersect(vo, focus_point - vo).is_some());
@@ -706,7 +706,7 @@ fn lab_depths_are_varied_around_the_equator() {
     let scene = Scene::lab();
     let mut depths: Vec<f64> = (0..36)
         .map(|k| {
-            let d = gaze::lonlat_to_direction((k as f64 * 10.0).to_radians(), -0.3);
+            let d = panorama::lonlat_to_direction((k as f64 * 10.0).to_radians(), -0.3);
             scene.intersect(DVec3::ZERO, d).unwrap().t
         })
         .collect();
@@ -886,7 +886,7 @@ fn museum_is_closed_with_occluders_at_many_depths() {
     let ahead: Vec<f64> = (-30..=30)
         .step_by(5)
         .map(|deg| {
-            let d = gaze::lonlat_to_direction((deg as f64).to_radians(), -0.15);
+            let d = panorama::lonlat_to_direction((deg as f64).to_radians(), -0.15);
             scene.intersect(DVec3::ZERO, d).unwrap().t
         })
         .collect();

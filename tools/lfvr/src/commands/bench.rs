@@ -9,11 +9,11 @@ use crate::cli::{BenchRefocus, BenchSelect, BenchSynth};
 use crate::data::*;
 use anyhow::{Context, Result, bail};
 use glam::DQuat;
-use lightfield::gaze::{Equirect, FieldOfView, viewport_rects};
+use lightfield::panorama::{Equirect, FieldOfView, viewport_rects};
 use lightfield::pose::Pose;
 use lightfield::refocus::protocol::{THESIS_SAMPLES_PER_RUN, random_gaze};
 use lightfield::refocus::{
-    self, CacheOutcome, EngineSettings, RefocusEngine, cache::SlopeRange, cache::slope_map,
+    self, CacheOutcome, PolicySettings, RefocusEngine, cache::SlopeRange, cache::slope_map,
 };
 use lightfield::render::RenderOptions;
 use lightfield::select::{Algorithm, Selector};
@@ -124,7 +124,7 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
     let slope = range.slope(0.37);
     // Into one image reused across runs, as the engine's baseline mode renders; a fresh image
     // per call (`refocus::refocus`) adds the page faults of a new buffer (`full_alloc_ms`).
-    let full_rect = [lightfield::gaze::PixelRect::full(w, h)];
+    let full_rect = [lightfield::panorama::PixelRect::full(w, h)];
     let mut full_img = RgbImage::new(w, h);
     let mut full_result = Ok(());
     let full_ms = median_ms(runs, || {
@@ -168,7 +168,7 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
     if args.cache_size == 0 {
         anyhow::bail!("--cache-size must be at least 1");
     }
-    let settings = EngineSettings {
+    let settings = PolicySettings {
         cache_size: args.cache_size,
         ..Default::default()
     };
@@ -301,37 +301,6 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
         println!("{j}");
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_wide_fold_reads_every_byte_as_the_word_fold() {
-        #[cfg(target_arch = "x86_64")]
-        if !std::arch::is_x86_feature_detected!("avx2") {
-            eprintln!("no AVX2 on this CPU: the 256-bit fold is not exercised");
-        }
-        let bytes: Vec<u8> = (0..(9u32 << 20) + 5)
-            .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
-            .collect();
-        for n in [0, 1, 7, 8, 9, 127, 128, 129, 1000, 4097] {
-            assert_eq!(
-                fold_bytes(&bytes[..n]),
-                fold_words(&bytes[..n]),
-                "{n} bytes"
-            );
-        }
-        // Any flipped byte changes the fold, wherever it is.
-        let whole = stream(&bytes);
-        assert_eq!(whole, fold_words(&bytes));
-        for at in [0, 127, 128, 3 << 20, 4 << 20, bytes.len() - 1] {
-            let mut b = bytes.clone();
-            b[at] ^= 0x10;
-            assert_ne!(stream(&b), whole, "byte {at}");
-        }
-    }
 }
 
 /// `lfvr bench select`: mask generation and selection times per d on a generated dataset of the
@@ -638,4 +607,35 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
         println!("{j}");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_wide_fold_reads_every_byte_as_the_word_fold() {
+        #[cfg(target_arch = "x86_64")]
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: the 256-bit fold is not exercised");
+        }
+        let bytes: Vec<u8> = (0..(9u32 << 20) + 5)
+            .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+            .collect();
+        for n in [0, 1, 7, 8, 9, 127, 128, 129, 1000, 4097] {
+            assert_eq!(
+                fold_bytes(&bytes[..n]),
+                fold_words(&bytes[..n]),
+                "{n} bytes"
+            );
+        }
+        // Any flipped byte changes the fold, wherever it is.
+        let whole = stream(&bytes);
+        assert_eq!(whole, fold_words(&bytes));
+        for at in [0, 127, 128, 3 << 20, 4 << 20, bytes.len() - 1] {
+            let mut b = bytes.clone();
+            b[at] ^= 0x10;
+            assert_ne!(stream(&b), whole, "byte {at}");
+        }
+    }
 }

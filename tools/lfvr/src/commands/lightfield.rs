@@ -8,15 +8,16 @@ use anyhow::{Context, Result, bail};
 use lightfield::io::{self, Format};
 use lightfield::refocus::protocol::random_gaze;
 use lightfield::refocus::{
-    self, CacheOutcome, EngineSettings, RefocusEngine, cache, horizontal_edge,
+    self, CacheOutcome, PolicySettings, RefocusEngine, cache, horizontal_edge,
 };
 use lightfield::{LightField, RgbImage};
 use std::fmt::Write as _;
 use std::time::Instant;
 
-/// The slope that focuses on the depth under a pixel: the median slope of the valid depths
-/// around it, as the refocus engine reads gaze depth.
+/// The slope that focuses on the depth under a pixel: the gaze slope of the refocus policy
+/// (the median of the valid slopes around it, with the default radius).
 pub(crate) fn slope_at_pixel(lf: &LightField, x: usize, y: usize) -> Result<f64> {
+    use lightfield::refocus::policy::{PolicySettings, gaze_slope};
     if lf.depth().is_none() {
         bail!("--pixel needs a depth map, and this light field has none");
     }
@@ -28,13 +29,11 @@ pub(crate) fn slope_at_pixel(lf: &LightField, x: usize, y: usize) -> Result<f64>
         );
     }
     let slopes = cache::slope_map(lf)?;
-    cache::robust_value(
+    gaze_slope(
         &slopes,
-        lf.width(),
-        lf.height(),
-        x,
-        y,
-        2,
+        (lf.width(), lf.height()),
+        glam::DVec2::new(x as f64 + 0.5, y as f64 + 0.5),
+        PolicySettings::default().depth_radius,
         horizontal_edge(lf),
     )
     .with_context(|| format!("no valid depth around pixel {x},{y}"))
@@ -154,7 +153,7 @@ pub(crate) fn demo(args: &DemoArgs) -> Result<()> {
         Some(p) => read(p)?,
         None => cached_lab(args.grid, args.size)?,
     };
-    let settings = EngineSettings {
+    let settings = PolicySettings {
         cache_size: args.cache_size,
         tolerance: args.tolerance,
         ..Default::default()
@@ -191,10 +190,13 @@ pub(crate) fn demo(args: &DemoArgs) -> Result<()> {
     for (i, req) in requests.iter().enumerate() {
         let r = match engine.request(req) {
             Ok(r) => r,
-            Err(_) => {
+            // A random pixel may have no valid depth around it (a hole in the map): skipped and
+            // counted, as the thesis's protocol draws another.
+            Err(lightfield::LfError::Refocus(lightfield::RefocusError::NoDepth { .. })) => {
                 skipped += 1;
                 continue;
             }
+            Err(e) => return Err(e.into()),
         };
         let ms = r.timings.total.as_secs_f64() * 1e3;
         all_ms.push(ms);
@@ -220,13 +222,7 @@ pub(crate) fn demo(args: &DemoArgs) -> Result<()> {
         }
     }
     lightfield::atomic::write_file(&out.join("requests.csv"), csv.as_bytes())?;
-    let mean = |v: &[f64]| {
-        if v.is_empty() {
-            f64::NAN
-        } else {
-            v.iter().sum::<f64>() / v.len() as f64
-        }
-    };
+    let mean = |v: &[f64]| lightfield::stats::mean(v.iter().copied());
     let n = all_ms.len().max(1);
     let summary = serde_json::json!({
         "grid": [engine.light_field().grid().u, engine.light_field().grid().v],

@@ -17,7 +17,7 @@ use crate::plot::{self, Series};
 use anyhow::{Result, bail};
 use lightfield::refocus::cache::{DEFAULT_CACHE_SIZE, DEFAULT_TOLERANCE};
 use lightfield::refocus::protocol::{look_at_pixel, random_pixels};
-use lightfield::refocus::{CacheOutcome, EngineSettings, RefocusEngine, RefocusMode};
+use lightfield::refocus::{CacheOutcome, PolicySettings, RefocusEngine, RefocusMode};
 use lightfield::stats::Summary;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -105,7 +105,7 @@ pub fn refocus(args: &ReproduceRefocus) -> Result<()> {
         .collect();
     let mut baseline = RefocusEngine::new(
         lf.clone(),
-        EngineSettings {
+        PolicySettings {
             mode: RefocusMode::Baseline,
             ..Default::default()
         },
@@ -136,7 +136,7 @@ pub fn refocus(args: &ReproduceRefocus) -> Result<()> {
         let t = Instant::now();
         let mut engine = RefocusEngine::new(
             lf.clone(),
-            EngineSettings {
+            PolicySettings {
                 cache_size: n,
                 tolerance: DEFAULT_TOLERANCE,
                 ..Default::default()

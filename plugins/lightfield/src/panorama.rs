@@ -61,7 +61,7 @@ pub fn tangent_frame(lon: f64, lat: f64) -> (DVec3, DVec3) {
 
 /// An angle wrapped to `[-pi, pi)`.
 #[inline]
-fn wrap_pi(a: f64) -> f64 {
+pub fn wrap_pi(a: f64) -> f64 {
     (a + PI).rem_euclid(TAU) - PI
 }
 
@@ -173,6 +173,133 @@ impl Equirect {
         let x = (p.x.floor().max(0.0) as usize).min(self.width - 1);
         let y = (p.y.floor().max(0.0) as usize).min(self.height - 1);
         Some((x, y))
+    }
+}
+
+/// The horizontal field of view, degrees, at which a planar light field without intrinsics is
+/// shown and looked at (a pinhole centred on `-z`).
+pub const PLANAR_FOV_DEG: f64 = 60.0;
+
+/// How view directions map to a light field's pixels: the one display mapping of the suite,
+/// used by the refocus engine's gaze and viewport, the sphere shader (which mirrors it), the
+/// refocus plugin and the random-gaze protocol. Directions are in the frame of the module docs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Display {
+    /// Equirectangular.
+    Equirect(Equirect),
+    /// A pinhole image looking along `-z`: pixel `(cx + fx x / -z, cy - fy y / -z)`.
+    Pinhole {
+        /// Focal lengths `[fx, fy]` in pixels.
+        focal_px: [f64; 2],
+        /// Principal point `[cx, cy]` in pixels.
+        principal_px: [f64; 2],
+        /// Image size in pixels.
+        size: [usize; 2],
+    },
+}
+
+impl Display {
+    /// The display of a `width x height` light field of `projection`: equirectangular fields as
+    /// they are, perspective fields by their intrinsics, planar fields without intrinsics as a
+    /// pinhole of [`PLANAR_FOV_DEG`] horizontally with square pixels.
+    pub fn new(projection: &crate::Projection, width: usize, height: usize) -> Self {
+        use crate::Projection;
+        match *projection {
+            Projection::Equirect {
+                hor_range_deg,
+                ver_range_deg,
+            } => Self::Equirect(Equirect {
+                width,
+                height,
+                hor_range_deg,
+                ver_range_deg,
+            }),
+            Projection::Perspective {
+                focal_px,
+                principal_px,
+            } => Self::Pinhole {
+                focal_px,
+                principal_px,
+                size: [width, height],
+            },
+            Projection::Planar => {
+                let f = width as f64 / 2.0 / (PLANAR_FOV_DEG.to_radians() / 2.0).tan();
+                Self::Pinhole {
+                    focal_px: [f, f],
+                    principal_px: [width as f64 / 2.0, height as f64 / 2.0],
+                    size: [width, height],
+                }
+            }
+        }
+    }
+
+    /// The display of a light field.
+    pub fn of(lf: &crate::LightField) -> Self {
+        Self::new(lf.projection(), lf.width(), lf.height())
+    }
+
+    /// Image size in pixels.
+    pub fn size(&self) -> (usize, usize) {
+        match *self {
+            Self::Equirect(e) => (e.width, e.height),
+            Self::Pinhole { size, .. } => (size[0], size[1]),
+        }
+    }
+
+    /// Continuous pixel coordinates (pixel centres at `+0.5`) of a direction, if the image
+    /// covers it.
+    pub fn direction_to_pixel(&self, dir: DVec3) -> Option<DVec2> {
+        match *self {
+            Self::Equirect(e) => e.direction_to_pixel(dir),
+            Self::Pinhole {
+                focal_px,
+                principal_px,
+                size,
+            } => {
+                if dir.z.is_nan() || dir.z >= 0.0 {
+                    return None;
+                }
+                let p = DVec2::new(
+                    principal_px[0] + focal_px[0] * dir.x / -dir.z,
+                    principal_px[1] - focal_px[1] * dir.y / -dir.z,
+                );
+                ((0.0..=size[0] as f64).contains(&p.x) && (0.0..=size[1] as f64).contains(&p.y))
+                    .then_some(p)
+            }
+        }
+    }
+
+    /// Unit direction through continuous pixel coordinates.
+    pub fn pixel_to_direction(&self, p: DVec2) -> DVec3 {
+        match *self {
+            Self::Equirect(e) => e.pixel_to_direction(p),
+            Self::Pinhole {
+                focal_px,
+                principal_px,
+                ..
+            } => DVec3::new(
+                (p.x - principal_px[0]) / focal_px[0],
+                -(p.y - principal_px[1]) / focal_px[1],
+                -1.0,
+            )
+            .normalize(),
+        }
+    }
+
+    /// The pixel rectangles a head-mounted viewport of `fov` looking along `head` covers
+    /// ([`viewport_rects`]; the whole image for a pinhole display, which a headset sees whole).
+    pub fn viewport_rects(&self, head: DQuat, fov: FieldOfView) -> Vec<PixelRect> {
+        match self {
+            Self::Equirect(e) => viewport_rects(e, head, fov),
+            Self::Pinhole { size, .. } => vec![PixelRect::full(size[0], size[1])],
+        }
+    }
+
+    /// The head orientation that looks straight at continuous pixel `p`: yaw and pitch towards
+    /// it, no roll.
+    pub fn head_towards(&self, p: DVec2) -> DQuat {
+        let (lon, lat) = direction_to_lonlat(self.pixel_to_direction(p));
+        head_from_yaw_pitch_roll(lon.to_degrees(), lat.to_degrees(), 0.0)
     }
 }
 
@@ -559,5 +686,47 @@ mod tests {
                 assert!(inside_any(&rects, &erp, d), "head {k}");
             }
         }
+    }
+
+    #[test]
+    fn displays_round_trip_and_planar_fields_span_their_field_of_view() {
+        let planar = Display::new(&crate::Projection::Planar, 552, 383);
+        let erp = Display::new(&crate::Projection::full_equirect(), 552, 383);
+        let pinhole = Display::new(
+            &crate::Projection::Perspective {
+                focal_px: [400.0, 410.0],
+                principal_px: [270.0, 200.0],
+            },
+            552,
+            383,
+        );
+        for d in [planar, erp, pinhole] {
+            assert_eq!(d.size(), (552, 383));
+            for p in [
+                DVec2::new(0.5, 0.5),
+                DVec2::new(300.25, 100.0),
+                DVec2::new(551.0, 382.5),
+            ] {
+                let q = d.direction_to_pixel(d.pixel_to_direction(p)).unwrap();
+                assert!((q - p).length() < 1e-9, "{d:?}: {p} -> {q}");
+                // The head turned towards a pixel looks straight at it.
+                let ahead = gaze_to_world(d.head_towards(p), DVec3::NEG_Z);
+                let seen = d.direction_to_pixel(ahead).unwrap();
+                assert!((seen - p).length() < 1e-6, "{d:?}: {p} -> {seen}");
+            }
+        }
+        // The planar field spans PLANAR_FOV_DEG horizontally, centred on -z.
+        let half = (PLANAR_FOV_DEG / 2.0).to_radians();
+        let right = DVec3::new(half.sin(), 0.0, -half.cos());
+        let p = planar.direction_to_pixel(right).unwrap();
+        assert!(
+            (p.x - 552.0).abs() < 1e-9 && (p.y - 191.5).abs() < 1e-9,
+            "{p}"
+        );
+        assert_eq!(planar.direction_to_pixel(DVec3::Z), None);
+        assert_eq!(planar.direction_to_pixel(DVec3::NAN), None);
+        // A headset sees a pinhole image whole.
+        let rects = planar.viewport_rects(DQuat::IDENTITY, FieldOfView::default());
+        assert_eq!(rects, vec![PixelRect::full(552, 383)]);
     }
 }
