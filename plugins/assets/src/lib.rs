@@ -60,7 +60,10 @@ pub struct LightFieldAssetPlugin;
 
 impl Plugin for LightFieldAssetPlugin {
     fn build(&self, app: &mut App) {
-        app.init_asset::<LightFieldPanorama>();
+        // Loads queued before `finish` (which knows the GPU limits) wait for the loader
+        // instead of failing, as with Bevy's image loader.
+        app.init_asset::<LightFieldPanorama>()
+            .preregister_asset_loader::<LightFieldLoader>(LOADER_EXTENSIONS);
     }
 
     fn finish(&self, app: &mut App) {
@@ -82,6 +85,9 @@ impl Plugin for LightFieldAssetPlugin {
             .register_asset_loader(LightFieldLoader { root, limits });
     }
 }
+
+/// The file extensions the loader claims (packed light fields; other formats load by path).
+const LOADER_EXTENSIONS: &[&str] = &["lfvr"];
 
 /// The GPU limits a light field must fit.
 #[derive(Resource, Clone, Copy, Debug, PartialEq, Eq)]
@@ -301,7 +307,7 @@ impl AssetLoader for LightFieldLoader {
     }
 
     fn extensions(&self) -> &[&str] {
-        &["lfvr"]
+        LOADER_EXTENSIONS
     }
 }
 
@@ -620,5 +626,50 @@ mod tests {
         )
         .unwrap_err();
         assert!(err.to_string().contains("downscale"), "{err}");
+    }
+
+    /// A load queued while the app is being built (before the plugin's `finish`) waits for the
+    /// loader and succeeds.
+    #[test]
+    fn loads_queued_before_finish_wait_for_the_loader() {
+        let dir = std::env::temp_dir().join(format!("lfvr-assets-early-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let lf = field(AngularGrid::new(2, 2), 8, 4);
+        lightfield::io::write_light_field(
+            &dir.join("f.lfvr"),
+            &lf,
+            lightfield::io::Format::Packed,
+            true,
+        )
+        .unwrap();
+        let mut app = App::new();
+        app.add_plugins((
+            MinimalPlugins,
+            AssetPlugin {
+                file_path: dir.display().to_string(),
+                ..default()
+            },
+        ))
+        .init_asset::<Image>()
+        .add_plugins(LightFieldAssetPlugin);
+        let handle: Handle<LightFieldPanorama> =
+            app.world().resource::<AssetServer>().load("f.lfvr");
+        // Give the load task time to look for its loader before `finish` registers it.
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        app.finish();
+        app.cleanup();
+        let server = app.world().resource::<AssetServer>().clone();
+        for _ in 0..500 {
+            app.update();
+            match server.load_state(&handle) {
+                bevy::asset::LoadState::Loaded => break,
+                bevy::asset::LoadState::Failed(e) => panic!("the early load failed: {e}"),
+                _ => std::thread::sleep(std::time::Duration::from_millis(5)),
+            }
+        }
+        let panoramas = app.world().resource::<Assets<LightFieldPanorama>>();
+        let pano = panoramas.get(&handle).expect("loaded");
+        assert_eq!((pano.info.width, pano.info.height), (8, 4));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -21,7 +21,8 @@ pub struct HidGazeSettings {
     pub filter: DeviceFilter,
 }
 
-/// Reads a HID eye tracker into [`Gaze`] ([`GazeSource::External`]).
+/// Reads a HID eye tracker into [`Gaze`] while [`GazeSource::Hid`] is selected (it is, at
+/// start-up, when a tracker is found).
 #[derive(Default)]
 pub struct HidGazePlugin {
     /// Which tracker.
@@ -70,9 +71,7 @@ impl Plugin for HidGazePlugin {
                     .unwrap_or_else(|e| warn!("cannot start the HID reader thread: {e}"));
                 app.insert_resource(HidSamples(Mutex::new(rx)))
                     .add_systems(Update, receive_hid.in_set(GazeSystems::Sample));
-                if let Some(mut s) = app.world_mut().get_resource_mut::<GazeSettings>() {
-                    s.source = GazeSource::External;
-                }
+                crate::prefer_source(app, GazeSource::Hid);
             }
             Err(reason) => {
                 warn!("no HID eye tracker ({reason}); keeping the current gaze source");
@@ -105,9 +104,19 @@ fn open(filter: &DeviceFilter) -> Result<(String, hidapi::HidDevice, EyeTrackerL
     Ok((name, device, layout))
 }
 
-fn receive_hid(samples: Res<HidSamples>, time: Res<Time>, mut gaze: ResMut<Gaze>) {
+fn receive_hid(
+    samples: Res<HidSamples>,
+    settings: Res<GazeSettings>,
+    time: Res<Time>,
+    mut gaze: ResMut<Gaze>,
+) {
     let Ok(rx) = samples.0.lock() else { return };
-    if let Some(d) = rx.try_iter().last() {
+    // Drained every frame, so that a later switch to this source starts from a fresh sample.
+    let latest = rx.try_iter().last();
+    if settings.source != GazeSource::Hid {
+        return;
+    }
+    if let Some(d) = latest {
         gaze.head_direction = d.normalize_or(Vec3::NEG_Z);
         gaze.fixed_normalized = None;
         gaze.timestamp = time.elapsed();

@@ -12,8 +12,13 @@
 //! - [`GazeSource::Mouse`]: the pointer in the primary window, through the head camera;
 //! - [`GazeSource::Fixed`]: a fixed point in normalised panorama coordinates (scripted runs);
 //! - [`GazeSource::Trace`]: a recorded trace ([`GazeTrace`], CSV) replayed one row per frame;
-//! - [`GazeSource::External`]: written by another plugin (OpenXR eye gaze in `lfvr_player`,
-//!   a HID eye tracker in [`hid`]), which sets [`Gaze::head_direction`] itself.
+//! - [`GazeSource::OpenXr`]: OpenXR eye gaze (`lfvr_player`'s XR plugin), and
+//!   [`GazeSource::Hid`]: a HID eye tracker (feature `hid`);
+//! - [`GazeSource::External`]: written by another plugin of the application.
+//!
+//! Exactly one source writes the gaze: each writes only while [`GazeSettings::source`] selects
+//! it. A device plugin that finds its device asks for its source with [`prefer_source`], which
+//! takes effect at start-up whatever the order the plugins were added in.
 //!
 //! ```no_run
 //! use bevy::prelude::*;
@@ -92,7 +97,11 @@ pub enum GazeSource {
     Fixed(Vec2),
     /// A recorded trace, one sample per frame (looping).
     Trace(GazeTrace),
-    /// Another plugin writes the head-space direction (OpenXR eye gaze, HID eye trackers).
+    /// OpenXR eye gaze (`XR_EXT_eye_gaze_interaction`), written by `lfvr_player`'s XR plugin.
+    OpenXr,
+    /// A HID eye tracker (usage page 0x12), written by [`HidGazePlugin`] (feature `hid`).
+    Hid,
+    /// Another plugin of the application writes the head-space direction.
     External,
 }
 
@@ -103,6 +112,8 @@ impl GazeSource {
             Self::Mouse => GazeSourceKind::Mouse,
             Self::Fixed(_) => GazeSourceKind::Fixed,
             Self::Trace(_) => GazeSourceKind::Trace,
+            Self::OpenXr => GazeSourceKind::OpenXr,
+            Self::Hid => GazeSourceKind::Hid,
             Self::External => GazeSourceKind::External,
         }
     }
@@ -133,6 +144,17 @@ pub enum GazeSourceKind {
 pub struct GazeSettings {
     /// The source.
     pub source: GazeSource,
+}
+
+/// Selects `source` at start-up (in `PreStartup`, after every plugin is built, so the order in
+/// which plugins were added does not matter). Device plugins call it once they have found
+/// their device; the last call wins.
+pub fn prefer_source(app: &mut App, source: GazeSource) {
+    app.add_systems(PreStartup, move |settings: Option<ResMut<GazeSettings>>| {
+        if let Some(mut s) = settings {
+            s.source = source.clone();
+        }
+    });
 }
 
 /// Marks the entity whose transform is the viewer's head (the camera).
@@ -376,5 +398,40 @@ mod tests {
         // u = 0.25 is longitude -90 degrees: the viewer's left.
         assert!((world - Vec3::NEG_X).length() < 1e-6, "{world}");
         assert_eq!(map_to_panorama(&gaze, Quat::IDENTITY, None).1, None);
+    }
+
+    /// A device plugin that prefers its source gets it whether it is added before or after the
+    /// gaze plugin, and only the selected source writes the gaze.
+    #[test]
+    fn a_preferred_source_wins_in_either_plugin_order() {
+        struct Device;
+        impl Plugin for Device {
+            fn build(&self, app: &mut App) {
+                prefer_source(app, GazeSource::Hid);
+            }
+        }
+        for device_first in [true, false] {
+            let mut app = App::new();
+            app.add_plugins(MinimalPlugins);
+            if device_first {
+                app.add_plugins(Device);
+            }
+            app.add_plugins(GazePlugin {
+                source: GazeSource::Fixed(Vec2::new(0.25, 0.5)),
+            });
+            if !device_first {
+                app.add_plugins(Device);
+            }
+            app.init_resource::<Assets<LightFieldPanorama>>();
+            app.update();
+            let settings = app.world().resource::<GazeSettings>();
+            assert_eq!(
+                settings.source,
+                GazeSource::Hid,
+                "device first: {device_first}"
+            );
+            // The fixed source is not selected any more, so it wrote nothing.
+            assert_eq!(app.world().resource::<Gaze>().fixed_normalized, None);
+        }
     }
 }

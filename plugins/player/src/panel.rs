@@ -236,8 +236,14 @@ fn draw_panel(
                     if matches!(gaze_settings.source, GazeSource::Trace(_)) {
                         let _ = ui.selectable_label(true, "trace");
                     }
-                    if gaze_settings.source == GazeSource::External {
-                        let _ = ui.selectable_label(true, "tracker");
+                    for (source, name) in [
+                        (GazeSource::OpenXr, "OpenXR eyes"),
+                        (GazeSource::Hid, "HID tracker"),
+                        (GazeSource::External, "external"),
+                    ] {
+                        if gaze_settings.source == source {
+                            let _ = ui.selectable_label(true, name);
+                        }
                     }
                 });
                 if let GazeSource::Fixed(p) = &mut gaze_settings.source {

@@ -151,7 +151,7 @@ fn spawn_eye_gaze_space(
         Ok(space) => {
             commands.spawn((space, EyeGazeSpace, Transform::default()));
             if let Some(mut s) = settings {
-                s.source = GazeSource::External;
+                s.source = GazeSource::OpenXr;
             }
             info!("OpenXR eye gaze drives the refocus");
         }
@@ -161,10 +161,14 @@ fn spawn_eye_gaze_space(
 
 fn read_eye_gaze(
     time: Res<Time>,
+    settings: Option<Res<GazeSettings>>,
     spaces: Query<(&GlobalTransform, Option<&XrSpaceLocationFlags>), With<EyeGazeSpace>>,
     heads: Query<&GlobalTransform, With<GazeHead>>,
     gaze: Option<ResMut<Gaze>>,
 ) {
+    if settings.is_none_or(|s| s.source != GazeSource::OpenXr) {
+        return;
+    }
     let (Some((pose, flags)), Some(mut gaze)) = (spaces.iter().next(), gaze) else {
         return;
     };
