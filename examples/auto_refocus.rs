@@ -46,7 +46,8 @@ struct Args {
     /// Focus at this slope (Eq. 2.4 units, pixels per view step) instead of the gaze depth.
     #[arg(long, allow_hyphen_values = true)]
     slope: Option<f64>,
-    /// Look in this direction at start: yaw (right) and pitch (up) in degrees, `YAW,PITCH`.
+    /// Look in this direction at start: `YAW,PITCH` in degrees, MPEG's angles as everywhere in
+    /// the suite (yaw positive to the left, pitch positive down).
     #[arg(long, value_parser = parse_uv, allow_hyphen_values = true)]
     look: Option<Vec2>,
     /// Run in an OpenXR headset (falls back to the window without a runtime).

@@ -442,7 +442,7 @@ fn sphere_shows_the_panorama_pixel_of_the_view_direction() {
     for (bx, by) in [(8usize, 4usize), (2, 1), (15, 6), (0, 3), (11, 2)] {
         let yaw = ((bx as f64 + 0.5) * block as f64 / w as f64) * 360.0 - 180.0;
         let pitch = 90.0 - ((by as f64 + 0.5) * block as f64 / h as f64) * 180.0;
-        let rot = lightfield_vr::lightfield::panorama::head_from_yaw_pitch_roll(yaw, pitch, 0.0);
+        let rot = lightfield_vr::lightfield::panorama::head_from_lonlat_deg(yaw, pitch, 0.0);
         let cam = app
             .world_mut()
             .spawn((
@@ -571,8 +571,7 @@ fn mouse_gaze_maps_to_the_panorama_pixel() {
     app.world_mut().spawn((window, PrimaryWindow));
     let fov = 60f32.to_radians();
     let yaw = 30.0;
-    let rot =
-        lightfield_vr::lightfield::panorama::head_from_yaw_pitch_roll(yaw, 0.0, 0.0).as_quat();
+    let rot = lightfield_vr::lightfield::panorama::head_from_lonlat_deg(yaw, 0.0, 0.0).as_quat();
     let mut target = Image::new_uninit(
         Extent3d {
             width: ww,

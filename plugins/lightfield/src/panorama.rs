@@ -299,7 +299,7 @@ impl Display {
     /// it, no roll.
     pub fn head_towards(&self, p: DVec2) -> DQuat {
         let (lon, lat) = direction_to_lonlat(self.pixel_to_direction(p));
-        head_from_yaw_pitch_roll(lon.to_degrees(), lat.to_degrees(), 0.0)
+        head_from_lonlat_deg(lon.to_degrees(), lat.to_degrees(), 0.0)
     }
 }
 
@@ -309,11 +309,13 @@ pub fn gaze_to_world(head: DQuat, gaze_in_head: DVec3) -> DVec3 {
     (head * gaze_in_head).normalize()
 }
 
-/// A head orientation from yaw (to the right), pitch (up) and roll (clockwise as seen by the
-/// viewer), in degrees, applied in that order (yaw about world up, then pitch, then roll).
-pub fn head_from_yaw_pitch_roll(yaw_deg: f64, pitch_deg: f64, roll_deg: f64) -> DQuat {
-    DQuat::from_rotation_y(-yaw_deg.to_radians())
-        * DQuat::from_rotation_x(pitch_deg.to_radians())
+/// The head orientation looking at panorama longitude `lon_deg` (positive to the right) and
+/// latitude `lat_deg` (positive up), rolled by `roll_deg` (clockwise as seen by the viewer):
+/// yaw about world up, then pitch, then roll. In pose terms ([`crate::pose::Pose`], MPEG's
+/// angles) this is yaw `-lon`, pitch `-lat`, roll `roll`; a test pins the two.
+pub fn head_from_lonlat_deg(lon_deg: f64, lat_deg: f64, roll_deg: f64) -> DQuat {
+    DQuat::from_rotation_y(-lon_deg.to_radians())
+        * DQuat::from_rotation_x(lat_deg.to_radians())
         * DQuat::from_rotation_z(-roll_deg.to_radians())
 }
 
@@ -608,7 +610,7 @@ mod tests {
         assert!(back.direction_to_pixel(DVec3::NEG_Z).is_none());
         let rects = viewport_rects(
             &back,
-            head_from_yaw_pitch_roll(180.0, 0.0, 0.0),
+            head_from_lonlat_deg(180.0, 0.0, 0.0),
             FieldOfView::default(),
         );
         assert_eq!(rects.len(), 1);
@@ -618,11 +620,11 @@ mod tests {
 
     #[test]
     fn head_orientation_convention() {
-        let f = head_from_yaw_pitch_roll(90.0, 0.0, 0.0) * DVec3::NEG_Z;
+        let f = head_from_lonlat_deg(90.0, 0.0, 0.0) * DVec3::NEG_Z;
         assert!(close(f, DVec3::X), "yaw 90 looks right: {f}");
-        let f = head_from_yaw_pitch_roll(0.0, 90.0, 0.0) * DVec3::NEG_Z;
+        let f = head_from_lonlat_deg(0.0, 90.0, 0.0) * DVec3::NEG_Z;
         assert!(close(f, DVec3::Y), "pitch 90 looks up: {f}");
-        let g = gaze_to_world(head_from_yaw_pitch_roll(-90.0, 0.0, 0.0), DVec3::NEG_Z);
+        let g = gaze_to_world(head_from_lonlat_deg(-90.0, 0.0, 0.0), DVec3::NEG_Z);
         assert!(close(g, DVec3::NEG_X));
     }
 
@@ -660,14 +662,14 @@ mod tests {
     fn viewport_splits_at_the_seam_and_covers_the_pole() {
         let erp = Equirect::full(1920, 960);
         let fov = FieldOfView::default();
-        let behind = head_from_yaw_pitch_roll(175.0, 10.0, 5.0);
+        let behind = head_from_lonlat_deg(175.0, 10.0, 5.0);
         let rects = viewport_rects(&erp, behind, fov);
         assert_eq!(rects.len(), 2, "{rects:?}");
         assert!(rects.iter().any(|r| r.x0 == 0) && rects.iter().any(|r| r.x1 == 1920));
         for d in random_views_inside(behind, fov, 2000) {
             assert!(inside_any(&rects, &erp, d));
         }
-        let up = head_from_yaw_pitch_roll(30.0, 70.0, 0.0);
+        let up = head_from_lonlat_deg(30.0, 70.0, 0.0);
         let rects = viewport_rects(&erp, up, fov);
         assert_eq!(rects.len(), 1);
         assert_eq!((rects[0].x0, rects[0].x1, rects[0].y0), (0, 1920, 0));
@@ -676,7 +678,7 @@ mod tests {
         }
         // Random orientations: always covered.
         for k in 0..50 {
-            let head = head_from_yaw_pitch_roll(
+            let head = head_from_lonlat_deg(
                 k as f64 * 37.0,
                 (k as f64 * 23.0) % 170.0 - 85.0,
                 k as f64 * 11.0,

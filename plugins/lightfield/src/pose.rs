@@ -157,7 +157,7 @@ impl Pose {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::panorama::head_from_yaw_pitch_roll;
+    use crate::panorama::head_from_lonlat_deg;
     use crate::stats::seeded_rng;
     use rand::RngExt;
 
@@ -210,7 +210,7 @@ mod tests {
             omaf_to_bevy(p.rotation() * v)
         ));
         // The panorama convention's yaw right and pitch up are MPEG's yaw and pitch negated.
-        let q = head_from_yaw_pitch_roll(-20.0, 10.0, 5.0);
+        let q = head_from_lonlat_deg(-20.0, 10.0, 5.0);
         assert!(close(q * DVec3::NEG_Z, fwd(p)));
         assert!(close(q * DVec3::Y, up(p)));
     }

@@ -93,24 +93,28 @@ impl Default for PlayerSettings {
     }
 }
 
-/// The desktop camera: yaw (to the right) and pitch (up) in degrees, vertical field of view.
+/// The desktop camera's orientation, in the suite's one pose convention
+/// ([`lightfield::pose::Pose`], MPEG's angles): yaw positive to the left, pitch positive down.
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
 pub struct PlayerCamera {
-    /// Yaw in degrees, positive to the right.
+    /// Yaw in degrees, positive to the left (MPEG).
     pub yaw_deg: f32,
-    /// Pitch in degrees, positive up (clamped to +-89).
+    /// Pitch in degrees, positive down (MPEG; clamped to +-89).
     pub pitch_deg: f32,
 }
 
 impl PlayerCamera {
-    /// The head rotation of this yaw and pitch (the core's `head_from_yaw_pitch_roll`).
-    pub fn rotation(&self) -> Quat {
-        lightfield::panorama::head_from_yaw_pitch_roll(
-            self.yaw_deg as f64,
-            self.pitch_deg as f64,
-            0.0,
+    /// The pose of this orientation at the origin.
+    pub fn pose(&self) -> lightfield::pose::Pose {
+        lightfield::pose::Pose::new(
+            bevy::math::DVec3::ZERO,
+            [self.yaw_deg as f64, self.pitch_deg as f64, 0.0],
         )
-        .as_quat()
+    }
+
+    /// The Bevy rotation of this orientation ([`lightfield::pose::Pose::to_bevy`]).
+    pub fn rotation(&self) -> Quat {
+        self.pose().head_rotation().as_quat()
     }
 }
 
@@ -170,8 +174,9 @@ fn mouse_look(
             }
         }
         if d != Vec2::ZERO {
-            cam.yaw_deg = (cam.yaw_deg + d.x + 180.0).rem_euclid(360.0) - 180.0;
-            cam.pitch_deg = (cam.pitch_deg - d.y).clamp(-89.0, 89.0);
+            // Dragging or pressing right turns right (negative MPEG yaw); down looks down.
+            cam.yaw_deg = (cam.yaw_deg - d.x + 180.0).rem_euclid(360.0) - 180.0;
+            cam.pitch_deg = (cam.pitch_deg + d.y).clamp(-89.0, 89.0);
             transform.rotation = cam.rotation();
         }
         if scroll.delta.y != 0.0
@@ -406,8 +411,22 @@ mod tests {
             yaw_deg: 90.0,
             pitch_deg: 0.0,
         };
-        // Yaw 90 degrees to the right: forward (-z) turns to +x.
+        // MPEG yaw 90 degrees turns left: forward (-z) turns to -x.
         let f = cam.rotation() * Vec3::NEG_Z;
-        assert!((f - Vec3::X).length() < 1e-5, "{f}");
+        assert!((f - Vec3::NEG_X).length() < 1e-5, "{f}");
+        // Pitch 30 looks down.
+        let down = PlayerCamera {
+            yaw_deg: 0.0,
+            pitch_deg: 30.0,
+        };
+        let f = down.rotation() * Vec3::NEG_Z;
+        assert!((f.y + 0.5).abs() < 1e-5, "{f}");
+        // And the pose converts back to the same angles.
+        let p =
+            lightfield::pose::Pose::from_bevy(bevy::math::DVec3::ZERO, cam.rotation().as_dquat());
+        assert!(
+            (p.yaw_deg - 90.0).abs() < 1e-4 && p.pitch_deg.abs() < 1e-4,
+            "{p:?}"
+        );
     }
 }

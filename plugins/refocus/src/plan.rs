@@ -282,7 +282,7 @@ mod tests {
         use lightfield::refocus::{PolicySettings, RefocusEngine, RefocusRequest};
         let pano = panorama();
         let lf = LightField::clone(pano.field.as_ref().expect("the CPU copy"));
-        let head = |yaw: f64| lightfield::panorama::head_from_yaw_pitch_roll(yaw, 0.0, 0.0);
+        let head = |yaw: f64| lightfield::panorama::head_from_lonlat_deg(yaw, 0.0, 0.0);
         // Pixels on both planes, at the seam and off the image.
         let requests = [
             (10.0, 16.0, 0.0),

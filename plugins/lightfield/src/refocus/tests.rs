@@ -486,7 +486,7 @@ fn engine_hits_cached_depths_and_renders_misses() {
     }
     // A depth between the slices misses and renders the viewport at the exact slope.
     let n = 0.3;
-    let head = crate::panorama::head_from_yaw_pitch_roll(20.0, 5.0, 0.0);
+    let head = crate::panorama::head_from_lonlat_deg(20.0, 5.0, 0.0);
     let (base, _) = policy::nearest_ready(engine.cache().states(), n).unwrap();
     let base_img = engine.cache().slices()[base].image.clone();
     let exact = refocus(&lf, engine.slope_range().slope(n)).unwrap();
@@ -535,7 +535,7 @@ fn baseline_mode_refocuses_the_whole_panorama() {
     let r = engine
         .request(&RefocusRequest {
             target: GazeTarget::Head(glam::DVec3::NEG_Z),
-            head: crate::panorama::head_from_yaw_pitch_roll(-100.0, 0.0, 0.0),
+            head: crate::panorama::head_from_lonlat_deg(-100.0, 0.0, 0.0),
         })
         .unwrap();
     assert_eq!(r.outcome, CacheOutcome::Uncached);
@@ -570,8 +570,8 @@ fn consecutive_misses_leave_no_stale_viewport() {
             None => policy::centre_background(&lf).unwrap(),
         };
         let exact = refocus(&lf, engine.slope_range().slope(0.3)).unwrap();
-        let left = crate::panorama::head_from_yaw_pitch_roll(-90.0, 0.0, 0.0);
-        let right = crate::panorama::head_from_yaw_pitch_roll(90.0, 0.0, 0.0);
+        let left = crate::panorama::head_from_lonlat_deg(-90.0, 0.0, 0.0);
+        let right = crate::panorama::head_from_lonlat_deg(90.0, 0.0, 0.0);
         engine.request_depth(0.31, left).unwrap();
         let r = engine.request_depth(0.3, right).unwrap();
         assert_ne!(r.outcome, CacheOutcome::Hit { slice: 0 });

@@ -114,7 +114,7 @@ fn equirect_camera_uses_the_gaze_convention() {
         }
     }
     // Rotated: the orientation maps camera directions to world directions.
-    let q = panorama::head_from_yaw_pitch_roll(30.0, 10.0, 0.0);
+    let q = panorama::head_from_lonlat_deg(30.0, 10.0, 0.0);
     let cam = cam.with_pose(DVec3::new(0.1, 0.0, 0.0), q);
     let (_, d) = cam.pixel_ray(48.0, 24.0);
     assert!((d - q * DVec3::NEG_Z).length() < 1e-12);
