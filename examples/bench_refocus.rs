@@ -32,7 +32,7 @@ use lightfield_vr::lfvr_assets::{
 };
 use lightfield_vr::lfvr_gaze::{GazePlugin, GazeSettings, GazeSource};
 use lightfield_vr::lfvr_refocus::{
-    FocusControl, RefocusJobs, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
+    FocusControl, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
 };
 use lightfield_vr::lightfield::AngularGrid;
 use lightfield_vr::lightfield::stats::median;
@@ -297,7 +297,7 @@ fn main() -> anyhow::Result<()> {
             app.world_mut().resource_mut::<GazeSettings>().source =
                 GazeSource::Fixed(Vec2::new(0.25, 0.5));
             settle(&mut app);
-            let before = app.world().resource::<RefocusJobs>().last_id();
+            let before = app.world().resource::<RefocusState>().stats.passes_queued;
             app.world_mut().resource_mut::<GazeSettings>().source =
                 GazeSource::Fixed(Vec2::new(0.75, 0.5));
             let t = Instant::now();
@@ -311,7 +311,7 @@ fn main() -> anyhow::Result<()> {
                     .map(|f| f.outcome),
                 Some(lightfield_vr::lfvr_refocus::CacheOutcome::Hit { .. })
             );
-            let dispatched = app.world().resource::<RefocusJobs>().last_id() != before;
+            let dispatched = app.world().resource::<RefocusState>().stats.passes_queued != before;
             assert!(hit && !dispatched, "the fixed gaze should hit a slice");
             ms
         };

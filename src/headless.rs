@@ -26,7 +26,7 @@ use lfvr_assets::{
     ActivePanorama, GpuLimits, LightFieldLoadError, LightFieldLoaderSettings, LightFieldPanorama,
     PanoramaDepth, panorama_from_field,
 };
-use lfvr_refocus::{RefocusJobs, RefocusState};
+use lfvr_refocus::RefocusState;
 use lightfield::{AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection};
 use std::path::Path;
 
@@ -68,14 +68,9 @@ pub fn step(app: &mut App) {
     }
 }
 
-/// Whether the refocus plugin is idle: a panorama is planned, every slice is rendered and
-/// every queued pass has finished on the GPU.
+/// Whether the refocus plugin is idle ([`RefocusState::idle`]).
 pub fn refocus_idle(app: &App) -> bool {
-    let w = app.world();
-    let state = w.resource::<RefocusState>();
-    state.panorama.is_some()
-        && state.cache_ready()
-        && state.last_finished_job() >= w.resource::<RefocusJobs>().last_id()
+    app.world().resource::<RefocusState>().idle()
 }
 
 /// Adds an in-memory light field as an asset (the loader's work without a file) and makes it

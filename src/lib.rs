@@ -9,7 +9,7 @@
 //! | [`GazePlugin`](lfvr_gaze::GazePlugin) | `lfvr_gaze` | mouse, fixed, trace, OpenXR or HID gaze -> panorama pixel |
 //! | [`RefocusPlugin`](lfvr_refocus::RefocusPlugin) | `lfvr_refocus` | focal cache + viewport shift-sum on the GPU |
 //! | [`PlayerPlugin`](lfvr_player::PlayerPlugin) | `lfvr_player` | the panorama on a sphere, mouse-look camera |
-//! | [`PanelPlugin`](lfvr_player::PanelPlugin) | `lfvr_player` | the egui control panel |
+//! | `PanelPlugin` (feature `panel`) | `lfvr_player` | the egui control panel |
 //!
 //! ```no_run
 //! use bevy::prelude::*;
@@ -41,17 +41,19 @@ pub use lightfield;
 
 use bevy::app::{PluginGroup, PluginGroupBuilder};
 
-/// The suite's plugins: assets, gaze, refocus, player and panel.
+/// The suite's plugins: assets, gaze, refocus, player and (feature `panel`) the panel.
 pub struct LightFieldPlugins;
 
 impl PluginGroup for LightFieldPlugins {
     fn build(self) -> PluginGroupBuilder {
-        PluginGroupBuilder::start::<Self>()
+        let group = PluginGroupBuilder::start::<Self>()
             .add(lfvr_assets::LightFieldAssetPlugin)
             .add(lfvr_gaze::GazePlugin::default())
             .add(lfvr_refocus::RefocusPlugin)
-            .add(lfvr_player::PlayerPlugin::default())
-            .add(lfvr_player::PanelPlugin)
+            .add(lfvr_player::PlayerPlugin::default());
+        #[cfg(feature = "panel")]
+        let group = group.add(lfvr_player::PanelPlugin);
+        group
     }
 }
 

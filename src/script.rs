@@ -10,7 +10,7 @@ use bevy::asset::LoadState;
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
 use lfvr_assets::{ActivePanorama, LightFieldPanorama};
-use lfvr_refocus::{RefocusFeedback, RefocusJobs, RefocusState};
+use lfvr_refocus::RefocusState;
 use std::path::PathBuf;
 
 /// What a scripted run does.
@@ -46,20 +46,14 @@ impl Plugin for ScriptPlugin {
     }
 }
 
-/// Whether every refocus pass queued so far has finished and the cache is complete.
+/// Whether the active panorama is loaded and its refocus is idle ([`RefocusState::idle`]).
 pub fn scene_ready(
     active: Option<&ActivePanorama>,
     panoramas: &Assets<LightFieldPanorama>,
     state: &RefocusState,
-    jobs: &RefocusJobs,
-    feedback: &RefocusFeedback,
 ) -> bool {
     let Some(active) = active else { return false };
-    if panoramas.get(&active.0).is_none() || state.panorama != Some(active.0.id()) {
-        return false;
-    }
-    let f = feedback.0.lock().unwrap_or_else(|e| e.into_inner());
-    f.pipeline_ready && state.cache_ready() && state.last_finished_job() >= jobs.last_id()
+    panoramas.get(&active.0).is_some() && state.panorama == Some(active.0.id()) && state.idle()
 }
 
 fn fail_on_load_error(
@@ -87,13 +81,11 @@ fn drive_script(
     active: Option<Res<ActivePanorama>>,
     panoramas: Res<Assets<LightFieldPanorama>>,
     state: Res<RefocusState>,
-    jobs: Res<RefocusJobs>,
-    feedback: Res<RefocusFeedback>,
     mut exit: MessageWriter<AppExit>,
 ) {
     let Some(frames) = run.frames else { return };
     if !progress.ready {
-        progress.ready = scene_ready(active.as_deref(), &panoramas, &state, &jobs, &feedback);
+        progress.ready = scene_ready(active.as_deref(), &panoramas, &state);
         if progress.ready {
             info!("scene ready; running {frames} more frames");
         }

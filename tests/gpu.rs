@@ -77,6 +77,17 @@ fn step(app: &mut App) {
     headless::step(app);
 }
 
+/// The [`RefocusShown`] messages written so far.
+#[derive(Resource, Default)]
+struct Shown(Vec<lightfield_vr::lfvr_refocus::Focus>);
+
+fn collect_shown(
+    mut shown: MessageReader<lightfield_vr::lfvr_refocus::RefocusShown>,
+    mut out: ResMut<Shown>,
+) {
+    out.0.extend(shown.read().map(|m| m.focus.clone()));
+}
+
 /// Updates until `done` holds (at most `max` frames).
 fn run_until(app: &mut App, max: usize, mut done: impl FnMut(&mut App) -> bool) {
     for _ in 0..max {
@@ -235,7 +246,9 @@ fn gpu_viewport_miss_draws_over_the_nearest_slice() {
     app.insert_resource(RefocusSettings {
         focus: FocusControl::Depth(0.5),
         ..default()
-    });
+    })
+    .init_resource::<Shown>()
+    .add_systems(Last, collect_shown);
     add_panorama(&mut app, lf.clone());
     // Until the slices are ready a miss draws over the centre background; then over a slice.
     run_until(&mut app, 80, |a| {
@@ -250,6 +263,8 @@ fn gpu_viewport_miss_draws_over_the_nearest_slice() {
     let state = app.world().resource::<RefocusState>().clone();
     let focus = state.focus.clone().unwrap();
     assert!(!focus.viewport.is_empty());
+    // The miss was announced once its pass had finished.
+    assert_eq!(app.world().resource::<Shown>().0.last(), Some(&focus));
     let gpu = read_back(&mut app, state.live.clone(), w, h);
     let inside = refocus_reference(&lf, focus.slope).unwrap();
     // The nearest slice to 0.5 of the two (0 and 1) is the first on a tie-free map.
@@ -296,7 +311,6 @@ fn gpu_centre_background_and_replans_free_their_textures() {
     use bevy::render::RenderApp;
     use bevy::render::render_asset::RenderAssets;
     use bevy::render::texture::GpuImage;
-    use lightfield_vr::lfvr_refocus::pass::RefocusQueue;
     use lightfield_vr::lightfield::refocus::policy::centre_background;
     let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
     if skip() {
@@ -351,8 +365,8 @@ fn gpu_centre_background_and_replans_free_their_textures() {
     step(&mut app);
     step(&mut app);
     let render = app.sub_app(RenderApp).world();
-    let waiting = render.resource::<RefocusQueue>().waiting();
-    let slices = app.world().resource::<RefocusState>().slices.len();
+    let state = app.world().resource::<RefocusState>();
+    let (waiting, slices) = (state.stats.passes_waiting, state.slices.len());
     assert!(
         waiting <= slices,
         "{waiting} jobs waiting for {slices} slices"

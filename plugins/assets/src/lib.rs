@@ -63,6 +63,7 @@ impl Plugin for LightFieldAssetPlugin {
         // Loads queued before `finish` (which knows the GPU limits) wait for the loader
         // instead of failing, as with Bevy's image loader.
         app.init_asset::<LightFieldPanorama>()
+            .init_resource::<DisplayedPanorama>()
             .preregister_asset_loader::<LightFieldLoader>(LOADER_EXTENSIONS);
     }
 
@@ -263,6 +264,16 @@ impl LightFieldPanorama {
 /// The panorama the suite shows, refocuses and maps the gaze onto.
 #[derive(Resource, Clone, Debug, PartialEq, Eq)]
 pub struct ActivePanorama(pub Handle<LightFieldPanorama>);
+
+/// The texture the player shows on its sphere for the [`ActivePanorama`]: an `Rgba8Unorm`
+/// image of the panorama's size holding its stored values. The refocus plugin writes the
+/// refocused panorama here; any other producer (view synthesis) writes it the same way, and the
+/// player never needs to know which one did. The default handle shows nothing.
+#[derive(Resource, Clone, Debug, Default, PartialEq, Eq)]
+pub struct DisplayedPanorama {
+    /// The image.
+    pub image: Handle<Image>,
+}
 
 /// The loader behind [`LightFieldPanorama`].
 #[derive(TypePath)]
@@ -484,8 +495,8 @@ pub fn depth_preview(slopes: &[f32], range: SlopeRange, width: usize, height: us
 /// Commonly used types.
 pub mod prelude {
     pub use crate::{
-        ActivePanorama, LightFieldAssetPlugin, LightFieldLoaderSettings, LightFieldPanorama,
-        PanoramaDepth, PanoramaInfo,
+        ActivePanorama, DisplayedPanorama, LightFieldAssetPlugin, LightFieldLoaderSettings,
+        LightFieldPanorama, PanoramaDepth, PanoramaInfo,
     };
 }
 

@@ -3,7 +3,8 @@
 //! [`PlayerPlugin`] spawns, for the [`ActivePanorama`], an inverted sphere whose
 //! [`PanoramaMaterial`] maps each fragment's direction from the eye to panorama coordinates
 //! with the core's one convention ([`lightfield::panorama`]; `panorama.wgsl`), showing the texture
-//! the refocus plugin displays ([`lfvr_refocus::RefocusState::display`]) or, on request, the
+//! in [`DisplayedPanorama`] (written by the refocus plugin, or any other producer) or, on
+//! request, the
 //! depth map. The panorama is at infinity, like a skybox: every eye of a stereo rig gets the
 //! exact colour of its own direction, with no seam.
 //!
@@ -11,16 +12,19 @@
 //! or the arrow keys; the wheel zooms), so that the free pointer can be the gaze. With the
 //! `xr` feature the same scene runs in an OpenXR headset ([`xr`]).
 //!
-//! [`PanelPlugin`] adds the egui control panel: cache size N, tolerance eps, mode, focus
-//! control, gaze source, hit rate, refocus and frame times, the focal depth, a depth-map
-//! toggle and a plot of recent refocus times.
+//! [`PanelPlugin`] (feature `panel`, on by default) adds the egui control panel: cache size N,
+//! tolerance eps, mode, focus control, gaze source, hit rate, refocus and frame times, the
+//! focal depth, a depth-map toggle and a plot of recent refocus times. Without the feature the
+//! player needs neither egui nor the refocus plugin.
 
 #![forbid(unsafe_code)]
 
+#[cfg(feature = "panel")]
 mod panel;
 #[cfg(feature = "xr")]
 pub mod xr;
 
+#[cfg(feature = "panel")]
 pub use panel::{PanelPlugin, PanelState};
 
 use bevy::asset::embedded_asset;
@@ -34,9 +38,8 @@ use bevy::render::render_resource::{
     AsBindGroup, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
 };
 use bevy::shader::ShaderRef;
-use lfvr_assets::{ActivePanorama, LightFieldPanorama};
+use lfvr_assets::{ActivePanorama, DisplayedPanorama, LightFieldPanorama};
 use lfvr_gaze::GazeHead;
-use lfvr_refocus::RefocusState;
 use lightfield::panorama::Display;
 
 /// Radius in metres of the panorama sphere (any size works: the shader uses directions only;
@@ -55,14 +58,9 @@ impl Plugin for PlayerPlugin {
         embedded_asset!(app, "panorama.wgsl");
         app.add_plugins(MaterialPlugin::<PanoramaMaterial>::default())
             .init_resource::<PlayerSettings>()
-            .add_systems(
-                Update,
-                (
-                    spawn_sphere,
-                    update_sphere.after(lfvr_refocus::RefocusSystems::Request),
-                    mouse_look,
-                ),
-            );
+            .add_systems(Update, (spawn_sphere, mouse_look))
+            // After every producer has written the displayed panorama this frame.
+            .add_systems(PostUpdate, update_sphere);
         if !self.no_camera {
             app.add_systems(Startup, spawn_camera);
         }
@@ -325,7 +323,7 @@ fn spawn_sphere(
 /// Points the sphere's material at the texture to show.
 fn update_sphere(
     settings: Res<PlayerSettings>,
-    state: Res<RefocusState>,
+    displayed: Res<DisplayedPanorama>,
     panoramas: Res<Assets<LightFieldPanorama>>,
     spheres: Query<(&PanoramaSphere, &MeshMaterial3d<PanoramaMaterial>)>,
     mut materials: ResMut<Assets<PanoramaMaterial>>,
@@ -336,7 +334,7 @@ fn update_sphere(
         };
         let (image, srgb_texture) = match (&pano.depth, settings.show_depth) {
             (Some(d), true) => (d.preview.clone(), false),
-            _ => (state.display.clone(), pano.info.eight_bit),
+            _ => (displayed.image.clone(), pano.info.eight_bit),
         };
         let Some(current) = materials.get(&material.0) else {
             continue;
@@ -357,9 +355,9 @@ fn update_sphere(
 
 /// Commonly used types.
 pub mod prelude {
-    pub use crate::{
-        PanelPlugin, PanoramaMaterial, PlayerCamera, PlayerPlugin, PlayerSettings, exact_camera,
-    };
+    #[cfg(feature = "panel")]
+    pub use crate::PanelPlugin;
+    pub use crate::{PanoramaMaterial, PlayerCamera, PlayerPlugin, PlayerSettings, exact_camera};
 }
 
 #[cfg(test)]

@@ -18,8 +18,10 @@
 //! of the core's [`lightfield::refocus::refocus_reference`] and a GPU test holds them
 //! equal within `1/255`.
 //!
-//! The displayed texture is [`RefocusState::display`]: the player's sphere samples it. It is
-//! `Rgba8Unorm` holding the light field's stored values (sRGB-encoded for PNG captures).
+//! The displayed texture goes to [`DisplayedPanorama`] (a slice on a hit, the live texture
+//! otherwise), which the player's sphere samples. It is `Rgba8Unorm` holding the light field's
+//! stored values (sRGB-encoded for PNG captures). [`RefocusShown`] tells when a new focus is on
+//! screen; [`refocus_idle`] is the run condition for "nothing left to render".
 //!
 //! ```no_run
 //! use bevy::prelude::*;
@@ -44,7 +46,7 @@
 
 #![forbid(unsafe_code)]
 
-pub mod pass;
+mod pass;
 mod plan;
 
 pub use lightfield::refocus::focus_filter::{FocusFilter, FocusFilterSettings};
@@ -58,7 +60,7 @@ use bevy::image::{ImageAddressMode, ImageFilterMode, ImageSampler, ImageSamplerD
 use bevy::prelude::*;
 use bevy::render::extract_resource::ExtractResource;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat, TextureUsages};
-use lfvr_assets::{ActivePanorama, LightFieldPanorama};
+use lfvr_assets::{ActivePanorama, DisplayedPanorama, LightFieldPanorama};
 use lfvr_gaze::{Gaze, GazeSystems};
 use lightfield::panorama::{FieldOfView, PixelRect};
 use lightfield::refocus::Edge;
@@ -81,12 +83,14 @@ impl Plugin for RefocusPlugin {
                     .chain()
                     .after(GazeSystems::Map),
             )
+            .add_message::<RefocusShown>()
             .add_systems(First, (clear_sent_jobs, receive_feedback))
             .add_systems(
                 Update,
                 (
                     prepare_cache.in_set(RefocusSystems::Prepare),
                     request_refocus.in_set(RefocusSystems::Request),
+                    note_queued.after(RefocusSystems::Request),
                 ),
             );
         pass::build(app, feedback);
@@ -199,6 +203,10 @@ pub struct RefocusStats {
     pub recent_gpu_ms: VecDeque<f64>,
     /// GPU time of the last pass in milliseconds.
     pub last_gpu_ms: Option<f64>,
+    /// Passes queued for the GPU so far (slices, the centre background, misses, renders).
+    pub passes_queued: u64,
+    /// Passes the render world holds that wait for their pipeline or textures.
+    pub passes_waiting: usize,
 }
 
 impl RefocusStats {
@@ -228,8 +236,6 @@ pub struct RefocusState {
     /// once per panorama by the pass, under misses before any slice is ready and in the
     /// viewport-only mode.
     pub centre: Handle<Image>,
-    /// The texture to display (a slice or `live`).
-    pub display: Handle<Image>,
     /// The focus shown.
     pub focus: Option<Focus>,
     /// Statistics.
@@ -240,6 +246,12 @@ pub struct RefocusState {
     last_key: Option<(i64, RefocusMode, usize)>,
     /// Highest job id the GPU has finished.
     last_finished: u64,
+    /// Id of the last job queued.
+    last_queued: u64,
+    /// Whether the compute pipeline has compiled.
+    pipeline_ready: bool,
+    /// The render whose pixels are not on screen yet: its job id and focus.
+    awaiting: Option<(u64, Focus)>,
     /// The saccade and accommodation filter state.
     filter: FocusFilter,
 }
@@ -250,15 +262,33 @@ impl RefocusState {
         self.slices.iter().all(|s| s.state.ready)
     }
 
-    /// The highest job id the GPU has finished (compare with [`RefocusJobs::last_id`]).
-    pub fn last_finished_job(&self) -> u64 {
-        self.last_finished
+    /// Whether the refocus is idle: a panorama is planned, the pipeline has compiled, every
+    /// slice is rendered and every queued pass has finished on the GPU (see also the
+    /// [`refocus_idle`] run condition).
+    pub fn idle(&self) -> bool {
+        self.panorama.is_some()
+            && self.pipeline_ready
+            && self.cache_ready()
+            && self.last_finished >= self.last_queued
     }
+}
+
+/// Written when the pixels of a new focus are on screen: at once for a cache hit (the slice is
+/// shown), when the GPU has finished the pass for a render.
+#[derive(Message, Clone, Debug, PartialEq)]
+pub struct RefocusShown {
+    /// The focus now shown.
+    pub focus: Focus,
+}
+
+/// Run condition: the refocus is idle ([`RefocusState::idle`]).
+pub fn refocus_idle(state: Res<RefocusState>) -> bool {
+    state.idle()
 }
 
 /// One unit of GPU work.
 #[derive(Clone, Debug, PartialEq)]
-pub struct RefocusJob {
+pub(crate) struct RefocusJob {
     /// Identifies the job in the feedback.
     pub id: u64,
     /// The view texture array.
@@ -285,7 +315,7 @@ pub struct RefocusJob {
 
 /// Jobs queued this frame, moved to the render world at extraction.
 #[derive(Resource, Clone, Debug, Default, ExtractResource)]
-pub struct RefocusJobs {
+pub(crate) struct RefocusJobs {
     /// The jobs, in order.
     pub jobs: Vec<RefocusJob>,
     /// Textures removed this frame: render-world jobs that write or read them are dropped.
@@ -311,24 +341,26 @@ impl RefocusJobs {
     }
 
     /// The id of the most recently queued job (0 before any).
-    pub fn last_id(&self) -> u64 {
+    pub(crate) fn last_id(&self) -> u64 {
         self.next_id
     }
 }
 
 /// What the render world reports back: jobs finished on the GPU and their times.
 #[derive(Resource, Clone, Default, Debug)]
-pub struct RefocusFeedback(pub Arc<Mutex<FeedbackInner>>);
+pub(crate) struct RefocusFeedback(pub Arc<Mutex<FeedbackInner>>);
 
 /// The contents of [`RefocusFeedback`].
 #[derive(Default, Debug)]
-pub struct FeedbackInner {
+pub(crate) struct FeedbackInner {
     /// `(job id, slice, GPU milliseconds)` of finished jobs not yet read by the main world.
     pub finished: Vec<(u64, Option<usize>, f64)>,
     /// Whether the compute pipeline has compiled.
     pub pipeline_ready: bool,
     /// Jobs dispatched so far.
     pub dispatched: u64,
+    /// Jobs waiting in the render world.
+    pub waiting: usize,
 }
 
 fn clear_sent_jobs(mut jobs: ResMut<RefocusJobs>) {
@@ -336,14 +368,17 @@ fn clear_sent_jobs(mut jobs: ResMut<RefocusJobs>) {
     jobs.cancelled.clear();
 }
 
-fn receive_feedback(feedback: Res<RefocusFeedback>, mut state: ResMut<RefocusState>) {
-    let finished = std::mem::take(
-        &mut feedback
-            .0
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .finished,
-    );
+fn receive_feedback(
+    feedback: Res<RefocusFeedback>,
+    mut state: ResMut<RefocusState>,
+    mut shown: MessageWriter<RefocusShown>,
+) {
+    let (finished, pipeline_ready, waiting) = {
+        let mut f = feedback.0.lock().unwrap_or_else(|e| e.into_inner());
+        (std::mem::take(&mut f.finished), f.pipeline_ready, f.waiting)
+    };
+    state.pipeline_ready = pipeline_ready;
+    state.stats.passes_waiting = waiting;
     for (id, slice, ms) in finished {
         state.last_finished = state.last_finished.max(id);
         if let Some(i) = slice
@@ -358,6 +393,20 @@ fn receive_feedback(feedback: Res<RefocusFeedback>, mut state: ResMut<RefocusSta
             stats.recent_gpu_ms.pop_front();
         }
     }
+    if state
+        .awaiting
+        .as_ref()
+        .is_some_and(|(id, _)| state.last_finished >= *id)
+        && let Some((_, focus)) = state.awaiting.take()
+    {
+        shown.write(RefocusShown { focus });
+    }
+}
+
+/// Notes the jobs queued this frame in the state (for [`RefocusState::idle`]).
+fn note_queued(jobs: Res<RefocusJobs>, mut state: ResMut<RefocusState>) {
+    state.last_queued = jobs.last_id();
+    state.stats.passes_queued = jobs.last_id();
 }
 
 /// An `Rgba8Unorm` texture the refocus pass writes and the sphere samples (bilinear, wrapping
@@ -394,6 +443,7 @@ pub fn refocus_target(width: u32, height: u32, wraps: bool) -> Image {
 /// Plans the cache of a newly loaded panorama and queues its slices.
 fn prepare_cache(
     settings: Res<RefocusSettings>,
+    mut shown: ResMut<DisplayedPanorama>,
     active: Option<Res<ActivePanorama>>,
     panoramas: Res<Assets<LightFieldPanorama>>,
     mut images: ResMut<Assets<Image>>,
@@ -426,7 +476,7 @@ fn prepare_cache(
         }
         let live = images.add(target());
         state.live = live.clone();
-        state.display = live;
+        shown.image = live;
         state.centre = images.add(target());
         jobs.push(job(
             pano,
@@ -525,6 +575,8 @@ fn request_refocus(
     panoramas: Res<Assets<LightFieldPanorama>>,
     mut state: ResMut<RefocusState>,
     mut jobs: ResMut<RefocusJobs>,
+    mut displayed: ResMut<DisplayedPanorama>,
+    mut shown: MessageWriter<RefocusShown>,
 ) {
     let Some(active) = active else { return };
     let Some(pano) = panoramas.get(&active.0) else {
@@ -582,17 +634,22 @@ fn request_refocus(
             if new_focus {
                 state.stats.hits += 1;
             }
-            let shown = &state.slices[slice];
-            let (image, slope) = (shown.image.clone(), shown.state.slope);
-            state.display = image;
-            Focus {
+            let hit = &state.slices[slice];
+            let (image, slope) = (hit.image.clone(), hit.state.slope);
+            displayed.image = image;
+            let focus = Focus {
                 normalized_depth: Some(n),
                 slope,
                 distance_m: distance_m(slope),
                 outcome: decision.outcome(settings.mode),
                 pixel: gaze.pixel,
                 viewport: Vec::new(),
-            }
+            };
+            state.awaiting = None;
+            shown.write(RefocusShown {
+                focus: focus.clone(),
+            });
+            focus
         }
         Decision::Render {
             n,
@@ -611,7 +668,7 @@ fn request_refocus(
                 Background::Slice(i) => Some(state.slices[i].image.clone()),
                 Background::Centre => Some(state.centre.clone()),
             };
-            jobs.push(job(
+            let id = jobs.push(job(
                 pano,
                 state.live.clone(),
                 bg,
@@ -620,15 +677,17 @@ fn request_refocus(
                 rects.clone(),
                 None,
             ));
-            state.display = state.live.clone();
-            Focus {
+            displayed.image = state.live.clone();
+            let focus = Focus {
                 normalized_depth: n,
                 slope,
                 distance_m: distance_m(slope),
                 outcome: decision.outcome(settings.mode),
                 pixel: gaze.pixel,
                 viewport: rects,
-            }
+            };
+            state.awaiting = Some((id, focus.clone()));
+            focus
         }
     };
     state.focus = Some(focus);
@@ -637,7 +696,7 @@ fn request_refocus(
 /// Commonly used types.
 pub mod prelude {
     pub use crate::{
-        CacheOutcome, FocusControl, RefocusMode, RefocusPlugin, RefocusSettings, RefocusState,
-        RefocusSystems,
+        CacheOutcome, FocusControl, RefocusMode, RefocusPlugin, RefocusSettings, RefocusShown,
+        RefocusState, RefocusSystems, refocus_idle,
     };
 }

@@ -146,13 +146,6 @@ fn extract_refocus_jobs(jobs: Extract<Res<RefocusJobs>>, mut queue: ResMut<Refoc
     queue.waiting.extend(jobs.jobs.iter().cloned());
 }
 
-impl RefocusQueue {
-    /// Jobs waiting in the render world (for their pipeline or textures).
-    pub fn waiting(&self) -> usize {
-        self.waiting.len()
-    }
-}
-
 fn prepare_refocus_jobs(
     pipeline: Option<Res<RefocusPipeline>>,
     cache: Res<PipelineCache>,
@@ -249,6 +242,9 @@ fn prepare_refocus_jobs(
         });
     }
     jobs.waiting = keep;
+    if let Ok(mut f) = feedback.0.lock() {
+        f.waiting = jobs.waiting.len();
+    }
 }
 
 /// Encodes the prepared jobs: background copy, then the shift-sum dispatches.
