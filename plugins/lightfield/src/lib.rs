@@ -17,6 +17,7 @@
 //! - [`synth`]: RVS-style view synthesis from reference views with depth (triangle warp,
 //!   soft depth test, blending, inpainting).
 //! - [`pose`]: the one pose type (MPEG axes and angles) and its conversions to Bevy's frame.
+//! - [`simd`]: CPU capability tokens, the proof an AVX2 kernel needs to be called safely.
 //! - [`stats`]: the one mean, median, quantile and summary, run timing, and the seeded RNG.
 //! - [`trace`]: head-pose traces (the RVS pose-trace CSV) and a seeded trace generator.
 //! - [`test_data`]: where tests find third-party data (`LFVR_TEST_DATA`); none is needed.
@@ -37,6 +38,7 @@ pub mod refocus;
 pub mod render;
 pub mod resample;
 pub mod select;
+pub mod simd;
 pub mod stats;
 pub mod synth;
 pub mod test_data;

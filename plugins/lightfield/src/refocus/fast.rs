@@ -35,6 +35,7 @@ use crate::error::Result;
 use crate::image::RgbImage;
 use crate::lightfield::{LightField, ViewData};
 use crate::panorama::PixelRect;
+use crate::simd::{Avx2, Avx2Fma};
 use rayon::prelude::*;
 
 /// Rows per parallel task. Each task streams every view's rows once (plus one row a grid row),
@@ -328,19 +329,14 @@ fn run<K: Separable>(
 /// The `f32` kernel: `w = (1 - fx, fx)` per view, `((1 - fy) s, fy s)` per grid row with
 /// `s = SCALE / (U V)`, sums and accumulator in `f32`.
 struct FloatKernel<T> {
-    /// Whether the CPU has AVX2 and FMA.
-    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
-    simd: bool,
+    /// The proof that the CPU has AVX2 and FMA, if it has.
+    simd: Option<Avx2Fma>,
     _sample: std::marker::PhantomData<T>,
 }
 
 /// Plans the `f32` kernel for `lf` at `slope`.
 fn float_plan<T: Sample>(lf: &LightField, slope: f64) -> Plan<FloatKernel<T>> {
-    #[cfg(target_arch = "x86_64")]
-    let simd =
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
-    #[cfg(not(target_arch = "x86_64"))]
-    let simd = false;
+    let simd = Avx2Fma::detect();
     let s = T::SCALE as f64 / lf.grid().len() as f64;
     plan(
         lf,
@@ -400,6 +396,28 @@ fn float_vertical_avx2(acc: &mut [f32], h0: &[f32], h1: &[f32], w: (f32, f32)) {
     float_vertical::<true>(acc, h0, h1, w)
 }
 
+/// [`float_row`] compiled for AVX2 and FMA, which `_cpu` proves the CPU has.
+fn float_row_fma<T: Sample>(_cpu: Avx2Fma, out: &mut [f32], taps: &[(&[T], (f32, f32))]) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: the token exists only where the CPU has AVX2 and FMA.
+    unsafe {
+        float_row_avx2(out, taps)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    float_row::<T, true>(out, taps)
+}
+
+/// [`float_vertical`] compiled for AVX2 and FMA, which `_cpu` proves the CPU has.
+fn float_vertical_fma(_cpu: Avx2Fma, acc: &mut [f32], h0: &[f32], h1: &[f32], w: (f32, f32)) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: the token exists only where the CPU has AVX2 and FMA.
+    unsafe {
+        float_vertical_avx2(acc, h0, h1, w)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    float_vertical::<true>(acc, h0, h1, w)
+}
+
 impl<T: Sample> Separable for FloatKernel<T> {
     type In = T;
     type Sum = f32;
@@ -408,21 +426,17 @@ impl<T: Sample> Separable for FloatKernel<T> {
     type RowW = (f32, f32);
 
     fn row(&self, out: &mut [f32], taps: &[(&[T], (f32, f32))]) {
-        #[cfg(target_arch = "x86_64")]
-        if self.simd {
-            // SAFETY: `simd` is set only where the CPU has AVX2 and FMA.
-            return unsafe { float_row_avx2(out, taps) };
+        match self.simd {
+            Some(cpu) => float_row_fma(cpu, out, taps),
+            None => float_row::<T, false>(out, taps),
         }
-        float_row::<T, false>(out, taps)
     }
 
     fn vertical(&self, acc: &mut [f32], h0: &[f32], h1: &[f32], w: (f32, f32)) {
-        #[cfg(target_arch = "x86_64")]
-        if self.simd {
-            // SAFETY: `simd` is set only where the CPU has AVX2 and FMA.
-            return unsafe { float_vertical_avx2(acc, h0, h1, w) };
+        match self.simd {
+            Some(cpu) => float_vertical_fma(cpu, acc, h0, h1, w),
+            None => float_vertical::<false>(acc, h0, h1, w),
         }
-        float_vertical::<false>(acc, h0, h1, w)
     }
 
     fn finish(&self, dst: &mut [f32], acc: &[f32]) {
@@ -435,6 +449,8 @@ impl<T: Sample> Separable for FloatKernel<T> {
 /// `u16`, `scale` from the accumulator to `0..=1`. Made only by [`fixed_plan`], which checks
 /// for AVX2.
 struct FixedKernel {
+    /// The proof that the CPU has AVX2 (the kernel exists only where it has).
+    cpu: Avx2,
     shift: u32,
     scale: f32,
 }
@@ -478,12 +494,11 @@ fn fixed_params(u: usize, v: usize) -> Option<(u32, i64, f64)> {
 /// Plans the fixed-point kernel for `lf` at `slope` ([`fixed_params`]), or `None` without AVX2,
 /// for float views, or where the bound would pass half a level; the `f32` kernel runs there.
 fn fixed_plan(lf: &LightField, slope: f64) -> Option<Plan<FixedKernel>> {
-    if !fixed_kernel_available(lf) {
-        return None;
-    }
+    let cpu = fixed_kernel_cpu(lf)?;
     let grid = lf.grid();
     let (shift, w_total, _) = fixed_params(grid.u, grid.v)?;
     let kernel = FixedKernel {
+        cpu,
         shift,
         scale: (32768.0 / ((grid.len() * (255usize << shift)) as f64 * w_total as f64)) as f32,
     };
@@ -504,16 +519,12 @@ fn fixed_plan(lf: &LightField, slope: f64) -> Option<Plan<FixedKernel>> {
     ))
 }
 
-/// Whether the fixed-point kernel can run for `lf`: 8-bit views on a CPU with AVX2.
-fn fixed_kernel_available(lf: &LightField) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && matches!(lf.views(), ViewData::U8(_))
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        let _ = lf;
-        false
+/// The proof that the fixed-point kernel can run for `lf`: 8-bit views on a CPU with AVX2.
+fn fixed_kernel_cpu(lf: &LightField) -> Option<Avx2> {
+    if matches!(lf.views(), ViewData::U8(_)) {
+        Avx2::detect()
+    } else {
+        None
     }
 }
 
@@ -525,24 +536,11 @@ impl Separable for FixedKernel {
     type RowW = (i16, i16);
 
     fn row(&self, out: &mut [i16], taps: &[(&[u8], i16)]) {
-        // SAFETY: `fixed_plan` makes this kernel only where the CPU has AVX2.
-        #[cfg(target_arch = "x86_64")]
-        unsafe {
-            group_row_avx2(out, taps, self.shift)
-        };
-        // Elsewhere `fixed_plan` makes no kernel; the scalar loop keeps the code portable.
-        #[cfg(not(target_arch = "x86_64"))]
-        group_row_scalar(out, taps, self.shift, 0);
+        fixed_row(self.cpu, out, taps, self.shift);
     }
 
     fn vertical(&self, acc: &mut [u16], h0: &[i16], h1: &[i16], (w0, w1): (i16, i16)) {
-        // SAFETY: as above.
-        #[cfg(target_arch = "x86_64")]
-        unsafe {
-            vertical_avx2(acc, h0, h1, w0, w1)
-        };
-        #[cfg(not(target_arch = "x86_64"))]
-        vertical_scalar(acc, h0, h1, w0, w1, 0);
+        fixed_vertical(self.cpu, acc, h0, h1, w0, w1);
     }
 
     fn finish(&self, dst: &mut [f32], acc: &[u16]) {
@@ -566,9 +564,7 @@ pub fn fast_error_bound(lf: &LightField) -> f32 {
 /// The worst-case error of the fixed-point kernel for `lf` (in `0..=1` units), `None` where the
 /// `f32` kernel runs.
 pub(crate) fn fixed_point_bound(lf: &LightField) -> Option<f32> {
-    if !fixed_kernel_available(lf) {
-        return None;
-    }
+    fixed_kernel_cpu(lf)?;
     fixed_params(lf.grid().u, lf.grid().v).map(|(_, _, bound)| (bound / 255.0) as f32)
 }
 
@@ -638,6 +634,18 @@ fn group_row_avx2(out: &mut [i16], taps: &[(&[u8], i16)], shift: u32) {
     group_row_scalar(out, taps, shift, i);
 }
 
+/// [`group_row_avx2`], which `_cpu` proves the CPU can run (the scalar arm off x86-64, where
+/// no token exists).
+fn fixed_row(_cpu: Avx2, out: &mut [i16], taps: &[(&[u8], i16)], shift: u32) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: the token exists only where the CPU has AVX2.
+    unsafe {
+        group_row_avx2(out, taps, shift)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    group_row_scalar(out, taps, shift, 0)
+}
+
 /// [`group_row_avx2`] from sample `from` on, one sample at a time (the same integers).
 fn group_row_scalar(out: &mut [i16], taps: &[(&[u8], i16)], shift: u32, from: usize) {
     for (j, o) in out.iter_mut().enumerate().skip(from) {
@@ -673,6 +681,17 @@ fn vertical_avx2(acc: &mut [u16], h0: &[i16], h1: &[i16], w0: i16, w1: i16) {
         i += 16;
     }
     vertical_scalar(acc, h0, h1, w0, w1, i);
+}
+
+/// [`vertical_avx2`], which `_cpu` proves the CPU can run (the scalar arm off x86-64).
+fn fixed_vertical(_cpu: Avx2, acc: &mut [u16], h0: &[i16], h1: &[i16], w0: i16, w1: i16) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: the token exists only where the CPU has AVX2.
+    unsafe {
+        vertical_avx2(acc, h0, h1, w0, w1)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    vertical_scalar(acc, h0, h1, w0, w1, 0)
 }
 
 /// [`vertical_avx2`] from sample `from` on, one sample at a time (the same integers).
@@ -759,4 +778,47 @@ fn render(
         ),
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod kernel_tests {
+    use super::*;
+    use crate::stats::seeded_rng;
+    use rand::RngExt;
+
+    /// The integer AVX2 kernels give exactly the integers of their scalar arms, on full rows of
+    /// every length class (the 32- and 16-sample steps and the scalar tail) and every grid width.
+    #[test]
+    fn the_integer_avx2_kernels_equal_their_scalar_arms_bit_for_bit() {
+        let Some(cpu) = Avx2::detect() else {
+            eprintln!("no AVX2 on this CPU: the scalar arms are the kernels, nothing to compare");
+            return;
+        };
+        let mut rng = seeded_rng(11);
+        for n in [1, 15, 16, 17, 31, 32, 33, 47, 3 * 1000 + 7, 3 * 3840] {
+            for u in [2usize, 3, 7, 9, 17] {
+                let (shift, _, _) = fixed_params(u, u).unwrap();
+                let rows: Vec<Vec<u8>> = (0..u)
+                    .map(|_| (0..n + 3).map(|_| rng.random::<u8>()).collect())
+                    .collect();
+                let taps: Vec<(&[u8], i16)> = rows
+                    .iter()
+                    .map(|r| (r.as_slice(), rng.random_range(0..32768) as i16))
+                    .collect();
+                let (mut simd, mut scalar) = (vec![0i16; n], vec![0i16; n]);
+                fixed_row(cpu, &mut simd, &taps, shift);
+                group_row_scalar(&mut scalar, &taps, shift, 0);
+                assert_eq!(simd, scalar, "row of {n} samples, {u} views, shift {shift}");
+            }
+            let h: Vec<i16> = (0..2 * n).map(|_| rng.random_range(0..i16::MAX)).collect();
+            let (h0, h1) = h.split_at(n);
+            let w0 = rng.random_range(0..=16384i16);
+            let w1 = 16384 - w0;
+            let acc0: Vec<u16> = (0..n).map(|_| rng.random()).collect();
+            let (mut simd, mut scalar) = (acc0.clone(), acc0);
+            fixed_vertical(cpu, &mut simd, h0, h1, w0, w1);
+            vertical_scalar(&mut scalar, h0, h1, w0, w1, 0);
+            assert_eq!(simd, scalar, "vertical blend of {n} samples");
+        }
+    }
 }

@@ -348,12 +348,22 @@ impl Mask {
 #[inline]
 pub(crate) fn popcount(a: &[u64], b: &[u64], f: impl Fn(u64, u64) -> u64 + Copy) -> usize {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("popcnt")
-    {
-        // SAFETY: the CPU has AVX2 and POPCNT, checked above.
-        return unsafe { popcount_avx2(a, b, f) };
+    if let Some(cpu) = crate::simd::Avx2Popcnt::detect() {
+        return popcount_with(cpu, a, b, f);
     }
     popcount_generic(a, b, f)
+}
+
+/// [`popcount_avx2`], which `_cpu` proves the CPU can run.
+#[cfg(target_arch = "x86_64")]
+fn popcount_with(
+    _cpu: crate::simd::Avx2Popcnt,
+    a: &[u64],
+    b: &[u64],
+    f: impl Fn(u64, u64) -> u64 + Copy,
+) -> usize {
+    // SAFETY: the token exists only where the CPU has AVX2 and POPCNT.
+    unsafe { popcount_avx2(a, b, f) }
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -448,9 +448,8 @@ fn angles(x: &mut [u32], y: &mut [f32], z: &[f32]) {
     let n = x.len().min(y.len()).min(z.len());
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has AVX2 and FMA, checked above; the slices hold `n` values.
-        done = unsafe { angles_avx2(&mut x[..n], &mut y[..n], &z[..n]) };
+    if let Some(cpu) = crate::simd::Avx2Fma::detect() {
+        done = angles_fma(cpu, &mut x[..n], &mut y[..n], &z[..n]);
     }
     for i in done..n {
         let (qx, qy, qz) = (f32::from_bits(x[i]), y[i], z[i]);
@@ -459,6 +458,13 @@ fn angles(x: &mut [u32], y: &mut [f32], z: &[f32]) {
         x[i] = phi.to_bits();
         y[i] = theta;
     }
+}
+
+/// [`angles_avx2`], which `_cpu` proves the CPU can run.
+#[cfg(target_arch = "x86_64")]
+fn angles_fma(_cpu: crate::simd::Avx2Fma, x: &mut [u32], y: &mut [f32], z: &[f32]) -> usize {
+    // SAFETY: the token exists only where the CPU has AVX2 and FMA.
+    unsafe { angles_avx2(x, y, z) }
 }
 
 /// [`angles`] of the first multiple of 8 points; returns how many it did.
@@ -657,12 +663,26 @@ impl Projector {
         flags: &mut [f32],
     ) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked above.
-            unsafe { self.project_avx2::<INDEX>(row, out, s1, s2, flags) };
+        if let Some(cpu) = crate::simd::Avx2::detect() {
+            self.project_with::<INDEX>(cpu, row, out, s1, s2, flags);
             return;
         }
         self.project_generic::<INDEX>(row, out, s1, s2, flags);
+    }
+
+    /// [`Self::project_avx2`], which `_cpu` proves the CPU can run.
+    #[cfg(target_arch = "x86_64")]
+    fn project_with<const INDEX: bool>(
+        &self,
+        _cpu: crate::simd::Avx2,
+        row: &RowInput,
+        out: &mut [u32],
+        s1: &mut [f32],
+        s2: &mut [f32],
+        flags: &mut [f32],
+    ) {
+        // SAFETY: the token exists only where the CPU has AVX2.
+        unsafe { self.project_avx2::<INDEX>(row, out, s1, s2, flags) }
     }
 
     #[cfg(target_arch = "x86_64")]

@@ -49,17 +49,22 @@ fn stream(bytes: &[u8]) -> u64 {
 /// The XOR of `bytes` taken as little-endian 64-bit words (a zero-padded tail).
 fn fold_bytes(bytes: &[u8]) -> u64 {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: AVX2 is present on this CPU (checked just above).
-        return unsafe { fold_avx2(bytes) };
+    if let Some(cpu) = lightfield::simd::Avx2::detect() {
+        return fold_with(cpu, bytes);
     }
     fold_words(bytes)
 }
 
+/// [`fold_avx2`], which `_cpu` proves the CPU can run.
+#[cfg(target_arch = "x86_64")]
+fn fold_with(_cpu: lightfield::simd::Avx2, bytes: &[u8]) -> u64 {
+    // SAFETY: the token exists only where the CPU has AVX2.
+    unsafe { fold_avx2(bytes) }
+}
+
 /// The loads [`fold_bytes`] uses on this CPU, as the report names them.
 fn load_width() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if lightfield::simd::Avx2::detect().is_some() {
         return "256-bit loads";
     }
     "64-bit words"
@@ -615,8 +620,7 @@ mod tests {
 
     #[test]
     fn the_wide_fold_reads_every_byte_as_the_word_fold() {
-        #[cfg(target_arch = "x86_64")]
-        if !std::arch::is_x86_feature_detected!("avx2") {
+        if lightfield::simd::Avx2::detect().is_none() {
             eprintln!("no AVX2 on this CPU: the 256-bit fold is not exercised");
         }
         let bytes: Vec<u8> = (0..(9u32 << 20) + 5)
