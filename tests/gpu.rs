@@ -407,6 +407,59 @@ fn gpu_centre_background_and_replans_free_their_textures() {
     });
 }
 
+/// With Bevy's render diagnostics the refocus pass reports its time span: CPU time always, the
+/// GPU's own time where the device has timestamp queries.
+#[test]
+fn the_pass_reports_its_time_span_to_bevys_diagnostics() {
+    use bevy::diagnostic::{DiagnosticPath, DiagnosticsStore};
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let mut app = App::new();
+    app.add_plugins(
+        headless::plugins()
+            .disable::<bevy::log::LogPlugin>()
+            .add(bevy::render::diagnostic::RenderDiagnosticsPlugin),
+    )
+    .add_plugins((LightFieldAssetPlugin, GazePlugin::default(), RefocusPlugin))
+    .insert_resource(RefocusSettings {
+        mode: RefocusMode::Baseline,
+        focus: FocusControl::Slope(0.0),
+        ..default()
+    });
+    headless::finish(&mut app);
+    add_panorama(&mut app, test_field(AngularGrid::new(3, 3), 64, 32));
+    let path = |p: &'static str| DiagnosticPath::const_new(p);
+    let has = |a: &App, p: &'static str| {
+        a.world()
+            .resource::<DiagnosticsStore>()
+            .get(&path(p))
+            .and_then(|d| d.measurement())
+            .is_some()
+    };
+    for i in 0..30 {
+        // A new slope every frame: a pass every frame.
+        app.world_mut().resource_mut::<RefocusSettings>().focus =
+            FocusControl::Slope(0.01 * i as f64);
+        step(&mut app);
+    }
+    assert!(has(&app, "render/refocus/elapsed_cpu"), "no CPU time span");
+    let timestamps = app
+        .world()
+        .resource::<bevy::render::renderer::RenderDevice>()
+        .features()
+        .contains(wgpu::Features::TIMESTAMP_QUERY);
+    if timestamps {
+        assert!(has(
+            &app,
+            lightfield_vr::lfvr_refocus::REFOCUS_GPU_DIAGNOSTIC
+        ));
+    } else {
+        eprintln!("the device has no timestamp queries: only the CPU span is recorded");
+    }
+}
+
 /// The sphere shows, at the centre of the view, the panorama pixel of the view direction in the
 /// core's convention (a test pattern of flat colour blocks, so filtering does not matter).
 #[test]

@@ -1,11 +1,14 @@
 //! The egui control panel of the player.
 
 use crate::PlayerSettings;
+use bevy::diagnostic::{DiagnosticPath, DiagnosticsStore};
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use lfvr_assets::{ActivePanorama, LightFieldPanorama};
 use lfvr_gaze::{Gaze, GazeHead, GazeSettings, GazeSource};
-use lfvr_refocus::{CacheOutcome, FocusControl, RefocusMode, RefocusSettings, RefocusState};
+use lfvr_refocus::{
+    CacheOutcome, FocusControl, REFOCUS_GPU_DIAGNOSTIC, RefocusMode, RefocusSettings, RefocusState,
+};
 use lightfield::stats::mean;
 use std::collections::VecDeque;
 
@@ -49,6 +52,7 @@ fn draw_panel(
     mut gaze_settings: ResMut<GazeSettings>,
     gaze: Res<Gaze>,
     mut player: ResMut<PlayerSettings>,
+    diagnostics: Option<Res<DiagnosticsStore>>,
     mut panel: ResMut<PanelState>,
     active: Option<Res<ActivePanorama>>,
     panoramas: Res<Assets<LightFieldPanorama>>,
@@ -267,7 +271,7 @@ fn draw_panel(
                 let gpu =
                     Some(mean(state.stats.recent_gpu_ms.iter().copied())).filter(|g| g.is_finite());
                 ui.label(format!(
-                    "frame {frame:.1} ms ({:.0} fps); refocus pass {}",
+                    "frame {frame:.1} ms ({:.0} fps); refocus submit-to-done {}",
                     if frame > 0.0 { 1e3 / frame } else { 0.0 },
                     gpu.map(|g| format!(
                         "{g:.1} ms mean, last {:.1} ms",
@@ -275,6 +279,15 @@ fn draw_panel(
                     ))
                     .unwrap_or_else(|| "-".into())
                 ));
+                // The GPU's own time of the pass (timestamp queries), with Bevy's render
+                // diagnostics.
+                if let Some(ms) = diagnostics
+                    .as_ref()
+                    .and_then(|d| d.get(&DiagnosticPath::const_new(REFOCUS_GPU_DIAGNOSTIC)))
+                    .and_then(|d| d.smoothed())
+                {
+                    ui.label(format!("refocus GPU time {ms:.2} ms (timestamp queries)"));
+                }
                 plot(ui, &state.stats.recent_gpu_ms);
             });
         });

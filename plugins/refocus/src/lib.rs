@@ -199,9 +199,12 @@ pub struct RefocusStats {
     pub requests: u64,
     /// Requests served by a cached slice.
     pub hits: u64,
-    /// GPU time (submission to completion) of recent passes in milliseconds, newest last.
+    /// Submission-to-completion time of recent frames' passes in milliseconds, newest last:
+    /// the wall time from submitting a frame's passes until the queue reports them done (GPU
+    /// work plus queueing). The GPU's own time, from timestamp queries, is the
+    /// [`REFOCUS_GPU_DIAGNOSTIC`] diagnostic with Bevy's `RenderDiagnosticsPlugin`.
     pub recent_gpu_ms: VecDeque<f64>,
-    /// GPU time of the last pass in milliseconds.
+    /// Submission-to-completion time of the last pass in milliseconds.
     pub last_gpu_ms: Option<f64>,
     /// Passes queued for the GPU so far (slices, the centre background, misses, renders).
     pub passes_queued: u64,
@@ -219,6 +222,10 @@ impl RefocusStats {
         }
     }
 }
+
+/// The refocus pass's GPU time (milliseconds, timestamp queries) in Bevy's `DiagnosticsStore`,
+/// recorded with `bevy::render::diagnostic::RenderDiagnosticsPlugin`.
+pub const REFOCUS_GPU_DIAGNOSTIC: &str = "render/refocus/elapsed_gpu";
 
 /// Most recent pass times kept in [`RefocusStats::recent_gpu_ms`].
 pub const RECENT_PASSES: usize = 120;

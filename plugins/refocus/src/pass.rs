@@ -11,6 +11,7 @@ use crate::{RefocusFeedback, RefocusJob, RefocusJobs};
 use bevy::asset::{embedded_asset, load_embedded_asset};
 use bevy::core_pipeline::schedule::camera_driver;
 use bevy::prelude::*;
+use bevy::render::diagnostic::RecordDiagnostics;
 use bevy::render::render_asset::RenderAssets;
 use bevy::render::render_resource::binding_types::{
     texture_2d_array, texture_storage_2d, uniform_buffer,
@@ -25,6 +26,9 @@ use lightfield::refocus::Edge;
 use std::borrow::Cow;
 use std::collections::VecDeque;
 use std::time::Instant;
+
+/// The name of the pass's time span: `render/refocus/elapsed_gpu` (and `elapsed_cpu`).
+pub(crate) const DIAGNOSTIC_NAME: &str = "refocus";
 
 /// Workgroup side of `refocus.wgsl`.
 pub const WORKGROUP: u32 = 8;
@@ -259,6 +263,11 @@ pub fn refocus(
         return;
     }
     let ready = std::mem::take(&mut jobs.ready);
+    // The GPU time of the frame's passes (timestamp queries where the device has them), as
+    // `render/refocus/elapsed_gpu` in the `DiagnosticsStore` with `RenderDiagnosticsPlugin`.
+    let diagnostics = ctx.diagnostic_recorder();
+    let diagnostics = diagnostics.as_deref();
+    let span = diagnostics.time_span(ctx.command_encoder(), DIAGNOSTIC_NAME);
     let encoder = ctx.command_encoder();
     for prepared in &ready {
         let job = &prepared.job;
@@ -289,6 +298,7 @@ pub fn refocus(
             pass.dispatch_workgroups(n.x, n.y, n.z);
         }
     }
+    span.end(ctx.command_encoder());
     let now = Instant::now();
     if let Ok(mut f) = feedback.0.lock() {
         f.dispatched += ready.len() as u64;
