@@ -27,7 +27,7 @@ use lfvr_assets::{
     PanoramaDepth, panorama_from_field,
 };
 use lfvr_refocus::RefocusState;
-use lightfield::{AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection};
+use lightfield::LightField;
 use std::path::Path;
 
 /// `DefaultPlugins` without a window or winit, pipelines compiled before their first use, and
@@ -107,33 +107,4 @@ pub fn insert_panorama(
     Ok(handle)
 }
 
-/// A full-panorama test field: fine hashed texture that differs per view, and a depth map of
-/// two per-step disparities, `left` for the left half of the panorama and `right` for the right.
-pub fn two_depth_field(grid: AngularGrid, w: usize, h: usize, left: f32, right: f32) -> LightField {
-    let mut lf = LightField::from_u8_views(
-        grid,
-        w,
-        h,
-        Projection::full_equirect(),
-        Calibration::Uncalibrated,
-        |u, v| {
-            (0..w * h * 3)
-                .map(|i| {
-                    let (p, c) = (i / 3, i % 3);
-                    let (x, y) = (p % w, p / w);
-                    let k = (x * 7 + y * 13 + c * 29 + u * 3 + v * 5) as u32;
-                    (k.wrapping_mul(2654435761) >> 24) as u8
-                })
-                .collect()
-        },
-    )
-    .expect("a valid grid and size");
-    let depth = (0..w * h)
-        .map(|i| if (i % w) < w / 2 { left } else { right })
-        .collect();
-    lf.set_depth(Some(
-        DepthMap::new(w, h, depth, DepthKind::Disparity).expect("depth of the view size"),
-    ))
-    .expect("depth of the view size");
-    lf
-}
+pub use lightfield::test_support::two_depth_field;

@@ -38,7 +38,8 @@
 
 #![forbid(unsafe_code)]
 
-pub mod hid;
+/// The Bevy-free HID eye-tracker parser (the `lfvr_hid` crate).
+pub use lfvr_hid as hid;
 #[cfg(feature = "hid")]
 mod hid_device;
 mod trace;

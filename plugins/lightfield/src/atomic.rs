@@ -98,7 +98,8 @@ mod tests {
 
     #[test]
     fn failed_fill_leaves_no_file_and_keeps_old() {
-        let dir = std::env::temp_dir().join(format!("lf-atomic-{}", std::process::id()));
+        let dir_scratch = crate::test_support::TempDir::new("atomic");
+        let dir = dir_scratch.path().to_path_buf();
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("a.bin");
         write_file(&p, b"old").unwrap();
@@ -118,7 +119,8 @@ mod tests {
 
     #[test]
     fn dir_is_not_overwritten_without_permission() {
-        let dir = std::env::temp_dir().join(format!("lf-atomic-dir-{}", std::process::id()));
+        let dir_scratch = crate::test_support::TempDir::new("atomic-dir");
+        let dir = dir_scratch.path().to_path_buf();
         let _ = std::fs::remove_dir_all(&dir);
         write_dir_with(&dir, false, |d| write_file(&d.join("x"), b"1")).unwrap();
         assert!(write_dir_with(&dir, false, |d| write_file(&d.join("x"), b"2")).is_err());

@@ -11,6 +11,7 @@
 use crate::error::{LfError, Result};
 use crate::image::RgbImage;
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 use std::sync::Arc;
 
 /// Largest accepted image side, in pixels.
@@ -535,6 +536,95 @@ pub fn check_payload(
             value: bytes,
             limit: MAX_BYTES,
         });
+    }
+    Ok(())
+}
+
+/// Rejects a projection or calibration read from `path` (a manifest or packed header; used by the readers in `crate::io`) that no
+/// renderer can use, as a [`LfError::Field`] naming the field (`projection.hor_range_deg`,
+/// `calibration.focal_length`, ...):
+///
+/// - every number must be finite;
+/// - [`Projection::Perspective`]: both focal lengths positive;
+/// - [`Projection::Equirect`]: each range `[min, max]` with `min < max` (not reversed, not empty),
+///   both ends in `[-360, 360]`, at most 360 degrees wide horizontally and 180 vertically;
+/// - [`Calibration::EpipolarSlope`]: a non-zero focal length (the slope `Z / (Z - f)` is 1 for
+///   every depth when `f = 0`).
+pub(crate) fn check_projection_and_calibration(
+    path: &Path,
+    projection: &Projection,
+    calibration: &Calibration,
+) -> Result<()> {
+    let bad = |field: &str, expected: String| Err(LfError::field(path, field, expected));
+    let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    match projection {
+        Projection::Planar => {}
+        Projection::Perspective {
+            focal_px,
+            principal_px,
+        } => {
+            if !(all_finite(focal_px) && focal_px.iter().all(|&f| f > 0.0)) {
+                return bad(
+                    "projection.focal_px",
+                    format!("two positive, finite focal lengths in pixels, found {focal_px:?}"),
+                );
+            }
+            if !all_finite(principal_px) {
+                return bad(
+                    "projection.principal_px",
+                    format!("two finite pixel coordinates, found {principal_px:?}"),
+                );
+            }
+        }
+        Projection::Equirect {
+            hor_range_deg,
+            ver_range_deg,
+        } => {
+            for (field, range, widest) in [
+                ("projection.hor_range_deg", hor_range_deg, 360.0),
+                ("projection.ver_range_deg", ver_range_deg, 180.0),
+            ] {
+                let [lo, hi] = *range;
+                let ok = all_finite(range)
+                    && lo < hi
+                    && (-360.0..=360.0).contains(&lo)
+                    && (-360.0..=360.0).contains(&hi)
+                    && hi - lo <= widest;
+                if !ok {
+                    return bad(
+                        field,
+                        format!(
+                            "[min, max] in degrees with min < max, both in [-360, 360] and at \
+                             most {widest} degrees apart, found {range:?}"
+                        ),
+                    );
+                }
+            }
+        }
+    }
+    match *calibration {
+        Calibration::Uncalibrated => {}
+        Calibration::InverseDepth {
+            scale_px_m,
+            offset_px,
+        } => {
+            for (field, value) in [
+                ("calibration.scale_px_m", scale_px_m),
+                ("calibration.offset_px", offset_px),
+            ] {
+                if !value.is_finite() {
+                    return bad(field, format!("a finite number, found {value}"));
+                }
+            }
+        }
+        Calibration::EpipolarSlope { focal_length } => {
+            if !(focal_length.is_finite() && focal_length != 0.0) {
+                return bad(
+                    "calibration.focal_length",
+                    format!("a finite, non-zero focal length, found {focal_length}"),
+                );
+            }
+        }
     }
     Ok(())
 }

@@ -300,7 +300,8 @@ mod tests {
         for c in file.cameras.iter_mut() {
             c.depth_range[1] = f64::INFINITY;
         }
-        let dir = std::env::temp_dir().join(format!("lf-mvd-rec-{}", std::process::id()));
+        let dir_scratch = crate::test_support::TempDir::new("mvd-rec");
+        let dir = dir_scratch.path().to_path_buf();
         let scene = Scene::museum();
         let opts = RenderOptions {
             samples_per_axis: 2,
@@ -331,7 +332,8 @@ mod tests {
     #[test]
     fn museum_views_round_trip_through_the_mpeg_files() {
         let file = museum();
-        let dir = std::env::temp_dir().join(format!("lf-mvd-{}", std::process::id()));
+        let dir_scratch = crate::test_support::TempDir::new("mvd");
+        let dir = dir_scratch.path().to_path_buf();
         let scene = Scene::lab();
         let views = vec!["v0".to_string(), "v7".to_string()];
         let opts = RenderOptions::default();

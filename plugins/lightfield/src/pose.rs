@@ -162,7 +162,7 @@ mod tests {
     use rand::RngExt;
 
     fn close(a: DVec3, b: DVec3) -> bool {
-        (a - b).length() < 1e-9
+        crate::test_support::close(a, b, 1e-9)
     }
 
     #[test]

@@ -166,10 +166,6 @@ pub fn generate_trace(s: &TraceSettings) -> Vec<Pose> {
 mod tests {
     use super::*;
 
-    fn tmp(name: &str) -> std::path::PathBuf {
-        std::env::temp_dir().join(format!("lf-trace-{}-{name}", std::process::id()))
-    }
-
     #[test]
     fn generated_trace_is_smooth_bounded_and_seeded() {
         let s = TraceSettings::default();
@@ -209,7 +205,8 @@ mod tests {
             frames: 20,
             ..Default::default()
         });
-        let p = tmp("ok.csv");
+        let dir = crate::test_support::TempDir::new("trace");
+        let p = dir.join("ok.csv");
         write_pose_trace(&p, &t).unwrap();
         assert_eq!(read_pose_trace(&p).unwrap(), t);
         std::fs::write(&p, "0,0,0,0,0,0\n1,2,3,4,5,6\n").unwrap();
@@ -221,6 +218,6 @@ mod tests {
         let e = read_pose_trace(&p).unwrap_err().to_string();
         assert!(e.contains("column Z") && e.contains("zero"), "{e}");
         std::fs::remove_file(&p).unwrap();
-        assert!(read_pose_trace(&tmp("missing.csv")).is_err());
+        assert!(read_pose_trace(&dir.join("missing.csv")).is_err());
     }
 }

@@ -59,12 +59,18 @@
 //! float or uint samples; the first flat layer that has them is read, and only those channels).
 //! The file's signature decides, not its extension. See [`read_view_image`].
 
+mod decode;
 pub mod depth;
+mod fs;
 pub mod hci;
 pub mod lytro;
 pub mod manifest;
 pub mod packed;
 mod views;
+
+pub(crate) use crate::lightfield::check_projection_and_calibration;
+pub(crate) use decode::{decode_views, probe_first_view};
+pub(crate) use fs::{alloc, read_small_file, read_up_to, reserve, safe_relative_path};
 
 pub use depth::{DEFAULT_PNG_SCALE, read_depth, write_depth};
 pub use hci::read_hci_dir;
@@ -74,13 +80,9 @@ pub use packed::{PACKED_EXTENSION, PACKED_MAGIC, read_packed, write_packed};
 
 use crate::error::{LfError, Result};
 use crate::image::RgbImage;
-use crate::lightfield::{
-    AngularGrid, Calibration, LightField, Projection, ViewData, check_dimensions, check_payload,
-};
-use rayon::prelude::*;
+use crate::lightfield::{AngularGrid, LightField, ViewData, check_dimensions, check_payload};
 use serde::{Deserialize, Serialize};
-use std::io::Read;
-use std::path::{Component, Path, PathBuf};
+use std::path::Path;
 
 /// The light-field storage formats.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -346,314 +348,13 @@ pub fn write_light_field(
     }
 }
 
-// ---------------------------------------------------------------------------------------------
-// Shared helpers.
-
-/// Allocates `n` default values, turning an allocation failure into an error instead of an abort.
-///
-/// Every page is written (and so committed) here: use it only for a buffer that is filled right
-/// away, after the file has been checked to hold that much data. A light field's buffer of all
-/// views is [`reserve`]d instead.
-pub(crate) fn alloc<T: Clone + Default>(path: &Path, n: usize) -> Result<Vec<T>> {
-    let mut v = reserve(path, n)?;
-    v.resize(n, T::default());
-    Ok(v)
-}
-
-/// An empty vector with room for `n` values, turning an allocation failure into an error instead
-/// of an abort. Nothing is written, so the operating system commits no page until the vector is
-/// extended.
-pub(crate) fn reserve<T>(path: &Path, n: usize) -> Result<Vec<T>> {
-    #[cfg(test)]
-    test_util::note_reservation(n.saturating_mul(std::mem::size_of::<T>()));
-    let mut v = Vec::new();
-    if v.try_reserve_exact(n).is_err() {
-        return Err(LfError::io(
-            path,
-            std::io::Error::new(
-                std::io::ErrorKind::OutOfMemory,
-                format!(
-                    "cannot allocate {} bytes for the samples",
-                    n as u128 * std::mem::size_of::<T>() as u128
-                ),
-            ),
-        ));
-    }
-    Ok(v)
-}
-
-/// Reads until `buf` is full or the end of the stream; returns the bytes read.
-pub(crate) fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
-    let mut got = 0;
-    while got < buf.len() {
-        match r.read(&mut buf[got..]) {
-            Ok(0) => break,
-            Ok(k) => got += k,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(got)
-}
-
-/// Reads a whole (small) file, refusing files larger than `limit` bytes.
-pub(crate) fn read_small_file(path: &Path, what: &str, limit: u64) -> Result<Vec<u8>> {
-    let file = std::fs::File::open(path).map_err(|e| LfError::io(path, e))?;
-    let len = file.metadata().map_err(|e| LfError::io(path, e))?.len();
-    if len > limit {
-        return Err(LfError::TooLarge {
-            path: path.to_path_buf(),
-            what: what.into(),
-            value: len,
-            limit,
-        });
-    }
-    let mut bytes = Vec::with_capacity(len as usize);
-    file.take(limit + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| LfError::io(path, e))?;
-    Ok(bytes)
-}
-
-/// Checks that `rel` (from a file) is a relative path that stays inside its folder: no absolute
-/// path, no drive or root, no `..`. Returns it as a path.
-pub(crate) fn safe_relative_path(file: &Path, field: &str, rel: &str) -> Result<PathBuf> {
-    let bad = |why: &str| {
-        LfError::field(
-            file,
-            field,
-            format!("a relative path inside the folder ({why}), found {rel:?}"),
-        )
-    };
-    if rel.is_empty() {
-        return Err(bad("empty"));
-    }
-    if rel.contains('\\') || rel.contains('\0') {
-        return Err(bad("use `/` as separator"));
-    }
-    let p = Path::new(rel);
-    let mut normal = 0;
-    for c in p.components() {
-        match c {
-            Component::Normal(_) => normal += 1,
-            Component::CurDir => {}
-            Component::ParentDir => return Err(bad("`..` is not allowed")),
-            Component::RootDir | Component::Prefix(_) => {
-                return Err(bad("absolute paths are not allowed"));
-            }
-        }
-    }
-    if normal == 0 {
-        return Err(bad("no file name"));
-    }
-    Ok(p.to_path_buf())
-}
-
-/// Decodes the views `files` (layer order) of `width x height` pixels into one buffer of
-/// `sample` type, in parallel. A view of another size is a [`LfError::SizeMismatch`] naming it;
-/// when several views fail, the error of the first (in layer order) is returned.
-///
-/// Nothing is allocated for the whole light field before the payload has passed
-/// [`check_payload`] for `sample` (errors name `alloc_path`) and the first view's header (only
-/// its header) has been read and found to be `width x height`. The buffer is then only reserved
-/// ([`reserve`]) and filled view by view: a batch of views (one per thread) decodes in parallel
-/// into per-view buffers (reused from batch to batch), which are appended in layer order, so the
-/// big buffer's memory is committed only as views decode successfully.
-pub(crate) fn decode_views(
-    files: &[PathBuf],
-    width: usize,
-    height: usize,
-    sample: SampleType,
-    alloc_path: &Path,
-) -> Result<ViewData> {
-    let grid = AngularGrid::new(files.len(), 1);
-    let n = width * height * 3;
-    let open = |path: &PathBuf| -> Result<views::OpenView> {
-        let view = views::open_view(path)?;
-        if (view.width(), view.height()) != (width, height) {
-            return Err(LfError::SizeMismatch {
-                path: path.clone(),
-                expected_w: width,
-                expected_h: height,
-                found_w: view.width(),
-                found_h: view.height(),
-            });
-        }
-        Ok(view)
-    };
-    let Some(first) = files.first() else {
-        return Err(LfError::Invalid(format!(
-            "{}: internal: no view files to decode",
-            alloc_path.display()
-        )));
-    };
-    if width == 0 || height == 0 {
-        return Err(LfError::Invalid(format!(
-            "{}: internal: views of {width}x{height} pixels",
-            alloc_path.display()
-        )));
-    }
-    check_payload(alloc_path, grid, width, height, sample.bytes())?;
-    drop(open(first)?);
-    match sample {
-        SampleType::U8 => decode_in_batches(files, n, alloc_path, |path, out: &mut [u8]| {
-            open(path)?.decode_u8(out)
-        })
-        .map(|data| ViewData::U8(data.into())),
-        SampleType::F32 => decode_in_batches(files, n, alloc_path, |path, out: &mut [f32]| {
-            open(path)?.decode_f32(out)
-        })
-        .map(|data| ViewData::F32(data.into())),
-    }
-}
-
-/// Decodes `files` of `n` samples each with `decode`, a batch at a time (in parallel), appending
-/// each view to a buffer reserved for all of them; returns the first error in layer order.
-fn decode_in_batches<T: Copy + Default + Send + Sync>(
-    files: &[PathBuf],
-    n: usize,
-    alloc_path: &Path,
-    decode: impl Fn(&PathBuf, &mut [T]) -> Result<()> + Sync,
-) -> Result<Vec<T>> {
-    let mut data = reserve::<T>(alloc_path, files.len() * n)?;
-    let batch = rayon::current_num_threads().clamp(1, files.len());
-    let mut buffers: Vec<Vec<T>> = Vec::with_capacity(batch);
-    for group in files.chunks(batch) {
-        while buffers.len() < group.len() {
-            buffers.push(alloc::<T>(&group[buffers.len()], n)?);
-        }
-        let results: Vec<Result<()>> = buffers
-            .par_iter_mut()
-            .zip(group.par_iter())
-            .map(|(buf, path)| decode(path, buf))
-            .collect();
-        for (result, buf) in results.into_iter().zip(&buffers) {
-            result?;
-            data.extend_from_slice(buf);
-        }
-    }
-    Ok(data)
-}
-
-/// The size and sample type of the first view of a folder layout: its size is checked with
-/// [`check_dimensions`] and [`check_payload`] (with the bytes of that sample type) for the whole
-/// grid, from its header only, before anything is allocated. 8-bit views give
-/// [`SampleType::U8`], 16-bit and EXR views [`SampleType::F32`].
-pub(crate) fn probe_first_view(
-    path: &Path,
-    grid: AngularGrid,
-) -> Result<(usize, usize, SampleType)> {
-    let view = views::open_view(path)?;
-    let (w, h) = (view.width(), view.height());
-    check_dimensions(path, grid, w, h)?;
-    let sample = if view.is_8bit() {
-        SampleType::U8
-    } else {
-        SampleType::F32
-    };
-    check_payload(path, grid, w, h, sample.bytes())?;
-    Ok((w, h, sample))
-}
-
-/// Rejects a projection or calibration read from `path` (a manifest or packed header) that no
-/// renderer can use, as a [`LfError::Field`] naming the field (`projection.hor_range_deg`,
-/// `calibration.focal_length`, ...):
-///
-/// - every number must be finite;
-/// - [`Projection::Perspective`]: both focal lengths positive;
-/// - [`Projection::Equirect`]: each range `[min, max]` with `min < max` (not reversed, not empty),
-///   both ends in `[-360, 360]`, at most 360 degrees wide horizontally and 180 vertically;
-/// - [`Calibration::EpipolarSlope`]: a non-zero focal length (the slope `Z / (Z - f)` is 1 for
-///   every depth when `f = 0`).
-pub(crate) fn check_projection_and_calibration(
-    path: &Path,
-    projection: &Projection,
-    calibration: &Calibration,
-) -> Result<()> {
-    let bad = |field: &str, expected: String| Err(LfError::field(path, field, expected));
-    let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-    match projection {
-        Projection::Planar => {}
-        Projection::Perspective {
-            focal_px,
-            principal_px,
-        } => {
-            if !(all_finite(focal_px) && focal_px.iter().all(|&f| f > 0.0)) {
-                return bad(
-                    "projection.focal_px",
-                    format!("two positive, finite focal lengths in pixels, found {focal_px:?}"),
-                );
-            }
-            if !all_finite(principal_px) {
-                return bad(
-                    "projection.principal_px",
-                    format!("two finite pixel coordinates, found {principal_px:?}"),
-                );
-            }
-        }
-        Projection::Equirect {
-            hor_range_deg,
-            ver_range_deg,
-        } => {
-            for (field, range, widest) in [
-                ("projection.hor_range_deg", hor_range_deg, 360.0),
-                ("projection.ver_range_deg", ver_range_deg, 180.0),
-            ] {
-                let [lo, hi] = *range;
-                let ok = all_finite(range)
-                    && lo < hi
-                    && (-360.0..=360.0).contains(&lo)
-                    && (-360.0..=360.0).contains(&hi)
-                    && hi - lo <= widest;
-                if !ok {
-                    return bad(
-                        field,
-                        format!(
-                            "[min, max] in degrees with min < max, both in [-360, 360] and at \
-                             most {widest} degrees apart, found {range:?}"
-                        ),
-                    );
-                }
-            }
-        }
-    }
-    match *calibration {
-        Calibration::Uncalibrated => {}
-        Calibration::InverseDepth {
-            scale_px_m,
-            offset_px,
-        } => {
-            for (field, value) in [
-                ("calibration.scale_px_m", scale_px_m),
-                ("calibration.offset_px", offset_px),
-            ] {
-                if !value.is_finite() {
-                    return bad(field, format!("a finite number, found {value}"));
-                }
-            }
-        }
-        Calibration::EpipolarSlope { focal_length } => {
-            if !(focal_length.is_finite() && focal_length != 0.0) {
-                return bad(
-                    "calibration.focal_length",
-                    format!("a finite, non-zero focal length, found {focal_length}"),
-                );
-            }
-        }
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 pub(crate) mod test_util {
-    //! Temporary folders and synthetic light fields for the io tests.
+    //! Synthetic light fields and the reservation probe of the io tests (temporary folders are
+    //! `crate::test_support::TempDir`).
 
     use super::*;
     use crate::lightfield::{Calibration, DepthKind, DepthMap, Projection};
-    use std::sync::atomic::{AtomicU64, Ordering};
-
-    static N: AtomicU64 = AtomicU64::new(0);
-
     thread_local! {
         /// The largest reservation (bytes) made by [`super::reserve`] on this thread.
         static LARGEST_RESERVATION: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
@@ -668,27 +369,7 @@ pub(crate) mod test_util {
         LARGEST_RESERVATION.with(|c| c.replace(0))
     }
 
-    /// A unique temporary folder, removed on drop.
-    pub struct TempDir(pub PathBuf);
-
-    impl TempDir {
-        pub fn new(tag: &str) -> Self {
-            let n = N.fetch_add(1, Ordering::Relaxed);
-            let p = std::env::temp_dir().join(format!("lf-io-{tag}-{}-{n}", std::process::id()));
-            let _ = std::fs::remove_dir_all(&p);
-            std::fs::create_dir_all(&p).unwrap();
-            Self(p)
-        }
-        pub fn join(&self, rel: &str) -> PathBuf {
-            self.0.join(rel)
-        }
-    }
-
-    impl Drop for TempDir {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
+    pub use crate::test_support::TempDir;
 
     /// A deterministic 8-bit RGB pattern value for view `(u, v)`, pixel `(x, y)`, channel `c`.
     pub fn pattern(u: usize, v: usize, x: usize, y: usize, c: usize) -> u8 {
@@ -849,6 +530,7 @@ pub(crate) mod test_util {
 mod tests {
     use super::test_util::*;
     use super::*;
+    use crate::lightfield::{Calibration, Projection};
 
     #[test]
     fn detect_and_dispatch_every_format() {

@@ -330,9 +330,7 @@ mod tests {
     use super::*;
     use crate::pose::{bevy_to_omaf, omaf_to_bevy};
 
-    fn close(a: DVec3, b: DVec3, tol: f64) -> bool {
-        (a - b).length() < tol
-    }
+    use crate::test_support::close;
 
     fn erp(hor: [f64; 2], ver: [f64; 2], w: u32, h: u32) -> Camera {
         Camera::new(

@@ -368,7 +368,8 @@ fn perspective_d01_and_j01() {
 
 #[test]
 fn json_round_trip() {
-    let dir = std::env::temp_dir().join(format!("lf-mpeg-rt-{}", std::process::id()));
+    let dir_scratch = crate::test_support::TempDir::new("mpeg-rt");
+    let dir = dir_scratch.path().to_path_buf();
     with_all_files("rt", |files| {
         for f in files {
             let mut a = CameraFile::from_json_file(f).unwrap();

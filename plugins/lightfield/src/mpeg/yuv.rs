@@ -629,34 +629,8 @@ mod tests {
     use super::*;
     use crate::mpeg::Projection;
     use glam::DVec3;
-    use std::path::PathBuf;
-    use std::sync::atomic::{AtomicU64, Ordering};
 
-    /// A fresh temporary folder, removed on drop.
-    struct TempDir(PathBuf);
-
-    impl TempDir {
-        fn new(tag: &str) -> Self {
-            static N: AtomicU64 = AtomicU64::new(0);
-            let dir = std::env::temp_dir().join(format!(
-                "lf-yuv-{tag}-{}-{}",
-                std::process::id(),
-                N.fetch_add(1, Ordering::Relaxed)
-            ));
-            let _ = std::fs::remove_dir_all(&dir);
-            std::fs::create_dir_all(&dir).unwrap();
-            Self(dir)
-        }
-        fn file(&self, name: &str) -> PathBuf {
-            self.0.join(name)
-        }
-    }
-
-    impl Drop for TempDir {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
+    use crate::test_support::TempDir;
 
     fn fmt(width: usize, height: usize, bits: u32, chroma: Chroma) -> YuvFormat {
         YuvFormat {
@@ -747,7 +721,7 @@ mod tests {
             fmt(5, 3, 12, Chroma::Yuv400),
         ] {
             let frames: Vec<_> = (0..3).map(|k| pattern(format, k)).collect();
-            let p = dir.file(&format!("{}bit_{}.yuv", format.bits, format.chroma.name()));
+            let p = dir.join(format!("{}bit_{}.yuv", format.bits, format.chroma.name()));
             write_frames(&p, &frames).unwrap();
             let len = std::fs::metadata(&p).unwrap().len();
             assert_eq!(len, 3 * format.frame_bytes());
@@ -764,7 +738,7 @@ mod tests {
             u: vec![0x201],
             v: vec![5],
         };
-        let p = dir.file("layout.yuv");
+        let p = dir.join("layout.yuv");
         write_frames(&p, std::slice::from_ref(&frame)).unwrap();
         assert_eq!(
             std::fs::read(&p).unwrap(),
@@ -785,7 +759,7 @@ mod tests {
     fn bad_files_name_the_file() {
         let dir = TempDir::new("bad");
         let format = fmt(4, 2, 10, Chroma::Yuv420);
-        let p = dir.file("short_clip.yuv");
+        let p = dir.join("short_clip.yuv");
         write_frames(&p, &[pattern(format, 0), pattern(format, 1)]).unwrap();
         // Truncated: frame 2 would end at 72 bytes, the file has 48.
         let e = read_frame(&p, format, 2).unwrap_err();
@@ -830,7 +804,7 @@ mod tests {
         let e = frame_count(&p, fmt(4, 2, 17, Chroma::Yuv420)).unwrap_err();
         assert_names(&e, &p, &["bits", "17"]);
         // Missing file.
-        let gone = dir.file("missing.yuv");
+        let gone = dir.join("missing.yuv");
         let e = read_frame(&gone, format, 0).unwrap_err();
         assert!(matches!(e, LfError::Io { .. }));
         assert_names(&e, &gone, &[]);
@@ -932,7 +906,7 @@ mod tests {
         assert!(psnr > 40.0, "PSNR {psnr} dB");
         // Through a file too.
         let dir = TempDir::new("psnr");
-        let p = dir.file("smooth.yuv");
+        let p = dir.join("smooth.yuv");
         write_frames(&p, std::slice::from_ref(&frame)).unwrap();
         assert_eq!(read_frame(&p, frame.format, 0).unwrap(), frame);
         // Odd sizes and bad bit depths are refused.
@@ -970,7 +944,7 @@ mod tests {
         }
         // Through a file.
         let dir = TempDir::new("depth");
-        let p = dir.file("depth.yuv");
+        let p = dir.join("depth.yuv");
         write_frames(&p, std::slice::from_ref(&frame)).unwrap();
         let fmt = YuvFormat::from_camera_depth(&cam).unwrap();
         assert_eq!(read_frame(&p, fmt, 0).unwrap(), frame);

@@ -192,7 +192,8 @@ mod tests {
 
     #[test]
     fn renders_once_then_reads_the_cache() {
-        let dir = std::env::temp_dir().join(format!("lfvr-cache-test-{}", std::process::id()));
+        let dir_scratch = crate::test_support::TempDir::new("cache-test");
+        let dir = dir_scratch.path().to_path_buf();
         let _ = std::fs::remove_dir_all(&dir);
         let scene = Scene::by_name("planes").unwrap();
         let camera = LightFieldCamera {
@@ -222,7 +223,8 @@ mod tests {
 
     #[test]
     fn an_edited_scene_or_rig_gets_its_own_dataset() {
-        let dir = std::env::temp_dir().join(format!("lfvr-mvd-cache-{}", std::process::id()));
+        let dir_scratch = crate::test_support::TempDir::new("mvd-cache");
+        let dir = dir_scratch.path().to_path_buf();
         let _ = std::fs::remove_dir_all(&dir);
         let file = crate::mpeg::RigLayout::Museum.default_file();
         let scene = Scene::lab();

@@ -730,7 +730,8 @@ fn lab_json_round_trips() {
     let back = Scene::from_json_str(&json, "lab.json").unwrap();
     assert_eq!(back, lab);
     // Through a file too.
-    let dir = std::env::temp_dir().join(format!("lf-render-{}", std::process::id()));
+    let dir_scratch = crate::test_support::TempDir::new("render");
+    let dir = dir_scratch.path().to_path_buf();
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("lab.json");
     std::fs::write(&path, &json).unwrap();

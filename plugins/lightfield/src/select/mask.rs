@@ -514,7 +514,8 @@ mod tests {
 
     #[test]
     fn masks_save_as_one_bit_pngs() {
-        let dir = std::env::temp_dir().join(format!("lfvr-mask-png-{}", std::process::id()));
+        let dir_scratch = crate::test_support::TempDir::new("mask-png");
+        let dir = dir_scratch.path().to_path_buf();
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("v3.png");
         // 13 columns: rows end mid-byte.

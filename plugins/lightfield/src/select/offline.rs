@@ -354,7 +354,8 @@ mod tests {
             parts.iter().map(|p| p.sets.len()).sum::<usize>(),
             grid.len()
         );
-        let dir = std::env::temp_dir().join(format!("lf-offline-{}", std::process::id()));
+        let dir_scratch = crate::test_support::TempDir::new("offline");
+        let dir = dir_scratch.path().to_path_buf();
         std::fs::create_dir_all(&dir).unwrap();
         let mut read_back = Vec::new();
         for (i, p) in parts.iter().enumerate() {

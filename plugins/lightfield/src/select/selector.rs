@@ -232,9 +232,8 @@ mod tests {
         assert!(e.contains("1, 2, 4, 8, 16") && e.contains('3'), "{e}");
         let d4 = Selector::open(dataset(), 4).unwrap();
         assert_eq!(d4.d(), 4);
-        let empty = std::env::temp_dir().join(format!("lf-selector-none-{}", std::process::id()));
-        std::fs::create_dir_all(&empty).unwrap();
-        let e = Selector::open(&empty, 1).unwrap_err().to_string();
+        let empty = crate::test_support::TempDir::new("selector-none");
+        let e = Selector::open(empty.path(), 1).unwrap_err().to_string();
         assert!(e.contains("cameras.json"), "{e}");
     }
 }

@@ -67,7 +67,10 @@
 //! * [`DeviceFilter`] picks the device from hidapi's enumeration without
 //!   depending on hidapi.
 //!
-//! Every function here returns an error rather than panicking on any input.
+//! Every function here returns an error rather than panicking on any input. The crate has no
+//! Bevy and no hidapi dependency: `lfvr_gaze` (feature `hid`) opens the device and feeds it.
+
+#![forbid(unsafe_code)]
 
 use thiserror::Error;
 
