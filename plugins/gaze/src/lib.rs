@@ -100,7 +100,7 @@ pub enum GazeSource {
     Trace(GazeTrace),
     /// OpenXR eye gaze (`XR_EXT_eye_gaze_interaction`), written by `lfvr_player`'s XR plugin.
     OpenXr,
-    /// A HID eye tracker (usage page 0x12), written by [`HidGazePlugin`] (feature `hid`).
+    /// A HID eye tracker (usage page 0x12), written by `HidGazePlugin` (feature `hid`).
     Hid,
     /// Another plugin of the application writes the head-space direction.
     External,

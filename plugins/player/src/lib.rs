@@ -10,9 +10,9 @@
 //!
 //! On the desktop a [`PlayerCamera`] is driven by mouse-look (drag with the right mouse button,
 //! or the arrow keys; the wheel zooms), so that the free pointer can be the gaze. With the
-//! `xr` feature the same scene runs in an OpenXR headset ([`xr`]).
+//! `xr` feature the same scene runs in an OpenXR headset (the `xr` module).
 //!
-//! [`PanelPlugin`] (feature `panel`, on by default) adds the egui control panel: cache size N,
+//! `PanelPlugin` (feature `panel`, on by default) adds the egui control panel: cache size N,
 //! tolerance eps, mode, focus control, gaze source, hit rate, refocus and frame times, the
 //! focal depth, a depth-map toggle and a plot of recent refocus times. Without the feature the
 //! player needs neither egui nor the refocus plugin.

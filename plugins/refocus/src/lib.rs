@@ -14,7 +14,7 @@
 //!
 //! [`RefocusMode::ViewportOnly`] skips the cache and [`RefocusMode::Baseline`] refocuses the
 //! whole panorama on every change (the thesis's baseline). The shift-sum itself (Eq. 2.4) is a
-//! compute pass in the `RenderGraph` schedule, before the cameras ([`pass`]); it is the GPU twin
+//! compute pass in the `RenderGraph` schedule, before the cameras (`pass.rs`); it is the GPU twin
 //! of the core's [`lightfield::refocus::refocus_reference`] and a GPU test holds them
 //! equal within `1/255`.
 //!

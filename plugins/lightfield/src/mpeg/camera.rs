@@ -263,7 +263,7 @@ impl Camera {
     }
 
     /// This camera as a [`render::Camera`] in the Bevy frame (position and orientation through
-    /// [`omaf_to_bevy`]), so that [`render::Camera::pixel_ray`] at continuous pixel `p` points
+    /// [`crate::pose::omaf_to_bevy`]), so that [`render::Camera::pixel_ray`] at continuous pixel `p` points
     /// along `omaf_to_bevy(R * ray(p))`: rendering with [`crate::render`] puts a world direction
     /// on the same pixel as [`Camera::project`].
     ///
