@@ -1,14 +1,9 @@
 //! One MPEG camera: intrinsics, pose, depth coding and the 3D-warping geometry.
 
 use super::depth;
-use crate::panorama::wrap_pi;
-use crate::pose::Pose;
+use crate::pose::{Pose, bevy_to_omaf, omaf_to_bevy};
 use crate::render;
 use glam::{DMat3, DVec2, DVec3};
-use std::f64::consts::TAU;
-
-/// Tolerance, in pixels, of [`Camera::project`]'s range test on equirectangular images.
-const EDGE_EPS_PX: f64 = 1e-6;
 
 /// How a camera maps directions to pixels (the JSON `Projection` key and its parameters).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -172,17 +167,35 @@ impl Camera {
             Projection::Equirect {
                 hor_range_deg,
                 ver_range_deg,
-            } => {
-                let phi = (hor_range_deg[1]
-                    - (hor_range_deg[1] - hor_range_deg[0]) * pixel.x / self.width() as f64)
-                    .to_radians();
-                let theta = (ver_range_deg[1]
-                    - (ver_range_deg[1] - ver_range_deg[0]) * pixel.y / self.height() as f64)
-                    .to_radians();
-                let (sp, cp) = phi.sin_cos();
-                let (st, ct) = theta.sin_cos();
-                DVec3::new(ct * cp, ct * sp, st)
-            }
+            } => bevy_to_omaf(
+                self.equirect_of(hor_range_deg, ver_range_deg)
+                    .pixel_to_direction(pixel),
+            ),
+        }
+    }
+
+    /// The equirectangular geometry of this camera in the panorama convention
+    /// ([`crate::panorama::Equirect`], Bevy's frame), `None` for a perspective camera. MPEG's
+    /// `phi` grows to the left, so `Hor_range [a, b]` is the longitude range `[-b, -a]`;
+    /// latitudes are equal. [`Camera::ray`] and [`Camera::project`] of an equirectangular
+    /// camera are this mapping seen through [`crate::pose::omaf_to_bevy`].
+    pub fn equirect(&self) -> Option<crate::panorama::Equirect> {
+        match self.projection {
+            Projection::Equirect {
+                hor_range_deg,
+                ver_range_deg,
+            } => Some(self.equirect_of(hor_range_deg, ver_range_deg)),
+            Projection::Perspective { .. } => None,
+        }
+    }
+
+    /// [`Camera::equirect`] of this camera's size with the MPEG ranges `hor` and `ver` (degrees).
+    pub(crate) fn equirect_of(&self, hor: [f64; 2], ver: [f64; 2]) -> crate::panorama::Equirect {
+        crate::panorama::Equirect {
+            width: self.width(),
+            height: self.height(),
+            hor_range_deg: [-hor[1], -hor[0]],
+            ver_range_deg: ver,
         }
     }
 
@@ -220,29 +233,10 @@ impl Camera {
                 if r.is_nan() || r <= 0.0 {
                     return None;
                 }
-                let (w, h) = (self.width() as f64, self.height() as f64);
-                let phi = p_cam.y.atan2(p_cam.x);
-                let theta = p_cam.z.atan2(p_cam.x.hypot(p_cam.y));
-                let [h0, h1] = hor_range_deg.map(f64::to_radians);
-                let span = h1 - h0;
-                let x = if (span - TAU).abs() < 1e-9 {
-                    (h1 - phi).rem_euclid(TAU) / span * w
-                } else {
-                    // The longitude nearest the range's centre (ranges may cross +-180 degrees).
-                    let centre = (h0 + h1) / 2.0;
-                    let phi = centre + wrap_pi(phi - centre);
-                    let x = (h1 - phi) / span * w;
-                    if !(-EDGE_EPS_PX..=w + EDGE_EPS_PX).contains(&x) {
-                        return None;
-                    }
-                    x
-                };
-                let [v0, v1] = ver_range_deg.map(f64::to_radians);
-                let y = (v1 - theta) / (v1 - v0) * h;
-                if !(-EDGE_EPS_PX..=h + EDGE_EPS_PX).contains(&y) {
-                    return None;
-                }
-                Some((DVec2::new(x, y), r))
+                let px = self
+                    .equirect_of(hor_range_deg, ver_range_deg)
+                    .direction_to_pixel(omaf_to_bevy(p_cam))?;
+                Some((px, r))
             }
         }
     }
@@ -285,14 +279,17 @@ impl Camera {
             Projection::Equirect {
                 hor_range_deg,
                 ver_range_deg,
-            } => render::Camera::Equirect {
-                position,
-                orientation,
-                width,
-                height,
-                hor_range_deg: [-hor_range_deg[1], -hor_range_deg[0]],
-                ver_range_deg,
-            },
+            } => {
+                let e = self.equirect_of(hor_range_deg, ver_range_deg);
+                render::Camera::Equirect {
+                    position,
+                    orientation,
+                    width,
+                    height,
+                    hor_range_deg: e.hor_range_deg,
+                    ver_range_deg: e.ver_range_deg,
+                }
+            }
         }
     }
 

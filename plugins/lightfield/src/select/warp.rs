@@ -585,11 +585,14 @@ impl Projector {
                 hor_range_deg,
                 ver_range_deg,
             } => {
-                let [h0, h1] = hor_range_deg.map(f64::to_radians);
-                let [v0, v1] = ver_range_deg.map(f64::to_radians);
-                let sx = (w as f64 / (h1 - h0)) as f32;
-                let sy = (h as f64 / (v1 - v0)) as f32;
-                if ((h1 - h0) - TAU).abs() < 1e-9 {
+                let erp = target.equirect_of(hor_range_deg, ver_range_deg);
+                // The mapping of `Camera::project`: the panorama convention's `Equirect` seen in
+                // OMAF axes (`phi = -longitude`), folded into constants for the row loops.
+                let [h0, h1] = [-erp.hor_range_deg[1], -erp.hor_range_deg[0]].map(f64::to_radians);
+                let v1 = erp.ver_range_deg[1].to_radians();
+                let sx = erp.pixels_per_radian_x() as f32;
+                let sy = erp.pixels_per_radian_y() as f32;
+                if erp.wraps() {
                     Kind::ErpFull {
                         c: h1.rem_euclid(TAU) as f32,
                         sx,
