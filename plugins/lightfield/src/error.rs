@@ -89,6 +89,50 @@ pub enum LfError {
     /// A refocus request that cannot be served.
     #[error(transparent)]
     Refocus(#[from] RefocusError),
+    /// View selection that cannot run on its inputs.
+    #[error(transparent)]
+    Selection(#[from] SelectionError),
+}
+
+/// Why view selection cannot run on its inputs (the dataset, the ratio, the offline shards).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SelectionError {
+    /// A mask down-sampling ratio the selector does not take.
+    #[error("mask down-sampling d must be one of {allowed:?}, got {d}")]
+    Ratio {
+        /// The ratio given.
+        d: usize,
+        /// The ratios accepted.
+        allowed: Vec<usize>,
+    },
+    /// A dataset folder without any usable source view.
+    #[error("{}: no source view has both its texture and depth file", .dir.display())]
+    NoSourceViews {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// A depth map whose size is not its camera's.
+    #[error("depth map of camera {camera} has {found} values, its resolution needs {expected}")]
+    DepthSize {
+        /// The camera.
+        camera: String,
+        /// Values found.
+        found: usize,
+        /// Width times height.
+        expected: usize,
+    },
+    /// A shard index outside its count.
+    #[error("shard {shard} of {shards}: expected 0 <= shard < shards")]
+    Shard {
+        /// The shard.
+        shard: usize,
+        /// The number of shards.
+        shards: usize,
+    },
+    /// Offline shards that cannot be joined.
+    #[error("cannot merge the shards: {0}")]
+    Merge(String),
 }
 
 /// Why a refocus request cannot be served (the gaze is elsewhere, or there is nothing to focus

@@ -46,7 +46,7 @@ pub mod test_data;
 pub mod test_support;
 pub mod trace;
 
-pub use error::{LfError, RefocusError, Result};
+pub use error::{LfError, RefocusError, Result, SelectionError};
 pub use image::RgbImage;
 pub use lightfield::{
     AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection, Store, ViewData,

@@ -8,7 +8,7 @@
 //! a batch scheduler, and [`OfflineTable::merge`] joins the shards into one table.
 
 use crate::atomic;
-use crate::error::{LfError, Result};
+use crate::error::{LfError, Result, SelectionError};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -165,9 +165,7 @@ impl OfflineTable {
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Self> {
         if shards == 0 || shard >= shards {
-            return Err(LfError::Invalid(format!(
-                "shard {shard} of {shards}: expected 0 <= shard < shards"
-            )));
+            return Err(SelectionError::Shard { shard, shards }.into());
         }
         let mine: Vec<usize> = (shard..grid.len()).step_by(shards).collect();
         let mut sets = BTreeMap::new();
@@ -194,27 +192,31 @@ impl OfflineTable {
         let mut it = parts.into_iter();
         let mut out = it
             .next()
-            .ok_or_else(|| LfError::Invalid("no shards to merge".into()))?;
+            .ok_or_else(|| SelectionError::Merge("no shards to merge".into()))?;
         for p in it {
             if (p.grid, &p.algo, p.k, p.d, &p.views)
                 != (out.grid, &out.algo, out.k, out.d, &out.views)
             {
-                return Err(LfError::Invalid(
-                    "shards disagree on the grid, algorithm, k, d or views".into(),
-                ));
+                return Err(SelectionError::Merge(
+                    "the shards disagree on the grid, algorithm, k, d or views".into(),
+                )
+                .into());
             }
             for (i, s) in p.sets {
                 if out.sets.insert(i, s).is_some() {
-                    return Err(LfError::Invalid(format!("viewpoint {i} is in two shards")));
+                    return Err(
+                        SelectionError::Merge(format!("viewpoint {i} is in two shards")).into(),
+                    );
                 }
             }
         }
         let missing = out.grid.len() - out.sets.len();
         if missing > 0 {
-            return Err(LfError::Invalid(format!(
+            return Err(SelectionError::Merge(format!(
                 "{missing} of {} viewpoints are missing: merge every shard",
                 out.grid.len()
-            )));
+            ))
+            .into());
         }
         out.shard = None;
         Ok(out)

@@ -5,7 +5,7 @@ use super::{
     DEFAULT_COHERENCE_PERCENT, GeometryWeights, HoleFilter, Mask, PointCloud, Selection, all_views,
     coverage_masks, geometry_baseline, greedy, greedy_coherent, optimal, pixel_importance,
 };
-use crate::error::{LfError, Result};
+use crate::error::{Result, SelectionError};
 use crate::mpeg::{Camera, CameraFile};
 use crate::mvd::{MvdDataset, target_camera};
 use crate::pose::Pose;
@@ -81,16 +81,18 @@ impl Selector {
     /// [`Selector::open`] of an opened dataset.
     pub fn from_dataset(ds: &MvdDataset, d: usize) -> Result<Self> {
         if !MASK_RATIOS.contains(&d) {
-            return Err(LfError::Invalid(format!(
-                "mask down-sampling d must be one of 1, 2, 4, 8, 16, got {d}"
-            )));
+            return Err(SelectionError::Ratio {
+                d,
+                allowed: MASK_RATIOS.to_vec(),
+            }
+            .into());
         }
         let sources: Vec<Camera> = ds.source_views().into_iter().cloned().collect();
         if sources.is_empty() {
-            return Err(LfError::Invalid(format!(
-                "{}: no source view has both its texture and depth file",
-                ds.dir.display()
-            )));
+            return Err(SelectionError::NoSourceViews {
+                dir: ds.dir.clone(),
+            }
+            .into());
         }
         let clouds = sources
             .iter()
@@ -228,8 +230,16 @@ mod tests {
 
     #[test]
     fn bad_ratios_and_empty_folders_are_errors() {
-        let e = Selector::open(dataset(), 3).unwrap_err().to_string();
-        assert!(e.contains("1, 2, 4, 8, 16") && e.contains('3'), "{e}");
+        let e = Selector::open(dataset(), 3).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                crate::LfError::Selection(SelectionError::Ratio { d: 3, .. })
+            ),
+            "{e}"
+        );
+        let e = e.to_string();
+        assert!(e.contains("[1, 2, 4, 8, 16]") && e.contains('3'), "{e}");
         let d4 = Selector::open(dataset(), 4).unwrap();
         assert_eq!(d4.d(), 4);
         let empty = crate::test_support::TempDir::new("selector-none");

@@ -23,7 +23,7 @@ pub(crate) use plan::RowProjection;
 use plan::WarpPlan;
 
 use super::{HoleFilter, Mask};
-use crate::error::{LfError, Result};
+use crate::error::{Result, SelectionError};
 use crate::mpeg::{Camera, Projection, relative_transform};
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
@@ -88,17 +88,19 @@ impl PointCloud {
     pub fn from_depth(camera: &Camera, depth: &[f32], d: usize) -> Result<Self> {
         let (w, h) = (camera.width(), camera.height());
         if depth.len() != w * h {
-            return Err(LfError::Invalid(format!(
-                "depth map of camera {} has {} values, its resolution {w}x{h} needs {}",
-                camera.name,
-                depth.len(),
-                w * h
-            )));
+            return Err(SelectionError::DepthSize {
+                camera: camera.name.clone(),
+                found: depth.len(),
+                expected: w * h,
+            }
+            .into());
         }
         if d == 0 {
-            return Err(LfError::Invalid(
-                "down-sampling ratio d must be at least 1".into(),
-            ));
+            return Err(SelectionError::Ratio {
+                d,
+                allowed: super::MASK_RATIOS.to_vec(),
+            }
+            .into());
         }
         let (cols, rows) = (w.div_ceil(d), h.div_ceil(d));
         let valid_or_nan = |z: f32| {
