@@ -69,17 +69,17 @@ pub struct ReproduceRefocus {
     /// View size, `WxH` [default: 3840x1920, the thesis's testbed; --quick: 960x480].
     #[arg(long, value_parser = parse_pair)]
     pub size: Option<(usize, usize)>,
-    /// Runs [default: 6, as the thesis; --quick: 2].
-    #[arg(long)]
+    /// Runs, 1 to 100 [default: 6, as the thesis; --quick: 2].
+    #[arg(long, value_parser = count_range(100))]
     pub runs: Option<usize>,
-    /// Random gaze pixels per run [default: 50, as the thesis; --quick: 25].
-    #[arg(long)]
+    /// Random gaze pixels per run, 1 to 100 000 [default: 50, as the thesis; --quick: 25].
+    #[arg(long, value_parser = count_range(100_000))]
     pub pixels: Option<usize>,
     /// Seed of the pixels.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Cache sizes N of Fig. 3.6 (at the default eps).
-    #[arg(long, value_delimiter = ',', default_values_t = [5usize, 10, 15, 20])]
+    /// Cache sizes N of Fig. 3.6 (at the default eps), each 1 to 256.
+    #[arg(long, value_delimiter = ',', value_parser = count_range(MAX_CACHE_SIZE), default_values_t = [5usize, 10, 15, 20])]
     pub cache_sizes: Vec<usize>,
     /// Depth tolerances eps of Fig. 3.7, in normalised depth (at the default N).
     #[arg(long, value_delimiter = ',', default_values_t = [0.005f64, 0.001, 0.0005])]
@@ -441,11 +441,11 @@ pub struct DemoArgs {
     /// Size of the built-in panorama.
     #[arg(long, default_value = "1920x960", value_parser = parse_pair)]
     pub size: (usize, usize),
-    /// Number of gaze samples (random pixels, as in thesis 3.3.2).
-    #[arg(long, default_value_t = 50)]
+    /// Number of gaze samples (random pixels, as in thesis 3.3.2), 1 to 1 000 000.
+    #[arg(long, value_parser = count_range(1_000_000), default_value_t = 50)]
     pub samples: usize,
-    /// Cache size N.
-    #[arg(long, default_value_t = 20)]
+    /// Cache size N, 1 to 256.
+    #[arg(long, value_parser = count_range(MAX_CACHE_SIZE), default_value_t = 20)]
     pub cache_size: usize,
     /// Depth tolerance eps (normalised depth).
     #[arg(long, default_value_t = 0.005)]
@@ -512,7 +512,7 @@ pub struct OfflineBuild {
     #[arg(long, value_enum, default_value_t = SelectAlgo::Greedy)]
     pub algo: SelectAlgo,
     /// Views per set.
-    #[arg(short, default_value_t = 4)]
+    #[arg(short, value_parser = count_range(MAX_VIEWS_PER_SET), default_value_t = 4)]
     pub k: usize,
     /// Mask down-sampling ratio.
     #[arg(short, default_value_t = 8)]
@@ -540,6 +540,18 @@ pub struct OfflineMerge {
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
+}
+
+/// Most focal slices a cache may hold (each is a whole refocused panorama in memory; the thesis
+/// uses up to 20).
+pub const MAX_CACHE_SIZE: u64 = 256;
+
+/// Most views per selected set (brute force over `C(n, k)` sets is what limits `k` in practice).
+pub const MAX_VIEWS_PER_SET: u64 = 64;
+
+/// A count from 1 to `max`, checked when the command line is parsed.
+fn count_range(max: u64) -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(1..=max)
 }
 
 /// Supersamples per pixel and axis: 1 to 16 (256 samples a pixel; more only takes longer).
@@ -732,10 +744,10 @@ pub struct BenchSelect {
     #[arg(long, default_value_t = 1.0)]
     pub scale: f64,
     /// Views per set.
-    #[arg(short, default_value_t = 4)]
+    #[arg(short, value_parser = count_range(MAX_VIEWS_PER_SET), default_value_t = 4)]
     pub k: usize,
     /// Timed runs per figure (medians; d = 1 runs at most 3 times).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, value_parser = count_range(1000), default_value_t = 5)]
     pub runs: usize,
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
@@ -791,8 +803,8 @@ pub struct BenchRefocus {
     /// Timed runs per figure (the median is reported; the slow reference runs at most 3 times).
     #[arg(long, default_value_t = 5)]
     pub runs: usize,
-    /// Cache size N for `cache_build_ms`.
-    #[arg(long, default_value_t = 20)]
+    /// Cache size N for `cache_build_ms`, 1 to 256.
+    #[arg(long, value_parser = count_range(MAX_CACHE_SIZE), default_value_t = 20)]
     pub cache_size: usize,
     /// Skip the scalar reference (then `reference_ms` and `max_abs_err` are null).
     #[arg(long)]

@@ -1676,6 +1676,21 @@ fn counts_are_bounded_when_parsed() {
         vec!["generate", "trace", "--frames", "100000000000", "-o", o],
         vec!["generate", "trace", "--frames", "0", "-o", o],
         vec!["bench", "synth", "--spp", "17"],
+        vec!["demo", "--samples", "1000000000000", "-o", o],
+        vec!["demo", "--cache-size", "0", "-o", o],
+        vec!["reproduce", "refocus", "--pixels", "0", "--out", o],
+        vec!["reproduce", "refocus", "--runs", "1000", "--out", o],
+        vec![
+            "reproduce",
+            "refocus",
+            "--cache-sizes",
+            "5,100000",
+            "--out",
+            o,
+        ],
+        vec!["offline", "build", "--dataset", o, "-k", "0", "-o", o],
+        vec!["bench", "select", "-k", "65"],
+        vec!["bench", "select", "--runs", "0"],
     ] {
         let e = lfvr(&dir, &args);
         let err = String::from_utf8_lossy(&e.stderr);
