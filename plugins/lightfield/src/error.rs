@@ -130,6 +130,12 @@ pub enum SelectionError {
         /// The number of shards.
         shards: usize,
     },
+    /// An offline table's viewpoint whose selection chose no view (every mask empty there).
+    #[error("offline viewpoint {viewpoint}: the selection chose no view")]
+    EmptySet {
+        /// The grid viewpoint index.
+        viewpoint: usize,
+    },
     /// Offline shards that cannot be joined.
     #[error("cannot merge the shards: {0}")]
     Merge(String),

@@ -170,7 +170,12 @@ impl OfflineTable {
         let mine: Vec<usize> = (shard..grid.len()).step_by(shards).collect();
         let mut sets = BTreeMap::new();
         for (done, &i) in mine.iter().enumerate() {
-            sets.insert(i, select(grid.viewpoint(i))?);
+            let set = select(grid.viewpoint(i))?;
+            // A table holds what its reader accepts: at least one view a viewpoint.
+            if set.is_empty() {
+                return Err(SelectionError::EmptySet { viewpoint: i }.into());
+            }
+            sets.insert(i, set);
             progress(done + 1, mine.len());
         }
         Ok(Self {
@@ -252,14 +257,50 @@ impl OfflineTable {
                 ));
             }
         }
+        if t.views.is_empty() {
+            return Err(LfError::field(path, "views", "at least one view name"));
+        }
+        if t.k == 0 || t.k > t.views.len() {
+            return Err(LfError::field(
+                path,
+                "k",
+                format!("1 to the {} views, found {}", t.views.len(), t.k),
+            ));
+        }
+        if !super::MASK_RATIOS.contains(&t.d) {
+            return Err(LfError::field(
+                path,
+                "d",
+                format!("one of {:?}, found {}", super::MASK_RATIOS, t.d),
+            ));
+        }
+        if let Some([shard, shards]) = t.shard
+            && (shards < 2 || shard >= shards)
+        {
+            return Err(LfError::field(
+                path,
+                "shard",
+                format!("[i, n] with n >= 2 and i < n, found [{shard}, {shards}]"),
+            ));
+        }
         for (i, s) in &t.sets {
-            if *i >= t.grid.len() || s.iter().any(|&v| v >= t.views.len()) {
+            let mut seen = vec![false; t.views.len()];
+            let distinct = s
+                .iter()
+                .all(|&v| v < seen.len() && !std::mem::replace(&mut seen[v], true));
+            let in_shard = t.shard.is_none_or(|[shard, shards]| i % shards == shard);
+            if *i >= t.grid.len() || !in_shard || s.is_empty() || s.len() > t.k || !distinct {
                 return Err(LfError::field(
                     path,
                     format!("sets.{i}"),
                     format!(
-                        "a viewpoint index below {} and view indices below {}",
+                        "a viewpoint index below {}{} and 1 to k = {} distinct view indices \
+                         below {}, found {s:?}",
                         t.grid.len(),
+                        t.shard
+                            .map(|[a, n]| format!(" of shard {a} of {n}"))
+                            .unwrap_or_default(),
+                        t.k,
                         t.views.len()
                     ),
                 ));
@@ -380,6 +421,29 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("bad.json"), "{e}");
+        // Tables that no selector could have made are refused, naming the field.
+        let json: serde_json::Value = serde_json::to_value(&whole).unwrap();
+        let bad = |edit: &dyn Fn(&mut serde_json::Value), field: &str| {
+            let mut j = json.clone();
+            edit(&mut j);
+            let f = dir.join("edited.json");
+            std::fs::write(&f, j.to_string()).unwrap();
+            let e = OfflineTable::read(&f).unwrap_err().to_string();
+            assert!(
+                e.contains("edited.json") && e.contains(field),
+                "{field}: {e}"
+            );
+        };
+        bad(&|j| j["sets"]["0"] = serde_json::json!([0, 0]), "sets.0");
+        bad(&|j| j["sets"]["0"] = serde_json::json!([]), "sets.0");
+        bad(&|j| j["sets"]["0"] = serde_json::json!([0, 1, 2]), "sets.0");
+        bad(&|j| j["sets"]["0"] = serde_json::json!([0, 9]), "sets.0");
+        bad(&|j| j["k"] = serde_json::json!(0), "`k`");
+        bad(&|j| j["k"] = serde_json::json!(6), "`k`");
+        bad(&|j| j["d"] = serde_json::json!(3), "`d`");
+        bad(&|j| j["views"] = serde_json::json!([]), "`views`");
+        bad(&|j| j["shard"] = serde_json::json!([5, 3]), "`shard`");
+        bad(&|j| j["shard"] = serde_json::json!([1, 3]), "sets.0");
         std::fs::remove_dir_all(&dir).unwrap();
         assert!(
             OfflineTable::precompute(grid, "greedy", 2, 8, views, (3, 3), select, &mut |_, _| {})
