@@ -169,7 +169,10 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
         }
     };
     if poses.is_empty() {
-        bail!("the trace has no poses");
+        match &args.trace {
+            Some(path) => bail!("{}: the trace has no poses (no data rows)", path.display()),
+            None => bail!("the generated trace has no poses"),
+        }
     }
     let rig = Selector::open(&dir, args.d)?;
     let eval = if eval_d == args.d {
