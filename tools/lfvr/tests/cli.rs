@@ -1,13 +1,12 @@
 //! End-to-end runs of the `lfvr` binary on small generated light fields.
 
+use lightfield::test_support::TempDir;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("lfvr-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh scratch folder, removed when the test ends (pass or fail).
+fn tmp(name: &str) -> TempDir {
+    TempDir::new(&format!("cli-{name}"))
 }
 
 fn lfvr(cache: &Path, args: &[&str]) -> Output {
