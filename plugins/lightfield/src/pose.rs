@@ -111,11 +111,6 @@ impl Pose {
         rotation_from_ypr_deg(self.ypr_deg())
     }
 
-    /// The same orientation at another position.
-    pub fn at(self, position: DVec3) -> Self {
-        Self { position, ..self }
-    }
-
     /// The translation and rotation of a Bevy `Transform` for this pose: head space (Bevy's
     /// `-z` forward, `+y` up) to world space, both in Bevy's frame.
     pub fn to_bevy(&self) -> (DVec3, DQuat) {

@@ -45,11 +45,6 @@ impl Avx2Fma {
         }
         None
     }
-
-    /// The AVX2 part of the proof.
-    pub fn avx2(self) -> Avx2 {
-        Avx2 { _proof: () }
-    }
 }
 
 impl Avx2Popcnt {

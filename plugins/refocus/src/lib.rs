@@ -253,8 +253,6 @@ pub struct RefocusState {
     last_key: Option<(i64, RefocusMode, usize)>,
     /// Highest job id the GPU has finished.
     last_finished: u64,
-    /// Id of the last job queued.
-    last_queued: u64,
     /// Whether the compute pipeline has compiled.
     pipeline_ready: bool,
     /// The render whose pixels are not on screen yet: its job id and focus.
@@ -276,7 +274,7 @@ impl RefocusState {
         self.panorama.is_some()
             && self.pipeline_ready
             && self.cache_ready()
-            && self.last_finished >= self.last_queued
+            && self.last_finished >= self.stats.passes_queued
     }
 }
 
@@ -364,8 +362,6 @@ pub(crate) struct FeedbackInner {
     pub finished: Vec<(u64, Option<usize>, f64)>,
     /// Whether the compute pipeline has compiled.
     pub pipeline_ready: bool,
-    /// Jobs dispatched so far.
-    pub dispatched: u64,
     /// Jobs waiting in the render world.
     pub waiting: usize,
 }
@@ -410,9 +406,8 @@ fn receive_feedback(
     }
 }
 
-/// Notes the jobs queued this frame in the state (for [`RefocusState::idle`]).
+/// Notes the jobs queued so far in the statistics (for [`RefocusState::idle`]).
 fn note_queued(jobs: Res<RefocusJobs>, mut state: ResMut<RefocusState>) {
-    state.last_queued = jobs.last_id();
     state.stats.passes_queued = jobs.last_id();
 }
 
@@ -450,7 +445,7 @@ pub fn refocus_target(width: u32, height: u32, wraps: bool) -> Image {
 /// Plans the cache of a newly loaded panorama and queues its slices.
 fn prepare_cache(
     settings: Res<RefocusSettings>,
-    mut shown: ResMut<DisplayedPanorama>,
+    mut displayed: ResMut<DisplayedPanorama>,
     active: Option<Res<ActivePanorama>>,
     panoramas: Res<Assets<LightFieldPanorama>>,
     mut images: ResMut<Assets<Image>>,
@@ -483,7 +478,7 @@ fn prepare_cache(
         }
         let live = images.add(target());
         state.live = live.clone();
-        shown.image = live;
+        displayed.image = live;
         state.centre = images.add(target());
         jobs.push(job(
             pano,

@@ -257,7 +257,6 @@ pub fn refocus(
     cache: Res<PipelineCache>,
     images: Res<RenderAssets<GpuImage>>,
     mut jobs: ResMut<RefocusQueue>,
-    feedback: Res<RefocusFeedback>,
 ) {
     if jobs.ready.is_empty() {
         return;
@@ -300,9 +299,6 @@ pub fn refocus(
     }
     span.end(ctx.command_encoder());
     let now = Instant::now();
-    if let Ok(mut f) = feedback.0.lock() {
-        f.dispatched += ready.len() as u64;
-    }
     jobs.in_flight
         .extend(ready.iter().map(|p| (p.job.id, p.job.slice, now)));
 }

@@ -184,22 +184,12 @@ pub fn robust_value(
     })
 }
 
-/// One pre-rendered slice.
-#[derive(Clone, Debug)]
-pub struct CachedSlice {
-    /// Normalised depth of the slice (a k-means centre).
-    pub normalized_depth: f64,
-    /// Its refocus slope (Eq. 2.4 units).
-    pub slope: f64,
-    /// The refocused panorama.
-    pub image: RgbImage,
-}
-
-/// Pre-rendered focal slices, with their [`SliceState`]s for the policy (all ready).
+/// Pre-rendered focal slices: their [`SliceState`]s for the policy (all ready) and their
+/// images, in the same order.
 #[derive(Clone, Debug)]
 pub struct FocalCache {
-    slices: Vec<CachedSlice>,
     states: Vec<SliceState>,
+    images: Vec<RgbImage>,
 }
 
 impl FocalCache {
@@ -217,28 +207,24 @@ impl FocalCache {
         } else {
             Vec::new()
         };
-        let mut slices = Vec::with_capacity(states.len());
+        let mut images = Vec::with_capacity(states.len());
         let total = states.len();
         for (i, st) in states.iter_mut().enumerate() {
-            slices.push(CachedSlice {
-                normalized_depth: st.normalized_depth,
-                slope: st.slope,
-                image: refocus(lf, st.slope)?,
-            });
+            images.push(refocus(lf, st.slope)?);
             st.ready = true;
             progress(i + 1, total);
         }
-        Ok(Self { slices, states })
+        Ok(Self { states, images })
     }
 
-    /// The slices, sorted by normalised depth.
-    pub fn slices(&self) -> &[CachedSlice] {
-        &self.slices
-    }
-
-    /// The slices as the policy sees them.
+    /// The slices (normalised depth, slope), sorted by normalised depth.
     pub fn states(&self) -> &[SliceState] {
         &self.states
+    }
+
+    /// The refocused panorama of each slice, in the order of [`FocalCache::states`].
+    pub fn images(&self) -> &[RgbImage] {
+        &self.images
     }
 }
 

@@ -254,9 +254,9 @@ impl RefocusEngine {
         let (slope, background, viewport) = match decision {
             Decision::Hit { slice, .. } => {
                 timings.total = timings.lookup;
-                let s = &self.cache.slices()[slice];
+                let s = &self.cache.states()[slice];
                 return Ok(Refocused {
-                    image: &s.image,
+                    image: &self.cache.images()[slice],
                     outcome,
                     pixel,
                     normalized_depth: n,
@@ -313,7 +313,7 @@ impl RefocusEngine {
                 self.background = Background::None;
                 return Ok(());
             }
-            Background::Slice(i) => &self.cache.slices()[i].image,
+            Background::Slice(i) => &self.cache.images()[i],
             Background::Centre => match &mut self.centre {
                 Some(c) => &*c,
                 slot @ None => &*slot.insert(centre_background(&self.lf)?),

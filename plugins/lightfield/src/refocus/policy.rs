@@ -15,7 +15,9 @@
 //! A fixed slope on a field without depth (no normalised depth) is rendered whole in every
 //! mode: no slice can serve it, and no later gaze request would refresh the periphery.
 
-use super::cache::{DEFAULT_CACHE_SIZE, DEFAULT_TOLERANCE, SlopeRange, kmeans_1d, robust_value};
+use super::cache::{
+    DEFAULT_CACHE_SIZE, DEFAULT_TOLERANCE, SlopeRange, kmeans_1d, normalized_depths, robust_value,
+};
 use super::reference::{Edge, refocus_reference_aperture};
 use crate::error::Result;
 use crate::image::RgbImage;
@@ -131,12 +133,7 @@ pub struct SliceState {
 /// The slices of a slope map: the k-means centres (at most `n`) of its normalised depths
 /// (thesis 3.2.1), sorted, none ready yet.
 pub fn plan_slices(slopes: &[f32], range: SlopeRange, n: usize) -> Vec<SliceState> {
-    let normalized: Vec<f64> = slopes
-        .iter()
-        .filter(|s| s.is_finite())
-        .map(|&s| range.normalize(s as f64))
-        .collect();
-    kmeans_1d(&normalized, n)
+    kmeans_1d(&normalized_depths(slopes, range), n)
         .into_iter()
         .map(|n| SliceState {
             normalized_depth: n,

@@ -464,7 +464,7 @@ fn engine_hits_cached_depths_and_renders_misses() {
         ..Default::default()
     };
     let mut engine = RefocusEngine::new(lf.clone(), settings).unwrap();
-    assert_eq!(engine.cache().slices().len(), 3);
+    assert_eq!(engine.cache().states().len(), 3);
     // Each third of the panorama sits exactly on a slice: hits.
     for x in [10.5, 60.5, 110.5] {
         let r = engine
@@ -488,7 +488,7 @@ fn engine_hits_cached_depths_and_renders_misses() {
     let n = 0.3;
     let head = crate::panorama::head_from_lonlat_deg(20.0, 5.0, 0.0);
     let (base, _) = policy::nearest_ready(engine.cache().states(), n).unwrap();
-    let base_img = engine.cache().slices()[base].image.clone();
+    let base_img = engine.cache().images()[base].clone();
     let exact = refocus(&lf, engine.slope_range().slope(n)).unwrap();
     let r = engine.request_depth(n, head).unwrap();
     assert_eq!(r.outcome, CacheOutcome::Miss);
@@ -506,7 +506,7 @@ fn tolerance_decides_hit_or_miss() {
         },
     )
     .unwrap();
-    let n0 = engine.cache().slices()[1].normalized_depth;
+    let n0 = engine.cache().states()[1].normalized_depth;
     let id = glam::DQuat::IDENTITY;
     assert!(matches!(
         engine.request_depth(n0 + 0.004, id).unwrap().outcome,
@@ -531,7 +531,7 @@ fn baseline_mode_refocuses_the_whole_panorama() {
         ..Default::default()
     };
     let mut engine = RefocusEngine::new(lf.clone(), settings).unwrap();
-    assert!(engine.cache().slices().is_empty());
+    assert!(engine.cache().states().is_empty());
     let r = engine
         .request(&RefocusRequest {
             target: GazeTarget::Head(glam::DVec3::NEG_Z),
@@ -566,7 +566,7 @@ fn consecutive_misses_leave_no_stale_viewport() {
         };
         let mut engine = RefocusEngine::new(lf.clone(), settings).unwrap();
         let background = match policy::nearest_ready(engine.cache().states(), 0.3) {
-            Some((i, _)) => engine.cache().slices()[i].image.clone(),
+            Some((i, _)) => engine.cache().images()[i].clone(),
             None => policy::centre_background(&lf).unwrap(),
         };
         let exact = refocus(&lf, engine.slope_range().slope(0.3)).unwrap();

@@ -185,7 +185,7 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
     let mut engine = engine.expect("at least one run")?;
     let slices: Vec<f64> = engine
         .cache()
-        .slices()
+        .states()
         .iter()
         .map(|s| s.normalized_depth)
         .collect();
@@ -278,7 +278,7 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
     );
     println!(
         "  cache_build_ms {cache_build_ms:10.1}   pre-rendering N = {} slices",
-        engine.cache().slices().len()
+        engine.cache().states().len()
     );
     if args.json {
         let j = serde_json::json!({
@@ -299,7 +299,7 @@ pub fn refocus(args: &BenchRefocus) -> Result<()> {
             "proposed_ms": proposed_ms,
             "hit_rate": hit_rate,
             "cache_build_ms": cache_build_ms,
-            "cache_slices": engine.cache().slices().len(),
+            "cache_slices": engine.cache().states().len(),
             "max_abs_err": max_abs_err,
             "error_bound": error_bound,
         });
