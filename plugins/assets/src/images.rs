@@ -42,7 +42,7 @@ pub fn panorama_from_field(
     let eight_bit = matches!(lf.views(), ViewData::U8(_));
     let texel = if eight_bit { 4 } else { 16 };
     let fit = limits
-        .fit_factor(lf.grid(), lf.width(), lf.height(), texel)
+        .fit_factor(lf.grid().len(), lf.width(), lf.height(), texel)
         .ok_or(LightFieldLoadError::TooManyViews {
             path: shown.clone(),
             views: lf.grid().len(),

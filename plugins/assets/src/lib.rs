@@ -1,4 +1,4 @@
-//! Light-field panoramas as Bevy assets.
+//! Light-field panoramas and multi-view + depth datasets as Bevy assets.
 //!
 //! [`LightFieldAssetPlugin`] registers the [`LightFieldPanorama`] asset and its loader, which
 //! reads every format of the algorithm core ([`lightfield::io`]): a manifest folder, an HCI 4D
@@ -23,6 +23,9 @@
 //! }
 //! # let _ = App::new().add_plugins((DefaultPlugins, LightFieldAssetPlugin)).add_systems(Startup, load);
 //! ```
+//!
+//! The same plugin registers [`MultiViewDataset`] (the `multiview` module): one frame of an
+//! MPEG multi-view + depth capture, the input of the 3DoF+ plugins.
 //!
 //! Light fields are folders or large memory-mapped files, which Bevy's byte readers cannot
 //! express, so the loader resolves assets of the default (file-system) asset source to files
@@ -63,8 +66,10 @@ impl Plugin for LightFieldAssetPlugin {
         // Loads queued before `finish` (which knows the GPU limits) wait for the loader
         // instead of failing, as with Bevy's image loader.
         app.init_asset::<LightFieldPanorama>()
+            .init_asset::<MultiViewDataset>()
             .init_resource::<DisplayedPanorama>()
-            .preregister_asset_loader::<LightFieldLoader>(LOADER_EXTENSIONS);
+            .preregister_asset_loader::<LightFieldLoader>(LOADER_EXTENSIONS)
+            .preregister_asset_loader::<MultiViewLoader>(&[]);
     }
 
     fn finish(&self, app: &mut App) {
@@ -83,12 +88,21 @@ impl Plugin for LightFieldAssetPlugin {
             root.display()
         );
         app.insert_resource(limits)
-            .register_asset_loader(LightFieldLoader { root, limits });
+            .register_asset_loader(LightFieldLoader {
+                root: root.clone(),
+                limits,
+            })
+            .register_asset_loader(MultiViewLoader { root, limits });
     }
 }
 
 mod images;
+mod multiview;
 pub use images::{BuiltPanorama, build_panorama, depth_preview, panorama_from_field, view_array};
+pub use multiview::{
+    ActiveDataset, BuiltDataset, MultiViewDataset, MultiViewLoadError, MultiViewLoader,
+    MultiViewLoaderSettings, build_dataset, dataset_from_views, view_arrays,
+};
 
 /// The file extensions the loader claims (packed light fields; other formats load by path).
 const LOADER_EXTENSIONS: &[&str] = &["lfvr"];
@@ -127,16 +141,17 @@ impl GpuLimits {
         }
     }
 
-    /// The smallest integer factor by which `grid` views of `width x height` texels of
-    /// `texel_bytes` bytes fit; `None` when even one texel per view would not (too many views).
+    /// The smallest integer factor by which a texture array of `layers` views of
+    /// `width x height` texels of `texel_bytes` bytes fits; `None` when even one texel per view
+    /// would not (too many views).
     pub fn fit_factor(
         &self,
-        grid: AngularGrid,
+        layers: usize,
         width: usize,
         height: usize,
         texel_bytes: usize,
     ) -> Option<usize> {
-        if grid.len() as u64 > self.max_texture_array_layers as u64 {
+        if layers as u64 > self.max_texture_array_layers as u64 {
             return None;
         }
         let max_side = self.max_texture_dimension_2d as usize;
@@ -144,7 +159,7 @@ impl GpuLimits {
             let (w, h) = (width / f, height / f);
             w <= max_side
                 && h <= max_side
-                && (w * h * texel_bytes * grid.len()) as u64 <= self.max_allocation_bytes
+                && (w * h * texel_bytes * layers) as u64 <= self.max_allocation_bytes
         })
     }
 }
@@ -231,6 +246,16 @@ impl PanoramaInfo {
     pub fn display_projection(&self) -> Display {
         Display::new(&self.projection, self.width as usize, self.height as usize)
     }
+
+    /// How the field's views (and refocused images) map to directions: its display
+    /// projection, unrotated, sRGB-decoded when the views are 8-bit.
+    pub fn mapping(&self) -> PanoramaMapping {
+        PanoramaMapping {
+            display: self.display_projection(),
+            rotation: Quat::IDENTITY,
+            decode_srgb: self.eight_bit,
+        }
+    }
 }
 
 /// The depth of a loaded light field, in the forms the suite uses.
@@ -268,14 +293,32 @@ impl LightFieldPanorama {
 #[derive(Resource, Clone, Debug, PartialEq, Eq)]
 pub struct ActivePanorama(pub Handle<LightFieldPanorama>);
 
-/// The texture the player shows on its sphere for the [`ActivePanorama`]: an `Rgba8Unorm`
-/// image of the panorama's size holding its stored values. The refocus plugin writes the
-/// refocused panorama here; any other producer (view synthesis) writes it the same way, and the
-/// player never needs to know which one did. The default handle shows nothing.
-#[derive(Resource, Clone, Debug, Default, PartialEq, Eq)]
+/// The image the player shows on its sphere, and how it maps to directions. The refocus plugin
+/// writes the refocused light-field panorama here, the view-synthesis plugin the synthesized
+/// 3DoF+ view; the player never needs to know which one did. With no [`PanoramaMapping`]
+/// nothing is shown.
+#[derive(Resource, Clone, Debug, Default, PartialEq)]
 pub struct DisplayedPanorama {
-    /// The image.
+    /// The image: `Rgba8Unorm` holding the stored (sRGB-encoded) values, or a float format.
     pub image: Handle<Image>,
+    /// How the image maps to directions; `None` until a producer has something to show.
+    pub mapping: Option<PanoramaMapping>,
+    /// A grey depth preview of the same mapping (`Rgba8UnormSrgb`, shown on request).
+    pub depth_preview: Option<Handle<Image>>,
+}
+
+/// How a displayed image maps to directions from the eye.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PanoramaMapping {
+    /// The image's projection in its own frame ([`lightfield::panorama`] conventions).
+    pub display: Display,
+    /// The image's frame in the world (camera-to-world, Bevy axes): identity for a light-field
+    /// panorama, the target camera's rotation ([`lightfield::pose::Pose::head_rotation`]) for a
+    /// synthesized view.
+    pub rotation: Quat,
+    /// The texture holds sRGB-encoded values in a linear format (8-bit captures), to be decoded
+    /// by the shader.
+    pub decode_srgb: bool,
 }
 
 /// The loader behind [`LightFieldPanorama`].
@@ -328,8 +371,9 @@ impl AssetLoader for LightFieldLoader {
 /// Commonly used types.
 pub mod prelude {
     pub use crate::{
-        ActivePanorama, DisplayedPanorama, LightFieldAssetPlugin, LightFieldLoaderSettings,
-        LightFieldPanorama, PanoramaDepth, PanoramaInfo,
+        ActiveDataset, ActivePanorama, DisplayedPanorama, LightFieldAssetPlugin,
+        LightFieldLoaderSettings, LightFieldPanorama, MultiViewDataset, MultiViewLoaderSettings,
+        PanoramaDepth, PanoramaInfo, PanoramaMapping,
     };
 }
 
@@ -404,10 +448,7 @@ mod tests {
             max_allocation_bytes: 10_000,
             ..GpuLimits::default()
         };
-        assert_eq!(
-            capped.fit_factor(AngularGrid::new(3, 3), 40, 20, 4),
-            Some(2)
-        );
+        assert_eq!(capped.fit_factor(9, 40, 20, 4), Some(2));
         let too_many = GpuLimits {
             max_texture_array_layers: 4,
             ..GpuLimits::default()

@@ -27,6 +27,7 @@ use crate::mpeg::{
 };
 use crate::pose::Pose;
 use crate::render::{self, RenderOptions, Scene};
+use crate::synth::SourceView;
 use glam::DVec3;
 use std::path::{Path, PathBuf};
 
@@ -282,6 +283,111 @@ impl MvdDataset {
     }
 }
 
+/// One source view of a dataset frame, in memory: its camera, colour and depth, what the
+/// selector ([`crate::select::Selector::from_views`]) and the synthesizer
+/// ([`LoadedView::source`]) need of it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoadedView {
+    /// The camera (its resolution is the images' size).
+    pub camera: Camera,
+    /// Colour, RGB in 0..1 (the texture's stored, gamma-encoded values).
+    pub color: RgbImage,
+    /// Depth in metres, row-major, NaN where invalid (the camera's convention: radial for
+    /// equirectangular cameras, forward for perspective ones).
+    pub depth: Vec<f32>,
+}
+
+impl LoadedView {
+    /// The view as synthesizer input.
+    pub fn source(&self) -> SourceView<'_> {
+        SourceView {
+            camera: &self.camera,
+            color: &self.color,
+            depth: &self.depth,
+        }
+    }
+
+    /// The view down-scaled by the integer `factor`: `floor(W / f) x floor(H / f)` pixels, each
+    /// the mean colour of its `f x f` block and the **nearest** valid depth in it (at a depth
+    /// edge the block keeps the foreground, so a warped foreground never opens a crack that
+    /// the background shows through). The camera keeps its geometry: an equirectangular
+    /// camera keeps its ranges over the cropped-to-a-multiple image, a perspective camera's
+    /// focal length and principal point are divided by `f`.
+    pub fn downscale(&self, factor: usize) -> Result<Self> {
+        let (w, h) = (self.camera.width(), self.camera.height());
+        if factor == 0 || w / factor == 0 || h / factor == 0 {
+            return Err(LfError::Invalid(format!(
+                "camera `{}`: cannot down-scale {w}x{h} views by {factor}",
+                self.camera.name
+            )));
+        }
+        if factor == 1 {
+            return Ok(self.clone());
+        }
+        let (nw, nh) = (w / factor, h / factor);
+        let mut camera = self.camera.clone();
+        camera.resolution = [nw as u32, nh as u32];
+        if let Projection::Perspective { focal, principal } = camera.projection {
+            let f = factor as f64;
+            camera.projection = Projection::Perspective {
+                focal: [focal[0] / f, focal[1] / f],
+                principal: [principal[0] / f, principal[1] / f],
+            };
+        }
+        let mut color = RgbImage::new(nw, nh);
+        let mut depth = vec![f32::NAN; nw * nh];
+        let n = (factor * factor) as f32;
+        for y in 0..nh {
+            for x in 0..nw {
+                let mut sum = [0f32; 3];
+                let mut near = f32::INFINITY;
+                for by in 0..factor {
+                    for bx in 0..factor {
+                        let (sx, sy) = (x * factor + bx, y * factor + by);
+                        let p = self.color.pixel(sx, sy);
+                        for k in 0..3 {
+                            sum[k] += p[k];
+                        }
+                        let d = self.depth[sy * w + sx];
+                        if d.is_finite() && d > 0.0 {
+                            near = near.min(d);
+                        }
+                    }
+                }
+                color.set_pixel(x, y, sum.map(|v| v / n));
+                if near.is_finite() {
+                    depth[y * nw + x] = near;
+                }
+            }
+        }
+        Ok(Self {
+            camera,
+            color,
+            depth,
+        })
+    }
+}
+
+impl MvdDataset {
+    /// Frame `frame` of the source view `name`: its camera, texture and depth.
+    pub fn load_view(&self, name: &str, frame: usize) -> Result<LoadedView> {
+        Ok(LoadedView {
+            camera: self.camera(name)?.clone(),
+            color: self.texture(name, frame)?,
+            depth: self.depth(name, frame)?,
+        })
+    }
+
+    /// Frame `frame` of every source view with both files ([`MvdDataset::source_views`]), in
+    /// the camera file's order.
+    pub fn load_source_views(&self, frame: usize) -> Result<Vec<LoadedView>> {
+        self.source_views()
+            .into_iter()
+            .map(|c| self.load_view(&c.name, frame))
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -290,6 +396,57 @@ mod tests {
     /// The built-in Museum-like rig (24 outward-facing ERP 180 x 180 views of 2048 x 2048).
     fn museum() -> CameraFile {
         crate::mpeg::RigLayout::Museum.default_file()
+    }
+
+    #[test]
+    fn down_scaling_a_view_averages_colour_and_keeps_the_nearest_depth() {
+        let mut camera = crate::mpeg::RigLayout::Museum.default_file().cameras[0].clone();
+        camera.resolution = [4, 2];
+        camera.projection = Projection::Perspective {
+            focal: [4.0, 4.0],
+            principal: [2.0, 1.0],
+        };
+        let mut color = RgbImage::new(4, 2);
+        for (i, v) in color.data.iter_mut().enumerate() {
+            *v = i as f32 / 24.0;
+        }
+        let depth = vec![2.0, 1.0, f32::NAN, f32::NAN, 3.0, 4.0, f32::NAN, f32::NAN];
+        let v = LoadedView {
+            camera,
+            color: color.clone(),
+            depth,
+        };
+        let d = v.downscale(2).unwrap();
+        assert_eq!(d.camera.resolution, [2, 1]);
+        assert_eq!(
+            d.camera.projection,
+            Projection::Perspective {
+                focal: [2.0, 2.0],
+                principal: [1.0, 0.5]
+            }
+        );
+        let mean = |x0: usize| {
+            let mut s = [0f32; 3];
+            for (x, y) in [(x0, 0), (x0 + 1, 0), (x0, 1), (x0 + 1, 1)] {
+                let p = color.pixel(x, y);
+                for k in 0..3 {
+                    s[k] += p[k] / 4.0;
+                }
+            }
+            s
+        };
+        for k in 0..3 {
+            assert!((d.color.pixel(0, 0)[k] - mean(0)[k]).abs() < 1e-6);
+            assert!((d.color.pixel(1, 0)[k] - mean(2)[k]).abs() < 1e-6);
+        }
+        assert_eq!(d.depth[0], 1.0);
+        assert!(
+            d.depth[1].is_nan(),
+            "a block without valid depth stays invalid"
+        );
+        let same = v.downscale(1).unwrap();
+        assert_eq!((&same.camera, &same.color), (&v.camera, &v.color));
+        assert!(v.downscale(3).is_err() && v.downscale(0).is_err());
     }
 
     #[test]

@@ -1,15 +1,16 @@
 //! The light-field player: the refocused panorama on a sphere around the viewer.
 //!
-//! [`PlayerPlugin`] spawns, for the [`ActivePanorama`], an inverted sphere whose
-//! [`PanoramaMaterial`] maps each fragment's direction from the eye to panorama coordinates
-//! with the core's one convention ([`lightfield::panorama`]; `panorama.wgsl`), showing the texture
-//! in [`DisplayedPanorama`] (written by the refocus plugin, or any other producer) or, on
-//! request, the
-//! depth map. The panorama is at infinity, like a skybox: every eye of a stereo rig gets the
+//! [`PlayerPlugin`] spawns an inverted sphere whose [`PanoramaMaterial`] maps each fragment's
+//! direction from the eye to image coordinates with the core's one convention
+//! ([`lightfield::panorama`]; `panorama.wgsl`), showing the image in [`DisplayedPanorama`]
+//! (a refocused light-field panorama from the refocus plugin, a synthesized 3DoF+ view from the
+//! view-synthesis plugin) through its [`PanoramaMapping`], or on request its depth preview. The panorama is at infinity, like a skybox: every eye of a stereo rig gets the
 //! exact colour of its own direction, with no seam.
 //!
 //! On the desktop a [`PlayerCamera`] is driven by mouse-look (drag with the right mouse button,
-//! or the arrow keys; the wheel zooms), so that the free pointer can be the gaze. With the
+//! or the arrow keys; the wheel zooms), so that the free pointer can be the gaze; `W A S D`
+//! move the head forward, left, back and right and `R F` up and down (3DoF+ scenes; a
+//! light-field panorama is at infinity and does not change). With the
 //! `xr` feature the same scene runs in an OpenXR headset (the `xr` module).
 //!
 //! `PanelPlugin` (feature `panel`, on by default) adds the egui control panel: cache size N,
@@ -38,7 +39,7 @@ use bevy::render::render_resource::{
     AsBindGroup, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
 };
 use bevy::shader::ShaderRef;
-use lfvr_assets::{ActivePanorama, DisplayedPanorama, LightFieldPanorama};
+use lfvr_assets::{DisplayedPanorama, PanoramaMapping};
 use lfvr_gaze::GazeHead;
 use lightfield::panorama::Display;
 
@@ -78,6 +79,8 @@ pub struct PlayerSettings {
     pub look_deg_per_px: f32,
     /// Arrow-key turn rate in degrees per second.
     pub keys_deg_per_s: f32,
+    /// Head translation speed of the `W A S D R F` keys in metres per second (0: fixed head).
+    pub move_m_per_s: f32,
 }
 
 impl Default for PlayerSettings {
@@ -87,6 +90,7 @@ impl Default for PlayerSettings {
             show_gaze: true,
             look_deg_per_px: 0.15,
             keys_deg_per_s: 60.0,
+            move_m_per_s: 0.2,
         }
     }
 }
@@ -177,6 +181,25 @@ fn mouse_look(
             cam.pitch_deg = (cam.pitch_deg + d.y).clamp(-89.0, 89.0);
             transform.rotation = cam.rotation();
         }
+        // Head translation: forward and right along the view's heading (level), up along +y.
+        let mut m = Vec3::ZERO;
+        for (key, dir) in [
+            (KeyCode::KeyW, Vec3::NEG_Z),
+            (KeyCode::KeyS, Vec3::Z),
+            (KeyCode::KeyA, Vec3::NEG_X),
+            (KeyCode::KeyD, Vec3::X),
+            (KeyCode::KeyR, Vec3::Y),
+            (KeyCode::KeyF, Vec3::NEG_Y),
+        ] {
+            if keys.pressed(key) {
+                m += dir;
+            }
+        }
+        if m != Vec3::ZERO && settings.move_m_per_s > 0.0 {
+            let heading = Quat::from_rotation_y(cam.yaw_deg.to_radians());
+            transform.translation +=
+                heading * m.normalize() * settings.move_m_per_s * time.delta_secs();
+        }
         if scroll.delta.y != 0.0
             && let Projection::Perspective(p) = projection.as_mut()
         {
@@ -208,9 +231,19 @@ pub struct PanoramaParams {
     pub size: Vec2,
     /// Linear colour outside the image.
     pub outside: Vec4,
+    /// The image's frame in the world: a unit quaternion `(x, y, z, w)`, camera to world.
+    pub rotation: Vec4,
 }
 
 impl PanoramaParams {
+    /// The parameters of a displayed image's mapping.
+    pub fn of(mapping: &PanoramaMapping) -> Self {
+        Self {
+            rotation: Vec4::from(mapping.rotation.normalize()),
+            ..Self::new(mapping.display, mapping.decode_srgb)
+        }
+    }
+
     /// The parameters of a display mapping.
     pub fn new(projection: Display, decode_srgb: bool) -> Self {
         let mut p = Self {
@@ -224,6 +257,7 @@ impl PanoramaParams {
             principal: Vec2::ZERO,
             size: Vec2::ONE,
             outside: Vec4::new(0.02, 0.02, 0.025, 1.0),
+            rotation: Vec4::new(0.0, 0.0, 0.0, 1.0),
         };
         match projection {
             Display::Equirect(e) => {
@@ -282,67 +316,60 @@ impl Material for PanoramaMaterial {
     }
 }
 
-/// Marks the panorama sphere.
-#[derive(Component, Clone, Debug)]
-pub struct PanoramaSphere {
-    /// The panorama it shows.
-    pub panorama: AssetId<LightFieldPanorama>,
-}
+/// Marks the panorama sphere (one per app; it shows whatever [`DisplayedPanorama`] holds).
+#[derive(Component, Clone, Debug, Default)]
+pub struct PanoramaSphere;
 
+/// Spawns the sphere once something is to be shown.
 fn spawn_sphere(
     mut commands: Commands,
-    active: Option<Res<ActivePanorama>>,
-    panoramas: Res<Assets<LightFieldPanorama>>,
-    spheres: Query<(Entity, &PanoramaSphere)>,
+    displayed: Res<DisplayedPanorama>,
+    spheres: Query<(), With<PanoramaSphere>>,
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<PanoramaMaterial>>,
 ) {
-    let Some(active) = active else { return };
-    let Some(pano) = panoramas.get(&active.0) else {
+    let Some(mapping) = displayed.mapping else {
         return;
     };
-    let id = active.0.id();
-    if spheres.iter().any(|(_, s)| s.panorama == id) {
+    if !spheres.is_empty() {
         return;
     }
-    for (e, _) in &spheres {
-        commands.entity(e).despawn();
-    }
     let material = materials.add(PanoramaMaterial {
-        params: PanoramaParams::new(pano.info.display_projection(), pano.info.eight_bit),
-        image: Handle::default(),
+        params: PanoramaParams::of(&mapping),
+        image: displayed.image.clone(),
     });
     commands.spawn((
         Mesh3d(meshes.add(Sphere::new(SPHERE_RADIUS).mesh().uv(96, 48))),
         MeshMaterial3d(material),
         Transform::IDENTITY,
-        PanoramaSphere { panorama: id },
+        PanoramaSphere,
     ));
 }
 
-/// Points the sphere's material at the texture to show.
+/// Points the sphere's material at the texture to show and its mapping.
 fn update_sphere(
     settings: Res<PlayerSettings>,
     displayed: Res<DisplayedPanorama>,
-    panoramas: Res<Assets<LightFieldPanorama>>,
-    spheres: Query<(&PanoramaSphere, &MeshMaterial3d<PanoramaMaterial>)>,
+    spheres: Query<&MeshMaterial3d<PanoramaMaterial>, With<PanoramaSphere>>,
     mut materials: ResMut<Assets<PanoramaMaterial>>,
 ) {
-    for (sphere, material) in &spheres {
-        let Some(pano) = panoramas.get(sphere.panorama) else {
-            continue;
-        };
-        let (image, srgb_texture) = match (&pano.depth, settings.show_depth) {
-            (Some(d), true) => (d.preview.clone(), false),
-            _ => (displayed.image.clone(), pano.info.eight_bit),
+    let Some(mapping) = displayed.mapping else {
+        return;
+    };
+    for material in &spheres {
+        let (image, params) = match (&displayed.depth_preview, settings.show_depth) {
+            // The depth preview is an sRGB texture, decoded by the sampler already.
+            (Some(d), true) => (
+                d.clone(),
+                PanoramaParams::of(&PanoramaMapping {
+                    decode_srgb: false,
+                    ..mapping
+                }),
+            ),
+            _ => (displayed.image.clone(), PanoramaParams::of(&mapping)),
         };
         let Some(current) = materials.get(&material.0) else {
             continue;
-        };
-        // The depth preview is an sRGB texture, decoded by the sampler already.
-        let params = PanoramaParams {
-            decode_srgb: u32::from(srgb_texture),
-            ..current.params
         };
         if (current.image != image || current.params != params)
             && let Some(mut m) = materials.get_mut(&material.0)

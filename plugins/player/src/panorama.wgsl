@@ -6,6 +6,8 @@
 // (`lightfield::panorama`, Bevy axes, -z forward, +x right, +y up):
 //   lon = atan2(x, -z) (0 ahead, positive right), lat = atan2(y, |xz|),
 //   u = (lon - lon_min) / (lon_max - lon_min), v = (lat_max - lat) / (lat_max - lat_min).
+// The direction is first turned into the image's own frame (`rotation`: identity for a
+// light-field panorama, the target camera's rotation for a synthesized view).
 // Pinhole images (planar light fields) map by their intrinsics instead:
 //   u = (cx + fx x / -z) / W, v = (cy - fy y / -z) / H.
 
@@ -28,6 +30,8 @@ struct PanoramaParams {
     size: vec2<f32>,
     // Colour outside the image.
     outside: vec4<f32>,
+    // The image's frame in the world: a unit quaternion (x, y, z, w), camera to world.
+    rotation: vec4<f32>,
 }
 
 @group(#{MATERIAL_BIND_GROUP}) @binding(0) var<uniform> params: PanoramaParams;
@@ -67,9 +71,16 @@ fn direction_to_uv(d: vec3<f32>) -> vec2<f32> {
     return p / params.size;
 }
 
+// A world direction in the image's frame: the inverse (conjugate) rotation.
+fn to_image_frame(d: vec3<f32>) -> vec3<f32> {
+    let q = -params.rotation.xyz;
+    let t = 2.0 * cross(q, d);
+    return d + params.rotation.w * t + cross(q, t);
+}
+
 @fragment
 fn fragment(in: VertexOutput) -> @location(0) vec4<f32> {
-    let dir = normalize(in.world_position.xyz - view.world_position);
+    let dir = to_image_frame(normalize(in.world_position.xyz - view.world_position));
     let uv = direction_to_uv(dir);
     let inside_u = params.wraps == 1u || (uv.x >= 0.0 && uv.x <= 1.0);
     if !inside_u || uv.y < 0.0 || uv.y > 1.0 {

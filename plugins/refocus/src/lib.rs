@@ -479,6 +479,8 @@ fn prepare_cache(
         let live = images.add(target());
         state.live = live.clone();
         displayed.image = live;
+        displayed.mapping = Some(info.mapping());
+        displayed.depth_preview = pano.depth.as_ref().map(|d| d.preview.clone());
         state.centre = images.add(target());
         jobs.push(job(
             pano,

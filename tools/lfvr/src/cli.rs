@@ -119,7 +119,7 @@ pub struct ReproduceSelection {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Views per set.
-    #[arg(short, default_value_t = 4)]
+    #[arg(short, default_value_t = lightfield::select::DEFAULT_VIEWS)]
     pub k: usize,
     /// The camera of the camera file whose projection and size the target view has (e.g.
     /// `viewport`, the rig's 90-degree perspective view, or a source view such as `v0`);
@@ -128,7 +128,7 @@ pub struct ReproduceSelection {
     #[arg(long)]
     pub target_camera: Option<String>,
     /// Mask down-sampling ratio of the selection (the thesis recommends 8).
-    #[arg(short, default_value_t = 8)]
+    #[arg(short, default_value_t = lightfield::select::RECOMMENDED_RATIO)]
     pub d: usize,
     /// Down-sampling ratio of the masks that coverage is measured on [default: 2, --quick: 1].
     #[arg(long)]
@@ -512,10 +512,10 @@ pub struct OfflineBuild {
     #[arg(long, value_enum, default_value_t = SelectAlgo::Greedy)]
     pub algo: SelectAlgo,
     /// Views per set.
-    #[arg(short, value_parser = count_range(MAX_VIEWS_PER_SET), default_value_t = 4)]
+    #[arg(short, value_parser = count_range(MAX_VIEWS_PER_SET), default_value_t = lightfield::select::DEFAULT_VIEWS)]
     pub k: usize,
     /// Mask down-sampling ratio.
-    #[arg(short, default_value_t = 8)]
+    #[arg(short, default_value_t = lightfield::select::RECOMMENDED_RATIO)]
     pub d: usize,
     /// This shard, `I/N` (0-based): every viewpoint index with index % N == I.
     #[arg(long, default_value = "0/1", value_parser = parse_shard)]
@@ -597,10 +597,10 @@ pub struct SelectArgs {
     #[arg(long, value_enum, default_value_t = SelectAlgo::Greedy)]
     pub algo: SelectAlgo,
     /// Number of views to select.
-    #[arg(short, default_value_t = 4)]
+    #[arg(short, default_value_t = lightfield::select::DEFAULT_VIEWS)]
     pub k: usize,
     /// Down-sampling ratio d of the masks (1, 2, 4, 8, 16; thesis recommends 8).
-    #[arg(short, default_value_t = 8)]
+    #[arg(short, default_value_t = lightfield::select::RECOMMENDED_RATIO)]
     pub d: usize,
     /// Write each reference view's filtered mask as a 1-bit PNG named after the view into this
     /// folder (created if missing).
@@ -647,10 +647,10 @@ pub struct SynthArgs {
     #[arg(long, value_enum, default_value_t = SelectAlgo::Greedy)]
     pub select: SelectAlgo,
     /// Views the selector picks.
-    #[arg(short, default_value_t = 4)]
+    #[arg(short, default_value_t = lightfield::select::DEFAULT_VIEWS)]
     pub k: usize,
     /// Mask down-sampling ratio of the selector (1, 2, 4, 8 or 16).
-    #[arg(short, default_value_t = 8)]
+    #[arg(short, default_value_t = lightfield::select::RECOMMENDED_RATIO)]
     pub d: usize,
     /// The camera of the dataset whose projection and size the target has (e.g. `center`, the
     /// rig's 360-degree panorama); default: the first source view's.
@@ -744,7 +744,7 @@ pub struct BenchSelect {
     #[arg(long, default_value_t = 1.0)]
     pub scale: f64,
     /// Views per set.
-    #[arg(short, value_parser = count_range(MAX_VIEWS_PER_SET), default_value_t = 4)]
+    #[arg(short, value_parser = count_range(MAX_VIEWS_PER_SET), default_value_t = lightfield::select::DEFAULT_VIEWS)]
     pub k: usize,
     /// Timed runs per figure (medians; d = 1 runs at most 3 times).
     #[arg(long, value_parser = count_range(1000), default_value_t = 5)]
@@ -775,10 +775,10 @@ pub struct BenchSynth {
           default_value = "0.1,-0.1,0,20,-10,0")]
     pub pose: Pose,
     /// Views selected by the hole-aware greedy algorithm.
-    #[arg(short, default_value_t = 4)]
+    #[arg(short, default_value_t = lightfield::select::DEFAULT_VIEWS)]
     pub k: usize,
     /// Down-sampling ratio of the selection's masks.
-    #[arg(short, default_value_t = 8)]
+    #[arg(short, default_value_t = lightfield::select::RECOMMENDED_RATIO)]
     pub d: usize,
     /// Timed runs of the fast path (median; the reference runs once).
     #[arg(long, default_value_t = 5)]

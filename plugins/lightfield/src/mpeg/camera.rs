@@ -189,6 +189,25 @@ impl Camera {
         }
     }
 
+    /// How this camera's image maps to directions in its own frame, in the panorama
+    /// convention ([`crate::panorama::Display`], Bevy axes: the camera looks along `-z`):
+    /// what a player shows the image with, rotated by [`Camera::pose`]'s
+    /// [`Pose::head_rotation`]. [`Camera::project`] is this mapping through
+    /// [`crate::pose::omaf_to_bevy`].
+    pub fn display(&self) -> crate::panorama::Display {
+        match self.projection {
+            Projection::Equirect {
+                hor_range_deg,
+                ver_range_deg,
+            } => crate::panorama::Display::Equirect(self.equirect_of(hor_range_deg, ver_range_deg)),
+            Projection::Perspective { focal, principal } => crate::panorama::Display::Pinhole {
+                focal_px: focal,
+                principal_px: principal,
+                size: [self.width(), self.height()],
+            },
+        }
+    }
+
     /// [`Camera::equirect`] of this camera's size with the MPEG ranges `hor` and `ver` (degrees).
     pub(crate) fn equirect_of(&self, hor: [f64; 2], ver: [f64; 2]) -> crate::panorama::Equirect {
         crate::panorama::Equirect {
@@ -355,6 +374,36 @@ mod tests {
             },
             [0.5, 25.0],
         )
+    }
+
+    #[test]
+    fn the_display_of_a_camera_shows_what_it_projects() {
+        // A world point, seen by the camera at pixel p; the display, rotated by the camera's
+        // Bevy rotation, maps the point's Bevy direction from the camera to the same pixel.
+        for c in [erp([-90.0, 90.0], [-60.0, 60.0], 400, 300), persp()] {
+            let display = c.display();
+            let r = c.pose().head_rotation();
+            let mut seen = 0;
+            for p_world in [
+                DVec3::new(3.0, 0.5, 1.0),
+                DVec3::new(2.0, -1.0, 2.5),
+                DVec3::new(4.0, 1.5, 0.5),
+            ] {
+                let Some((px, _)) = c
+                    .project(c.to_camera(p_world))
+                    .filter(|(px, _)| c.in_image(*px))
+                else {
+                    continue;
+                };
+                let world_dir = omaf_to_bevy(p_world - c.position).normalize();
+                let shown = display
+                    .direction_to_pixel(r.inverse() * world_dir)
+                    .expect("the display covers what the camera sees");
+                assert!((shown - px).length() < 1e-9, "{} {shown} {px}", c.name);
+                seen += 1;
+            }
+            assert!(seen > 0, "{}: no test point in view", c.name);
+        }
     }
 
     #[test]

@@ -30,7 +30,7 @@ mod warp;
 
 pub use geometry::{GeometryWeights, geometry_baseline};
 pub use mask::{HoleFilter, Mask};
-pub use selector::{Algorithm, MASK_RATIOS, Selector};
+pub use selector::{Algorithm, DEFAULT_VIEWS, MASK_RATIOS, RECOMMENDED_RATIO, Selector};
 pub(crate) use warp::RowProjection;
 pub use warp::{PointCloud, coverage_mask, coverage_masks, pole_footprints};
 

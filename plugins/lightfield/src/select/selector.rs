@@ -7,12 +7,19 @@ use super::{
 };
 use crate::error::{Result, SelectionError};
 use crate::mpeg::{Camera, CameraFile};
-use crate::mvd::{MvdDataset, target_camera};
+use crate::mvd::{LoadedView, MvdDataset, target_camera};
 use crate::pose::Pose;
 use std::path::Path;
 
 /// The mask down-sampling ratios `d` of the thesis's evaluation (Fig. 4.8-4.9).
 pub const MASK_RATIOS: [usize; 5] = [1, 2, 4, 8, 16];
+
+/// The number of views `k` a set holds unless asked otherwise (the thesis's evaluation).
+pub const DEFAULT_VIEWS: usize = 4;
+
+/// The mask down-sampling ratio `d` the thesis recommends (Fig. 4.8-4.9: 99.87 % of the
+/// full-resolution coverage at a fraction of the time).
+pub const RECOMMENDED_RATIO: usize = 8;
 
 /// A view selection algorithm of thesis 4.2-4.3.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -71,6 +78,18 @@ pub struct Selector {
     pub hole_filter: HoleFilter,
 }
 
+fn check_ratio(d: usize) -> Result<()> {
+    if MASK_RATIOS.contains(&d) {
+        Ok(())
+    } else {
+        Err(SelectionError::Ratio {
+            d,
+            allowed: MASK_RATIOS.to_vec(),
+        }
+        .into())
+    }
+}
+
 impl Selector {
     /// Loads the source views of the dataset folder `dir` that have both their texture and
     /// depth file, with point clouds down-sampled by `d` (one of [`MASK_RATIOS`]).
@@ -78,15 +97,9 @@ impl Selector {
         Self::from_dataset(&MvdDataset::open(dir)?, d)
     }
 
-    /// [`Selector::open`] of an opened dataset.
+    /// [`Selector::open`] of an opened dataset (reads frame 0's depth maps).
     pub fn from_dataset(ds: &MvdDataset, d: usize) -> Result<Self> {
-        if !MASK_RATIOS.contains(&d) {
-            return Err(SelectionError::Ratio {
-                d,
-                allowed: MASK_RATIOS.to_vec(),
-            }
-            .into());
-        }
+        check_ratio(d)?;
         let sources: Vec<Camera> = ds.source_views().into_iter().cloned().collect();
         if sources.is_empty() {
             return Err(SelectionError::NoSourceViews {
@@ -101,6 +114,34 @@ impl Selector {
         Ok(Self {
             file: ds.cameras.clone(),
             sources,
+            clouds,
+            d,
+            hole_filter: HoleFilter::default(),
+        })
+    }
+
+    /// The selector of views already in memory (a frame of a dataset, e.g. a Bevy asset's):
+    /// `file` is their camera file (for the rig centre), `dir` names the dataset in errors.
+    pub fn from_views(
+        file: &CameraFile,
+        views: &[LoadedView],
+        d: usize,
+        dir: &Path,
+    ) -> Result<Self> {
+        check_ratio(d)?;
+        if views.is_empty() {
+            return Err(SelectionError::NoSourceViews {
+                dir: dir.to_path_buf(),
+            }
+            .into());
+        }
+        let clouds = views
+            .iter()
+            .map(|v| PointCloud::from_depth(&v.camera, &v.depth, d))
+            .collect::<Result<_>>()?;
+        Ok(Self {
+            file: file.clone(),
+            sources: views.iter().map(|v| v.camera.clone()).collect(),
             clouds,
             d,
             hole_filter: HoleFilter::default(),
@@ -136,6 +177,24 @@ impl Selector {
     /// The target camera at `pose` with `like`'s projection and size.
     pub fn target_like(&self, like: &Camera, pose: &Pose) -> Camera {
         target_camera(&self.file, like, pose)
+    }
+
+    /// The captured volume: the axis-aligned box of the source cameras' positions, as offsets
+    /// in metres from the rig centre (OMAF axes, the frame of a [`Pose`]'s position) `(min,
+    /// max)`. A head outside it sees parts of the scene no camera saw from nearby.
+    pub fn captured_volume(&self) -> (glam::DVec3, glam::DVec3) {
+        let centre = crate::mvd::scene_origin(&self.file);
+        self.sources.iter().fold(
+            (glam::DVec3::INFINITY, glam::DVec3::NEG_INFINITY),
+            |(lo, hi), c| (lo.min(c.position - centre), hi.max(c.position - centre)),
+        )
+    }
+
+    /// Whether a head pose is inside [`Selector::captured_volume`] (within `margin_m` metres).
+    pub fn inside_volume(&self, pose: &Pose, margin_m: f64) -> bool {
+        let (lo, hi) = self.captured_volume();
+        let p = pose.position;
+        (p.cmpge(lo - margin_m) & p.cmple(hi + margin_m)).all()
     }
 
     /// Every source view's coverage mask of `target` (3D warp and hole filter).
@@ -226,6 +285,31 @@ mod tests {
         let worst: Vec<usize> = (0..24).filter(|v| !g.views.contains(v)).take(k).collect();
         let c = sel.select(Algorithm::COHERENT, k, &target, &masks, Some(&worst));
         assert!(!c.kept_previous && c.views == g.views);
+    }
+
+    #[test]
+    fn a_selector_of_views_in_memory_equals_the_folders() {
+        let ds = MvdDataset::open(dataset()).unwrap();
+        let views = ds.load_source_views(0).unwrap();
+        let mem = Selector::from_views(&ds.cameras, &views, 2, &ds.dir).unwrap();
+        let disk = Selector::open(dataset(), 2).unwrap();
+        assert_eq!(mem.sources(), disk.sources());
+        let target = disk.target(&Pose::from_array([0.05, 0.0, 0.02, 30.0, 0.0, 0.0]));
+        assert_eq!(mem.masks(&target), disk.masks(&target));
+        // The Museum-like rig's cameras surround its centre.
+        let (lo, hi) = mem.captured_volume();
+        assert!(lo.cmplt(glam::DVec3::ZERO).all() && hi.cmpgt(glam::DVec3::ZERO).all());
+        assert!(mem.inside_volume(&Pose::default(), 0.0));
+        let far = Pose::from_array([hi.x + 0.5, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert!(!mem.inside_volume(&far, 0.1) && mem.inside_volume(&far, 0.6));
+        let e = Selector::from_views(&ds.cameras, &[], 2, &ds.dir).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                crate::LfError::Selection(SelectionError::NoSourceViews { .. })
+            ),
+            "{e}"
+        );
     }
 
     #[test]

@@ -1,0 +1,334 @@
+//! 3DoF+ view synthesis as Bevy systems (thesis 4.1.2, Fig. 4.1): the views the selector
+//! chose, blended into the view at the viewer's head pose and shown on the player's sphere.
+//!
+//! [`ViewSynthesisPlugin`] waits for each new [`ViewSelection`] (from
+//! [`lfvr_select::ViewSelectionPlugin`]) and synthesizes its target camera from the selected
+//! views of the [`ActiveDataset`] with the core's RVS-style synthesizer
+//! ([`lightfield::synth`]: triangle warp, quality- and depth-weighted blending, inpainting).
+//! The result goes to [`DisplayedPanorama`] with the target's [`PanoramaMapping`] (its
+//! projection, rotated to the head's orientation at the selection), so the player's sphere
+//! shows it by direction; its depth becomes the depth preview. A still head costs nothing:
+//! the selection and the synthesis run only when the pose or the set changes.
+//!
+//! **Where it runs.** This plugin runs the core's fast CPU synthesizer ([`Synthesizer`], all
+//! cores, buffers kept between frames) on Bevy's [`AsyncComputeTaskPool`], so a frame never
+//! waits for it; the picture arrives some frames after the head moved
+//! ([`ViewSynthesis::latency_frames`]). A GPU pass in the render world, held to this CPU path,
+//! is the next step (the dataset's texture arrays, [`lfvr_assets::MultiViewDataset::colors`]
+//! and `depths`, are uploaded for it).
+//!
+//! ```no_run
+//! use bevy::prelude::*;
+//! use lfvr_assets::{ActiveDataset, LightFieldAssetPlugin, MultiViewDataset};
+//! use lfvr_select::ViewSelectionPlugin;
+//! use lfvr_synth::ViewSynthesisPlugin;
+//!
+//! fn open(mut commands: Commands, server: Res<AssetServer>) {
+//!     let handle = server.load::<MultiViewDataset>("museum");
+//!     commands.insert_resource(ActiveDataset(handle));
+//! }
+//! App::new()
+//!     .add_plugins((DefaultPlugins, LightFieldAssetPlugin, ViewSelectionPlugin, ViewSynthesisPlugin))
+//!     .add_systems(Startup, open)
+//!     .run();
+//! ```
+
+#![forbid(unsafe_code)]
+
+use bevy::asset::RenderAssetUsages;
+use bevy::diagnostic::FrameCount;
+use bevy::image::ImageSampler;
+use bevy::prelude::*;
+use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
+use bevy::tasks::futures::check_ready;
+use bevy::tasks::{AsyncComputeTaskPool, Task};
+use lfvr_assets::{ActiveDataset, DisplayedPanorama, MultiViewDataset, PanoramaMapping};
+use lfvr_select::{ViewSelection, ViewSelectionState, ViewSelectionSystems};
+use lightfield::mpeg::Camera;
+use lightfield::pose::Pose;
+use lightfield::synth::{SynthSettings, SynthTimings, Synthesis, Synthesizer};
+use std::time::Instant;
+
+pub use lightfield::synth::Inpaint;
+
+/// Synthesizes the selected views into the displayed panorama (see the crate docs).
+pub struct ViewSynthesisPlugin;
+
+impl Plugin for ViewSynthesisPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<ViewSynthesisSettings>()
+            .init_resource::<ViewSynthesis>()
+            .init_resource::<ViewSynthesisState>()
+            .add_systems(
+                Update,
+                (request_synthesis, collect_synthesis)
+                    .chain()
+                    .after(ViewSelectionSystems),
+            );
+    }
+}
+
+/// Settings of the synthesis.
+#[derive(Resource, Clone, Debug, PartialEq)]
+pub struct ViewSynthesisSettings {
+    /// The synthesizer's settings (RVS's `BlendingFactor`, default 5; the inpainting, default
+    /// from the background side of each hole).
+    pub synth: SynthSettings,
+    /// Synthesis runs (off: the last view stays).
+    pub enabled: bool,
+}
+
+impl Default for ViewSynthesisSettings {
+    fn default() -> Self {
+        Self {
+            synth: SynthSettings::default(),
+            enabled: true,
+        }
+    }
+}
+
+/// The synthesized view on display.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct ViewSynthesis {
+    /// The [`ViewSelection::generation`] it shows (0: none yet).
+    pub generation: u64,
+    /// The head pose it was synthesized for.
+    pub pose: Pose,
+    /// Its target camera.
+    pub target: Option<Camera>,
+    /// The views it was synthesized from (indices into the dataset's views).
+    pub views: Vec<usize>,
+    /// The fraction of its pixels some view covered before inpainting, `0..=1`.
+    pub coverage: f64,
+    /// Wall time of the synthesis, milliseconds.
+    pub synth_ms: f64,
+    /// Where the synthesizer spent it.
+    pub timings: SynthTimings,
+    /// Frames from the selection's arrival to the synthesized view's.
+    pub latency_frames: u32,
+    /// The colour image (`Rgba8Unorm`, the views' stored values), also in
+    /// [`DisplayedPanorama::image`].
+    pub image: Handle<Image>,
+    /// The depth preview (grey, white = near), also in [`DisplayedPanorama::depth_preview`].
+    pub depth_preview: Handle<Image>,
+    /// The last synthesis, on the CPU (colour in 0..1, depth in metres, coverage mask), for
+    /// experiments and tests.
+    pub result: Option<std::sync::Arc<Synthesis>>,
+}
+
+type Job = (Synthesizer, lightfield::Result<Synthesis>, f64);
+
+/// The work in flight.
+#[derive(Resource, Default)]
+pub struct ViewSynthesisState {
+    synthesizer: Option<Synthesizer>,
+    task: Option<(Task<Job>, u64, Pose, Camera, Vec<usize>, u32)>,
+    requested: u64,
+    /// The last error (it names the views), shown by the panel.
+    pub error: Option<String>,
+}
+
+impl ViewSynthesisState {
+    /// Whether nothing is in flight.
+    pub fn idle(&self) -> bool {
+        self.task.is_none()
+    }
+}
+
+/// Whether the 3DoF+ pipeline has settled: the selection is idle and its latest set is the
+/// one on display (what scripted runs and experiments wait for).
+pub fn three_dof_idle(
+    selection: &ViewSelection,
+    selection_state: &ViewSelectionState,
+    synthesis: &ViewSynthesis,
+    state: &ViewSynthesisState,
+) -> bool {
+    selection_state.idle()
+        && state.idle()
+        && selection.generation > 0
+        && synthesis.generation == selection.generation
+}
+
+fn request_synthesis(
+    settings: Res<ViewSynthesisSettings>,
+    selection: Res<ViewSelection>,
+    active: Option<Res<ActiveDataset>>,
+    datasets: Res<Assets<MultiViewDataset>>,
+    frame: Option<Res<FrameCount>>,
+    mut state: ResMut<ViewSynthesisState>,
+) {
+    if !settings.enabled
+        || state.task.is_some()
+        || selection.generation == state.requested
+        || selection.views.is_empty()
+    {
+        return;
+    }
+    let (Some(active), Some(target)) = (active, selection.target.clone()) else {
+        return;
+    };
+    if selection.dataset != Some(active.0.id()) {
+        return;
+    }
+    let Some(ds) = datasets.get(&active.0) else {
+        return;
+    };
+    let views = ds.views.clone();
+    let chosen = selection.views.clone();
+    let synth_settings = settings.synth;
+    let mut synthesizer = state.synthesizer.take().unwrap_or_default();
+    let t = target.clone();
+    let c = chosen.clone();
+    let task = AsyncComputeTaskPool::get().spawn(async move {
+        let sources: Vec<_> = c.iter().map(|&i| views[i].source()).collect();
+        let start = Instant::now();
+        let mut out = Synthesis::default();
+        let result = synthesizer
+            .synthesize_into(&sources, &t, &synth_settings, &mut out)
+            .map(|()| out);
+        (synthesizer, result, start.elapsed().as_secs_f64() * 1e3)
+    });
+    state.requested = selection.generation;
+    let now = frame.map_or(0, |f| f.0);
+    state.task = Some((
+        task,
+        selection.generation,
+        selection.pose,
+        target,
+        chosen,
+        now,
+    ));
+}
+
+#[allow(clippy::too_many_arguments)]
+fn collect_synthesis(
+    frame: Option<Res<FrameCount>>,
+    mut state: ResMut<ViewSynthesisState>,
+    mut synthesis: ResMut<ViewSynthesis>,
+    mut displayed: ResMut<DisplayedPanorama>,
+    mut images: ResMut<Assets<Image>>,
+) {
+    let Some((task, ..)) = state.task.as_mut() else {
+        return;
+    };
+    let Some((synthesizer, result, synth_ms)) = check_ready(task) else {
+        return;
+    };
+    let (_, generation, pose, target, views, started) = state.task.take().expect("checked above");
+    let timings = synthesizer.timings();
+    state.synthesizer = Some(synthesizer);
+    let out = match result {
+        Ok(out) => out,
+        Err(e) => {
+            error!("view synthesis from views {views:?}: {e}");
+            state.error = Some(e.to_string());
+            return;
+        }
+    };
+    state.error = None;
+    let (w, h) = (target.width(), target.height());
+    let color = color_image(&out, w, h);
+    let depth = depth_preview(&out.depth, w, h);
+    let image = replace(&mut images, &synthesis.image, color);
+    let depth_preview = replace(&mut images, &synthesis.depth_preview, depth);
+    displayed.image = image.clone();
+    displayed.depth_preview = Some(depth_preview.clone());
+    displayed.mapping = Some(PanoramaMapping {
+        display: target.display(),
+        rotation: target.pose().head_rotation().as_quat(),
+        decode_srgb: true,
+    });
+    let now = frame.map_or(0, |f| f.0);
+    *synthesis = ViewSynthesis {
+        generation,
+        pose,
+        coverage: out.coverage(),
+        target: Some(target),
+        views,
+        synth_ms,
+        timings,
+        latency_frames: now.wrapping_sub(started),
+        image,
+        depth_preview,
+        result: Some(std::sync::Arc::new(out)),
+    };
+}
+
+/// Puts `image` in the asset of `handle` (kept, so materials that show it stay valid), or adds
+/// it when `handle` holds nothing yet.
+fn replace(images: &mut Assets<Image>, handle: &Handle<Image>, image: Image) -> Handle<Image> {
+    if *handle != Handle::default() && images.contains(handle) {
+        let _ = images.insert(handle, image);
+        handle.clone()
+    } else {
+        images.add(image)
+    }
+}
+
+/// The synthesized colour as an `Rgba8Unorm` image of its stored values.
+pub fn color_image(out: &Synthesis, width: usize, height: usize) -> Image {
+    let q = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
+    let mut data = Vec::with_capacity(width * height * 4);
+    for px in out.color.data.chunks_exact(3) {
+        data.extend_from_slice(&[q(px[0]), q(px[1]), q(px[2]), 255]);
+    }
+    image(data, width, height, TextureFormat::Rgba8Unorm)
+}
+
+/// A grey `Rgba8UnormSrgb` preview of a depth map: inverse depth normalised between the
+/// nearest and farthest finite depths (white = near); unknown depth is dark red.
+pub fn depth_preview(depth: &[f32], width: usize, height: usize) -> Image {
+    let finite = depth.iter().copied().filter(|d| d.is_finite() && *d > 0.0);
+    let (near, far) = finite.fold((f32::INFINITY, 0f32), |(n, f), d| (n.min(d), f.max(d)));
+    let (inv_near, inv_far) = (1.0 / near, 1.0 / far.max(near));
+    let mut data = Vec::with_capacity(width * height * 4);
+    for &d in depth {
+        if d.is_finite() && d > 0.0 {
+            let t = if inv_near > inv_far {
+                (1.0 / d - inv_far) / (inv_near - inv_far)
+            } else {
+                1.0
+            };
+            let g = (t.clamp(0.0, 1.0) * 255.0).round() as u8;
+            data.extend_from_slice(&[g, g, g, 255]);
+        } else {
+            data.extend_from_slice(&[96, 0, 0, 255]);
+        }
+    }
+    image(data, width, height, TextureFormat::Rgba8UnormSrgb)
+}
+
+fn image(data: Vec<u8>, width: usize, height: usize, format: TextureFormat) -> Image {
+    let mut image = Image::new(
+        Extent3d {
+            width: width as u32,
+            height: height as u32,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        data,
+        format,
+        RenderAssetUsages::RENDER_WORLD | RenderAssetUsages::MAIN_WORLD,
+    );
+    image.sampler = ImageSampler::linear();
+    image
+}
+
+/// Commonly used types.
+pub mod prelude {
+    pub use crate::{ViewSynthesis, ViewSynthesisPlugin, ViewSynthesisSettings};
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_depth_preview_is_white_near_and_red_where_unknown() {
+        let img = depth_preview(&[1.0, 2.0, 4.0, f32::NAN], 2, 2);
+        let d = img.data.unwrap();
+        // Inverse depths 1, 0.5, 0.25 normalised between 0.25 and 1.
+        assert_eq!([d[0], d[4], d[8]], [255, 85, 0]);
+        assert_eq!(&d[12..16], &[96, 0, 0, 255]);
+    }
+}

@@ -1,0 +1,240 @@
+//! The 3DoF+ pipeline as Bevy systems, on the CPU (no GPU needed): a multi-view dataset loaded
+//! through the asset server, the head pose from the head entity, the selection and the
+//! synthesis on the task pools, held to the core's selector and synthesizer at the same pose.
+
+use bevy::prelude::*;
+use lightfield_vr::lfvr_assets::{
+    ActiveDataset, DisplayedPanorama, LightFieldAssetPlugin, MultiViewDataset,
+};
+use lightfield_vr::lfvr_gaze::GazeHead;
+use lightfield_vr::lfvr_select::{
+    ViewSelection, ViewSelectionPlugin, ViewSelectionSettings, ViewSelectionState, ViewSetChanged,
+};
+use lightfield_vr::lfvr_synth::{
+    ViewSynthesis, ViewSynthesisPlugin, ViewSynthesisSettings, ViewSynthesisState, three_dof_idle,
+};
+use lightfield_vr::lightfield::mpeg::RigLayout;
+use lightfield_vr::lightfield::mvd::{MvdDataset, write_mvd};
+use lightfield_vr::lightfield::pose::Pose;
+use lightfield_vr::lightfield::render::{RenderOptions, Scene};
+use lightfield_vr::lightfield::select::Selector;
+use lightfield_vr::lightfield::synth::synthesize;
+use lightfield_vr::lightfield::test_support::TempDir;
+
+fn app() -> App {
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        AssetPlugin {
+            file_path: "/".into(),
+            ..default()
+        },
+        bevy::image::ImagePlugin::default(),
+        LightFieldAssetPlugin,
+        ViewSelectionPlugin,
+        ViewSynthesisPlugin,
+    ))
+    .add_message::<AppExit>();
+    app.finish();
+    app.cleanup();
+    app
+}
+
+/// An absolute path as an asset path under the tests' asset root `/`.
+fn rel(p: &std::path::Path) -> String {
+    p.strip_prefix("/").unwrap().to_string_lossy().into_owned()
+}
+
+fn set_head(app: &mut App, pose: &Pose) {
+    let (t, r) = pose.to_bevy();
+    let world = app.world_mut();
+    let mut q = world.query_filtered::<&mut GlobalTransform, With<GazeHead>>();
+    let g =
+        GlobalTransform::from(Transform::from_translation(t.as_vec3()).with_rotation(r.as_quat()));
+    match q.iter_mut(world).next() {
+        Some(mut h) => *h = g,
+        None => {
+            world.spawn((GazeHead, g));
+        }
+    }
+}
+
+fn settle(app: &mut App) {
+    for _ in 0..20_000 {
+        app.update();
+        let w = app.world();
+        if three_dof_idle(
+            w.resource::<ViewSelection>(),
+            w.resource::<ViewSelectionState>(),
+            w.resource::<ViewSynthesis>(),
+            w.resource::<ViewSynthesisState>(),
+        ) {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    panic!(
+        "the 3DoF+ pipeline did not settle: {:?}",
+        app.world().resource::<ViewSelectionState>().error
+    );
+}
+
+#[test]
+fn the_pipeline_selects_and_synthesizes_what_the_core_does_at_the_head_pose() {
+    let dir = TempDir::new("three-dof-app");
+    let file = RigLayout::Museum.default_file();
+    write_mvd(
+        dir.path(),
+        &Scene::museum(),
+        &file,
+        &[],
+        1.0 / 32.0,
+        &RenderOptions::default(),
+        true,
+    )
+    .unwrap();
+    let mut app = app();
+    let handle = app
+        .world()
+        .resource::<AssetServer>()
+        .load::<MultiViewDataset>(rel(&dir.path().join("cameras.json")));
+    app.insert_resource(ActiveDataset(handle));
+    let pose = Pose::from_array([0.1, -0.05, 0.02, 30.0, -10.0, 0.0]);
+    set_head(&mut app, &pose);
+    settle(&mut app);
+
+    // The core at the same pose.
+    let ds = MvdDataset::open(dir.path()).unwrap();
+    let views = ds.load_source_views(0).unwrap();
+    let settings = app.world().resource::<ViewSelectionSettings>().clone();
+    let selector = Selector::from_views(&ds.cameras, &views, settings.d, dir.path()).unwrap();
+    let sel = app.world().resource::<ViewSelection>().clone();
+    assert!(
+        (sel.pose.position - pose.position).length() < 1e-6,
+        "{:?}",
+        sel.pose
+    );
+    let target = selector.target(&sel.pose);
+    assert_eq!(sel.target.as_ref(), Some(&target));
+    let masks = selector.masks(&target);
+    let want = selector.select(settings.algorithm, settings.k, &target, &masks, None);
+    assert_eq!(sel.views, want.views);
+    assert_eq!(sel.coverage, want.coverage);
+    assert!(sel.inside_volume);
+    assert_eq!(
+        sel.names,
+        want.views
+            .iter()
+            .map(|&i| views[i].camera.name.clone())
+            .collect::<Vec<_>>()
+    );
+
+    let synth = app.world().resource::<ViewSynthesis>().clone();
+    let sources: Vec<_> = want.views.iter().map(|&i| views[i].source()).collect();
+    let core = synthesize(
+        &sources,
+        &target,
+        &app.world().resource::<ViewSynthesisSettings>().synth,
+    )
+    .unwrap();
+    let got = synth.result.as_ref().unwrap();
+    assert_eq!(got.covered, core.covered);
+    let err = got
+        .color
+        .data
+        .iter()
+        .zip(&core.color.data)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0f32, f32::max);
+    assert!(err < 1e-6, "colour differs from the core by {err}");
+    assert!(synth.coverage > 0.9, "{}", synth.coverage);
+
+    // The displayed panorama is the synthesized view through the target camera's mapping.
+    let shown = app.world().resource::<DisplayedPanorama>().clone();
+    let mapping = shown.mapping.unwrap();
+    assert_eq!(mapping.display, target.display());
+    assert!(
+        mapping
+            .rotation
+            .angle_between(target.pose().head_rotation().as_quat())
+            < 1e-6
+    );
+    assert_eq!(shown.image, synth.image);
+    let img = app
+        .world()
+        .resource::<Assets<Image>>()
+        .get(&shown.image)
+        .unwrap();
+    let (x, y) = (17, 40);
+    let i = y * target.width() + x;
+    let texel = &img.data.as_ref().unwrap()[i * 4..i * 4 + 3];
+    for c in 0..3 {
+        assert_eq!(
+            texel[c],
+            (core.color.data[i * 3 + c].clamp(0.0, 1.0) * 255.0).round() as u8
+        );
+    }
+
+    // A still head or a small move costs nothing; a step past the threshold selects again.
+    let generation = sel.generation;
+    let small = Pose::from_array([0.105, -0.05, 0.02, 30.5, -10.0, 0.0]);
+    set_head(&mut app, &small);
+    for _ in 0..50 {
+        app.update();
+    }
+    assert_eq!(
+        app.world().resource::<ViewSelection>().generation,
+        generation
+    );
+    let moved = Pose::from_array([-0.1, 0.1, 0.0, -150.0, 5.0, 0.0]);
+    set_head(&mut app, &moved);
+    settle(&mut app);
+    let sel2 = app.world().resource::<ViewSelection>().clone();
+    assert!(sel2.generation > generation);
+    assert!((sel2.pose.position - moved.position).length() < 1e-6);
+    assert_ne!(
+        sel2.views, sel.views,
+        "a head turned 180 degrees sees other views"
+    );
+    let changes: Vec<ViewSetChanged> = app
+        .world_mut()
+        .resource_mut::<Messages<ViewSetChanged>>()
+        .drain()
+        .collect();
+    assert!(changes.iter().any(|c| c.views == sel2.views), "{changes:?}");
+    assert_eq!(
+        app.world().resource::<ViewSynthesis>().generation,
+        sel2.generation
+    );
+
+    // Leaving the captured volume is reported.
+    let outside = Pose::from_array([3.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    set_head(&mut app, &outside);
+    settle(&mut app);
+    assert!(!app.world().resource::<ViewSelection>().inside_volume);
+}
+
+#[test]
+fn a_folder_without_views_is_a_load_error_naming_it() {
+    let dir = TempDir::new("three-dof-empty");
+    let mut app = app();
+    let handle = app
+        .world()
+        .resource::<AssetServer>()
+        .load::<MultiViewDataset>(rel(dir.path()));
+    for _ in 0..2000 {
+        app.update();
+        if let bevy::asset::LoadState::Failed(e) =
+            app.world().resource::<AssetServer>().load_state(&handle)
+        {
+            let e = e.to_string();
+            assert!(e.contains("cameras.json"), "{e}");
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    panic!(
+        "the load neither failed nor finished: {:?}",
+        app.world().resource::<AssetServer>().load_state(&handle)
+    );
+}
