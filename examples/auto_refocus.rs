@@ -20,11 +20,12 @@ use bevy::prelude::*;
 use bevy::render::RenderPlugin;
 use bevy::window::{ExitCondition, WindowResolution};
 use clap::Parser;
+use lightfield_vr::app::{add_default_plugins, asset_root_and_path, parse_size};
 use lightfield_vr::lightfield::AngularGrid;
 use lightfield_vr::lightfield::render::cached::cached_light_field;
 use lightfield_vr::lightfield::render::{LightFieldCamera, Scene};
 use lightfield_vr::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Command line of the example.
 #[derive(Parser, Debug)]
@@ -79,20 +80,6 @@ fn parse_uv(s: &str) -> Result<Vec2, String> {
     Ok(Vec2::new(p(a)?, p(b)?))
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (a, b) = s
-        .split_once('x')
-        .ok_or_else(|| format!("expected `WxH`, got `{s}`"))?;
-    let p = |t: &str| {
-        t.trim()
-            .parse::<u32>()
-            .ok()
-            .filter(|&v| v > 0)
-            .ok_or_else(|| format!("`{t}` is not a positive integer"))
-    };
-    Ok((p(a)?, p(b)?))
-}
-
 /// The built-in panorama: the lab scene, 7 x 7 views, rendered once and cached.
 fn builtin_panorama(size: (u32, u32)) -> Result<PathBuf> {
     let scene = Scene::by_name("lab").context("the built-in lab scene")?;
@@ -137,7 +124,7 @@ fn main() -> Result<()> {
     };
     let path = std::fs::canonicalize(&path)
         .with_context(|| format!("{}: cannot resolve the path", path.display()))?;
-    let (root, name) = split_asset_path(&path)?;
+    let (root, name) = asset_root_and_path(&path)?;
 
     let mut app = App::new();
     let defaults = DefaultPlugins
@@ -159,7 +146,7 @@ fn main() -> Result<()> {
             synchronous_pipeline_compilation: args.frames.is_some(),
             ..default()
         });
-    add_defaults(&mut app, defaults, args.xr);
+    add_default_plugins(&mut app, defaults, args.xr);
     app.add_plugins((LightFieldPlugins, ScriptPlugin))
         .insert_resource(ScriptedRun {
             frames: args.frames,
@@ -205,36 +192,6 @@ fn main() -> Result<()> {
         AppExit::Success => Ok(()),
         AppExit::Error(code) => std::process::exit(code.get() as i32),
     }
-}
-
-/// The asset folder and asset path of a light field: its parent folder and its file name.
-fn split_asset_path(path: &Path) -> Result<(PathBuf, String)> {
-    let root = path
-        .parent()
-        .with_context(|| format!("{}: a light field needs a parent folder", path.display()))?;
-    let name = path
-        .file_name()
-        .and_then(|n| n.to_str())
-        .with_context(|| format!("{}: the name is not valid UTF-8", path.display()))?;
-    Ok((root.to_path_buf(), name.to_string()))
-}
-
-#[cfg(feature = "xr")]
-fn add_defaults(app: &mut App, defaults: bevy::app::PluginGroupBuilder, xr: bool) {
-    if xr {
-        app.add_plugins(lightfield_vr::lfvr_player::xr::xr_plugins(defaults))
-            .add_plugins(lightfield_vr::lfvr_player::xr::XrPlayerPlugin);
-    } else {
-        app.add_plugins(defaults);
-    }
-}
-
-#[cfg(not(feature = "xr"))]
-fn add_defaults(app: &mut App, defaults: bevy::app::PluginGroupBuilder, xr: bool) {
-    if xr {
-        warn!("this build has no `xr` feature: falling back to the desktop window");
-    }
-    app.add_plugins(defaults);
 }
 
 #[cfg(feature = "hid")]

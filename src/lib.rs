@@ -39,6 +39,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod app;
 pub mod headless;
 pub mod script;
 

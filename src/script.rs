@@ -1,16 +1,21 @@
 //! Scripted runs: exit after N frames, save the last frame, fail loudly on a bad light field.
 //!
 //! Every example takes `--frames N` and `--screenshot PATH` through [`ScriptedRun`]. Frames
-//! are counted once the scene is *ready*: the panorama is loaded, the refocus pipeline has
-//! compiled, every cache slice is rendered and the GPU has finished every queued refocus pass.
-//! The screenshot is written whole or not at all (temporary file + rename). A panorama that
-//! fails to load ends the app with the loader's error and a failure exit code.
+//! are counted once the scene is *ready* ([`SceneStatus::ready`]): for a light field, the
+//! panorama is loaded, the refocus pipeline has compiled, every cache slice is rendered and the
+//! GPU has finished every queued refocus pass; for a multi-view dataset, it is loaded and the
+//! view selection and synthesis for the current head pose are on display.
+//! The screenshot is written whole or not at all (temporary file + rename). A panorama or a
+//! dataset that fails to load ends the app with the loader's error and a failure exit code.
 
 use bevy::asset::LoadState;
+use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
-use lfvr_assets::{ActivePanorama, LightFieldPanorama};
+use lfvr_assets::{ActiveDataset, ActivePanorama, LightFieldPanorama};
 use lfvr_refocus::RefocusState;
+use lfvr_select::{ViewSelection, ViewSelectionState};
+use lfvr_synth::{ViewSynthesis, ViewSynthesisState, three_dof_idle};
 use std::path::PathBuf;
 
 /// What a scripted run does.
@@ -56,20 +61,56 @@ pub fn scene_ready(
     panoramas.get(&active.0).is_some() && state.panorama == Some(active.0.id()) && state.idle()
 }
 
+/// What a scripted run waits for: the light field's refocus or the dataset's 3DoF+ pipeline
+/// (whichever the app opened; plugins the app lacks count as absent).
+#[derive(SystemParam)]
+pub struct SceneStatus<'w> {
+    active: Option<Res<'w, ActivePanorama>>,
+    panoramas: Option<Res<'w, Assets<LightFieldPanorama>>>,
+    refocus: Option<Res<'w, RefocusState>>,
+    dataset: Option<Res<'w, ActiveDataset>>,
+    selection: Option<Res<'w, ViewSelection>>,
+    selection_state: Option<Res<'w, ViewSelectionState>>,
+    synthesis: Option<Res<'w, ViewSynthesis>>,
+    synthesis_state: Option<Res<'w, ViewSynthesisState>>,
+}
+
+impl SceneStatus<'_> {
+    /// Whether the opened scene is ready (see the module docs).
+    pub fn ready(&self) -> bool {
+        let light_field = matches!(
+            (&self.panoramas, &self.refocus),
+            (Some(p), Some(r)) if scene_ready(self.active.as_deref(), p, r)
+        );
+        let three_dof = self.dataset.is_some()
+            && matches!(
+                (&self.selection, &self.selection_state, &self.synthesis, &self.synthesis_state),
+                (Some(a), Some(b), Some(c), Some(d)) if three_dof_idle(a, b, c, d)
+            );
+        light_field || three_dof
+    }
+}
+
 fn fail_on_load_error(
     active: Option<Res<ActivePanorama>>,
+    dataset: Option<Res<ActiveDataset>>,
     server: Res<AssetServer>,
     mut exit: MessageWriter<AppExit>,
     mut reported: Local<bool>,
 ) {
-    let Some(active) = active else { return };
     if *reported {
         return;
     }
-    if let LoadState::Failed(err) = server.load_state(&active.0) {
-        error!("cannot open the light field: {err}");
-        *reported = true;
-        exit.write(AppExit::error());
+    let states = [
+        active.map(|a| ("light field", server.load_state(&a.0))),
+        dataset.map(|d| ("multi-view dataset", server.load_state(&d.0))),
+    ];
+    for (what, state) in states.into_iter().flatten() {
+        if let LoadState::Failed(err) = state {
+            error!("cannot open the {what}: {err}");
+            *reported = true;
+            exit.write(AppExit::error());
+        }
     }
 }
 
@@ -78,14 +119,12 @@ fn drive_script(
     mut commands: Commands,
     run: Res<ScriptedRun>,
     mut progress: ResMut<ScriptProgress>,
-    active: Option<Res<ActivePanorama>>,
-    panoramas: Res<Assets<LightFieldPanorama>>,
-    state: Res<RefocusState>,
+    status: SceneStatus,
     mut exit: MessageWriter<AppExit>,
 ) {
     let Some(frames) = run.frames else { return };
     if !progress.ready {
-        progress.ready = scene_ready(active.as_deref(), &panoramas, &state);
+        progress.ready = status.ready();
         if progress.ready {
             info!("scene ready; running {frames} more frames");
         }

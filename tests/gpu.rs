@@ -545,6 +545,144 @@ fn sphere_shows_the_panorama_pixel_of_the_view_direction() {
     }
 }
 
+/// A synthesized 3DoF+ view on the sphere: a partial equirectangular image seen through a
+/// rotated MPEG camera shows, in each view direction, the pixel [`Camera::project`] gives that
+/// direction (the synthesizer's own projection), through the displayed panorama's mapping.
+#[test]
+fn sphere_shows_a_rotated_camera_image_where_the_camera_projects() {
+    use lightfield_vr::lfvr_assets::{DisplayedPanorama, PanoramaMapping};
+    use lightfield_vr::lightfield::mpeg;
+    use lightfield_vr::lightfield::pose::{Pose, bevy_to_omaf};
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let (w, h, block) = (192usize, 128usize, 16usize);
+    let colour = |x: usize, y: usize| -> [u8; 3] {
+        let (bx, by) = (x / block, y / block);
+        [
+            (bx * 20 + 10) as u8,
+            (by * 30 + 10) as u8,
+            ((bx * 7 + by * 11) % 16 * 15) as u8,
+        ]
+    };
+    let camera = mpeg::Camera::new(
+        "target",
+        bevy::math::DVec3::new(0.2, -0.1, 1.6),
+        [40.0, -15.0, 10.0],
+        [w as u32, h as u32],
+        mpeg::Projection::Equirect {
+            hor_range_deg: [-90.0, 90.0],
+            ver_range_deg: [-60.0, 60.0],
+        },
+        [0.5, 25.0],
+    );
+    let data: Vec<u8> = (0..w * h)
+        .flat_map(|p| {
+            let [r, g, b] = colour(p % w, p / w);
+            [r, g, b, 255]
+        })
+        .collect();
+    let image = Image::new(
+        Extent3d {
+            width: w as u32,
+            height: h as u32,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        data,
+        TextureFormat::Rgba8Unorm,
+        RenderAssetUsages::RENDER_WORLD,
+    );
+    let mut app = headless(true);
+    let image = app.world_mut().resource_mut::<Assets<Image>>().add(image);
+    app.insert_resource(DisplayedPanorama {
+        image,
+        mapping: Some(PanoramaMapping {
+            display: camera.display(),
+            rotation: camera.pose().head_rotation().as_quat(),
+            decode_srgb: true,
+        }),
+        depth_preview: None,
+    });
+    let (tw, th) = (64u32, 64u32);
+    let mut target = Image::new_uninit(
+        Extent3d {
+            width: tw,
+            height: th,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        TextureFormat::Rgba8UnormSrgb,
+        RenderAssetUsages::RENDER_WORLD,
+    );
+    target.texture_descriptor.usage |=
+        TextureUsages::RENDER_ATTACHMENT | TextureUsages::COPY_SRC | TextureUsages::TEXTURE_BINDING;
+    let target = app.world_mut().resource_mut::<Assets<Image>>().add(target);
+    // Heads looking at block centres of the camera's image (the camera's ray through them,
+    // as MPEG yaw and pitch), and one looking behind it.
+    let mut heads: Vec<(f64, f64)> = [(5usize, 3usize), (1, 1), (10, 6), (7, 2), (2, 5)]
+        .iter()
+        .map(|&(bx, by)| {
+            let px = bevy::math::DVec2::new(
+                (bx as f64 + 0.5) * block as f64,
+                (by as f64 + 0.5) * block as f64,
+            );
+            let d = camera.rotation() * camera.ray(px).normalize();
+            (d.y.atan2(d.x).to_degrees(), (-d.z).asin().to_degrees())
+        })
+        .collect();
+    heads.push((-150.0, 0.0));
+    let mut checked = 0;
+    for (yaw, pitch) in heads {
+        let head = Pose::new(bevy::math::DVec3::ZERO, [yaw, pitch, 0.0]);
+        let rot = head.head_rotation();
+        let cam = app
+            .world_mut()
+            .spawn((
+                exact_camera(),
+                RenderTarget::Image(target.clone().into()),
+                Transform::from_rotation(rot.as_quat()),
+            ))
+            .id();
+        for _ in 0..4 {
+            step(&mut app);
+        }
+        let shot = read_back(&mut app, target.clone(), tw as usize, th as usize);
+        app.world_mut().entity_mut(cam).despawn();
+        // The direction through the shot's centre, seen by the camera.
+        let dir = bevy_to_omaf(rot * bevy::math::DVec3::NEG_Z);
+        let got = shot.pixel(32, 32);
+        let got: [i32; 3] = std::array::from_fn(|c| (got[c] * 255.0).round() as i32);
+        match camera.project(camera.rotation().transpose() * dir) {
+            Some((px, _)) if camera.in_image(px) => {
+                let (x, y) = (px.x as usize, px.y as usize);
+                let want = colour(x, y);
+                for c in 0..3 {
+                    assert!(
+                        (got[c] - want[c] as i32).abs() <= 2,
+                        "head yaw {yaw} pitch {pitch}: channel {c} is {}, the camera sees {} at {px}",
+                        got[c],
+                        want[c]
+                    );
+                }
+                checked += 1;
+            }
+            _ => {
+                // Outside the image: the sphere's outside colour (linear 0.02, 0.02, 0.025 is
+                // sRGB 39, 39, 44).
+                let outside = [39, 39, 44];
+                assert!(
+                    (0..3).all(|c| (got[c] - outside[c]).abs() <= 2),
+                    "head yaw {yaw} pitch {pitch}: {got:?} outside the image"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 6);
+}
+
 /// The asset loader reads every format the core reads, from disk, through the asset server;
 /// a broken file fails with the core's message naming it.
 #[test]

@@ -149,12 +149,44 @@ impl Pose {
     }
 }
 
+impl std::str::FromStr for Pose {
+    type Err = String;
+
+    /// `X,Y,Z,YAW,PITCH,ROLL`: metres and degrees in MPEG's conventions (as a row of an RVS
+    /// pose trace and `--pose` on every command line of the suite); six finite numbers.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let v: Vec<f64> = s
+            .split(',')
+            .map(|t| {
+                t.trim()
+                    .parse::<f64>()
+                    .map_err(|_| format!("`{t}` is not a number"))
+            })
+            .collect::<std::result::Result<_, _>>()?;
+        match <[f64; 6]>::try_from(v) {
+            Ok(a) if a.iter().all(|x| x.is_finite()) => Ok(Self::from_array(a)),
+            _ => Err(format!(
+                "expected 6 finite numbers X,Y,Z,YAW,PITCH,ROLL, got `{s}`"
+            )),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::panorama::head_from_lonlat_deg;
     use crate::stats::seeded_rng;
     use rand::RngExt;
+
+    #[test]
+    fn poses_parse_from_six_numbers() {
+        let p: Pose = "0.1, -0.2,0.3,90,-10,5".parse().unwrap();
+        assert_eq!(p.to_array(), [0.1, -0.2, 0.3, 90.0, -10.0, 5.0]);
+        for bad in ["1,2,3", "1,2,3,4,5,x", "1,2,3,4,5,inf", "1,2,3,4,5,6,7", ""] {
+            assert!(bad.parse::<Pose>().is_err(), "{bad}");
+        }
+    }
 
     fn close(a: DVec3, b: DVec3) -> bool {
         crate::test_support::close(a, b, 1e-9)

@@ -35,6 +35,11 @@
 
 #![forbid(unsafe_code)]
 
+#[cfg(feature = "panel")]
+mod panel;
+#[cfg(feature = "panel")]
+pub use panel::{ThreeDofPanelPlugin, ThreeDofPanelState};
+
 use bevy::asset::RenderAssetUsages;
 use bevy::diagnostic::FrameCount;
 use bevy::image::ImageSampler;

@@ -720,7 +720,7 @@ pub struct MetricsArgs {
 
 /// Parses `X,Y,Z,YAW,PITCH,ROLL`.
 pub fn parse_pose(s: &str) -> Result<Pose, String> {
-    parse_numbers(s, "X,Y,Z,YAW,PITCH,ROLL").map(Pose::from_array)
+    s.parse()
 }
 
 /// `lfvr bench ...`

@@ -1,0 +1,243 @@
+//! 3DoF+ VR (thesis chapter 4): move your head inside a camera array's multi-view + depth
+//! capture. The selector picks the reference views for the head pose (greedy max coverage with
+//! temporal coherence, thesis Alg. 2), the synthesizer blends them into the view at that pose
+//! (RVS-style), and the player shows it on a sphere around the viewer.
+//!
+//! ```text
+//! cargo run --release --example three_dof_plus                      # built-in Museum-like rig
+//! cargo run --release --example three_dof_plus -- path/to/dataset   # any MPEG dataset folder or camera JSON
+//! cargo run --release --example three_dof_plus -- --pose 0.1,0,0,30,0,0 --frames 5 --screenshot out.png
+//! cargo run --release --example three_dof_plus -- --trace assets/traces/museum_walk.csv
+//! ```
+//!
+//! Without a path it opens the built-in Museum-like rig (24 outward-facing 180-degree cameras
+//! around a gallery, rendered by the ground-truth ray tracer on the first run and cached in
+//! `$LFVR_CACHE_DIR`, else `~/.cache/lfvr`). `W A S D` move the head, `R F` raise and lower it,
+//! a right-button drag or the arrow keys turn it; the panel sets the algorithm, `k`, `d`, the
+//! re-selection thresholds and the synthesis, and shows the selected views, their coverage, a
+//! mask preview and the times. Leaving the captured volume (the box of the rig's camera
+//! positions) is logged and shown in the panel. Poses are MPEG's, as `lfvr select --pose`
+//! takes them: metres from the rig centre (`x` forward, `y` left, `z` up) and degrees (yaw
+//! positive to the left, pitch positive down).
+
+use anyhow::{Context, Result, bail};
+use bevy::prelude::*;
+use bevy::render::RenderPlugin;
+use bevy::window::{ExitCondition, WindowResolution};
+use clap::Parser;
+use lightfield_vr::app::{add_default_plugins, asset_root_and_path, parse_size};
+use lightfield_vr::lightfield::mpeg::RigLayout;
+use lightfield_vr::lightfield::pose::Pose;
+use lightfield_vr::lightfield::render::Scene;
+use lightfield_vr::lightfield::render::cached::{cache_dir, cached_mvd, mvd_cache_path};
+use lightfield_vr::lightfield::select::{Algorithm, MASK_RATIOS};
+use lightfield_vr::prelude::*;
+use std::path::PathBuf;
+
+/// Command line of the example.
+#[derive(Parser, Debug)]
+#[command(about = "3DoF+ view selection and synthesis around the viewer's head")]
+struct Args {
+    /// An MPEG dataset folder (cameras.json with TMIV-named YUV textures and depth maps) or its
+    /// camera file; default: the built-in Museum-like rig.
+    path: Option<PathBuf>,
+    /// Exit after this many frames, counted once the scene is ready.
+    #[arg(long)]
+    frames: Option<u32>,
+    /// Save the last frame as a PNG (with --frames).
+    #[arg(long, requires = "frames")]
+    screenshot: Option<PathBuf>,
+    /// Head pose at start `X,Y,Z,YAW,PITCH,ROLL` (metres from the rig centre and degrees, MPEG
+    /// axes, as `lfvr select --pose`).
+    #[arg(long, allow_hyphen_values = true)]
+    pose: Option<Pose>,
+    /// Replay an RVS pose-trace CSV, one row per frame (the head follows it, then stays).
+    #[arg(long)]
+    trace: Option<PathBuf>,
+    /// Selection algorithm: coherent (greedy with temporal coherence), greedy, importance,
+    /// optimal, geometry or all.
+    #[arg(long, default_value = "coherent")]
+    algo: String,
+    /// Views per set.
+    #[arg(short, default_value_t = lightfield_vr::lightfield::select::DEFAULT_VIEWS)]
+    k: usize,
+    /// Mask down-sampling ratio (1, 2, 4, 8 or 16).
+    #[arg(short, default_value_t = lightfield_vr::lightfield::select::RECOMMENDED_RATIO)]
+    d: usize,
+    /// Built-in dataset scale (1 = the rig's 2048x2048 views; only without a path).
+    #[arg(long, default_value_t = 0.25)]
+    scale: f64,
+    /// Dataset frame (sequences).
+    #[arg(long, default_value_t = 0)]
+    frame: u32,
+    /// Run in an OpenXR headset (falls back to the window without a runtime).
+    #[arg(long)]
+    xr: bool,
+    /// Window size `WxH` in pixels.
+    #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+    window: (u32, u32),
+}
+
+fn algorithm(name: &str) -> Result<Algorithm> {
+    Ok(match name {
+        "coherent" => Algorithm::COHERENT,
+        "greedy" => Algorithm::Greedy,
+        "importance" => Algorithm::Importance,
+        "optimal" => Algorithm::Optimal,
+        "geometry" => Algorithm::GEOMETRY,
+        "all" => Algorithm::All,
+        other => {
+            bail!("--algo {other}: expected coherent, greedy, importance, optimal, geometry or all")
+        }
+    })
+}
+
+/// The built-in dataset: the Museum-like rig in the museum scene, rendered once and cached.
+fn builtin_dataset(scale: f64) -> Result<PathBuf> {
+    if !(scale > 0.0 && scale <= 1.0) {
+        bail!("--scale {scale}: must be in (0, 1]");
+    }
+    let file = RigLayout::Museum.default_file();
+    let scene = Scene::museum();
+    let path = mvd_cache_path(&cache_dir(), &file, &scene, scale, 1);
+    if !path.join("cameras.json").is_file() {
+        eprintln!(
+            "rendering the built-in Museum-like rig (24 views at scale {scale}) into {} (first run only)",
+            path.display()
+        );
+    }
+    Ok(cached_mvd(&file, &scene, scale, 1)?.path().clone())
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let algo = algorithm(&args.algo)?;
+    if !MASK_RATIOS.contains(&args.d) {
+        bail!("-d {}: must be one of {MASK_RATIOS:?}", args.d);
+    }
+    if !(1..=64).contains(&args.k) {
+        bail!("-k {}: must be from 1 to 64", args.k);
+    }
+    let trace = match &args.trace {
+        Some(p) => {
+            let poses = lightfield_vr::lightfield::trace::read_pose_trace(p)?;
+            if poses.is_empty() {
+                bail!("{}: the pose trace has no rows", p.display());
+            }
+            poses
+        }
+        None => Vec::new(),
+    };
+    let path = match &args.path {
+        Some(p) => {
+            if !p.exists() {
+                bail!("{}: no such dataset folder or camera file", p.display());
+            }
+            p.clone()
+        }
+        None => builtin_dataset(args.scale)?,
+    };
+    let path = std::fs::canonicalize(&path)
+        .with_context(|| format!("{}: cannot resolve the path", path.display()))?;
+    let (root, name) = asset_root_and_path(&path)?;
+
+    let mut app = App::new();
+    let defaults = DefaultPlugins
+        .set(AssetPlugin {
+            file_path: root.display().to_string(),
+            ..default()
+        })
+        .set(WindowPlugin {
+            primary_window: Some(Window {
+                title: format!("3DoF+: {}", path.display()),
+                resolution: WindowResolution::new(args.window.0, args.window.1),
+                ..default()
+            }),
+            exit_condition: ExitCondition::OnPrimaryClosed,
+            ..default()
+        })
+        .set(RenderPlugin {
+            synchronous_pipeline_compilation: args.frames.is_some(),
+            ..default()
+        });
+    add_default_plugins(&mut app, defaults, args.xr);
+    let plugins = LightFieldPlugins.build();
+    #[cfg(feature = "panel")]
+    let plugins = plugins
+        .disable::<lightfield_vr::lfvr_player::PanelPlugin>()
+        .add(lightfield_vr::lfvr_synth::ThreeDofPanelPlugin);
+    app.add_plugins((plugins, ScriptPlugin))
+        .insert_resource(ScriptedRun {
+            frames: args.frames,
+            screenshot: args.screenshot.clone(),
+        })
+        .insert_resource(ClearColor(Color::BLACK))
+        .insert_resource(ViewSelectionSettings {
+            algorithm: algo,
+            k: args.k,
+            d: args.d,
+            ..default()
+        });
+    let frame = args.frame;
+    app.add_systems(
+        Startup,
+        move |mut commands: Commands, server: Res<AssetServer>| {
+            let handle = server
+                .load_builder()
+                .with_settings(move |s: &mut MultiViewLoaderSettings| s.frame = frame)
+                .load::<MultiViewDataset>(name.clone());
+            commands.insert_resource(ActiveDataset(handle));
+        },
+    );
+    let start = trace.first().copied().or(args.pose).unwrap_or_default();
+    app.add_systems(
+        PostStartup,
+        move |mut heads: Query<(&mut Transform, Option<&mut PlayerCamera>), With<GazeHead>>| {
+            for (mut t, cam) in &mut heads {
+                set_head(&mut t, cam, &start);
+            }
+        },
+    );
+    if !trace.is_empty() {
+        app.add_systems(Update, replay(trace));
+    }
+    match app.run() {
+        AppExit::Success => Ok(()),
+        AppExit::Error(code) => std::process::exit(code.get() as i32),
+    }
+}
+
+/// Puts the head at `pose` (the desktop camera keeps its yaw and pitch for mouse-look).
+fn set_head(t: &mut Transform, cam: Option<Mut<PlayerCamera>>, pose: &Pose) {
+    let (p, r) = pose.to_bevy();
+    t.translation = p.as_vec3();
+    t.rotation = r.as_quat();
+    if let Some(mut cam) = cam {
+        cam.yaw_deg = pose.yaw_deg as f32;
+        cam.pitch_deg = pose.pitch_deg.clamp(-89.0, 89.0) as f32;
+    }
+}
+
+/// A system that moves the head along `trace`, one row per frame once the dataset is loaded.
+fn replay(
+    trace: Vec<Pose>,
+) -> impl FnMut(
+    Local<usize>,
+    Option<Res<ActiveDataset>>,
+    Res<Assets<MultiViewDataset>>,
+    Query<(&mut Transform, Option<&mut PlayerCamera>), With<GazeHead>>,
+) {
+    move |mut row, active, datasets, mut heads| {
+        let loaded = active.is_some_and(|a| datasets.contains(&a.0));
+        if !loaded || *row >= trace.len() {
+            return;
+        }
+        for (mut t, cam) in &mut heads {
+            set_head(&mut t, cam, &trace[*row]);
+        }
+        *row += 1;
+        if *row == trace.len() {
+            info!("pose trace replayed ({} rows)", trace.len());
+        }
+    }
+}

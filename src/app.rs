@@ -1,0 +1,74 @@
+//! What the suite's examples, and apps built like them, share: the plugin set with or without
+//! an OpenXR headset, a file as an asset path, and window-size arguments.
+
+use bevy::app::PluginGroupBuilder;
+use bevy::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Adds `defaults` (Bevy's default plugins, configured) to `app`, for an OpenXR headset when
+/// `xr` is set (`lfvr_player::xr`: without a runtime the app falls back to the window with a
+/// logged reason), or for the desktop window.
+#[cfg(feature = "xr")]
+pub fn add_default_plugins(app: &mut App, defaults: PluginGroupBuilder, xr: bool) {
+    if xr {
+        app.add_plugins(lfvr_player::xr::xr_plugins(defaults))
+            .add_plugins(lfvr_player::xr::XrPlayerPlugin);
+    } else {
+        app.add_plugins(defaults);
+    }
+}
+
+/// Adds `defaults` for the desktop window (this build has no `xr` feature; asking for a
+/// headset logs why it falls back).
+#[cfg(not(feature = "xr"))]
+pub fn add_default_plugins(app: &mut App, defaults: PluginGroupBuilder, xr: bool) {
+    if xr {
+        warn!("this build has no `xr` feature: falling back to the desktop window");
+    }
+    app.add_plugins(defaults);
+}
+
+/// The asset folder and asset path of a file or folder outside any asset folder: its parent
+/// folder (to be `AssetPlugin::file_path`) and its name.
+pub fn asset_root_and_path(path: &Path) -> anyhow::Result<(PathBuf, String)> {
+    use anyhow::Context;
+    let root = path
+        .parent()
+        .with_context(|| format!("{}: needs a parent folder", path.display()))?;
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .with_context(|| format!("{}: the name is not valid UTF-8", path.display()))?;
+    Ok((root.to_path_buf(), name.to_string()))
+}
+
+/// Parses `WxH` (two positive integers), for window and image sizes on command lines.
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (a, b) = s
+        .split_once('x')
+        .ok_or_else(|| format!("expected `WxH`, got `{s}`"))?;
+    let p = |t: &str| {
+        t.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&v| v > 0)
+            .ok_or_else(|| format!("`{t}` is not a positive integer"))
+    };
+    Ok((p(a)?, p(b)?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_and_asset_paths() {
+        assert_eq!(parse_size("640x480"), Ok((640, 480)));
+        for bad in ["640", "0x480", "ax480", "640x-1"] {
+            assert!(parse_size(bad).is_err(), "{bad}");
+        }
+        let (root, name) = asset_root_and_path(Path::new("/data/museum")).unwrap();
+        assert_eq!((root, name.as_str()), (PathBuf::from("/data"), "museum"));
+        assert!(asset_root_and_path(Path::new("/")).is_err());
+    }
+}
