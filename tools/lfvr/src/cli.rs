@@ -171,6 +171,21 @@ pub enum Generate {
     /// 180-degree ERP cameras on a sphere, like TechnicolorMuseum) or `classroom` (360-degree
     /// ERP cameras on a small hexagonal grid, like ClassroomVideo).
     Rig(GenerateRig),
+    /// A scene description (JSON) of a built-in scene, to edit and pass back as `--scene FILE`.
+    Scene(GenerateScene),
+}
+
+/// `lfvr generate scene`
+#[derive(Args, Debug)]
+pub struct GenerateScene {
+    /// The built-in scene (`lab` or `museum`).
+    pub name: String,
+    /// Output scene file (JSON).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace an existing output file.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// The built-in rig layouts.

@@ -48,6 +48,7 @@ fn run(cli: cli::Cli) -> anyhow::Result<()> {
         Command::Generate(Generate::Mvd(args)) => generate::mvd(&args),
         Command::Generate(Generate::Target(args)) => generate::target(&args),
         Command::Generate(Generate::Rig(args)) => generate::rig(&args),
+        Command::Generate(Generate::Scene(args)) => generate::scene(&args),
         Command::Refocus(args) => lightfield::refocus(&args),
         Command::Convert(args) => lightfield::convert(&args),
         Command::Info(args) => lightfield::info(&args),

@@ -379,6 +379,42 @@ fn generate_trace_writes_the_rvs_csv() {
 }
 
 #[test]
+fn generate_scene_writes_the_built_in_scene_as_json() {
+    let dir = tmp("scene");
+    let out = dir.join("museum.json");
+    ok(&lfvr(
+        &dir,
+        &["generate", "scene", "museum", "-o", out.to_str().unwrap()],
+    ));
+    let scene = lightfield::render::Scene::from_json_file(&out).unwrap();
+    assert_eq!(Some(scene), lightfield::render::Scene::by_name("museum"));
+    let again = lfvr(
+        &dir,
+        &["generate", "scene", "lab", "-o", out.to_str().unwrap()],
+    );
+    assert!(
+        !again.status.success(),
+        "an existing file is kept without --force"
+    );
+    let bad = lfvr(
+        &dir,
+        &[
+            "generate",
+            "scene",
+            "nope",
+            "-o",
+            dir.join("n.json").to_str().unwrap(),
+        ],
+    );
+    let e = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && e.contains("lab, planes, museum"),
+        "{e}"
+    );
+    assert!(!dir.join("n.json").exists());
+}
+
+#[test]
 fn generate_mvd_writes_an_mpeg_dataset() {
     let dir = tmp("mvd");
     let out = dir.join("museum");

@@ -9,6 +9,23 @@ use lightfield::render::RenderOptions;
 use std::time::Instant;
 
 /// `lfvr generate rig`: a built-in rig's camera file.
+/// `lfvr generate scene`: a built-in scene as an editable JSON description.
+pub(crate) fn scene(args: &GenerateScene) -> Result<()> {
+    refuse_existing(&args.output, args.force)?;
+    let Some(scene) = lightfield::render::Scene::by_name(&args.name) else {
+        bail!(
+            "`{}` is not a built-in scene ({})",
+            args.name,
+            lightfield::render::Scene::builtin_names().join(", ")
+        );
+    };
+    let mut text = scene.to_json();
+    text.push('\n');
+    lightfield::atomic::write_file(&args.output, text.as_bytes())?;
+    println!("wrote the {} scene to {}", args.name, args.output.display());
+    Ok(())
+}
+
 pub(crate) fn rig(args: &GenerateRig) -> Result<()> {
     use lightfield::mpeg::{ClassroomRig, MuseumRig};
     refuse_existing(&args.output, args.force)?;
