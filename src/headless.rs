@@ -47,6 +47,33 @@ pub fn plugins() -> PluginGroupBuilder {
         .disable::<bevy::render::pipelined_rendering::PipelinedRenderingPlugin>()
 }
 
+/// A windowless app of the 3DoF+ pipeline on the CPU, with no renderer at all: Bevy's minimal
+/// plugins, the asset server rooted at `asset_root`, images, the asset plugin, view selection,
+/// view synthesis and the pose-trace experiment, and with `log` Bevy's log output. Drive it
+/// with `App::update` or `App::run`.
+pub fn three_dof_cpu_app(asset_root: &Path, log: bool) -> App {
+    let mut app = App::new();
+    if log {
+        app.add_plugins(bevy::log::LogPlugin::default());
+    }
+    app.add_plugins((
+        MinimalPlugins,
+        AssetPlugin {
+            file_path: asset_root.display().to_string(),
+            ..default()
+        },
+        bevy::image::ImagePlugin::default(),
+        lfvr_assets::LightFieldAssetPlugin,
+        lfvr_select::ViewSelectionPlugin,
+        lfvr_synth::ViewSynthesisPlugin,
+        crate::experiment::PoseTraceExperimentPlugin,
+    ))
+    .add_message::<AppExit>();
+    app.finish();
+    app.cleanup();
+    app
+}
+
 /// Finishes building an app that will be driven by [`step`] instead of `App::run`.
 pub fn finish(app: &mut App) {
     while app.plugins_state() == PluginsState::Adding {

@@ -40,6 +40,7 @@
 #![forbid(unsafe_code)]
 
 pub mod app;
+pub mod experiment;
 pub mod headless;
 pub mod script;
 
@@ -75,6 +76,9 @@ impl PluginGroup for LightFieldPlugins {
 /// Everything an app or experiment script usually needs.
 pub mod prelude {
     pub use crate::LightFieldPlugins;
+    pub use crate::experiment::{
+        ExperimentLog, ExperimentRow, PoseTraceExperiment, PoseTraceExperimentPlugin,
+    };
     pub use crate::script::{ScriptPlugin, ScriptedRun};
     pub use lfvr_assets::prelude::*;
     pub use lfvr_gaze::prelude::*;

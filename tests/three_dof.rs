@@ -3,15 +3,14 @@
 //! synthesis on the task pools, held to the core's selector and synthesizer at the same pose.
 
 use bevy::prelude::*;
-use lightfield_vr::lfvr_assets::{
-    ActiveDataset, DisplayedPanorama, LightFieldAssetPlugin, MultiViewDataset,
-};
+use lightfield_vr::experiment::{ExperimentLog, PoseTraceExperiment, rows_csv};
+use lightfield_vr::lfvr_assets::{ActiveDataset, DisplayedPanorama, MultiViewDataset};
 use lightfield_vr::lfvr_gaze::GazeHead;
 use lightfield_vr::lfvr_select::{
-    ViewSelection, ViewSelectionPlugin, ViewSelectionSettings, ViewSelectionState, ViewSetChanged,
+    ViewSelection, ViewSelectionSettings, ViewSelectionState, ViewSetChanged,
 };
 use lightfield_vr::lfvr_synth::{
-    ViewSynthesis, ViewSynthesisPlugin, ViewSynthesisSettings, ViewSynthesisState, three_dof_idle,
+    ViewSynthesis, ViewSynthesisSettings, ViewSynthesisState, three_dof_idle,
 };
 use lightfield_vr::lightfield::mpeg::RigLayout;
 use lightfield_vr::lightfield::mvd::{MvdDataset, write_mvd};
@@ -22,22 +21,7 @@ use lightfield_vr::lightfield::synth::synthesize;
 use lightfield_vr::lightfield::test_support::TempDir;
 
 fn app() -> App {
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins,
-        AssetPlugin {
-            file_path: "/".into(),
-            ..default()
-        },
-        bevy::image::ImagePlugin::default(),
-        LightFieldAssetPlugin,
-        ViewSelectionPlugin,
-        ViewSynthesisPlugin,
-    ))
-    .add_message::<AppExit>();
-    app.finish();
-    app.cleanup();
-    app
+    lightfield_vr::headless::three_dof_cpu_app(std::path::Path::new("/"), false)
 }
 
 /// An absolute path as an asset path under the tests' asset root `/`.
@@ -79,9 +63,9 @@ fn settle(app: &mut App) {
     );
 }
 
-#[test]
-fn the_pipeline_selects_and_synthesizes_what_the_core_does_at_the_head_pose() {
-    let dir = TempDir::new("three-dof-app");
+/// The Museum-like rig's 24 views at 64 x 64 pixels.
+fn dataset(name: &str) -> TempDir {
+    let dir = TempDir::new(name);
     let file = RigLayout::Museum.default_file();
     write_mvd(
         dir.path(),
@@ -93,6 +77,12 @@ fn the_pipeline_selects_and_synthesizes_what_the_core_does_at_the_head_pose() {
         true,
     )
     .unwrap();
+    dir
+}
+
+#[test]
+fn the_pipeline_selects_and_synthesizes_what_the_core_does_at_the_head_pose() {
+    let dir = dataset("three-dof-app");
     let mut app = app();
     let handle = app
         .world()
@@ -237,4 +227,95 @@ fn a_folder_without_views_is_a_load_error_naming_it() {
         "the load neither failed nor finished: {:?}",
         app.world().resource::<AssetServer>().load_state(&handle)
     );
+}
+
+/// The experiment plugin's rows are what `lfvr reproduce selection` computes at the same poses:
+/// the core's greedy set and coverage, and the synthesized view's PSNR and SSIM against the
+/// ground-truth renderer's view (exactly: the same functions on the same inputs).
+#[test]
+fn a_pose_trace_experiment_records_what_the_core_computes_per_row() {
+    use lightfield_vr::lightfield::metrics::{psnr_rgb, ssim};
+    use lightfield_vr::lightfield::mvd::{render_view, scene_origin};
+    use lightfield_vr::lightfield::select::Algorithm;
+    let dir = dataset("three-dof-experiment");
+    let mut app = app();
+    app.insert_resource(ViewSelectionSettings {
+        algorithm: Algorithm::Greedy,
+        ..default()
+    });
+    let handle = app
+        .world()
+        .resource::<AssetServer>()
+        .load::<MultiViewDataset>(rel(dir.path()));
+    app.insert_resource(ActiveDataset(handle));
+    let poses = vec![
+        Pose::from_array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        Pose::from_array([0.1, 0.05, 0.0, 40.0, 10.0, 0.0]),
+        // Within the re-selection thresholds of the row before: the same set stays.
+        Pose::from_array([0.102, 0.05, 0.0, 40.5, 10.0, 0.0]),
+        Pose::from_array([-0.15, -0.1, 0.03, -120.0, -20.0, 5.0]),
+    ];
+    let csv = dir.path().join("rows.csv");
+    app.insert_resource(PoseTraceExperiment {
+        poses: poses.clone(),
+        ground_truth: true,
+        output: Some(csv.clone()),
+        exit_when_done: true,
+    });
+    for _ in 0..20_000 {
+        app.update();
+        if app.world().resource::<ExperimentLog>().done {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    let log = app.world().resource::<ExperimentLog>().clone();
+    assert!(
+        log.done,
+        "the experiment did not finish: {} rows",
+        log.rows.len()
+    );
+    assert_eq!(log.rows.len(), poses.len());
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), rows_csv(&log.rows));
+
+    let ds = MvdDataset::open(dir.path()).unwrap();
+    let views = ds.load_source_views(0).unwrap();
+    let settings = app.world().resource::<ViewSelectionSettings>().clone();
+    let selector = Selector::from_views(&ds.cameras, &views, settings.d, dir.path()).unwrap();
+    let record = ds.render_record().unwrap().unwrap();
+    let opts = RenderOptions {
+        samples_per_axis: record.samples_per_axis,
+        ..RenderOptions::default()
+    };
+    for (i, row) in log.rows.iter().enumerate() {
+        // Row 2 shows the selection made at row 1's pose.
+        let at = if i == 2 { poses[1] } else { poses[i] };
+        assert_eq!(row.pose, poses[i]);
+        assert!(
+            (row.selected_at.position - at.position).length() < 1e-6,
+            "row {i}"
+        );
+        let target = selector.target(&row.selected_at);
+        let masks = selector.masks(&target);
+        let want = selector.select(Algorithm::Greedy, settings.k, &target, &masks, None);
+        let names: Vec<String> = want
+            .views
+            .iter()
+            .map(|&v| views[v].camera.name.clone())
+            .collect();
+        assert_eq!(row.views, names, "row {i}");
+        assert_eq!(row.coverage, want.coverage, "row {i}");
+        let sources: Vec<_> = want.views.iter().map(|&v| views[v].source()).collect();
+        let out = synthesize(&sources, &target, &Default::default()).unwrap();
+        let (truth, _) = render_view(&record.scene, &target, scene_origin(&ds.cameras), &opts);
+        let psnr = psnr_rgb(&out.color, &truth, None).unwrap();
+        let s = ssim(&out.color, &truth, None).unwrap();
+        assert!(
+            (row.psnr_db.unwrap() - psnr).abs() < 1e-9,
+            "row {i}: {:?} {psnr}",
+            row.psnr_db
+        );
+        assert!((row.ssim.unwrap() - s).abs() < 1e-9, "row {i}");
+        assert!(psnr > 20.0, "row {i}: {psnr} dB");
+    }
 }
