@@ -104,7 +104,10 @@ fn the_pipeline_selects_and_synthesizes_what_the_core_does_at_the_head_pose() {
         "{:?}",
         sel.pose
     );
-    let target = selector.target(&sel.pose);
+    // The rig's 360-degree `center` panorama at the head position, world-aligned.
+    let target = selector.viewer_target(&sel.pose);
+    assert_eq!(target.name, "target");
+    assert!(target.is_full_sphere() && target.rotation_deg == [0.0; 3]);
     assert_eq!(sel.target.as_ref(), Some(&target));
     let masks = selector.masks(&target);
     let want = selector.select(settings.algorithm, settings.k, &target, &masks, None);
@@ -137,7 +140,7 @@ fn the_pipeline_selects_and_synthesizes_what_the_core_does_at_the_head_pose() {
         .map(|(a, b)| (a - b).abs())
         .fold(0f32, f32::max);
     assert!(err < 1e-6, "colour differs from the core by {err}");
-    assert!(synth.coverage > 0.9, "{}", synth.coverage);
+    assert!(synth.coverage > 0.8, "{}", synth.coverage);
 
     // The displayed panorama is the synthesized view through the target camera's mapping.
     let shown = app.world().resource::<DisplayedPanorama>().clone();
@@ -165,9 +168,10 @@ fn the_pipeline_selects_and_synthesizes_what_the_core_does_at_the_head_pose() {
         );
     }
 
-    // A still head or a small move costs nothing; a step past the threshold selects again.
+    // A still head, a small move or a turn costs nothing (the panorama is all around); a step
+    // past the threshold selects again.
     let generation = sel.generation;
-    let small = Pose::from_array([0.105, -0.05, 0.02, 30.5, -10.0, 0.0]);
+    let small = Pose::from_array([0.105, -0.05, 0.02, 120.0, 20.0, 0.0]);
     set_head(&mut app, &small);
     for _ in 0..50 {
         app.update();
@@ -176,25 +180,31 @@ fn the_pipeline_selects_and_synthesizes_what_the_core_does_at_the_head_pose() {
         app.world().resource::<ViewSelection>().generation,
         generation
     );
-    let moved = Pose::from_array([-0.1, 0.1, 0.0, -150.0, 5.0, 0.0]);
+    let moved = Pose::from_array([-0.2, 0.15, 0.0, -150.0, 5.0, 0.0]);
     set_head(&mut app, &moved);
     settle(&mut app);
     let sel2 = app.world().resource::<ViewSelection>().clone();
     assert!(sel2.generation > generation);
     assert!((sel2.pose.position - moved.position).length() < 1e-6);
-    assert_ne!(
-        sel2.views, sel.views,
-        "a head turned 180 degrees sees other views"
+    assert_eq!(
+        app.world().resource::<ViewSynthesis>().generation,
+        sel2.generation
     );
+    // New settings select again, and a new set is announced.
+    app.world_mut().resource_mut::<ViewSelectionSettings>().k = 2;
+    settle(&mut app);
+    let sel3 = app.world().resource::<ViewSelection>().clone();
+    assert_eq!(sel3.views.len(), 2);
     let changes: Vec<ViewSetChanged> = app
         .world_mut()
         .resource_mut::<Messages<ViewSetChanged>>()
         .drain()
         .collect();
-    assert!(changes.iter().any(|c| c.views == sel2.views), "{changes:?}");
-    assert_eq!(
-        app.world().resource::<ViewSynthesis>().generation,
-        sel2.generation
+    assert!(
+        changes
+            .iter()
+            .any(|c| c.views == sel3.views && c.previous == sel2.views),
+        "{changes:?}"
     );
 
     // Leaving the captured volume is reported.
@@ -251,8 +261,9 @@ fn a_pose_trace_experiment_records_what_the_core_computes_per_row() {
     let poses = vec![
         Pose::from_array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
         Pose::from_array([0.1, 0.05, 0.0, 40.0, 10.0, 0.0]),
-        // Within the re-selection thresholds of the row before: the same set stays.
-        Pose::from_array([0.102, 0.05, 0.0, 40.5, 10.0, 0.0]),
+        // Within the re-selection thresholds of the row before, and turned (the panorama is
+        // all around): the same set stays.
+        Pose::from_array([0.102, 0.05, 0.0, 80.0, -10.0, 0.0]),
         Pose::from_array([-0.15, -0.1, 0.03, -120.0, -20.0, 5.0]),
     ];
     let csv = dir.path().join("rows.csv");
@@ -295,7 +306,7 @@ fn a_pose_trace_experiment_records_what_the_core_computes_per_row() {
             (row.selected_at.position - at.position).length() < 1e-6,
             "row {i}"
         );
-        let target = selector.target(&row.selected_at);
+        let target = selector.viewer_target(&row.selected_at);
         let masks = selector.masks(&target);
         let want = selector.select(Algorithm::Greedy, settings.k, &target, &masks, None);
         let names: Vec<String> = want
@@ -316,6 +327,7 @@ fn a_pose_trace_experiment_records_what_the_core_computes_per_row() {
             row.psnr_db
         );
         assert!((row.ssim.unwrap() - s).abs() < 1e-9, "row {i}");
-        assert!(psnr > 20.0, "row {i}: {psnr} dB");
+        // 64 x 32 panoramas from 4 views of 64 x 64: a sanity bound, the equality is the test.
+        assert!(psnr > 15.0, "row {i}: {psnr} dB");
     }
 }

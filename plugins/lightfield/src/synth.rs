@@ -137,29 +137,6 @@ impl Synthesis {
     }
 }
 
-/// Whether an equirectangular camera spans the full 360 degrees horizontally.
-fn is_full_360(c: &Camera) -> bool {
-    match c.projection {
-        Projection::Equirect { hor_range_deg, .. } => {
-            ((hor_range_deg[1] - hor_range_deg[0]).abs() - 360.0).abs() < 1e-9
-        }
-        Projection::Perspective { .. } => false,
-    }
-}
-
-/// Whether an equirectangular camera covers the whole sphere (360 x 180 degrees): its first
-/// and last rows then meet at the poles.
-fn is_full_sphere(c: &Camera) -> bool {
-    match c.projection {
-        Projection::Equirect { ver_range_deg, .. } => {
-            is_full_360(c)
-                && (ver_range_deg[1] - 90.0).abs() < 1e-9
-                && (ver_range_deg[0] + 90.0).abs() < 1e-9
-        }
-        Projection::Perspective { .. } => false,
-    }
-}
-
 /// A pole of a full-sphere reference: the camera-space point straight up (or down) at the mean
 /// depth of the first (last) row's valid pixels, with their mean colour. Stitching it to that
 /// row (a fan of triangles) closes the cap above the first row's pixel centres.
@@ -173,7 +150,7 @@ struct Pole {
 /// pole whose row has no valid depth.
 fn poles(view: &SourceView<'_>) -> Option<[Option<Pole>; 2]> {
     let c = view.camera;
-    if !is_full_sphere(c) {
+    if !c.is_full_sphere() {
         return None;
     }
     let (w, h) = (c.width(), c.height());
@@ -267,7 +244,7 @@ fn projection_camera(target: &Camera) -> (Camera, DVec2) {
     let (per_x, per_y) = ((h1 - h0) / w, (v1 - v0) / h);
     // Whole pixels, so the extended image keeps the target's degrees per pixel exactly; at most
     // 360 degrees in all, latitudes within +-90 degrees.
-    let mx = if is_full_360(target) {
+    let mx = if target.is_full_360() {
         0.0
     } else {
         ERP_MARGIN_PX
@@ -529,10 +506,10 @@ fn for_each_triangle(
 ) {
     let c = view.camera;
     let w = grid.w;
-    let target_360 = is_full_360(target);
+    let target_360 = target.is_full_360();
     let tw = target.width() as i64 * SUBPIXEL as i64;
     // Columns of quads: the last one joins column W-1 to column 0 on a 360-degree reference.
-    let quads_x = if is_full_360(c) {
+    let quads_x = if c.is_full_360() {
         w
     } else {
         w.saturating_sub(1)
@@ -701,7 +678,7 @@ pub fn synthesize_reference(
         &mut color,
         &mut depth,
         &covered,
-        is_full_360(target),
+        target.is_full_360(),
         settings.inpaint,
     );
     Ok(Synthesis {

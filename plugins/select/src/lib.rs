@@ -6,8 +6,9 @@
 //! the rig centre at Bevy's origin). When the head has moved by more than
 //! [`ViewSelectionSettings::reselect_m`] metres or turned by more than
 //! [`ViewSelectionSettings::reselect_deg`] degrees since the last selection, it builds the
-//! target camera ([`Selector::target`]: the first source view's projection and size at the
-//! head pose), generates every source view's coverage mask (3D warp and hole filter, thesis
+//! target camera ([`Selector::viewer_target`]: the rig's 360-degree `center` panorama at the
+//! head position, world-aligned, so that turning the head needs nothing new; without such a
+//! camera, the first source view's projection and size at the head pose), generates every source view's coverage mask (3D warp and hole filter, thesis
 //! Alg. 1) and runs the chosen algorithm ([`Algorithm`], thesis Alg. 2 and the comparisons),
 //! all with the core's [`Selector`]. The work runs on Bevy's [`AsyncComputeTaskPool`] and never
 //! blocks a frame; a still head costs nothing. The result is the [`ViewSelection`] resource,
@@ -93,7 +94,8 @@ pub struct ViewSelectionSettings {
     pub hole_filter: HoleFilter,
     /// Re-select when the head has moved this far, metres (default 0.01).
     pub reselect_m: f64,
-    /// Re-select when the head has turned this far, degrees (default 2).
+    /// Re-select when the head has turned this far, degrees (default 2; only for targets that
+    /// turn with the head, see [`Selector::viewer_target`]).
     pub reselect_deg: f64,
     /// Keep every mask of the last selection in [`ViewSelection::masks`] (for previews).
     pub keep_masks: bool,
@@ -217,14 +219,20 @@ impl ViewSelectionState {
     }
 }
 
-/// Whether `pose` is far enough from `last` to select again.
-pub fn moved(settings: &ViewSelectionSettings, last: &Pose, pose: &Pose) -> bool {
+/// Whether `pose` is far enough from `last` to select again; turning counts only when
+/// `rotation_matters` (a target that is not a full sphere turns with the head).
+pub fn moved(
+    settings: &ViewSelectionSettings,
+    last: &Pose,
+    pose: &Pose,
+    rotation_matters: bool,
+) -> bool {
     let dist = (pose.position - last.position).length();
     let angle = last
         .head_rotation()
         .angle_between(pose.head_rotation())
         .to_degrees();
-    dist > settings.reselect_m || angle > settings.reselect_deg
+    dist > settings.reselect_m || (rotation_matters && angle > settings.reselect_deg)
 }
 
 fn track_head(heads: Query<&GlobalTransform, With<GazeHead>>, mut head: ResMut<HeadPose>) {
@@ -318,7 +326,8 @@ fn request_selection(
             pose: last.pose,
             ..request.clone()
         } == *last;
-        if same_settings && !moved(&settings, &last.pose, &head.0) {
+        let turns = !selector.panorama_camera().is_full_sphere();
+        if same_settings && !moved(&settings, &last.pose, &head.0, turns) {
             return;
         }
     }
@@ -326,7 +335,7 @@ fn request_selection(
     let keep_masks = settings.keep_masks;
     let r = request.clone();
     let task = AsyncComputeTaskPool::get().spawn(async move {
-        let target = selector.target(&r.pose);
+        let target = selector.viewer_target(&r.pose);
         let t = Instant::now();
         let masks: Arc<[Mask]> = selector.masks(&target).into();
         let masks_ms = t.elapsed().as_secs_f64() * 1e3;
@@ -427,10 +436,14 @@ mod tests {
         let s = ViewSelectionSettings::default();
         let a = Pose::default();
         let near = Pose::from_array([0.005, 0.0, 0.0, 1.0, 0.0, 0.0]);
-        assert!(!moved(&s, &a, &near));
+        assert!(!moved(&s, &a, &near, true));
         let far = Pose::from_array([0.02, 0.0, 0.0, 0.0, 0.0, 0.0]);
-        assert!(moved(&s, &a, &far));
+        assert!(moved(&s, &a, &far, true) && moved(&s, &a, &far, false));
         let turned = Pose::from_array([0.0, 0.0, 0.0, 0.0, 3.0, 0.0]);
-        assert!(moved(&s, &a, &turned));
+        assert!(moved(&s, &a, &turned, true));
+        assert!(
+            !moved(&s, &a, &turned, false),
+            "a world-aligned panorama ignores turns"
+        );
     }
 }

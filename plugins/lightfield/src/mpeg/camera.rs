@@ -100,6 +100,30 @@ impl Camera {
         matches!(self.projection, Projection::Equirect { .. })
     }
 
+    /// Whether this is an equirectangular camera spanning the full 360 degrees horizontally
+    /// (its image wraps at the seam).
+    pub fn is_full_360(&self) -> bool {
+        match self.projection {
+            Projection::Equirect { hor_range_deg, .. } => {
+                ((hor_range_deg[1] - hor_range_deg[0]).abs() - 360.0).abs() < 1e-9
+            }
+            Projection::Perspective { .. } => false,
+        }
+    }
+
+    /// Whether this is an equirectangular camera seeing every direction (360 x 180 degrees):
+    /// its first and last rows meet at the poles.
+    pub fn is_full_sphere(&self) -> bool {
+        match self.projection {
+            Projection::Equirect { ver_range_deg, .. } => {
+                self.is_full_360()
+                    && (ver_range_deg[1] - 90.0).abs() < 1e-9
+                    && (ver_range_deg[0] + 90.0).abs() < 1e-9
+            }
+            Projection::Perspective { .. } => false,
+        }
+    }
+
     /// The camera's position and rotation as a [`Pose`].
     pub fn pose(&self) -> Pose {
         Pose::new(self.position, self.rotation_deg)

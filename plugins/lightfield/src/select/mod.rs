@@ -126,7 +126,8 @@ pub const DEFAULT_COHERENCE_PERCENT: f64 = 0.001;
 
 /// [`greedy`] with temporal coherence (thesis 4.2.2): the previous frame's set, evaluated on this
 /// frame's masks, is kept when it covers more than the greedy set, or less by at most
-/// `threshold_percent` percent of the target's pixels.
+/// `threshold_percent` percent of the target's pixels. A previous set of another size than `k`
+/// (the user changed `k`) is not a candidate.
 pub fn greedy_coherent(
     masks: &[Mask],
     k: usize,
@@ -135,7 +136,8 @@ pub fn greedy_coherent(
 ) -> Selection {
     let start = Instant::now();
     let fresh = greedy(masks, k);
-    let Some(prev) = previous.filter(|p| !p.is_empty() && p.iter().all(|&v| v < masks.len()))
+    let Some(prev) =
+        previous.filter(|p| p.len() == k.min(masks.len()) && p.iter().all(|&v| v < masks.len()))
     else {
         return Selection {
             time: start.elapsed(),
@@ -440,18 +442,18 @@ mod tests {
         assert!(again.kept_previous);
         assert_eq!(again.views, prev);
         // A clearly worse previous set is replaced.
-        let worst = (0..8)
-            .map(|v| (masks[v].count(), v))
-            .min()
-            .map(|(_, v)| v)
-            .unwrap();
-        let bad = vec![worst];
+        let mut by_count: Vec<(usize, usize)> = (0..8).map(|v| (masks[v].count(), v)).collect();
+        by_count.sort();
+        let bad: Vec<usize> = by_count[..3].iter().map(|&(_, v)| v).collect();
         let r = greedy_coherent(&masks, 3, Some(&bad), DEFAULT_COHERENCE_PERCENT);
         assert!(!r.kept_previous);
         assert_eq!(r.views, first.views);
-        // Slightly worse but within the threshold: kept.
+        // Worse but within the threshold: kept.
         let generous = greedy_coherent(&masks, 3, Some(&bad), 100.0);
         assert!(generous.kept_previous);
+        // A set of another size (k changed) is never kept.
+        let other_k = greedy_coherent(&masks, 2, Some(&first.views), 100.0);
+        assert!(!other_k.kept_previous && other_k.views.len() == 2);
     }
 
     #[test]

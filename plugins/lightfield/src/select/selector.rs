@@ -174,6 +174,29 @@ impl Selector {
         target_camera(&self.file, &self.sources[0], pose)
     }
 
+    /// The camera a viewer's panorama is synthesized like: the rig's 360 x 180-degree `center`
+    /// camera where the camera file has one (the thesis's player shows the synthesized view on
+    /// a sphere around the viewer), else the first source view.
+    pub fn panorama_camera(&self) -> &Camera {
+        self.file
+            .camera("center")
+            .filter(|c| c.is_full_sphere())
+            .unwrap_or(&self.sources[0])
+    }
+
+    /// The target camera a viewer at `pose` is shown: [`Selector::panorama_camera`]'s
+    /// projection and size at the head position, turned with the head unless it is a full
+    /// sphere (then world-aligned: its view at a position is the same in every orientation,
+    /// so turning the head needs no new selection or synthesis).
+    pub fn viewer_target(&self, pose: &Pose) -> Camera {
+        let pose = if self.panorama_camera().is_full_sphere() {
+            Pose::new(pose.position, [0.0; 3])
+        } else {
+            *pose
+        };
+        self.target_like(self.panorama_camera(), &pose)
+    }
+
     /// The target camera at `pose` with `like`'s projection and size.
     pub fn target_like(&self, like: &Camera, pose: &Pose) -> Camera {
         target_camera(&self.file, like, pose)
@@ -302,6 +325,18 @@ mod tests {
         assert!(mem.inside_volume(&Pose::default(), 0.0));
         let far = Pose::from_array([hi.x + 0.5, 0.0, 0.0, 0.0, 0.0, 0.0]);
         assert!(!mem.inside_volume(&far, 0.1) && mem.inside_volume(&far, 0.6));
+        // The Museum-like rig's 360-degree `center` camera is the viewer's panorama, aligned
+        // with the world whatever the head's orientation.
+        assert_eq!(mem.panorama_camera().name, "center");
+        assert!(mem.panorama_camera().is_full_sphere());
+        let head = Pose::from_array([0.05, 0.0, 0.02, 30.0, 10.0, 0.0]);
+        let t = mem.viewer_target(&head);
+        assert_eq!(
+            (t.rotation_deg, t.resolution),
+            ([0.0; 3], mem.panorama_camera().resolution)
+        );
+        let centre = mem.file().bounding_box_center.unwrap_or_default();
+        assert!((t.position - (centre + head.position)).length() < 1e-12);
         let e = Selector::from_views(&ds.cameras, &[], 2, &ds.dir).unwrap_err();
         assert!(
             matches!(

@@ -32,7 +32,7 @@
 
 use super::{
     Inpaint, MAX_STRETCH, SUBPIXEL, SourceView, SynthSettings, Synthesis, blend_weight,
-    canonical_order, check_inputs, fill, is_full_360, projection_camera, quality,
+    canonical_order, check_inputs, fill, projection_camera, quality,
 };
 use crate::error::Result;
 use crate::image::RgbImage;
@@ -229,7 +229,7 @@ fn build_mesh(
     // projection camera; then the reference's bound on far-away vertices (which also keeps
     // every coordinate times 256 below 2^22).
     let (check_u, check_v) = match proj.projection {
-        Projection::Equirect { .. } => (!is_full_360(&proj), true),
+        Projection::Equirect { .. } => (!proj.is_full_360(), true),
         Projection::Perspective { .. } => (false, false),
     };
     const EPS: f32 = 1e-3;
@@ -246,7 +246,7 @@ fn build_mesh(
     };
     let (ox, oy) = (offset.x as f32, offset.y as f32);
     let (twf, thf) = (tw as f32, th as f32);
-    let quads_x = if is_full_360(c) {
+    let quads_x = if c.is_full_360() {
         w
     } else {
         w.saturating_sub(1)
@@ -354,7 +354,7 @@ fn build_mesh(
     mesh.bands.truncate(th.div_ceil(BAND));
     mesh.bands.iter_mut().for_each(Vec::clear);
     // The median longest edge over the sampled quad rows.
-    let seam = is_full_360(target).then_some(tw as i64 * S);
+    let seam = target.is_full_360().then_some(tw as i64 * S);
     let step = quad_rows.div_ceil(MEDIAN_ROWS).max(1);
     let mut edges: Vec<f32> = (0..quad_rows)
         .into_par_iter()
@@ -762,7 +762,7 @@ impl Synthesizer {
         let meshes = &self.meshes[..views.len()];
         let pool = &self.bands;
         let f = settings.blending_factor;
-        let seam = is_full_360(target).then_some(tw as i64 * S);
+        let seam = target.is_full_360().then_some(tw as i64 * S);
         let n = tw * th;
         let Synthesis {
             color,
@@ -850,7 +850,13 @@ impl Synthesizer {
             );
         let raster_ms = ms(t);
         let t = std::time::Instant::now();
-        inpaint(color, depth, covered, is_full_360(target), settings.inpaint);
+        inpaint(
+            color,
+            depth,
+            covered,
+            target.is_full_360(),
+            settings.inpaint,
+        );
         self.timings = SynthTimings {
             mesh_ms,
             raster_ms,

@@ -187,17 +187,8 @@ pub fn selection(args: &ReproduceSelection) -> Result<()> {
             .camera(name)
             .cloned()
             .with_context(|| format!("{}: no camera {name}", dir.display()))?,
-        // The thesis's player shows the synthesized view as a panorama on a sphere: the rig's
-        // 360-degree `center` camera where the file has one.
-        None => rig
-            .file()
-            .camera("center")
-            .filter(|c| {
-                matches!(c.projection, lightfield::mpeg::Projection::Equirect { hor_range_deg, .. }
-                    if (hor_range_deg[1] - hor_range_deg[0] - 360.0).abs() < 1e-9)
-            })
-            .unwrap_or(&rig.sources()[0])
-            .clone(),
+        // The thesis's player shows the synthesized view as a panorama on a sphere.
+        None => rig.panorama_camera().clone(),
     };
     eprintln!(
         "{} views of {}x{}, target like `{}` ({}x{}), {} frames, k = {}, selection at d = {}, coverage at d = {eval_d}",

@@ -282,8 +282,7 @@ fn widen_near_poles(mask: &mut Mask, target: &Camera, d: usize) {
     let Some(widths) = pole_footprints(target, d) else {
         return;
     };
-    let wrap = matches!(target.projection, Projection::Equirect { hor_range_deg, .. }
-        if ((hor_range_deg[1] - hor_range_deg[0]) - 360.0).abs() < 1e-9);
+    let wrap = target.is_full_360();
     for (y, &n) in widths.iter().enumerate() {
         if n > 1 {
             let left = (n - 1) / 2;
