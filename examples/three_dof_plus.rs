@@ -199,7 +199,8 @@ fn main() -> Result<()> {
         },
     );
     if !trace.is_empty() {
-        app.add_systems(Update, replay(trace));
+        app.insert_resource(Replay(trace))
+            .add_systems(Update, replay);
     }
     match app.run() {
         AppExit::Success => Ok(()),
@@ -218,26 +219,27 @@ fn set_head(t: &mut Transform, cam: Option<Mut<PlayerCamera>>, pose: &Pose) {
     }
 }
 
-/// A system that moves the head along `trace`, one row per frame once the dataset is loaded.
+/// The pose trace to replay.
+#[derive(Resource)]
+struct Replay(Vec<Pose>);
+
+/// Moves the head along the [`Replay`] trace, one row per frame once the dataset is loaded.
 fn replay(
-    trace: Vec<Pose>,
-) -> impl FnMut(
-    Local<usize>,
-    Option<Res<ActiveDataset>>,
-    Res<Assets<MultiViewDataset>>,
-    Query<(&mut Transform, Option<&mut PlayerCamera>), With<GazeHead>>,
+    mut row: Local<usize>,
+    trace: Res<Replay>,
+    active: Option<Res<ActiveDataset>>,
+    datasets: Res<Assets<MultiViewDataset>>,
+    mut heads: Query<(&mut Transform, Option<&mut PlayerCamera>), With<GazeHead>>,
 ) {
-    move |mut row, active, datasets, mut heads| {
-        let loaded = active.is_some_and(|a| datasets.contains(&a.0));
-        if !loaded || *row >= trace.len() {
-            return;
-        }
-        for (mut t, cam) in &mut heads {
-            set_head(&mut t, cam, &trace[*row]);
-        }
-        *row += 1;
-        if *row == trace.len() {
-            info!("pose trace replayed ({} rows)", trace.len());
-        }
+    let loaded = active.is_some_and(|a| datasets.contains(&a.0));
+    if !loaded || *row >= trace.0.len() {
+        return;
+    }
+    for (mut t, cam) in &mut heads {
+        set_head(&mut t, cam, &trace.0[*row]);
+    }
+    *row += 1;
+    if *row == trace.0.len() {
+        info!("pose trace replayed ({} rows)", trace.0.len());
     }
 }

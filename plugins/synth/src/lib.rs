@@ -123,11 +123,21 @@ pub struct ViewSynthesis {
 
 type Job = (Synthesizer, lightfield::Result<Synthesis>, f64);
 
+/// A synthesis in flight and what it was asked for.
+struct InFlight {
+    task: Task<Job>,
+    generation: u64,
+    pose: Pose,
+    target: Camera,
+    views: Vec<usize>,
+    started: u32,
+}
+
 /// The work in flight.
 #[derive(Resource, Default)]
 pub struct ViewSynthesisState {
     synthesizer: Option<Synthesizer>,
-    task: Option<(Task<Job>, u64, Pose, Camera, Vec<usize>, u32)>,
+    task: Option<InFlight>,
     requested: u64,
     /// The last error (it names the views), shown by the panel.
     pub error: Option<String>,
@@ -195,17 +205,16 @@ fn request_synthesis(
     });
     state.requested = selection.generation;
     let now = frame.map_or(0, |f| f.0);
-    state.task = Some((
+    state.task = Some(InFlight {
         task,
-        selection.generation,
-        selection.pose,
+        generation: selection.generation,
+        pose: selection.pose,
         target,
-        chosen,
-        now,
-    ));
+        views: chosen,
+        started: now,
+    });
 }
 
-#[allow(clippy::too_many_arguments)]
 fn collect_synthesis(
     frame: Option<Res<FrameCount>>,
     mut state: ResMut<ViewSynthesisState>,
@@ -213,13 +222,20 @@ fn collect_synthesis(
     mut displayed: ResMut<DisplayedPanorama>,
     mut images: ResMut<Assets<Image>>,
 ) {
-    let Some((task, ..)) = state.task.as_mut() else {
+    let Some(flight) = state.task.as_mut() else {
         return;
     };
-    let Some((synthesizer, result, synth_ms)) = check_ready(task) else {
+    let Some((synthesizer, result, synth_ms)) = check_ready(&mut flight.task) else {
         return;
     };
-    let (_, generation, pose, target, views, started) = state.task.take().expect("checked above");
+    let InFlight {
+        generation,
+        pose,
+        target,
+        views,
+        started,
+        ..
+    } = state.task.take().expect("checked above");
     let timings = synthesizer.timings();
     state.synthesizer = Some(synthesizer);
     let out = match result {
