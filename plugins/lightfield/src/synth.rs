@@ -799,6 +799,7 @@ fn fill(
 }
 
 mod fast;
+pub mod focus;
 pub use fast::{BAND, MEDIAN_ROWS, SEGMENT, SynthTimings, Synthesizer, synthesize};
 
 #[cfg(test)]

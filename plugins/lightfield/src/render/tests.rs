@@ -903,3 +903,53 @@ fn museum_is_closed_with_occluders_at_many_depths() {
         .t;
     assert!(hit < to_pillar.length(), "{hit}");
 }
+
+/// The synthesized view's depth of field (`synth::focus`) against the ground-truth renderer's
+/// thin lens: blurring the pinhole image by its depth comes much closer to the truly defocused
+/// image than the pinhole image itself (the lens's square aperture is matched by a disc of the
+/// same area).
+#[test]
+fn depth_of_field_on_a_pinhole_view_approaches_the_thin_lens_render() {
+    use crate::synth::focus::{DepthOfField, depth_of_field};
+    let cam = Camera::perspective(128, 96, 60.0);
+    let scene = plane_scene(2.0, detailed(0.1));
+    let pinhole = render(&scene, &cam, &opts());
+    let half = 0.04;
+    let lens = ThinLens {
+        base: cam.clone(),
+        focus_distance_m: 1.0,
+        aperture_half_m: half,
+        samples: 8,
+    };
+    let truth = render_thin_lens(&scene, &lens, &opts()).image;
+    let Camera::Perspective {
+        focal_px,
+        principal_px,
+        ..
+    } = cam
+    else {
+        unreachable!()
+    };
+    let mpeg = crate::mpeg::Camera::new(
+        "lens",
+        DVec3::ZERO,
+        [0.0; 3],
+        [128, 96],
+        crate::mpeg::Projection::Perspective {
+            focal: focal_px,
+            principal: principal_px,
+        },
+        [0.1, 100.0],
+    );
+    let dof = DepthOfField {
+        aperture_m: 2.0 * half * 2.0 / PI.sqrt(),
+        max_radius_px: 8,
+    };
+    let ours = depth_of_field(&pinhole.image, &pinhole.depth.values, &mpeg, 1.0, &dof).unwrap();
+    let (before, after) = (pinhole.image.psnr(&truth), ours.psnr(&truth));
+    // Measured: 13.5 dB for the pinhole image, 22.9 dB after the blur.
+    assert!(
+        after > before + 6.0,
+        "pinhole {before:.2} dB, ours {after:.2} dB"
+    );
+}

@@ -1,0 +1,298 @@
+//! Gaze-contingent depth of field on a synthesized view (thesis future work 1: the two systems
+//! meet). The synthesized 3DoF+ view is sharp everywhere, as a pinhole sees it; an eye focused
+//! at the depth under the gaze sees nearer and farther surfaces blurred. This module blurs a
+//! synthesized view by its own depth map as a thin lens focused at `focus_m` would.
+//!
+//! **Model.** A point at depth `z` seen through a pupil (aperture) of diameter `A` focused at
+//! `z_f` is a disc (the circle of confusion) of angular diameter `A |1/z - 1/z_f|` radians
+//! ([`coc_radius_px`] gives its radius in pixels of the image). Each pixel spreads its colour
+//! uniformly over its disc; a pixel's output is the normalised sum of the discs that cover it
+//! (scatter, computed as a gather over a window of [`DepthOfField::max_radius_px`]). Occlusion:
+//! a farther pixel's disc does not spread over a nearer pixel unless that nearer pixel is itself
+//! blurred at least as far, so an in-focus foreground keeps its edge over a blurred background,
+//! while a blurred foreground spreads over the background behind it, as in a real lens.
+//!
+//! **Reading chosen.** The thesis proposes depth of field on the synthesized view and leaves the
+//! method open ("blur by the difference", or a small light field around the eye refocused by
+//! shift-sum). This module is the first: one synthesis and one blur per gaze depth. The second
+//! would synthesize one view per aperture sample and cost their number of syntheses per change.
+
+use crate::error::{LfError, Result};
+use crate::image::RgbImage;
+use crate::mpeg::{Camera, Projection};
+use rayon::prelude::*;
+
+/// Settings of the depth of field.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DepthOfField {
+    /// Aperture (pupil) diameter in metres (default 8 mm, a dilated pupil in a dim headset;
+    /// larger values exaggerate the effect).
+    pub aperture_m: f64,
+    /// Largest blur radius in pixels (the gather window; default 6).
+    pub max_radius_px: usize,
+}
+
+impl Default for DepthOfField {
+    fn default() -> Self {
+        Self {
+            aperture_m: 0.008,
+            max_radius_px: 6,
+        }
+    }
+}
+
+/// Radius in pixels of the circle of confusion of a point at `depth_m` with the eye focused at
+/// `focus_m`: `A |1/z - 1/z_f| / 2` radians times `px_per_rad`. Infinite depths count as
+/// `1/z = 0`; an invalid depth gives 0 (left sharp).
+pub fn coc_radius_px(depth_m: f64, focus_m: f64, aperture_m: f64, px_per_rad: f64) -> f64 {
+    if depth_m.is_nan() || depth_m <= 0.0 || focus_m.is_nan() || focus_m <= 0.0 {
+        return 0.0;
+    }
+    0.5 * aperture_m * (1.0 / depth_m - 1.0 / focus_m).abs() * px_per_rad
+}
+
+/// Pixels per radian of a camera's image at its centre: `W / hor_range` for equirectangular
+/// images, the focal length for perspective ones.
+pub fn pixels_per_radian(camera: &Camera) -> f64 {
+    match camera.projection {
+        Projection::Equirect { hor_range_deg, .. } => {
+            camera.width() as f64 / (hor_range_deg[1] - hor_range_deg[0]).abs().to_radians()
+        }
+        Projection::Perspective { focal, .. } => 0.5 * (focal[0] + focal[1]),
+    }
+}
+
+/// The view `color` (of `camera`, with `depth` in metres) as an eye focused at `focus_m` sees it
+/// (see the module docs). Equirectangular images widen their horizontal radius by `1 /
+/// cos(latitude)` (up to the window) and wrap at the seam of a 360-degree image.
+pub fn depth_of_field(
+    color: &RgbImage,
+    depth: &[f32],
+    camera: &Camera,
+    focus_m: f64,
+    dof: &DepthOfField,
+) -> Result<RgbImage> {
+    let (w, h) = (color.width, color.height);
+    if (w, h) != (camera.width(), camera.height()) || depth.len() != w * h {
+        return Err(LfError::Invalid(format!(
+            "depth of field: the image is {w}x{h} with {} depth samples, camera `{}` is {}x{}",
+            depth.len(),
+            camera.name,
+            camera.width(),
+            camera.height()
+        )));
+    }
+    if !(dof.aperture_m.is_finite() && dof.aperture_m >= 0.0) {
+        return Err(LfError::Invalid(format!(
+            "depth of field: aperture must be a finite number >= 0 m, got {}",
+            dof.aperture_m
+        )));
+    }
+    let ppr = pixels_per_radian(camera);
+    let max_r = dof.max_radius_px as f64;
+    // Per pixel: (vertical radius, horizontal radius), both clamped to the window.
+    let lat_scale: Vec<f64> = (0..h)
+        .map(|y| match camera.projection {
+            Projection::Equirect { ver_range_deg, .. } => {
+                let t = (y as f64 + 0.5) / h as f64;
+                let lat =
+                    (ver_range_deg[1] + t * (ver_range_deg[0] - ver_range_deg[1])).to_radians();
+                1.0 / lat.cos().max(1e-3)
+            }
+            Projection::Perspective { .. } => 1.0,
+        })
+        .collect();
+    let radii: Vec<(f32, f32)> = (0..w * h)
+        .map(|i| {
+            let r = coc_radius_px(depth[i] as f64, focus_m, dof.aperture_m, ppr).min(max_r);
+            (r as f32, (r * lat_scale[i / w]).min(max_r) as f32)
+        })
+        .collect();
+    let wraps = camera.is_full_360();
+    let win = dof.max_radius_px as i64;
+    let mut out = RgbImage::new(w, h);
+    out.data
+        .par_chunks_mut(w * 3)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for x in 0..w {
+                let p = y * w + x;
+                let (zp, (rp, rpx)) = (depth[p], radii[p]);
+                let mut sum = [0f32; 3];
+                let mut total = 0f32;
+                for dy in -win..=win {
+                    let qy = y as i64 + dy;
+                    if qy < 0 || qy >= h as i64 {
+                        continue;
+                    }
+                    for dx in -win..=win {
+                        let mut qx = x as i64 + dx;
+                        if wraps {
+                            qx = qx.rem_euclid(w as i64);
+                        } else if qx < 0 || qx >= w as i64 {
+                            continue;
+                        }
+                        let q = qy as usize * w + qx as usize;
+                        let (rq, rqx) = radii[q];
+                        // Inside q's disc (an ellipse on equirectangular rows), pixel centres
+                        // within half a pixel count, so a sharp pixel covers itself.
+                        let (ex, ey) = (dx as f32 / (rqx + 0.5), dy as f32 / (rq + 0.5));
+                        if ex * ex + ey * ey > 1.0 {
+                            continue;
+                        }
+                        // A farther pixel does not spread over a nearer, sharper one.
+                        let zq = depth[q];
+                        if q != p && zq > zp * 1.02 {
+                            let (fx, fy) = (dx as f32 / (rpx + 0.5), dy as f32 / (rp + 0.5));
+                            if fx * fx + fy * fy > 1.0 {
+                                continue;
+                            }
+                        }
+                        let wq = 1.0 / ((rq + 0.5) * (rqx + 0.5));
+                        let c = color.pixel(qx as usize, qy as usize);
+                        for k in 0..3 {
+                            sum[k] += wq * c[k];
+                        }
+                        total += wq;
+                    }
+                }
+                for k in 0..3 {
+                    row[x * 3 + k] = sum[k] / total;
+                }
+            }
+        });
+    Ok(out)
+}
+
+/// The focus depth under a gaze pixel: the median of the finite depths within `radius` pixels
+/// (robust at depth edges, as the refocus policy's gaze depth), `None` where there are none.
+pub fn focus_depth(
+    depth: &[f32],
+    width: usize,
+    pixel: (usize, usize),
+    radius: usize,
+) -> Option<f64> {
+    let height = depth.len() / width.max(1);
+    let (x0, y0) = (
+        pixel.0.saturating_sub(radius),
+        pixel.1.saturating_sub(radius),
+    );
+    let (x1, y1) = (
+        (pixel.0 + radius).min(width.saturating_sub(1)),
+        (pixel.1 + radius).min(height.saturating_sub(1)),
+    );
+    let v: Vec<f64> = (y0..=y1)
+        .flat_map(|y| (x0..=x1).map(move |x| depth[y * width + x] as f64))
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .collect();
+    (!v.is_empty()).then(|| crate::stats::median(v))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    fn persp(w: u32, h: u32, f: f64) -> Camera {
+        Camera::new(
+            "p",
+            DVec3::ZERO,
+            [0.0; 3],
+            [w, h],
+            Projection::Perspective {
+                focal: [f, f],
+                principal: [w as f64 / 2.0, h as f64 / 2.0],
+            },
+            [0.1, 100.0],
+        )
+    }
+
+    fn stripes(w: usize, h: usize) -> RgbImage {
+        let mut img = RgbImage::new(w, h);
+        for y in 0..h {
+            for x in 0..w {
+                let v = if x < w / 2 { 0.0 } else { 1.0 };
+                img.set_pixel(x, y, [v, 0.5 * v, 1.0 - v]);
+            }
+        }
+        img
+    }
+
+    #[test]
+    fn the_circle_of_confusion_is_the_thin_lens_one() {
+        // 8 mm pupil focused at 1 m, a point at 2 m: 4 mm * 0.5 /m = 2 mrad diameter, 1 mrad
+        // radius; at 1000 px/rad, 1 pixel.
+        assert!((coc_radius_px(2.0, 1.0, 0.008, 1000.0) - 2.0).abs() < 1e-12);
+        assert!((coc_radius_px(0.5, 1.0, 0.008, 1000.0) - 4.0).abs() < 1e-12);
+        assert_eq!(coc_radius_px(1.0, 1.0, 0.008, 1000.0), 0.0);
+        assert_eq!(coc_radius_px(f64::NAN, 1.0, 0.008, 1000.0), 0.0);
+        let far = coc_radius_px(f64::INFINITY, 1.0, 0.008, 1000.0);
+        assert!((far - 4.0).abs() < 1e-12, "{far}");
+    }
+
+    #[test]
+    fn in_focus_is_unchanged_and_out_of_focus_blurs_edges_only_within_the_radius() {
+        let (w, h) = (40, 20);
+        let cam = persp(w as u32, h as u32, 500.0);
+        let img = stripes(w, h);
+        let depth = vec![2.0f32; w * h];
+        let dof = DepthOfField::default();
+        let sharp = depth_of_field(&img, &depth, &cam, 2.0, &dof).unwrap();
+        assert_eq!(sharp, img);
+        // Focused at 0.5 m: radius 0.5 * 0.008 * 1.5 * 500 = 3 px.
+        let r = coc_radius_px(2.0, 0.5, dof.aperture_m, 500.0);
+        assert!((r - 3.0).abs() < 1e-9);
+        let blurred = depth_of_field(&img, &depth, &cam, 0.5, &dof).unwrap();
+        for y in 5..15 {
+            for x in 0..w {
+                let (a, b) = (blurred.pixel(x, y), img.pixel(x, y));
+                let dist = (x as f64 + 0.5 - w as f64 / 2.0).abs();
+                if dist > r + 1.0 {
+                    assert!((a[0] - b[0]).abs() < 1e-6, "({x}, {y}) {a:?} {b:?}");
+                } else if dist < 1.0 {
+                    assert!((0.2..0.8).contains(&a[0]), "({x}, {y}) edge {a:?}");
+                }
+            }
+        }
+        // Colours stay a weighted mean of the input's.
+        assert!(blurred.data.iter().all(|v| (0.0..=1.0).contains(v)));
+    }
+
+    #[test]
+    fn a_sharp_foreground_keeps_its_edge_over_a_blurred_background() {
+        let (w, h) = (40, 20);
+        let cam = persp(w as u32, h as u32, 500.0);
+        let img = stripes(w, h);
+        // Left half near (in focus), right half far.
+        let depth: Vec<f32> = (0..w * h)
+            .map(|i| if i % w < w / 2 { 1.0 } else { 4.0 })
+            .collect();
+        let out = depth_of_field(&img, &depth, &cam, 1.0, &DepthOfField::default()).unwrap();
+        for y in 0..h {
+            for x in 0..w / 2 {
+                assert_eq!(out.pixel(x, y), img.pixel(x, y), "({x}, {y})");
+            }
+        }
+        // Focused on the background instead, the blurred foreground spreads over it.
+        let out = depth_of_field(&img, &depth, &cam, 4.0, &DepthOfField::default()).unwrap();
+        assert!(out.pixel(w / 2, 10)[0] < 0.95, "{:?}", out.pixel(w / 2, 10));
+        let (a, b) = (out.pixel(w - 3, 10), img.pixel(w - 3, 10));
+        assert!((0..3).all(|k| (a[k] - b[k]).abs() < 1e-6), "{a:?} {b:?}");
+    }
+
+    #[test]
+    fn focus_depth_is_the_median_under_the_gaze_and_bad_input_is_an_error() {
+        let depth = [1.0, 1.0, 5.0, f32::NAN, 1.0, 5.0, 5.0, 5.0, 5.0];
+        assert_eq!(focus_depth(&depth, 3, (0, 0), 1), Some(1.0));
+        assert_eq!(focus_depth(&depth, 3, (2, 2), 0), Some(5.0));
+        assert_eq!(focus_depth(&[f32::NAN; 4], 2, (0, 0), 1), None);
+        let cam = persp(4, 4, 10.0);
+        let img = RgbImage::new(4, 4);
+        assert!(depth_of_field(&img, &[1.0; 3], &cam, 1.0, &DepthOfField::default()).is_err());
+        let bad = DepthOfField {
+            aperture_m: f64::NAN,
+            ..DepthOfField::default()
+        };
+        assert!(depth_of_field(&img, &[1.0; 16], &cam, 1.0, &bad).is_err());
+    }
+}
