@@ -22,6 +22,7 @@ use lightfield_vr::lightfield::render::Scene;
 use lightfield_vr::lightfield::render::cached::{cache_dir, cached_mvd, mvd_cache_path};
 use lightfield_vr::lightfield::select::Algorithm;
 use lightfield_vr::lightfield::stats::{mean, median};
+use lightfield_vr::lightfield::synth::focus::DepthOfField;
 use lightfield_vr::prelude::*;
 use std::path::PathBuf;
 
@@ -55,6 +56,10 @@ struct Args {
     /// Mask down-sampling ratio.
     #[arg(short, default_value_t = lightfield_vr::lightfield::select::RECOMMENDED_RATIO)]
     d: usize,
+    /// Gaze-contingent depth of field with this pupil diameter in millimetres (the gaze
+    /// straight ahead); rows record the focus depth. The scores are of the sharp view.
+    #[arg(long)]
+    dof_mm: Option<f64>,
     /// Built-in dataset scale (only without a path).
     #[arg(long, default_value_t = 0.25)]
     scale: f64,
@@ -71,6 +76,11 @@ fn main() -> Result<()> {
     }
     if poses.is_empty() {
         bail!("{}: no rows to replay", trace.display());
+    }
+    if let Some(mm) = args.dof_mm
+        && !(mm.is_finite() && mm > 0.0 && mm <= 100.0)
+    {
+        bail!("--dof-mm {mm}: must be in (0, 100]");
     }
     if let Some(o) = &args.output
         && o.exists()
@@ -110,6 +120,13 @@ fn main() -> Result<()> {
         },
         k: args.k,
         d: args.d,
+        ..default()
+    })
+    .insert_resource(ViewSynthesisSettings {
+        depth_of_field: args.dof_mm.map(|mm| DepthOfField {
+            aperture_m: mm * 1e-3,
+            ..default()
+        }),
         ..default()
     })
     .insert_resource(PoseTraceExperiment {

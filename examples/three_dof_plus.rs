@@ -8,6 +8,7 @@
 //! cargo run --release --example three_dof_plus -- path/to/dataset   # any MPEG dataset folder or camera JSON
 //! cargo run --release --example three_dof_plus -- --pose 0.1,0,0,30,0,0 --frames 5 --screenshot out.png
 //! cargo run --release --example three_dof_plus -- --trace assets/traces/museum_walk.csv
+//! cargo run --release --example three_dof_plus -- --dof-mm 20   # focus where the mouse points
 //! ```
 //!
 //! Without a path it opens the built-in Museum-like rig (24 outward-facing 180-degree cameras
@@ -31,6 +32,7 @@ use lightfield_vr::lightfield::pose::Pose;
 use lightfield_vr::lightfield::render::Scene;
 use lightfield_vr::lightfield::render::cached::{cache_dir, cached_mvd, mvd_cache_path};
 use lightfield_vr::lightfield::select::{Algorithm, MASK_RATIOS};
+use lightfield_vr::lightfield::synth::focus::DepthOfField;
 use lightfield_vr::prelude::*;
 use std::path::PathBuf;
 
@@ -70,6 +72,10 @@ struct Args {
     /// Dataset frame (sequences).
     #[arg(long, default_value_t = 0)]
     frame: u32,
+    /// Gaze-contingent depth of field with this pupil diameter in millimetres (focus at the
+    /// synthesized depth under the gaze: the mouse pointer, or the view's centre).
+    #[arg(long)]
+    dof_mm: Option<f64>,
     /// Run in an OpenXR headset (falls back to the window without a runtime).
     #[arg(long)]
     xr: bool,
@@ -178,6 +184,18 @@ fn main() -> Result<()> {
             d: args.d,
             ..default()
         });
+    if let Some(mm) = args.dof_mm {
+        if !(mm.is_finite() && mm > 0.0 && mm <= 100.0) {
+            bail!("--dof-mm {mm}: must be in (0, 100]");
+        }
+        app.insert_resource(ViewSynthesisSettings {
+            depth_of_field: Some(DepthOfField {
+                aperture_m: mm * 1e-3,
+                ..default()
+            }),
+            ..default()
+        });
+    }
     let frame = args.frame;
     app.add_systems(
         Startup,

@@ -81,6 +81,9 @@ pub struct ExperimentRow {
     pub psnr_db: Option<f64>,
     /// SSIM against the true view, with `ground_truth`.
     pub ssim: Option<f64>,
+    /// With depth of field on: the focus depth shown, metres (the synthesized depth under the
+    /// gaze).
+    pub focus_m: Option<f64>,
 }
 
 /// The rows recorded so far.
@@ -95,7 +98,7 @@ pub struct ExperimentLog {
 }
 
 /// The CSV header of [`rows_csv`].
-pub const CSV_HEADER: &str = "row,x,y,z,yaw,pitch,roll,views,coverage,kept_previous,synth_coverage,masks_ms,select_ms,synth_ms,selection_frames,synthesis_frames,inside_volume,psnr_db,ssim";
+pub const CSV_HEADER: &str = "row,x,y,z,yaw,pitch,roll,views,coverage,kept_previous,synth_coverage,masks_ms,select_ms,synth_ms,selection_frames,synthesis_frames,inside_volume,psnr_db,ssim,focus_m";
 
 /// The rows as CSV text with [`CSV_HEADER`]; views are separated by spaces, missing scores
 /// are empty.
@@ -107,7 +110,7 @@ pub fn rows_csv(rows: &[ExperimentRow]) -> String {
         let [x, y, z, yaw, pitch, roll] = r.pose.to_array();
         let _ = writeln!(
             s,
-            "{},{x},{y},{z},{yaw},{pitch},{roll},{},{:.6},{},{:.6},{:.3},{:.3},{:.3},{},{},{},{},{}",
+            "{},{x},{y},{z},{yaw},{pitch},{roll},{},{:.6},{},{:.6},{:.3},{:.3},{:.3},{},{},{},{},{},{}",
             r.row,
             r.views.join(" "),
             r.coverage,
@@ -121,6 +124,7 @@ pub fn rows_csv(rows: &[ExperimentRow]) -> String {
             r.inside_volume,
             opt(r.psnr_db),
             opt(r.ssim),
+            opt(r.focus_m),
         );
     }
     s
@@ -229,6 +233,7 @@ fn run_experiment(
         inside_volume: selection.inside_volume,
         psnr_db,
         ssim,
+        focus_m: synthesis.focus.map(|f| f.0),
     });
     if log.next < exp.poses.len() {
         put_head(&exp.poses[log.next], &mut head);

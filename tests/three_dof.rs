@@ -331,3 +331,60 @@ fn a_pose_trace_experiment_records_what_the_core_computes_per_row() {
         assert!(psnr > 15.0, "row {i}: {psnr} dB");
     }
 }
+
+/// Gaze-contingent depth of field on the synthesized view: the displayed image is the core's
+/// blur of the core's synthesis at the synthesized depth under the gaze (straight ahead
+/// without a gaze plugin), and switching it off shows the sharp view again.
+#[test]
+fn depth_of_field_blurs_the_shown_view_at_the_gaze_depth() {
+    use lightfield_vr::lfvr_synth::gaze_focus;
+    use lightfield_vr::lightfield::synth::focus::{DepthOfField, depth_of_field};
+    let dir = dataset("three-dof-dof");
+    let mut app = app();
+    let dof = DepthOfField {
+        aperture_m: 0.03,
+        ..DepthOfField::default()
+    };
+    app.insert_resource(ViewSynthesisSettings {
+        depth_of_field: Some(dof),
+        ..default()
+    });
+    let handle = app
+        .world()
+        .resource::<AssetServer>()
+        .load::<MultiViewDataset>(rel(dir.path()));
+    app.insert_resource(ActiveDataset(handle));
+    set_head(&mut app, &Pose::from_array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    settle(&mut app);
+    let synth = app.world().resource::<ViewSynthesis>().clone();
+    let out = synth.result.clone().unwrap();
+    let target = synth.target.clone().unwrap();
+    let focus = gaze_focus(&out, &target, Vec3::NEG_Z).expect("a depth straight ahead");
+    assert_eq!(synth.focus.map(|f| f.0), Some(focus));
+    let want = depth_of_field(&out.color, &out.depth, &target, focus, &dof).unwrap();
+    let texel = |app: &App, i: usize| {
+        let img = app
+            .world()
+            .resource::<Assets<Image>>()
+            .get(&synth.image)
+            .unwrap();
+        img.data.as_ref().unwrap()[i * 4]
+    };
+    let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+    let changed = (0..out.covered.len())
+        .filter(|&i| q(want.data[i * 3]) != q(out.color.data[i * 3]))
+        .collect::<Vec<_>>();
+    assert!(!changed.is_empty(), "the blur changed nothing");
+    for &i in changed.iter().take(50) {
+        assert_eq!(texel(&app, i), q(want.data[i * 3]), "pixel {i}");
+    }
+    // Off: the sharp view again.
+    app.world_mut()
+        .resource_mut::<ViewSynthesisSettings>()
+        .depth_of_field = None;
+    app.update();
+    assert_eq!(app.world().resource::<ViewSynthesis>().focus, None);
+    for &i in changed.iter().take(50) {
+        assert_eq!(texel(&app, i), q(out.color.data[i * 3]), "pixel {i}");
+    }
+}

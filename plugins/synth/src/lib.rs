@@ -48,9 +48,11 @@ use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 use bevy::tasks::futures::check_ready;
 use bevy::tasks::{AsyncComputeTaskPool, Task};
 use lfvr_assets::{ActiveDataset, DisplayedPanorama, MultiViewDataset, PanoramaMapping};
+use lfvr_gaze::Gaze;
 use lfvr_select::{ViewSelection, ViewSelectionState, ViewSelectionSystems};
 use lightfield::mpeg::Camera;
 use lightfield::pose::Pose;
+use lightfield::synth::focus::{DepthOfField, depth_of_field, focus_depth};
 use lightfield::synth::{SynthSettings, SynthTimings, Synthesis, Synthesizer};
 use std::time::Instant;
 
@@ -66,7 +68,7 @@ impl Plugin for ViewSynthesisPlugin {
             .init_resource::<ViewSynthesisState>()
             .add_systems(
                 Update,
-                (request_synthesis, collect_synthesis)
+                (request_synthesis, collect_synthesis, refocus_synthesis)
                     .chain()
                     .after(ViewSelectionSystems),
             );
@@ -81,6 +83,13 @@ pub struct ViewSynthesisSettings {
     pub synth: SynthSettings,
     /// Synthesis runs (off: the last view stays).
     pub enabled: bool,
+    /// Gaze-contingent depth of field (thesis future work 1): the view is blurred as an eye
+    /// focused at the synthesized depth under the gaze sees it ([`lightfield::synth::focus`]);
+    /// `None` (the default) shows it sharp.
+    pub depth_of_field: Option<DepthOfField>,
+    /// Refocus when the depth under the gaze changes by more than this, dioptres (1/m;
+    /// default 0.05).
+    pub refocus_dioptres: f64,
 }
 
 impl Default for ViewSynthesisSettings {
@@ -88,6 +97,8 @@ impl Default for ViewSynthesisSettings {
         Self {
             synth: SynthSettings::default(),
             enabled: true,
+            depth_of_field: None,
+            refocus_dioptres: 0.05,
         }
     }
 }
@@ -111,6 +122,9 @@ pub struct ViewSynthesis {
     pub timings: SynthTimings,
     /// Frames from the selection's arrival to the synthesized view's.
     pub latency_frames: u32,
+    /// With depth of field: the focus depth in metres shown (the synthesized depth under the
+    /// gaze), and the blur's time in milliseconds.
+    pub focus: Option<(f64, f64)>,
     /// The colour image (`Rgba8Unorm`, the views' stored values), also in
     /// [`DisplayedPanorama::image`].
     pub image: Handle<Image>,
@@ -121,7 +135,44 @@ pub struct ViewSynthesis {
     pub result: Option<std::sync::Arc<Synthesis>>,
 }
 
-type Job = (Synthesizer, lightfield::Result<Synthesis>, f64);
+/// A synthesis's result: the synthesizer back, the view, its time, and with depth of field the
+/// blurred colour at the focus.
+type Job = (
+    Synthesizer,
+    lightfield::Result<Synthesis>,
+    f64,
+    Option<Focused>,
+);
+
+/// A view blurred at a focus depth.
+struct Focused {
+    focus_m: f64,
+    color: lightfield::RgbImage,
+    ms: f64,
+}
+
+/// Blurs `out` (of `target`) at the synthesized depth in the gaze direction `gaze` (world,
+/// Bevy axes); `None` where the gaze sees no depth or misses the image.
+fn focus_view(out: &Synthesis, target: &Camera, gaze: Vec3, dof: &DepthOfField) -> Option<Focused> {
+    let start = Instant::now();
+    let focus_m = gaze_focus(out, target, gaze)?;
+    let color = depth_of_field(&out.color, &out.depth, target, focus_m, dof).ok()?;
+    Some(Focused {
+        focus_m,
+        color,
+        ms: start.elapsed().as_secs_f64() * 1e3,
+    })
+}
+
+/// The synthesized depth in the gaze direction `gaze` (world, Bevy axes): the median within 2
+/// pixels of where the target camera's image sees it.
+pub fn gaze_focus(out: &Synthesis, target: &Camera, gaze: Vec3) -> Option<f64> {
+    let local = target.pose().head_rotation().inverse() * gaze.as_dvec3();
+    let p = target.display().direction_to_pixel(local)?;
+    let (w, h) = (target.width(), target.height());
+    let px = ((p.x as usize).min(w - 1), (p.y as usize).min(h - 1));
+    focus_depth(&out.depth, w, px, 2)
+}
 
 /// A synthesis in flight and what it was asked for.
 struct InFlight {
@@ -131,6 +182,7 @@ struct InFlight {
     target: Camera,
     views: Vec<usize>,
     started: u32,
+    dof: Option<DepthOfField>,
 }
 
 /// The work in flight.
@@ -138,6 +190,10 @@ struct InFlight {
 pub struct ViewSynthesisState {
     synthesizer: Option<Synthesizer>,
     task: Option<InFlight>,
+    /// A re-blur for a new gaze depth: (the synthesis generation it blurs, the task).
+    refocus: Option<(u64, Task<Option<Focused>>)>,
+    /// The depth-of-field settings of the view shown.
+    shown_dof: Option<DepthOfField>,
     requested: u64,
     /// The last error (it names the views), shown by the panel.
     pub error: Option<String>,
@@ -146,7 +202,7 @@ pub struct ViewSynthesisState {
 impl ViewSynthesisState {
     /// Whether nothing is in flight.
     pub fn idle(&self) -> bool {
-        self.task.is_none()
+        self.task.is_none() && self.refocus.is_none()
     }
 }
 
@@ -166,6 +222,7 @@ pub fn three_dof_idle(
 
 fn request_synthesis(
     settings: Res<ViewSynthesisSettings>,
+    gaze: Option<Res<Gaze>>,
     selection: Res<ViewSelection>,
     active: Option<Res<ActiveDataset>>,
     datasets: Res<Assets<MultiViewDataset>>,
@@ -194,6 +251,8 @@ fn request_synthesis(
     let mut synthesizer = state.synthesizer.take().unwrap_or_default();
     let t = target.clone();
     let c = chosen.clone();
+    let dof = settings.depth_of_field;
+    let gaze_dir = gaze.map_or(Vec3::NEG_Z, |g| g.world_direction);
     let task = AsyncComputeTaskPool::get().spawn(async move {
         let sources: Vec<_> = c.iter().map(|&i| views[i].source()).collect();
         let start = Instant::now();
@@ -201,7 +260,12 @@ fn request_synthesis(
         let result = synthesizer
             .synthesize_into(&sources, &t, &synth_settings, &mut out)
             .map(|()| out);
-        (synthesizer, result, start.elapsed().as_secs_f64() * 1e3)
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        let focused = match (&result, dof) {
+            (Ok(out), Some(dof)) => focus_view(out, &t, gaze_dir, &dof),
+            _ => None,
+        };
+        (synthesizer, result, ms, focused)
     });
     state.requested = selection.generation;
     let now = frame.map_or(0, |f| f.0);
@@ -212,6 +276,7 @@ fn request_synthesis(
         target,
         views: chosen,
         started: now,
+        dof,
     });
 }
 
@@ -225,7 +290,7 @@ fn collect_synthesis(
     let Some(flight) = state.task.as_mut() else {
         return;
     };
-    let Some((synthesizer, result, synth_ms)) = check_ready(&mut flight.task) else {
+    let Some((synthesizer, result, synth_ms, focused)) = check_ready(&mut flight.task) else {
         return;
     };
     let InFlight {
@@ -234,6 +299,7 @@ fn collect_synthesis(
         target,
         views,
         started,
+        dof,
         ..
     } = state.task.take().expect("checked above");
     let timings = synthesizer.timings();
@@ -247,8 +313,12 @@ fn collect_synthesis(
         }
     };
     state.error = None;
+    state.shown_dof = dof.filter(|_| focused.is_some());
     let (w, h) = (target.width(), target.height());
-    let color = color_image(&out, w, h);
+    let color = match &focused {
+        Some(f) => rgb_image(&f.color),
+        None => color_image(&out, w, h),
+    };
     let depth = depth_preview(&out.depth, w, h);
     let image = replace(&mut images, &synthesis.image, color);
     let depth_preview = replace(&mut images, &synthesis.depth_preview, depth);
@@ -269,10 +339,75 @@ fn collect_synthesis(
         synth_ms,
         timings,
         latency_frames: now.wrapping_sub(started),
+        focus: focused.map(|f| (f.focus_m, f.ms)),
         image,
         depth_preview,
         result: Some(std::sync::Arc::new(out)),
     };
+}
+
+/// With depth of field on: re-blurs the shown view when the depth under the gaze has moved by
+/// more than [`ViewSynthesisSettings::refocus_dioptres`], or shows it sharp again when switched
+/// off.
+fn refocus_synthesis(
+    settings: Res<ViewSynthesisSettings>,
+    gaze: Option<Res<Gaze>>,
+    mut state: ResMut<ViewSynthesisState>,
+    mut synthesis: ResMut<ViewSynthesis>,
+    mut images: ResMut<Assets<Image>>,
+) {
+    if let Some((generation, task)) = state.refocus.as_mut() {
+        let generation = *generation;
+        let Some(done) = check_ready(task) else {
+            return;
+        };
+        state.refocus = None;
+        if let Some(f) = done
+            && generation == synthesis.generation
+        {
+            replace(&mut images, &synthesis.image, rgb_image(&f.color));
+            synthesis.focus = Some((f.focus_m, f.ms));
+        }
+        return;
+    }
+    if state.task.is_some() {
+        return; // The new synthesis brings its own focus.
+    }
+    let (Some(out), Some(target)) = (synthesis.result.clone(), synthesis.target.clone()) else {
+        return;
+    };
+    let Some(dof) = settings.depth_of_field else {
+        if synthesis.focus.is_some() {
+            let (w, h) = (target.width(), target.height());
+            replace(&mut images, &synthesis.image, color_image(&out, w, h));
+            synthesis.focus = None;
+        }
+        return;
+    };
+    let gaze_dir = gaze.map_or(Vec3::NEG_Z, |g| g.world_direction);
+    let Some(focus_m) = gaze_focus(&out, &target, gaze_dir) else {
+        return;
+    };
+    let moved = synthesis
+        .focus
+        .is_none_or(|(shown, _)| (1.0 / focus_m - 1.0 / shown).abs() > settings.refocus_dioptres);
+    if !moved && state.shown_dof == Some(dof) {
+        return;
+    }
+    state.shown_dof = Some(dof);
+    let task =
+        AsyncComputeTaskPool::get().spawn(async move { focus_view(&out, &target, gaze_dir, &dof) });
+    state.refocus = Some((synthesis.generation, task));
+}
+
+/// An RGB image in 0..1 as an `Rgba8Unorm` image of its values.
+fn rgb_image(color: &lightfield::RgbImage) -> Image {
+    let q = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
+    let mut data = Vec::with_capacity(color.width * color.height * 4);
+    for px in color.data.chunks_exact(3) {
+        data.extend_from_slice(&[q(px[0]), q(px[1]), q(px[2]), 255]);
+    }
+    image(data, color.width, color.height, TextureFormat::Rgba8Unorm)
 }
 
 /// Puts `image` in the asset of `handle` (kept, so materials that show it stay valid), or adds
@@ -288,12 +423,8 @@ fn replace(images: &mut Assets<Image>, handle: &Handle<Image>, image: Image) -> 
 
 /// The synthesized colour as an `Rgba8Unorm` image of its stored values.
 pub fn color_image(out: &Synthesis, width: usize, height: usize) -> Image {
-    let q = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
-    let mut data = Vec::with_capacity(width * height * 4);
-    for px in out.color.data.chunks_exact(3) {
-        data.extend_from_slice(&[q(px[0]), q(px[1]), q(px[2]), 255]);
-    }
-    image(data, width, height, TextureFormat::Rgba8Unorm)
+    debug_assert_eq!((out.color.width, out.color.height), (width, height));
+    rgb_image(&out.color)
 }
 
 /// A grey `Rgba8UnormSrgb` preview of a depth map: inverse depth normalised between the

@@ -268,6 +268,20 @@ fn draw_panel(
                     }
                 });
                 ui.checkbox(&mut synth.enabled, "synthesize");
+                let mut dof = synth.depth_of_field.is_some();
+                ui.checkbox(&mut dof, "gaze depth of field");
+                match (dof, synth.depth_of_field.as_mut()) {
+                    (true, Some(d)) => {
+                        let mut mm = d.aperture_m * 1e3;
+                        ui.add(egui::Slider::new(&mut mm, 1.0..=40.0).text("aperture (mm)"));
+                        d.aperture_m = mm * 1e-3;
+                    }
+                    (true, None) => synth.depth_of_field = Some(Default::default()),
+                    (false, _) => synth.depth_of_field = None,
+                }
+                if let Some((focus, ms)) = synthesis.focus {
+                    ui.label(format!("focused at {focus:.2} m (blur {ms:.1} ms)"));
+                }
                 if let Some(e) = &synthesis_state.error {
                     ui.colored_label(egui::Color32::from_rgb(255, 120, 80), e);
                 }
