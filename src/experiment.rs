@@ -12,11 +12,16 @@
 //! synthesized view against it (PSNR and SSIM over RGB, as `lfvr reproduce selection`). At
 //! the end the rows are written to CSV (whole or not at all) and, if asked, the app exits.
 //!
+//! [`GazeExperimentPlugin`] does the same for auto-refocus: gaze pixels looked at one after
+//! another through the live refocus plugin, a row per pixel (hit, miss, slope, pixels
+//! rendered, frames).
+//!
 //! An experiment of your own is a system that reads the same resources; see the README.
 
 use bevy::prelude::*;
 use lfvr_assets::{ActiveDataset, MultiViewDataset};
-use lfvr_gaze::GazeHead;
+use lfvr_gaze::{GazeHead, GazeSettings, GazeSource};
+use lfvr_refocus::{CacheOutcome, RefocusShown, RefocusState};
 use lfvr_select::{HeadPose, ViewSelection, ViewSelectionState, ViewSelectionSystems};
 use lfvr_synth::{ViewSynthesis, ViewSynthesisState, three_dof_idle};
 use lightfield::pose::Pose;
@@ -250,6 +255,229 @@ fn run_experiment(
                 error!("cannot write the experiment's rows: {e}");
                 failed = true;
             }
+        }
+    }
+    if exp.exit_when_done {
+        exit.write(if failed {
+            AppExit::error()
+        } else {
+            AppExit::Success
+        });
+    }
+}
+
+/// A gaze experiment: panorama pixels looked at one after another through the live refocus
+/// plugin ([`lfvr_refocus`]), as `lfvr reproduce refocus` requests them of the CPU engine.
+///
+/// [`GazeExperimentPlugin`] waits until the [`ActivePanorama`](lfvr_assets::ActivePanorama)'s
+/// focal cache is rendered, then for each pixel turns the head (the [`GazeHead`] entity,
+/// spawned if there is none) towards it and fixes the gaze on it ([`GazeSource::Fixed`]),
+/// waits for the refocus to show the new focus (a hit at once, a render when the GPU has
+/// finished it) and records a [`GazeRow`]. A pixel whose focus is the one already shown (the
+/// same cached slice, or the same slope) is no new request for the plugin, which keeps showing
+/// it: its row repeats the shown focus's outcome and is marked as a repeat, so the rows count
+/// as `lfvr reproduce refocus` counts requests.
+#[derive(Resource, Clone, Debug, Default, PartialEq)]
+pub struct GazeExperiment {
+    /// Pixels `(x, y)` of the panorama, one per row (their centres are looked at).
+    pub pixels: Vec<(usize, usize)>,
+    /// Where to write the rows as CSV when done.
+    pub output: Option<PathBuf>,
+    /// Exit the app when done.
+    pub exit_when_done: bool,
+}
+
+/// One row of a gaze experiment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GazeRow {
+    /// The row.
+    pub row: usize,
+    /// The pixel looked at.
+    pub pixel: (usize, usize),
+    /// How the refocus served it (for a repeat, how the focus shown was served).
+    pub outcome: CacheOutcome,
+    /// Whether its focus was the one already shown (no new request for the plugin).
+    pub repeat: bool,
+    /// The slope shown after it (Eq. 2.4 units).
+    pub slope: f64,
+    /// The requested normalised depth (`None` for a repeat).
+    pub normalized_depth: Option<f64>,
+    /// Pixels rendered for it (0 on a hit).
+    pub rendered_px: usize,
+    /// Frames from fixing the gaze to the focus on screen.
+    pub frames: u32,
+}
+
+/// The rows of a gaze experiment so far.
+#[derive(Resource, Clone, Debug, Default, PartialEq)]
+pub struct GazeLog {
+    /// One per pixel done.
+    pub rows: Vec<GazeRow>,
+    /// Whether every row is done (and written, if asked).
+    pub done: bool,
+    next: usize,
+    waited: u32,
+    shown: Option<lfvr_refocus::Focus>,
+}
+
+impl GazeLog {
+    /// The share of rows served by a cached slice (repeats of a shown slice included, as the
+    /// CPU engine counts them).
+    pub fn hit_rate(&self) -> f64 {
+        let hits = self
+            .rows
+            .iter()
+            .filter(|r| matches!(r.outcome, CacheOutcome::Hit { .. }))
+            .count();
+        hits as f64 / self.rows.len().max(1) as f64
+    }
+}
+
+/// The CSV header of [`gaze_rows_csv`].
+pub const GAZE_CSV_HEADER: &str =
+    "row,x,y,outcome,repeat,slope,normalized_depth,rendered_px,frames";
+
+/// The rows as CSV text with [`GAZE_CSV_HEADER`] (`outcome` is `hit`, `miss` or `uncached`).
+pub fn gaze_rows_csv(rows: &[GazeRow]) -> String {
+    let mut s = String::from(GAZE_CSV_HEADER);
+    s.push('\n');
+    for r in rows {
+        let outcome = match r.outcome {
+            CacheOutcome::Hit { .. } => "hit",
+            CacheOutcome::Miss => "miss",
+            CacheOutcome::Uncached => "uncached",
+        };
+        let _ = writeln!(
+            s,
+            "{},{},{},{outcome},{},{:.6},{},{},{}",
+            r.row,
+            r.pixel.0,
+            r.pixel.1,
+            r.repeat,
+            r.slope,
+            r.normalized_depth
+                .map_or(String::new(), |n| format!("{n:.6}")),
+            r.rendered_px,
+            r.frames
+        );
+    }
+    s
+}
+
+/// Runs a [`GazeExperiment`] (insert the resource to start one).
+pub struct GazeExperimentPlugin;
+
+impl Plugin for GazeExperimentPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<GazeLog>().add_systems(
+            Update,
+            run_gaze_experiment.before(lfvr_gaze::GazeSystems::Sample),
+        );
+    }
+}
+
+/// Frames a row waits for a focus before it counts as a repeat (no request).
+const REPEAT_FRAMES: u32 = 8;
+
+#[allow(clippy::too_many_arguments)]
+fn run_gaze_experiment(
+    mut commands: Commands,
+    experiment: Option<Res<GazeExperiment>>,
+    mut log: ResMut<GazeLog>,
+    mut gaze: ResMut<GazeSettings>,
+    state: Res<RefocusState>,
+    active: Option<Res<lfvr_assets::ActivePanorama>>,
+    panoramas: Res<Assets<lfvr_assets::LightFieldPanorama>>,
+    mut shown: MessageReader<RefocusShown>,
+    mut heads: Query<&mut Transform, With<GazeHead>>,
+    mut exit: MessageWriter<AppExit>,
+) {
+    let Some(exp) = experiment else { return };
+    let Some(pano) = active.as_ref().and_then(|a| panoramas.get(&a.0)) else {
+        return;
+    };
+    if log.done || exp.pixels.is_empty() || !state.cache_ready() || !state.idle() && log.next == 0 {
+        shown.clear();
+        return;
+    }
+    let (w, h) = (pano.info.width as f64, pano.info.height as f64);
+    let centre = |(x, y): (usize, usize)| Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+    let look = |row: usize,
+                gaze: &mut GazeSettings,
+                heads: &mut Query<&mut Transform, With<GazeHead>>,
+                commands: &mut Commands| {
+        let p = centre(exp.pixels[row]);
+        gaze.source = GazeSource::Fixed(Vec2::new(p.x / w as f32, p.y / h as f32));
+        let rot = pano
+            .info
+            .display_projection()
+            .head_towards(p.as_dvec2())
+            .as_quat();
+        if heads.is_empty() {
+            commands.spawn((GazeHead, Transform::from_rotation(rot)));
+        }
+        for mut t in heads.iter_mut() {
+            t.rotation = rot;
+        }
+    };
+    if log.next == 0 {
+        look(0, &mut gaze, &mut heads, &mut commands);
+        log.next = 1;
+        log.waited = 0;
+        log.shown = None;
+        shown.clear();
+        return;
+    }
+    let row = log.next - 1;
+    let want = centre(exp.pixels[row]);
+    for m in shown.read() {
+        if m.focus.pixel.is_some_and(|p| (p - want).length() < 1e-3) {
+            log.shown = Some(m.focus.clone());
+        }
+    }
+    log.waited += 1;
+    if !state.idle() || (log.shown.is_none() && log.waited < REPEAT_FRAMES) {
+        return;
+    }
+    let fresh = log.shown.take();
+    let waited = log.waited;
+    let repeat = fresh.is_none();
+    let Some(shown_focus) = fresh.as_ref().or(state.focus.as_ref()) else {
+        return; // Nothing shown yet: keep waiting.
+    };
+    let (outcome, slope) = (shown_focus.outcome, shown_focus.slope);
+    let focus = fresh;
+    log.rows.push(GazeRow {
+        row,
+        pixel: exp.pixels[row],
+        outcome,
+        repeat,
+        slope,
+        normalized_depth: focus.as_ref().and_then(|f| f.normalized_depth),
+        rendered_px: focus
+            .as_ref()
+            .map_or(0, |f| f.viewport.iter().map(|r| r.area()).sum()),
+        frames: waited,
+    });
+    if log.next < exp.pixels.len() {
+        look(log.next, &mut gaze, &mut heads, &mut commands);
+        log.next += 1;
+        log.waited = 0;
+        return;
+    }
+    log.done = true;
+    info!(
+        "gaze experiment done: {} rows, hit rate {:.1} %",
+        log.rows.len(),
+        100.0 * log.hit_rate()
+    );
+    let mut failed = false;
+    if let Some(path) = &exp.output {
+        if let Err(e) = lightfield::atomic::write_file(path, gaze_rows_csv(&log.rows).as_bytes()) {
+            error!("cannot write the experiment's rows: {e}");
+            failed = true;
+        } else {
+            info!("wrote {}", path.display());
         }
     }
     if exp.exit_when_done {

@@ -77,7 +77,8 @@ impl PluginGroup for LightFieldPlugins {
 pub mod prelude {
     pub use crate::LightFieldPlugins;
     pub use crate::experiment::{
-        ExperimentLog, ExperimentRow, PoseTraceExperiment, PoseTraceExperimentPlugin,
+        ExperimentLog, ExperimentRow, GazeExperiment, GazeExperimentPlugin, GazeLog, GazeRow,
+        PoseTraceExperiment, PoseTraceExperimentPlugin,
     };
     pub use crate::script::{ScriptPlugin, ScriptedRun};
     pub use lfvr_assets::prelude::*;

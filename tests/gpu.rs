@@ -683,6 +683,83 @@ fn sphere_shows_a_rotated_camera_image_where_the_camera_projects() {
     assert_eq!(checked, 6);
 }
 
+/// The gaze experiment (refocus as an ECS experiment) serves each looked-at pixel as the CPU
+/// engine of `lfvr reproduce refocus` serves the same request: the same outcome (hit of the same
+/// slice, or miss) and normalised depth; a repeat of the depth shown is no request.
+#[test]
+fn a_gaze_experiment_serves_what_the_cpu_engine_serves() {
+    use lightfield_vr::experiment::{GazeExperiment, GazeExperimentPlugin, GazeLog};
+    use lightfield_vr::lightfield::refocus::RefocusEngine;
+    use lightfield_vr::lightfield::refocus::policy::PolicySettings;
+    use lightfield_vr::lightfield::refocus::protocol::{look_at_pixel, random_pixels};
+    use lightfield_vr::lightfield::{DepthKind, DepthMap};
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let (w, h) = (128, 64);
+    // A depth ramp across the panorama: gazes land between the cached slices too.
+    let mut lf = test_field(AngularGrid::new(3, 3), w, h);
+    let ramp = (0..w * h)
+        .map(|i| -0.6 + 1.2 * ((i % w) as f32 / w as f32))
+        .collect();
+    lf.set_depth(Some(
+        DepthMap::new(w, h, ramp, DepthKind::Disparity).unwrap(),
+    ))
+    .unwrap();
+    let pixels = random_pixels(11, 24, (w, h));
+    let mut app = App::new();
+    app.add_plugins(
+        headless::plugins()
+            .set(AssetPlugin {
+                file_path: "/".into(),
+                ..default()
+            })
+            .disable::<bevy::log::LogPlugin>(),
+    )
+    .add_plugins((
+        LightFieldAssetPlugin,
+        GazePlugin::default(),
+        RefocusPlugin,
+        GazeExperimentPlugin,
+    ))
+    .insert_resource(GazeExperiment {
+        pixels: pixels.clone(),
+        output: None,
+        exit_when_done: false,
+    });
+    headless::finish(&mut app);
+    add_panorama(&mut app, lf.clone());
+    run_until(&mut app, 3000, |a| a.world().resource::<GazeLog>().done);
+    let log = app.world().resource::<GazeLog>().clone();
+    assert_eq!(log.rows.len(), pixels.len());
+
+    let mut engine = RefocusEngine::new(lf.clone(), PolicySettings::default()).unwrap();
+    let (mut hits, mut misses, mut repeats) = (0, 0, 0);
+    for (row, &(x, y)) in log.rows.iter().zip(&pixels) {
+        let served = engine.request(&look_at_pixel(&lf, x, y)).unwrap();
+        assert_eq!(row.outcome, served.outcome, "row {} at ({x}, {y})", row.row);
+        assert!((row.slope - served.slope).abs() < 1e-6, "row {}", row.row);
+        match row.normalized_depth {
+            Some(n) => assert!(
+                (n - served.normalized_depth).abs() < 1e-6,
+                "row {}",
+                row.row
+            ),
+            None => repeats += 1,
+        }
+        match served.outcome {
+            lightfield_vr::lfvr_refocus::CacheOutcome::Hit { .. } => hits += 1,
+            _ => misses += 1,
+        }
+    }
+    assert!(
+        hits > 0 && misses > 0,
+        "{hits} hits, {misses} misses, {repeats} repeats"
+    );
+    assert!((log.hit_rate() - hits as f64 / pixels.len() as f64).abs() < 1e-12);
+}
+
 /// The asset loader reads every format the core reads, from disk, through the asset server;
 /// a broken file fails with the core's message naming it.
 #[test]
