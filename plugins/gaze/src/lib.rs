@@ -12,6 +12,8 @@
 //! - [`GazeSource::Mouse`]: the pointer in the primary window, through the head camera;
 //! - [`GazeSource::Fixed`]: a fixed point in normalised panorama coordinates (scripted runs);
 //! - [`GazeSource::Trace`]: a recorded trace ([`GazeTrace`], CSV) replayed one row per frame;
+//! - [`GazeSource::Head`]: the head's forward direction, the centre of the view (headsets
+//!   without eye tracking);
 //! - [`GazeSource::OpenXr`]: OpenXR eye gaze (`lfvr_player`'s XR plugin), and
 //!   [`GazeSource::Hid`]: a HID eye tracker (feature `hid`);
 //! - [`GazeSource::External`]: written by another plugin of the application.
@@ -71,7 +73,7 @@ impl Plugin for GazePlugin {
         .add_systems(
             Update,
             (
-                (sample_mouse, sample_fixed, sample_trace).in_set(GazeSystems::Sample),
+                (sample_mouse, sample_fixed, sample_trace, sample_head).in_set(GazeSystems::Sample),
                 map_gaze.in_set(GazeSystems::Map),
             ),
         );
@@ -98,6 +100,9 @@ pub enum GazeSource {
     Fixed(Vec2),
     /// A recorded trace, one sample per frame (looping).
     Trace(GazeTrace),
+    /// The head's forward direction: the centre of the view (headsets without eye tracking,
+    /// and the OpenXR fallback when eye tracking is lost).
+    Head,
     /// OpenXR eye gaze (`XR_EXT_eye_gaze_interaction`), written by `lfvr_player`'s XR plugin.
     OpenXr,
     /// A HID eye tracker (usage page 0x12), written by `HidGazePlugin` (feature `hid`).
@@ -113,6 +118,7 @@ impl GazeSource {
             Self::Mouse => GazeSourceKind::Mouse,
             Self::Fixed(_) => GazeSourceKind::Fixed,
             Self::Trace(_) => GazeSourceKind::Trace,
+            Self::Head => GazeSourceKind::Head,
             Self::OpenXr => GazeSourceKind::OpenXr,
             Self::Hid => GazeSourceKind::Hid,
             Self::External => GazeSourceKind::External,
@@ -132,6 +138,8 @@ pub enum GazeSourceKind {
     Fixed,
     /// A recorded trace.
     Trace,
+    /// The head's forward direction.
+    Head,
     /// Another plugin (OpenXR, HID).
     External,
     /// OpenXR eye gaze (`XR_EXT_eye_gaze_interaction`).
@@ -234,6 +242,16 @@ fn sample_mouse(
     gaze.source = GazeSourceKind::Mouse;
     gaze.confidence = 1.0;
     gaze.fixed_normalized = None;
+}
+
+fn sample_head(settings: Res<GazeSettings>, time: Res<Time>, mut gaze: ResMut<Gaze>) {
+    if settings.source == GazeSource::Head {
+        gaze.head_direction = Vec3::NEG_Z;
+        gaze.fixed_normalized = None;
+        gaze.timestamp = time.elapsed();
+        gaze.source = GazeSourceKind::Head;
+        gaze.confidence = 1.0;
+    }
 }
 
 fn sample_fixed(settings: Res<GazeSettings>, time: Res<Time>, mut gaze: ResMut<Gaze>) {
@@ -434,5 +452,38 @@ mod tests {
             // The fixed source is not selected any more, so it wrote nothing.
             assert_eq!(app.world().resource::<Gaze>().fixed_normalized, None);
         }
+    }
+
+    /// Head gaze is the head's forward direction: its pixel is where the core's display puts
+    /// the view's centre.
+    #[test]
+    fn head_gaze_is_the_centre_of_the_view() {
+        let mut app = App::new();
+        app.add_plugins(MinimalPlugins).add_plugins(GazePlugin {
+            source: GazeSource::Head,
+        });
+        app.init_resource::<Assets<LightFieldPanorama>>();
+        let head = lightfield::pose::Pose::new(DVec3::ZERO, [35.0, -20.0, 0.0]).head_rotation();
+        app.world_mut().spawn((
+            GazeHead,
+            GlobalTransform::from(Transform::from_rotation(head.as_quat())),
+        ));
+        app.update();
+        let gaze = app.world().resource::<Gaze>().clone();
+        assert_eq!(gaze.source, GazeSourceKind::Head);
+        let forward = head * DVec3::NEG_Z;
+        assert!((gaze.world_direction.as_dvec3() - forward).length() < 1e-6);
+        let info = erp(360, 180);
+        let (_, p) = map_to_panorama(&gaze, head.as_quat(), Some(&info));
+        let want = info
+            .display_projection()
+            .direction_to_pixel(forward)
+            .unwrap();
+        assert!(
+            (p.unwrap().as_dvec2() - want).length() < 1e-3,
+            "{p:?} {want}"
+        );
+        // MPEG yaw 35 (left), pitch -20 (up): left of and above the centre.
+        assert!(want.x < 180.0 && want.y < 90.0, "{want}");
     }
 }

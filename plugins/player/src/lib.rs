@@ -18,7 +18,9 @@
 //! focal depth, a depth-map toggle and a plot of recent refocus times. Without the feature the
 //! player needs neither egui nor the refocus plugin.
 
-#![forbid(unsafe_code)]
+// One FFI call (an OpenXR system property the openxr crate does not wrap) is the only unsafe
+// code, allowed where it is, in `xr`.
+#![deny(unsafe_code)]
 
 #[cfg(feature = "panel")]
 mod panel;

@@ -237,6 +237,10 @@ fn draw_panel(
                         let p = panel.fixed_gaze;
                         gaze_settings.source = GazeSource::Fixed(p);
                     }
+                    let is_head = gaze_settings.source == GazeSource::Head;
+                    if ui.selectable_label(is_head, "head").clicked() {
+                        gaze_settings.source = GazeSource::Head;
+                    }
                     if matches!(gaze_settings.source, GazeSource::Trace(_)) {
                         let _ = ui.selectable_label(true, "trace");
                     }

@@ -8,12 +8,18 @@
 //! becomes the [`GazeHead`], so gaze mapping and the refocus viewport follow the headset.
 //! Each eye samples the panorama in its own direction (the sphere shader is per view).
 //!
-//! **Eye gaze**: [`xr_plugins`] asks for `XR_EXT_eye_gaze_interaction`; when the runtime enables
-//! it, a pose action bound to `/user/eyes_ext/input/gaze_ext/pose` (interaction profile
-//! `/interaction_profiles/ext/eye_gaze_interaction`) is located every frame, and its `-z` axis,
-//! rotated into head space, becomes [`Gaze::head_direction`] ([`GazeSourceKind::OpenXr`],
-//! confidence 1 while the runtime reports the rotation as tracked, 0 otherwise). A runtime
-//! without the extension is logged, and the gaze stays on the mouse or a HID tracker.
+//! **Gaze in a headset** ([`choose_xr_gaze`]): [`xr_plugins`] asks for
+//! `XR_EXT_eye_gaze_interaction`. Runtimes offer that extension whether or not the system has
+//! an eye tracker, so at session start the system property
+//! `XrSystemEyeGazeInteractionPropertiesEXT::supportsEyeGazeInteraction` is read too. Only with
+//! both does eye gaze drive the gaze: a pose action bound to `/user/eyes_ext/input/gaze_ext/pose`
+//! (interaction profile `/interaction_profiles/ext/eye_gaze_interaction`) is located every
+//! frame, and its `-z` axis, rotated into head space, becomes [`Gaze::head_direction`]
+//! ([`GazeSourceKind::OpenXr`], confidence 1 while the runtime reports the rotation as tracked).
+//! While tracking is lost the gaze falls back to the head's forward direction (confidence 0),
+//! and says so in the log. Without eye tracking the gaze source is [`GazeSource::Head`], the
+//! centre of the view, unless the app chose another source than the mouse (a fixed gaze, a HID
+//! tracker): the desktop pointer means nothing in a headset.
 
 use crate::PlayerCamera;
 use bevy::app::PluginGroupBuilder;
@@ -24,7 +30,7 @@ use bevy_mod_openxr::action_set_attaching::OxrAttachActionSet;
 use bevy_mod_openxr::action_set_syncing::{OxrActionSetSyncSet, OxrSyncActionSet};
 use bevy_mod_openxr::exts::{OxrEnabledExtensions, OxrExtensions};
 use bevy_mod_openxr::init::OxrInitPlugin;
-use bevy_mod_openxr::resources::OxrInstance;
+use bevy_mod_openxr::resources::{OxrInstance, OxrSystemId};
 use bevy_mod_openxr::session::OxrSession;
 use bevy_mod_openxr::{add_xr_plugins, openxr_session_running};
 use bevy_mod_xr::camera::XrCamera;
@@ -45,6 +51,62 @@ pub fn xr_plugins<G: PluginGroup>(plugins: G) -> PluginGroupBuilder {
     exts.enable_hand_tracking();
     exts.raw_mut().ext_eye_gaze_interaction = true;
     add_xr_plugins(plugins).set(OxrInitPlugin { exts, ..default() })
+}
+
+/// The gaze source of a headset session, and the log line that says why: eye gaze only when
+/// the runtime enabled `XR_EXT_eye_gaze_interaction` (`extension`) and the system supports it
+/// (`supported`: the system property, `Err` with the reason when it could not be read); else
+/// head gaze. A source the app chose (anything but the mouse, the desktop default) is kept:
+/// `None`.
+pub fn choose_xr_gaze(
+    current: &GazeSource,
+    extension: bool,
+    supported: Result<bool, String>,
+) -> Option<(GazeSource, String)> {
+    if !matches!(current, GazeSource::Mouse | GazeSource::OpenXr) {
+        return None;
+    }
+    Some(match (extension, supported) {
+        (true, Ok(true)) => (
+            GazeSource::OpenXr,
+            "OpenXR eye gaze drives the gaze (the system supports eye-gaze interaction)".into(),
+        ),
+        (false, _) => (
+            GazeSource::Head,
+            "the OpenXR runtime has no XR_EXT_eye_gaze_interaction: the head's forward direction is the gaze".into(),
+        ),
+        (true, Ok(false)) => (
+            GazeSource::Head,
+            "the OpenXR system has no eye tracker (supportsEyeGazeInteraction is false): the head's forward direction is the gaze".into(),
+        ),
+        (true, Err(e)) => (
+            GazeSource::Head,
+            format!("cannot read the OpenXR eye-gaze system property ({e}): the head's forward direction is the gaze"),
+        ),
+    })
+}
+
+/// `XrSystemEyeGazeInteractionPropertiesEXT::supportsEyeGazeInteraction` of `system` (the
+/// openxr crate reads the hand-tracking property this way but not this one).
+#[allow(unsafe_code)]
+fn eye_gaze_supported(
+    instance: &openxr::Instance,
+    system: openxr::SystemId,
+) -> Result<bool, String> {
+    use openxr::sys;
+    // SAFETY: as `openxr::Instance::supports_hand_tracking`: a `SystemProperties` whose `next`
+    // chain is one `SystemEyeGazeInteractionPropertiesEXT`, both with their structure types
+    // set by `out`, filled by the runtime's `xrGetSystemProperties`; read only on success.
+    unsafe {
+        let mut eye = sys::SystemEyeGazeInteractionPropertiesEXT::out(std::ptr::null_mut());
+        let mut props = sys::SystemProperties::out(eye.as_mut_ptr() as *mut _);
+        let r =
+            (instance.fp().get_system_properties)(instance.as_raw(), system, props.as_mut_ptr());
+        if r.into_raw() < 0 {
+            return Err(format!("xrGetSystemProperties: {r}"));
+        }
+        Ok(eye.assume_init().supports_eye_gaze_interaction.into())
+    }
 }
 
 /// What the XR side of the player found.
@@ -144,22 +206,46 @@ fn spawn_eye_gaze_space(
     mut commands: Commands,
     action: Option<Res<EyeGazeAction>>,
     session: Res<OxrSession>,
+    instance: Option<Res<OxrInstance>>,
+    system: Option<Res<OxrSystemId>>,
     settings: Option<ResMut<GazeSettings>>,
 ) {
-    let Some(a) = action else { return };
-    match session.create_action_space(&a.pose, openxr::Path::NULL, Isometry3d::IDENTITY) {
-        Ok(space) => {
-            commands.spawn((space, EyeGazeSpace, Transform::default()));
-            if let Some(mut s) = settings {
-                s.source = GazeSource::OpenXr;
+    let supported = match (&instance, &system) {
+        (Some(i), Some(s)) if action.is_some() => eye_gaze_supported(i, s.0),
+        _ => Err("no OpenXR instance or system".into()),
+    };
+    let mut eyes = action.is_some() && supported == Ok(true);
+    if eyes && let Some(a) = &action {
+        match session.create_action_space(&a.pose, openxr::Path::NULL, Isometry3d::IDENTITY) {
+            Ok(space) => {
+                commands.spawn((space, EyeGazeSpace, Transform::default()));
             }
-            info!("OpenXR eye gaze drives the refocus");
+            Err(e) => {
+                warn!("cannot create the OpenXR eye-gaze space: {e}");
+                eyes = false;
+            }
         }
-        Err(e) => warn!("cannot create the OpenXR eye-gaze space: {e}"),
+    }
+    let Some(mut s) = settings else { return };
+    let supported = match (eyes, supported) {
+        (true, _) => Ok(true),
+        (false, Ok(true)) => Err("the eye-gaze action space could not be created".to_string()),
+        (false, other) => other,
+    };
+    match choose_xr_gaze(&s.source, action.is_some(), supported) {
+        Some((source, why)) => {
+            info!("{why}");
+            s.source = source;
+        }
+        None => info!(
+            "keeping the gaze source the app chose: {:?}",
+            s.source.kind()
+        ),
     }
 }
 
 fn read_eye_gaze(
+    mut was_tracked: Local<Option<bool>>,
     time: Res<Time>,
     settings: Option<Res<GazeSettings>>,
     spaces: Query<(&GlobalTransform, Option<&XrSpaceLocationFlags>), With<EyeGazeSpace>>,
@@ -178,13 +264,30 @@ fn read_eye_gaze(
         .next()
         .map(|t| t.rotation())
         .unwrap_or(Quat::IDENTITY);
-    if tracked {
-        gaze.head_direction =
-            (head.inverse() * (pose.rotation() * Vec3::NEG_Z)).normalize_or(Vec3::NEG_Z);
-        gaze.fixed_normalized = None;
-        gaze.timestamp = time.elapsed();
+    if *was_tracked != Some(tracked) {
+        match (*was_tracked, tracked) {
+            (Some(false), true) => {
+                info!("OpenXR eye tracking regained: the eyes drive the gaze again")
+            }
+            (_, false) => warn!(
+                "OpenXR eye tracking lost: the head's forward direction is the gaze until it returns"
+            ),
+            _ => {}
+        }
+        *was_tracked = Some(tracked);
     }
-    gaze.source = GazeSourceKind::OpenXr;
+    gaze.head_direction = if tracked {
+        (head.inverse() * (pose.rotation() * Vec3::NEG_Z)).normalize_or(Vec3::NEG_Z)
+    } else {
+        Vec3::NEG_Z
+    };
+    gaze.fixed_normalized = None;
+    gaze.timestamp = time.elapsed();
+    gaze.source = if tracked {
+        GazeSourceKind::OpenXr
+    } else {
+        GazeSourceKind::Head
+    };
     gaze.confidence = if tracked { 1.0 } else { 0.0 };
 }
 
@@ -201,7 +304,7 @@ fn report_xr_state(state: Option<Res<XrState>>, mut status: ResMut<XrStatus>) {
             XrStatus::DesktopFallback
         }
         Some(_) => {
-            info!("OpenXR session available: rendering to the headset");
+            info!("OpenXR is available: the scene goes to the headset once its session starts");
             XrStatus::Headset
         }
     };
@@ -220,6 +323,41 @@ fn adopt_xr_cameras(
             for d in &desktop {
                 commands.entity(d).remove::<GazeHead>();
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eye_gaze_only_with_the_extension_and_a_tracker() {
+        let eyes = choose_xr_gaze(&GazeSource::Mouse, true, Ok(true)).unwrap();
+        assert_eq!(eyes.0, GazeSource::OpenXr);
+        // Monado offers the extension with no eye device: head gaze, and the log says why.
+        let (source, why) = choose_xr_gaze(&GazeSource::Mouse, true, Ok(false)).unwrap();
+        assert_eq!(source, GazeSource::Head);
+        assert!(why.contains("supportsEyeGazeInteraction is false"), "{why}");
+        let (source, why) = choose_xr_gaze(&GazeSource::Mouse, false, Ok(true)).unwrap();
+        assert_eq!(source, GazeSource::Head);
+        assert!(why.contains("no XR_EXT_eye_gaze_interaction"), "{why}");
+        let (source, why) = choose_xr_gaze(
+            &GazeSource::Mouse,
+            true,
+            Err("ERROR_RUNTIME_FAILURE".into()),
+        )
+        .unwrap();
+        assert_eq!(source, GazeSource::Head);
+        assert!(why.contains("ERROR_RUNTIME_FAILURE"), "{why}");
+        // A source the app chose stays, with or without eye tracking.
+        for chosen in [
+            GazeSource::Fixed(Vec2::new(0.5, 0.5)),
+            GazeSource::Hid,
+            GazeSource::Head,
+        ] {
+            assert_eq!(choose_xr_gaze(&chosen, true, Ok(true)), None);
+            assert_eq!(choose_xr_gaze(&chosen, false, Ok(false)), None);
         }
     }
 }
