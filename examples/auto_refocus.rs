@@ -17,10 +17,8 @@
 
 use anyhow::{Context, Result, bail};
 use bevy::prelude::*;
-use bevy::render::RenderPlugin;
-use bevy::window::{ExitCondition, WindowResolution};
 use clap::Parser;
-use lightfield_vr::app::{add_default_plugins, asset_root_and_path, parse_size};
+use lightfield_vr::app::{add_default_plugins, asset_root_and_path, default_plugins, parse_size};
 use lightfield_vr::lightfield::AngularGrid;
 use lightfield_vr::lightfield::render::cached::cached_light_field;
 use lightfield_vr::lightfield::render::{LightFieldCamera, Scene};
@@ -127,25 +125,12 @@ fn main() -> Result<()> {
     let (root, name) = asset_root_and_path(&path)?;
 
     let mut app = App::new();
-    let defaults = DefaultPlugins
-        .set(AssetPlugin {
-            file_path: root.display().to_string(),
-            ..default()
-        })
-        .set(WindowPlugin {
-            primary_window: Some(Window {
-                title: format!("auto-refocus: {}", path.display()),
-                resolution: WindowResolution::new(args.window.0, args.window.1),
-                ..default()
-            }),
-            exit_condition: ExitCondition::OnPrimaryClosed,
-            ..default()
-        })
-        .set(RenderPlugin {
-            // Scripted runs compile every pipeline before their first frame.
-            synchronous_pipeline_compilation: args.frames.is_some(),
-            ..default()
-        });
+    let defaults = default_plugins(
+        &root,
+        format!("auto-refocus: {}", path.display()),
+        args.window,
+        args.frames.is_some(),
+    );
     add_default_plugins(&mut app, defaults, args.xr);
     app.add_plugins((LightFieldPlugins, ScriptPlugin))
         .insert_resource(ScriptedRun {

@@ -23,10 +23,8 @@
 
 use anyhow::{Context, Result, bail};
 use bevy::prelude::*;
-use bevy::render::RenderPlugin;
-use bevy::window::{ExitCondition, WindowResolution};
 use clap::Parser;
-use lightfield_vr::app::{add_default_plugins, asset_root_and_path, parse_size};
+use lightfield_vr::app::{add_default_plugins, asset_root_and_path, default_plugins, parse_size};
 use lightfield_vr::lightfield::mpeg::RigLayout;
 use lightfield_vr::lightfield::pose::Pose;
 use lightfield_vr::lightfield::render::Scene;
@@ -148,24 +146,12 @@ fn main() -> Result<()> {
     let (root, name) = asset_root_and_path(&path)?;
 
     let mut app = App::new();
-    let defaults = DefaultPlugins
-        .set(AssetPlugin {
-            file_path: root.display().to_string(),
-            ..default()
-        })
-        .set(WindowPlugin {
-            primary_window: Some(Window {
-                title: format!("3DoF+: {}", path.display()),
-                resolution: WindowResolution::new(args.window.0, args.window.1),
-                ..default()
-            }),
-            exit_condition: ExitCondition::OnPrimaryClosed,
-            ..default()
-        })
-        .set(RenderPlugin {
-            synchronous_pipeline_compilation: args.frames.is_some(),
-            ..default()
-        });
+    let defaults = default_plugins(
+        &root,
+        format!("3DoF+: {}", path.display()),
+        args.window,
+        args.frames.is_some(),
+    );
     add_default_plugins(&mut app, defaults, args.xr);
     let plugins = LightFieldPlugins.build();
     #[cfg(feature = "panel")]

@@ -28,6 +28,37 @@ pub fn add_default_plugins(app: &mut App, defaults: PluginGroupBuilder, xr: bool
     app.add_plugins(defaults);
 }
 
+/// Bevy's default plugins for a scene opened from `asset_root`: the asset folder there, one
+/// window of `window` pixels titled `title` that ends the app when closed, and with `scripted`
+/// (a `--frames` run) every pipeline compiled before its first frame.
+pub fn default_plugins(
+    asset_root: &Path,
+    title: String,
+    window: (u32, u32),
+    scripted: bool,
+) -> PluginGroupBuilder {
+    use bevy::render::RenderPlugin;
+    use bevy::window::{ExitCondition, WindowResolution};
+    DefaultPlugins
+        .set(AssetPlugin {
+            file_path: asset_root.display().to_string(),
+            ..default()
+        })
+        .set(WindowPlugin {
+            primary_window: Some(Window {
+                title,
+                resolution: WindowResolution::new(window.0, window.1),
+                ..default()
+            }),
+            exit_condition: ExitCondition::OnPrimaryClosed,
+            ..default()
+        })
+        .set(RenderPlugin {
+            synchronous_pipeline_compilation: scripted,
+            ..default()
+        })
+}
+
 /// The asset folder and asset path of a file or folder outside any asset folder: its parent
 /// folder (to be `AssetPlugin::file_path`) and its name.
 pub fn asset_root_and_path(path: &Path) -> anyhow::Result<(PathBuf, String)> {

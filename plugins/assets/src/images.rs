@@ -101,6 +101,46 @@ pub fn panorama_from_field(
     })
 }
 
+/// A `width x height` image of `layers` layers (a texture array when more than one; `layers`
+/// 1 and `array` false: a plain 2D image) of `data` in `format`, for the render world (and the
+/// main world with `keep_cpu`), with `sampler`.
+pub fn texture_image(
+    data: Vec<u8>,
+    (width, height, layers): (usize, usize, usize),
+    format: TextureFormat,
+    array: bool,
+    keep_cpu: bool,
+    sampler: ImageSampler,
+) -> Image {
+    let usage = if keep_cpu {
+        RenderAssetUsages::RENDER_WORLD | RenderAssetUsages::MAIN_WORLD
+    } else {
+        RenderAssetUsages::RENDER_WORLD
+    };
+    let mut image = Image::new(
+        Extent3d {
+            width: width as u32,
+            height: height as u32,
+            depth_or_array_layers: layers as u32,
+        },
+        TextureDimension::D2,
+        data,
+        format,
+        usage,
+    );
+    if array {
+        // COPY_SRC: the layers can be read back or copied on the GPU (the benchmark's floor).
+        image.texture_descriptor.usage =
+            TextureUsages::TEXTURE_BINDING | TextureUsages::COPY_DST | TextureUsages::COPY_SRC;
+        image.texture_view_descriptor = Some(TextureViewDescriptor {
+            dimension: Some(TextureViewDimension::D2Array),
+            ..default()
+        });
+    }
+    image.sampler = sampler;
+    image
+}
+
 /// The views as a `W x H x (U V)` texture array (RGBA, alpha 1), sampled by compute passes
 /// with `textureLoad` (no filtering), copyable for tests.
 pub fn view_array(lf: &LightField) -> Image {
@@ -125,26 +165,14 @@ pub fn view_array(lf: &LightField) -> Image {
         }
     };
     debug_assert_eq!(data.len(), texels * format.pixel_size().unwrap_or(4));
-    let mut image = Image::new(
-        Extent3d {
-            width: w as u32,
-            height: h as u32,
-            depth_or_array_layers: layers as u32,
-        },
-        TextureDimension::D2,
+    texture_image(
         data,
+        (w, h, layers),
         format,
-        RenderAssetUsages::RENDER_WORLD,
-    );
-    // COPY_SRC: the views can be read back or copied on the GPU (the benchmark's copy floor).
-    image.texture_descriptor.usage =
-        TextureUsages::TEXTURE_BINDING | TextureUsages::COPY_DST | TextureUsages::COPY_SRC;
-    image.texture_view_descriptor = Some(TextureViewDescriptor {
-        dimension: Some(TextureViewDimension::D2Array),
-        ..default()
-    });
-    image.sampler = ImageSampler::nearest();
-    image
+        true,
+        false,
+        ImageSampler::nearest(),
+    )
 }
 
 /// A grey `Rgba8UnormSrgb` image of normalised depth (white = 1, the largest slope; invalid
@@ -159,17 +187,12 @@ pub fn depth_preview(slopes: &[f32], range: SlopeRange, width: usize, height: us
             data.extend_from_slice(&[96, 0, 0, 255]);
         }
     }
-    let mut image = Image::new(
-        Extent3d {
-            width: width as u32,
-            height: height as u32,
-            depth_or_array_layers: 1,
-        },
-        TextureDimension::D2,
+    texture_image(
         data,
+        (width, height, 1),
         TextureFormat::Rgba8UnormSrgb,
-        RenderAssetUsages::RENDER_WORLD,
-    );
-    image.sampler = ImageSampler::linear();
-    image
+        false,
+        false,
+        ImageSampler::linear(),
+    )
 }

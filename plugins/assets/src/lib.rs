@@ -98,7 +98,9 @@ impl Plugin for LightFieldAssetPlugin {
 
 mod images;
 mod multiview;
-pub use images::{BuiltPanorama, build_panorama, depth_preview, panorama_from_field, view_array};
+pub use images::{
+    BuiltPanorama, build_panorama, depth_preview, panorama_from_field, texture_image, view_array,
+};
 pub use multiview::{
     ActiveDataset, BuiltDataset, MultiViewDataset, MultiViewLoadError, MultiViewLoader,
     MultiViewLoaderSettings, build_dataset, dataset_from_views, view_arrays,

@@ -266,25 +266,14 @@ pub fn view_arrays(views: &[LoadedView]) -> (Image, Image) {
         }
     }
     let array = |data: Vec<u8>, format: TextureFormat| {
-        let mut image = Image::new(
-            Extent3d {
-                width: w as u32,
-                height: h as u32,
-                depth_or_array_layers: views.len() as u32,
-            },
-            TextureDimension::D2,
+        texture_image(
             data,
+            (w, h, views.len()),
             format,
-            RenderAssetUsages::RENDER_WORLD,
-        );
-        image.texture_descriptor.usage =
-            TextureUsages::TEXTURE_BINDING | TextureUsages::COPY_DST | TextureUsages::COPY_SRC;
-        image.texture_view_descriptor = Some(TextureViewDescriptor {
-            dimension: Some(TextureViewDimension::D2Array),
-            ..default()
-        });
-        image.sampler = ImageSampler::nearest();
-        image
+            true,
+            false,
+            ImageSampler::nearest(),
+        )
     };
     (
         array(colors, TextureFormat::Rgba8Unorm),

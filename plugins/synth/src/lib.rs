@@ -40,14 +40,15 @@ mod panel;
 #[cfg(feature = "panel")]
 pub use panel::{ThreeDofPanelPlugin, ThreeDofPanelState};
 
-use bevy::asset::RenderAssetUsages;
 use bevy::diagnostic::FrameCount;
 use bevy::image::ImageSampler;
 use bevy::prelude::*;
-use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
+use bevy::render::render_resource::TextureFormat;
 use bevy::tasks::futures::check_ready;
 use bevy::tasks::{AsyncComputeTaskPool, Task};
-use lfvr_assets::{ActiveDataset, DisplayedPanorama, MultiViewDataset, PanoramaMapping};
+use lfvr_assets::{
+    ActiveDataset, DisplayedPanorama, MultiViewDataset, PanoramaMapping, texture_image,
+};
 use lfvr_gaze::Gaze;
 use lfvr_select::{ViewSelection, ViewSelectionState, ViewSelectionSystems};
 use lightfield::mpeg::Camera;
@@ -451,19 +452,15 @@ pub fn depth_preview(depth: &[f32], width: usize, height: usize) -> Image {
 }
 
 fn image(data: Vec<u8>, width: usize, height: usize, format: TextureFormat) -> Image {
-    let mut image = Image::new(
-        Extent3d {
-            width: width as u32,
-            height: height as u32,
-            depth_or_array_layers: 1,
-        },
-        TextureDimension::D2,
+    // Kept in the main world too: experiments and tests read the shown pixels back.
+    texture_image(
         data,
+        (width, height, 1),
         format,
-        RenderAssetUsages::RENDER_WORLD | RenderAssetUsages::MAIN_WORLD,
-    );
-    image.sampler = ImageSampler::linear();
-    image
+        false,
+        true,
+        ImageSampler::linear(),
+    )
 }
 
 /// Commonly used types.
