@@ -238,11 +238,10 @@ impl MvdDataset {
     /// real capture, or a dataset from another tool).
     pub fn render_record(&self) -> Result<Option<RenderRecord>> {
         let path = self.dir.join(RENDER_FILE);
-        let text = match std::fs::read_to_string(&path) {
-            Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-            Err(e) => return Err(LfError::io(&path, e)),
-        };
+        if !path.exists() {
+            return Ok(None);
+        }
+        let text = crate::io::fs::read_regular_to_string(&path)?;
         serde_json::from_str(&text)
             .map(Some)
             .map_err(|e| LfError::Invalid(format!("{}: {e}", path.display())))

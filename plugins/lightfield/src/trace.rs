@@ -20,7 +20,7 @@ pub use crate::pose::Pose;
 /// Reads a pose trace. A first line of column names (`X,Y,Z,Yaw,Pitch,Roll`, any case) is
 /// optional; blank lines are skipped. Errors name the file, the line and the column.
 pub fn read_pose_trace(path: &Path) -> Result<Vec<Pose>> {
-    let text = std::fs::read_to_string(path).map_err(|e| LfError::io(path, e))?;
+    let text = crate::io::fs::read_regular_to_string(path)?;
     let mut poses = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let line = line.trim();

@@ -116,7 +116,7 @@ pub fn write_depth(path: &Path, depth: &DepthMap, png_scale: f64) -> Result<()> 
 // EXR
 
 fn read_exr(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
-    let file = std::fs::File::open(path).map_err(|e| LfError::io(path, e))?;
+    let file = super::fs::open_regular(path)?;
     let exr = views::exr_open(path, file)?;
     // One layer gives both the size and the samples.
     let layer = exr.select(
@@ -135,7 +135,9 @@ fn read_exr(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
 
 /// Reads a PFM's first channel, rows flipped so that row 0 is the top.
 pub(crate) fn read_pfm(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
-    let bytes = std::fs::read(path).map_err(|e| LfError::io(path, e))?;
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(&mut super::fs::open_regular(path)?, &mut bytes)
+        .map_err(|e| LfError::io(path, e))?;
     decode_pfm(path, &bytes)
 }
 
@@ -284,7 +286,7 @@ pub(crate) fn write_pfm(path: &Path, w: usize, h: usize, values: &[f32]) -> Resu
 // 16-bit PNG
 
 fn read_png16(path: &Path, png_scale: f64) -> Result<(usize, usize, Vec<f32>)> {
-    let file = std::fs::File::open(path).map_err(|e| LfError::io(path, e))?;
+    let file = super::fs::open_regular(path)?;
     let dec = views::open_png(path, file)?;
     let (w, h) = dec.dimensions();
     let (w, h) = (w as usize, h as usize);

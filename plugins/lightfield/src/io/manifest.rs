@@ -134,6 +134,10 @@ pub fn read_manifest_dir(dir: &Path) -> Result<LightField> {
 
     let files: Vec<PathBuf> = m.views.iter().map(|rel| dir.join(rel)).collect();
     for (rel, file) in m.views.iter().zip(&files) {
+        if file.exists() && !file.is_file() {
+            // A folder, a FIFO or a device where a view should be: say what it is.
+            drop(super::fs::open_regular(file)?);
+        }
         if !file.is_file() {
             return Err(LfError::MissingView {
                 path: dir.to_path_buf(),

@@ -61,7 +61,7 @@
 
 mod decode;
 pub mod depth;
-mod fs;
+pub(crate) mod fs;
 pub mod hci;
 pub mod lytro;
 pub mod manifest;
@@ -256,7 +256,7 @@ pub fn detect_format(path: &Path) -> Result<Format> {
     let meta = std::fs::metadata(path).map_err(|e| LfError::io(path, e))?;
     if meta.is_file() {
         let mut magic = [0u8; 8];
-        let mut file = std::fs::File::open(path).map_err(|e| LfError::io(path, e))?;
+        let mut file = fs::open_regular(path)?;
         let got = read_up_to(&mut file, &mut magic).map_err(|e| LfError::io(path, e))?;
         if got == magic.len() && &magic == PACKED_MAGIC {
             return Ok(Format::Packed);

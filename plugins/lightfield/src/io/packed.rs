@@ -109,7 +109,7 @@ fn not_packed(path: &Path) -> LfError {
 /// Reads a packed light field by memory-mapping it (see the [module docs](self)): the views are
 /// a [`Store::Mapped`] of the file, not a copy. The depth map, if any, is copied.
 pub fn read_packed(path: &Path) -> Result<LightField> {
-    let file = std::fs::File::open(path).map_err(|e| LfError::io(path, e))?;
+    let file = super::fs::open_regular(path)?;
     let len = file.metadata().map_err(|e| LfError::io(path, e))?.len();
     if len < FIXED_HEADER as u64 {
         let mut head = [0u8; FIXED_HEADER];

@@ -64,7 +64,7 @@ enum Source {
 /// Opens a PNG or EXR view (chosen by the file's signature) and reads its header only. The
 /// size the header claims is bounded by the file's length (see the [module docs](self)).
 pub(crate) fn open_view(path: &Path) -> Result<OpenView> {
-    let mut file = File::open(path).map_err(|e| LfError::io(path, e))?;
+    let mut file = super::fs::open_regular(path)?;
     let mut magic = [0u8; 8];
     let got = super::read_up_to(&mut file, &mut magic).map_err(|e| LfError::io(path, e))?;
     file.rewind().map_err(|e| LfError::io(path, e))?;

@@ -90,7 +90,7 @@ impl SynthesisConfig {
     /// Reads and checks a configuration file; errors name the file and the key.
     pub fn from_json_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| LfError::io(path, e))?;
+        let text = crate::io::fs::read_regular_to_string(path)?;
         Self::from_json_str(&text, path)
     }
 

@@ -379,7 +379,7 @@ impl CameraFile {
     /// `cameras[3].Resolution`.
     pub fn from_json_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| LfError::io(path, e))?;
+        let text = crate::io::fs::read_regular_to_string(path)?;
         Self::from_json_str(&text, path)
     }
 

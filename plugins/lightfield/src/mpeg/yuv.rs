@@ -279,7 +279,7 @@ pub fn read_frame(
     let path = path.as_ref();
     format.check_for(path)?;
     let frame_bytes = format.frame_bytes();
-    let mut file = std::fs::File::open(path).map_err(|e| LfError::io(path, e))?;
+    let mut file = crate::io::fs::open_regular(path)?;
     let len = file.metadata().map_err(|e| LfError::io(path, e))?.len();
     let start = (frame_index as u64).checked_mul(frame_bytes);
     let end = start.and_then(|s| s.checked_add(frame_bytes));

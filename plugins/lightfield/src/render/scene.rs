@@ -439,7 +439,7 @@ impl Scene {
     /// [`LfError::Field`] naming the field, e.g. `objects[3].shape.radius`.
     pub fn from_json_file(path: impl AsRef<Path>) -> Result<Scene> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| LfError::io(path, e))?;
+        let text = crate::io::fs::read_regular_to_string(path)?;
         Self::from_json_str(&text, path)
     }
 

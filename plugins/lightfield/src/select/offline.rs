@@ -234,7 +234,7 @@ impl OfflineTable {
 
     /// Reads a table or shard, checking its format, grid and set contents.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| LfError::io(path, e))?;
+        let text = crate::io::fs::read_regular_to_string(path)?;
         let t: Self = serde_json::from_str(&text).map_err(|e| LfError::decode(path, e))?;
         if t.format != FORMAT || t.version != 1 {
             return Err(LfError::field(
