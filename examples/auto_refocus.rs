@@ -18,7 +18,9 @@
 use anyhow::{Context, Result, bail};
 use bevy::prelude::*;
 use clap::Parser;
-use lightfield_vr::app::{add_default_plugins, asset_root_and_path, default_plugins, parse_size};
+use lightfield_vr::app::{
+    add_default_plugins, asset_root_and_path, default_plugins, missing_display, parse_size,
+};
 use lightfield_vr::lightfield::AngularGrid;
 use lightfield_vr::lightfield::render::cached::cached_light_field;
 use lightfield_vr::lightfield::render::{LightFieldCamera, Scene};
@@ -102,6 +104,11 @@ fn builtin_panorama(size: (u32, u32)) -> Result<PathBuf> {
 
 fn main() -> Result<()> {
     let args = Args::parse();
+    // A clear error, before any work, instead of the window backend's panic. An OpenXR headset needs no desktop
+    // window, but Bevy's renderer setup here does.
+    if let Some(why) = missing_display(|k| std::env::var_os(k)) {
+        bail!("{why}");
+    }
     if let Some(g) = args.gaze
         && !((0.0..=1.0).contains(&g.x) && (0.0..=1.0).contains(&g.y))
     {

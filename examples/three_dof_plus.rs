@@ -24,7 +24,9 @@
 use anyhow::{Context, Result, bail};
 use bevy::prelude::*;
 use clap::Parser;
-use lightfield_vr::app::{add_default_plugins, asset_root_and_path, default_plugins, parse_size};
+use lightfield_vr::app::{
+    add_default_plugins, asset_root_and_path, default_plugins, missing_display, parse_size,
+};
 use lightfield_vr::lightfield::mpeg::RigLayout;
 use lightfield_vr::lightfield::pose::Pose;
 use lightfield_vr::lightfield::render::Scene;
@@ -115,6 +117,11 @@ fn builtin_dataset(scale: f64) -> Result<PathBuf> {
 
 fn main() -> Result<()> {
     let args = Args::parse();
+    // A clear error, before any work, instead of the window backend's panic. An OpenXR headset needs no desktop
+    // window, but Bevy's renderer setup here does.
+    if let Some(why) = missing_display(|k| std::env::var_os(k)) {
+        bail!("{why}");
+    }
     let algo = algorithm(&args.algo)?;
     if !MASK_RATIOS.contains(&args.d) {
         bail!("-d {}: must be one of {MASK_RATIOS:?}", args.d);

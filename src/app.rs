@@ -28,6 +28,31 @@ pub fn add_default_plugins(app: &mut App, defaults: PluginGroupBuilder, xr: bool
     app.add_plugins(defaults);
 }
 
+/// Why a window cannot open here, if it cannot: on Linux and the BSDs a window needs an X11
+/// (`DISPLAY`) or Wayland (`WAYLAND_DISPLAY`) display, and Bevy's window backend panics without
+/// one. `var` reads the environment (`std::env::var_os` in an app). `None` on other systems.
+pub fn missing_display(var: impl Fn(&str) -> Option<std::ffi::OsString>) -> Option<String> {
+    if !cfg!(any(
+        target_os = "linux",
+        target_os = "freebsd",
+        target_os = "openbsd",
+        target_os = "netbsd",
+        target_os = "dragonfly"
+    )) {
+        return None;
+    }
+    let set = |k: &str| var(k).is_some_and(|v| !v.is_empty());
+    if set("DISPLAY") || set("WAYLAND_DISPLAY") {
+        return None;
+    }
+    Some(
+        "no display to open a window on (neither DISPLAY nor WAYLAND_DISPLAY is set): run it in a \
+         desktop session, or under a virtual X server (`xvfb-run -a cargo run ...`); the \
+         experiment_* examples run without a window"
+            .into(),
+    )
+}
+
 /// Bevy's default plugins for a scene opened from `asset_root`: the asset folder there, one
 /// window of `window` pixels titled `title` that ends the app when closed, and with `scripted`
 /// (a `--frames` run) every pipeline compiled before its first frame.
@@ -91,6 +116,22 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_window_needs_a_display() {
+        use std::ffi::OsString;
+        let none = |_: &str| None::<OsString>;
+        let x11 = |k: &str| (k == "DISPLAY").then(|| OsString::from(":0"));
+        let wayland = |k: &str| (k == "WAYLAND_DISPLAY").then(|| OsString::from("wayland-0"));
+        let empty = |k: &str| (k == "DISPLAY").then(OsString::new);
+        if cfg!(target_os = "linux") {
+            let why = missing_display(none).expect("no display");
+            assert!(why.contains("DISPLAY") && why.contains("xvfb-run"), "{why}");
+            assert!(missing_display(empty).is_some());
+        }
+        assert_eq!(missing_display(x11), None);
+        assert_eq!(missing_display(wayland), None);
+    }
 
     #[test]
     fn sizes_and_asset_paths() {

@@ -44,11 +44,10 @@ pub const EYE_GAZE_PROFILE: &str = "/interaction_profiles/ext/eye_gaze_interacti
 pub const EYE_GAZE_POSE: &str = "/user/eyes_ext/input/gaze_ext/pose";
 
 /// `plugins` (e.g. `DefaultPlugins`) with bevy_mod_openxr's session and renderer, asking the
-/// runtime for hand tracking and `XR_EXT_eye_gaze_interaction` (only those it offers are
-/// enabled).
+/// runtime for `XR_EXT_eye_gaze_interaction` (enabled only if it offers it). Hand tracking is
+/// not asked for: nothing in the suite uses it, and runtimes without it warned twice a session.
 pub fn xr_plugins<G: PluginGroup>(plugins: G) -> PluginGroupBuilder {
     let mut exts = OxrExtensions::default();
-    exts.enable_hand_tracking();
     exts.raw_mut().ext_eye_gaze_interaction = true;
     add_xr_plugins(plugins).set(OxrInitPlugin { exts, ..default() })
 }
