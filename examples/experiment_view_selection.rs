@@ -143,11 +143,13 @@ fn main() -> Result<()> {
     )
     .add_systems(Update, fail_on_load_error);
     // Driven here rather than by `App::run`, so the log is still there afterwards.
+    // 1 ms frames: a spinning loop would take a core from the synthesizer's threads.
     let exit = loop {
         app.update();
         if let Some(exit) = app.should_exit() {
             break exit;
         }
+        std::thread::sleep(std::time::Duration::from_millis(1));
     };
     let log = app.world().resource::<ExperimentLog>();
     if !log.done {

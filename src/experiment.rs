@@ -80,6 +80,9 @@ pub struct ExperimentRow {
     pub selection_frames: u32,
     /// Frames from the selection's arrival to the synthesized view's.
     pub synthesis_frames: u32,
+    /// Wall time from putting the head at the row's pose to the pipeline settled on it (the
+    /// selection and synthesis on display), milliseconds.
+    pub latency_ms: f64,
     /// Whether the head was inside the captured volume.
     pub inside_volume: bool,
     /// PSNR (dB, RGB) of the synthesized view against the true view, with `ground_truth`.
@@ -100,10 +103,12 @@ pub struct ExperimentLog {
     pub done: bool,
     /// The next row to put the head at.
     next: usize,
+    /// When the head was put at the current row's pose.
+    put_at: Option<std::time::Instant>,
 }
 
 /// The CSV header of [`rows_csv`].
-pub const CSV_HEADER: &str = "row,x,y,z,yaw,pitch,roll,views,coverage,kept_previous,synth_coverage,masks_ms,select_ms,synth_ms,selection_frames,synthesis_frames,inside_volume,psnr_db,ssim,focus_m";
+pub const CSV_HEADER: &str = "row,x,y,z,yaw,pitch,roll,views,coverage,kept_previous,synth_coverage,masks_ms,select_ms,synth_ms,selection_frames,synthesis_frames,latency_ms,inside_volume,psnr_db,ssim,focus_m";
 
 /// The rows as CSV text with [`CSV_HEADER`]; views are separated by spaces, missing scores
 /// are empty.
@@ -115,7 +120,7 @@ pub fn rows_csv(rows: &[ExperimentRow]) -> String {
         let [x, y, z, yaw, pitch, roll] = r.pose.to_array();
         let _ = writeln!(
             s,
-            "{},{x},{y},{z},{yaw},{pitch},{roll},{},{:.6},{},{:.6},{:.3},{:.3},{:.3},{},{},{},{},{},{}",
+            "{},{x},{y},{z},{yaw},{pitch},{roll},{},{:.6},{},{:.6},{:.3},{:.3},{:.3},{},{},{:.3},{},{},{},{}",
             r.row,
             r.views.join(" "),
             r.coverage,
@@ -126,6 +131,7 @@ pub fn rows_csv(rows: &[ExperimentRow]) -> String {
             r.synth_ms,
             r.selection_frames,
             r.synthesis_frames,
+            r.latency_ms,
             r.inside_volume,
             opt(r.psnr_db),
             opt(r.ssim),
@@ -202,6 +208,7 @@ fn run_experiment(
     if log.next == 0 {
         put_head(&exp.poses[0], &mut head);
         log.next = 1;
+        log.put_at = Some(std::time::Instant::now());
         return;
     }
     let row = log.next - 1;
@@ -211,6 +218,7 @@ fn run_experiment(
     {
         return;
     }
+    let latency_ms = log.put_at.map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3);
     let (psnr_db, ssim) = if exp.ground_truth {
         match score(ds, &synthesis) {
             Ok((p, s)) => (Some(p), Some(s)),
@@ -235,6 +243,7 @@ fn run_experiment(
         synth_ms: synthesis.synth_ms,
         selection_frames: selection.latency_frames,
         synthesis_frames: synthesis.latency_frames,
+        latency_ms,
         inside_volume: selection.inside_volume,
         psnr_db,
         ssim,
@@ -243,6 +252,7 @@ fn run_experiment(
     if log.next < exp.poses.len() {
         put_head(&exp.poses[log.next], &mut head);
         log.next += 1;
+        log.put_at = Some(std::time::Instant::now());
         return;
     }
     log.done = true;
