@@ -76,6 +76,9 @@ struct Args {
     /// synthesized depth under the gaze: the mouse pointer, or the view's centre).
     #[arg(long)]
     dof_mm: Option<f64>,
+    /// Synthesize on the GPU (render-world passes) instead of the CPU task pool.
+    #[arg(long, conflicts_with = "dof_mm")]
+    gpu: bool,
     /// Run in an OpenXR headset (falls back to the window without a runtime).
     #[arg(long)]
     xr: bool,
@@ -177,6 +180,12 @@ fn main() -> Result<()> {
             d: args.d,
             ..default()
         });
+    if args.gpu {
+        app.insert_resource(ViewSynthesisSettings {
+            gpu: true,
+            ..default()
+        });
+    }
     if let Some(mm) = args.dof_mm {
         if !(mm.is_finite() && mm > 0.0 && mm <= 100.0) {
             bail!("--dof-mm {mm}: must be in (0, 100]");

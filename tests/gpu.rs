@@ -760,6 +760,117 @@ fn a_gaze_experiment_serves_what_the_cpu_engine_serves() {
     assert!((log.hit_rate() - hits as f64 / pixels.len() as f64).abs() < 1e-12);
 }
 
+/// The GPU synthesis (`lfvr_synth`'s passes) against the core's synthesizer on the same views
+/// and target: a Museum-like rig of 64x64 views, the viewer's 128x64 panorama. They differ by
+/// design (hard depth test, stretch unit, unstitched poles, 8-bit source colours, bounded
+/// inpainting search; see `lfvr_synth::gpu`), so the bound is on the image: PSNR against the
+/// CPU view over the pixels the CPU covered, and over all pixels after inpainting.
+#[test]
+fn gpu_synthesis_matches_the_core_synthesizer() {
+    use lightfield_vr::lfvr_assets::{ActiveDataset, MultiViewDataset};
+    use lightfield_vr::lfvr_select::{HeadPose, ViewSelection, ViewSelectionPlugin};
+    use lightfield_vr::lfvr_synth::{
+        GpuSynthRequest, ViewSynthesis, ViewSynthesisPlugin, ViewSynthesisSettings,
+    };
+    use lightfield_vr::lightfield::mpeg::RigLayout;
+    use lightfield_vr::lightfield::mvd::{MvdDataset, write_mvd};
+    use lightfield_vr::lightfield::pose::Pose;
+    use lightfield_vr::lightfield::render::{RenderOptions, Scene};
+    use lightfield_vr::lightfield::synth::synthesize;
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let dir = lightfield_vr::lightfield::test_support::TempDir::new("gpu-synth");
+    write_mvd(
+        dir.path(),
+        &Scene::museum(),
+        &RigLayout::Museum.default_file(),
+        &[],
+        1.0 / 32.0,
+        &RenderOptions::default(),
+        true,
+    )
+    .unwrap();
+    let mut app = App::new();
+    app.add_plugins(
+        headless::plugins()
+            .set(AssetPlugin {
+                file_path: "/".into(),
+                ..default()
+            })
+            .disable::<bevy::log::LogPlugin>(),
+    )
+    .add_plugins((
+        LightFieldAssetPlugin,
+        ViewSelectionPlugin,
+        ViewSynthesisPlugin,
+    ))
+    .insert_resource(ViewSynthesisSettings {
+        gpu: true,
+        ..default()
+    });
+    headless::finish(&mut app);
+    let rel = dir
+        .path()
+        .strip_prefix("/")
+        .unwrap()
+        .to_string_lossy()
+        .into_owned();
+    let handle = app
+        .world()
+        .resource::<AssetServer>()
+        .load::<MultiViewDataset>(rel);
+    app.insert_resource(ActiveDataset(handle));
+    let pose = Pose::from_array([0.08, -0.05, 0.02, 0.0, 0.0, 0.0]);
+    app.insert_resource(HeadPose(pose));
+    run_until(&mut app, 2000, |a| {
+        let sel = a.world().resource::<ViewSelection>().generation;
+        let done = a
+            .world()
+            .resource::<GpuSynthRequest>()
+            .done
+            .load(std::sync::atomic::Ordering::Acquire);
+        sel > 0 && done == sel
+    });
+    step(&mut app);
+    let synth = app.world().resource::<ViewSynthesis>().clone();
+    assert!(
+        synth.synth_ms > 0.0,
+        "the GPU time arrives: {}",
+        synth.synth_ms
+    );
+    let target = synth.target.clone().unwrap();
+    let (w, h) = (target.width(), target.height());
+    let gpu = read_back(&mut app, synth.image.clone(), w, h);
+
+    let ds = MvdDataset::open(dir.path()).unwrap();
+    let views = ds.load_source_views(0).unwrap();
+    let sources: Vec<_> = synth.views.iter().map(|&i| views[i].source()).collect();
+    let cpu = synthesize(&sources, &target, &Default::default()).unwrap();
+    let psnr = |mask: &dyn Fn(usize) -> bool| {
+        let (mut se, mut n) = (0f64, 0usize);
+        for p in 0..w * h {
+            if mask(p) {
+                for k in 0..3 {
+                    let d =
+                        (gpu.data[p * 3 + k] - cpu.color.data[p * 3 + k].clamp(0.0, 1.0)) as f64;
+                    se += d * d;
+                }
+                n += 3;
+            }
+        }
+        10.0 * (1.0 / (se / n as f64)).log10()
+    };
+    let covered = psnr(&|p| cpu.covered[p]);
+    let all = psnr(&|_| true);
+    // Measured on lavapipe: 54.3 dB over the covered pixels, 49.6 dB over all.
+    assert!(covered > 40.0, "{covered:.2} dB over the covered pixels");
+    assert!(all > 35.0, "{all:.2} dB over all pixels");
+    // Not the zeroed texture it started as: the view has the scene's colours.
+    assert!(gpu.data.iter().any(|&v| v > 0.2), "the output is empty");
+}
+
 /// The asset loader reads every format the core reads, from disk, through the asset server;
 /// a broken file fails with the core's message naming it.
 #[test]

@@ -10,12 +10,15 @@
 //! shows it by direction; its depth becomes the depth preview. A still head costs nothing:
 //! the selection and the synthesis run only when the pose or the set changes.
 //!
-//! **Where it runs.** This plugin runs the core's fast CPU synthesizer ([`Synthesizer`], all
-//! cores, buffers kept between frames) on Bevy's [`AsyncComputeTaskPool`], so a frame never
-//! waits for it; the picture arrives some frames after the head moved
-//! ([`ViewSynthesis::latency_frames`]). A GPU pass in the render world, held to this CPU path,
-//! is the next step (the dataset's texture arrays, [`lfvr_assets::MultiViewDataset::colors`]
-//! and `depths`, are uploaded for it).
+//! **Where it runs.** By default the core's fast CPU synthesizer ([`Synthesizer`], all cores,
+//! buffers kept between frames) on Bevy's [`AsyncComputeTaskPool`], so a frame never waits for
+//! it; the picture arrives some frames after the head moved ([`ViewSynthesis::latency_frames`]),
+//! and the CPU result is there for experiments and the depth of field. With
+//! [`ViewSynthesisSettings::gpu`] the same method runs as GPU passes in the render world
+//! (the `gpu` module: each view's grid mesh warped in the vertex stage from the dataset's
+//! texture arrays, [`lfvr_assets::MultiViewDataset::colors`] and `depths`, a depth test, the
+//! blend and the inpainting in compute passes) straight into the displayed texture; a GPU test
+//! holds it to the CPU synthesizer (54 dB over the covered pixels on lavapipe).
 //!
 //! ```no_run
 //! use bevy::prelude::*;
@@ -35,15 +38,17 @@
 
 #![forbid(unsafe_code)]
 
+mod gpu;
 #[cfg(feature = "panel")]
 mod panel;
+pub use gpu::{GpuSynthJob, GpuSynthRequest};
 #[cfg(feature = "panel")]
 pub use panel::{ThreeDofPanelPlugin, ThreeDofPanelState};
 
 use bevy::diagnostic::FrameCount;
 use bevy::image::ImageSampler;
 use bevy::prelude::*;
-use bevy::render::render_resource::TextureFormat;
+use bevy::render::render_resource::{TextureFormat, TextureUsages};
 use bevy::tasks::futures::check_ready;
 use bevy::tasks::{AsyncComputeTaskPool, Task};
 use lfvr_assets::{
@@ -64,9 +69,16 @@ pub struct ViewSynthesisPlugin;
 
 impl Plugin for ViewSynthesisPlugin {
     fn build(&self, app: &mut App) {
+        gpu::build(app);
         app.init_resource::<ViewSynthesisSettings>()
             .init_resource::<ViewSynthesis>()
             .init_resource::<ViewSynthesisState>()
+            .add_systems(
+                Update,
+                (collect_gpu_synthesis, request_gpu_synthesis)
+                    .chain()
+                    .after(ViewSelectionSystems),
+            )
             .add_systems(
                 Update,
                 (request_synthesis, collect_synthesis, refocus_synthesis)
@@ -91,6 +103,10 @@ pub struct ViewSynthesisSettings {
     /// Refocus when the depth under the gaze changes by more than this, dioptres (1/m;
     /// default 0.05).
     pub refocus_dioptres: f64,
+    /// Synthesize on the GPU (the `gpu` module's passes, in the render world) instead of the
+    /// CPU task pool: the view goes straight to the displayed texture, with no CPU copy
+    /// ([`ViewSynthesis::result`] stays `None`; the depth of field needs the CPU path).
+    pub gpu: bool,
 }
 
 impl Default for ViewSynthesisSettings {
@@ -100,6 +116,7 @@ impl Default for ViewSynthesisSettings {
             enabled: true,
             depth_of_field: None,
             refocus_dioptres: 0.05,
+            gpu: false,
         }
     }
 }
@@ -231,6 +248,7 @@ fn request_synthesis(
     mut state: ResMut<ViewSynthesisState>,
 ) {
     if !settings.enabled
+        || settings.gpu
         || state.task.is_some()
         || selection.generation == state.requested
         || selection.views.is_empty()
@@ -345,6 +363,100 @@ fn collect_synthesis(
         depth_preview,
         result: Some(std::sync::Arc::new(out)),
     };
+}
+
+/// With [`ViewSynthesisSettings::gpu`]: hands each new selection to the render world's passes
+/// and shows their output texture.
+#[allow(clippy::too_many_arguments)]
+fn request_gpu_synthesis(
+    settings: Res<ViewSynthesisSettings>,
+    selection: Res<ViewSelection>,
+    active: Option<Res<ActiveDataset>>,
+    datasets: Res<Assets<MultiViewDataset>>,
+    mut state: ResMut<ViewSynthesisState>,
+    mut synthesis: ResMut<ViewSynthesis>,
+    mut request: ResMut<GpuSynthRequest>,
+    mut displayed: ResMut<DisplayedPanorama>,
+    mut images: ResMut<Assets<Image>>,
+) {
+    if !settings.enabled
+        || !settings.gpu
+        || selection.generation == state.requested
+        || selection.views.is_empty()
+    {
+        return;
+    }
+    let (Some(active), Some(target)) = (active, selection.target.clone()) else {
+        return;
+    };
+    if selection.dataset != Some(active.0.id()) {
+        return;
+    }
+    let Some(ds) = datasets.get(&active.0) else {
+        return;
+    };
+    let (w, h) = (target.width(), target.height());
+    let same_size = images.get(&synthesis.image).is_some_and(|i| {
+        (i.width() as usize, i.height() as usize) == (w, h)
+            && i.texture_descriptor
+                .usage
+                .contains(TextureUsages::STORAGE_BINDING)
+    });
+    if !same_size {
+        let mut out = texture_image(
+            vec![0; w * h * 4],
+            (w, h, 1),
+            TextureFormat::Rgba8Unorm,
+            false,
+            false,
+            ImageSampler::linear(),
+        );
+        out.texture_descriptor.usage = TextureUsages::STORAGE_BINDING
+            | TextureUsages::TEXTURE_BINDING
+            | TextureUsages::COPY_SRC
+            | TextureUsages::COPY_DST;
+        synthesis.image = images.add(out);
+    }
+    request.job = Some(GpuSynthJob {
+        serial: selection.generation,
+        colors: ds.colors.clone(),
+        depths: ds.depths.clone(),
+        views: selection
+            .views
+            .iter()
+            .map(|&i| (i as u32, ds.views[i].camera.clone()))
+            .collect(),
+        target: target.clone(),
+        blending_factor: settings.synth.blending_factor as f32,
+        output: synthesis.image.clone(),
+    });
+    state.requested = selection.generation;
+    displayed.image = synthesis.image.clone();
+    displayed.depth_preview = None;
+    displayed.mapping = Some(PanoramaMapping {
+        display: target.display(),
+        rotation: target.pose().head_rotation().as_quat(),
+        decode_srgb: true,
+    });
+    synthesis.generation = selection.generation;
+    synthesis.pose = selection.pose;
+    synthesis.views = selection.views.clone();
+    synthesis.target = Some(target);
+    synthesis.result = None;
+    synthesis.focus = None;
+    synthesis.coverage = f64::NAN;
+    synthesis.synth_ms = f64::NAN;
+}
+
+/// With [`ViewSynthesisSettings::gpu`]: the GPU's time for the view on display, once it is done.
+fn collect_gpu_synthesis(request: Res<GpuSynthRequest>, mut synthesis: ResMut<ViewSynthesis>) {
+    use std::sync::atomic::Ordering;
+    if synthesis.synth_ms.is_nan()
+        && synthesis.generation > 0
+        && request.done.load(Ordering::Acquire) == synthesis.generation
+    {
+        synthesis.synth_ms = f64::from_bits(request.gpu_ms.load(Ordering::Acquire));
+    }
 }
 
 /// With depth of field on: re-blurs the shown view when the depth under the gaze has moved by

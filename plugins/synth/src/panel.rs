@@ -268,8 +268,9 @@ fn draw_panel(
                     }
                 });
                 ui.checkbox(&mut synth.enabled, "synthesize");
+                ui.checkbox(&mut synth.gpu, "on the GPU");
                 let mut dof = synth.depth_of_field.is_some();
-                ui.checkbox(&mut dof, "gaze depth of field");
+                ui.add_enabled(!synth.gpu, egui::Checkbox::new(&mut dof, "gaze depth of field (CPU)"));
                 match (dof, synth.depth_of_field.as_mut()) {
                     (true, Some(d)) => {
                         let mut mm = d.aperture_m * 1e3;
@@ -285,7 +286,16 @@ fn draw_panel(
                 if let Some(e) = &synthesis_state.error {
                     ui.colored_label(egui::Color32::from_rgb(255, 120, 80), e);
                 }
-                if synthesis.generation > 0 {
+                if synthesis.generation > 0 && synth.gpu {
+                    ui.label(if synthesis.synth_ms.is_nan() {
+                        "synthesis on the GPU: on its way".to_string()
+                    } else {
+                        format!(
+                            "synthesis {:.1} ms on the GPU (submission to completion)",
+                            synthesis.synth_ms
+                        )
+                    });
+                } else if synthesis.generation > 0 {
                     let t = synthesis.timings;
                     ui.label(format!(
                         "{:.3} % covered before inpainting\nsynthesis {:.1} ms (mesh {:.1}, raster {:.1}, inpaint {:.1}), on the CPU task pool, {} frames after the selection",
