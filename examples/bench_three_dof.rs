@@ -35,6 +35,10 @@ struct Args {
     /// Head poses, spread over the trace.
     #[arg(long, default_value_t = 8)]
     poses: usize,
+    /// Synthesize on the GPU (the render-world passes; a Vulkan device, lavapipe here) instead
+    /// of the CPU task pool; `synth_ms` is then the GPU's submission-to-completion time.
+    #[arg(long)]
+    gpu: bool,
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
     json: bool,
@@ -61,7 +65,11 @@ fn main() -> Result<()> {
     let dir = cached_mvd(&file, &scene, args.scale, 1)?.path().clone();
     let (root, name) = lightfield_vr::app::asset_root_and_path(&dir)?;
 
-    let mut app = lightfield_vr::headless::three_dof_cpu_app(&root, false);
+    let mut app = if args.gpu {
+        lightfield_vr::headless::three_dof_gpu_app(&root)
+    } else {
+        lightfield_vr::headless::three_dof_cpu_app(&root, false)
+    };
     app.insert_resource(ViewSelectionSettings {
         algorithm: Algorithm::Greedy,
         ..default()
@@ -80,7 +88,11 @@ fn main() -> Result<()> {
     );
     // 1 ms frames: a spinning loop would take a core from the synthesizer's threads.
     while app.should_exit().is_none() {
-        app.update();
+        if args.gpu {
+            lightfield_vr::headless::step(&mut app);
+        } else {
+            app.update();
+        }
         std::thread::sleep(std::time::Duration::from_millis(1));
     }
     let log = app.world().resource::<ExperimentLog>().clone();
@@ -156,8 +168,9 @@ fn main() -> Result<()> {
         select / copy_ms
     );
     println!(
-        "synth_ms          {synth:8.2} ms  {:6.2}x floor",
-        synth / copy_ms
+        "synth_ms          {synth:8.2} ms  {:6.2}x floor ({})",
+        synth / copy_ms,
+        if args.gpu { "GPU" } else { "CPU task pool" }
     );
     println!(
         "head-to-view ms   {latency:8.2} ms  {:6.2}x floor (head moved -> new view on display)",
@@ -166,6 +179,7 @@ fn main() -> Result<()> {
     if args.json {
         let j = serde_json::json!({
             "scale": args.scale,
+            "gpu": args.gpu,
             "poses": poses.len(),
             "fresh": fresh.len(),
             "views": ds.views.len(),

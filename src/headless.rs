@@ -74,6 +74,33 @@ pub fn three_dof_cpu_app(asset_root: &Path, log: bool) -> App {
     app
 }
 
+/// A windowless app of the 3DoF+ pipeline with the renderer (for the GPU synthesis): the
+/// [`plugins`] with the asset server rooted at `asset_root`, the asset plugin, view selection,
+/// view synthesis and the pose-trace experiment, finished. Drive it with [`step`].
+pub fn three_dof_gpu_app(asset_root: &Path) -> App {
+    let mut app = App::new();
+    app.add_plugins(
+        plugins()
+            .set(AssetPlugin {
+                file_path: asset_root.display().to_string(),
+                ..default()
+            })
+            .disable::<bevy::log::LogPlugin>(),
+    )
+    .add_plugins((
+        lfvr_assets::LightFieldAssetPlugin,
+        lfvr_select::ViewSelectionPlugin,
+        lfvr_synth::ViewSynthesisPlugin,
+        crate::experiment::PoseTraceExperimentPlugin,
+    ))
+    .insert_resource(lfvr_synth::ViewSynthesisSettings {
+        gpu: true,
+        ..default()
+    });
+    finish(&mut app);
+    app
+}
+
 /// Finishes building an app that will be driven by [`step`] instead of `App::run`.
 pub fn finish(app: &mut App) {
     while app.plugins_state() == PluginsState::Adding {

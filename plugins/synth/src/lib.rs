@@ -212,15 +212,17 @@ pub struct ViewSynthesisState {
     refocus: Option<(u64, Task<Option<Focused>>)>,
     /// The depth-of-field settings of the view shown.
     shown_dof: Option<DepthOfField>,
+    /// A GPU synthesis requested and not finished yet.
+    gpu_pending: bool,
     requested: u64,
     /// The last error (it names the views), shown by the panel.
     pub error: Option<String>,
 }
 
 impl ViewSynthesisState {
-    /// Whether nothing is in flight.
+    /// Whether nothing is in flight (on the task pool or the GPU).
     pub fn idle(&self) -> bool {
-        self.task.is_none() && self.refocus.is_none()
+        self.task.is_none() && self.refocus.is_none() && !self.gpu_pending
     }
 }
 
@@ -431,6 +433,7 @@ fn request_gpu_synthesis(
         output: synthesis.image.clone(),
     });
     state.requested = selection.generation;
+    state.gpu_pending = true;
     displayed.image = synthesis.image.clone();
     displayed.depth_preview = None;
     displayed.mapping = Some(PanoramaMapping {
@@ -449,13 +452,18 @@ fn request_gpu_synthesis(
 }
 
 /// With [`ViewSynthesisSettings::gpu`]: the GPU's time for the view on display, once it is done.
-fn collect_gpu_synthesis(request: Res<GpuSynthRequest>, mut synthesis: ResMut<ViewSynthesis>) {
+fn collect_gpu_synthesis(
+    request: Res<GpuSynthRequest>,
+    mut state: ResMut<ViewSynthesisState>,
+    mut synthesis: ResMut<ViewSynthesis>,
+) {
     use std::sync::atomic::Ordering;
-    if synthesis.synth_ms.is_nan()
+    if state.gpu_pending
         && synthesis.generation > 0
-        && request.done.load(Ordering::Acquire) == synthesis.generation
+        && request.done.load(Ordering::Acquire) >= synthesis.generation
     {
         synthesis.synth_ms = f64::from_bits(request.gpu_ms.load(Ordering::Acquire));
+        state.gpu_pending = false;
     }
 }
 
