@@ -3,7 +3,7 @@
 //!
 //! [`PoseTraceExperimentPlugin`] runs a [`PoseTraceExperiment`] in **lockstep**: it puts the
 //! head at a row's pose (as [`HeadPose`], and the [`GazeHead`] entity's transform if there is
-//! one; no head entity or window is needed), waits until
+//! one, which must have no parent; no head entity or window is needed), waits until
 //! the pipeline has settled on it (the selection and the synthesis for that pose have arrived,
 //! or the head moved less than the re-selection thresholds and the last set stays, exactly as
 //! a viewer would see it), records an [`ExperimentRow`] and goes on with the next row. With
@@ -188,11 +188,22 @@ fn run_experiment(
     synthesis_state: Res<ViewSynthesisState>,
     active: Option<Res<ActiveDataset>>,
     datasets: Res<Assets<MultiViewDataset>>,
-    mut heads: Query<&mut Transform, With<GazeHead>>,
+    mut heads: Query<(&mut Transform, Option<&mut lfvr_player::PlayerCamera>), With<GazeHead>>,
     mut exit: MessageWriter<AppExit>,
 ) {
     let Some(exp) = experiment else { return };
     if log.done || exp.poses.is_empty() {
+        return;
+    }
+    // A dataset the selector refused: the experiment cannot go on.
+    if let Some(e) = &selection_state.error
+        && selection_state.selector().is_none()
+    {
+        error!("experiment stopped: {e}");
+        log.done = true;
+        if exp.exit_when_done {
+            exit.write(AppExit::error());
+        }
         return;
     }
     let Some(ds) = active.as_ref().and_then(|a| datasets.get(&a.0)) else {
@@ -201,8 +212,13 @@ fn run_experiment(
     let mut put_head = |pose: &Pose, head: &mut HeadPose| {
         head.0 = *pose;
         let (t, r) = pose.to_bevy();
-        for mut h in &mut heads {
+        for (mut h, cam) in &mut heads {
             *h = Transform::from_translation(t.as_vec3()).with_rotation(r.as_quat());
+            // The desktop camera's mouse-look goes on from the pose, not from its own angles.
+            if let Some(mut cam) = cam {
+                cam.yaw_deg = pose.yaw_deg as f32;
+                cam.pitch_deg = pose.pitch_deg.clamp(-89.0, 89.0) as f32;
+            }
         }
     };
     if log.next == 0 {

@@ -94,11 +94,22 @@ impl SceneStatus<'_> {
 fn fail_on_load_error(
     active: Option<Res<ActivePanorama>>,
     dataset: Option<Res<ActiveDataset>>,
+    selection: Option<Res<ViewSelectionState>>,
     server: Res<AssetServer>,
     mut exit: MessageWriter<AppExit>,
     mut reported: Local<bool>,
 ) {
     if *reported {
+        return;
+    }
+    // A dataset the selector refused never becomes a scene.
+    if dataset.is_some()
+        && let Some(e) = selection.as_ref().and_then(|s| s.error.clone())
+        && selection.as_ref().is_some_and(|s| s.selector().is_none())
+    {
+        error!("cannot select views of the dataset: {e}");
+        *reported = true;
+        exit.write(AppExit::error());
         return;
     }
     let states = [

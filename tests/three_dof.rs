@@ -168,6 +168,26 @@ fn the_pipeline_selects_and_synthesizes_what_the_core_does_at_the_head_pose() {
         );
     }
 
+    // New synthesis settings synthesize again, without a head move: no inpainting leaves
+    // the uncovered pixels black.
+    let before = synth.result.clone().unwrap();
+    app.world_mut()
+        .resource_mut::<ViewSynthesisSettings>()
+        .synth
+        .inpaint = lightfield_vr::lightfield::synth::Inpaint::None;
+    settle(&mut app);
+    let after = app
+        .world()
+        .resource::<ViewSynthesis>()
+        .result
+        .clone()
+        .unwrap();
+    assert!(!std::sync::Arc::ptr_eq(&before, &after), "no new synthesis");
+    let hole = (0..after.covered.len()).find(|&p| !after.covered[p]);
+    if let Some(p) = hole {
+        assert_eq!(&after.color.data[p * 3..p * 3 + 3], &[0.0; 3]);
+    }
+
     // A still head, a small move or a turn costs nothing (the panorama is all around); a step
     // past the threshold selects again.
     let generation = sel.generation;

@@ -150,13 +150,21 @@ pub struct BuiltDataset {
     pub depths: Image,
 }
 
-/// The dataset folder of `path`: the folder itself, or the folder of a camera file.
-fn dataset_dir(path: &Path) -> PathBuf {
-    if path.is_file() {
-        path.parent().map(Path::to_path_buf).unwrap_or_default()
-    } else {
-        path.to_path_buf()
+/// The dataset folder of `path`: the folder itself, or the folder of its camera file (which
+/// must be the folder's `cameras.json`: the YUV files are named after it).
+fn dataset_dir(path: &Path) -> Result<PathBuf, MultiViewLoadError> {
+    if !path.is_file() {
+        return Ok(path.to_path_buf());
     }
+    if path.file_name().is_some_and(|n| n != CAMERAS_FILE) {
+        return Err(MultiViewLoadError::Core(lightfield::LfError::Invalid(
+            format!(
+                "{}: a dataset's camera file is its folder's {CAMERAS_FILE}; open the folder or that file",
+                path.display()
+            ),
+        )));
+    }
+    Ok(path.parent().map(Path::to_path_buf).unwrap_or_default())
 }
 
 /// Reads frame `settings.frame` of the dataset at `path` (a folder or its camera file) and
@@ -171,7 +179,7 @@ pub fn build_dataset(
     if settings.downscale == 0 {
         return Err(MultiViewLoadError::BadDownscale { path: shown });
     }
-    let ds = MvdDataset::open(&dataset_dir(path))?;
+    let ds = MvdDataset::open(&dataset_dir(path)?)?;
     let shown = ds.dir.display().to_string();
     let frames = ds.cameras.frames_number.unwrap_or(1).max(1);
     if settings.frame >= frames {
@@ -417,6 +425,12 @@ mod tests {
             e.contains("frame 1") && e.contains("Frames_number 1"),
             "{e}"
         );
+        let other = dir.path().join("other.json");
+        std::fs::copy(dir.path().join(CAMERAS_FILE), &other).unwrap();
+        let e = build_dataset(&other, &default(), GpuLimits::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("other.json") && e.contains(CAMERAS_FILE), "{e}");
         let empty = TempDir::new("mv-asset-none");
         let e = build_dataset(empty.path(), &default(), GpuLimits::default())
             .unwrap_err()

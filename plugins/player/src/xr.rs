@@ -98,6 +98,8 @@ fn eye_gaze_supported(
     // set by `out`, filled by the runtime's `xrGetSystemProperties`; read only on success.
     unsafe {
         let mut eye = sys::SystemEyeGazeInteractionPropertiesEXT::out(std::ptr::null_mut());
+        // `out` sets the header only: the answer starts as "no" in case a runtime leaves it.
+        std::ptr::addr_of_mut!((*eye.as_mut_ptr()).supports_eye_gaze_interaction).write(sys::FALSE);
         let mut props = sys::SystemProperties::out(eye.as_mut_ptr() as *mut _);
         let r =
             (instance.fp().get_system_properties)(instance.as_raw(), system, props.as_mut_ptr());

@@ -178,6 +178,7 @@ struct Request {
 
 struct Selected {
     request: Request,
+    names: Vec<String>,
     target: Camera,
     selection: Selection,
     masks: Arc<[Mask]>,
@@ -207,8 +208,11 @@ type BuildTask = (
 );
 
 impl ViewSelectionState {
-    /// Whether nothing is in flight and the last selection matches the settings and the head
-    /// pose (within the re-selection thresholds): what scripted runs wait for.
+    /// Whether nothing is in flight and a selection has been made. Run after
+    /// [`ViewSelectionSystems`] in the same frame as a head move, this means the selection for
+    /// that pose has arrived (or the move was within the thresholds); scripted runs and
+    /// experiments wait for it. [`ViewSelectionState::error`] says why it may never become
+    /// true (a dataset the selector refused).
     pub fn idle(&self) -> bool {
         self.building.is_none() && self.selecting.is_none() && self.last.is_some()
     }
@@ -344,8 +348,14 @@ fn request_selection(
         let selection = selector.select(r.algorithm, r.k, &target, &masks, prev);
         let select_ms = t.elapsed().as_secs_f64() * 1e3;
         let inside = selector.inside_volume(&r.pose, 0.05);
+        let names = selection
+            .views
+            .iter()
+            .map(|&i| selector.sources()[i].name.clone())
+            .collect();
         Selected {
             request: r,
+            names,
             target,
             selection,
             masks: if keep_masks { masks } else { Arc::from([]) },
@@ -375,15 +385,7 @@ fn collect_selection(
         return;
     };
     state.selecting = None;
-    let Some(selector) = state.selector() else {
-        return;
-    };
-    let names = done
-        .selection
-        .views
-        .iter()
-        .map(|&i| selector.sources()[i].name.clone())
-        .collect();
+    let names = done.names;
     if selection.inside_volume != done.inside || selection.generation == 0 {
         if done.inside {
             info!("the head is inside the captured volume");

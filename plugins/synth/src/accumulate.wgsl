@@ -5,6 +5,8 @@ struct BlendParams {
     size: vec2<u32>,
     blending_factor: f32,
     full360: u32,
+    // 0: none, 1: nearest, 2: background side.
+    inpaint: u32,
 }
 
 

@@ -13,7 +13,11 @@
 //! test between one view's fragments is the hardware's nearest-wins instead of RVS's soft test;
 //! the stretch unit is the view's pixel size in the target instead of its median triangle; the
 //! poles of full-sphere views are not stitched; colours are the 8-bit texture array's; the
-//! inpainting searches at most 256 pixels each way.
+//! inpainting searches at most 256 pixels each way. No coverage figure is computed
+//! ([`ViewSynthesis::coverage`](crate::ViewSynthesis::coverage) is NaN on this path). Known
+//! cost: each vertex invocation warps its triangle's three corners, and on a 360-degree target
+//! every triangle is drawn in three instances (the two shifted ones are off screen unless it
+//! crosses the seam); a compute pre-pass that warps each grid vertex once is the next step.
 
 use bevy::asset::{embedded_asset, load_embedded_asset};
 use bevy::core_pipeline::schedule::camera_driver;
@@ -51,6 +55,8 @@ pub struct GpuSynthJob {
     pub target: Camera,
     /// RVS's `BlendingFactor`.
     pub blending_factor: f32,
+    /// How uncovered pixels are filled.
+    pub inpaint: lightfield::synth::Inpaint,
     /// The output (`Rgba8Unorm`, the target's size, storage binding).
     pub output: Handle<Image>,
 }
@@ -62,8 +68,11 @@ pub struct GpuSynthRequest {
     pub job: Option<GpuSynthJob>,
     /// The serial of the last job the GPU has finished.
     pub done: Arc<AtomicU64>,
-    /// Its time from submission to completion, milliseconds (`f64` bits).
+    /// Its time from recording its commands to the GPU's completion, milliseconds (`f64`
+    /// bits).
     pub gpu_ms: Arc<AtomicU64>,
+    /// Why a job cannot run (a pipeline that failed to compile), taken by the main world.
+    pub error: Arc<std::sync::Mutex<Option<String>>>,
 }
 
 pub(crate) fn build(app: &mut App) {
@@ -155,6 +164,8 @@ struct BlendParams {
     size: UVec2,
     blending_factor: f32,
     full360: u32,
+    /// 0: none, 1: nearest, 2: background side.
+    inpaint: u32,
 }
 
 #[derive(Resource)]
@@ -287,6 +298,7 @@ struct GpuSynthState {
     pending: Option<GpuSynthJob>,
     seen: u64,
     feedback: Option<(Arc<AtomicU64>, Arc<AtomicU64>)>,
+    error: Option<Arc<std::sync::Mutex<Option<String>>>>,
     in_flight: Option<(u64, std::time::Instant)>,
     targets: Option<Targets>,
 }
@@ -349,6 +361,7 @@ impl Targets {
 
 fn extract_job(request: Extract<Res<GpuSynthRequest>>, mut state: ResMut<GpuSynthState>) {
     state.feedback = Some((request.done.clone(), request.gpu_ms.clone()));
+    state.error = Some(request.error.clone());
     if let Some(job) = &request.job
         && job.serial > state.seen
     {
@@ -372,6 +385,27 @@ fn synthesize_on_gpu(
     let (Some(p), Some(job)) = (pipelines, state.pending.clone()) else {
         return;
     };
+    // A pipeline that failed to compile never becomes ready: say so and drop the job.
+    let failed = [
+        cache.get_render_pipeline_state(p.warp),
+        cache.get_compute_pipeline_state(p.accumulate),
+        cache.get_compute_pipeline_state(p.resolve),
+        cache.get_compute_pipeline_state(p.inpaint),
+    ]
+    .into_iter()
+    .find_map(|s| match s {
+        CachedPipelineState::Err(e) => Some(e.to_string()),
+        _ => None,
+    });
+    if let Some(e) = failed {
+        if let Some(slot) = &state.error
+            && let Ok(mut slot) = slot.lock()
+        {
+            *slot = Some(format!("GPU synthesis: a pipeline failed: {e}"));
+        }
+        state.pending = None;
+        return;
+    }
     let (Some(warp), Some(accumulate), Some(resolve), Some(inpaint)) = (
         cache.get_render_pipeline(p.warp),
         cache.get_compute_pipeline(p.accumulate),
@@ -398,6 +432,11 @@ fn synthesize_on_gpu(
         size,
         blending_factor: job.blending_factor,
         full360: u32::from(t.is_full_360()),
+        inpaint: match job.inpaint {
+            lightfield::synth::Inpaint::None => 0,
+            lightfield::synth::Inpaint::Nearest => 1,
+            lightfield::synth::Inpaint::Background => 2,
+        },
     };
     let mut blend_buffer = UniformBuffer::from(blend);
     blend_buffer.write_buffer(&device, &queue);

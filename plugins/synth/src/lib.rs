@@ -7,8 +7,9 @@
 //! ([`lightfield::synth`]: triangle warp, quality- and depth-weighted blending, inpainting).
 //! The result goes to [`DisplayedPanorama`] with the target's [`PanoramaMapping`] (its
 //! projection, rotated to the head's orientation at the selection), so the player's sphere
-//! shows it by direction; its depth becomes the depth preview. A still head costs nothing:
-//! the selection and the synthesis run only when the pose or the set changes.
+//! shows it by direction; its depth becomes the depth preview. A still head costs nothing: a
+//! synthesis runs for each new selection (the head moved past the re-selection thresholds, or
+//! the selection settings changed) and when the synthesis settings change.
 //!
 //! **Where it runs.** By default the core's fast CPU synthesizer ([`Synthesizer`], all cores,
 //! buffers kept between frames) on Bevy's [`AsyncComputeTaskPool`], so a frame never waits for
@@ -212,8 +213,10 @@ pub struct ViewSynthesisState {
     refocus: Option<(u64, Task<Option<Focused>>)>,
     /// The depth-of-field settings of the view shown.
     shown_dof: Option<DepthOfField>,
-    /// A GPU synthesis requested and not finished yet.
-    gpu_pending: bool,
+    /// The GPU synthesis requested and not finished yet (its serial).
+    gpu_pending: Option<u64>,
+    /// The synthesis settings (and backend) of the last request: a change requests again.
+    requested_with: Option<(SynthSettings, bool)>,
     requested: u64,
     /// The last error (it names the views), shown by the panel.
     pub error: Option<String>,
@@ -222,7 +225,7 @@ pub struct ViewSynthesisState {
 impl ViewSynthesisState {
     /// Whether nothing is in flight (on the task pool or the GPU).
     pub fn idle(&self) -> bool {
-        self.task.is_none() && self.refocus.is_none() && !self.gpu_pending
+        self.task.is_none() && self.refocus.is_none() && self.gpu_pending.is_none()
     }
 }
 
@@ -249,10 +252,12 @@ fn request_synthesis(
     frame: Option<Res<FrameCount>>,
     mut state: ResMut<ViewSynthesisState>,
 ) {
+    let same_request = selection.generation == state.requested
+        && state.requested_with == Some((settings.synth, false));
     if !settings.enabled
         || settings.gpu
         || state.task.is_some()
-        || selection.generation == state.requested
+        || same_request
         || selection.views.is_empty()
     {
         return;
@@ -289,6 +294,7 @@ fn request_synthesis(
         (synthesizer, result, ms, focused)
     });
     state.requested = selection.generation;
+    state.requested_with = Some((settings.synth, false));
     let now = frame.map_or(0, |f| f.0);
     state.task = Some(InFlight {
         task,
@@ -302,6 +308,7 @@ fn request_synthesis(
 }
 
 fn collect_synthesis(
+    settings: Res<ViewSynthesisSettings>,
     frame: Option<Res<FrameCount>>,
     mut state: ResMut<ViewSynthesisState>,
     mut synthesis: ResMut<ViewSynthesis>,
@@ -325,11 +332,17 @@ fn collect_synthesis(
     } = state.task.take().expect("checked above");
     let timings = synthesizer.timings();
     state.synthesizer = Some(synthesizer);
+    // A view older than the one shown, or the CPU's while the GPU path is on: dropped.
+    if generation < synthesis.generation || settings.gpu {
+        return;
+    }
     let out = match result {
         Ok(out) => out,
         Err(e) => {
             error!("view synthesis from views {views:?}: {e}");
             state.error = Some(e.to_string());
+            // Handled: the last view stays on display, and nothing waits for this one.
+            synthesis.generation = generation;
             return;
         }
     };
@@ -380,10 +393,14 @@ fn request_gpu_synthesis(
     mut request: ResMut<GpuSynthRequest>,
     mut displayed: ResMut<DisplayedPanorama>,
     mut images: ResMut<Assets<Image>>,
+    limits: Option<Res<lfvr_assets::GpuLimits>>,
 ) {
+    let same_request = selection.generation == state.requested
+        && state.requested_with == Some((settings.synth, true));
     if !settings.enabled
         || !settings.gpu
-        || selection.generation == state.requested
+        || same_request
+        || state.gpu_pending.is_some()
         || selection.views.is_empty()
     {
         return;
@@ -398,6 +415,29 @@ fn request_gpu_synthesis(
         return;
     };
     let (w, h) = (target.width(), target.height());
+    let limits = limits.map(|l| *l).unwrap_or_default();
+    let too_small = selection
+        .views
+        .iter()
+        .any(|&i| ds.views[i].camera.width() < 2 || ds.views[i].camera.height() < 2);
+    let side = limits.max_texture_dimension_2d as usize;
+    if too_small
+        || w == 0
+        || h == 0
+        || w > side
+        || h > side
+        || (w * h * 16) as u64 > limits.max_allocation_bytes
+    {
+        let why = format!(
+            "GPU synthesis: a {w}x{h} target (or views under 2x2 pixels) does not fit the GPU's limits {limits:?}; use the CPU path"
+        );
+        error!("{why}");
+        state.error = Some(why);
+        state.requested = selection.generation;
+        state.requested_with = Some((settings.synth, true));
+        synthesis.generation = selection.generation;
+        return;
+    }
     let same_size = images.get(&synthesis.image).is_some_and(|i| {
         (i.width() as usize, i.height() as usize) == (w, h)
             && i.texture_descriptor
@@ -430,10 +470,12 @@ fn request_gpu_synthesis(
             .collect(),
         target: target.clone(),
         blending_factor: settings.synth.blending_factor as f32,
+        inpaint: settings.synth.inpaint,
         output: synthesis.image.clone(),
     });
     state.requested = selection.generation;
-    state.gpu_pending = true;
+    state.requested_with = Some((settings.synth, true));
+    state.gpu_pending = Some(selection.generation);
     displayed.image = synthesis.image.clone();
     displayed.depth_preview = None;
     displayed.mapping = Some(PanoramaMapping {
@@ -453,17 +495,29 @@ fn request_gpu_synthesis(
 
 /// With [`ViewSynthesisSettings::gpu`]: the GPU's time for the view on display, once it is done.
 fn collect_gpu_synthesis(
+    settings: Res<ViewSynthesisSettings>,
     request: Res<GpuSynthRequest>,
     mut state: ResMut<ViewSynthesisState>,
     mut synthesis: ResMut<ViewSynthesis>,
 ) {
     use std::sync::atomic::Ordering;
-    if state.gpu_pending
-        && synthesis.generation > 0
-        && request.done.load(Ordering::Acquire) >= synthesis.generation
-    {
-        synthesis.synth_ms = f64::from_bits(request.gpu_ms.load(Ordering::Acquire));
-        state.gpu_pending = false;
+    let Some(serial) = state.gpu_pending else {
+        return;
+    };
+    if let Some(e) = request.error.lock().ok().and_then(|mut e| e.take()) {
+        error!("{e}");
+        state.error = Some(e);
+        state.gpu_pending = None;
+        return;
+    }
+    if request.done.load(Ordering::Acquire) >= serial {
+        if synthesis.generation == serial {
+            synthesis.synth_ms = f64::from_bits(request.gpu_ms.load(Ordering::Acquire));
+        }
+        state.gpu_pending = None;
+    } else if !settings.gpu {
+        // Switched to the CPU path: the GPU's view is no longer waited for.
+        state.gpu_pending = None;
     }
 }
 
@@ -534,7 +588,13 @@ fn rgb_image(color: &lightfield::RgbImage) -> Image {
 /// Puts `image` in the asset of `handle` (kept, so materials that show it stay valid), or adds
 /// it when `handle` holds nothing yet.
 fn replace(images: &mut Assets<Image>, handle: &Handle<Image>, image: Image) -> Handle<Image> {
-    if *handle != Handle::default() && images.contains(handle) {
+    // The GPU path's output is a storage texture its pending job still writes: never reused.
+    let storage = images.get(handle).is_some_and(|i| {
+        i.texture_descriptor
+            .usage
+            .contains(TextureUsages::STORAGE_BINDING)
+    });
+    if *handle != Handle::default() && images.contains(handle) && !storage {
         let _ = images.insert(handle, image);
         handle.clone()
     } else {

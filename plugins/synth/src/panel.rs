@@ -291,7 +291,7 @@ fn draw_panel(
                         "synthesis on the GPU: on its way".to_string()
                     } else {
                         format!(
-                            "synthesis {:.1} ms on the GPU (submission to completion)",
+                            "synthesis {:.1} ms on the GPU (recording to completion)",
                             synthesis.synth_ms
                         )
                     });

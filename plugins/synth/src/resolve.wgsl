@@ -1,10 +1,13 @@
 // RVS-style view synthesis on the GPU, steps 3 and 4 (see `synth.wgsl`): the weighted means
-// and the coverage, then the background-side inpainting into the output texture.
+// (a negative depth marks a pixel no view covered), then the inpainting into the output
+// texture (none, RVS's nearest, or the core's background side).
 
 struct BlendParams {
     size: vec2<u32>,
     blending_factor: f32,
     full360: u32,
+    // 0: none, 1: nearest, 2: background side.
+    inpaint: u32,
 }
 
 @group(0) @binding(0) var<uniform> fin: BlendParams;
@@ -44,6 +47,10 @@ fn inpaint(@builtin(global_invocation_id) id: vec3<u32>) {
         textureStore(output, id.xy, vec4<f32>(me.rgb, 1.0));
         return;
     }
+    if fin.inpaint == 0u {
+        textureStore(output, id.xy, vec4<f32>(0.0, 0.0, 0.0, 1.0));
+        return;
+    }
     // The nearest covered pixel in each direction: (index, distance); distance 0: none.
     var cand: array<vec2<i32>, 4>;
     let dirs = array<vec2<i32>, 4>(vec2<i32>(-1, 0), vec2<i32>(1, 0), vec2<i32>(0, -1), vec2<i32>(0, 1));
@@ -71,6 +78,17 @@ fn inpaint(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     if far < 0.0 {
         textureStore(output, id.xy, vec4<f32>(0.0, 0.0, 0.0, 1.0));
+        return;
+    }
+    if fin.inpaint == 1u {
+        // RVS's fill: the nearest covered pixel (the first of equals).
+        var best = -1;
+        for (var k = 0; k < 4; k = k + 1) {
+            if cand[k].y > 0 && (best < 0 || cand[k].y < cand[best].y) {
+                best = k;
+            }
+        }
+        textureStore(output, id.xy, vec4<f32>(resolved[cand[best].x].rgb, 1.0));
         return;
     }
     var sum = vec3<f32>(0.0);

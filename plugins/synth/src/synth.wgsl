@@ -10,11 +10,12 @@
 //    seen from behind (winding flipped) or stretched past MAX_STRETCH is dropped. Its quality
 //    is RVS's `clamp(10000 - 1000 L, 1, 10000)` of its longest edge L (latitude-corrected on
 //    equirectangular targets) in units of the view's pixel size in the target. On a 360-degree
-//    target a triangle across the seam is drawn again one image width to the left and right
-//    (instances 1 and 2). The depth test keeps the nearest fragment of the view.
+//    target every triangle is drawn in three instances, shifted by 0, +W and -W, so that one
+//    across the seam appears on both sides (the shifted copies of the others are off screen).
+//    The depth test keeps the nearest fragment of the view.
 // 2. `accumulate` (`accumulate.wgsl`), once per view: adds the view's fragments to the blend with RVS's weight
 //    `(q / z)^BlendingFactor` (q scaled by 1e-4).
-// 3. `resolve` (`resolve.wgsl`): the weighted means (colour, depth) and the coverage.
+// 3. `resolve` (`resolve.wgsl`): the weighted means (colour, depth); uncovered pixels marked.
 // 4. `inpaint` (`resolve.wgsl`): an uncovered pixel takes, of the nearest covered pixels left, right, above and
 //    below (within MAX_SEARCH), those within 5 % of the farthest depth, inverse-distance
 //    weighted (the core's background-side fill), and writes the output texture.
