@@ -14,10 +14,10 @@
 //! the stretch unit is the view's pixel size in the target instead of its median triangle; the
 //! poles of full-sphere views are not stitched; colours are the 8-bit texture array's; the
 //! inpainting searches at most 256 pixels each way. No coverage figure is computed
-//! ([`ViewSynthesis::coverage`](crate::ViewSynthesis::coverage) is NaN on this path). Known
-//! cost: each vertex invocation warps its triangle's three corners, and on a 360-degree target
-//! every triangle is drawn in three instances (the two shifted ones are off screen unless it
-//! crosses the seam); a compute pre-pass that warps each grid vertex once is the next step.
+//! ([`ViewSynthesis::coverage`](crate::ViewSynthesis::coverage) is NaN on this path). Each view
+//! pixel is warped once (a compute pre-pass into a buffer the vertex stage reads); on a
+//! 360-degree target the two seam copies of a triangle are emitted only when it crosses the
+//! seam.
 
 use bevy::asset::{embedded_asset, load_embedded_asset};
 use bevy::core_pipeline::schedule::camera_driver;
@@ -170,6 +170,8 @@ struct BlendParams {
 
 #[derive(Resource)]
 struct SynthPipelines {
+    points_layout: BindGroupLayoutDescriptor,
+    points: CachedComputePipelineId,
     warp_layout: BindGroupLayoutDescriptor,
     warp: CachedRenderPipelineId,
     accumulate_layout: BindGroupLayoutDescriptor,
@@ -187,14 +189,38 @@ fn init_pipelines(mut commands: Commands, server: Res<AssetServer>, cache: Res<P
     let warp_shader = load_embedded_asset!(server.as_ref(), "synth.wgsl");
     let accumulate_shader = load_embedded_asset!(server.as_ref(), "accumulate.wgsl");
     let resolve_shader = load_embedded_asset!(server.as_ref(), "resolve.wgsl");
+    let points_layout = BindGroupLayoutDescriptor::new(
+        "synth_points_layout",
+        &BindGroupLayoutEntries::with_indices(
+            ShaderStages::COMPUTE,
+            (
+                (0, uniform_buffer::<WarpParams>(false)),
+                (
+                    2,
+                    texture_2d_array(TextureSampleType::Float { filterable: false }),
+                ),
+                (3, storage_buffer_sized(false, None)),
+            ),
+        ),
+    );
+    let points = cache.queue_compute_pipeline(ComputePipelineDescriptor {
+        label: Some("synth_points".into()),
+        layout: vec![points_layout.clone()],
+        shader: warp_shader.clone(),
+        entry_point: Some(Cow::from("warp_points")),
+        ..default()
+    });
     let warp_layout = BindGroupLayoutDescriptor::new(
         "synth_warp_layout",
-        &BindGroupLayoutEntries::sequential(
+        &BindGroupLayoutEntries::with_indices(
             ShaderStages::VERTEX,
             (
-                uniform_buffer::<WarpParams>(false),
-                texture_2d_array(TextureSampleType::Float { filterable: true }),
-                texture_2d_array(TextureSampleType::Float { filterable: false }),
+                (0, uniform_buffer::<WarpParams>(false)),
+                (
+                    1,
+                    texture_2d_array(TextureSampleType::Float { filterable: true }),
+                ),
+                (4, storage_buffer_read_only_sized(false, None)),
             ),
         ),
     );
@@ -282,6 +308,8 @@ fn init_pipelines(mut commands: Commands, server: Res<AssetServer>, cache: Res<P
     };
     let (resolve, inpaint) = (compute("resolve"), compute("inpaint"));
     commands.insert_resource(SynthPipelines {
+        points_layout,
+        points,
         warp_layout,
         warp,
         accumulate_layout,
@@ -311,10 +339,13 @@ struct Targets {
     accum: Buffer,
     zaccum: Buffer,
     resolved: Buffer,
+    /// The warped points of one view, and the view size they are made for.
+    points: Buffer,
+    view_size: UVec2,
 }
 
 impl Targets {
-    fn new(device: &RenderDevice, size: UVec2) -> Self {
+    fn new(device: &RenderDevice, size: UVec2, view_size: UVec2) -> Self {
         let texture = |label: &'static str, format: TextureFormat, usage: TextureUsages| {
             device
                 .create_texture(&TextureDescriptor {
@@ -355,6 +386,8 @@ impl Targets {
             accum: buffer("synth_accum", n * 16),
             zaccum: buffer("synth_zaccum", n * 4),
             resolved: buffer("synth_resolved", n * 16),
+            points: buffer("synth_points", (view_size.x * view_size.y) as u64 * 16),
+            view_size,
         }
     }
 }
@@ -387,6 +420,7 @@ fn synthesize_on_gpu(
     };
     // A pipeline that failed to compile never becomes ready: say so and drop the job.
     let failed = [
+        cache.get_compute_pipeline_state(p.points),
         cache.get_render_pipeline_state(p.warp),
         cache.get_compute_pipeline_state(p.accumulate),
         cache.get_compute_pipeline_state(p.resolve),
@@ -406,7 +440,8 @@ fn synthesize_on_gpu(
         state.pending = None;
         return;
     }
-    let (Some(warp), Some(accumulate), Some(resolve), Some(inpaint)) = (
+    let (Some(points), Some(warp), Some(accumulate), Some(resolve), Some(inpaint)) = (
+        cache.get_compute_pipeline(p.points),
         cache.get_render_pipeline(p.warp),
         cache.get_compute_pipeline(p.accumulate),
         cache.get_compute_pipeline(p.resolve),
@@ -423,8 +458,15 @@ fn synthesize_on_gpu(
     };
     let t = &job.target;
     let size = UVec2::new(t.width() as u32, t.height() as u32);
-    if state.targets.as_ref().is_none_or(|x| x.size != size) {
-        state.targets = Some(Targets::new(&device, size));
+    let view_size = job.views.first().map_or(UVec2::ONE, |(_, c)| {
+        UVec2::new(c.width() as u32, c.height() as u32)
+    });
+    if state
+        .targets
+        .as_ref()
+        .is_none_or(|x| x.size != size || x.view_size != view_size)
+    {
+        state.targets = Some(Targets::new(&device, size, view_size));
     }
     let targets = state.targets.as_ref().expect("made above");
     let tgt = GpuCam::of(t, t.position);
@@ -442,6 +484,7 @@ fn synthesize_on_gpu(
     blend_buffer.write_buffer(&device, &queue);
     let groups = UVec2::new(size.x.div_ceil(8), size.y.div_ceil(8));
     let warp_layout = cache.get_bind_group_layout(&p.warp_layout);
+    let points_layout = cache.get_bind_group_layout(&p.points_layout);
     let accumulate_layout = cache.get_bind_group_layout(&p.accumulate_layout);
     let resolve_layout = cache.get_bind_group_layout(&p.resolve_layout);
     let accumulate_group = device.create_bind_group(
@@ -490,12 +533,35 @@ fn synthesize_on_gpu(
     encoder.clear_buffer(&targets.accum, 0, None);
     encoder.clear_buffer(&targets.zaccum, 0, None);
     let instances = if t.is_full_360() { 3 } else { 1 };
+    let view_groups = UVec2::new(view_size.x.div_ceil(8), view_size.y.div_ceil(8));
     for (uniform, vertices) in &uniforms {
+        let points_group = device.create_bind_group(
+            "synth_points_group",
+            &points_layout,
+            &BindGroupEntries::with_indices((
+                (0, uniform.binding().expect("written above")),
+                (2, depths.texture_view.into_binding()),
+                (3, targets.points.as_entire_binding()),
+            )),
+        );
         let group = device.create_bind_group(
             "synth_warp_group",
             &warp_layout,
-            &BindGroupEntries::sequential((uniform, &colors.texture_view, &depths.texture_view)),
+            &BindGroupEntries::with_indices((
+                (0, uniform.binding().expect("written above")),
+                (1, colors.texture_view.into_binding()),
+                (4, targets.points.as_entire_binding()),
+            )),
         );
+        {
+            let mut pass = encoder.begin_compute_pass(&ComputePassDescriptor {
+                label: Some("synth_points"),
+                ..default()
+            });
+            pass.set_pipeline(points);
+            pass.set_bind_group(0, &points_group, &[]);
+            pass.dispatch_workgroups(view_groups.x, view_groups.y, 1);
+        }
         {
             fn clear(view: &TextureView) -> RenderPassColorAttachment<'_> {
                 RenderPassColorAttachment {
@@ -578,7 +644,7 @@ mod tests {
             (
                 "synth.wgsl",
                 include_str!("synth.wgsl"),
-                &["vs_warp", "fs_warp"][..],
+                &["warp_points", "vs_warp", "fs_warp"][..],
             ),
             (
                 "accumulate.wgsl",

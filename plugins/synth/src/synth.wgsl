@@ -1,11 +1,12 @@
 // RVS-style view synthesis on the GPU: the render-world half of `lfvr_synth` (`gpu.rs`), held
 // to the core's `lightfield::synth` by a GPU test.
 //
-// 1. `vs_warp` / `fs_warp`, once per selected view: the view is a grid mesh drawn without
-//    vertex buffers. Each vertex invocation rebuilds its triangle (two per 2x2 quad of pixel
-//    centres; a 360-degree view also joins its last column to its first), unprojects the three
-//    pixels with the view's camera and its depth map, and projects them with the target's, in
-//    the core's MPEG conventions (`Camera::unproject`, `Camera::project`). A triangle with an
+// 1. `warp_points`, then `vs_warp` / `fs_warp`, once per selected view: each pixel centre is
+//    unprojected with the view's camera and its depth map and projected with the target's, in
+//    the core's MPEG conventions (`Camera::unproject`, `Camera::project`), once, into a buffer;
+//    the view is then a grid mesh drawn without vertex buffers, each vertex invocation
+//    rebuilding its triangle (two per 2x2 quad of pixel centres; a 360-degree view also joins
+//    its last column to its first) from the buffer. A triangle with an
 //    invalid depth, behind a perspective target, outside an equirectangular target's range,
 //    seen from behind (winding flipped) or stretched past MAX_STRETCH is dropped. Its quality
 //    is RVS's `clamp(10000 - 1000 L, 1, 10000)` of its longest edge L (latitude-corrected on
@@ -51,8 +52,13 @@ struct WarpParams {
 }
 
 @group(0) @binding(0) var<uniform> warp: WarpParams;
+// The view's colours (vertex stage) and depths (`warp_points`).
 @group(0) @binding(1) var colors: texture_2d_array<f32>;
 @group(0) @binding(2) var depths: texture_2d_array<f32>;
+// Each view pixel warped once into the target: (x, y, depth, valid > 0); written by
+// `warp_points`, read by `vs_warp` (the same buffer, bound twice).
+@group(0) @binding(3) var<storage, read_write> points_out: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> points: array<vec4<f32>>;
 
 const PI: f32 = 3.14159265358979;
 const ERP_MARGIN_PX: f32 = 4.0;
@@ -109,23 +115,37 @@ struct Corner {
     color: vec3<f32>,
 }
 
-fn warp_corner(x: u32, y: u32) -> Corner {
-    let w = u32(warp.src.size.x);
-    let xx = x % w;
-    let d = textureLoad(depths, vec2<u32>(xx, y), warp.layer, 0).r;
-    var out: Corner;
-    out.color = textureLoad(colors, vec2<u32>(xx, y), warp.layer, 0).rgb;
+// A view pixel's point in the target: pixel (x, y), depth, and w > 0 where it is seen.
+fn warp_point(x: u32, y: u32) -> vec4<f32> {
+    let d = textureLoad(depths, vec2<u32>(x, y), warp.layer, 0).r;
     // NaN, infinite or non-positive depths are no geometry.
     if !(d > 0.0 && d < 1.0e30) {
-        out.t = vec4<f32>(0.0, 0.0, 0.0, -1.0);
-        return out;
+        return vec4<f32>(0.0, 0.0, 0.0, -1.0);
     }
-    // Pixel centres; the seam column of a 360-degree view sits one width to the right.
     let px = vec2<f32>(f32(x) + 0.5, f32(y) + 0.5);
     let p_cam = ray(warp.src, px) * d;
     let p_world = rotate(warp.src, p_cam) + warp.src.pos.xyz;
     let q = rotate_back(warp.tgt, p_world - warp.tgt.pos.xyz);
-    out.t = project(warp.tgt, q);
+    return project(warp.tgt, q);
+}
+
+// Step 1a: every view pixel warped once (a 360-degree view's seam column is its first).
+@compute @workgroup_size(8, 8, 1)
+fn warp_points(@builtin(global_invocation_id) id: vec3<u32>) {
+    let w = u32(warp.src.size.x);
+    let h = u32(warp.src.size.y);
+    if id.x >= w || id.y >= h {
+        return;
+    }
+    points_out[id.y * w + id.x] = warp_point(id.x, id.y);
+}
+
+fn warp_corner(x: u32, y: u32) -> Corner {
+    let w = u32(warp.src.size.x);
+    let xx = x % w;
+    var out: Corner;
+    out.t = points[y * w + xx];
+    out.color = textureLoad(colors, vec2<u32>(xx, y), warp.layer, 0).rgb;
     return out;
 }
 
@@ -197,10 +217,17 @@ fn vs_warp(@builtin(vertex_index) vi: u32, @builtin(instance_index) instance: u3
     }
     let l = longest / warp.unit;
     let q = clamp(10000.0 - 1000.0 * l, 1.0, 10000.0);
+    // The shifted copies only for a triangle across the seam (off screen otherwise).
     var shift = 0.0;
     if instance == 1u {
+        if min(p0.x, min(p1.x, p2.x)) >= 0.0 {
+            return out;
+        }
         shift = tw;
     } else if instance == 2u {
+        if max(p0.x, max(p1.x, p2.x)) <= tw {
+            return out;
+        }
         shift = -tw;
     }
     var p = p0;
