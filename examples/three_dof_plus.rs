@@ -60,6 +60,10 @@ struct Args {
     /// optimal, geometry or all.
     #[arg(long, default_value = "coherent")]
     algo: String,
+    /// An offline table (`lfvr offline build`): the set of the grid viewpoint nearest to the
+    /// head, instead of selecting live (`--algo` where the table has no set).
+    #[arg(long)]
+    offline: Option<PathBuf>,
     /// Views per set.
     #[arg(short, default_value_t = lightfield_vr::lightfield::select::DEFAULT_VIEWS)]
     k: usize,
@@ -178,6 +182,12 @@ fn main() -> Result<()> {
             algorithm: algo,
             k: args.k,
             d: args.d,
+            offline: match &args.offline {
+                Some(p) => Some(std::sync::Arc::new(
+                    lightfield_vr::lightfield::select::offline::OfflineTable::read(p)?,
+                )),
+                None => None,
+            },
             ..default()
         });
     if args.gpu {

@@ -408,3 +408,56 @@ fn depth_of_field_blurs_the_shown_view_at_the_gaze_depth() {
         assert_eq!(texel(&app, i), q(out.color.data[i * 3]), "pixel {i}");
     }
 }
+
+/// With an offline table the set is the table's for the nearest grid viewpoint (by view name),
+/// its coverage measured on the live masks.
+#[test]
+fn an_offline_table_gives_the_set_of_the_nearest_viewpoint() {
+    use lightfield_vr::lightfield::select::offline::{Axis, OfflineGrid, OfflineTable};
+    use lightfield_vr::lightfield::select::union_count;
+    let dir = dataset("three-dof-offline");
+    let ds = MvdDataset::open(dir.path()).unwrap();
+    let names: Vec<String> = ds.source_views().iter().map(|c| c.name.clone()).collect();
+    let axis = |start: f64, end: f64, step: f64| Axis { start, end, step };
+    let grid = OfflineGrid {
+        x: axis(-0.2, 0.2, 0.2),
+        y: axis(-0.2, 0.2, 0.2),
+        yaw: axis(0.0, 0.0, 1.0),
+        pitch: axis(0.0, 0.0, 1.0),
+    };
+    // Each viewpoint's set: four views that depend on its index (in the table's name order).
+    let want = |i: usize| vec![i % 24, (i + 5) % 24, (i + 11) % 24, (i + 17) % 24];
+    let mut table_views = names.clone();
+    table_views.reverse(); // the table's own order differs from the dataset's
+    let table = OfflineTable::precompute(
+        grid,
+        "greedy",
+        4,
+        8,
+        table_views.clone(),
+        (0, 1),
+        |v| Ok(want(grid.nearest(v))),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let mut app = app();
+    app.insert_resource(ViewSelectionSettings {
+        offline: Some(std::sync::Arc::new(table)),
+        ..default()
+    });
+    let handle = app
+        .world()
+        .resource::<AssetServer>()
+        .load::<MultiViewDataset>(rel(dir.path()));
+    app.insert_resource(ActiveDataset(handle));
+    let pose = Pose::from_array([0.17, -0.04, 0.0, 10.0, 0.0, 0.0]);
+    set_head(&mut app, &pose);
+    settle(&mut app);
+    let sel = app.world().resource::<ViewSelection>().clone();
+    let i = grid.nearest([0.17, -0.04, 10.0, 0.0]);
+    let expect: Vec<String> = want(i).iter().map(|&v| table_views[v].clone()).collect();
+    assert_eq!(sel.names, expect);
+    let masks = sel.masks.clone().unwrap();
+    let covered = union_count(&masks, &sel.views);
+    assert_eq!(sel.coverage, covered as f64 / masks[0].len() as f64);
+}

@@ -45,6 +45,7 @@ use lfvr_assets::{ActiveDataset, MultiViewDataset};
 use lfvr_gaze::GazeHead;
 use lightfield::mpeg::Camera;
 use lightfield::pose::Pose;
+use lightfield::select::offline::OfflineTable;
 use lightfield::select::{
     Algorithm, DEFAULT_VIEWS, HoleFilter, Mask, RECOMMENDED_RATIO, Selection, Selector,
 };
@@ -99,6 +100,10 @@ pub struct ViewSelectionSettings {
     pub reselect_deg: f64,
     /// Keep every mask of the last selection in [`ViewSelection::masks`] (for previews).
     pub keep_masks: bool,
+    /// An offline table (thesis 4.3.2, `lfvr offline build`): when set, the set is the table's
+    /// for the grid viewpoint nearest to the head (`algorithm` is used only where the table has
+    /// no set); its coverage is measured on the live masks.
+    pub offline: Option<Arc<OfflineTable>>,
     /// Selection runs (off: the last set stays).
     pub enabled: bool,
 }
@@ -113,6 +118,7 @@ impl Default for ViewSelectionSettings {
             reselect_m: 0.01,
             reselect_deg: 2.0,
             keep_masks: true,
+            offline: None,
             enabled: true,
         }
     }
@@ -174,6 +180,8 @@ struct Request {
     k: usize,
     d: usize,
     hole_filter: HoleFilter,
+    /// The offline table's address (tables compare by identity: a new table selects again).
+    offline: Option<usize>,
 }
 
 struct Selected {
@@ -221,6 +229,20 @@ impl ViewSelectionState {
     pub fn selector(&self) -> Option<&Arc<Selector>> {
         self.selector.as_ref().map(|s| &s.3)
     }
+}
+
+/// The offline table's set for the grid viewpoint nearest to `pose`, as indices into the
+/// selector's views; `None` where the table has no set there or names a view the dataset
+/// lacks (the live algorithm then selects).
+pub fn table_set(table: &OfflineTable, selector: &Selector, pose: &Pose) -> Option<Vec<usize>> {
+    let p = pose.position;
+    let set = table.lookup([p.x, p.y, pose.yaw_deg, pose.pitch_deg])?;
+    set.iter()
+        .map(|&i| {
+            let name = table.views.get(i)?;
+            selector.sources().iter().position(|c| &c.name == name)
+        })
+        .collect()
 }
 
 /// Whether `pose` is far enough from `last` to select again; turning counts only when
@@ -324,6 +346,7 @@ fn request_selection(
         k: settings.k,
         d,
         hole_filter: filter,
+        offline: settings.offline.as_ref().map(|t| Arc::as_ptr(t) as usize),
     };
     if let Some(last) = &state.last {
         let same_settings = Request {
@@ -337,6 +360,7 @@ fn request_selection(
     }
     let previous = selection.views.clone();
     let keep_masks = settings.keep_masks;
+    let offline = settings.offline.clone();
     let r = request.clone();
     let task = AsyncComputeTaskPool::get().spawn(async move {
         let target = selector.viewer_target(&r.pose);
@@ -345,7 +369,13 @@ fn request_selection(
         let masks_ms = t.elapsed().as_secs_f64() * 1e3;
         let t = Instant::now();
         let prev = (!previous.is_empty()).then_some(previous.as_slice());
-        let selection = selector.select(r.algorithm, r.k, &target, &masks, prev);
+        let from_table = offline
+            .as_ref()
+            .and_then(|t| table_set(t, &selector, &r.pose));
+        let selection = match from_table {
+            Some(views) => Selection::measure(&masks, views, t),
+            None => selector.select(r.algorithm, r.k, &target, &masks, prev),
+        };
         let select_ms = t.elapsed().as_secs_f64() * 1e3;
         let inside = selector.inside_volume(&r.pose, 0.05);
         let names = selection

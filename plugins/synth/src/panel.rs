@@ -201,6 +201,18 @@ fn draw_panel(
                             }
                         }
                     });
+                if let Some(t) = &select.offline {
+                    ui.label(format!(
+                        "offline table: {} sets of {} ({}, d = {})",
+                        t.sets.len(),
+                        t.k,
+                        t.algo,
+                        t.d
+                    ));
+                    if ui.button("select live instead").clicked() {
+                        select.offline = None;
+                    }
+                }
                 let n = ds.map_or(64, |d| d.views.len()).max(1);
                 ui.add(egui::Slider::new(&mut select.k, 1..=n.min(64)).text("k views"));
                 if matches!(select.algorithm, Algorithm::Optimal) && select.k > 5 {
