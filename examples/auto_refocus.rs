@@ -19,7 +19,7 @@ use anyhow::{Context, Result, bail};
 use bevy::prelude::*;
 use clap::Parser;
 use lightfield_vr::app::{
-    add_default_plugins, asset_root_and_path, default_plugins, missing_display, parse_size,
+    add_default_plugins, default_plugins, missing_display, parse_size, resolve_asset_path,
 };
 use lightfield_vr::lightfield::AngularGrid;
 use lightfield_vr::lightfield::render::cached::cached_light_field;
@@ -119,17 +119,10 @@ fn main() -> Result<()> {
         );
     }
     let path = match &args.path {
-        Some(p) => {
-            if !p.exists() {
-                bail!("{}: no such light-field file or folder", p.display());
-            }
-            p.clone()
-        }
+        Some(p) => p.clone(),
         None => builtin_panorama(args.size)?,
     };
-    let path = std::fs::canonicalize(&path)
-        .with_context(|| format!("{}: cannot resolve the path", path.display()))?;
-    let (root, name) = asset_root_and_path(&path)?;
+    let (path, root, name) = resolve_asset_path(&path, "light-field file or folder")?;
 
     let mut app = App::new();
     let defaults = default_plugins(

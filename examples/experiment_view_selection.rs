@@ -13,7 +13,7 @@
 //! selector, synthesizer, renderer and metrics exactly). The replay is lockstep: each row waits
 //! until the pipeline has settled on its pose, as a viewer would see it.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use bevy::prelude::*;
 use clap::Parser;
 use lightfield_vr::experiment::{ExperimentLog, PoseTraceExperiment};
@@ -107,9 +107,7 @@ fn main() -> Result<()> {
             cached_mvd(&file, &scene, args.scale, 4)?.path().clone()
         }
     };
-    let path = std::fs::canonicalize(&path)
-        .with_context(|| format!("{}: no such dataset", path.display()))?;
-    let (root, name) = lightfield_vr::app::asset_root_and_path(&path)?;
+    let (_, root, name) = lightfield_vr::app::resolve_asset_path(&path, "dataset folder")?;
 
     let mut app = lightfield_vr::headless::three_dof_cpu_app(&root, true);
     app.insert_resource(ViewSelectionSettings {

@@ -21,11 +21,11 @@
 //! takes them: metres from the rig centre (`x` forward, `y` left, `z` up) and degrees (yaw
 //! positive to the left, pitch positive down).
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use bevy::prelude::*;
 use clap::Parser;
 use lightfield_vr::app::{
-    add_default_plugins, asset_root_and_path, default_plugins, missing_display, parse_size,
+    add_default_plugins, default_plugins, missing_display, parse_size, resolve_asset_path,
 };
 use lightfield_vr::lightfield::mpeg::RigLayout;
 use lightfield_vr::lightfield::pose::Pose;
@@ -147,17 +147,10 @@ fn main() -> Result<()> {
         None => Vec::new(),
     };
     let path = match &args.path {
-        Some(p) => {
-            if !p.exists() {
-                bail!("{}: no such dataset folder or camera file", p.display());
-            }
-            p.clone()
-        }
+        Some(p) => p.clone(),
         None => builtin_dataset(args.scale)?,
     };
-    let path = std::fs::canonicalize(&path)
-        .with_context(|| format!("{}: cannot resolve the path", path.display()))?;
-    let (root, name) = asset_root_and_path(&path)?;
+    let (path, root, name) = resolve_asset_path(&path, "dataset folder or camera file")?;
 
     let mut app = App::new();
     let defaults = default_plugins(

@@ -84,6 +84,19 @@ pub fn default_plugins(
         })
 }
 
+/// A file or folder the user named (`what` says what it should be, for the error), resolved:
+/// its canonical path, and its asset folder and asset path ([`asset_root_and_path`]).
+pub fn resolve_asset_path(path: &Path, what: &str) -> anyhow::Result<(PathBuf, PathBuf, String)> {
+    use anyhow::Context;
+    if !path.exists() {
+        anyhow::bail!("{}: no such {what}", path.display());
+    }
+    let path = std::fs::canonicalize(path)
+        .with_context(|| format!("{}: cannot resolve the path", path.display()))?;
+    let (root, name) = asset_root_and_path(&path)?;
+    Ok((path, root, name))
+}
+
 /// The asset folder and asset path of a file or folder outside any asset folder: its parent
 /// folder (to be `AssetPlugin::file_path`) and its name.
 pub fn asset_root_and_path(path: &Path) -> anyhow::Result<(PathBuf, String)> {
@@ -142,5 +155,14 @@ mod tests {
         let (root, name) = asset_root_and_path(Path::new("/data/museum")).unwrap();
         assert_eq!((root, name.as_str()), (PathBuf::from("/data"), "museum"));
         assert!(asset_root_and_path(Path::new("/")).is_err());
+        let e = resolve_asset_path(Path::new("/nonexistent/museum"), "dataset folder")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("/nonexistent/museum: no such dataset folder"),
+            "{e}"
+        );
+        let (p, root, name) = resolve_asset_path(Path::new("/tmp/."), "folder").unwrap();
+        assert_eq!((root.join(&name)), p);
     }
 }

@@ -153,6 +153,23 @@ fn read_back(app: &mut App, image: Handle<Image>, w: usize, h: usize) -> RgbImag
     out
 }
 
+/// An sRGB `w x h` image a camera renders into and tests read back.
+fn render_target(app: &mut App, w: u32, h: u32) -> Handle<Image> {
+    let mut target = Image::new_uninit(
+        Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        TextureFormat::Rgba8UnormSrgb,
+        RenderAssetUsages::RENDER_WORLD,
+    );
+    target.texture_descriptor.usage |=
+        TextureUsages::RENDER_ATTACHMENT | TextureUsages::COPY_SRC | TextureUsages::TEXTURE_BINDING;
+    app.world_mut().resource_mut::<Assets<Image>>().add(target)
+}
+
 /// A panorama light field with fine texture and two depths (disparity per step).
 fn test_field(grid: AngularGrid, w: usize, h: usize) -> LightField {
     headless::two_depth_field(grid, w, h, 0.8, -0.4)
@@ -490,19 +507,7 @@ fn sphere_shows_the_panorama_pixel_of_the_view_direction() {
     let mut app = headless(true);
     add_panorama(&mut app, lf);
     let (tw, th) = (64u32, 64u32);
-    let mut target = Image::new_uninit(
-        Extent3d {
-            width: tw,
-            height: th,
-            depth_or_array_layers: 1,
-        },
-        TextureDimension::D2,
-        TextureFormat::Rgba8UnormSrgb,
-        RenderAssetUsages::RENDER_WORLD,
-    );
-    target.texture_descriptor.usage |=
-        TextureUsages::RENDER_ATTACHMENT | TextureUsages::COPY_SRC | TextureUsages::TEXTURE_BINDING;
-    let target = app.world_mut().resource_mut::<Assets<Image>>().add(target);
+    let target = render_target(&mut app, tw, th);
     let erp = Equirect::full(w, h);
     // Look at block centres (the target's centre pixel is half a pixel off the optical axis,
     // so a block edge would blend two colours); (0, 3) is next to the seam behind the viewer.
@@ -606,19 +611,7 @@ fn sphere_shows_a_rotated_camera_image_where_the_camera_projects() {
         depth_preview: None,
     });
     let (tw, th) = (64u32, 64u32);
-    let mut target = Image::new_uninit(
-        Extent3d {
-            width: tw,
-            height: th,
-            depth_or_array_layers: 1,
-        },
-        TextureDimension::D2,
-        TextureFormat::Rgba8UnormSrgb,
-        RenderAssetUsages::RENDER_WORLD,
-    );
-    target.texture_descriptor.usage |=
-        TextureUsages::RENDER_ATTACHMENT | TextureUsages::COPY_SRC | TextureUsages::TEXTURE_BINDING;
-    let target = app.world_mut().resource_mut::<Assets<Image>>().add(target);
+    let target = render_target(&mut app, tw, th);
     // Heads looking at block centres of the camera's image (the camera's ray through them,
     // as MPEG yaw and pitch), and one looking behind it.
     let mut heads: Vec<(f64, f64)> = [(5usize, 3usize), (1, 1), (10, 6), (7, 2), (2, 5)]
@@ -772,26 +765,15 @@ fn gpu_synthesis_matches_the_core_synthesizer() {
     use lightfield_vr::lfvr_synth::{
         GpuSynthRequest, ViewSynthesis, ViewSynthesisPlugin, ViewSynthesisSettings,
     };
-    use lightfield_vr::lightfield::mpeg::RigLayout;
-    use lightfield_vr::lightfield::mvd::{MvdDataset, write_mvd};
+    use lightfield_vr::lightfield::mvd::MvdDataset;
     use lightfield_vr::lightfield::pose::Pose;
-    use lightfield_vr::lightfield::render::{RenderOptions, Scene};
     use lightfield_vr::lightfield::synth::synthesize;
     let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
     if skip() {
         return;
     }
     let dir = lightfield_vr::lightfield::test_support::TempDir::new("gpu-synth");
-    write_mvd(
-        dir.path(),
-        &Scene::museum(),
-        &RigLayout::Museum.default_file(),
-        &[],
-        1.0 / 32.0,
-        &RenderOptions::default(),
-        true,
-    )
-    .unwrap();
+    lightfield_vr::lightfield::test_support::museum_dataset(dir.path(), 1.0 / 32.0);
     let mut app = App::new();
     app.add_plugins(
         headless::plugins()

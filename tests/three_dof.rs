@@ -12,10 +12,9 @@ use lightfield_vr::lfvr_select::{
 use lightfield_vr::lfvr_synth::{
     ViewSynthesis, ViewSynthesisSettings, ViewSynthesisState, three_dof_idle,
 };
-use lightfield_vr::lightfield::mpeg::RigLayout;
-use lightfield_vr::lightfield::mvd::{MvdDataset, write_mvd};
+use lightfield_vr::lightfield::mvd::MvdDataset;
 use lightfield_vr::lightfield::pose::Pose;
-use lightfield_vr::lightfield::render::{RenderOptions, Scene};
+use lightfield_vr::lightfield::render::RenderOptions;
 use lightfield_vr::lightfield::select::Selector;
 use lightfield_vr::lightfield::synth::synthesize;
 use lightfield_vr::lightfield::test_support::TempDir;
@@ -66,17 +65,7 @@ fn settle(app: &mut App) {
 /// The Museum-like rig's 24 views at 64 x 64 pixels.
 fn dataset(name: &str) -> TempDir {
     let dir = TempDir::new(name);
-    let file = RigLayout::Museum.default_file();
-    write_mvd(
-        dir.path(),
-        &Scene::museum(),
-        &file,
-        &[],
-        1.0 / 32.0,
-        &RenderOptions::default(),
-        true,
-    )
-    .unwrap();
+    lightfield_vr::lightfield::test_support::museum_dataset(dir.path(), 1.0 / 32.0);
     dir
 }
 

@@ -103,7 +103,7 @@ pub use images::{
 };
 pub use multiview::{
     ActiveDataset, BuiltDataset, MultiViewDataset, MultiViewLoadError, MultiViewLoader,
-    MultiViewLoaderSettings, build_dataset, dataset_from_views, view_arrays,
+    MultiViewLoaderSettings, build_dataset, dataset_from_views, rgba8_texels, view_arrays,
 };
 
 /// The file extensions the loader claims (packed light fields; other formats load by path).

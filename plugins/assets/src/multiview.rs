@@ -259,16 +259,24 @@ pub fn dataset_from_views(
     })
 }
 
+/// RGB samples in 0..1 as `Rgba8Unorm` texels (rounded, alpha 255): the stored values of a
+/// dataset view or a synthesized view on the GPU.
+pub fn rgba8_texels(rgb: &[f32]) -> Vec<u8> {
+    let q = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
+    let mut out = Vec::with_capacity(rgb.len() / 3 * 4);
+    for px in rgb.chunks_exact(3) {
+        out.extend_from_slice(&[q(px[0]), q(px[1]), q(px[2]), 255]);
+    }
+    out
+}
+
 /// The colour (`Rgba8Unorm`) and depth (`R32Float`) texture arrays of views of one size.
 pub fn view_arrays(views: &[LoadedView]) -> (Image, Image) {
     let (w, h) = (views[0].camera.width(), views[0].camera.height());
     let mut colors = Vec::with_capacity(w * h * views.len() * 4);
     let mut depths = Vec::with_capacity(w * h * views.len() * 4);
     for v in views {
-        for px in v.color.data.chunks_exact(3) {
-            let q = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
-            colors.extend_from_slice(&[q(px[0]), q(px[1]), q(px[2]), 255]);
-        }
+        colors.extend(rgba8_texels(&v.color.data));
         for d in &v.depth {
             depths.extend_from_slice(&d.to_le_bytes());
         }
@@ -357,25 +365,12 @@ impl AssetLoader for MultiViewLoader {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use lightfield::mpeg::RigLayout;
-    use lightfield::mvd::write_mvd;
-    use lightfield::render::{RenderOptions, Scene};
     use lightfield::test_support::TempDir;
 
     #[test]
     fn a_dataset_frame_becomes_two_texture_arrays() {
         let dir = TempDir::new("mv-asset");
-        let file = RigLayout::Museum.default_file();
-        write_mvd(
-            dir.path(),
-            &Scene::museum(),
-            &file,
-            &[],
-            1.0 / 64.0,
-            &RenderOptions::default(),
-            true,
-        )
-        .unwrap();
+        lightfield::test_support::museum_dataset(dir.path(), 1.0 / 64.0);
         let built = build_dataset(
             &dir.path().join(CAMERAS_FILE),
             &MultiViewLoaderSettings::default(),

@@ -60,6 +60,21 @@ pub fn close(a: DVec3, b: DVec3, tol: f64) -> bool {
     (a - b).length() <= tol
 }
 
+/// The built-in Museum-like rig's 24 views rendered from the `museum` scene at `scale` of the
+/// rig's 2048 x 2048 (1/32: 64 x 64 pixels) into `dir` (the dataset the 3DoF+ tests share).
+pub fn museum_dataset(dir: &Path, scale: f64) {
+    crate::mvd::write_mvd(
+        dir,
+        &crate::render::Scene::museum(),
+        &crate::mpeg::RigLayout::Museum.default_file(),
+        &[],
+        scale,
+        &crate::render::RenderOptions::default(),
+        true,
+    )
+    .expect("the Museum-like test dataset renders");
+}
+
 /// A full-panorama test field: fine hashed texture that differs per view, and a depth map of two
 /// per-step disparities, `left` for the left half of the panorama and `right` for the right.
 pub fn two_depth_field(grid: AngularGrid, w: usize, h: usize, left: f32, right: f32) -> LightField {

@@ -53,7 +53,8 @@ use bevy::render::render_resource::{TextureFormat, TextureUsages};
 use bevy::tasks::futures::check_ready;
 use bevy::tasks::{AsyncComputeTaskPool, Task};
 use lfvr_assets::{
-    ActiveDataset, DisplayedPanorama, MultiViewDataset, PanoramaMapping, texture_image,
+    ActiveDataset, DisplayedPanorama, MultiViewDataset, PanoramaMapping, rgba8_texels,
+    texture_image,
 };
 use lfvr_gaze::Gaze;
 use lfvr_select::{ViewSelection, ViewSelectionState, ViewSelectionSystems};
@@ -243,6 +244,20 @@ pub fn three_dof_idle(
         && synthesis.generation == selection.generation
 }
 
+/// The active dataset and the selection's target camera, when the selection is of that
+/// dataset and it is loaded.
+fn selected_inputs<'a>(
+    selection: &ViewSelection,
+    active: Option<&ActiveDataset>,
+    datasets: &'a Assets<MultiViewDataset>,
+) -> Option<(&'a MultiViewDataset, Camera)> {
+    let active = active?;
+    if selection.dataset != Some(active.0.id()) {
+        return None;
+    }
+    Some((datasets.get(&active.0)?, selection.target.clone()?))
+}
+
 fn request_synthesis(
     settings: Res<ViewSynthesisSettings>,
     gaze: Option<Res<Gaze>>,
@@ -262,13 +277,7 @@ fn request_synthesis(
     {
         return;
     }
-    let (Some(active), Some(target)) = (active, selection.target.clone()) else {
-        return;
-    };
-    if selection.dataset != Some(active.0.id()) {
-        return;
-    }
-    let Some(ds) = datasets.get(&active.0) else {
+    let Some((ds, target)) = selected_inputs(&selection, active.as_deref(), &datasets) else {
         return;
     };
     let views = ds.views.clone();
@@ -351,7 +360,7 @@ fn collect_synthesis(
     let (w, h) = (target.width(), target.height());
     let color = match &focused {
         Some(f) => rgb_image(&f.color),
-        None => color_image(&out, w, h),
+        None => color_image(&out),
     };
     let depth = depth_preview(&out.depth, w, h);
     let image = replace(&mut images, &synthesis.image, color);
@@ -405,13 +414,7 @@ fn request_gpu_synthesis(
     {
         return;
     }
-    let (Some(active), Some(target)) = (active, selection.target.clone()) else {
-        return;
-    };
-    if selection.dataset != Some(active.0.id()) {
-        return;
-    }
-    let Some(ds) = datasets.get(&active.0) else {
+    let Some((ds, target)) = selected_inputs(&selection, active.as_deref(), &datasets) else {
         return;
     };
     let (w, h) = (target.width(), target.height());
@@ -553,8 +556,7 @@ fn refocus_synthesis(
     };
     let Some(dof) = settings.depth_of_field else {
         if synthesis.focus.is_some() {
-            let (w, h) = (target.width(), target.height());
-            replace(&mut images, &synthesis.image, color_image(&out, w, h));
+            replace(&mut images, &synthesis.image, color_image(&out));
             synthesis.focus = None;
         }
         return;
@@ -577,11 +579,7 @@ fn refocus_synthesis(
 
 /// An RGB image in 0..1 as an `Rgba8Unorm` image of its values.
 fn rgb_image(color: &lightfield::RgbImage) -> Image {
-    let q = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
-    let mut data = Vec::with_capacity(color.width * color.height * 4);
-    for px in color.data.chunks_exact(3) {
-        data.extend_from_slice(&[q(px[0]), q(px[1]), q(px[2]), 255]);
-    }
+    let data = rgba8_texels(&color.data);
     image(data, color.width, color.height, TextureFormat::Rgba8Unorm)
 }
 
@@ -603,8 +601,7 @@ fn replace(images: &mut Assets<Image>, handle: &Handle<Image>, image: Image) -> 
 }
 
 /// The synthesized colour as an `Rgba8Unorm` image of its stored values.
-pub fn color_image(out: &Synthesis, width: usize, height: usize) -> Image {
-    debug_assert_eq!((out.color.width, out.color.height), (width, height));
+pub fn color_image(out: &Synthesis) -> Image {
     rgb_image(&out.color)
 }
 

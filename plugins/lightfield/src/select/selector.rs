@@ -101,23 +101,11 @@ impl Selector {
     pub fn from_dataset(ds: &MvdDataset, d: usize) -> Result<Self> {
         check_ratio(d)?;
         let sources: Vec<Camera> = ds.source_views().into_iter().cloned().collect();
-        if sources.is_empty() {
-            return Err(SelectionError::NoSourceViews {
-                dir: ds.dir.clone(),
-            }
-            .into());
-        }
         let clouds = sources
             .iter()
             .map(|c| PointCloud::from_depth(c, &ds.depth(&c.name, 0)?, d))
             .collect::<Result<_>>()?;
-        Ok(Self {
-            file: ds.cameras.clone(),
-            sources,
-            clouds,
-            d,
-            hole_filter: HoleFilter::default(),
-        })
+        Self::from_parts(&ds.cameras, sources, clouds, d, &ds.dir)
     }
 
     /// The selector of views already in memory (a frame of a dataset, e.g. a Bevy asset's):
@@ -129,19 +117,30 @@ impl Selector {
         dir: &Path,
     ) -> Result<Self> {
         check_ratio(d)?;
-        if views.is_empty() {
+        let clouds = views
+            .iter()
+            .map(|v| PointCloud::from_depth(&v.camera, &v.depth, d))
+            .collect::<Result<_>>()?;
+        let sources = views.iter().map(|v| v.camera.clone()).collect();
+        Self::from_parts(file, sources, clouds, d, dir)
+    }
+
+    fn from_parts(
+        file: &CameraFile,
+        sources: Vec<Camera>,
+        clouds: Vec<PointCloud>,
+        d: usize,
+        dir: &Path,
+    ) -> Result<Self> {
+        if sources.is_empty() {
             return Err(SelectionError::NoSourceViews {
                 dir: dir.to_path_buf(),
             }
             .into());
         }
-        let clouds = views
-            .iter()
-            .map(|v| PointCloud::from_depth(&v.camera, &v.depth, d))
-            .collect::<Result<_>>()?;
         Ok(Self {
             file: file.clone(),
-            sources: views.iter().map(|v| v.camera.clone()).collect(),
+            sources,
             clouds,
             d,
             hole_filter: HoleFilter::default(),
@@ -254,18 +253,13 @@ impl Selector {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mpeg::RigLayout;
-    use crate::mvd::write_mvd;
-    use crate::render::{RenderOptions, Scene};
 
     /// The Museum-like rig's 24 views at 64 x 64 pixels, rendered once per test process.
     fn dataset() -> &'static Path {
         static DIR: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
         DIR.get_or_init(|| {
             let dir = std::env::temp_dir().join(format!("lf-selector-{}", std::process::id()));
-            let file = RigLayout::Museum.default_file();
-            let opts = RenderOptions::default();
-            write_mvd(&dir, &Scene::museum(), &file, &[], 1.0 / 32.0, &opts, true).unwrap();
+            crate::test_support::museum_dataset(&dir, 1.0 / 32.0);
             dir
         })
     }
