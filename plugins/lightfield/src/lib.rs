@@ -3,6 +3,8 @@
 //! - [`lightfield`]: the data model (`U x V` sub-aperture views, projection, calibration, depth).
 //! - [`io`]: readers and writers (manifest folders, HCI 4D benchmark, Lytro folders, packed
 //!   memory-mapped files, depth maps in EXR/PFM/16-bit PNG).
+//! - [`depth`]: disparity estimated from the views (plane sweep, guided cost filtering), the
+//!   HCI benchmark's metrics, and the cached estimate that gives a capture without depth one.
 //! - [`resample`]: integer down-scaling of light fields (views, depth, calibration).
 //! - [`render`]: a deterministic ground-truth ray tracer for analytic scenes with exact depth.
 //! - [`panorama`]: the one panorama convention: directions, equirectangular and pinhole display
@@ -26,6 +28,7 @@
 //! The Bevy plugins and the `lfvr` CLI call this crate; every GPU pass has its CPU reference here.
 
 pub mod atomic;
+pub mod depth;
 pub mod error;
 pub mod image;
 pub mod io;

@@ -26,6 +26,13 @@ pub enum Command {
     Convert(ConvertArgs),
     /// Print a light field's grid, size, projection, calibration and depth range.
     Info(InfoArgs),
+    /// Estimate the disparity of a light field's centre from its views (plane sweep with
+    /// guided cost filtering), for captures without a depth map; measured against the field's
+    /// own depth map when it has one.
+    EstimateDepth(EstimateDepthArgs),
+    /// The HCI 4D benchmark's disparity metrics (BadPix 0.07 / 0.03 / 0.01, MSE x 100) of an
+    /// estimate against a ground truth, over all pixels and over the confident half.
+    EvalDepth(EvalDepthArgs),
     /// The auto-refocus demo: a lab light-field panorama refocused where a scripted gaze looks.
     Demo(DemoArgs),
     /// 3DoF+ view selection for one head pose on an MPEG multi-view + depth dataset.
@@ -63,6 +70,11 @@ pub enum Reproduce {
 /// `lfvr reproduce refocus`
 #[derive(Args, Debug)]
 pub struct ReproduceRefocus {
+    /// Run the protocol on this light field instead of the generated lab panorama (any
+    /// readable one, e.g. a Lytro capture; without a depth map its disparity is estimated and
+    /// cached); --grid and --size are then ignored.
+    #[arg(long)]
+    pub input: Option<PathBuf>,
     /// Angular grid of the lab panorama, `UxV`.
     #[arg(long, default_value = "7x7", value_parser = parse_pair)]
     pub grid: (usize, usize),
@@ -407,7 +419,8 @@ pub struct RefocusArgs {
     /// Focus distance in metres (needs a calibrated light field).
     #[arg(long)]
     pub depth: Option<f64>,
-    /// Focus on the depth under pixel `X,Y` (needs a depth map).
+    /// Focus on the depth under pixel `X,Y` (the light field's depth map, else one estimated
+    /// from the views and cached).
     #[arg(long, value_parser = parse_pixel)]
     pub pixel: Option<(usize, usize)>,
     /// Use the scalar reference instead of the fast path.
@@ -432,9 +445,69 @@ pub struct ConvertArgs {
     /// Force the output format instead of guessing it from the extension.
     #[arg(long, value_enum)]
     pub format: Option<OutFormat>,
+    /// Estimate the disparity from the views (`lfvr estimate-depth`'s defaults) and write a
+    /// light field that carries it (refused when the input has a depth map already).
+    #[arg(long)]
+    pub estimate_depth: bool,
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
+}
+
+/// `lfvr estimate-depth`
+#[derive(Args, Debug)]
+pub struct EstimateDepthArgs {
+    /// Any readable light field: manifest folder, HCI folder, Lytro folder or packed file.
+    pub input: PathBuf,
+    /// Output disparity map (`.pfm` or `.exr`), pixels per angular step of the centre view,
+    /// `NaN` where the centre view is black (see `lightfield::depth` for the sign).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Also write the confidence `0..=1` (`.pfm` or `.exr`).
+    #[arg(long)]
+    pub confidence: Option<PathBuf>,
+    /// Also write a grey PNG of the disparity (1 % .. 99 % range to black .. white).
+    #[arg(long)]
+    pub preview: Option<PathBuf>,
+    /// Candidate disparities `MIN,MAX` in pixels per step [default: estimated from the data].
+    #[arg(long, value_parser = parse_range, allow_hyphen_values = true)]
+    pub range: Option<[f32; 2]>,
+    /// Number of candidates, 2 to 1024.
+    #[arg(long, default_value_t = lightfield::depth::DEFAULT_STEPS, value_parser = count_range(lightfield::depth::MAX_STEPS as u64))]
+    pub steps: usize,
+    /// Guided-filter radius in pixels, 0 to 64.
+    #[arg(long, default_value_t = lightfield::depth::DEFAULT_RADIUS)]
+    pub radius: usize,
+    /// Replace existing outputs.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Whose sign a ground-truth disparity file has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum DisparitySign {
+    /// This suite's (`lfvr estimate-depth`'s output, manifests).
+    Lfvr,
+    /// The HCI 4D benchmark's (`gt_disp_lowres.pfm`): the negative of ours.
+    Hci,
+}
+
+/// `lfvr eval-depth`
+#[derive(Args, Debug)]
+pub struct EvalDepthArgs {
+    /// The estimate (`.pfm` or `.exr`, this suite's sign, as `lfvr estimate-depth` writes).
+    pub estimate: PathBuf,
+    /// The ground truth (`.pfm` or `.exr`).
+    pub truth: PathBuf,
+    /// The truth's sign [default: hci for files named `gt_disp*`, else lfvr].
+    #[arg(long, value_enum)]
+    pub truth_sign: Option<DisparitySign>,
+    /// The estimate's confidence, for the metrics over its confident half.
+    #[arg(long)]
+    pub confidence: Option<PathBuf>,
+    /// Print one JSON summary as the last stdout line.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `lfvr info`
@@ -849,6 +922,25 @@ pub fn parse_pair(s: &str) -> Result<(usize, usize), String> {
 }
 
 /// Parses `X,Y` pixel coordinates.
+/// `MIN,MAX`: two finite numbers, the first below the second.
+pub fn parse_range(s: &str) -> Result<[f32; 2], String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected MIN,MAX, e.g. -2,1.5, got `{s}`"))?;
+    let num = |t: &str| -> Result<f32, String> {
+        t.trim()
+            .parse::<f32>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("`{t}` is not a finite number"))
+    };
+    let (lo, hi) = (num(a)?, num(b)?);
+    if lo >= hi {
+        return Err(format!("MIN must be below MAX, got {lo},{hi}"));
+    }
+    Ok([lo, hi])
+}
+
 pub fn parse_pixel(s: &str) -> Result<(usize, usize), String> {
     let (a, b) = s
         .split_once(',')

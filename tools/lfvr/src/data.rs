@@ -161,6 +161,39 @@ pub(crate) fn read(path: &Path) -> Result<LightField> {
     io::read_light_field(path).with_context(|| format!("reading light field {}", path.display()))
 }
 
+/// [`read`], and a light field without a depth map gets the disparity estimated from its views
+/// ([`lightfield::depth::ensure_depth`]: computed once with a progress bar, then cached); the
+/// log says which.
+pub(crate) fn read_with_depth(path: &Path) -> Result<LightField> {
+    let mut lf = read(path)?;
+    estimate_missing_depth(&mut lf, path)?;
+    Ok(lf)
+}
+
+/// Gives `lf` (read from `path`) the estimated disparity when it has no depth map, as
+/// [`read_with_depth`] does.
+pub(crate) fn estimate_missing_depth(lf: &mut LightField, path: &Path) -> Result<()> {
+    if lf.depth().is_none() {
+        eprintln!(
+            "{} has no depth map: estimating the disparity from its {}x{} views",
+            path.display(),
+            lf.grid().u,
+            lf.grid().v
+        );
+        let opts = lightfield::depth::DepthOptions::default();
+        let pb = bar(
+            lightfield::depth::progress_total(lf, &opts),
+            "estimating depth",
+        );
+        let tick = |n: u64| pb.inc(n);
+        let source = lightfield::depth::ensure_depth(lf, Some(&tick))
+            .with_context(|| format!("estimating the depth of {}", path.display()))?;
+        pb.finish_and_clear();
+        eprintln!("depth of {}: {source}", path.display());
+    }
+    Ok(())
+}
+
 /// Borrowed synthesizer inputs of loaded views.
 pub(crate) fn source_views(
     v: &[(lightfield::mpeg::Camera, RgbImage, Vec<f32>)],

@@ -40,7 +40,7 @@ fn message(e: &anyhow::Error) -> String {
 fn run(cli: cli::Cli) -> anyhow::Result<()> {
     use cli::{Bench, Command, Generate, Offline, Reproduce};
     use commands::{
-        bench, generate, lightfield, reproduce_refocus, reproduce_selection, select, synth,
+        bench, depth, generate, lightfield, reproduce_refocus, reproduce_selection, select, synth,
     };
     match cli.command {
         Command::Generate(Generate::Lightfield(args)) => generate::light_field(&args),
@@ -52,6 +52,8 @@ fn run(cli: cli::Cli) -> anyhow::Result<()> {
         Command::Refocus(args) => lightfield::refocus(&args),
         Command::Convert(args) => lightfield::convert(&args),
         Command::Info(args) => lightfield::info(&args),
+        Command::EstimateDepth(args) => depth::estimate(&args),
+        Command::EvalDepth(args) => depth::eval(&args),
         Command::Demo(args) => lightfield::demo(&args),
         Command::Select(args) => select::select(&args),
         Command::Offline(Offline::Build(args)) => select::offline_build(&args),

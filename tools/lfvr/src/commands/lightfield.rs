@@ -42,7 +42,11 @@ pub(crate) fn slope_at_pixel(lf: &LightField, x: usize, y: usize) -> Result<f64>
 pub(crate) fn refocus(args: &RefocusArgs) -> Result<()> {
     refuse_inputs_as_output(&args.output, &[&args.input])?;
     refuse_existing(&args.output, args.force)?;
-    let lf = read(&args.input)?;
+    let lf = if args.pixel.is_some() {
+        read_with_depth(&args.input)?
+    } else {
+        read(&args.input)?
+    };
     let slope = match (args.slope, args.depth, args.pixel) {
         (Some(s), _, _) => s,
         (_, Some(z), _) => {
@@ -73,14 +77,24 @@ pub(crate) fn refocus(args: &RefocusArgs) -> Result<()> {
 }
 
 pub(crate) fn convert(args: &ConvertArgs) -> Result<()> {
-    let lf = read(&args.input)?;
+    refuse_inputs_as_output(&args.output, &[&args.input])?;
+    refuse_existing(&args.output, args.force)?;
+    let mut lf = read(&args.input)?;
+    if args.estimate_depth {
+        if lf.depth().is_some() {
+            bail!(
+                "{} has a depth map already: --estimate-depth would replace it (convert without it)",
+                args.input.display()
+            );
+        }
+        estimate_missing_depth(&mut lf, &args.input)?;
+    }
     let format = match args.format {
         Some(OutFormat::Packed) => Format::Packed,
         Some(OutFormat::Manifest) => Format::Manifest,
         None if args.output.extension().is_some_and(|e| e == "lfvr") => Format::Packed,
         None => Format::Manifest,
     };
-    refuse_existing(&args.output, args.force)?;
     io::write_light_field(&args.output, &lf, format, args.force)?;
     println!("wrote {} ({format:?})", args.output.display());
     Ok(())
@@ -150,7 +164,7 @@ pub(crate) fn depth_preview(engine: &RefocusEngine) -> RgbImage {
 
 pub(crate) fn demo(args: &DemoArgs) -> Result<()> {
     let lf = match &args.input {
-        Some(p) => read(p)?,
+        Some(p) => read_with_depth(p)?,
         None => cached_lab(args.grid, args.size)?,
     };
     let settings = PolicySettings {

@@ -11,7 +11,7 @@
 //! (Figs. 3.6 and 3.7).
 
 use crate::cli::ReproduceRefocus;
-use crate::data::cached_lab;
+use crate::data::{cached_lab, read_with_depth};
 use crate::output::{check_out, print_report, write_results};
 use crate::plot::{self, Series};
 use anyhow::{Result, bail};
@@ -95,7 +95,10 @@ pub fn refocus(args: &ReproduceRefocus) -> Result<()> {
     }
     check_out(&args.out, args.force)?;
     let started = Instant::now();
-    let lf = cached_lab(args.grid, size)?;
+    let lf = match &args.input {
+        Some(path) => read_with_depth(path)?,
+        None => cached_lab(args.grid, size)?,
+    };
     let (w, h) = (lf.width(), lf.height());
     // One seeded stream for the whole experiment, `pixels` per run: the same pixels for every
     // configuration.
