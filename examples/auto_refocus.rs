@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! cargo run --release --example auto_refocus                 # built-in lab panorama
-//! cargo run --release --example auto_refocus -- path/to/lytro_folder --slope -0.5   # your own Lytro folder
+//! cargo run --release --example auto_refocus -- path/to/lytro_folder   # your own Lytro folder
 //! cargo run --release --example auto_refocus -- --gaze 0.5,0.55 --frames 30 --screenshot out.png
 //! cargo run --release --example auto_refocus -- --xr         # OpenXR headset, window fallback
 //! ```
@@ -13,7 +13,9 @@
 //! pointer is the gaze: the depth under it picks the focal slice (a hit) or a viewport render
 //! (a miss). Drag with the right mouse button or use the arrow keys to look around; the wheel
 //! zooms; the panel sets N, eps, the mode, the focus and the gaze source. A light field
-//! without a depth map (the Lytro capture) is focused by slope from the panel.
+//! without a depth map (the Lytro capture) gets its disparity estimated from the views while it
+//! loads (`lightfield::depth`, cached for the next run), so the gaze refocuses it too; `--slope`
+//! focuses by slope instead.
 
 use anyhow::{Context, Result, bail};
 use bevy::prelude::*;

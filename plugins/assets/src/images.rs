@@ -58,10 +58,33 @@ pub fn panorama_from_field(
             lf.height()
         );
     }
-    let lf = if factor > 1 {
+    let mut lf = if factor > 1 {
         lightfield::resample::downscale(&lf, factor)?
     } else {
         lf
+    };
+    let depth_source = if lf.depth().is_some() {
+        Some(lightfield::depth::DepthSource::Given)
+    } else if settings.estimate_depth {
+        info!(
+            "{shown}: no depth map; estimating the disparity from the {}x{} views of {}x{}",
+            lf.grid().u,
+            lf.grid().v,
+            lf.width(),
+            lf.height()
+        );
+        match lightfield::depth::ensure_depth(&mut lf, None) {
+            Ok(source) => {
+                info!("{shown}: depth {source}");
+                Some(source)
+            }
+            Err(e) => {
+                warn!("{shown}: no depth map, and estimating one failed: {e}");
+                None
+            }
+        }
+    } else {
+        None
     };
     let info = PanoramaInfo {
         grid: lf.grid(),
@@ -72,6 +95,7 @@ pub fn panorama_from_field(
         downscale: factor as u32,
         eight_bit,
         source: path.to_path_buf(),
+        depth_source,
     };
     let views = view_array(&lf);
     let depth = match lf.depth() {

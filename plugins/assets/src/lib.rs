@@ -175,6 +175,10 @@ pub struct LightFieldLoaderSettings {
     /// Keep the CPU light field in the asset (for CPU fallbacks, references and experiments;
     /// costs the field's size in memory).
     pub keep_cpu_copy: bool,
+    /// Estimate the disparity from the views when the field has no depth map
+    /// ([`lightfield::depth::ensure_depth`]: on the loader's task, never blocking a frame;
+    /// computed once and cached), so gaze refocus works on real captures.
+    pub estimate_depth: bool,
 }
 
 impl Default for LightFieldLoaderSettings {
@@ -182,6 +186,7 @@ impl Default for LightFieldLoaderSettings {
         Self {
             downscale: 1,
             keep_cpu_copy: true,
+            estimate_depth: true,
         }
     }
 }
@@ -240,6 +245,9 @@ pub struct PanoramaInfo {
     pub eight_bit: bool,
     /// The file or folder the field was read from.
     pub source: PathBuf,
+    /// Where the depth map came from (the field's own or estimated from its views); `None`
+    /// without one.
+    pub depth_source: Option<lightfield::depth::DepthSource>,
 }
 
 impl PanoramaInfo {
@@ -477,6 +485,7 @@ mod tests {
             downscale: 1,
             eight_bit: true,
             source: PathBuf::new(),
+            depth_source: None,
         };
         assert_eq!(
             info.display_projection(),
@@ -508,6 +517,7 @@ mod tests {
             &LightFieldLoaderSettings {
                 downscale: 0,
                 keep_cpu_copy: false,
+                ..Default::default()
             },
             GpuLimits::default(),
         )

@@ -355,6 +355,7 @@ mod tests {
             downscale: 1,
             eight_bit: true,
             source: PathBuf::new(),
+            depth_source: None,
         }
     }
 

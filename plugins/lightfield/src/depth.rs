@@ -41,9 +41,10 @@
 //!    `0..=1`: 0 where the cost curve is flat (no texture), near 1 where one depth stands out.
 //!
 //! The candidate range is given ([`DepthOptions::range`]) or estimated from the data: the same
-//! sweep on a copy down-scaled to at most [`RANGE_PASS_WIDTH`] pixels across, over disparities
-//! up to a tenth of that width across the whole baseline, then the 2 % and 98 % quantiles of
-//! its confident half, widened by a tenth and by one coarse step on each side.
+//! sweep with the views of the central row and column only, on a copy down-scaled to at most
+//! [`RANGE_PASS_WIDTH`] pixels across, over disparities up to a tenth of that width across the
+//! whole baseline in steps of a quarter pixel (at most 129), then the 0.5 % and 99.5 % quantiles
+//! of its confident half, widened by a tenth and by one coarse step on each side.
 //!
 //! The sweep runs in bands of rows in parallel (rayon), each band with its own rolling state,
 //! so the cost volume is never held whole: memory is the luma planes plus a few slices per
@@ -76,7 +77,7 @@ pub const DEFAULT_EPSILON: f32 = 1e-4;
 /// Default cost truncation `tau` (luma units, `0..=1`).
 pub const DEFAULT_TRUNCATION: f32 = 0.08;
 /// The range pass works on a copy at most this many pixels wide.
-pub const RANGE_PASS_WIDTH: usize = 320;
+pub const RANGE_PASS_WIDTH: usize = 960;
 /// Largest accepted `|disparity|` of a given range, pixels per step.
 pub const MAX_DISPARITY: f32 = 1.0e3;
 
@@ -219,7 +220,7 @@ pub fn estimate_disparity(
         Some(r) => (r, false),
         None => (estimate_range(lf, opts)?, true),
     };
-    let planes = Planes::new(lf)?;
+    let planes = Planes::new(lf, false)?;
     let candidates = candidates(range, opts.steps);
     let (disparity, confidence) = sweep(&planes, &candidates, opts, progress);
     Ok(DepthEstimate {
@@ -253,15 +254,15 @@ pub fn estimate_range(lf: &LightField, opts: &DepthOptions) -> Result<[f32; 2]> 
     let g = field.grid();
     let span = (g.u.max(g.v) - 1).max(1) as f32;
     let max = (0.1 * field.width() as f32 / span).max(1.0);
-    let coarse_step = 0.25f32;
-    let steps = ((2.0 * max / coarse_step).ceil() as usize + 1).clamp(17, 129);
+    let steps = ((2.0 * max / 0.25).ceil() as usize + 1).clamp(17, 129);
+    let coarse_step = 2.0 * max / (steps - 1) as f32;
     let coarse = DepthOptions {
         range: Some([-max, max]),
         steps,
         radius: opts.radius.min(2),
         ..opts.clone()
     };
-    let planes = Planes::new(field)?;
+    let planes = Planes::new(field, true)?;
     let (disp, conf) = sweep(&planes, &candidates([-max, max], steps), &coarse, None);
     let mut confs: Vec<f64> = conf
         .iter()
@@ -281,8 +282,8 @@ pub fn estimate_range(lf: &LightField, opts: &DepthOptions) -> Result<[f32; 2]> 
         .filter(|&(d, &c)| d.is_finite() && c as f64 >= median_conf)
         .map(|(&d, _)| d as f64)
         .collect();
-    let lo = crate::stats::quantile(confident.iter().copied(), 0.02) as f32 * scale;
-    let hi = crate::stats::quantile(confident.iter().copied(), 0.98) as f32 * scale;
+    let lo = crate::stats::quantile(confident.iter().copied(), 0.005) as f32 * scale;
+    let hi = crate::stats::quantile(confident.iter().copied(), 0.995) as f32 * scale;
     let margin = 0.1 * (hi - lo) + coarse_step * scale;
     let (mut lo, mut hi) = (lo - margin, hi + margin);
     if hi - lo < 0.5 {
@@ -320,12 +321,24 @@ fn offset(grid: AngularGrid, i: usize) -> (f32, f32) {
 }
 
 impl Planes {
-    fn new(lf: &LightField) -> Result<Self> {
+    /// The planes of every view (`cross_only`: only the views of the central row and column,
+    /// as the range pass takes them).
+    fn new(lf: &LightField, cross_only: bool) -> Result<Self> {
         let (w, h, grid) = (lf.width(), lf.height(), lf.grid());
         let n = w * h;
+        let taken = |i: usize| {
+            let (du, dv) = offset(grid, i);
+            !cross_only || du.abs() <= 0.5 || dv.abs() <= 0.5
+        };
         let mut luma: Vec<Vec<f32>> = (0..grid.len())
             .into_par_iter()
-            .map(|i| luma_plane(lf.views(), i * n * 3, n))
+            .map(|i| {
+                if taken(i) {
+                    luma_plane(lf.views(), i * n * 3, n)
+                } else {
+                    Vec::new()
+                }
+            })
             .collect();
         let reference_views: Vec<usize> = (0..grid.len())
             .filter(|&i| {
@@ -349,6 +362,9 @@ impl Planes {
         let mut gains = vec![f32::NAN; grid.len()];
         let mut dropped = Vec::new();
         for (i, plane) in luma.iter_mut().enumerate() {
+            if plane.is_empty() {
+                continue;
+            }
             let (mut sr, mut sv, mut count) = (0.0f64, 0.0f64, 0usize);
             for (&r, &v) in reference.iter().zip(plane.iter()) {
                 if r.is_finite() && v.is_finite() {
@@ -413,65 +429,218 @@ impl Planes {
         }
     }
 
-    /// Row `y` of view `i` sampled at `(x + dx, y + dy)` for every `x` into `out` (`NaN` where
-    /// the sample is outside the image or invalid); `col` is scratch of the row's width.
-    fn shifted_row(
-        &self,
+    /// Row `y + dy` of view `i` (vertically interpolated), borrowed from the plane when `dy` is
+    /// whole, else interpolated into `col`; `None` when it lies outside the image.
+    fn vertical<'a>(
+        &'a self,
+        k: Kernels,
         i: usize,
         y: usize,
-        (dx, dy): (f32, f32),
-        col: &mut [f32],
-        out: &mut [f32],
-    ) {
+        dy: f32,
+        col: &'a mut [f32],
+    ) -> Option<&'a [f32]> {
         let w = self.w;
         let plane = &self.luma[i];
         let sy = y as f32 + dy;
         let y0 = sy.floor();
         let fy = sy - y0;
         let y0 = y0 as i64;
-        if y0 < 0 || y0 + 1 > self.h as i64 - 1 {
-            // Rows past the edge: only an exact hit on the last row is inside.
-            if fy == 0.0 && (0..self.h as i64).contains(&y0) {
-                col.copy_from_slice(&plane[y0 as usize * w..(y0 as usize + 1) * w]);
-            } else {
-                out.fill(f32::NAN);
-                return;
-            }
+        let row = |r: i64| &plane[r as usize * w..(r as usize + 1) * w];
+        if !(0..self.h as i64).contains(&y0) {
+            return None;
+        }
+        if fy == 0.0 {
+            return Some(row(y0));
+        }
+        if y0 + 1 >= self.h as i64 {
+            return None;
+        }
+        k.lerp(col, row(y0), row(y0 + 1), fy);
+        Some(col)
+    }
+
+    /// The columns `x` of a row for which `x + ox` and `x + ox + 1` are both inside.
+    fn inner_columns(&self, ox: i64) -> (usize, usize) {
+        let w = self.w as i64;
+        let lo = (-ox).clamp(0, w);
+        let hi = (w - 1 - ox).clamp(lo, w);
+        (lo as usize, hi as usize)
+    }
+
+    /// The sample of `col` at `x + ox + fx` outside the inner columns: wrapped for a full
+    /// panorama, else `NaN` (outside the image) unless `fx` is 0 and `x + ox` is inside.
+    fn edge_sample(&self, col: &[f32], x: usize, ox: i64, fx: f32) -> f32 {
+        let w = self.w;
+        if self.wrap {
+            let i0 = (x as i64 + ox).rem_euclid(w as i64) as usize;
+            let i1 = (i0 + 1) % w;
+            col[i0] + fx * (col[i1] - col[i0])
+        } else if fx == 0.0 && (0..w as i64).contains(&(x as i64 + ox)) {
+            col[(x as i64 + ox) as usize]
         } else {
-            let r0 = &plane[y0 as usize * w..(y0 as usize + 1) * w];
-            let r1 = &plane[(y0 as usize + 1) * w..(y0 as usize + 2) * w];
-            for ((c, &a), &b) in col.iter_mut().zip(r0).zip(r1) {
-                *c = a + fy * (b - a);
-            }
+            f32::NAN
         }
-        let sx0 = dx.floor();
-        let fx = dx - sx0;
-        let ox = sx0 as i64;
-        // x + ox and x + ox + 1 both inside: x in [max(0, -ox), min(w, w - 1 - ox)).
-        let lo = (-ox).clamp(0, w as i64) as usize;
-        let hi = (w as i64 - 1 - ox).clamp(lo as i64, w as i64) as usize;
-        if hi > lo {
-            let src = (lo as i64 + ox) as usize;
-            let a = &col[src..src + (hi - lo)];
-            let b = &col[src + 1..src + 1 + (hi - lo)];
-            for ((o, &a), &b) in out[lo..hi].iter_mut().zip(a).zip(b) {
-                *o = a + fx * (b - a);
-            }
-        }
-        let edge = |x: usize| -> f32 {
-            if self.wrap {
-                let i0 = (x as i64 + ox).rem_euclid(w as i64) as usize;
-                let i1 = (i0 + 1) % w;
-                col[i0] + fx * (col[i1] - col[i0])
-            } else if fx == 0.0 && (0..w as i64).contains(&(x as i64 + ox)) {
-                col[(x as i64 + ox) as usize]
-            } else {
-                f32::NAN
-            }
+    }
+
+    /// Row `y` of view `i` sampled at `(x + dx, y + dy)` for every `x` into `out` (`NaN` where
+    /// the sample is outside the image or invalid); `col` is scratch of the row's width.
+    fn shifted_row(
+        &self,
+        k: Kernels,
+        i: usize,
+        y: usize,
+        (dx, dy): (f32, f32),
+        col: &mut [f32],
+        out: &mut [f32],
+    ) {
+        let Some(src) = self.vertical(k, i, y, dy, col) else {
+            out.fill(f32::NAN);
+            return;
         };
-        for x in (0..lo).chain(hi..w) {
-            out[x] = edge(x);
+        let ox = dx.floor();
+        let fx = dx - ox;
+        let ox = ox as i64;
+        let (lo, hi) = self.inner_columns(ox);
+        if hi > lo {
+            let s = (lo as i64 + ox) as usize;
+            let n = hi - lo;
+            k.lerp(&mut out[lo..hi], &src[s..s + n], &src[s + 1..s + 1 + n], fx);
         }
+        for x in (0..lo).chain(hi..self.w) {
+            out[x] = self.edge_sample(src, x, ox, fx);
+        }
+    }
+
+    /// Adds the truncated differences of row `y` of view `i` sampled at `(x + dx, y + dy)`
+    /// against `reference` to `cost`, and the number of valid samples to `weight`.
+    #[allow(clippy::too_many_arguments)]
+    fn accumulate_row(
+        &self,
+        k: Kernels,
+        i: usize,
+        y: usize,
+        (dx, dy): (f32, f32),
+        col: &mut [f32],
+        (cost, weight): (&mut [f32], &mut [f32]),
+        reference: &[f32],
+        tau: f32,
+    ) {
+        let Some(src) = self.vertical(k, i, y, dy, col) else {
+            return;
+        };
+        let ox = dx.floor();
+        let fx = dx - ox;
+        let ox = ox as i64;
+        let (lo, hi) = self.inner_columns(ox);
+        if hi > lo {
+            let s = (lo as i64 + ox) as usize;
+            let n = hi - lo;
+            k.accumulate(
+                &mut cost[lo..hi],
+                &mut weight[lo..hi],
+                (&src[s..s + n], &src[s + 1..s + 1 + n], fx),
+                &reference[lo..hi],
+                tau,
+            );
+        }
+        for x in (0..lo).chain(hi..self.w) {
+            let ad = (self.edge_sample(src, x, ox, fx) - reference[x]).abs();
+            if !ad.is_nan() {
+                cost[x] += ad.min(tau);
+                weight[x] += 1.0;
+            }
+        }
+    }
+}
+
+/// The sweep's inner loops, compiled for AVX2 and FMA where the CPU has them (the token is
+/// the proof), else portable.
+#[derive(Clone, Copy, Debug)]
+struct Kernels(Option<crate::simd::Avx2Fma>);
+
+#[inline(always)]
+fn lerp_impl(out: &mut [f32], a: &[f32], b: &[f32], f: f32) {
+    let n = out.len();
+    let (a, b) = (&a[..n], &b[..n]);
+    for i in 0..n {
+        out[i] = a[i] + f * (b[i] - a[i]);
+    }
+}
+
+/// `cost += min(|s - r|, tau)` and `weight += 1` where the difference is a number, for the
+/// samples `s = a + f (b - a)`.
+#[inline(always)]
+fn accumulate_impl(
+    cost: &mut [f32],
+    weight: &mut [f32],
+    (a, b, f): (&[f32], &[f32], f32),
+    r: &[f32],
+    tau: f32,
+) {
+    let n = cost.len();
+    let (weight, a, b, r) = (&mut weight[..n], &a[..n], &b[..n], &r[..n]);
+    for i in 0..n {
+        let s = a[i] + f * (b[i] - a[i]);
+        let ad = (s - r[i]).abs();
+        // 1 or 0, and a finite `t` (a NaN difference takes `tau`), so that both updates are
+        // plain adds: a conditional add compiles to masked loads and stores.
+        let ok = if ad.is_nan() { 0.0 } else { 1.0 };
+        let t = if ad < tau { ad } else { tau };
+        cost[i] += t * ok;
+        weight[i] += ok;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn lerp_avx2(out: &mut [f32], a: &[f32], b: &[f32], f: f32) {
+    lerp_impl(out, a, b, f)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn accumulate_avx2(
+    cost: &mut [f32],
+    weight: &mut [f32],
+    s: (&[f32], &[f32], f32),
+    r: &[f32],
+    tau: f32,
+) {
+    accumulate_impl(cost, weight, s, r, tau)
+}
+
+impl Kernels {
+    fn detect() -> Self {
+        Self(crate::simd::Avx2Fma::detect())
+    }
+
+    /// `out = a + f (b - a)`, element-wise over `out`'s length.
+    fn lerp(self, out: &mut [f32], a: &[f32], b: &[f32], f: f32) {
+        #[cfg(target_arch = "x86_64")]
+        if self.0.is_some() {
+            // SAFETY: the token exists only where the CPU has AVX2 and FMA.
+            unsafe { lerp_avx2(out, a, b, f) };
+            return;
+        }
+        lerp_impl(out, a, b, f)
+    }
+
+    /// [`accumulate_impl`].
+    fn accumulate(
+        self,
+        cost: &mut [f32],
+        weight: &mut [f32],
+        s: (&[f32], &[f32], f32),
+        r: &[f32],
+        tau: f32,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.0.is_some() {
+            // SAFETY: the token exists only where the CPU has AVX2 and FMA.
+            unsafe { accumulate_avx2(cost, weight, s, r, tau) };
+            return;
+        }
+        accumulate_impl(cost, weight, s, r, tau)
     }
 }
 
@@ -533,15 +702,21 @@ struct BoxFilter {
     h: usize,
     r: usize,
     tmp: Vec<f32>,
+    /// `1 / window width` of each column (clipped at the edges).
+    inv_cols: Vec<f32>,
 }
 
 impl BoxFilter {
     fn new(w: usize, h: usize, r: usize) -> Self {
+        let inv_cols = (0..w)
+            .map(|x| 1.0 / ((x + r + 1).min(w) - x.saturating_sub(r)) as f32)
+            .collect();
         Self {
             w,
             h,
             r,
             tmp: vec![0.0; w * h],
+            inv_cols,
         }
     }
 
@@ -560,20 +735,23 @@ impl BoxFilter {
             let k = 1.0 / (b - a) as f32;
             row.iter_mut().for_each(|t| *t *= k);
         }
-        // Horizontal sliding sums.
+        // Horizontal sums as 2r + 1 shifted slice adds (vectorised over x), then the clipped
+        // window's width.
         for y in 0..h {
             let row = &self.tmp[y * w..(y + 1) * w];
             let o = &mut out[y * w..(y + 1) * w];
-            let mut s: f32 = row[..(r + 1).min(w)].iter().sum();
-            for x in 0..w {
-                let (a, b) = (x.saturating_sub(r), (x + r + 1).min(w));
-                o[x] = s / (b - a) as f32;
-                if x + r + 1 < w {
-                    s += row[x + r + 1];
+            o.copy_from_slice(row);
+            for j in 1..=r.min(w - 1) {
+                // o[x] += row[x + j] for x < w - j, and o[x] += row[x - j] for x >= j.
+                for (t, &s) in o[..w - j].iter_mut().zip(&row[j..]) {
+                    *t += s;
                 }
-                if x >= r {
-                    s -= row[x - r];
+                for (t, &s) in o[j..].iter_mut().zip(&row[..w - j]) {
+                    *t += s;
                 }
+            }
+            for (t, &k) in o.iter_mut().zip(&self.inv_cols) {
+                *t *= k;
             }
         }
     }
@@ -634,7 +812,15 @@ impl GuidedFilter {
     }
 }
 
+/// Candidates whose costs a band computes together (bounds the band's cost volume).
+const CANDIDATE_CHUNK: usize = 16;
+
 /// The sweep of rows `y0..y1`, with the rows the filter needs around them.
+///
+/// Candidates are taken in chunks of [`CANDIDATE_CHUNK`]: the chunk's raw costs are computed
+/// row by row (each row's candidates and views together, so the few source rows they read stay
+/// in cache), then each candidate's slice is filtered and enters the winner-take-all, whose
+/// rolling state carries across chunks.
 fn sweep_band(
     planes: &Planes,
     candidates: &[f32],
@@ -643,6 +829,7 @@ fn sweep_band(
     y1: usize,
     progress: Progress<'_>,
 ) -> (Vec<f32>, Vec<f32>) {
+    let kernels = Kernels::detect();
     let w = planes.w;
     let r = opts.radius;
     let (e0, e1) = (y0.saturating_sub(2 * r), (y1 + 2 * r).min(planes.h));
@@ -658,12 +845,13 @@ fn sweep_band(
         .collect();
     let mut filter = (r > 0).then(|| GuidedFilter::new(guide, w, eh, r, opts.epsilon));
 
-    let mut cost = vec![0.0f32; n_ext];
-    let mut weight = vec![0.0f32; n_ext];
-    let mut reference = vec![0.0f32; n_ext];
+    let chunk = CANDIDATE_CHUNK.min(candidates.len());
+    let mut volume = vec![0.0f32; chunk * n_ext];
+    let mut cost = vec![0.0f32; w];
+    let mut weight = vec![0.0f32; w];
+    let mut reference = vec![0.0f32; w];
     let mut col = vec![0.0f32; w];
     let mut row = vec![0.0f32; w];
-    let mut row2 = vec![0.0f32; w];
 
     let mut best = vec![f32::INFINITY; n_out];
     let mut best_k = vec![0u32; n_out];
@@ -672,68 +860,76 @@ fn sweep_band(
     let mut sum = vec![0.0f32; n_out];
     let mut prev = vec![f32::NAN; n_out];
 
-    let others: Vec<usize> = (0..planes.grid.len())
+    let others: Vec<(usize, (f32, f32))> = (0..planes.grid.len())
         .filter(|&i| !planes.luma[i].is_empty() && offset(planes.grid, i) != (0.0, 0.0))
+        .map(|i| (i, offset(planes.grid, i)))
         .collect();
+    let central: Vec<(usize, (f32, f32))> = planes
+        .reference_views
+        .iter()
+        .map(|&i| (i, offset(planes.grid, i)))
+        .collect();
+    let inv_central = 1.0 / central.len() as f32;
 
-    for (k, &d) in candidates.iter().enumerate() {
-        // The reference rows at this candidate.
-        if planes.fixed_reference {
-            reference.copy_from_slice(&planes.reference[e0 * w..e1 * w]);
-        } else {
-            let inv = 1.0 / planes.reference_views.len() as f32;
-            for y in e0..e1 {
-                let dst = &mut reference[(y - e0) * w..(y - e0 + 1) * w];
-                dst.fill(0.0);
-                for &i in &planes.reference_views {
-                    let (du, dv) = offset(planes.grid, i);
-                    planes.shifted_row(i, y, (d * du, d * dv), &mut col, &mut row);
-                    for (t, &s) in dst.iter_mut().zip(&row) {
-                        *t += s * inv;
+    for (c0, group) in candidates.chunks(chunk).enumerate() {
+        let k0 = c0 * chunk;
+        for y in e0..e1 {
+            for (j, &d) in group.iter().enumerate() {
+                // The reference row at this candidate.
+                if planes.fixed_reference {
+                    reference.copy_from_slice(&planes.reference[y * w..(y + 1) * w]);
+                } else {
+                    reference.fill(0.0);
+                    for &(i, (du, dv)) in &central {
+                        planes.shifted_row(kernels, i, y, (d * du, d * dv), &mut col, &mut row);
+                        for (t, &s) in reference.iter_mut().zip(&row) {
+                            *t += s * inv_central;
+                        }
                     }
                 }
-            }
-        }
-        cost.fill(0.0);
-        weight.fill(0.0);
-        for &i in &others {
-            let (du, dv) = offset(planes.grid, i);
-            for y in e0..e1 {
-                let o = (y - e0) * w;
-                planes.shifted_row(i, y, (d * du, d * dv), &mut col, &mut row2);
-                let refs = &reference[o..o + w];
-                let c = &mut cost[o..o + w];
-                let wt = &mut weight[o..o + w];
-                for (((c, wt), &s), &rv) in c.iter_mut().zip(wt.iter_mut()).zip(&row2).zip(refs) {
-                    let ad = (s - rv).abs();
-                    let ok = ad == ad;
-                    *c += if ok { ad.min(tau) } else { 0.0 };
-                    *wt += if ok { 1.0 } else { 0.0 };
+                cost.fill(0.0);
+                weight.fill(0.0);
+                for &(i, (du, dv)) in &others {
+                    planes.accumulate_row(
+                        kernels,
+                        i,
+                        y,
+                        (d * du, d * dv),
+                        &mut col,
+                        (&mut cost, &mut weight),
+                        &reference,
+                        tau,
+                    );
+                }
+                let dst = &mut volume[j * n_ext + (y - e0) * w..][..w];
+                for ((o, &c), &wt) in dst.iter_mut().zip(&cost).zip(&weight) {
+                    *o = if wt > 0.0 { c / wt } else { tau };
                 }
             }
         }
-        for (c, &wt) in cost.iter_mut().zip(&weight) {
-            *c = if wt > 0.0 { *c / wt } else { tau };
-        }
-        if let Some(f) = filter.as_mut() {
-            f.filter(&mut cost);
-        }
-        let slice = &cost[out_off..out_off + n_out];
-        for p in 0..n_out {
-            let c = slice[p];
-            sum[p] += c;
-            if c < best[p] {
-                best[p] = c;
-                best_k[p] = k as u32;
-                left[p] = prev[p];
-                right[p] = f32::NAN;
-            } else if best_k[p] + 1 == k as u32 {
-                right[p] = c;
+        for j in 0..group.len() {
+            let k = (k0 + j) as u32;
+            let slice = &mut volume[j * n_ext..(j + 1) * n_ext];
+            if let Some(f) = filter.as_mut() {
+                f.filter(slice);
             }
-            prev[p] = c;
-        }
-        if let Some(tick) = progress {
-            tick((y1 - y0) as u64);
+            let slice = &slice[out_off..out_off + n_out];
+            for p in 0..n_out {
+                let c = slice[p];
+                sum[p] += c;
+                if c < best[p] {
+                    best[p] = c;
+                    best_k[p] = k;
+                    left[p] = prev[p];
+                    right[p] = f32::NAN;
+                } else if best_k[p] + 1 == k {
+                    right[p] = c;
+                }
+                prev[p] = c;
+            }
+            if let Some(tick) = progress {
+                tick((y1 - y0) as u64);
+            }
         }
     }
 

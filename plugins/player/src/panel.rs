@@ -160,6 +160,13 @@ fn draw_panel(
                 ui.separator();
                 ui.heading("Focus");
                 let has_depth = pano.is_some_and(|p| p.depth.is_some());
+                if let Some(p) = pano {
+                    ui.label(match (&p.info.depth_source, has_depth) {
+                        (Some(source), true) => format!("depth: {source}"),
+                        (_, false) => "depth: none (focus by slope)".to_string(),
+                        (None, true) => "depth: the light field's".to_string(),
+                    });
+                }
                 ui.horizontal(|ui| {
                     if ui
                         .add_enabled(

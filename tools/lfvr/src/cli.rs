@@ -65,6 +65,37 @@ pub enum Reproduce {
     /// The auto-refocus experiments (thesis 3.3: Table 3.1, Figs. 3.5-3.7) on the generated lab
     /// panorama: the proposed system and the baseline over random gaze pixels, N and eps varied.
     Refocus(ReproduceRefocus),
+    /// Depth estimation (`lfvr estimate-depth`) on rendered light fields against their exact
+    /// disparity: the HCI benchmark's metrics per scene and projection, previews, a report.
+    Depth(ReproduceDepth),
+}
+
+/// `lfvr reproduce depth`
+#[derive(Args, Debug)]
+pub struct ReproduceDepth {
+    /// Scenes (built-in names or scene JSON files), each rendered through a perspective
+    /// camera array; the lab also as an equirectangular panorama.
+    #[arg(long, value_delimiter = ',', default_values_t = ["lab".to_string(), "museum".to_string(), "planes".to_string()])]
+    pub scenes: Vec<String>,
+    /// Angular grid.
+    #[arg(long, default_value = "7x7", value_parser = parse_pair)]
+    pub grid: (usize, usize),
+    /// Perspective view size [default: 512x384; --quick: 256x192]; panoramas are twice as wide.
+    #[arg(long, value_parser = parse_pair)]
+    pub size: Option<(usize, usize)>,
+    /// Supersamples per pixel and axis of the renders (1 aliases the scenes' fine textures,
+    /// which real optics do not).
+    #[arg(long, value_parser = spp_range(), default_value_t = 2)]
+    pub spp: usize,
+    /// A smaller run for a first look.
+    #[arg(long)]
+    pub quick: bool,
+    /// Output folder (written whole at the end).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `lfvr reproduce refocus`
@@ -820,6 +851,28 @@ pub enum Bench {
     Select(BenchSelect),
     /// View synthesis (fast path against the reference) and its quality against the true view.
     Synth(BenchSynth),
+    /// Depth estimation from the views (`lfvr estimate-depth`) against reading the views once.
+    Depth(BenchDepth),
+}
+
+/// `lfvr bench depth`
+#[derive(Args, Debug)]
+pub struct BenchDepth {
+    /// A light field to estimate (e.g. a Lytro folder) instead of the generated lab panorama.
+    #[arg(long)]
+    pub input: Option<PathBuf>,
+    /// Angular grid of the lab panorama.
+    #[arg(long, default_value = "7x7", value_parser = parse_pair)]
+    pub grid: (usize, usize),
+    /// Size of the lab panorama.
+    #[arg(long, default_value = "3840x1920", value_parser = parse_pair)]
+    pub size: (usize, usize),
+    /// Timed runs per figure (the median is reported), 1 to 100.
+    #[arg(long, value_parser = count_range(100), default_value_t = 3)]
+    pub runs: usize,
+    /// Print one JSON object as the last stdout line.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `lfvr bench select`

@@ -106,7 +106,7 @@ pub(crate) fn cached_lab(grid: (usize, usize), size: (usize, usize)) -> Result<L
 }
 
 /// [`cached::cached_light_field`] with a progress bar and a log line.
-fn cached_field(
+pub(crate) fn cached_field(
     label: &str,
     scene: &Scene,
     cam: &LightFieldCamera,

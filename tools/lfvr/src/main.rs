@@ -63,7 +63,9 @@ fn run(cli: cli::Cli) -> anyhow::Result<()> {
         Command::Bench(Bench::Refocus(args)) => bench::refocus(&args),
         Command::Bench(Bench::Select(args)) => bench::select(&args),
         Command::Bench(Bench::Synth(args)) => bench::synth(&args),
+        Command::Bench(Bench::Depth(args)) => bench::depth(&args),
         Command::Reproduce(Reproduce::Selection(args)) => reproduce_selection::selection(&args),
         Command::Reproduce(Reproduce::Refocus(args)) => reproduce_refocus::refocus(&args),
+        Command::Reproduce(Reproduce::Depth(args)) => depth::reproduce(&args),
     }
 }

@@ -1737,3 +1737,273 @@ fn counts_are_bounded_when_parsed() {
     assert!(!out.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A Lytro-style folder (`cap_RR_CC.png`, no depth map) of a generated perspective lab
+/// light field's views, and the manifest it came from (which has the exact depth).
+fn lytro_like_capture(dir: &Path) -> (PathBuf, PathBuf) {
+    let lf = dir.join("lab_persp");
+    ok(&lfvr(
+        dir,
+        &[
+            "generate",
+            "lightfield",
+            "--projection",
+            "perspective",
+            "--grid",
+            "5x5",
+            "--size",
+            "96x64",
+            "--baseline-mm",
+            "20",
+            "--spp",
+            "2",
+            "-o",
+            lf.to_str().unwrap(),
+        ],
+    ));
+    let cap = dir.join("capture");
+    std::fs::create_dir_all(&cap).unwrap();
+    for r in 0..5 {
+        for c in 0..5 {
+            std::fs::copy(
+                lf.join(format!("views/r{r:02}_c{c:02}.png")),
+                cap.join(format!("cap_{:02}_{:02}.png", r + 1, c + 1)),
+            )
+            .unwrap();
+        }
+    }
+    (lf, cap)
+}
+
+#[test]
+fn depth_is_estimated_measured_and_used_for_pixel_refocus() {
+    let dir = tmp("depth");
+    let (lf, cap) = lytro_like_capture(&dir);
+    let (lf_s, cap_s) = (lf.to_str().unwrap(), cap.to_str().unwrap());
+    let est = dir.join("est.pfm");
+    let conf = dir.join("conf.pfm");
+    let preview = dir.join("est.png");
+    // On the manifest, which has the exact depth: the metrics against it are printed.
+    let out = ok(&lfvr(
+        &dir,
+        &[
+            "estimate-depth",
+            lf_s,
+            "-o",
+            est.to_str().unwrap(),
+            "--confidence",
+            conf.to_str().unwrap(),
+            "--preview",
+            preview.to_str().unwrap(),
+        ],
+    ));
+    assert!(
+        out.contains("against the light field's own depth map"),
+        "{out}"
+    );
+    assert_eq!(png_size(&preview), (96, 64));
+    // eval-depth of the estimate against the manifest's truth written as a disparity PFM
+    // agrees with what estimate-depth printed.
+    let truth = lightfield::depth::exact_disparity(&lightfield::io::read_light_field(&lf).unwrap())
+        .unwrap();
+    let truth_path = dir.join("truth.pfm");
+    lightfield::io::write_depth(
+        &truth_path,
+        &lightfield::DepthMap::new(96, 64, truth.clone(), lightfield::DepthKind::Disparity)
+            .unwrap(),
+        1.0,
+    )
+    .unwrap();
+    let eval = ok(&lfvr(
+        &dir,
+        &[
+            "eval-depth",
+            est.to_str().unwrap(),
+            truth_path.to_str().unwrap(),
+            "--confidence",
+            conf.to_str().unwrap(),
+            "--json",
+        ],
+    ));
+    let j = last_json(&eval);
+    let bp = j["all"]["badpix_007"].as_f64().unwrap();
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("all"))
+        .expect("an `all` metrics line");
+    assert!(
+        line.contains(&format!("BadPix0.07 {bp:6.2} %")),
+        "{line} vs {bp}"
+    );
+    assert!(bp < 30.0, "BadPix0.07 {bp}");
+    assert!(j["confident"]["badpix_007"].as_f64().unwrap() <= bp);
+    // The HCI sign: the negated truth under --truth-sign hci measures the same.
+    let neg: Vec<f32> = truth.iter().map(|v| -v).collect();
+    let hci = dir.join("gt_disp_lowres.pfm");
+    lightfield::io::write_depth(
+        &hci,
+        &lightfield::DepthMap::new(96, 64, neg, lightfield::DepthKind::Disparity).unwrap(),
+        1.0,
+    )
+    .unwrap();
+    let eval_hci = ok(&lfvr(
+        &dir,
+        &[
+            "eval-depth",
+            est.to_str().unwrap(),
+            hci.to_str().unwrap(),
+            "--json",
+        ],
+    ));
+    assert!(eval_hci.contains("HCI benchmark's"), "{eval_hci}");
+    assert_eq!(last_json(&eval_hci)["all"], j["all"]);
+
+    // A capture without depth: --pixel estimates it once, then reuses the cache.
+    let near = dir.join("near.png");
+    let first = lfvr(
+        &dir,
+        &[
+            "refocus",
+            cap_s,
+            "--pixel",
+            "48,40",
+            "-o",
+            near.to_str().unwrap(),
+        ],
+    );
+    ok(&first);
+    let log = String::from_utf8_lossy(&first.stderr);
+    assert!(log.contains("has no depth map: estimating"), "{log}");
+    assert!(log.contains("computed now"), "{log}");
+    let again = lfvr(
+        &dir,
+        &[
+            "refocus",
+            cap_s,
+            "--pixel",
+            "48,40",
+            "-o",
+            near.to_str().unwrap(),
+            "--force",
+        ],
+    );
+    ok(&again);
+    assert!(String::from_utf8_lossy(&again.stderr).contains("(cached "));
+    // The slope it chose focuses the estimated disparity under the pixel, which is close to
+    // the exact one.
+    let slope: f64 = String::from_utf8_lossy(&again.stdout)
+        .split("at slope ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .expect("the slope in the log");
+    let exact = truth[40 * 96 + 48] as f64 * 4.0 / 5.0;
+    assert!((slope - exact).abs() < 0.1, "slope {slope}, exact {exact}");
+
+    // convert --estimate-depth writes a field that carries the estimate.
+    let with = dir.join("with_depth.lfvr");
+    ok(&lfvr(
+        &dir,
+        &[
+            "convert",
+            cap_s,
+            "--estimate-depth",
+            "-o",
+            with.to_str().unwrap(),
+        ],
+    ));
+    let info = ok(&lfvr(&dir, &["info", with.to_str().unwrap()]));
+    assert!(info.contains("depth:       Disparity"), "{info}");
+    // ... and refuses a field that has one.
+    let e = lfvr(
+        &dir,
+        &[
+            "convert",
+            lf_s,
+            "--estimate-depth",
+            "-o",
+            dir.join("x.lfvr").to_str().unwrap(),
+        ],
+    );
+    assert!(!e.status.success());
+    assert!(String::from_utf8_lossy(&e.stderr).contains("has a depth map already"));
+    // Outputs: a PNG cannot hold signed disparities; existing files need --force; nothing is
+    // written when one output is refused.
+    let e = lfvr(
+        &dir,
+        &[
+            "estimate-depth",
+            cap_s,
+            "-o",
+            dir.join("d.png").to_str().unwrap(),
+        ],
+    );
+    assert!(String::from_utf8_lossy(&e.stderr).contains(".pfm or .exr"));
+    let fresh = dir.join("fresh.pfm");
+    let e = lfvr(
+        &dir,
+        &[
+            "estimate-depth",
+            cap_s,
+            "-o",
+            fresh.to_str().unwrap(),
+            "--preview",
+            preview.to_str().unwrap(),
+        ],
+    );
+    assert!(!e.status.success() && !fresh.exists());
+    let e = lfvr(
+        &dir,
+        &[
+            "estimate-depth",
+            cap_s,
+            "-o",
+            est.to_str().unwrap(),
+            "--range",
+            "1,-1",
+        ],
+    );
+    assert!(String::from_utf8_lossy(&e.stderr).contains("MIN must be below MAX"));
+}
+
+#[test]
+fn reproduce_depth_writes_the_table_and_previews() {
+    let dir = tmp("reproduce-depth");
+    let out = dir.join("out");
+    let stdout = ok(&lfvr(
+        &dir,
+        &[
+            "reproduce",
+            "depth",
+            "--scenes",
+            "lab",
+            "--grid",
+            "5x5",
+            "--size",
+            "64x48",
+            "--spp",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    ));
+    assert!(stdout.contains("| lab | perspective | 64x48 |"), "{stdout}");
+    assert!(stdout.contains("| lab | equirect | 128x64 |"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("depth.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    for name in ["lab-perspective", "lab-equirect"] {
+        for part in ["view", "estimate", "truth"] {
+            assert!(
+                out.join(format!("{name}-{part}.png")).is_file(),
+                "{name}-{part}"
+            );
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let rows = summary["rows"].as_array().unwrap();
+    assert!(rows.iter().all(|r| {
+        let b = r["all"]["badpix_007"].as_f64().unwrap();
+        (0.0..=100.0).contains(&b)
+    }));
+}

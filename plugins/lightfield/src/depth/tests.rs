@@ -374,3 +374,62 @@ fn estimates_are_cached_and_given_depth_is_kept() {
     assert_eq!(ensure_depth(&mut given, None).unwrap(), DepthSource::Given);
     assert_eq!(given.depth().cloned(), before);
 }
+
+/// Mean squared Laplacian of the luma in a `2r x 2r` window at `(cx, cy)`: local contrast,
+/// which defocus lowers.
+fn local_contrast(img: &crate::image::RgbImage, (cx, cy): (usize, usize), r: usize) -> f64 {
+    let luma = crate::metrics::luma(img);
+    let at = |x: usize, y: usize| luma[y * img.width + x];
+    let mut sum = 0.0;
+    let mut n = 0;
+    for y in cy - r..cy + r {
+        for x in cx - r..cx + r {
+            let lap = 4.0 * at(x, y) - at(x - 1, y) - at(x + 1, y) - at(x, y - 1) - at(x, y + 1);
+            sum += lap * lap;
+            n += 1;
+        }
+    }
+    sum / n as f64
+}
+
+#[test]
+fn refocusing_the_real_capture_at_the_estimate_sharpens_each_region() {
+    let Some(dir) = crate::test_data::real_data("lytro_2067") else {
+        return;
+    };
+    let lf = crate::io::read_light_field(&dir).unwrap();
+    let est = estimate_disparity(&lf, &DepthOptions::default(), None).unwrap();
+    // The dinosaur's head (near), its back plates (middle), the fence behind (far).
+    let regions = [(100usize, 200usize), (330, 90), (470, 40)];
+    let mut slopes = Vec::new();
+    for &(cx, cy) in &regions {
+        let r = 12;
+        let d = crate::stats::median(
+            (cy - r..cy + r)
+                .flat_map(|y| (cx - r..cx + r).map(move |x| (x, y)))
+                .map(|(x, y)| est.disparity.get(x, y) as f64),
+        );
+        let slope = lf.grid().slope_for_disparity(d);
+        let far = if slope < 0.0 {
+            slope + 1.5
+        } else {
+            slope - 1.5
+        };
+        let sharp = local_contrast(&crate::refocus::refocus(&lf, slope).unwrap(), (cx, cy), r);
+        let blurred = local_contrast(&crate::refocus::refocus(&lf, far).unwrap(), (cx, cy), r);
+        eprintln!(
+            "region ({cx}, {cy}): slope {slope:.3} contrast {sharp:.3e}, at {far:.3}: {blurred:.3e}"
+        );
+        assert!(
+            sharp > 1.3 * blurred,
+            "region ({cx}, {cy}): contrast {sharp:.3e} at the estimated slope {slope:.3}, \
+             {blurred:.3e} at {far:.3}"
+        );
+        slopes.push(slope);
+    }
+    // The regions are at different depths.
+    assert!(
+        slopes[0] < slopes[1] - 0.2 && slopes[1] < slopes[2] - 0.2,
+        "{slopes:?}"
+    );
+}

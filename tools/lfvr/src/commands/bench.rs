@@ -5,7 +5,7 @@
 //! and 256-bit loads, the fastest of at least ten runs: the least any full refocus can take.
 //! Report ratios against it, since absolute times on a shared machine drift.
 
-use crate::cli::{BenchRefocus, BenchSelect, BenchSynth};
+use crate::cli::{BenchDepth, BenchRefocus, BenchSelect, BenchSynth};
 use crate::data::*;
 use anyhow::{Context, Result, bail};
 use glam::DQuat;
@@ -610,6 +610,103 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
             "psnr_luma_all_gt": psnr_all_gt,
         });
         println!("{j}");
+    }
+    Ok(())
+}
+
+/// `lfvr bench depth`: the estimate's range pass and sweep next to reading the views once.
+pub(crate) fn depth(args: &BenchDepth) -> Result<()> {
+    use lightfield::depth::{self, DepthOptions};
+    let lf = match &args.input {
+        Some(p) => read(p)?,
+        None => cached_lab(args.grid, args.size)?,
+    };
+    let (w, h) = (lf.width(), lf.height());
+    let runs = args.runs.max(1);
+    eprintln!("benchmarking on {} threads", rayon::current_num_threads());
+    let bytes = view_bytes(&lf);
+    black_box(stream(bytes));
+    let stream_ms = min_ms(10, || {
+        black_box(stream(black_box(bytes)));
+    });
+    let defaults = DepthOptions::default();
+    let mut range = [0.0f32; 2];
+    let range_ms = median_ms(runs, || {
+        range = depth::estimate_range(&lf, &defaults).expect("the range pass runs");
+    });
+    let given = DepthOptions {
+        range: Some(range),
+        ..defaults.clone()
+    };
+    let mut estimate = None;
+    let sweep_ms = median_ms(runs, || {
+        estimate = Some(depth::estimate_disparity(&lf, &given, None).expect("the sweep runs"));
+    });
+    let estimate = estimate.context("no run")?;
+    let total_ms = range_ms + sweep_ms;
+    let name = args.input.as_ref().map_or_else(
+        || "the generated lab panorama".to_string(),
+        |p| p.display().to_string(),
+    );
+    println!(
+        "depth benchmark: {} ({}x{} views of {w}x{h}, {} used), {} candidates over {:.3} .. {:.3}, medians of {runs} runs",
+        name,
+        lf.grid().u,
+        lf.grid().v,
+        estimate.views.used,
+        given.steps,
+        range[0],
+        range[1]
+    );
+    println!(
+        "  stream_ms  {stream_ms:10.2}   read every byte of the views once, {} (baseline)",
+        load_width()
+    );
+    println!(
+        "  range_ms   {range_ms:10.2}   the range pass on a copy at most {} px wide ({:.1}x stream)",
+        depth::RANGE_PASS_WIDTH,
+        range_ms / stream_ms
+    );
+    println!(
+        "  sweep_ms   {sweep_ms:10.2}   the sweep, aggregation and winner-take-all ({:.1}x stream)",
+        sweep_ms / stream_ms
+    );
+    println!(
+        "  total_ms   {total_ms:10.2}   the whole estimate ({:.1}x stream)",
+        total_ms / stream_ms
+    );
+    let metrics = depth::exact_disparity(&lf)
+        .map(|truth| -> Result<_> {
+            let all = depth::disparity_errors(&estimate.disparity.values, &truth, None)?;
+            let mask = depth::confident_mask(&estimate.confidence);
+            let confident =
+                depth::disparity_errors(&estimate.disparity.values, &truth, Some(&mask))?;
+            println!(
+                "  against the exact disparity: BadPix0.07 {:.2} % of all pixels, {:.2} % of the confident half; MSEx100 {:.3} / {:.3}",
+                all.badpix_007, confident.badpix_007, all.mse_x100, confident.mse_x100
+            );
+            Ok(serde_json::json!({ "all": all, "confident": confident }))
+        })
+        .transpose()?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "input": name,
+                "grid": [lf.grid().u, lf.grid().v],
+                "size": [w, h],
+                "threads": rayon::current_num_threads(),
+                "steps": given.steps,
+                "range": range,
+                "stream_ms": stream_ms,
+                "stream_loads": load_width(),
+                "range_ms": range_ms,
+                "sweep_ms": sweep_ms,
+                "total_ms": total_ms,
+                "total_over_stream": total_ms / stream_ms,
+                "metrics": metrics,
+            })
+        );
     }
     Ok(())
 }

@@ -1,8 +1,11 @@
 //! The depth commands: `lfvr estimate-depth` and `lfvr eval-depth`.
 
-use crate::cli::{DisparitySign, EstimateDepthArgs, EvalDepthArgs};
-use crate::data::read;
-use crate::output::{refuse_existing, refuse_inputs_as_output, write_rgb_image};
+use crate::cli::{DisparitySign, EstimateDepthArgs, EvalDepthArgs, ReproduceDepth};
+use crate::data::{cached_field, load_scene, read};
+use crate::output::{
+    check_out, print_report, refuse_existing, refuse_inputs_as_output, write_results,
+    write_rgb_image,
+};
 use crate::progress::bar;
 use anyhow::{Context, Result, bail};
 use lightfield::depth::{
@@ -27,8 +30,11 @@ fn check_float_output(path: &Path, what: &str) -> Result<()> {
     Ok(())
 }
 
+/// One output file and how to write it.
+type Write<'a> = (PathBuf, Box<dyn FnOnce(&Path) -> Result<()> + 'a>);
+
 /// Writes every `(path, write)` or none: on a failure the files already written are removed.
-fn write_all(outputs: Vec<(PathBuf, Box<dyn FnOnce(&Path) -> Result<()> + '_>)>) -> Result<()> {
+fn write_all(outputs: Vec<Write<'_>>) -> Result<()> {
     let mut written: Vec<PathBuf> = Vec::new();
     for (path, write) in outputs {
         if let Err(e) = write(&path) {
@@ -126,7 +132,7 @@ pub(crate) fn estimate(args: &EstimateDepthArgs) -> Result<()> {
         est.confidence.clone(),
         DepthKind::Disparity,
     )?;
-    let mut writes: Vec<(PathBuf, Box<dyn FnOnce(&Path) -> Result<()>>)> = Vec::new();
+    let mut writes: Vec<Write> = Vec::new();
     if let Some(c) = &args.confidence {
         let conf = confidence.clone();
         writes.push((
@@ -227,5 +233,170 @@ pub(crate) fn eval(args: &EvalDepthArgs) -> Result<()> {
             serde_json::json!({ "all": all, "confident": confident })
         );
     }
+    Ok(())
+}
+
+/// One measured light field of `lfvr reproduce depth`.
+#[derive(serde::Serialize)]
+struct DepthRow {
+    scene: String,
+    projection: &'static str,
+    grid: [usize; 2],
+    size: [usize; 2],
+    range: [f32; 2],
+    estimate_ms: f64,
+    all: DisparityErrors,
+    confident: DisparityErrors,
+}
+
+pub(crate) fn reproduce(args: &ReproduceDepth) -> Result<()> {
+    use lightfield::render::{Camera, LightFieldCamera};
+    check_out(&args.out, args.force)?;
+    let (w, h) = args
+        .size
+        .unwrap_or(if args.quick { (256, 192) } else { (512, 384) });
+    let grid = lightfield::AngularGrid::new(args.grid.0, args.grid.1);
+    lightfield::lightfield::check_dimensions(Path::new(""), grid, 2 * w, h)?;
+    if grid.len() < 2 {
+        bail!("--grid must have at least two views");
+    }
+    let started = Instant::now();
+    // Perspective arrays with disparities of about -0.4 .. -2 px per step on the lab (a 10 mm
+    // baseline at 512 px across, scaled with the width); the lab panorama's own baseline.
+    let mut cases: Vec<(String, &'static str, LightFieldCamera)> = Vec::new();
+    for scene in &args.scenes {
+        cases.push((
+            scene.clone(),
+            "perspective",
+            LightFieldCamera {
+                base: Camera::perspective(w, h, 60.0),
+                grid,
+                baseline_m: 0.01 * 512.0 / w as f64,
+            },
+        ));
+    }
+    if args.scenes.iter().any(|s| s == "lab") {
+        cases.push((
+            "lab".into(),
+            "equirect",
+            LightFieldCamera::lab_panorama(grid, 2 * w, w),
+        ));
+    }
+    let mut rows = Vec::new();
+    let mut previews = Vec::new();
+    let opts = DepthOptions::default();
+    for (scene_name, projection, cam) in &cases {
+        let scene = load_scene(scene_name)?;
+        let label = format!("depth-{scene_name}-{projection}");
+        let lf = cached_field(&label, &scene, cam, args.spp)?;
+        let truth = exact_disparity(&lf).context("a rendered light field has a depth map")?;
+        let pb = bar(depth::progress_total(&lf, &opts), "estimating depth");
+        let tick = |n: u64| pb.inc(n);
+        let t = Instant::now();
+        let est = depth::estimate_disparity(&lf, &opts, Some(&tick))?;
+        let estimate_ms = t.elapsed().as_secs_f64() * 1e3;
+        pb.finish_and_clear();
+        let all = disparity_errors(&est.disparity.values, &truth, None)?;
+        let mask = confident_mask(&est.confidence);
+        let confident = disparity_errors(&est.disparity.values, &truth, Some(&mask))?;
+        eprintln!(
+            "{scene_name} {projection}: BadPix0.07 {:.2} % (confident {:.2} %) in {estimate_ms:.0} ms",
+            all.badpix_007, confident.badpix_007
+        );
+        let truth_map = DepthMap::new(lf.width(), lf.height(), truth, DepthKind::Disparity)?;
+        previews.push((
+            format!("{scene_name}-{projection}"),
+            lf.centre_view(),
+            depth::disparity_preview(&est.disparity),
+            depth::disparity_preview(&truth_map),
+        ));
+        rows.push(DepthRow {
+            scene: scene_name.clone(),
+            projection,
+            grid: [grid.u, grid.v],
+            size: [lf.width(), lf.height()],
+            range: est.range,
+            estimate_ms,
+            all,
+            confident,
+        });
+    }
+    let mut csv = String::from(
+        "scene,projection,grid,width,height,range_min,range_max,estimate_ms,\
+         badpix007,badpix003,badpix001,mse_x100,\
+         confident_badpix007,confident_badpix003,confident_badpix001,confident_mse_x100\n",
+    );
+    let mut report = format!(
+        "# Depth from the light field on rendered scenes\n\n\
+         `lfvr reproduce depth{}` on {} threads: `lightfield::depth`'s default estimate of each \
+         render ({}x{} views, {}x{} samples per pixel) against the renderer's exact disparity, \
+         with the HCI 4D benchmark's metrics (BadPix: % of pixels off by more than 0.07, 0.03, \
+         0.01 px per step; MSE x 100), over all pixels and over the confident half (confidence \
+         at least its median).\n\n\
+         | scene | projection | size | BadPix0.07 | BadPix0.03 | BadPix0.01 | MSEx100 | confident BadPix0.07 | confident MSEx100 | time |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+        if args.quick { " --quick" } else { "" },
+        rayon::current_num_threads(),
+        grid.u,
+        grid.v,
+        args.spp,
+        args.spp
+    );
+    for r in &rows {
+        csv.push_str(&format!(
+            "{},{},{}x{},{},{},{},{},{:.1},{:.3},{:.3},{:.3},{:.4},{:.3},{:.3},{:.3},{:.4}\n",
+            r.scene,
+            r.projection,
+            r.grid[0],
+            r.grid[1],
+            r.size[0],
+            r.size[1],
+            r.range[0],
+            r.range[1],
+            r.estimate_ms,
+            r.all.badpix_007,
+            r.all.badpix_003,
+            r.all.badpix_001,
+            r.all.mse_x100,
+            r.confident.badpix_007,
+            r.confident.badpix_003,
+            r.confident.badpix_001,
+            r.confident.mse_x100
+        ));
+        report.push_str(&format!(
+            "| {} | {} | {}x{} | {:.2} % | {:.2} % | {:.2} % | {:.3} | {:.2} % | {:.3} | {:.0} ms |\n",
+            r.scene,
+            r.projection,
+            r.size[0],
+            r.size[1],
+            r.all.badpix_007,
+            r.all.badpix_003,
+            r.all.badpix_001,
+            r.all.mse_x100,
+            r.confident.badpix_007,
+            r.confident.mse_x100,
+            r.estimate_ms
+        ));
+    }
+    report.push_str(
+        "\nEach `NAME-view.png` is the centre view, `NAME-estimate.png` the estimate and \
+         `NAME-truth.png` the exact disparity (each 1 % .. 99 % of its values black to white).\n",
+    );
+    let summary = serde_json::json!({ "rows": rows });
+    write_results(
+        &args.out,
+        args.force,
+        &summary,
+        &[("depth.csv", &csv), ("report.md", &report)],
+        |dir| {
+            for (name, view, estimate, truth) in &previews {
+                write_rgb_image(&dir.join(format!("{name}-view.png")), view)?;
+                write_rgb_image(&dir.join(format!("{name}-estimate.png")), estimate)?;
+                write_rgb_image(&dir.join(format!("{name}-truth.png")), truth)?;
+            }
+            Ok(())
+        },
+    )?;
+    print_report(&report, &args.out, started.elapsed().as_secs_f64());
     Ok(())
 }
