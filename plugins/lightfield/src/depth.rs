@@ -24,7 +24,13 @@
 //!    [`BLACK_LEVEL`] in all three channels are *invalid* (the black vignette corners of a
 //!    lenslet capture's outer views) and never take part in a cost. Each view's brightness is
 //!    matched to the centre's by one gain (the ratio of their means over the pixels valid in
-//!    both), which undoes the lenslet's vignetting of the outer views. A view with fewer than
+//!    both), which undoes the lenslet's vignetting of the outer views. Each plane is
+//!    pre-filtered by a `[1, 2, 1] / 4` binomial along both axes: bilinear sampling at a
+//!    fractional shift low-passes a view by an amount that depends on the fraction (most at
+//!    half a pixel), which pulls a sharp sweep's minimum towards whole-pixel shifts; on views
+//!    that are band-limited already, that loss is small. (On the renders of
+//!    `lfvr reproduce depth` it took BadPix0.07 from 35.2 % to 1.3 % on the `planes` scene and
+//!    BadPix0.03 from 65 % to 10 % on the lab.) A view with fewer than
 //!    [`MIN_VIEW_COVERAGE`] of the centre's valid pixels, or whose gain is above
 //!    [`MAX_VIEW_GAIN`] (or below its inverse), is dropped ([`ViewUse`] lists them).
 //! 2. **The reference** is the centre view (odd grids) or, for an even axis, the mean of the two
@@ -334,7 +340,9 @@ impl Planes {
             .into_par_iter()
             .map(|i| {
                 if taken(i) {
-                    luma_plane(lf.views(), i * n * 3, n)
+                    let mut p = luma_plane(lf.views(), i * n * 3, n);
+                    blur_121(&mut p, w, h);
+                    p
                 } else {
                     Vec::new()
                 }
@@ -663,6 +671,27 @@ fn luma_plane(views: &ViewData, start: usize, n: usize) -> Vec<f32> {
             .chunks_exact(3)
             .map(|c| px([c[0], c[1], c[2]]))
             .collect(),
+    }
+}
+
+/// A separable `[1, 2, 1] / 4` blur in place (edges clamped; `NaN` spreads to neighbours, so
+/// samples next to invalid pixels become invalid too).
+fn blur_121(p: &mut [f32], w: usize, h: usize) {
+    let src = p.to_vec();
+    let mut tmp = vec![0.0f32; w * h];
+    for y in 0..h {
+        let r = &src[y * w..(y + 1) * w];
+        let t = &mut tmp[y * w..(y + 1) * w];
+        for x in 0..w {
+            let (a, b) = (r[x.saturating_sub(1)], r[(x + 1).min(w - 1)]);
+            t[x] = 0.25 * (a + b) + 0.5 * r[x];
+        }
+    }
+    for y in 0..h {
+        let (ya, yb) = (y.saturating_sub(1), (y + 1).min(h - 1));
+        for x in 0..w {
+            p[y * w + x] = 0.25 * (tmp[ya * w + x] + tmp[yb * w + x]) + 0.5 * tmp[y * w + x];
+        }
     }
 }
 

@@ -230,8 +230,8 @@ fn measured(lf: &LightField) -> (DisparityErrors, DisparityErrors) {
 fn rendered_scenes_are_estimated_within_the_stated_badpix() {
     // The lab through a 7x7 pinhole array (disparities -0.4 .. -2 px per step) and the lab
     // panorama (5x5, equirectangular, 1.9 degrees per pixel): BadPix0.07 against the
-    // renderer's exact disparity. Measured: perspective 20.8 % of all pixels, 6.5 % of the
-    // confident half; panorama 29.1 % and 13.2 %.
+    // renderer's exact disparity. Measured: perspective 13.6 % of all pixels, 0.7 % of the
+    // confident half; panorama (192 px across the whole sphere) 28.9 % and 15.9 %.
     let persp = render(
         &Scene::lab(),
         Camera::perspective(96, 64, 60.0),
