@@ -1806,14 +1806,12 @@ fn depth_is_estimated_measured_and_used_for_pixel_refocus() {
     // agrees with what estimate-depth printed.
     let truth = lightfield::depth::exact_disparity(&lightfield::io::read_light_field(&lf).unwrap())
         .unwrap();
+    let write_disparity = |path: &Path, values: Vec<f32>| {
+        let map = lightfield::DepthMap::new(96, 64, values, lightfield::DepthKind::Disparity);
+        lightfield::io::write_depth(path, &map.unwrap(), 1.0).unwrap();
+    };
     let truth_path = dir.join("truth.pfm");
-    lightfield::io::write_depth(
-        &truth_path,
-        &lightfield::DepthMap::new(96, 64, truth.clone(), lightfield::DepthKind::Disparity)
-            .unwrap(),
-        1.0,
-    )
-    .unwrap();
+    write_disparity(&truth_path, truth.clone());
     let eval = ok(&lfvr(
         &dir,
         &[
@@ -1839,14 +1837,8 @@ fn depth_is_estimated_measured_and_used_for_pixel_refocus() {
     assert!(bp < 45.0, "BadPix0.07 {bp}");
     assert!(j["confident"]["badpix_007"].as_f64().unwrap() <= bp);
     // The HCI sign: the negated truth under --truth-sign hci measures the same.
-    let neg: Vec<f32> = truth.iter().map(|v| -v).collect();
     let hci = dir.join("gt_disp_lowres.pfm");
-    lightfield::io::write_depth(
-        &hci,
-        &lightfield::DepthMap::new(96, 64, neg, lightfield::DepthKind::Disparity).unwrap(),
-        1.0,
-    )
-    .unwrap();
+    write_disparity(&hci, truth.iter().map(|v| -v).collect());
     let eval_hci = ok(&lfvr(
         &dir,
         &[
