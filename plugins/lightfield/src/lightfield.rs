@@ -89,7 +89,7 @@ impl AngularGrid {
 
 /// How pixels map to directions.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "type", rename_all = "snake_case")]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Projection {
     /// A pinhole camera. Pixel `(x, y)` (its centre is at `x + 0.5, y + 0.5`) looks along
     /// `((x + 0.5 - cx) / fx, -(y + 0.5 - cy) / fy, -1)` in camera space (Bevy's axes: x right,
@@ -135,7 +135,7 @@ impl Projection {
 
 /// How scene depth relates to the disparity between neighbouring views, and so to the slope.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
-#[serde(tag = "type", rename_all = "snake_case")]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Calibration {
     /// Unknown: refocus by slope only, or from a depth map given as disparity.
     #[default]
@@ -544,12 +544,19 @@ pub fn check_payload(
 /// renderer can use, as a [`LfError::Field`] naming the field (`projection.hor_range_deg`,
 /// `calibration.focal_length`, ...):
 ///
-/// - every number must be finite;
+/// - every number must be finite and below its plausible magnitude ([`MAX_FOCAL_PX`],
+///   [`MAX_CALIBRATION`]): absurd values make every slope infinite;
 /// - [`Projection::Perspective`]: both focal lengths positive;
 /// - [`Projection::Equirect`]: each range `[min, max]` with `min < max` (not reversed, not empty),
 ///   both ends in `[-360, 360]`, at most 360 degrees wide horizontally and 180 vertically;
 /// - [`Calibration::EpipolarSlope`]: a non-zero focal length (the slope `Z / (Z - f)` is 1 for
 ///   every depth when `f = 0`).
+/// Largest accepted focal length or principal-point coordinate, in pixels.
+pub const MAX_FOCAL_PX: f64 = 1e8;
+/// Largest accepted magnitude of a calibration number (`scale_px_m`, `offset_px`,
+/// `focal_length`).
+pub const MAX_CALIBRATION: f64 = 1e9;
+
 pub(crate) fn check_projection_and_calibration(
     path: &Path,
     projection: &Projection,
@@ -563,16 +570,22 @@ pub(crate) fn check_projection_and_calibration(
             focal_px,
             principal_px,
         } => {
-            if !(all_finite(focal_px) && focal_px.iter().all(|&f| f > 0.0)) {
+            if !(all_finite(focal_px) && focal_px.iter().all(|&f| f > 0.0 && f <= MAX_FOCAL_PX)) {
                 return bad(
                     "projection.focal_px",
-                    format!("two positive, finite focal lengths in pixels, found {focal_px:?}"),
+                    format!(
+                        "two positive focal lengths of at most {MAX_FOCAL_PX:e} pixels, found \
+                         {focal_px:?}"
+                    ),
                 );
             }
-            if !all_finite(principal_px) {
+            if !(all_finite(principal_px) && principal_px.iter().all(|c| c.abs() <= MAX_FOCAL_PX)) {
                 return bad(
                     "projection.principal_px",
-                    format!("two finite pixel coordinates, found {principal_px:?}"),
+                    format!(
+                        "two pixel coordinates of magnitude at most {MAX_FOCAL_PX:e}, found \
+                         {principal_px:?}"
+                    ),
                 );
             }
         }
@@ -612,16 +625,25 @@ pub(crate) fn check_projection_and_calibration(
                 ("calibration.scale_px_m", scale_px_m),
                 ("calibration.offset_px", offset_px),
             ] {
-                if !value.is_finite() {
-                    return bad(field, format!("a finite number, found {value}"));
+                if !(value.is_finite() && value.abs() <= MAX_CALIBRATION) {
+                    return bad(
+                        field,
+                        format!("a number of magnitude at most {MAX_CALIBRATION:e}, found {value}"),
+                    );
                 }
             }
         }
         Calibration::EpipolarSlope { focal_length } => {
-            if !(focal_length.is_finite() && focal_length != 0.0) {
+            if !(focal_length.is_finite()
+                && focal_length != 0.0
+                && focal_length.abs() <= MAX_CALIBRATION)
+            {
                 return bad(
                     "calibration.focal_length",
-                    format!("a finite, non-zero focal length, found {focal_length}"),
+                    format!(
+                        "a non-zero focal length of magnitude at most {MAX_CALIBRATION:e}, found \
+                         {focal_length}"
+                    ),
                 );
             }
         }

@@ -407,14 +407,15 @@ pub struct LightFieldSpec {
     /// View size in pixels, `WxH`.
     #[arg(long, default_value = "3840x1920", value_parser = parse_pair)]
     pub size: (usize, usize),
-    /// Distance between neighbouring views, in millimetres.
-    #[arg(long, default_value_t = 4.0)]
+    /// Distance between neighbouring views, in millimetres (0 to 100 000).
+    #[arg(long, default_value_t = 4.0, value_parser = baseline_mm, allow_hyphen_values = true)]
     pub baseline_mm: f64,
     /// Projection.
     #[arg(long, value_enum, default_value_t = GenProjection::Equirect)]
     pub projection: GenProjection,
-    /// Horizontal field of view of a perspective array, in degrees.
-    #[arg(long, default_value_t = 60.0)]
+    /// Horizontal field of view of a perspective array, in degrees (above 0, below 180: a
+    /// pinhole sees less than a half-space).
+    #[arg(long, default_value_t = 60.0, value_parser = pinhole_fov_deg)]
     pub fov_deg: f64,
     /// Supersamples per pixel and axis (1 = pixel centres only).
     #[arg(long, value_parser = spp_range(), default_value_t = 1)]
@@ -676,6 +677,32 @@ fn count_range(max: u64) -> clap::builder::RangedU64ValueParser<usize> {
 /// Supersamples per pixel and axis: 1 to 16 (256 samples a pixel; more only takes longer).
 fn spp_range() -> clap::builder::RangedU64ValueParser<usize> {
     clap::builder::RangedU64ValueParser::<usize>::new().range(1..=16)
+}
+
+/// A pinhole's field of view in degrees: finite, above 0 and below 180.
+fn pinhole_fov_deg(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number of degrees"))?;
+    if !(v.is_finite() && v > 0.0 && v < 180.0) {
+        return Err(format!(
+            "a pinhole's field of view is above 0 and below 180 degrees, got {v}"
+        ));
+    }
+    Ok(v)
+}
+
+/// A baseline in millimetres: finite, 0 to 100 000 (100 m).
+fn baseline_mm(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number of millimetres"))?;
+    if !(v.is_finite() && (0.0..=100_000.0).contains(&v)) {
+        return Err(format!("the baseline is 0 to 100 000 mm (100 m), got {v}"));
+    }
+    Ok(v)
 }
 
 /// Frames of a trace: 1 to 1 000 000 (nine hours at 30 fps).

@@ -1734,6 +1734,46 @@ fn counts_are_bounded_when_parsed() {
             "{args:?}: {err}"
         );
     }
+    // Numbers with a physical range: a pinhole sees less than 180 degrees; a baseline is at
+    // most 100 m.
+    for (args, needle) in [
+        (
+            vec![
+                "generate",
+                "lightfield",
+                "--projection",
+                "perspective",
+                "--fov-deg",
+                "360",
+                "-o",
+                o,
+            ],
+            "below 180 degrees",
+        ),
+        (
+            vec!["generate", "lightfield", "--fov-deg", "180", "-o", o],
+            "below 180 degrees",
+        ),
+        (
+            vec!["generate", "lightfield", "--fov-deg", "NaN", "-o", o],
+            "below 180 degrees",
+        ),
+        (
+            vec!["generate", "lightfield", "--baseline-mm", "1e300", "-o", o],
+            "0 to 100 000 mm",
+        ),
+        (
+            vec!["generate", "lightfield", "--baseline-mm", "-1", "-o", o],
+            "0 to 100 000 mm",
+        ),
+    ] {
+        let e = lfvr(&dir, &args);
+        let err = String::from_utf8_lossy(&e.stderr);
+        assert!(
+            !e.status.success() && err.contains(needle),
+            "{args:?}: {err}"
+        );
+    }
     assert!(!out.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }

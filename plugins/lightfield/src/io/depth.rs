@@ -133,6 +133,11 @@ fn read_exr(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
 // ---------------------------------------------------------------------------------------------
 // PFM
 
+/// Smallest accepted `|scale|` of a PFM header (smaller ones turn every value into 0).
+pub const MIN_PFM_SCALE: f64 = 1e-20;
+/// Largest accepted `|scale|` of a PFM header (larger ones turn every value into infinity).
+pub const MAX_PFM_SCALE: f64 = 1e20;
+
 /// Reads a PFM's first channel, rows flipped so that row 0 is the top.
 pub(crate) fn read_pfm(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
     let mut bytes = Vec::new();
@@ -226,13 +231,14 @@ fn decode_pfm(path: &Path, bytes: &[u8]) -> Result<(usize, usize, Vec<f32>)> {
     let scale: f64 = scale
         .parse()
         .ok()
-        .filter(|s: &f64| s.is_finite() && *s != 0.0)
+        .filter(|s: &f64| (MIN_PFM_SCALE..=MAX_PFM_SCALE).contains(&s.abs()))
         .ok_or_else(|| {
             LfError::field(
                 path,
                 "scale",
                 format!(
-                    "a non-zero number (negative: little-endian) in the PFM header, found {:?}",
+                    "a number of magnitude {MIN_PFM_SCALE:e} to {MAX_PFM_SCALE:e} (negative: \
+                     little-endian; 1 for plain values) in the PFM header, found {:?}",
                     truncate(&scale, 20)
                 ),
             )
@@ -248,6 +254,17 @@ fn decode_pfm(path: &Path, bytes: &[u8]) -> Result<(usize, usize, Vec<f32>)> {
             expected: (data_start + needed) as u64,
             found: bytes.len() as u64,
         });
+    }
+    if data.len() > needed {
+        // A stray byte after the scale (a second newline) shifts every sample: refuse it.
+        return Err(LfError::decode(
+            path,
+            format!(
+                "{} bytes follow the header, {w}x{h}x{channels} samples need exactly {needed}: \
+                 exactly one whitespace byte may follow the scale, and nothing the samples",
+                data.len()
+            ),
+        ));
     }
     let mut values = super::alloc::<f32>(path, w * h)?;
     for (file_row, row) in data[..needed].chunks_exact(row_bytes).enumerate() {
@@ -497,6 +514,24 @@ mod tests {
         assert!(matches!(e, LfError::Field { .. }), "{e:?}");
         assert_msg(&e, "scale.pfm");
         assert_msg(&e, "scale");
+
+        // Scales that would make every value infinite or zero.
+        for scale in ["1e300", "-1e-300"] {
+            std::fs::write(&p, format!("Pf\n1 1\n{scale}\n\0\0\0\0")).unwrap();
+            let e = read_depth(&p, DepthKind::Distance, 1.0).unwrap_err();
+            assert!(matches!(e, LfError::Field { .. }), "{scale}: {e:?}");
+            assert_msg(&e, "scale");
+        }
+
+        // A second newline after the scale would shift every sample by a byte.
+        let p = t.join("shifted.pfm");
+        let mut bytes = b"Pf\n1 1\n-1\n\n".to_vec();
+        bytes.extend_from_slice(&1.0f32.to_le_bytes());
+        std::fs::write(&p, &bytes).unwrap();
+        let e = read_depth(&p, DepthKind::Distance, 1.0).unwrap_err();
+        assert!(matches!(e, LfError::Decode { .. }), "{e:?}");
+        assert_msg(&e, "shifted.pfm");
+        assert_msg(&e, "exactly one whitespace byte");
 
         let p = t.join("empty.pfm");
         std::fs::write(&p, b"").unwrap();

@@ -20,7 +20,11 @@
 //!
 //! INI syntax: `[section]` lines, `key = value` (or `key: value`) lines, `#` / `;` comment lines;
 //! names are case-insensitive; unknown sections and keys are ignored; a key that is used must
-//! hold a number.
+//! hold a number in its plausible range (focal length 0.01 mm to 10 m, sensor 1 um to 10 m,
+//! baseline up to 100 m, focus distance up to 1000 km or 0). Keys come in sets: focal length
+//! and sensor size together, and baseline or focus distance only with both of them and the
+//! focal length; a set with a key missing is an error naming it (a misspelt key would
+//! otherwise make the field planar or uncalibrated without a word).
 //!
 //! | Key | Use |
 //! |---|---|
@@ -135,20 +139,23 @@ impl Ini {
         }
     }
 
-    /// `section.key` as a number that must be positive (or non-negative with `allow_zero`).
-    fn positive(&self, section: &str, key: &str, allow_zero: bool) -> Result<Option<f64>> {
+    /// `section.key` as a number in `(min, max]` (`[0, max]` with `allow_zero`, or above
+    /// `min`), the plausible range of the physical quantity it is.
+    fn positive(
+        &self,
+        section: &str,
+        key: &str,
+        allow_zero: bool,
+        (min, max): (f64, f64),
+    ) -> Result<Option<f64>> {
         match self.number(section, key)? {
-            Some(x) if x > 0.0 || (allow_zero && x == 0.0) => Ok(Some(x)),
+            Some(x) if (x >= min && x > 0.0 && x <= max) || (allow_zero && x == 0.0) => Ok(Some(x)),
             Some(x) => Err(LfError::field(
                 &self.path,
                 format!("{section}.{key}"),
                 format!(
-                    "a {} number, found {x}",
-                    if allow_zero {
-                        "non-negative"
-                    } else {
-                        "positive"
-                    }
+                    "{}a number from {min:e} to {max:e}, found {x}",
+                    if allow_zero { "0 or " } else { "" }
                 ),
             )),
             None => Ok(None),
@@ -203,13 +210,54 @@ fn read_params(path: &Path) -> Result<Params> {
             ));
         }
     };
-    Ok(Params {
-        focal_length_mm: ini.positive("intrinsics", "focal_length_mm", false)?,
-        sensor_size_mm: ini.positive("intrinsics", "sensor_size_mm", false)?,
-        baseline_mm: ini.positive("extrinsics", "baseline_mm", false)?,
-        focus_distance_m: ini.positive("extrinsics", "focus_distance_m", true)?,
+    // Plausible ranges: lenses of 0.01 mm to 10 m focal length on sensors of 1 um to 10 m,
+    // baselines up to 100 m, focus up to 1000 km (0 is infinity).
+    let params = Params {
+        focal_length_mm: ini.positive("intrinsics", "focal_length_mm", false, (1e-2, 1e4))?,
+        sensor_size_mm: ini.positive("intrinsics", "sensor_size_mm", false, (1e-3, 1e4))?,
+        baseline_mm: ini.positive("extrinsics", "baseline_mm", false, (1e-6, 1e5))?,
+        focus_distance_m: ini.positive("extrinsics", "focus_distance_m", true, (1e-6, 1e6))?,
         num_cams,
-    })
+    };
+    // A key that belongs to a set is useless alone: its partner missing is most likely a
+    // misspelt key, which must not silently make the light field planar or uncalibrated.
+    let missing = |key: &str, needed_by: &str| {
+        Err(LfError::field(
+            path,
+            key,
+            format!("missing: {needed_by} needs it (check the key's and its section's spelling)"),
+        ))
+    };
+    match (params.focal_length_mm, params.sensor_size_mm) {
+        (Some(_), None) => {
+            return missing("intrinsics.sensor_size_mm", "intrinsics.focal_length_mm");
+        }
+        (None, Some(_)) => {
+            return missing("intrinsics.focal_length_mm", "intrinsics.sensor_size_mm");
+        }
+        _ => {}
+    }
+    let calibrating = [
+        ("extrinsics.baseline_mm", params.baseline_mm.is_some()),
+        (
+            "extrinsics.focus_distance_m",
+            params.focus_distance_m.is_some(),
+        ),
+        (
+            "intrinsics.focal_length_mm",
+            params.focal_length_mm.is_some(),
+        ),
+    ];
+    if calibrating[..2].iter().any(|(_, present)| *present)
+        && let Some((key, _)) = calibrating.iter().find(|(_, present)| !present)
+    {
+        let by = calibrating
+            .iter()
+            .find(|(_, present)| *present)
+            .map_or("the calibration", |(k, _)| *k);
+        return missing(key, by);
+    }
+    Ok(params)
 }
 
 /// The view index of an HCI file name `input_CamNNN.png`.
@@ -605,6 +653,30 @@ disp_max = 1.9
                 "extrinsics.num_cams_x",
             ),
             ("[extrinsics]\nnum_cams_x = 3\n", "extrinsics.num_cams_y"),
+            // Absurd but finite values (an infinite calibration otherwise).
+            (
+                "[intrinsics]\nfocal_length_mm = 1e308\nsensor_size_mm = 35\n",
+                "intrinsics.focal_length_mm",
+            ),
+            (
+                "[intrinsics]\nfocal_length_mm = 100\nsensor_size_mm = 1e-320\n",
+                "intrinsics.sensor_size_mm",
+            ),
+            // A misspelt partner key is missing, not silently ignored.
+            (
+                "[intrinsics]\nfocal_length_mm = 100\nsensor_size = 35\n",
+                "intrinsics.sensor_size_mm",
+            ),
+            (
+                "[intrinsic]\nfocal_length_mm = 100\nsensor_size_mm = 35\n\
+                 [extrinsics]\nbaseline_mm = 60\nfocus_distance_m = 7\n",
+                "intrinsics.focal_length_mm",
+            ),
+            (
+                "[intrinsics]\nfocal_length_mm = 100\nsensor_size_mm = 35\n\
+                 [extrinsics]\nbaseline_mm = 60\nfocus_distance = 7\n",
+                "extrinsics.focus_distance_m",
+            ),
             ("[intrinsics\n", "line 1"),
             ("[meta]\njust some words\n", "line 2"),
         ] {

@@ -716,6 +716,20 @@ mod tests {
                 "calibration",
             ),
             (
+                "projection-key",
+                manifest_json(
+                    r#", "projection": {"type": "equirect", "hor_range_deg": [-180, 180], "ver_range_deg": [-90, 90], "hor_rnage_deg": [0, 1]}"#,
+                ),
+                "hor_rnage_deg",
+            ),
+            (
+                "calibration-key",
+                manifest_json(
+                    r#", "calibration": {"type": "inverse_depth", "scale_px_m": -1, "offset_px": 0, "ofset_px": 2}"#,
+                ),
+                "ofset_px",
+            ),
+            (
                 "depthkind",
                 manifest_json(r#", "depth": {"file": "d.exr", "kind": "z"}"#),
                 "depth.kind",

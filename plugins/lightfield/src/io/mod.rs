@@ -251,7 +251,9 @@ pub fn read_mask_image(path: &Path) -> Result<(usize, usize, Vec<bool>)> {
 /// In this order: a file starting with [`PACKED_MAGIC`] is [`Format::Packed`]; a file named
 /// `lightfield.json`, or a folder containing one, is [`Format::Manifest`]; a folder containing
 /// `input_Cam000.png` is [`Format::Hci`]; a folder containing files named `NAME_RR_CC.png` is
-/// [`Format::Lytro`]. Anything else is an error that lists what was looked for.
+/// [`Format::Lytro`]. A folder with both of the last two is an error that names both layouts
+/// (one stray file must not hide the other layout's views); anything else is an error that
+/// lists what was looked for.
 pub fn detect_format(path: &Path) -> Result<Format> {
     let meta = std::fs::metadata(path).map_err(|e| LfError::io(path, e))?;
     if meta.is_file() {
@@ -276,11 +278,21 @@ pub fn detect_format(path: &Path) -> Result<Format> {
     if path.join(MANIFEST_FILE).is_file() {
         return Ok(Format::Manifest);
     }
-    if path.join(hci::FIRST_VIEW).is_file() {
-        return Ok(Format::Hci);
-    }
-    if lytro::has_lytro_views(path)? {
-        return Ok(Format::Lytro);
+    let hci = path.join(hci::FIRST_VIEW).is_file();
+    let lytro = lytro::has_lytro_views(path)?;
+    match (hci, lytro) {
+        (true, true) => {
+            return Err(LfError::decode(
+                path,
+                format!(
+                    "ambiguous folder: it holds `{}` (an HCI benchmark folder) and                      `NAME_RR_CC.png` files (a Lytro folder); remove the files of the layout                      it is not",
+                    hci::FIRST_VIEW
+                ),
+            ));
+        }
+        (true, false) => return Ok(Format::Hci),
+        (false, true) => return Ok(Format::Lytro),
+        (false, false) => {}
     }
     Err(LfError::decode(
         path,
@@ -574,6 +586,13 @@ mod tests {
         }
         assert_eq!(detect_format(&l).unwrap(), Format::Lytro);
         assert_eq!(read_light_field(&l).unwrap().grid(), AngularGrid::new(3, 2));
+        // One stray HCI view in the Lytro folder: neither layout is guessed.
+        write_png_rgb(&l.join(hci::FIRST_VIEW), 2, 2, &[9; 12]);
+        let e = detect_format(&l).unwrap_err();
+        assert!(matches!(e, LfError::Decode { .. }));
+        assert_msg(&e, "ambiguous");
+        assert_msg(&e, "input_Cam000.png");
+        assert_msg(&e, "NAME_RR_CC.png");
 
         let empty = t.join("empty");
         std::fs::create_dir_all(&empty).unwrap();
@@ -985,6 +1004,32 @@ mod tests {
                     offset_px: nan,
                 },
                 "calibration.offset_px",
+            ),
+            // Finite but absurd: every slope would be infinite.
+            (
+                Projection::Planar,
+                Calibration::InverseDepth {
+                    scale_px_m: -1e300,
+                    offset_px: 0.0,
+                },
+                "calibration.scale_px_m",
+            ),
+            (
+                Projection::Planar,
+                Calibration::EpipolarSlope {
+                    focal_length: 1e300,
+                },
+                "calibration.focal_length",
+            ),
+            (
+                persp([1e300, 2.0], [0.0, 0.0]),
+                unc.clone(),
+                "projection.focal_px",
+            ),
+            (
+                persp([2.0, 2.0], [0.0, -1e300]),
+                unc.clone(),
+                "projection.principal_px",
             ),
         ] {
             let e = ok(&proj, &cal).unwrap_err();
