@@ -42,10 +42,33 @@ pub fn random_pixels(
         .collect()
 }
 
-/// The protocol's requests: `count` random pixels of `lf` from `seed`, each looked at with
-/// [`look_at_pixel`].
+/// `count` pixels of `lf` drawn as [`random_pixels`] draws them, skipping those where its depth
+/// map is invalid (a real capture's black vignette corners, where no depth can be looked up):
+/// for a field whose depth is valid everywhere (every render) exactly [`random_pixels`]. A
+/// field without any valid depth gets [`random_pixels`].
+pub fn random_depth_pixels(lf: &LightField, seed: u64, count: usize) -> Vec<(usize, usize)> {
+    let (w, h) = (lf.width(), lf.height());
+    let Some(depth) = lf
+        .depth()
+        .filter(|d| d.values.iter().any(|&v| d.is_valid(v)))
+    else {
+        return random_pixels(seed, count, (w, h));
+    };
+    let mut rng = seeded_rng(seed);
+    let mut out = Vec::with_capacity(count);
+    while out.len() < count {
+        let (x, y) = (rng.random_range(0..w.max(1)), rng.random_range(0..h.max(1)));
+        if depth.is_valid(depth.get(x, y)) {
+            out.push((x, y));
+        }
+    }
+    out
+}
+
+/// The protocol's requests: `count` random pixels of `lf` from `seed` with a valid depth
+/// ([`random_depth_pixels`]), each looked at with [`look_at_pixel`].
 pub fn random_gaze(lf: &LightField, seed: u64, count: usize) -> Vec<RefocusRequest> {
-    random_pixels(seed, count, (lf.width(), lf.height()))
+    random_depth_pixels(lf, seed, count)
         .into_iter()
         .map(|(x, y)| look_at_pixel(lf, x, y))
         .collect()
@@ -82,5 +105,30 @@ mod tests {
             let dx = (seen.x - want.x).abs();
             assert!(dx.min(w as f64 - dx) < 1e-6 && (seen.y - want.y).abs() < 1e-6);
         }
+        // Depth valid everywhere: the same pixels.
+        assert_eq!(random_depth_pixels(&lf, 9, 200), px);
+    }
+
+    #[test]
+    fn pixels_without_depth_are_not_looked_at() {
+        // The left half's depth is invalid (a vignette): every pixel drawn is in the right
+        // half, and they are the pixels of the plain stream that are.
+        let mut lf = crate::test_support::two_depth_field(AngularGrid::new(2, 2), 16, 8, 0.5, 0.5);
+        let mut depth = lf.depth().unwrap().clone();
+        for (i, v) in depth.values.iter_mut().enumerate() {
+            if i % 16 < 8 {
+                *v = f32::NAN;
+            }
+        }
+        lf.set_depth(Some(depth)).unwrap();
+        let px = random_depth_pixels(&lf, 3, 50);
+        assert_eq!(px.len(), 50);
+        assert!(px.iter().all(|&(x, _)| x >= 8));
+        let plain: Vec<_> = random_pixels(3, 400, (16, 8))
+            .into_iter()
+            .filter(|&(x, _)| x >= 8)
+            .take(50)
+            .collect();
+        assert_eq!(px, plain);
     }
 }

@@ -16,7 +16,7 @@ use crate::output::{check_out, print_report, write_results};
 use crate::plot::{self, Series};
 use anyhow::{Result, bail};
 use lightfield::refocus::cache::{DEFAULT_CACHE_SIZE, DEFAULT_TOLERANCE};
-use lightfield::refocus::protocol::{look_at_pixel, random_pixels};
+use lightfield::refocus::protocol::{look_at_pixel, random_depth_pixels};
 use lightfield::refocus::{CacheOutcome, PolicySettings, RefocusEngine, RefocusMode};
 use lightfield::stats::Summary;
 use std::fmt::Write as _;
@@ -102,7 +102,7 @@ pub fn refocus(args: &ReproduceRefocus) -> Result<()> {
     let (w, h) = (lf.width(), lf.height());
     // One seeded stream for the whole experiment, `pixels` per run: the same pixels for every
     // configuration.
-    let runs_px: Vec<Vec<(usize, usize)>> = random_pixels(args.seed, runs * pixels, (w, h))
+    let runs_px: Vec<Vec<(usize, usize)>> = random_depth_pixels(&lf, args.seed, runs * pixels)
         .chunks(pixels)
         .map(<[_]>::to_vec)
         .collect();
