@@ -1151,14 +1151,8 @@ pub fn estimate_cache_paths(
         ViewData::U8(s) => s.as_slice(),
         ViewData::F32(s) => bytemuck::cast_slice(s.as_slice()),
     };
-    // FNV-1a over 8-byte words (the tail zero-padded): every sample counts, at memory speed.
-    let mut chunks = bytes.chunks_exact(8);
-    for c in &mut chunks {
-        h = (h ^ u64::from_le_bytes(c.try_into().expect("8 bytes"))).wrapping_mul(0x100000001b3);
-    }
-    let mut tail = [0u8; 8];
-    tail[..chunks.remainder().len()].copy_from_slice(chunks.remainder());
-    h = (h ^ u64::from_le_bytes(tail)).wrapping_mul(0x100000001b3);
+    // Every sample counts, at memory speed.
+    h = (h ^ crate::io::checksum(bytes)).wrapping_mul(0x100000001b3);
     let stem = format!(
         "depth-{}x{}-{}x{}-{h:016x}",
         lf.grid().u,

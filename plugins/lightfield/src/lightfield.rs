@@ -540,6 +540,12 @@ pub fn check_payload(
     Ok(())
 }
 
+/// Largest accepted focal length or principal-point coordinate, in pixels.
+pub const MAX_FOCAL_PX: f64 = 1e8;
+/// Largest accepted magnitude of a calibration number (`scale_px_m`, `offset_px`,
+/// `focal_length`).
+pub const MAX_CALIBRATION: f64 = 1e9;
+
 /// Rejects a projection or calibration read from `path` (a manifest or packed header; used by the readers in `crate::io`) that no
 /// renderer can use, as a [`LfError::Field`] naming the field (`projection.hor_range_deg`,
 /// `calibration.focal_length`, ...):
@@ -551,12 +557,6 @@ pub fn check_payload(
 ///   both ends in `[-360, 360]`, at most 360 degrees wide horizontally and 180 vertically;
 /// - [`Calibration::EpipolarSlope`]: a non-zero focal length (the slope `Z / (Z - f)` is 1 for
 ///   every depth when `f = 0`).
-/// Largest accepted focal length or principal-point coordinate, in pixels.
-pub const MAX_FOCAL_PX: f64 = 1e8;
-/// Largest accepted magnitude of a calibration number (`scale_px_m`, `offset_px`,
-/// `focal_length`).
-pub const MAX_CALIBRATION: f64 = 1e9;
-
 pub(crate) fn check_projection_and_calibration(
     path: &Path,
     projection: &Projection,

@@ -547,6 +547,10 @@ pub struct EvalDepthArgs {
 pub struct InfoArgs {
     /// Any readable light field.
     pub input: PathBuf,
+    /// Verify a packed file's checksum of every view (its header and depth map are verified on
+    /// every read).
+    #[arg(long)]
+    pub verify: bool,
 }
 
 /// `lfvr demo`

@@ -170,6 +170,27 @@ fn generate_info_refocus_convert() {
     ));
     let info2 = ok(&lfvr(&dir, &["info", packed.to_str().unwrap()]));
     assert!(info2.contains("Packed"), "{info2}");
+    // --verify checks every view's checksum, and names a corrupt view.
+    let verified = ok(&lfvr(&dir, &["info", "--verify", packed.to_str().unwrap()]));
+    assert!(verified.contains("9 views verified"), "{verified}");
+    let mut raw = std::fs::read(&packed).unwrap();
+    // The last byte of the last view (2, 2).
+    let views_end = {
+        let json_len = u32::from_le_bytes(raw[12..16].try_into().unwrap()) as usize;
+        let header: serde_json::Value = serde_json::from_slice(&raw[24..24 + json_len]).unwrap();
+        (header["views"]["offset"].as_u64().unwrap() + header["views"]["bytes"].as_u64().unwrap())
+            as usize
+    };
+    raw[views_end - 1] ^= 1;
+    let corrupt = dir.join("corrupt.lfvr");
+    std::fs::write(&corrupt, &raw).unwrap();
+    let e = lfvr(&dir, &["info", "--verify", corrupt.to_str().unwrap()]);
+    assert!(!e.status.success());
+    assert!(
+        String::from_utf8_lossy(&e.stderr).contains("view (2, 2)"),
+        "{}",
+        String::from_utf8_lossy(&e.stderr)
+    );
     // Same light field, same refocus.
     let png4 = dir.join("focus_packed.png");
     ok(&lfvr(

@@ -76,7 +76,9 @@ pub use depth::{DEFAULT_PNG_SCALE, read_depth, write_depth};
 pub use hci::read_hci_dir;
 pub use lytro::read_lytro_dir;
 pub use manifest::{MANIFEST_FILE, read_manifest_dir, write_manifest_dir};
-pub use packed::{PACKED_EXTENSION, PACKED_MAGIC, read_packed, write_packed};
+pub use packed::{
+    PACKED_EXTENSION, PACKED_MAGIC, PackedCheck, read_packed, verify_packed, write_packed,
+};
 
 use crate::error::{LfError, Result};
 use crate::image::RgbImage;
@@ -303,6 +305,22 @@ pub fn detect_format(path: &Path) -> Result<Format> {
             hci::FIRST_VIEW
         ),
     ))
+}
+
+/// The suite's content checksum: 64-bit FNV-1a over the bytes taken as little-endian 64-bit
+/// words (the last word zero-padded) and then the length, so every byte counts and the hash runs
+/// at several GB/s. Packed files store it per view; caches key on it.
+pub fn checksum(bytes: &[u8]) -> u64 {
+    const PRIME: u64 = 0x100000001b3;
+    let mut h = 0xcbf29ce484222325u64;
+    let mut words = bytes.chunks_exact(8);
+    for w in &mut words {
+        h = (h ^ u64::from_le_bytes(w.try_into().expect("8 bytes"))).wrapping_mul(PRIME);
+    }
+    let mut tail = [0u8; 8];
+    tail[..words.remainder().len()].copy_from_slice(words.remainder());
+    h = (h ^ u64::from_le_bytes(tail)).wrapping_mul(PRIME);
+    (h ^ bytes.len() as u64).wrapping_mul(PRIME)
 }
 
 /// Reads a light field of any [`Format`] (see [`detect_format`]).

@@ -8,9 +8,10 @@
 //! | Bytes | Content |
 //! |---|---|
 //! | 0..8 | magic `LFVRPACK` ([`PACKED_MAGIC`]) |
-//! | 8..12 | `u32` version = 1 ([`PACKED_VERSION`]) |
+//! | 8..12 | `u32` version = 2 ([`PACKED_VERSION`]; version 1 files, without checksums, are read too) |
 //! | 12..16 | `u32` `header_json_len`: length of the JSON header in bytes (at most 1 MiB) |
-//! | 16..16 + len | the JSON header (UTF-8) |
+//! | 16..24 | version 2: `u64` checksum of the JSON header ([`super::checksum`]) |
+//! | 24..24 + len | the JSON header (UTF-8; at 16 in version 1) |
 //! | .. `views.offset` | zero padding (the writer pads to a multiple of 4096) |
 //! | `views.offset` .. + `views.bytes` | every view's samples, layer-major exactly as [`ViewData`] holds them: layer `v * U + u`, `H` rows of `W` interleaved RGB pixels; `u8` bytes or `f32` little-endian |
 //! | .. `depth.offset` | zero padding (the writer pads to a multiple of 4096) |
@@ -25,10 +26,15 @@
 //!   "sample": "u8" | "f32",
 //!   "projection": { "type": "planar" },
 //!   "calibration": { "type": "uncalibrated" },
-//!   "views": { "offset": 4096, "bytes": 1234 },
-//!   "depth": { "kind": "distance" | "disparity", "offset": 8192, "bytes": 567 } | null
+//!   "views": { "offset": 4096, "bytes": 1234, "checksums": [c0, c1, ...] },
+//!   "depth": { "kind": "distance" | "disparity", "offset": 8192, "bytes": 567, "checksum": c } | null
 //! }
 //! ```
+//!
+//! **Checksums** (version 2, [`super::checksum`] of the bytes): the header's is verified on
+//! every read, and so is the depth map's (it is copied anyway); the views' (one per view, layer
+//! order) only by [`verify_packed`] (`lfvr info --verify`), because reading maps the views
+//! without touching them, which is what makes opening a large field instant.
 //!
 //! `projection` and `calibration` are spelled and validated as in the manifest
 //! ([`super::manifest`]). A reader checks the payload `U V W H 3 sample_bytes` against
@@ -54,14 +60,16 @@ use std::sync::Arc;
 
 /// The first 8 bytes of a packed light field.
 pub const PACKED_MAGIC: &[u8; 8] = b"LFVRPACK";
-/// The packed format version this code reads and writes.
-pub const PACKED_VERSION: u32 = 1;
+/// The packed format version this code writes (it reads this one and version 1).
+pub const PACKED_VERSION: u32 = 2;
 /// The file extension of packed light fields (`scene.lfvr`).
 pub const PACKED_EXTENSION: &str = "lfvr";
 /// Data blocks are aligned to this many bytes by the writer.
 pub const PACKED_ALIGN: usize = 4096;
 
 const FIXED_HEADER: usize = 16;
+/// Bytes before the JSON header in version 2: the fixed header and the header's checksum.
+const HEADER_V2: usize = FIXED_HEADER + 8;
 const MAX_HEADER_JSON: u64 = 1 << 20;
 
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
@@ -71,12 +79,25 @@ struct Region {
     bytes: u64,
 }
 
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+#[serde(deny_unknown_fields)]
+struct ViewsRegion {
+    offset: u64,
+    bytes: u64,
+    /// Version 2: each view's checksum, layer order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    checksums: Option<Vec<u64>>,
+}
+
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
 #[serde(deny_unknown_fields)]
 struct DepthRegion {
     kind: DepthKind,
     offset: u64,
     bytes: u64,
+    /// Version 2: the depth samples' checksum.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    checksum: Option<u64>,
 }
 
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
@@ -87,9 +108,14 @@ struct Header {
     sample: SampleType,
     projection: Projection,
     calibration: Calibration,
-    views: Region,
+    views: ViewsRegion,
     #[serde(default)]
     depth: Option<DepthRegion>,
+}
+
+/// `U V` of a header's grid, saturating (the grid is checked against its limits later).
+fn to_usize_len(u: u64, v: u64) -> usize {
+    usize::try_from(u.saturating_mul(v)).unwrap_or(usize::MAX)
 }
 
 fn round_up(x: usize, to: usize) -> usize {
@@ -142,12 +168,12 @@ pub fn read_packed(path: &Path) -> Result<LightField> {
         return Err(not_packed(path));
     }
     let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
-    if version != PACKED_VERSION {
+    if !(1..=PACKED_VERSION).contains(&version) {
         return Err(LfError::field(
             path,
             "version",
             format!(
-                "{PACKED_VERSION} (the only packed version this reader knows), found {version}"
+                "1 to {PACKED_VERSION} (the packed versions this reader knows), found {version}"
             ),
         ));
     }
@@ -160,7 +186,12 @@ pub fn read_packed(path: &Path) -> Result<LightField> {
             limit: MAX_HEADER_JSON,
         });
     }
-    let json_end = FIXED_HEADER as u64 + json_len;
+    let json_start = if version >= 2 {
+        HEADER_V2
+    } else {
+        FIXED_HEADER
+    };
+    let json_end = json_start as u64 + json_len;
     if found < json_end {
         return Err(LfError::Truncated {
             path: path.to_path_buf(),
@@ -168,14 +199,36 @@ pub fn read_packed(path: &Path) -> Result<LightField> {
             found,
         });
     }
-    let header: Header =
-        serde_json::from_slice(&bytes[FIXED_HEADER..json_end as usize]).map_err(|e| {
-            LfError::field(
+    let json = &bytes[json_start..json_end as usize];
+    if version >= 2 {
+        let stored =
+            u64::from_le_bytes(bytes[FIXED_HEADER..HEADER_V2].try_into().expect("8 bytes"));
+        if stored != super::checksum(json) {
+            return Err(LfError::field(
                 path,
-                "header",
-                format!("a valid JSON header of an lfvr packed light field ({e})"),
-            )
-        })?;
+                "header checksum",
+                "the checksum of the JSON header stored at byte 16: the header is corrupt",
+            ));
+        }
+    }
+    let header: Header = serde_json::from_slice(json).map_err(|e| {
+        LfError::field(
+            path,
+            "header",
+            format!("a valid JSON header of an lfvr packed light field ({e})"),
+        )
+    })?;
+    if version >= 2
+        && (header.views.checksums.as_ref().map(Vec::len)
+            != Some(to_usize_len(header.grid[0], header.grid[1]))
+            || header.depth.is_some_and(|d| d.checksum.is_none()))
+    {
+        return Err(LfError::field(
+            path,
+            "views.checksums",
+            "version 2: one checksum per view, and one for the depth map",
+        ));
+    }
 
     let to_usize = |v: u64| usize::try_from(v).unwrap_or(usize::MAX);
     let grid = AngularGrid::new(to_usize(header.grid[0]), to_usize(header.grid[1]));
@@ -189,7 +242,10 @@ pub fn read_packed(path: &Path) -> Result<LightField> {
     let views = check_region(
         path,
         "views",
-        header.views,
+        Region {
+            offset: header.views.offset,
+            bytes: header.views.bytes,
+        },
         (n_samples * sb) as u64,
         json_end,
         sb,
@@ -240,8 +296,17 @@ pub fn read_packed(path: &Path) -> Result<LightField> {
                 4,
                 found,
             )?;
-            let values = le_f32s(&bytes[off..off + w * h * 4]);
-            Some(DepthMap::new(w, h, values, d.kind)?)
+            let raw = &bytes[off..off + w * h * 4];
+            if let Some(c) = d.checksum
+                && c != super::checksum(raw)
+            {
+                return Err(LfError::field(
+                    path,
+                    "depth.checksum",
+                    "the checksum of the depth samples: the depth map is corrupt",
+                ));
+            }
+            Some(DepthMap::new(w, h, le_f32s(raw), d.kind)?)
         }
     };
 
@@ -254,6 +319,64 @@ pub fn read_packed(path: &Path) -> Result<LightField> {
         data,
         depth,
     )
+}
+
+/// What [`verify_packed`] checked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PackedCheck {
+    /// The file's format version.
+    pub version: u32,
+    /// Views whose checksum was verified (0 for a version 1 file, which has none).
+    pub views_verified: usize,
+}
+
+/// Reads a packed light field (which verifies its header and depth checksums) and verifies
+/// every view's checksum against its bytes; a mismatch is an error naming the view.
+pub fn verify_packed(path: &Path) -> Result<PackedCheck> {
+    let lf = read_packed(path)?;
+    let file = super::fs::open_regular(path)?;
+    // SAFETY: as in `read_packed`: a read-only map of a file this crate replaces atomically.
+    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| LfError::io(path, e))?;
+    let version = u32::from_le_bytes(map[8..12].try_into().expect("4 bytes"));
+    if version < 2 {
+        return Ok(PackedCheck {
+            version,
+            views_verified: 0,
+        });
+    }
+    let json_len = u32::from_le_bytes(map[12..16].try_into().expect("4 bytes")) as usize;
+    let header: Header = serde_json::from_slice(&map[HEADER_V2..HEADER_V2 + json_len])
+        .map_err(|e| LfError::field(path, "header", e.to_string()))?;
+    let sums = header.views.checksums.unwrap_or_default();
+    let per_view = lf.samples_per_view() * SampleType::of(lf.views()).bytes();
+    let start = header.views.offset as usize;
+    let grid = lf.grid();
+    // The views in parallel; the first corrupt one (in layer order) is reported.
+    let bad = {
+        use rayon::prelude::*;
+        sums.par_iter()
+            .enumerate()
+            .filter(|&(i, want)| {
+                super::checksum(&map[start + i * per_view..start + (i + 1) * per_view]) != *want
+            })
+            .map(|(i, _)| i)
+            .min()
+    };
+    if let Some(i) = bad {
+        return Err(LfError::field(
+            path,
+            format!("views.checksums[{i}]"),
+            format!(
+                "the checksum of view ({}, {}): its samples are corrupt",
+                i % grid.u,
+                i / grid.u
+            ),
+        ));
+    }
+    Ok(PackedCheck {
+        version,
+        views_verified: sums.len(),
+    })
 }
 
 /// Validates a data region: exact size, alignment, after `min_offset`, inside the file.
@@ -299,6 +422,15 @@ fn check_region(
     Ok(r.offset as usize)
 }
 
+/// `values` as little-endian bytes (what the file holds).
+fn le_bytes(values: &[f32]) -> std::borrow::Cow<'_, [u8]> {
+    if cfg!(target_endian = "little") {
+        std::borrow::Cow::Borrowed(bytemuck::cast_slice(values))
+    } else {
+        std::borrow::Cow::Owned(values.iter().flat_map(|v| v.to_le_bytes()).collect())
+    }
+}
+
 fn le_f32s(bytes: &[u8]) -> Vec<f32> {
     bytes
         .chunks_exact(4)
@@ -338,6 +470,21 @@ pub fn write_packed(path: &Path, lf: &LightField) -> Result<()> {
     let view_bytes = lf.views().len() * sample.bytes();
     let depth_bytes = w * h * 4;
 
+    // Checksums of each view's bytes as stored (little-endian), and of the depth samples.
+    let per_view = lf.samples_per_view();
+    let view_sums: Vec<u64> = match lf.views() {
+        ViewData::U8(s) => s
+            .as_slice()
+            .chunks(per_view.max(1))
+            .map(super::checksum)
+            .collect(),
+        ViewData::F32(s) => s
+            .as_slice()
+            .chunks(per_view.max(1))
+            .map(|c| super::checksum(&le_bytes(c)))
+            .collect(),
+    };
+    let depth_sum = lf.depth().map(|d| super::checksum(&le_bytes(&d.values)));
     // The JSON length does not depend on the offsets' values beyond their digit count, so lay
     // out with a generous estimate and recompute until stable.
     let mut views_offset = PACKED_ALIGN;
@@ -349,19 +496,21 @@ pub fn write_packed(path: &Path, lf: &LightField) -> Result<()> {
             sample,
             projection: lf.projection().clone(),
             calibration: lf.calibration().clone(),
-            views: Region {
+            views: ViewsRegion {
                 offset: views_offset as u64,
                 bytes: view_bytes as u64,
+                checksums: Some(view_sums.clone()),
             },
             depth: lf.depth().map(|d| DepthRegion {
                 kind: d.kind,
                 offset: depth_offset as u64,
                 bytes: depth_bytes as u64,
+                checksum: depth_sum,
             }),
         };
         let json =
             serde_json::to_vec(&header).map_err(|e| LfError::io(path, std::io::Error::other(e)))?;
-        let needed = round_up(FIXED_HEADER + json.len(), PACKED_ALIGN);
+        let needed = round_up(HEADER_V2 + json.len(), PACKED_ALIGN);
         if needed == views_offset {
             break (json, depth_offset);
         }
@@ -374,8 +523,9 @@ pub fn write_packed(path: &Path, lf: &LightField) -> Result<()> {
         out.write_all(PACKED_MAGIC)?;
         out.write_all(&PACKED_VERSION.to_le_bytes())?;
         out.write_all(&json_len.to_le_bytes())?;
+        out.write_all(&super::checksum(&json).to_le_bytes())?;
         out.write_all(&json)?;
-        write_zeros(out, views_offset - FIXED_HEADER - json.len())?;
+        write_zeros(out, views_offset - HEADER_V2 - json.len())?;
         match lf.views() {
             ViewData::U8(s) => out.write_all(s.as_slice())?,
             ViewData::F32(s) => write_f32s(out, s.as_slice())?,
@@ -390,6 +540,7 @@ pub fn write_packed(path: &Path, lf: &LightField) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::checksum;
     use super::*;
     use crate::io::test_util::*;
 
@@ -448,6 +599,77 @@ mod tests {
         let back = read_packed(&p).unwrap();
         assert!(back.depth().is_none());
         assert_same_views(&back, &lf);
+    }
+
+    #[test]
+    fn checksums_find_corrupt_headers_views_and_depth() {
+        let t = TempDir::new("pack-sums");
+        let mut lf = u8_field(AngularGrid::new(3, 2), 5, 4);
+        lf.set_depth(Some(depth_with_specials(5, 4, DepthKind::Distance)))
+            .unwrap();
+        let p = t.join("scene.lfvr");
+        write_packed(&p, &lf).unwrap();
+        assert_eq!(
+            verify_packed(&p).unwrap(),
+            PackedCheck {
+                version: 2,
+                views_verified: 6
+            }
+        );
+        let raw = std::fs::read(&p).unwrap();
+        let json_len = u32::from_le_bytes(raw[12..16].try_into().unwrap()) as usize;
+        let header: Header = serde_json::from_slice(&raw[HEADER_V2..HEADER_V2 + json_len]).unwrap();
+        let views = header.views.offset as usize;
+        let depth = header.depth.unwrap().offset as usize;
+        let flip = |at: usize, name: &str| {
+            let mut bad = raw.clone();
+            bad[at] ^= 0x10;
+            let q = t.join(name);
+            std::fs::write(&q, &bad).unwrap();
+            q
+        };
+        // A flipped payload byte of view (1, 1) (layer 4): the map loads, verify names it.
+        let q = flip(views + 4 * 5 * 4 * 3 + 7, "view.lfvr");
+        assert!(read_packed(&q).is_ok());
+        let e = verify_packed(&q).unwrap_err();
+        assert!(matches!(e, LfError::Field { .. }), "{e:?}");
+        assert_msg(&e, "view.lfvr");
+        assert_msg(&e, "views.checksums[4]");
+        assert_msg(&e, "view (1, 1)");
+        // A flipped depth byte and a flipped header byte fail every read.
+        let e = read_packed(&flip(depth + 3, "depth.lfvr")).unwrap_err();
+        assert_msg(&e, "depth.checksum");
+        let e = read_packed(&flip(HEADER_V2 + 3, "header.lfvr")).unwrap_err();
+        assert_msg(&e, "header checksum");
+        // The checksum covers every byte, and the length.
+        assert_ne!(checksum(&[0; 8]), checksum(&[0; 9]));
+        assert_ne!(checksum(b"abcdefgh"), checksum(b"abcdefgi"));
+    }
+
+    #[test]
+    fn version_1_files_without_checksums_are_read() {
+        // A version 1 file as earlier writers laid it out: the JSON at byte 16, no checksums.
+        let t = TempDir::new("pack-v1");
+        let json = format!(
+            r#"{{"grid": [1, 1], "size": [2, 1], "sample": "u8", {PLAIN},
+                "views": {{"offset": 4096, "bytes": 6}}}}"#
+        );
+        let mut raw = raw_file(&json, 1, 4096);
+        raw.extend_from_slice(&[1, 2, 3, 4, 5, 6]);
+        let p = t.join("v1.lfvr");
+        std::fs::write(&p, &raw).unwrap();
+        let lf = read_packed(&p).unwrap();
+        let ViewData::U8(s) = lf.views() else {
+            panic!("u8 views")
+        };
+        assert_eq!(s.as_slice(), &[1, 2, 3, 4, 5, 6]);
+        assert_eq!(
+            verify_packed(&p).unwrap(),
+            PackedCheck {
+                version: 1,
+                views_verified: 0
+            }
+        );
     }
 
     #[test]
@@ -613,7 +835,7 @@ mod tests {
         std::fs::write(&p, raw_file(&good, 1, 4096 + 12)).unwrap();
         assert!(read_packed(&p).is_ok());
         let cases = [
-            ("version.lfvr", raw_file(&good, 2, 4096 + 12), "version"),
+            ("version.lfvr", raw_file(&good, 3, 4096 + 12), "version"),
             (
                 "bytes.lfvr",
                 raw_file(&good.replace("\"bytes\": 12", "\"bytes\": 13"), 1, 8192),

@@ -141,6 +141,26 @@ pub(crate) fn info(args: &InfoArgs) -> Result<()> {
         }
         None => println!("depth:       none"),
     }
+    if args.verify {
+        if io::detect_format(&args.input)? == Format::Packed {
+            let t = Instant::now();
+            let check = io::verify_packed(&args.input)?;
+            if check.version < 2 {
+                println!(
+                    "checksums:   none (a version {} packed file; `lfvr convert` writes one with them)",
+                    check.version
+                );
+            } else {
+                println!(
+                    "checksums:   header, depth and {} views verified in {:.1} ms",
+                    check.views_verified,
+                    t.elapsed().as_secs_f64() * 1e3
+                );
+            }
+        } else {
+            println!("checksums:   none (only packed .lfvr files carry them)");
+        }
+    }
     Ok(())
 }
 
