@@ -97,7 +97,12 @@ pub(crate) fn estimate(args: &EstimateDepthArgs) -> Result<()> {
         .with_context(|| format!("estimating the depth of {}", args.input.display()))?;
     let seconds = t.elapsed().as_secs_f64();
     pb.finish_and_clear();
-    println!(
+    // The report is printed after the outputs are written, so a closed stdout (`| head`)
+    // cannot cost them.
+    use std::fmt::Write as _;
+    let mut report = String::new();
+    let _ = writeln!(
+        report,
         "estimated {}x{} disparities of {} ({}x{} views, {} used) in {seconds:.2} s: {} \
          candidates over {:.3} .. {:.3} px per step{}",
         lf.width(),
@@ -116,15 +121,15 @@ pub(crate) fn estimate(args: &EstimateDepthArgs) -> Result<()> {
         }
     );
     for ((u, v), why) in &est.views.dropped {
-        println!("  view ({u}, {v}) dropped: {why}");
+        let _ = writeln!(report, "  view ({u}, {v}) dropped: {why}");
     }
     if let Some(truth) = exact_disparity(&lf) {
         let all = disparity_errors(&est.disparity.values, &truth, None)?;
         let mask = confident_mask(&est.confidence);
         let confident = disparity_errors(&est.disparity.values, &truth, Some(&mask))?;
-        println!("against the light field's own depth map:");
-        println!("{}", metrics_line("all", &all));
-        println!("{}", metrics_line("confident", &confident));
+        let _ = writeln!(report, "against the light field's own depth map:");
+        let _ = writeln!(report, "{}", metrics_line("all", &all));
+        let _ = writeln!(report, "{}", metrics_line("confident", &confident));
     }
     let confidence = DepthMap::new(
         lf.width(),
@@ -150,6 +155,7 @@ pub(crate) fn estimate(args: &EstimateDepthArgs) -> Result<()> {
         Box::new(move |p| Ok(lightfield::io::write_depth(p, &map, 1.0)?)),
     ));
     write_all(writes)?;
+    print!("{report}");
     println!(
         "wrote {}",
         outputs
