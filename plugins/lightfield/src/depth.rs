@@ -53,8 +53,8 @@
 //! of its confident half, widened by a tenth and by one coarse step on each side.
 //!
 //! The sweep runs in bands of rows in parallel (rayon), each band with its own rolling state,
-//! so the cost volume is never held whole: memory is the luma planes plus a few slices per
-//! band.
+//! so the cost volume is never held whole: memory is the luma planes plus, per band, the cost
+//! slices of 16 candidates at a time and the guided filter's few slices.
 
 use crate::error::{LfError, Result};
 use crate::lightfield::{AngularGrid, DepthKind, DepthMap, LightField, ViewData};
