@@ -222,7 +222,18 @@ pub fn refocus(args: &ReproduceRefocus) -> Result<()> {
         "cache_build_ms": build_ms,
         "elapsed_s": elapsed,
     });
-    let report = report(&summary, &def_summary, &per_run, &configs, size, args);
+    let field = match &args.input {
+        Some(p) => format!("Light field {}:", p.display()),
+        None => "Lab panorama".to_string(),
+    };
+    let report = report(
+        &summary,
+        &def_summary,
+        &per_run,
+        &configs,
+        (&field, lf.grid(), (w, h)),
+        args,
+    );
     write_results(
         &args.out,
         args.force,
@@ -305,16 +316,16 @@ fn report(
     def: &ConfigSummary,
     per_run: &[ConfigSummary],
     configs: &[ConfigSummary],
-    size: (usize, usize),
+    (field, grid, size): (&str, lightfield::AngularGrid, (usize, usize)),
     args: &ReproduceRefocus,
 ) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Auto-refocus experiments (thesis 3.3)\n");
     let _ = writeln!(
         s,
-        "Lab panorama {}x{} views of {}x{} (8-bit), {} runs x {} random pixels (seed {}), {} threads; `lfvr reproduce refocus`. Times are whole requests (gaze mapping, depth look-up, cache test and rendering), in ms; PSNR against the whole panorama refocused at the requested depth (capped at {PSNR_CAP_DB} dB); depth deviation in normalised depth.\n",
-        args.grid.0,
-        args.grid.1,
+        "{field} {}x{} views of {}x{}, {} runs x {} random pixels (seed {}), {} threads; `lfvr reproduce refocus`. Times are whole requests (gaze mapping, depth look-up, cache test and rendering), in ms; PSNR against the whole panorama refocused at the requested depth (capped at {PSNR_CAP_DB} dB); depth deviation in normalised depth.\n",
+        grid.u,
+        grid.v,
         size.0,
         size.1,
         per_run.len(),
