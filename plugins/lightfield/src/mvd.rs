@@ -260,6 +260,40 @@ impl MvdDataset {
             .collect()
     }
 
+    /// The source views with both files, as [`Self::source_views`] finds them, and the names
+    /// of the source cameras with neither (a dataset may hold a subset of a rig's views; say
+    /// so to the user). A camera with only one of its two files is an error naming the missing
+    /// file: a half-written view is broken, not left out.
+    pub fn views_present(&self) -> Result<(Vec<&Camera>, Vec<String>)> {
+        let mut present = Vec::new();
+        let mut absent = Vec::new();
+        for c in self.cameras.source_cameras() {
+            let (texture, depth) = (
+                self.dir.join(texture_file_name(c)),
+                self.dir.join(depth_file_name(c)),
+            );
+            match (texture.is_file(), depth.is_file()) {
+                (true, true) => present.push(c),
+                (false, false) => absent.push(c.name.clone()),
+                (has_texture, _) => {
+                    let (missing, other) = if has_texture {
+                        (&depth, "texture")
+                    } else {
+                        (&texture, "depth map")
+                    };
+                    return Err(LfError::Invalid(format!(
+                        "{}: view `{}` has its {other} but not {}: a half-written view (add \
+                         the file, or remove both for a dataset without the view)",
+                        self.dir.display(),
+                        c.name,
+                        missing.display()
+                    )));
+                }
+            }
+        }
+        Ok((present, absent))
+    }
+
     fn camera(&self, name: &str) -> Result<&Camera> {
         self.cameras.camera(name).ok_or_else(|| {
             LfError::Invalid(format!(
@@ -527,6 +561,23 @@ mod tests {
         assert!(ds.texture("v0", 1).is_err(), "only one frame was written");
         let names: Vec<&str> = ds.source_views().iter().map(|c| c.name.as_str()).collect();
         assert_eq!(names, ["v0", "v7"]);
+        // The other 22 views are absent (a subset dataset), named for the user.
+        let (present, absent) = ds.views_present().unwrap();
+        assert_eq!(present.len(), 2);
+        assert_eq!(absent.len(), file.source_cameras().len() - 2);
+        assert!(absent.contains(&"v1".to_string()) && !absent.contains(&"v7".to_string()));
+        // A view with its texture but not its depth is broken, not left out.
+        let v7 = ds.cameras.camera("v7").unwrap().clone();
+        std::fs::remove_file(dir.join(depth_file_name(&v7))).unwrap();
+        let e = ds.views_present().unwrap_err().to_string();
+        assert!(
+            e.contains("`v7`") && e.contains(&depth_file_name(&v7)),
+            "{e}"
+        );
+        let Err(e) = crate::select::Selector::open(&dir, 8) else {
+            panic!("a half view fails")
+        };
+        assert!(e.to_string().contains("`v7`"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
         assert!(write_mvd(&dir, &scene, &file, &["nope".into()], 0.1, &opts, true).is_err());
         assert!(!dir.exists());

@@ -206,3 +206,20 @@ pub(crate) fn source_views(
         })
         .collect()
 }
+
+/// The selector of a dataset folder ([`lightfield::select::Selector::from_dataset`]), saying on
+/// stderr which of its camera file's source views have no files and are left out.
+pub(crate) fn open_selector(dir: &Path, d: usize) -> Result<lightfield::select::Selector> {
+    let ds = lightfield::mvd::MvdDataset::open(dir)?;
+    let (_, absent) = ds.views_present()?;
+    if !absent.is_empty() {
+        eprintln!(
+            "note: {} source view(s) of {} have no texture or depth file in {} and are left out: {}",
+            absent.len(),
+            lightfield::mvd::CAMERAS_FILE,
+            dir.display(),
+            absent.join(", ")
+        );
+    }
+    Ok(lightfield::select::Selector::from_dataset(&ds, d)?)
+}

@@ -92,7 +92,8 @@ fn check_ratio(d: usize) -> Result<()> {
 
 impl Selector {
     /// Loads the source views of the dataset folder `dir` that have both their texture and
-    /// depth file, with point clouds down-sampled by `d` (one of [`MASK_RATIOS`]).
+    /// depth file, with point clouds down-sampled by `d` (one of [`MASK_RATIOS`]); a view with
+    /// only one of its files is an error ([`MvdDataset::views_present`]).
     pub fn open(dir: &Path, d: usize) -> Result<Self> {
         Self::from_dataset(&MvdDataset::open(dir)?, d)
     }
@@ -100,7 +101,8 @@ impl Selector {
     /// [`Selector::open`] of an opened dataset (reads frame 0's depth maps).
     pub fn from_dataset(ds: &MvdDataset, d: usize) -> Result<Self> {
         check_ratio(d)?;
-        let sources: Vec<Camera> = ds.source_views().into_iter().cloned().collect();
+        let (present, _) = ds.views_present()?;
+        let sources: Vec<Camera> = present.into_iter().cloned().collect();
         let clouds = sources
             .iter()
             .map(|c| PointCloud::from_depth(c, &ds.depth(&c.name, 0)?, d))

@@ -5,7 +5,6 @@ use crate::output::*;
 use crate::progress::bar;
 use anyhow::{Context, Result, bail};
 use lightfield::pose::Pose;
-use lightfield::select::Selector;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -17,7 +16,7 @@ pub(crate) fn offline_build(args: &OfflineBuild) -> Result<()> {
         Some(a) if args.algo != SelectAlgo::All => a,
         _ => bail!("--algo must be greedy, optimal, importance or geometry"),
     };
-    let rig = Selector::open(&args.dataset, args.d)?;
+    let rig = crate::data::open_selector(&args.dataset, args.d)?;
     let grid = OfflineGrid::table_4_4();
     let total = grid.len().div_ceil(args.shard.1) as u64;
     let pb = bar(total, "offline sets");
@@ -76,7 +75,7 @@ pub(crate) fn select(args: &SelectArgs) -> Result<()> {
         bail!("-k must be at least 1");
     }
     let t = Instant::now();
-    let rig = Selector::open(&args.dataset, args.d)?;
+    let rig = crate::data::open_selector(&args.dataset, args.d)?;
     let target = rig.target(&args.pose);
     let masks = rig.masks(&target);
     let mask_ms = t.elapsed().as_secs_f64() * 1e3;
