@@ -411,10 +411,11 @@ impl MvdDataset {
         })
     }
 
-    /// Frame `frame` of every source view with both files ([`MvdDataset::source_views`]), in
-    /// the camera file's order.
+    /// Frame `frame` of every source view with both files, in the camera file's order; a view
+    /// with only one of them is an error ([`MvdDataset::views_present`]).
     pub fn load_source_views(&self, frame: usize) -> Result<Vec<LoadedView>> {
-        self.source_views()
+        self.views_present()?
+            .0
             .into_iter()
             .map(|c| self.load_view(&c.name, frame))
             .collect()
@@ -577,6 +578,7 @@ mod tests {
         let Err(e) = crate::select::Selector::open(&dir, 8) else {
             panic!("a half view fails")
         };
+        assert!(ds.load_source_views(0).is_err());
         assert!(e.to_string().contains("`v7`"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
         assert!(write_mvd(&dir, &scene, &file, &["nope".into()], 0.1, &opts, true).is_err());
