@@ -1093,6 +1093,18 @@ pub fn confident_mask(confidence: &[f32]) -> Vec<bool> {
     confidence.iter().map(|&c| c as f64 >= median).collect()
 }
 
+/// [`DisparityErrors`] of `estimate` against `truth` over all pixels and over the confident
+/// half of `confidence` ([`confident_mask`]): the pair every report of an estimate gives.
+pub fn errors_all_and_confident(
+    estimate: &[f32],
+    confidence: &[f32],
+    truth: &[f32],
+) -> Result<(DisparityErrors, DisparityErrors)> {
+    let all = disparity_errors(estimate, truth, None)?;
+    let mask = confident_mask(confidence);
+    Ok((all, disparity_errors(estimate, truth, Some(&mask))?))
+}
+
 /// Where a light field's depth map came from ([`ensure_depth`]).
 #[derive(Clone, Debug, PartialEq)]
 pub enum DepthSource {

@@ -220,10 +220,7 @@ fn render(
 fn measured(lf: &LightField) -> (DisparityErrors, DisparityErrors) {
     let est = estimate_disparity(lf, &DepthOptions::default(), None).unwrap();
     let truth = exact_disparity(lf).unwrap();
-    let all = disparity_errors(&est.disparity.values, &truth, None).unwrap();
-    let mask = confident_mask(&est.confidence);
-    let confident = disparity_errors(&est.disparity.values, &truth, Some(&mask)).unwrap();
-    (all, confident)
+    errors_all_and_confident(&est.disparity.values, &est.confidence, &truth).unwrap()
 }
 
 #[test]

@@ -135,6 +135,20 @@ fn not_packed(path: &Path) -> LfError {
 /// Reads a packed light field by memory-mapping it (see the [module docs](self)): the views are
 /// a [`Store::Mapped`] of the file, not a copy. The depth map, if any, is copied.
 pub fn read_packed(path: &Path) -> Result<LightField> {
+    Ok(open_packed(path)?.field)
+}
+
+/// A packed file read: the light field, the map it lives in, and what the header says of
+/// the views (their checksums), with the format version.
+struct Opened {
+    field: LightField,
+    map: Arc<memmap2::Mmap>,
+    views: ViewsRegion,
+    version: u32,
+}
+
+/// [`read_packed`], keeping the map and the views' header for [`verify_packed`].
+fn open_packed(path: &Path) -> Result<Opened> {
     let file = super::fs::open_regular(path)?;
     let len = file.metadata().map_err(|e| LfError::io(path, e))?.len();
     if len < FIXED_HEADER as u64 {
@@ -310,7 +324,7 @@ pub fn read_packed(path: &Path) -> Result<LightField> {
         }
     };
 
-    LightField::new(
+    let field = LightField::new(
         grid,
         w,
         h,
@@ -318,7 +332,13 @@ pub fn read_packed(path: &Path) -> Result<LightField> {
         header.calibration,
         data,
         depth,
-    )
+    )?;
+    Ok(Opened {
+        field,
+        map,
+        views: header.views,
+        version,
+    })
 }
 
 /// What [`verify_packed`] checked.
@@ -333,23 +353,15 @@ pub struct PackedCheck {
 /// Reads a packed light field (which verifies its header and depth checksums) and verifies
 /// every view's checksum against its bytes; a mismatch is an error naming the view.
 pub fn verify_packed(path: &Path) -> Result<PackedCheck> {
-    let lf = read_packed(path)?;
-    let file = super::fs::open_regular(path)?;
-    // SAFETY: as in `read_packed`: a read-only map of a file this crate replaces atomically.
-    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| LfError::io(path, e))?;
-    let version = u32::from_le_bytes(map[8..12].try_into().expect("4 bytes"));
-    if version < 2 {
-        return Ok(PackedCheck {
-            version,
-            views_verified: 0,
-        });
-    }
-    let json_len = u32::from_le_bytes(map[12..16].try_into().expect("4 bytes")) as usize;
-    let header: Header = serde_json::from_slice(&map[HEADER_V2..HEADER_V2 + json_len])
-        .map_err(|e| LfError::field(path, "header", e.to_string()))?;
-    let sums = header.views.checksums.unwrap_or_default();
+    let Opened {
+        field: lf,
+        map,
+        views,
+        version,
+    } = open_packed(path)?;
+    let sums = views.checksums.unwrap_or_default();
     let per_view = lf.samples_per_view() * SampleType::of(lf.views()).bytes();
-    let start = header.views.offset as usize;
+    let start = views.offset as usize;
     let grid = lf.grid();
     // The views in parallel; the first corrupt one (in layer order) is reported.
     let bad = {

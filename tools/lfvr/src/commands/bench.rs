@@ -677,10 +677,11 @@ pub(crate) fn depth(args: &BenchDepth) -> Result<()> {
     );
     let metrics = depth::exact_disparity(&lf)
         .map(|truth| -> Result<_> {
-            let all = depth::disparity_errors(&estimate.disparity.values, &truth, None)?;
-            let mask = depth::confident_mask(&estimate.confidence);
-            let confident =
-                depth::disparity_errors(&estimate.disparity.values, &truth, Some(&mask))?;
+            let (all, confident) = depth::errors_all_and_confident(
+                &estimate.disparity.values,
+                &estimate.confidence,
+                &truth,
+            )?;
             println!(
                 "  against the exact disparity: BadPix0.07 {:.2} % of all pixels, {:.2} % of the confident half; MSEx100 {:.3} / {:.3}",
                 all.badpix_007, confident.badpix_007, all.mse_x100, confident.mse_x100

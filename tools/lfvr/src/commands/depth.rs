@@ -9,7 +9,8 @@ use crate::output::{
 use crate::progress::bar;
 use anyhow::{Context, Result, bail};
 use lightfield::depth::{
-    self, DepthOptions, DisparityErrors, confident_mask, disparity_errors, exact_disparity,
+    self, DepthOptions, DisparityErrors, disparity_errors, errors_all_and_confident,
+    exact_disparity,
 };
 use lightfield::{DepthKind, DepthMap};
 use std::path::{Path, PathBuf};
@@ -124,9 +125,8 @@ pub(crate) fn estimate(args: &EstimateDepthArgs) -> Result<()> {
         let _ = writeln!(report, "  view ({u}, {v}) dropped: {why}");
     }
     if let Some(truth) = exact_disparity(&lf) {
-        let all = disparity_errors(&est.disparity.values, &truth, None)?;
-        let mask = confident_mask(&est.confidence);
-        let confident = disparity_errors(&est.disparity.values, &truth, Some(&mask))?;
+        let (all, confident) =
+            errors_all_and_confident(&est.disparity.values, &est.confidence, &truth)?;
         let _ = writeln!(report, "against the light field's own depth map:");
         let _ = writeln!(report, "{}", metrics_line("all", &all));
         let _ = writeln!(report, "{}", metrics_line("confident", &confident));
@@ -211,9 +211,7 @@ pub(crate) fn eval(args: &EvalDepthArgs) -> Result<()> {
             ""
         }
     );
-    let all = disparity_errors(&est.values, &truth.values, None)?;
-    println!("{}", metrics_line("all", &all));
-    let confident = match &args.confidence {
+    let (all, confident) = match &args.confidence {
         Some(c) => {
             let conf = read_map(c)?;
             if conf.values.len() != est.values.len() {
@@ -226,13 +224,16 @@ pub(crate) fn eval(args: &EvalDepthArgs) -> Result<()> {
                     est.height
                 );
             }
-            let mask = confident_mask(&conf.values);
-            let e = disparity_errors(&est.values, &truth.values, Some(&mask))?;
-            println!("{}", metrics_line("confident", &e));
-            Some(e)
+            let (all, confident) =
+                errors_all_and_confident(&est.values, &conf.values, &truth.values)?;
+            (all, Some(confident))
         }
-        None => None,
+        None => (disparity_errors(&est.values, &truth.values, None)?, None),
     };
+    println!("{}", metrics_line("all", &all));
+    if let Some(e) = &confident {
+        println!("{}", metrics_line("confident", e));
+    }
     if args.json {
         println!(
             "{}",
@@ -302,9 +303,8 @@ pub(crate) fn reproduce(args: &ReproduceDepth) -> Result<()> {
         let est = depth::estimate_disparity(&lf, &opts, Some(&tick))?;
         let estimate_ms = t.elapsed().as_secs_f64() * 1e3;
         pb.finish_and_clear();
-        let all = disparity_errors(&est.disparity.values, &truth, None)?;
-        let mask = confident_mask(&est.confidence);
-        let confident = disparity_errors(&est.disparity.values, &truth, Some(&mask))?;
+        let (all, confident) =
+            errors_all_and_confident(&est.disparity.values, &est.confidence, &truth)?;
         eprintln!(
             "{scene_name} {projection}: BadPix0.07 {:.2} % (confident {:.2} %) in {estimate_ms:.0} ms",
             all.badpix_007, confident.badpix_007
