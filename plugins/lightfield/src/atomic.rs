@@ -1,24 +1,94 @@
 //! Atomic writes: outputs are written whole or not at all.
 //!
-//! A file is written to a temporary sibling (`NAME.tmp-PID-N`), flushed to disk and renamed over the
-//! destination, so a reader never sees a half-written file and a crash leaves the old file intact.
-//! Folders are assembled the same way: in a temporary sibling folder that is renamed into place.
+//! A file is written to a temporary sibling (`NAME.tmp-XXXXXX`, created by the `tempfile` crate),
+//! flushed to disk and renamed over the destination, so a reader never sees a half-written file
+//! and a crash leaves the old file intact. Folders are assembled the same way: in a temporary
+//! sibling folder that is renamed into place.
+//!
+//! Temporaries are removed when the write fails or unwinds (the `tempfile` guards). A signal such
+//! as Ctrl-C ends the process without running destructors, so every live temporary is also
+//! registered here: a signal handler calls [`remove_unfinished`] before it exits (the `lfvr` CLI
+//! does so for SIGINT, SIGTERM and SIGHUP). The final renames run under the registry's lock, so
+//! the handler never interrupts a replacement half-way.
 
 use crate::error::{LfError, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard};
 
-static COUNTER: AtomicU64 = AtomicU64::new(0);
+/// The temporaries being written now (files and folders).
+static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
-/// A unique temporary sibling path of `path` (same folder, so the final rename is atomic).
-pub fn temp_sibling(path: &Path) -> PathBuf {
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+fn live() -> MutexGuard<'static, Vec<PathBuf>> {
+    LIVE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn unregister(list: &mut Vec<PathBuf>, path: &Path) {
+    if let Some(i) = list.iter().position(|p| p == path) {
+        list.swap_remove(i);
+    }
+}
+
+/// A temporary (a `tempfile` guard) that stays in the registry for as long as it lives. The
+/// fields drop in order: the temporary is removed before it leaves the registry.
+struct Live<T> {
+    temp: T,
+    path: PathBuf,
+}
+
+impl<T> Live<T> {
+    fn new(temp: T, path: &Path) -> Self {
+        live().push(path.to_path_buf());
+        Self {
+            temp,
+            path: path.to_path_buf(),
+        }
+    }
+}
+
+impl<T> Drop for Live<T> {
+    fn drop(&mut self) {
+        unregister(&mut live(), &self.path);
+    }
+}
+
+/// Removes every temporary file and folder that a write in progress has not yet renamed into
+/// place, and returns how many there were. Meant for a signal handler that exits right after:
+/// the registry stays locked, so no write in progress can rename a temporary afterwards (and one
+/// renaming now finishes first).
+pub fn remove_unfinished() -> usize {
+    let list = live();
+    let removed = remove_all(&list);
+    std::mem::forget(list);
+    removed
+}
+
+/// Removes the files and folders listed, returning how many were there.
+fn remove_all(paths: &[PathBuf]) -> usize {
+    paths
+        .iter()
+        .filter(|path| {
+            if path.is_dir() {
+                std::fs::remove_dir_all(path).is_ok()
+            } else {
+                std::fs::remove_file(path).is_ok()
+            }
+        })
+        .count()
+}
+
+/// The folder a temporary sibling of `path` goes in, created if needed, and `path`'s file name.
+fn sibling_parts(path: &Path) -> Result<(PathBuf, String)> {
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(|e| LfError::io(&parent, e))?;
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".into());
-    path.with_file_name(format!("{name}.tmp-{}-{n}", std::process::id()))
+    Ok((parent, format!("{name}.tmp-")))
 }
 
 /// Writes `path` atomically with the bytes that `fill` writes into the given writer.
@@ -26,22 +96,31 @@ pub fn write_file_with(
     path: &Path,
     fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<()> {
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| LfError::io(parent, e))?;
-    }
-    let tmp = temp_sibling(path);
+    let (parent, prefix) = sibling_parts(path)?;
+    let file = tempfile::Builder::new()
+        .prefix(&prefix)
+        .tempfile_in(&parent)
+        .map_err(|e| LfError::io(path, e))?;
+    let path_tmp = file.path().to_path_buf();
+    let mut tmp = Live::new(Some(file), &path_tmp);
+    let file = tmp.temp.as_ref().expect("set above");
     let result = (|| {
-        let file = std::fs::File::create(&tmp)?;
-        let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, file.as_file());
         fill(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
+        w.flush()?;
+        drop(w);
+        file.as_file().sync_all()
     })();
     if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
         return Err(LfError::io(path, e));
     }
+    let file = tmp.temp.take().expect("set above");
+    let mut list = live();
+    if let Err(e) = file.persist(path) {
+        drop(list);
+        return Err(LfError::io(path, e.error));
+    }
+    unregister(&mut list, &path_tmp);
     Ok(())
 }
 
@@ -69,25 +148,49 @@ pub fn write_dir_with(
             ),
         ));
     }
-    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| LfError::io(parent, e))?;
-    }
-    let tmp = temp_sibling(dir);
-    std::fs::create_dir_all(&tmp).map_err(|e| LfError::io(&tmp, e))?;
-    if let Err(e) = fill(&tmp) {
-        let _ = std::fs::remove_dir_all(&tmp);
-        return Err(e);
-    }
+    let (parent, prefix) = sibling_parts(dir)?;
+    let temp_dir = || {
+        tempfile::Builder::new()
+            .prefix(&prefix)
+            .tempdir_in(&parent)
+            .map_err(|e| LfError::io(dir, e))
+    };
+    let new = temp_dir()?;
+    let new_path = new.path().to_path_buf();
+    let mut tmp = Live::new(Some(new), &new_path);
+    fill(&new_path)?;
+    let new = tmp.temp.take().expect("set above").keep();
+    // From here the new folder is no longer removed on drop; the registry still lists it.
+    let mut list = live();
     if dir.exists() {
-        let old = temp_sibling(dir);
-        std::fs::rename(dir, &old).map_err(|e| LfError::io(dir, e))?;
-        if let Err(e) = std::fs::rename(&tmp, dir) {
-            let _ = std::fs::rename(&old, dir);
+        // The old output moves into a holder folder of its own, the new folder takes its place,
+        // and only then is the old one removed.
+        let holder = temp_dir()?.keep();
+        list.push(holder.clone());
+        let moved = std::fs::rename(dir, holder.join("old"));
+        let placed = moved.and_then(|()| {
+            std::fs::rename(&new, dir).inspect_err(|_| {
+                let _ = std::fs::rename(holder.join("old"), dir);
+            })
+        });
+        unregister(&mut list, &new_path);
+        drop(list);
+        if let Err(e) = placed {
+            let _ = std::fs::remove_dir_all(&new);
+            let _ = std::fs::remove_dir_all(&holder);
+            unregister(&mut live(), &holder);
             return Err(LfError::io(dir, e));
         }
-        let _ = std::fs::remove_dir_all(&old);
+        let _ = std::fs::remove_dir_all(&holder);
+        unregister(&mut live(), &holder);
     } else {
-        std::fs::rename(&tmp, dir).map_err(|e| LfError::io(dir, e))?;
+        let placed = std::fs::rename(&new, dir);
+        unregister(&mut list, &new_path);
+        drop(list);
+        if let Err(e) = placed {
+            let _ = std::fs::remove_dir_all(&new);
+            return Err(LfError::io(dir, e));
+        }
     }
     Ok(())
 }
@@ -115,6 +218,52 @@ mod tests {
             .collect();
         assert!(leftovers.is_empty(), "temporary files left behind");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// What a signal handler sees mid-write: the temporaries of the writes in progress are
+    /// listed, and removing them (as `remove_unfinished` does) leaves neither a temporary nor
+    /// an output; after a write ends, nothing of it is listed.
+    #[test]
+    fn unfinished_temporaries_are_listed_until_renamed() {
+        let scratch = crate::test_support::TempDir::new("atomic-live");
+        let mine = |list: &[PathBuf]| -> Vec<PathBuf> {
+            // Other tests write concurrently: only this folder's temporaries count.
+            list.iter()
+                .filter(|p| p.starts_with(scratch.path()))
+                .cloned()
+                .collect()
+        };
+        let file = scratch.join("a.bin");
+        let r = write_file_with(&file, |w| {
+            w.write_all(b"partial")?;
+            let listed = mine(&live());
+            assert_eq!(listed.len(), 1);
+            assert!(listed[0].is_file());
+            assert_eq!(remove_all(&listed), 1);
+            Ok(())
+        });
+        assert!(
+            r.is_err(),
+            "the temporary was removed, so nothing can be renamed"
+        );
+        assert!(!file.exists());
+        let folder = scratch.join("out");
+        write_dir_with(&folder, false, |tmp| {
+            write_file(&tmp.join("x"), b"1")?;
+            let listed = mine(&live());
+            assert_eq!(listed, vec![tmp.to_path_buf()]);
+            Ok(())
+        })
+        .unwrap();
+        // Replacing keeps the old folder aside under a listed holder until the new one is in.
+        write_dir_with(&folder, true, |tmp| write_file(&tmp.join("x"), b"2")).unwrap();
+        assert_eq!(std::fs::read(folder.join("x")).unwrap(), b"2");
+        assert!(mine(&live()).is_empty());
+        let names: Vec<_> = std::fs::read_dir(scratch.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("out")], "leftovers");
     }
 
     #[test]

@@ -6,6 +6,20 @@
 
 use std::path::{Path, PathBuf};
 
+/// `PATH: ` before a message, or nothing when there is no file (an empty path: the value came
+/// from an argument or was computed).
+struct At<'a>(&'a Path);
+
+impl std::fmt::Display for At<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.0.as_os_str().is_empty() {
+            Ok(())
+        } else {
+            write!(f, "{}: ", self.0.display())
+        }
+    }
+}
+
 /// Result alias of the core.
 pub type Result<T, E = LfError> = std::result::Result<T, E>;
 
@@ -14,7 +28,7 @@ pub type Result<T, E = LfError> = std::result::Result<T, E>;
 #[non_exhaustive]
 pub enum LfError {
     /// An operating-system I/O error on a file or folder.
-    #[error("{}: {source}", .path.display())]
+    #[error("{}{source}", At(.path))]
     Io {
         /// The file or folder.
         path: PathBuf,
@@ -22,7 +36,7 @@ pub enum LfError {
         source: std::io::Error,
     },
     /// An image or depth file that could not be decoded.
-    #[error("{}: cannot decode: {reason}", .path.display())]
+    #[error("{}cannot decode: {reason}", At(.path))]
     Decode {
         /// The file.
         path: PathBuf,
@@ -30,7 +44,7 @@ pub enum LfError {
         reason: String,
     },
     /// A field of a manifest, header or configuration file that is missing or has a wrong value.
-    #[error("{}: field `{field}`: expected {expected}", .path.display())]
+    #[error("{}field `{field}`: expected {expected}", At(.path))]
     Field {
         /// The file.
         path: PathBuf,
@@ -40,7 +54,7 @@ pub enum LfError {
         expected: String,
     },
     /// A sub-aperture view that a layout requires but that is not there.
-    #[error("{}: missing view {view}", .path.display())]
+    #[error("{}missing view {view}", At(.path))]
     MissingView {
         /// The folder or file that should contain it.
         path: PathBuf,
@@ -48,7 +62,7 @@ pub enum LfError {
         view: String,
     },
     /// An image whose size differs from the rest of the light field.
-    #[error("{}: image is {found_w}x{found_h} pixels, expected {expected_w}x{expected_h}", .path.display())]
+    #[error("{}image is {found_w}x{found_h} pixels, expected {expected_w}x{expected_h}", At(.path))]
     SizeMismatch {
         /// The file.
         path: PathBuf,
@@ -62,7 +76,7 @@ pub enum LfError {
         found_h: usize,
     },
     /// A file shorter than its header says.
-    #[error("{}: truncated: expected {expected} bytes, found {found}", .path.display())]
+    #[error("{}truncated: expected {expected} bytes, found {found}", At(.path))]
     Truncated {
         /// The file.
         path: PathBuf,
@@ -72,7 +86,7 @@ pub enum LfError {
         found: u64,
     },
     /// Dimensions beyond what the core accepts (guards against corrupt headers and absurd sizes).
-    #[error("{}: {what} = {value} exceeds the limit of {limit}", .path.display())]
+    #[error("{}{what} = {value} exceeds the limit of {limit}", At(.path))]
     TooLarge {
         /// The file (empty when the value comes from an argument).
         path: PathBuf,

@@ -33,6 +33,7 @@ pub mod error;
 pub mod image;
 pub mod io;
 pub mod lightfield;
+pub mod memory;
 pub mod metrics;
 pub mod mpeg;
 pub mod mvd;

@@ -532,7 +532,13 @@ pub fn check_payload(
     if bytes > MAX_BYTES {
         return Err(LfError::TooLarge {
             path: path.to_path_buf(),
-            what: "sample bytes".into(),
+            what: format!(
+                "the sample bytes of {}x{} views of {width}x{height} RGB at {sample_bytes} byte(s) \
+                 per sample ({})",
+                grid.u,
+                grid.v,
+                crate::memory::format_bytes(bytes)
+            ),
             value: bytes,
             limit: MAX_BYTES,
         });

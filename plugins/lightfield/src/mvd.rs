@@ -22,6 +22,7 @@
 
 use crate::error::{LfError, Result};
 use crate::image::RgbImage;
+use crate::mpeg::yuv::{Chroma, YuvFormat};
 use crate::mpeg::{
     self, Camera, CameraFile, Projection, depth_to_frame, rgb_to_yuv_frame, write_frames,
 };
@@ -190,6 +191,27 @@ pub fn write_mvd(
         .iter()
         .map(|c| scaled_camera(c, scale))
         .collect::<Result<_>>()?;
+    // Every camera's formats are checked before anything is rendered or written.
+    // Textures are written as YUV 4:2:0 (rgb_to_yuv_frame), depth in its declared colour space.
+    for c in &scaled {
+        if YuvFormat::from_camera_texture(c)?.chroma != Chroma::Yuv420 {
+            return Err(LfError::Invalid(format!(
+                "camera `{}`: ColorSpace `{}`: generated textures are written as YUV420",
+                c.name, c.color_space
+            )));
+        }
+        YuvFormat::from_camera_depth(c)?;
+        // One view at a time: f32 colour and depth, and its two 16-bit YUV frames.
+        crate::memory::ensure_available(
+            &format!(
+                "rendering camera `{}` at {}x{}",
+                c.name,
+                c.width(),
+                c.height()
+            ),
+            c.width() as u64 * c.height() as u64 * (12 + 4 + 3 + 3),
+        )?;
+    }
     crate::atomic::write_dir_with(dir, overwrite, |tmp| {
         for c in &scaled {
             let (image, depth) = render_view(scene, c, origin, opts);

@@ -15,14 +15,19 @@ pub(crate) fn load_scene(name: &str) -> Result<Scene> {
     if let Some(scene) = Scene::by_name(name) {
         return Ok(scene);
     }
-    let path = Path::new(name);
-    if !path.exists() {
+    let Some(path) = scene_file(name) else {
         bail!(
             "`{name}` is neither a built-in scene ({}) nor an existing scene JSON file",
             Scene::builtin_names().join(", ")
         );
-    }
+    };
     Ok(Scene::from_json_file(path)?)
+}
+
+/// The scene file that `--scene NAME` reads, if it names one rather than a built-in scene (an
+/// input that outputs must never replace).
+pub(crate) fn scene_file(name: &str) -> Option<&Path> {
+    (Scene::by_name(name).is_none() && Path::new(name).exists()).then_some(Path::new(name))
 }
 
 /// The core's layout of a command-line rig choice.
@@ -68,12 +73,9 @@ pub(crate) fn camera_for(spec: &LightFieldSpec) -> LightFieldCamera {
 /// The scene and the light-field camera of a spec, its grid and size checked.
 pub(crate) fn scene_and_camera(spec: &LightFieldSpec) -> Result<(Scene, LightFieldCamera)> {
     let scene = load_scene(&spec.scene)?;
-    lightfield::lightfield::check_dimensions(
-        Path::new(""),
-        AngularGrid::new(spec.grid.0, spec.grid.1),
-        spec.size.0,
-        spec.size.1,
-    )?;
+    let ((u, v), (w, h)) = (spec.grid, spec.size);
+    lightfield::lightfield::check_dimensions(Path::new(""), AngularGrid::new(u, v), w, h)
+        .with_context(|| format!("--grid {u}x{v} --size {w}x{h}"))?;
     Ok((scene, camera_for(spec)))
 }
 

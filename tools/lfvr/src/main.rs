@@ -14,10 +14,33 @@ mod progress;
 use clap::Parser;
 
 fn main() {
+    restore_default_sigpipe();
+    // Ctrl-C (and SIGTERM, SIGHUP) ends the command at once; outputs being written are
+    // temporaries until their final rename, and the handler removes them so nothing
+    // half-written is left behind.
+    if let Err(e) = ctrlc::set_handler(|| {
+        let removed = lightfield::atomic::remove_unfinished();
+        eprintln!("interrupted: removed {removed} unfinished output(s)");
+        std::process::exit(130);
+    }) {
+        eprintln!(
+            "warning: no Ctrl-C handler ({e}); an interrupted write may leave a NAME.tmp-* file"
+        );
+    }
     let cli = cli::Cli::parse();
     if let Err(e) = run(cli) {
         eprintln!("error: {}", message(&e));
         std::process::exit(1);
+    }
+}
+
+/// Lets a closed stdout (`lfvr info X | head -1`) end the process quietly, as it does other
+/// command-line tools, instead of a panic in `println!`. Rust ignores SIGPIPE by default.
+fn restore_default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first in `main`, before any thread exists; SIG_DFL is a valid handler.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 

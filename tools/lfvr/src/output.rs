@@ -17,8 +17,8 @@ pub(crate) fn refuse_existing(path: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
-/// Refuses, even with `--force`, an output that is one of the inputs or lies inside an input
-/// folder (compared as absolute paths with links resolved, so `o/./in.lfvr` is `o/in.lfvr`).
+/// Refuses, even with `--force`, an output that is one of the inputs, lies inside an input
+/// folder or is a folder that contains an input (compared as absolute paths with links resolved, so `o/./in.lfvr` is `o/in.lfvr`).
 pub(crate) fn refuse_inputs_as_output(output: &Path, inputs: &[&Path]) -> Result<()> {
     // The longest existing ancestor resolved, the rest appended: outputs need not exist yet.
     let resolve = |p: &Path| -> PathBuf {
@@ -44,14 +44,16 @@ pub(crate) fn refuse_inputs_as_output(output: &Path, inputs: &[&Path]) -> Result
     let out = resolve(output);
     for input in inputs {
         let i = resolve(input);
-        if out == i || out.starts_with(&i) {
+        if out == i || out.starts_with(&i) || i.starts_with(&out) {
             bail!(
-                "{} is {} {}: choose another output (inputs are never overwritten)",
+                "{} {} {}: choose another output (inputs are never overwritten)",
                 output.display(),
                 if out == i {
-                    "the input"
+                    "is the input"
+                } else if out.starts_with(&i) {
+                    "is inside the input"
                 } else {
-                    "inside the input"
+                    "contains the input"
                 },
                 input.display()
             );

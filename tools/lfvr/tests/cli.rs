@@ -1723,6 +1723,175 @@ fn outputs_never_replace_inputs_or_existing_files_unasked() {
 }
 
 #[test]
+fn convert_and_generate_never_destroy_their_inputs() {
+    let dir = tmp("guard-convert");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let input = dir.join("sub").join("in");
+    ok(&lfvr(
+        &dir,
+        &[
+            "generate",
+            "lightfield",
+            "--grid",
+            "3x3",
+            "--size",
+            "64x32",
+            "--spp",
+            "1",
+            "-o",
+            &s(&input),
+        ],
+    ));
+    let manifest = std::fs::read(input.join("lightfield.json")).unwrap();
+    // Into the input, over one of its files, and over a folder that holds it: refused even
+    // with --force, the input intact.
+    for (out, needle) in [
+        (input.join("views"), "is inside the input"),
+        (input.join("lightfield.json"), "is inside the input"),
+        (dir.join("sub"), "contains the input"),
+        (input.clone(), "is the input"),
+    ] {
+        let e = lfvr(&dir, &["convert", &s(&input), "-o", &s(&out), "--force"]);
+        let err = String::from_utf8_lossy(&e.stderr);
+        assert!(
+            !e.status.success() && err.contains(needle),
+            "{out:?}: {err}"
+        );
+    }
+    assert_eq!(
+        std::fs::read(input.join("lightfield.json")).unwrap(),
+        manifest
+    );
+    assert_eq!(std::fs::read_dir(input.join("views")).unwrap().count(), 9);
+    // A generator never writes over its own camera file.
+    let rig = dir.join("rigs").join("rig.json");
+    ok(&lfvr(&dir, &["generate", "rig", "-o", &s(&rig)]));
+    let e = lfvr(
+        &dir,
+        &[
+            "generate",
+            "mvd",
+            "--cameras",
+            &s(&rig),
+            "--scale",
+            "0.03125",
+            "-o",
+            &s(&dir.join("rigs")),
+            "--force",
+        ],
+    );
+    assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("contains"));
+    assert!(rig.is_file());
+    // A camera whose texture colour space the writer cannot produce is refused before
+    // anything is written (it used to leave the dataset behind and fail on the previews).
+    let text = std::fs::read_to_string(&rig).unwrap();
+    let rgb = dir.join("rgb.json");
+    std::fs::write(
+        &rgb,
+        text.replace("\"ColorSpace\": \"YUV420\"", "\"ColorSpace\": \"RGB\""),
+    )
+    .unwrap();
+    let ds = dir.join("ds");
+    let e = lfvr(
+        &dir,
+        &[
+            "generate",
+            "mvd",
+            "--cameras",
+            &s(&rgb),
+            "--views",
+            "v0",
+            "--scale",
+            "0.03125",
+            "--previews",
+            "-o",
+            &s(&ds),
+        ],
+    );
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(
+        !e.status.success() && err.contains("ColorSpace `RGB`"),
+        "{err}"
+    );
+    assert!(!ds.exists(), "a failed generate left its output");
+}
+
+/// A SIGINT while `generate mvd` writes its views (into a temporary folder) ends it with exit
+/// code 130 and removes the temporary folder: no output and no `NAME.tmp-*` is left.
+#[cfg(unix)]
+#[test]
+fn an_interrupted_write_leaves_nothing_behind() {
+    let dir = tmp("sigint");
+    let out = dir.join("ds");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_lfvr"))
+        .args(["generate", "mvd", "--scale", "0.1", "--spp", "2", "-o"])
+        .arg(&out)
+        .env("LFVR_CACHE_DIR", &*dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run lfvr");
+    let temp_exists = || {
+        std::fs::read_dir(&*dir).unwrap().any(|e| {
+            e.unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with("ds.tmp-")
+        })
+    };
+    let started = std::time::Instant::now();
+    while !temp_exists() {
+        assert!(
+            started.elapsed().as_secs() < 60,
+            "no temporary folder appeared"
+        );
+        assert!(child.try_wait().unwrap().is_none(), "lfvr ended early");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let result = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted: removed 1 unfinished"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(&*dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n.to_string_lossy().starts_with("ds"))
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
+}
+
+/// `lfvr ... | head -1`: a closed stdout ends the command quietly (as SIGPIPE ends other
+/// tools), not with a panic about a broken pipe.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    let dir = tmp("pipe");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_lfvr"))
+        .args(["generate", "rig", "-o"])
+        .arg(dir.join("rig.json"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run lfvr");
+    // Close the reading end at once: every write after that meets a broken pipe.
+    drop(child.stdout.take());
+    let result = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&result.stderr);
+    assert!(
+        !err.contains("panicked") && !err.contains("Broken pipe"),
+        "{err}"
+    );
+    // The file was written whole before the report met the closed pipe.
+    assert!(dir.join("rig.json").is_file());
+}
+
+#[test]
 fn counts_are_bounded_when_parsed() {
     let dir = tmp("bounds");
     let out = dir.join("never");

@@ -242,6 +242,13 @@ pub fn render_light_field(
     let rig = Rig::new(&lf.base);
     let (w, h) = (rig.width, rig.height);
     crate::lightfield::check_dimensions(std::path::Path::new(""), lf.grid, w, h)?;
+    // The views (3 samples per pixel, 1 or 4 bytes each) and the f32 depth map.
+    let sample_bytes = if opts.f32_views { 4 } else { 1 };
+    let pixels = (w * h) as u64;
+    crate::memory::ensure_available(
+        &format!("rendering {}x{} views of {w}x{h}", lf.grid.u, lf.grid.v),
+        pixels * (lf.grid.len() as u64 * 3 * sample_bytes + 4),
+    )?;
     let prepared = scene.prepare();
     let views = if opts.f32_views {
         ViewData::F32(render_views(&prepared, &rig, lf, opts, |v| v).into())

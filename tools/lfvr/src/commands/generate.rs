@@ -69,6 +69,7 @@ pub(crate) fn rig(args: &GenerateRig) -> Result<()> {
 }
 
 pub(crate) fn light_field(args: &GenerateLightField) -> Result<()> {
+    refuse_inputs_as_output(&args.output, &Vec::from_iter(scene_file(&args.spec.scene)))?;
     refuse_existing(&args.output, args.force)?;
     let t = Instant::now();
     let lf = render_spec(&args.spec)?;
@@ -91,6 +92,11 @@ pub(crate) fn light_field(args: &GenerateLightField) -> Result<()> {
 
 pub(crate) fn mvd(args: &GenerateMvd) -> Result<()> {
     use lightfield::mvd::{MvdDataset, write_mvd};
+    let inputs: Vec<&std::path::Path> = scene_file(&args.scene)
+        .into_iter()
+        .chain(args.rig.cameras.as_deref())
+        .collect();
+    refuse_inputs_as_output(&args.output, &inputs)?;
     refuse_existing(&args.output, args.force)?;
     let (file, rig_name) = load_rig(&args.rig)?;
     let scene = load_scene(&args.scene)?;
@@ -183,9 +189,15 @@ pub(crate) fn trace(args: &GenerateTrace) -> Result<()> {
 /// `lfvr generate target`: the ground-truth view at a pose.
 pub(crate) fn target(args: &GenerateTarget) -> Result<()> {
     use lightfield::mvd::{MvdDataset, render_view, scene_origin, target_camera};
-    refuse_existing(&args.output, args.force)?;
-    if let Some(d) = &args.depth {
-        refuse_existing(d, args.force)?;
+    let inputs: Vec<&std::path::Path> = std::iter::once(args.dataset.as_path())
+        .chain(args.scene.as_deref().and_then(scene_file))
+        .collect();
+    for o in std::iter::once(&args.output).chain(&args.depth) {
+        refuse_inputs_as_output(o, &inputs)?;
+        refuse_existing(o, args.force)?;
+    }
+    if args.depth.as_ref() == Some(&args.output) {
+        bail!("{} is named as two outputs", args.output.display());
     }
     let ds = MvdDataset::open(&args.dataset)?;
     let reference = ds

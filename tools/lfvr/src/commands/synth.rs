@@ -27,6 +27,7 @@ pub(crate) fn synth(args: &SynthArgs) -> Result<()> {
         .chain(args.mask.as_deref())
         .collect();
     for (i, o) in outputs.iter().enumerate() {
+        refuse_inputs_as_output(o, &[dataset])?;
         refuse_existing(o, args.force)?;
         if outputs[..i].contains(o) {
             bail!("{} is named as two outputs", o.display());
@@ -239,13 +240,8 @@ pub(crate) fn synth_config(path: &Path, args: &SynthArgs) -> Result<()> {
         .collect();
     let is_yuv = |p: &Path| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("yuv"));
     for (i, o) in cfg.outputs.iter().enumerate() {
-        if inputs_all.contains(&o.as_path()) {
-            bail!(
-                "{}: `OutputFiles` names the input {}",
-                path.display(),
-                o.display()
-            );
-        }
+        refuse_inputs_as_output(o, &inputs_all)
+            .with_context(|| format!("{}: `OutputFiles`", path.display()))?;
         if cfg.outputs[..i].contains(o) {
             bail!(
                 "{}: `OutputFiles` names {} twice",
