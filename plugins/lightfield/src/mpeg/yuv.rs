@@ -613,15 +613,22 @@ pub fn frame_to_depth(frame: &YuvFrame, camera: &Camera) -> Vec<f32> {
 /// `BitDepthColor` and `ColorSpace`, BT.709 limited range ([`read_frame`],
 /// [`yuv_frame_to_rgb`]).
 pub fn read_texture(path: impl AsRef<Path>, camera: &Camera, frame: usize) -> Result<RgbImage> {
-    let f = read_frame(path, YuvFormat::from_camera_texture(camera)?, frame)?;
-    Ok(yuv_frame_to_rgb(&f))
+    let path = path.as_ref();
+    let format = YuvFormat::from_camera_texture(camera).map_err(|e| reading(path, e))?;
+    Ok(yuv_frame_to_rgb(&read_frame(path, format, frame)?))
+}
+
+/// A camera's format error, named by the file that was to be read with it.
+fn reading(path: &Path, e: LfError) -> LfError {
+    LfError::Invalid(format!("{}: {e}", path.display()))
 }
 
 /// Frame `frame` of a camera's depth file in metres, `NaN` where invalid ([`read_frame`],
 /// [`frame_to_depth`]).
 pub fn read_depth_frame(path: impl AsRef<Path>, camera: &Camera, frame: usize) -> Result<Vec<f32>> {
-    let f = read_frame(path, YuvFormat::from_camera_depth(camera)?, frame)?;
-    Ok(frame_to_depth(&f, camera))
+    let path = path.as_ref();
+    let format = YuvFormat::from_camera_depth(camera).map_err(|e| reading(path, e))?;
+    Ok(frame_to_depth(&read_frame(path, format, frame)?, camera))
 }
 
 #[cfg(test)]
