@@ -15,6 +15,10 @@ use clap::Parser;
 
 fn main() {
     restore_default_sigpipe();
+    // The core's warnings (an unknown key in a config, ...) go to stderr.
+    if log::set_logger(&StderrLogger).is_ok() {
+        log::set_max_level(log::LevelFilter::Warn);
+    }
     // Ctrl-C (and SIGTERM, SIGHUP) ends the command at once; outputs being written are
     // temporaries until their final rename, and the handler removes them so nothing
     // half-written is left behind.
@@ -32,6 +36,27 @@ fn main() {
         eprintln!("error: {}", message(&e));
         std::process::exit(1);
     }
+}
+
+/// Prints the core's warnings and errors to stderr, as `warning: ...`.
+struct StderrLogger;
+
+impl log::Log for StderrLogger {
+    fn enabled(&self, metadata: &log::Metadata) -> bool {
+        metadata.level() <= log::Level::Warn
+    }
+
+    fn log(&self, record: &log::Record) {
+        if self.enabled(record.metadata()) {
+            let level = match record.level() {
+                log::Level::Error => "error",
+                _ => "warning",
+            };
+            eprintln!("{level}: {}", record.args());
+        }
+    }
+
+    fn flush(&self) {}
 }
 
 /// Lets a closed stdout (`lfvr info X | head -1`) end the process quietly, as it does other

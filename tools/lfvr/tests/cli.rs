@@ -1816,6 +1816,39 @@ fn convert_and_generate_never_destroy_their_inputs() {
     assert!(!ds.exists(), "a failed generate left its output");
 }
 
+/// A key that HCI benchmark files do not have (most likely misspelt) is read past with a
+/// warning on stderr that names the file, the line and the key.
+#[test]
+fn unknown_hci_keys_are_warned_about() {
+    let dir = tmp("hci-warn");
+    let scene = dir.join("scene");
+    std::fs::create_dir_all(&scene).unwrap();
+    for i in 0..4 {
+        lightfield::image::save_rgb8_png(
+            &scene.join(format!("input_Cam{i:03}.png")),
+            8,
+            6,
+            &[40 * i as u8; 8 * 6 * 3],
+        )
+        .unwrap();
+    }
+    std::fs::write(
+        scene.join("parameters.cfg"),
+        "[extrinsics]\nbaselin_mm = 4\n[meta]\nscene = test\n",
+    )
+    .unwrap();
+    let out = lfvr(&dir, &["info", scene.to_str().unwrap()]);
+    let stdout = ok(&out);
+    assert!(stdout.contains("2x2"), "{stdout}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("warning: ")
+            && err.contains("parameters.cfg: line 2: unknown key `extrinsics.baselin_mm`"),
+        "{err}"
+    );
+    assert!(!err.contains("meta.scene"), "{err}");
+}
+
 /// A SIGINT while `generate mvd` writes its views (into a temporary folder) ends it with exit
 /// code 130 and removes the temporary folder: no output and no `NAME.tmp-*` is left.
 #[cfg(unix)]

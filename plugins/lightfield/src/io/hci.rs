@@ -19,7 +19,9 @@
 //! # `parameters.cfg` keys used
 //!
 //! INI syntax: `[section]` lines, `key = value` (or `key: value`) lines, `#` / `;` comment lines;
-//! names are case-insensitive; unknown sections and keys are ignored; a key that is used must
+//! names are case-insensitive; keys the benchmark's files do not have are ignored with a
+//! warning (through the `log` crate) naming the line, as they are most likely misspelt; a key
+//! that is used must
 //! hold a number in its plausible range (focal length 0.01 mm to 10 m, sensor 1 um to 10 m,
 //! baseline up to 100 m, focus distance up to 1000 km or 0). Keys come in sets: focal length
 //! and sensor size together, and baseline or focus distance only with both of them and the
@@ -54,7 +56,9 @@
 
 use super::{decode_views, probe_first_view};
 use crate::error::{LfError, Result};
-use crate::lightfield::{AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection};
+use crate::lightfield::{
+    AngularGrid, Calibration, DepthKind, DepthMap, LightField, MAX_GRID, Projection,
+};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -162,19 +166,55 @@ impl Ini {
         }
     }
 
-    /// `section.key` as a positive integer, if present.
+    /// `section.key` as a positive integer up to [`MAX_GRID`] (a camera count), if present.
     fn count(&self, section: &str, key: &str) -> Result<Option<usize>> {
         match self.number(section, key)? {
-            Some(x) if x >= 1.0 && x.fract() == 0.0 => Ok(Some(x.min(1e9) as usize)),
-            Some(x) => Err(LfError::field(
+            Some(x) if x >= 1.0 && x <= MAX_GRID as f64 && x.fract() == 0.0 => Ok(Some(x as usize)),
+            Some(_) => Err(LfError::field(
                 &self.path,
                 format!("{section}.{key}"),
-                format!("a positive integer, found {x}"),
+                format!(
+                    "a positive integer up to {MAX_GRID}, found {}",
+                    self.entries[&(section.to_string(), key.to_string())].0
+                ),
             )),
             None => Ok(None),
         }
     }
+
+    /// The `section.key` names (with their line) that are not in `known`, in line order.
+    fn unknown(&self, known: &[(&str, &str)]) -> Vec<(String, usize)> {
+        let mut out: Vec<(String, usize)> = self
+            .entries
+            .iter()
+            .filter(|((section, key), _)| {
+                !known.iter().any(|(s, k)| {
+                    s == section
+                        && (k == key || (k.ends_with('*') && key.starts_with(&k[..k.len() - 1])))
+                })
+            })
+            .map(|((section, key), (_, line))| (format!("{section}.{key}"), *line))
+            .collect();
+        out.sort_by_key(|(_, line)| *line);
+        out
+    }
 }
+
+/// Every key of the benchmark's `parameters.cfg` files, used or not (`*` ends a prefix); any
+/// other key is most likely misspelt, and the reader warns about it.
+const KNOWN_KEYS: &[(&str, &str)] = &[
+    ("intrinsics", "focal_length_mm"),
+    ("intrinsics", "sensor_size_mm"),
+    ("intrinsics", "image_resolution_x_px"),
+    ("intrinsics", "image_resolution_y_px"),
+    ("intrinsics", "fstop"),
+    ("extrinsics", "num_cams_x"),
+    ("extrinsics", "num_cams_y"),
+    ("extrinsics", "baseline_mm"),
+    ("extrinsics", "focus_distance_m"),
+    ("extrinsics", "center_cam_*"),
+    ("meta", "*"),
+];
 
 /// The camera parameters an HCI reader uses (see the [module docs](self)).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -190,6 +230,12 @@ fn read_params(path: &Path) -> Result<Params> {
     let bytes = super::read_small_file(path, "parameters.cfg bytes", MAX_CFG_BYTES)?;
     let text = String::from_utf8_lossy(&bytes);
     let ini = Ini::parse(path, &text)?;
+    for (key, line) in ini.unknown(KNOWN_KEYS) {
+        log::warn!(
+            "{}: line {line}: unknown key `{key}`, ignored (check its spelling and its section's)",
+            path.display()
+        );
+    }
     let num_x = ini.count("extrinsics", "num_cams_x")?;
     let num_y = ini.count("extrinsics", "num_cams_y")?;
     let num_cams = match (num_x, num_y) {
@@ -679,6 +725,11 @@ disp_max = 1.9
             ),
             ("[intrinsics\n", "line 1"),
             ("[meta]\njust some words\n", "line 2"),
+            // 2^64 cameras is named as written, not as a clamped count.
+            (
+                "[extrinsics]\nnum_cams_x = 18446744073709551616\nnum_cams_y = 3\n",
+                "found 18446744073709551616",
+            ),
         ] {
             std::fs::write(dir.join(PARAMETERS_FILE), cfg).unwrap();
             let e = read_hci_dir(&dir).unwrap_err();
@@ -686,6 +737,21 @@ disp_max = 1.9
             assert_msg(&e, "parameters.cfg");
             assert_msg(&e, field);
         }
+    }
+
+    /// The benchmark's keys, used or not, are known; anything else is reported (the reader
+    /// warns about each), with its line.
+    #[test]
+    fn unknown_keys_are_found_with_their_line() {
+        let ini = Ini::parse(Path::new("p.cfg"), CFG).unwrap();
+        assert_eq!(ini.unknown(KNOWN_KEYS), vec![]);
+        let text = format!("{CFG}\n[extrinsics]\nbaseline = 4\n[intrinsic]\nfstop = 2\n");
+        let ini = Ini::parse(Path::new("p.cfg"), &text).unwrap();
+        let unknown = ini.unknown(KNOWN_KEYS);
+        let names: Vec<&str> = unknown.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(names, ["extrinsics.baseline", "intrinsic.fstop"]);
+        let lines = CFG.lines().count();
+        assert_eq!(unknown[0].1, lines + 3);
     }
 
     #[test]
