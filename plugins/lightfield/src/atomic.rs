@@ -77,6 +77,84 @@ fn remove_all(paths: &[PathBuf]) -> usize {
         .count()
 }
 
+/// What kind of thing `path` is, when it is neither a regular file nor a folder (nor absent):
+/// outputs never replace devices, FIFOs or sockets, even when asked to overwrite (a rename
+/// over `/dev/null` would replace the device with a file).
+fn special_kind(path: &Path) -> Option<&'static str> {
+    let meta = std::fs::metadata(path).ok()?;
+    let t = meta.file_type();
+    if t.is_file() || t.is_dir() {
+        return None;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_char_device() {
+            return Some("a character device");
+        }
+        if t.is_block_device() {
+            return Some("a block device");
+        }
+        if t.is_fifo() {
+            return Some("a FIFO");
+        }
+        if t.is_socket() {
+            return Some("a socket");
+        }
+    }
+    Some("not a regular file or folder")
+}
+
+fn refuse(path: &Path, kind: std::io::ErrorKind, why: String) -> LfError {
+    LfError::io(path, std::io::Error::new(kind, why))
+}
+
+/// Checks an output path before anything is written: not a device, FIFO or socket, a file
+/// name that does not end in `/`, and a parent that is a folder (or can be made one).
+fn check_output(path: &Path, file: bool) -> Result<()> {
+    use std::io::ErrorKind;
+    if let Some(kind) = special_kind(path) {
+        return Err(refuse(
+            path,
+            ErrorKind::InvalidInput,
+            format!("is {kind}: outputs are written as regular files and folders only"),
+        ));
+    }
+    if file && path.as_os_str().to_string_lossy().ends_with('/') {
+        return Err(refuse(
+            path,
+            ErrorKind::InvalidInput,
+            "names a folder (it ends with `/`): an output file needs a file name".into(),
+        ));
+    }
+    if file && path.is_dir() {
+        return Err(refuse(
+            path,
+            ErrorKind::InvalidInput,
+            "is a folder: an output file needs a file name".into(),
+        ));
+    }
+    // The nearest existing ancestor must be a folder.
+    let mut at = path.parent();
+    while let Some(p) = at.filter(|p| !p.as_os_str().is_empty()) {
+        if p.exists() {
+            if !p.is_dir() {
+                return Err(refuse(
+                    path,
+                    ErrorKind::InvalidInput,
+                    format!(
+                        "{} is not a folder, so nothing can be written inside it",
+                        p.display()
+                    ),
+                ));
+            }
+            break;
+        }
+        at = p.parent();
+    }
+    Ok(())
+}
+
 /// The folder a temporary sibling of `path` goes in, created if needed, and `path`'s file name.
 fn sibling_parts(path: &Path) -> Result<(PathBuf, String)> {
     let parent = match path.parent() {
@@ -96,6 +174,7 @@ pub fn write_file_with(
     path: &Path,
     fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<()> {
+    check_output(path, true)?;
     let (parent, prefix) = sibling_parts(path)?;
     let file = tempfile::Builder::new()
         .prefix(&prefix)
@@ -139,6 +218,7 @@ pub fn write_dir_with(
     overwrite: bool,
     fill: impl FnOnce(&Path) -> Result<()>,
 ) -> Result<()> {
+    check_output(dir, false)?;
     if dir.exists() && !overwrite {
         return Err(LfError::io(
             dir,
@@ -264,6 +344,62 @@ mod tests {
             .map(|e| e.unwrap().file_name())
             .collect();
         assert_eq!(names, vec![std::ffi::OsString::from("out")], "leftovers");
+    }
+
+    /// Devices, FIFOs, folder-like file names and paths under a file are refused before
+    /// anything is written; `/dev/null` stays a device.
+    #[test]
+    fn special_outputs_are_refused_and_kept() {
+        let scratch = crate::test_support::TempDir::new("atomic-special");
+        let null = Path::new("/dev/null");
+        if null.exists() {
+            let e = write_file(null, b"x").unwrap_err().to_string();
+            assert!(e.contains("/dev/null: is a character device"), "{e}");
+            let e = write_dir_with(null, true, |_| Ok(()))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("character device"), "{e}");
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::FileTypeExt;
+                assert!(
+                    std::fs::metadata(null)
+                        .unwrap()
+                        .file_type()
+                        .is_char_device()
+                );
+            }
+            let e = write_file(&null.join("x.png"), b"x")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("/dev/null is not a folder"), "{e}");
+        }
+        let e = write_file(
+            Path::new(&format!("{}/out.png/", scratch.path().display())),
+            b"x",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("ends with `/`"), "{e}");
+        let e = write_file(scratch.path(), b"x").unwrap_err().to_string();
+        assert!(e.contains("is a folder"), "{e}");
+        let file = scratch.join("plain");
+        write_file(&file, b"1").unwrap();
+        let e = write_file(&file.join("deeper").join("x"), b"x")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("plain is not a folder"), "{e}");
+        #[cfg(unix)]
+        {
+            let fifo = scratch.join("fifo");
+            let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+            if made.is_ok_and(|s| s.success()) {
+                let e = write_file(&fifo, b"x").unwrap_err().to_string();
+                assert!(e.contains("is a FIFO"), "{e}");
+                use std::os::unix::fs::FileTypeExt;
+                assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
+            }
+        }
     }
 
     #[test]

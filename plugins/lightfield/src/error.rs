@@ -20,6 +20,22 @@ impl std::fmt::Display for At<'_> {
     }
 }
 
+/// A number as messages show it: plainly when it is ordinary (`0.25`, `1650`), in scientific
+/// notation when it is tiny or huge (`2.7e-299`, not 300 digits).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        if !x.is_finite() || x == 0.0 || (1e-4..1e12).contains(&x.abs()) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
+}
+
 /// Result alias of the core.
 pub type Result<T, E = LfError> = std::result::Result<T, E>;
 
@@ -223,5 +239,33 @@ impl LfError {
             path: path.as_ref().to_path_buf(),
             reason: reason.to_string(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_in_messages_stay_short() {
+        assert_eq!(Num(0.25).to_string(), "0.25");
+        assert_eq!(Num(1650.0).to_string(), "1650");
+        assert_eq!(Num(-0.0).to_string(), "-0");
+        assert_eq!(Num(1e308).to_string(), "1e308");
+        assert_eq!(Num(-2.5e-299).to_string(), "-2.5e-299");
+        assert_eq!(Num(f64::NAN).to_string(), "NaN");
+    }
+
+    #[test]
+    fn errors_without_a_file_do_not_start_with_a_colon() {
+        let e = LfError::TooLarge {
+            path: PathBuf::new(),
+            what: "grid.u".into(),
+            value: 100,
+            limit: 64,
+        };
+        assert_eq!(e.to_string(), "grid.u = 100 exceeds the limit of 64");
+        let e = LfError::field(Path::new("a.json"), "k", "a number");
+        assert_eq!(e.to_string(), "a.json: field `k`: expected a number");
     }
 }

@@ -634,7 +634,10 @@ pub(crate) fn check_projection_and_calibration(
                 if !(value.is_finite() && value.abs() <= MAX_CALIBRATION) {
                     return bad(
                         field,
-                        format!("a number of magnitude at most {MAX_CALIBRATION:e}, found {value}"),
+                        format!(
+                            "a number of magnitude at most {MAX_CALIBRATION:e}, found {}",
+                            crate::error::Num(value)
+                        ),
                     );
                 }
             }
@@ -648,7 +651,8 @@ pub(crate) fn check_projection_and_calibration(
                     "calibration.focal_length",
                     format!(
                         "a non-zero focal length of magnitude at most {MAX_CALIBRATION:e}, found \
-                         {focal_length}"
+                         {}",
+                        crate::error::Num(focal_length)
                     ),
                 );
             }

@@ -112,3 +112,38 @@ pub(crate) fn probe_first_view(
     check_payload(path, grid, w, h, sample.bytes())?;
     Ok((w, h, sample))
 }
+
+/// The size and views of a folder layout without a manifest (HCI, Lytro), whose size is the
+/// first view's: [`probe_first_view`], then [`decode_views`]. When a later view's size differs and
+/// the second view has that size too, the first view is the odd one out and the error names
+/// it (with the size the others have), not the first view that disagrees with it.
+pub(crate) fn decode_folder_views(
+    paths: &[PathBuf],
+    grid: AngularGrid,
+    dir: &Path,
+) -> Result<(usize, usize, ViewData)> {
+    let (w, h, sample) = probe_first_view(&paths[0], grid)?;
+    let views = decode_views(paths, w, h, sample, dir).map_err(|e| match e {
+        LfError::SizeMismatch {
+            ref path,
+            found_w,
+            found_h,
+            ..
+        } if paths.len() > 1 && *path != paths[0] => {
+            let second = views::open_view(&paths[1]).map(|v| (v.width(), v.height()));
+            if second.is_ok_and(|s| s == (found_w, found_h)) {
+                LfError::SizeMismatch {
+                    path: paths[0].clone(),
+                    expected_w: found_w,
+                    expected_h: found_h,
+                    found_w: w,
+                    found_h: h,
+                }
+            } else {
+                e
+            }
+        }
+        e => e,
+    })?;
+    Ok((w, h, views))
+}

@@ -54,8 +54,8 @@
 //! `offset_px = b f / F` (`0` when `F = 0`), i.e. `d(Z) = -b f / Z + b f / F = -d_hci(Z)`. It is
 //! only set when focal length, sensor size, baseline and focus distance are all present.
 
-use super::{decode_views, probe_first_view};
-use crate::error::{LfError, Result};
+use super::decode_folder_views;
+use crate::error::{LfError, Num, Result};
 use crate::lightfield::{
     AngularGrid, Calibration, DepthKind, DepthMap, LightField, MAX_GRID, Projection,
 };
@@ -158,8 +158,9 @@ impl Ini {
                 &self.path,
                 format!("{section}.{key}"),
                 format!(
-                    "{}a number from {min:e} to {max:e}, found {x}",
-                    if allow_zero { "0 or " } else { "" }
+                    "{}a number from {min:e} to {max:e}, found {}",
+                    if allow_zero { "0 or " } else { "" },
+                    Num(x)
                 ),
             )),
             None => Ok(None),
@@ -401,8 +402,7 @@ pub fn read_hci_dir(dir: &Path) -> Result<LightField> {
         }
     }
 
-    let (w, h, sample) = probe_first_view(&paths[0], grid)?;
-    let views = decode_views(&paths, w, h, sample, dir)?;
+    let (w, h, views) = decode_folder_views(&paths, grid, dir)?;
 
     let focal_px = match (params.focal_length_mm, params.sensor_size_mm) {
         (Some(f), Some(s)) => Some(f / s * w.max(h) as f64),
@@ -671,6 +671,12 @@ disp_max = 1.9
         let e = read_hci_dir(&dir).unwrap_err();
         assert!(matches!(e, LfError::SizeMismatch { .. }), "{e:?}");
         assert_msg(&e, "input_Cam007.png");
+        // The first view the odd one out: it is named, with the size the others have.
+        let dir = synthetic(&t, true, true);
+        write_png_rgb(&dir.join("input_Cam000.png"), 4, 6, &[0; 72]);
+        let e = read_hci_dir(&dir).unwrap_err();
+        assert!(matches!(e, LfError::SizeMismatch { .. }), "{e:?}");
+        assert_msg(&e, "input_Cam000.png: image is 4x6 pixels, expected 8x6");
 
         let dir = synthetic(&t, true, false);
         let mut bytes = b"Pf\n2 2\n-1\n".to_vec();

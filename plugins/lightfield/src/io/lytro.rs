@@ -7,7 +7,7 @@
 //! not matching the pattern are ignored. Decoded light fields carry no intrinsics: the result
 //! is [`Projection::Planar`], [`Calibration::Uncalibrated`], without a depth map.
 
-use super::{decode_views, probe_first_view};
+use super::decode_folder_views;
 use crate::error::{LfError, Result};
 use crate::lightfield::{AngularGrid, Calibration, LightField, MAX_GRID, Projection};
 use std::collections::HashMap;
@@ -141,8 +141,7 @@ pub fn read_lytro_dir(dir: &Path) -> Result<LightField> {
             }
         }
     }
-    let (w, h, sample) = probe_first_view(&paths[0], grid)?;
-    let data = decode_views(&paths, w, h, sample, dir)?;
+    let (w, h, data) = decode_folder_views(&paths, grid, dir)?;
     LightField::new(
         grid,
         w,

@@ -69,7 +69,9 @@ pub mod packed;
 mod views;
 
 pub(crate) use crate::lightfield::check_projection_and_calibration;
-pub(crate) use decode::{decode_views, probe_first_view};
+#[cfg(test)]
+use decode::probe_first_view;
+pub(crate) use decode::{decode_folder_views, decode_views};
 pub(crate) use fs::{alloc, read_small_file, read_up_to, reserve, safe_relative_path};
 
 pub use depth::{DEFAULT_PNG_SCALE, read_depth, write_depth};

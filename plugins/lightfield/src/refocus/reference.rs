@@ -44,7 +44,8 @@ pub fn check_slope(slope: f64) -> Result<()> {
         Ok(())
     } else {
         Err(LfError::Invalid(format!(
-            "refocus slope must be a finite number within +-{MAX_SLOPE}, got {slope}"
+            "refocus slope must be a finite number within +-{MAX_SLOPE}, got {}",
+            crate::error::Num(slope)
         )))
     }
 }

@@ -51,7 +51,10 @@ pub(crate) fn refocus(args: &RefocusArgs) -> Result<()> {
         (Some(s), _, _) => s,
         (_, Some(z), _) => {
             if !(z.is_finite() && z > 0.0) {
-                bail!("--depth must be a positive distance in metres, got {z}");
+                bail!(
+                    "--depth must be a positive distance in metres, got {}",
+                    lightfield::error::Num(z)
+                );
             }
             lf.calibration()
                 .slope_for_depth(lf.grid(), z)
@@ -69,8 +72,9 @@ pub(crate) fn refocus(args: &RefocusArgs) -> Result<()> {
     let ms = t.elapsed().as_secs_f64() * 1e3;
     img.save_png(&args.output)?;
     println!(
-        "refocused {} at slope {slope} in {ms:.1} ms -> {}",
+        "refocused {} at slope {} in {ms:.1} ms -> {}",
         args.input.display(),
+        lightfield::error::Num(slope),
         args.output.display()
     );
     Ok(())

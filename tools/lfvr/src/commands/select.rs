@@ -58,7 +58,10 @@ pub(crate) fn offline_merge(args: &OfflineMerge) -> Result<()> {
         .iter()
         .map(|p| OfflineTable::read(p))
         .collect::<Result<Vec<_>, _>>()?;
-    let table = OfflineTable::merge(parts)?;
+    let table = OfflineTable::merge(parts).with_context(|| {
+        let names: Vec<String> = args.parts.iter().map(|p| p.display().to_string()).collect();
+        format!("merging {}", names.join(", "))
+    })?;
     table.write(&args.output)?;
     println!(
         "merged {} shards into {} viewpoint sets -> {}",
@@ -104,7 +107,12 @@ pub(crate) fn select(args: &SelectArgs) -> Result<()> {
         let [x, y, _, yaw, pitch, _] = args.pose.to_array();
         let views = table
             .lookup([x, y, yaw, pitch])
-            .context("the table has no set for the nearest viewpoint")?
+            .with_context(|| {
+                format!(
+                    "{}: the table has no set for the viewpoint nearest to the pose",
+                    path.display()
+                )
+            })?
             .to_vec();
         sel::Selection::measure(&masks, views, t)
     } else {
