@@ -275,6 +275,42 @@ pub fn write_dir_with(
     Ok(())
 }
 
+/// One output of [`write_together`]: its destination and the writer that writes it to the
+/// path it is given.
+pub type Output<'a, E> = (PathBuf, Box<dyn FnOnce(&Path) -> Result<(), E> + 'a>);
+
+/// Writes several files so that they land together or not at all (a command's image, depth
+/// map and mask, say).
+///
+/// Each writer writes its file to a staging path with the destination's file name (so writers
+/// that go by the extension work unchanged) in a temporary folder beside the destination. Only
+/// when every writer has succeeded are the files renamed into place, under the registry's lock;
+/// on an error, or a signal, the staging folders are removed and no destination is touched.
+pub fn write_together<E: From<LfError>>(outputs: Vec<Output<'_, E>>) -> Result<(), E> {
+    for (path, _) in &outputs {
+        check_output(path, true)?;
+    }
+    let mut staged = Vec::with_capacity(outputs.len());
+    for (path, write) in outputs {
+        let (parent, prefix) = sibling_parts(&path)?;
+        let stage = tempfile::Builder::new()
+            .prefix(&prefix)
+            .tempdir_in(&parent)
+            .map_err(|e| LfError::io(&path, e))?;
+        let stage_path = stage.path().to_path_buf();
+        let stage = Live::new(Some(stage), &stage_path);
+        let file = stage_path.join(path.file_name().unwrap_or_else(|| "out".as_ref()));
+        write(&file)?;
+        staged.push((path, file, stage));
+    }
+    let list = live();
+    for (path, file, _) in &staged {
+        std::fs::rename(file, path).map_err(|e| LfError::io(path, e))?;
+    }
+    drop(list);
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -400,6 +436,43 @@ mod tests {
                 assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
             }
         }
+    }
+
+    /// Outputs written together land together: a failing writer leaves every destination as
+    /// it was (the old contents kept, no new file, no staging folder).
+    #[test]
+    fn outputs_written_together_land_together() {
+        let scratch = crate::test_support::TempDir::new("atomic-together");
+        let (a, b) = (scratch.join("a.txt"), scratch.join("b.txt"));
+        write_file(&a, b"old a").unwrap();
+        let outputs: Vec<Output<'_, LfError>> = vec![
+            (a.clone(), Box::new(|p: &Path| write_file(p, b"new a"))),
+            (
+                b.clone(),
+                Box::new(|_: &Path| Err(LfError::Invalid("the second writer fails".into()))),
+            ),
+        ];
+        let e = write_together(outputs).unwrap_err();
+        assert!(e.to_string().contains("second writer"));
+        assert_eq!(std::fs::read(&a).unwrap(), b"old a");
+        assert!(!b.exists());
+        let names = |dir: &Path| -> Vec<String> {
+            let mut n: Vec<String> = std::fs::read_dir(dir)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect();
+            n.sort();
+            n
+        };
+        assert_eq!(names(scratch.path()), ["a.txt"]);
+        let outputs: Vec<Output<'_, LfError>> = vec![
+            (a.clone(), Box::new(|p: &Path| write_file(p, b"new a"))),
+            (b.clone(), Box::new(|p: &Path| write_file(p, b"new b"))),
+        ];
+        write_together(outputs).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), b"new a");
+        assert_eq!(std::fs::read(&b).unwrap(), b"new b");
+        assert_eq!(names(scratch.path()), ["a.txt", "b.txt"]);
     }
 
     #[test]

@@ -62,6 +62,27 @@ pub(crate) fn refuse_inputs_as_output(output: &Path, inputs: &[&Path]) -> Result
     Ok(())
 }
 
+/// One output of [`write_outputs`]: its path and its writer.
+pub(crate) type Output<'a> = (PathBuf, Box<dyn FnOnce(&Path) -> Result<()> + 'a>);
+
+/// Writes a command's several files so that they land together or not at all
+/// ([`lightfield::atomic::write_together`]); an error names the output it was writing.
+pub(crate) fn write_outputs(outputs: Vec<Output<'_>>) -> Result<()> {
+    let outputs: Vec<Output<'_>> = outputs
+        .into_iter()
+        .map(|(path, write)| -> Output<'_> {
+            let name = path.clone();
+            (
+                path,
+                Box::new(move |staged: &Path| {
+                    write(staged).with_context(|| format!("writing {}", name.display()))
+                }),
+            )
+        })
+        .collect();
+    lightfield::atomic::write_together(outputs)
+}
+
 /// Writes an RGB image as PNG (8-bit) or EXR (float) by the file's extension.
 pub(crate) fn write_rgb_image(path: &Path, img: &RgbImage) -> Result<()> {
     if path

@@ -3,8 +3,8 @@
 use crate::cli::{DisparitySign, EstimateDepthArgs, EvalDepthArgs, ReproduceDepth};
 use crate::data::{cached_field, load_scene, read};
 use crate::output::{
-    check_out, print_report, refuse_existing, refuse_inputs_as_output, write_results,
-    write_rgb_image,
+    Output, check_out, print_report, refuse_existing, refuse_inputs_as_output, write_outputs,
+    write_results, write_rgb_image,
 };
 use crate::progress::bar;
 use anyhow::{Context, Result, bail};
@@ -13,7 +13,7 @@ use lightfield::depth::{
     exact_disparity,
 };
 use lightfield::{DepthKind, DepthMap};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 /// A float map output: `.pfm` or `.exr` (a 16-bit PNG cannot hold negative disparities).
@@ -32,23 +32,6 @@ fn check_float_output(path: &Path, what: &str) -> Result<()> {
 }
 
 /// One output file and how to write it.
-type Write<'a> = (PathBuf, Box<dyn FnOnce(&Path) -> Result<()> + 'a>);
-
-/// Writes every `(path, write)` or none: on a failure the files already written are removed.
-fn write_all(outputs: Vec<Write<'_>>) -> Result<()> {
-    let mut written: Vec<PathBuf> = Vec::new();
-    for (path, write) in outputs {
-        if let Err(e) = write(&path) {
-            for p in &written {
-                let _ = std::fs::remove_file(p);
-            }
-            return Err(e.context(format!("writing {}", path.display())));
-        }
-        written.push(path);
-    }
-    Ok(())
-}
-
 /// One line of the HCI metrics.
 fn metrics_line(label: &str, e: &DisparityErrors) -> String {
     format!(
@@ -137,7 +120,7 @@ pub(crate) fn estimate(args: &EstimateDepthArgs) -> Result<()> {
         est.confidence.clone(),
         DepthKind::Disparity,
     )?;
-    let mut writes: Vec<Write> = Vec::new();
+    let mut writes: Vec<Output> = Vec::new();
     if let Some(c) = &args.confidence {
         let conf = confidence.clone();
         writes.push((
@@ -154,7 +137,7 @@ pub(crate) fn estimate(args: &EstimateDepthArgs) -> Result<()> {
         args.output.clone(),
         Box::new(move |p| Ok(lightfield::io::write_depth(p, &map, 1.0)?)),
     ));
-    write_all(writes)?;
+    write_outputs(writes)?;
     print!("{report}");
     println!(
         "wrote {}",

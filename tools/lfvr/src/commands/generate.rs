@@ -230,8 +230,9 @@ pub(crate) fn target(args: &GenerateTarget) -> Result<()> {
         ..Default::default()
     };
     let (image, depth) = render_view(&scene, &target, scene_origin(&ds.cameras), &opts);
-    // The depth first: its writer checks the values (a 16-bit PNG holds 0-65.535 m in
-    // millimetres), the colour PNG cannot fail on them.
+    // The colour and the depth land together (a 16-bit PNG depth holds 0-65.535 m in
+    // millimetres, and its writer refuses values past that).
+    let mut outputs: Vec<Output> = Vec::new();
     if let Some(path) = &args.depth {
         let map = lightfield::DepthMap::new(
             image.width,
@@ -239,9 +240,13 @@ pub(crate) fn target(args: &GenerateTarget) -> Result<()> {
             depth,
             lightfield::DepthKind::Distance,
         )?;
-        io::write_depth(path, &map, io::DEFAULT_PNG_SCALE)?;
+        outputs.push((
+            path.clone(),
+            Box::new(move |p| Ok(io::write_depth(p, &map, io::DEFAULT_PNG_SCALE)?)),
+        ));
     }
-    image.save_png(&args.output)?;
+    outputs.push((args.output.clone(), Box::new(|p| Ok(image.save_png(p)?))));
+    write_outputs(outputs)?;
     println!(
         "rendered the {}x{} target view at pose {:?} in {:.1} s: {}",
         image.width,

@@ -112,6 +112,8 @@ pub(crate) fn synth(args: &SynthArgs) -> Result<()> {
         synthesize(&views, &target, &settings)?
     };
     let synth_ms = t.elapsed().as_secs_f64() * 1e3;
+    // The colour, depth and mask land together.
+    let mut outputs: Vec<Output> = vec![(output.clone(), Box::new(|p| Ok(out.color.save_png(p)?)))];
     if let Some(path) = &args.depth {
         let map = lightfield::DepthMap::new(
             target.width(),
@@ -119,14 +121,18 @@ pub(crate) fn synth(args: &SynthArgs) -> Result<()> {
             out.depth.clone(),
             lightfield::DepthKind::Distance,
         )?;
-        io::write_depth(path, &map, io::DEFAULT_PNG_SCALE)?;
+        outputs.push((
+            path.clone(),
+            Box::new(move |p| Ok(io::write_depth(p, &map, io::DEFAULT_PNG_SCALE)?)),
+        ));
     }
-    out.color.save_png(output)?;
     if let Some(path) = &args.mask {
         let w = target.width();
-        lightfield::select::Mask::from_fn(w, target.height(), |x, y| out.covered[y * w + x])
-            .save_png(path)?;
+        let mask =
+            lightfield::select::Mask::from_fn(w, target.height(), |x, y| out.covered[y * w + x]);
+        outputs.push((path.clone(), Box::new(move |p| Ok(mask.save_png(p)?))));
     }
+    write_outputs(outputs)?;
     println!(
         "synthesized the {}x{} view at pose {:?} from {} in {synth_ms:.0} ms: {:.3} % covered before inpainting; {}",
         target.width(),
