@@ -155,6 +155,26 @@ fn check_output(path: &Path, file: bool) -> Result<()> {
     Ok(())
 }
 
+/// A `tempfile` builder for an output's temporary: `tempfile` makes its files readable by
+/// their owner only (0600), but an output keeps the permissions any new file gets (0666 or
+/// 0777 less the umask), so that datasets stay readable by the tools and users they are for.
+fn temp_builder(prefix: &str, folder: bool) -> tempfile::Builder<'_, 'static> {
+    let mut b = tempfile::Builder::new();
+    b.prefix(prefix);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        b.permissions(std::fs::Permissions::from_mode(if folder {
+            0o777
+        } else {
+            0o666
+        }));
+    }
+    #[cfg(not(unix))]
+    let _ = folder;
+    b
+}
+
 /// The folder a temporary sibling of `path` goes in, created if needed, and `path`'s file name.
 fn sibling_parts(path: &Path) -> Result<(PathBuf, String)> {
     let parent = match path.parent() {
@@ -176,8 +196,7 @@ pub fn write_file_with(
 ) -> Result<()> {
     check_output(path, true)?;
     let (parent, prefix) = sibling_parts(path)?;
-    let file = tempfile::Builder::new()
-        .prefix(&prefix)
+    let file = temp_builder(&prefix, false)
         .tempfile_in(&parent)
         .map_err(|e| LfError::io(path, e))?;
     let path_tmp = file.path().to_path_buf();
@@ -230,8 +249,7 @@ pub fn write_dir_with(
     }
     let (parent, prefix) = sibling_parts(dir)?;
     let temp_dir = || {
-        tempfile::Builder::new()
-            .prefix(&prefix)
+        temp_builder(&prefix, true)
             .tempdir_in(&parent)
             .map_err(|e| LfError::io(dir, e))
     };
@@ -293,8 +311,7 @@ pub fn write_together<E: From<LfError>>(outputs: Vec<Output<'_, E>>) -> Result<(
     let mut staged = Vec::with_capacity(outputs.len());
     for (path, write) in outputs {
         let (parent, prefix) = sibling_parts(&path)?;
-        let stage = tempfile::Builder::new()
-            .prefix(&prefix)
+        let stage = temp_builder(&prefix, true)
             .tempdir_in(&parent)
             .map_err(|e| LfError::io(&path, e))?;
         let stage_path = stage.path().to_path_buf();
@@ -473,6 +490,32 @@ mod tests {
         assert_eq!(std::fs::read(&a).unwrap(), b"new a");
         assert_eq!(std::fs::read(&b).unwrap(), b"new b");
         assert_eq!(names(scratch.path()), ["a.txt", "b.txt"]);
+    }
+
+    /// Outputs get the permissions a plain `File::create` / `create_dir` gives (umask applied),
+    /// not the owner-only ones of temporary files.
+    #[cfg(unix)]
+    #[test]
+    fn outputs_get_ordinary_permissions() {
+        use std::os::unix::fs::PermissionsExt;
+        let scratch = crate::test_support::TempDir::new("atomic-mode");
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        let plain = scratch.join("plain");
+        std::fs::File::create(&plain).unwrap();
+        let plain_dir = scratch.join("plain-dir");
+        std::fs::create_dir(&plain_dir).unwrap();
+        let out = scratch.join("out.bin");
+        write_file(&out, b"x").unwrap();
+        assert_eq!(mode(&out), mode(&plain));
+        let folder = scratch.join("folder");
+        write_dir_with(&folder, false, |d| write_file(&d.join("x"), b"1")).unwrap();
+        assert_eq!(mode(&folder), mode(&plain_dir));
+        assert_eq!(mode(&folder.join("x")), mode(&plain));
+        let together = scratch.join("t.bin");
+        let outputs: Vec<Output<'_, LfError>> =
+            vec![(together.clone(), Box::new(|p: &Path| write_file(p, b"t")))];
+        write_together(outputs).unwrap();
+        assert_eq!(mode(&together), mode(&plain));
     }
 
     #[test]

@@ -186,6 +186,18 @@ fn file_name(p: &Path) -> String {
     p.file_name().unwrap().to_string_lossy().into_owned()
 }
 
+/// A text-format target whose reader reads the mutated file alone.
+fn text_file(name: &'static str, file: PathBuf, read: fn(&Path) -> Outcome) -> Target {
+    let path = file.clone();
+    Target {
+        name,
+        names: vec![file_name(&file)],
+        file,
+        text: true,
+        read: Arc::new(move || read(&path)),
+    }
+}
+
 /// Every target, with its fixture written under `root`.
 fn targets(root: &Path) -> Vec<Target> {
     let mut out = Vec::new();
@@ -358,20 +370,11 @@ fn targets(root: &Path) -> Vec<Target> {
 "#,
     )
     .unwrap();
-    {
-        let path = config.clone();
-        out.push(Target {
-            name: "rvs config",
-            names: vec!["synth.json".into()],
-            file: config,
-            text: true,
-            read: reader(Box::new(move || {
-                lightfield::mpeg::SynthesisConfig::from_json_file(&path)
-                    .map(|_| ())
-                    .map_err(message)
-            })),
-        });
-    }
+    out.push(text_file("rvs config", config, |p| {
+        lightfield::mpeg::SynthesisConfig::from_json_file(p)
+            .map(|_| ())
+            .map_err(message)
+    }));
 
     // A pose trace, an offline table and a scene description.
     let trace = root.join("walk.csv");
@@ -380,20 +383,11 @@ fn targets(root: &Path) -> Vec<Target> {
         ..Default::default()
     });
     lightfield::trace::write_pose_trace(&trace, &poses).unwrap();
-    {
-        let path = trace.clone();
-        out.push(Target {
-            name: "pose trace",
-            names: vec!["walk.csv".into()],
-            file: trace,
-            text: true,
-            read: reader(Box::new(move || {
-                lightfield::trace::read_pose_trace(&path)
-                    .map(|_| ())
-                    .map_err(message)
-            })),
-        });
-    }
+    out.push(text_file("pose trace", trace, |p| {
+        lightfield::trace::read_pose_trace(p)
+            .map(|_| ())
+            .map_err(message)
+    }));
     let table_path = root.join("table.json");
     let grid = lightfield::select::offline::OfflineGrid::table_4_4();
     let views: Vec<String> = (0..6).map(|i| format!("v{i}")).collect();
@@ -409,36 +403,18 @@ fn targets(root: &Path) -> Vec<Target> {
     )
     .unwrap();
     table.write(&table_path).unwrap();
-    {
-        let path = table_path.clone();
-        out.push(Target {
-            name: "offline table",
-            names: vec!["table.json".into()],
-            file: table_path,
-            text: true,
-            read: reader(Box::new(move || {
-                lightfield::select::offline::OfflineTable::read(&path)
-                    .map(|_| ())
-                    .map_err(message)
-            })),
-        });
-    }
+    out.push(text_file("offline table", table_path, |p| {
+        lightfield::select::offline::OfflineTable::read(p)
+            .map(|_| ())
+            .map_err(message)
+    }));
     let scene = root.join("lab.json");
     std::fs::write(&scene, lightfield::render::Scene::lab().to_json()).unwrap();
-    {
-        let path = scene.clone();
-        out.push(Target {
-            name: "scene",
-            names: vec!["lab.json".into()],
-            file: scene,
-            text: true,
-            read: reader(Box::new(move || {
-                lightfield::render::Scene::from_json_file(&path)
-                    .map(|_| ())
-                    .map_err(message)
-            })),
-        });
-    }
+    out.push(text_file("scene", scene, |p| {
+        lightfield::render::Scene::from_json_file(p)
+            .map(|_| ())
+            .map_err(message)
+    }));
     out
 }
 
