@@ -11,8 +11,12 @@ use std::path::{Path, PathBuf};
 #[cfg(feature = "xr")]
 pub fn add_default_plugins(app: &mut App, defaults: PluginGroupBuilder, xr: bool) {
     if xr {
+        // Before bevy_mod_openxr looks for the loader: with only the versioned
+        // libopenxr_loader.so.1 installed, this re-runs the program with it linked.
+        let note = lfvr_player::xr::loader::ensure_loader_findable();
         app.add_plugins(lfvr_player::xr::xr_plugins(defaults))
-            .add_plugins(lfvr_player::xr::XrPlayerPlugin);
+            .add_plugins(lfvr_player::xr::XrPlayerPlugin)
+            .add_systems(Startup, move || note.log());
     } else {
         app.add_plugins(defaults);
     }

@@ -21,6 +21,8 @@
 //! centre of the view, unless the app chose another source than the mouse (a fixed gaze, a HID
 //! tracker): the desktop pointer means nothing in a headset.
 
+pub mod loader;
+
 use crate::PlayerCamera;
 use bevy::app::PluginGroupBuilder;
 use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
