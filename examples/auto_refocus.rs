@@ -133,7 +133,7 @@ fn main() -> Result<()> {
         args.window,
         args.frames.is_some(),
     );
-    add_default_plugins(&mut app, defaults, args.xr);
+    add_default_plugins(&mut app, defaults, args.xr, args.frames.is_some());
     app.add_plugins((LightFieldPlugins, ScriptPlugin))
         .insert_resource(ScriptedRun {
             frames: args.frames,

@@ -159,7 +159,7 @@ fn main() -> Result<()> {
         args.window,
         args.frames.is_some(),
     );
-    add_default_plugins(&mut app, defaults, args.xr);
+    add_default_plugins(&mut app, defaults, args.xr, args.frames.is_some());
     let plugins = LightFieldPlugins.build();
     #[cfg(feature = "panel")]
     let plugins = plugins

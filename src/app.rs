@@ -5,16 +5,16 @@ use bevy::app::PluginGroupBuilder;
 use bevy::prelude::*;
 use std::path::{Path, PathBuf};
 
-/// Adds `defaults` (Bevy's default plugins, configured) to `app`, for an OpenXR headset when
-/// `xr` is set (`lfvr_player::xr`: without a runtime the app falls back to the window with a
-/// logged reason), or for the desktop window.
+/// Adds `defaults` (Bevy's default plugins, configured by [`default_plugins`] with the same
+/// `scripted`) to `app`, for an OpenXR headset when `xr` is set (`lfvr_player::xr`: without a
+/// runtime the app falls back to the window with a logged reason), or for the desktop window.
 #[cfg(feature = "xr")]
-pub fn add_default_plugins(app: &mut App, defaults: PluginGroupBuilder, xr: bool) {
+pub fn add_default_plugins(app: &mut App, defaults: PluginGroupBuilder, xr: bool, scripted: bool) {
     if xr {
         // Before bevy_mod_openxr looks for the loader: with only the versioned
         // libopenxr_loader.so.1 installed, this re-runs the program with it linked.
         let note = lfvr_player::xr::loader::ensure_loader_findable();
-        app.add_plugins(lfvr_player::xr::xr_plugins(defaults))
+        app.add_plugins(lfvr_player::xr::xr_plugins(defaults, scripted))
             .add_plugins(lfvr_player::xr::XrPlayerPlugin)
             .add_systems(Startup, move || note.log());
     } else {
@@ -25,7 +25,8 @@ pub fn add_default_plugins(app: &mut App, defaults: PluginGroupBuilder, xr: bool
 /// Adds `defaults` for the desktop window (this build has no `xr` feature; asking for a
 /// headset logs why it falls back).
 #[cfg(not(feature = "xr"))]
-pub fn add_default_plugins(app: &mut App, defaults: PluginGroupBuilder, xr: bool) {
+pub fn add_default_plugins(app: &mut App, defaults: PluginGroupBuilder, xr: bool, scripted: bool) {
+    let _ = scripted;
     if xr {
         warn!("this build has no `xr` feature: falling back to the desktop window");
     }

@@ -13,7 +13,7 @@ fn no_runtime_falls_back_to_the_desktop() {
     // SAFETY: set before any thread of this test process reads the environment.
     unsafe { std::env::set_var("XR_RUNTIME_JSON", "/nonexistent/openxr_runtime.json") };
     let mut app = App::new();
-    app.add_plugins(xr_plugins(headless::plugins()).disable::<WinitPlugin>())
+    app.add_plugins(xr_plugins(headless::plugins(), true).disable::<WinitPlugin>())
         .add_plugins(XrPlayerPlugin);
     headless::finish(&mut app);
     for _ in 0..3 {

@@ -1,6 +1,6 @@
 //! The egui control panel of the player.
 
-use crate::PlayerSettings;
+use crate::{PlayerCamera, PlayerSettings};
 use bevy::diagnostic::{DiagnosticPath, DiagnosticsStore};
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
@@ -44,6 +44,25 @@ fn record_frame_time(time: Res<Time>, mut panel: ResMut<PanelState>) {
     }
 }
 
+/// Where the gaze ring goes in the window, in logical pixels: the gaze's world direction
+/// projected through the camera that renders the window (the desktop [`PlayerCamera`]; else,
+/// when the app brought its own, the [`GazeHead`]). In a headset the window shows the desktop
+/// camera, not an eye, so the ring marks the gaze in that view (or is not drawn when the gaze
+/// is outside it), not at the eye camera's projection.
+fn gaze_ring_position(
+    window_cameras: &Query<(&Camera, &GlobalTransform), With<PlayerCamera>>,
+    heads: &Query<(&Camera, &GlobalTransform), With<GazeHead>>,
+    gaze: &Gaze,
+) -> Option<Vec2> {
+    let (camera, at) = window_cameras
+        .iter()
+        .next()
+        .or_else(|| heads.iter().next())?;
+    camera
+        .world_to_viewport(at, at.translation() + gaze.world_direction)
+        .ok()
+}
+
 #[allow(clippy::too_many_arguments)]
 fn draw_panel(
     mut contexts: EguiContexts,
@@ -56,15 +75,15 @@ fn draw_panel(
     mut panel: ResMut<PanelState>,
     active: Option<Res<ActivePanorama>>,
     panoramas: Res<Assets<LightFieldPanorama>>,
+    window_cameras: Query<(&Camera, &GlobalTransform), With<PlayerCamera>>,
     heads: Query<(&Camera, &GlobalTransform), With<GazeHead>>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
     let pano = active.and_then(|a| panoramas.get(&a.0));
-    // The gaze ring: the gaze direction projected through the head camera (logical pixels).
+    // The gaze ring, where the gaze is in the window's own view (logical pixels).
     if player.show_gaze
         && gaze.pixel.is_some()
-        && let Some((camera, head)) = heads.iter().next()
-        && let Ok(p) = camera.world_to_viewport(head, head.translation() + gaze.world_direction)
+        && let Some(p) = gaze_ring_position(&window_cameras, &heads, &gaze)
     {
         let painter = ctx.layer_painter(egui::LayerId::new(
             egui::Order::Foreground,

@@ -48,10 +48,22 @@ pub const EYE_GAZE_POSE: &str = "/user/eyes_ext/input/gaze_ext/pose";
 /// `plugins` (e.g. `DefaultPlugins`) with bevy_mod_openxr's session and renderer, asking the
 /// runtime for `XR_EXT_eye_gaze_interaction` (enabled only if it offers it). Hand tracking is
 /// not asked for: nothing in the suite uses it, and runtimes without it warned twice a session.
-pub fn xr_plugins<G: PluginGroup>(plugins: G) -> PluginGroupBuilder {
+///
+/// bevy_mod_openxr replaces Bevy's `RenderPlugin` with its own, so the renderer's
+/// `synchronous_pipeline_compilation` (every pipeline compiled before the first frame, as
+/// scripted `--frames` runs need) is given here again; it holds for the headset and for the
+/// desktop fallback.
+pub fn xr_plugins<G: PluginGroup>(
+    plugins: G,
+    synchronous_pipeline_compilation: bool,
+) -> PluginGroupBuilder {
     let mut exts = OxrExtensions::default();
     exts.raw_mut().ext_eye_gaze_interaction = true;
-    add_xr_plugins(plugins).set(OxrInitPlugin { exts, ..default() })
+    add_xr_plugins(plugins).set(OxrInitPlugin {
+        exts,
+        synchronous_pipeline_compilation,
+        ..default()
+    })
 }
 
 /// The gaze source of a headset session, and the log line that says why: eye gaze only when
