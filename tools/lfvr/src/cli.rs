@@ -753,7 +753,7 @@ pub struct SelectArgs {
     #[arg(short, default_value_t = lightfield::select::RECOMMENDED_RATIO)]
     pub d: usize,
     /// Write each reference view's filtered mask as a 1-bit PNG named after the view into this
-    /// folder (created if missing).
+    /// folder, written whole (an existing folder needs `--force`).
     #[arg(long)]
     pub masks: Option<PathBuf>,
     /// The offline table for `--algo offline` (from `lfvr offline merge`).
@@ -762,6 +762,9 @@ pub struct SelectArgs {
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
     pub json: bool,
+    /// Replace an existing `--masks` folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Hole filling of `lfvr synth`.

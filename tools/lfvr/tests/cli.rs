@@ -522,6 +522,20 @@ fn generate_mvd_writes_an_mpeg_dataset() {
     assert_eq!(png_size(&masks.join("v0.png")), (16, 16));
     let png = std::fs::read(masks.join("v0.png")).unwrap();
     assert_eq!((png[24], png[25]), (1, 0), "a 1-bit greyscale PNG");
+    // The mask folder is an output like any other: replaced only with --force, whole.
+    std::fs::write(masks.join("stale.png"), b"old").unwrap();
+    let again = lfvr(&dir, &args);
+    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("--force"));
+    assert!(masks.join("stale.png").exists());
+    ok(&lfvr(&dir, &[args.as_slice(), &["--force"]].concat()));
+    assert!(masks.join("v0.png").is_file() && !masks.join("stale.png").exists());
+    // Never into the dataset.
+    let inside = out.join("masks");
+    let e = lfvr(
+        &dir,
+        &[&args[..args.len() - 1], &[inside.to_str().unwrap()]].concat(),
+    );
+    assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("inside the input"));
     // The ground-truth target at v0's own pose is v0's view (up to the dataset's YUV 4:2:0).
     let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("cameras.json")).unwrap()).unwrap();

@@ -77,6 +77,13 @@ pub(crate) fn select(args: &SelectArgs) -> Result<()> {
     if args.k == 0 {
         bail!("-k must be at least 1");
     }
+    if let Some(dir) = &args.masks {
+        let inputs: Vec<&Path> = std::iter::once(args.dataset.as_path())
+            .chain(args.offline.as_deref())
+            .collect();
+        refuse_inputs_as_output(dir, &inputs)?;
+        refuse_existing(dir, args.force)?;
+    }
     let t = Instant::now();
     let rig = crate::data::open_selector(&args.dataset, args.d)?;
     let target = rig.target(&args.pose);
@@ -123,11 +130,12 @@ pub(crate) fn select(args: &SelectArgs) -> Result<()> {
         rig.select(algo, args.k, &target, &masks, None)
     };
     if let Some(dir) = &args.masks {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create the mask folder {}", dir.display()))?;
-        for (c, m) in sources.iter().zip(&masks) {
-            m.save_png(&dir.join(format!("{}.png", c.name)))?;
-        }
+        lightfield::atomic::write_dir_with(dir, args.force, |tmp| {
+            for (c, m) in sources.iter().zip(&masks) {
+                m.save_png(&tmp.join(format!("{}.png", c.name)))?;
+            }
+            Ok(())
+        })?;
     }
     let names: Vec<&str> = s.views.iter().map(|&i| sources[i].name.as_str()).collect();
     let select_ms = s.time.as_secs_f64() * 1e3;
