@@ -2,7 +2,9 @@
 //! pipelines): scratch folders, approximate equality and a light-field fixture. The seeded
 //! generator is [`crate::stats::seeded_rng`].
 
-use crate::lightfield::{AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection};
+use crate::lightfield::{
+    AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection, ViewData,
+};
 use glam::DVec3;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -53,6 +55,26 @@ impl Drop for TempDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
     }
+}
+
+/// Whether two light fields hold the same samples bit for bit: grid, size, sample type and
+/// every view sample, and the same depth map (kind, size and every value's bits), or none.
+pub fn same_samples(a: &LightField, b: &LightField) -> bool {
+    let bits = |s: &[f32]| s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let views = match (a.views(), b.views()) {
+        (ViewData::U8(x), ViewData::U8(y)) => x.as_slice() == y.as_slice(),
+        (ViewData::F32(x), ViewData::F32(y)) => bits(x.as_slice()) == bits(y.as_slice()),
+        _ => false,
+    };
+    let depth = match (a.depth(), b.depth()) {
+        (None, None) => true,
+        (Some(x), Some(y)) => {
+            (x.kind, x.width, x.height) == (y.kind, y.width, y.height)
+                && bits(&x.values) == bits(&y.values)
+        }
+        _ => false,
+    };
+    a.grid() == b.grid() && (a.width(), a.height()) == (b.width(), b.height()) && views && depth
 }
 
 /// Whether two vectors are within `tol` of each other (Euclidean distance).

@@ -19,10 +19,10 @@
 //! LFVR_FUZZ_CASES=N cargo test -p lightfield --test fuzz` replays it.
 
 use lightfield::io::{self, Format};
-use lightfield::lightfield::{AngularGrid, LightField, ViewData};
+use lightfield::lightfield::AngularGrid;
 use lightfield::mpeg::CameraFile;
 use lightfield::stats::{SeededRng as Pcg64, seeded_rng};
-use lightfield::test_support::{TempDir, museum_dataset, two_depth_field};
+use lightfield::test_support::{TempDir, museum_dataset, same_samples, two_depth_field};
 use rand::RngExt;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -162,24 +162,6 @@ fn run_bounded(
 
 fn message(e: impl std::fmt::Display) -> String {
     e.to_string()
-}
-
-fn same_samples(a: &LightField, b: &LightField) -> bool {
-    let views = match (a.views(), b.views()) {
-        (ViewData::U8(x), ViewData::U8(y)) => x.as_slice() == y.as_slice(),
-        (ViewData::F32(x), ViewData::F32(y)) => x.as_slice() == y.as_slice(),
-        _ => false,
-    };
-    let depth = match (a.depth(), b.depth()) {
-        (Some(x), Some(y)) => x
-            .values
-            .iter()
-            .map(|v| v.to_bits())
-            .eq(y.values.iter().map(|v| v.to_bits())),
-        (None, None) => true,
-        _ => false,
-    };
-    views && depth && a.grid() == b.grid() && (a.width(), a.height()) == (b.width(), b.height())
 }
 
 fn file_name(p: &Path) -> String {

@@ -11,7 +11,7 @@ use lightfield::lightfield::{
 };
 use lightfield::mpeg::yuv::{Chroma, YuvFormat, YuvFrame, read_frame, write_frames};
 use lightfield::stats::{SeededRng, seeded_rng};
-use lightfield::test_support::TempDir;
+use lightfield::test_support::{TempDir, same_samples};
 use rand::RngExt;
 
 /// A projection every reader accepts, with random parameters.
@@ -84,28 +84,12 @@ fn random_field(rng: &mut SeededRng) -> LightField {
 }
 
 fn assert_same_field(a: &LightField, b: &LightField, what: &str) {
-    assert_eq!(a.grid(), b.grid(), "{what}: grid");
-    assert_eq!((a.width(), a.height()), (b.width(), b.height()), "{what}");
     assert_eq!(a.projection(), b.projection(), "{what}: projection");
     assert_eq!(a.calibration(), b.calibration(), "{what}: calibration");
-    match (a.views(), b.views()) {
-        (ViewData::U8(x), ViewData::U8(y)) => assert!(x.as_slice() == y.as_slice(), "{what}"),
-        (ViewData::F32(x), ViewData::F32(y)) => {
-            let bits = |s: &[f32]| s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(x.as_slice()), bits(y.as_slice()), "{what}: samples");
-        }
-        _ => panic!("{what}: the sample type changed"),
-    }
-    match (a.depth(), b.depth()) {
-        (None, None) => {}
-        (Some(x), Some(y)) => {
-            assert_eq!(x.kind, y.kind, "{what}: depth kind");
-            assert_eq!((x.width, x.height), (y.width, y.height), "{what}");
-            let bits = |s: &[f32]| s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&x.values), bits(&y.values), "{what}: depth values");
-        }
-        _ => panic!("{what}: the depth map appeared or vanished"),
-    }
+    assert!(
+        same_samples(a, b),
+        "{what}: the grid, size, samples or depth map differ"
+    );
 }
 
 #[test]
