@@ -599,16 +599,42 @@ fn canonical_order(views: &[SourceView<'_>]) -> Vec<usize> {
 
 /// The blending weight of a fragment of quality `q` at depth `z` (step 4 of the module docs):
 /// `(q / z)^f`, with `q` scaled by 1e-4 into (0, 1] so that 1e-4^5 stays far from underflow,
-/// and never zero; whole exponents (RVS's default 5) by repeated multiplication.
-#[inline(always)]
-fn blend_weight(q: f64, z: f64, f: f64) -> f64 {
-    let b = q * 1e-4 / z;
-    let w = if f.fract() == 0.0 && f <= 64.0 {
-        b.powi(f as i32)
-    } else {
-        b.powf(f)
-    };
-    w.max(f64::MIN_POSITIVE)
+/// and never zero.
+#[derive(Clone, Copy, Debug)]
+enum BlendWeight {
+    /// A whole exponent up to 64 (RVS's default 5): square and multiply over its 7 bits, in a
+    /// loop of fixed length without branches (it vectorizes; `powi` with a run-time exponent
+    /// is a libm call).
+    Whole(u32),
+    Real(f64),
+}
+
+impl BlendWeight {
+    fn of(f: f64) -> Self {
+        if f.fract() == 0.0 && (0.0..=64.0).contains(&f) {
+            Self::Whole(f as u32)
+        } else {
+            Self::Real(f)
+        }
+    }
+
+    #[inline(always)]
+    fn at(self, q: f64, z: f64) -> f64 {
+        let b = q * 1e-4 / z;
+        let w = match self {
+            Self::Whole(n) => {
+                let (mut r, mut p) = (1.0, b);
+                for bit in 0..7 {
+                    let m = if n >> bit & 1 == 1 { p } else { 1.0 };
+                    r *= m;
+                    p *= p;
+                }
+                r
+            }
+            Self::Real(f) => b.powf(f),
+        };
+        w.max(f64::MIN_POSITIVE)
+    }
 }
 
 /// The checks both synthesizers make before drawing anything.
@@ -642,7 +668,7 @@ pub fn synthesize_reference(
     settings: &SynthSettings,
 ) -> Result<Synthesis> {
     check_inputs(views, target, settings)?;
-    let f = settings.blending_factor;
+    let weight = BlendWeight::of(settings.blending_factor);
     let n = target.width() * target.height();
     let mut sum_c = vec![[0f64; 3]; n];
     let mut sum_z = vec![0f64; n];
@@ -655,7 +681,7 @@ pub fn synthesize_reference(
                 continue;
             }
             let z = warped.depth[p];
-            let wgt = blend_weight(q, z, f);
+            let wgt = weight.at(q, z);
             for k in 0..3 {
                 sum_c[p][k] += wgt * warped.color[p][k] as f64;
             }

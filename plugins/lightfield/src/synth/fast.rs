@@ -14,24 +14,32 @@
 //!    lengths of a view are so alike that the sampled median differs from the full one by far
 //!    less than the rounding of the qualities matters.
 //! 3. **Raster and blend**, band by band of [`BAND`] target rows in parallel: each band draws,
-//!    view after view in the canonical order, the quads of the segments that reach it, in the
-//!    reference's row-major order (so the soft depth test sees fragments in the same order),
-//!    into band-sized buffers, and blends them into band-sized sums. A quad's two triangles lie
-//!    on opposite sides of its diagonal, so each pixel centre in the quad's bounding box needs
-//!    one diagonal test to know its triangle; a triangle's setup (stretch, quality, colours) is
-//!    computed only once a pixel centre falls in it, which most triangles of a mesh as fine as
-//!    the target never have. Nothing is allocated per pixel or per triangle.
+//!    view after view in the canonical order, the segments of quads that reach it, into
+//!    band-sized buffers, and blends them into band-sized sums. A segment's [`SEGMENT`] quads
+//!    are prepared in lanes, in loops without branches that vectorize (compiled for AVX2
+//!    where the CPU has it): the quads' corners and bounds; for each quad whose box holds at
+//!    most 2 x 2 pixel centres (all but a few per cent when the mesh is about as fine as the
+//!    target, and their edge functions then fit `i32`), both triangles' setups (stretch,
+//!    quality, area) and, per candidate centre, the inside test with the fill rule and the
+//!    interpolated depth and colour. A quad's two triangles lie on opposite sides of its
+//!    diagonal, so a centre needs one diagonal test to know its triangle. Scalar code then
+//!    only walks the quads in the reference's row-major order (so the soft depth test sees
+//!    fragments in the same order) and writes their fragments; the few larger quads (and those
+//!    across a 360-degree target's seam) take the general path, which sets a triangle up only
+//!    once a pixel centre falls in it. The next segment's rows are fetched into the cache while
+//!    one is drawn. Nothing is allocated per pixel or per triangle.
 //! 4. **Inpainting** with the reference's rule, rows in parallel, only at uncovered pixels.
 //!
 //! It equals the reference up to the vertices' `f32` rounding (a few 1/256-pixel steps, which
-//! can move a pixel centre on a triangle edge to the neighbouring triangle) and the sampled
-//! median; the tests hold the two to a PSNR of 50 dB and the same coverage within 0.05 % of the
+//! can move a pixel centre on a triangle edge to the neighbouring triangle), the triangle
+//! qualities' `f32` rounding and the sampled median; the AVX2 and the plain builds of the
+//! loops give identical results; the tests hold the two to a PSNR of 50 dB and the same coverage within 0.05 % of the
 //! pixels (71 to 94 dB and no pixel's coverage differs, in the tests' cases).
 //!
 //! [`synthesize_reference`]: super::synthesize_reference
 
 use super::{
-    Inpaint, MAX_STRETCH, SUBPIXEL, SourceView, SynthSettings, Synthesis, blend_weight,
+    BlendWeight, Inpaint, MAX_STRETCH, SUBPIXEL, SourceView, SynthSettings, Synthesis,
     canonical_order, check_inputs, fill, projection_camera, quality,
 };
 use crate::error::Result;
@@ -406,7 +414,8 @@ struct Band {
     color: Vec<[f32; 3]>,
     depth: Vec<f32>,
     quality: Vec<f32>,
-    sum_c: Vec<[f64; 3]>,
+    /// Per colour channel.
+    sum_c: [Vec<f64>; 3],
     sum_z: Vec<f64>,
     sum_w: Vec<f64>,
 }
@@ -417,9 +426,80 @@ impl Band {
             color: vec![[0.0; 3]; n],
             depth: vec![0.0; n],
             quality: vec![0.0; n],
-            sum_c: vec![[0.0; 3]; n],
+            sum_c: std::array::from_fn(|_| vec![0.0; n]),
             sum_z: vec![0.0; n],
             sum_w: vec![0.0; n],
+        }
+    }
+}
+
+impl Band {
+    fn clear_sums(&mut self, m: usize) {
+        for s in &mut self.sum_c {
+            s[..m].fill(0.0);
+        }
+        self.sum_z[..m].fill(0.0);
+        self.sum_w[..m].fill(0.0);
+    }
+
+    /// Adds the first `m` pixels of the view just drawn to the blend's sums, in a loop without
+    /// branches (compiled for AVX2 where the CPU has it).
+    fn accumulate(&mut self, cpu: Option<crate::simd::Avx2>, m: usize, weight: BlendWeight) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(cpu) = cpu {
+            return avx2::accumulate(cpu, self, m, weight);
+        }
+        let _ = cpu;
+        self.accumulate_lanes(m, weight);
+    }
+
+    #[inline(always)]
+    fn accumulate_lanes(&mut self, m: usize, weight: BlendWeight) {
+        let [sr, sg, sb] = &mut self.sum_c;
+        let sums = sr[..m]
+            .iter_mut()
+            .zip(&mut sg[..m])
+            .zip(&mut sb[..m])
+            .zip(self.sum_z[..m].iter_mut().zip(&mut self.sum_w[..m]));
+        let frags = self.quality[..m]
+            .iter()
+            .zip(&self.depth[..m])
+            .zip(&self.color[..m]);
+        for ((((sr, sg), sb), (sz, sw)), ((&q, &z), c)) in sums.zip(frags) {
+            let drawn = q > 0.0;
+            let w = if drawn {
+                weight.at(q as f64, z as f64)
+            } else {
+                0.0
+            };
+            let (z, c) = if drawn { (z, *c) } else { (0.0, [0.0; 3]) };
+            *sr += w * c[0] as f64;
+            *sg += w * c[1] as f64;
+            *sb += w * c[2] as f64;
+            *sz += w * z as f64;
+            *sw += w;
+        }
+    }
+
+    /// The blend of the band's views: colour, depth (infinite where no view draws) and
+    /// coverage.
+    fn resolve(&self, color: &mut [f32], depth: &mut [f32], covered: &mut [bool]) {
+        let [sr, sg, sb] = &self.sum_c;
+        for (p, ((c, z), cov)) in color
+            .chunks_exact_mut(3)
+            .zip(depth.iter_mut())
+            .zip(covered.iter_mut())
+            .enumerate()
+        {
+            let sw = self.sum_w[p];
+            *cov = sw > 0.0;
+            if *cov {
+                c.copy_from_slice(&[sr[p], sg[p], sb[p]].map(|s| (s / sw) as f32));
+                *z = (self.sum_z[p] / sw) as f32;
+            } else {
+                c.fill(0.0);
+                *z = f32::INFINITY;
+            }
         }
     }
 }
@@ -444,9 +524,614 @@ struct Tris {
     setup: [Setup; 2],
 }
 
+/// Writes the fragment at band pixel `i` with edge functions `e` of its triangle `s`.
+#[inline(always)]
+fn fragment(band: &mut Band, i: usize, e: [i64; 3], s: &Setup) {
+    let (l0, l1, l2) = (
+        e[0] as f32 * s.inv_area,
+        e[1] as f32 * s.inv_area,
+        e[2] as f32 * s.inv_area,
+    );
+    let z = l0 * s.z[0] + l1 * s.z[1] + l2 * s.z[2];
+    let col = &s.col;
+    let c = [
+        l0 * col[0][0] + l1 * col[1][0] + l2 * col[2][0],
+        l0 * col[0][1] + l1 * col[1][1] + l2 * col[2][1],
+        l0 * col[0][2] + l1 * col[1][2] + l2 * col[2][2],
+    ];
+    write(band, i, z, s.q, c);
+}
+
+/// Writes a fragment of depth `z`, quality `q` and colour `c` at band pixel `i`, unless the
+/// soft depth test keeps the fragment already there.
+#[inline(always)]
+fn write(band: &mut Band, i: usize, z: f32, q: f32, c: [f32; 3]) {
+    let (z_old, q_old) = (band.depth[i], band.quality[i]);
+    if q_old > 0.0 {
+        let r = z / z_old;
+        if r * r * r * q_old >= q {
+            return;
+        }
+    }
+    band.color[i] = c;
+    band.depth[i] = z;
+    band.quality[i] = q;
+}
+
+/// A segment's two rows of vertices (`SEGMENT + 1` each, top then bottom; lanes past the
+/// segment's end have no vertex) with their depths and colours, copied so that the quads'
+/// loops read them in lanes without bounds checks.
+struct Rows {
+    x: [[i32; SEGMENT + 1]; 2],
+    y: [[i32; SEGMENT + 1]; 2],
+    z: [[f32; SEGMENT + 1]; 2],
+    /// Per colour channel, top and bottom.
+    c: [[[f32; SEGMENT + 1]; 2]; 3],
+}
+
+impl Default for Rows {
+    fn default() -> Self {
+        Self {
+            x: [[INVALID; SEGMENT + 1]; 2],
+            y: [[0; SEGMENT + 1]; 2],
+            z: [[0.0; SEGMENT + 1]; 2],
+            c: [[[0.0; SEGMENT + 1]; 2]; 3],
+        }
+    }
+}
+
+impl Rows {
+    /// The corners of the `n` quads from `(qx0, qy)`: columns `qx0 ..= qx0 + n` of vertex
+    /// rows `qy` and `qy + 1` (the last one is column 0 where a 360-degree reference's seam
+    /// quad closes the row), with the view's colours `img` (a pole row's colour on the pole
+    /// rows).
+    #[inline(always)]
+    fn load(&mut self, m: &Mesh, img: &[f32], (qx0, qy, n): (usize, usize, usize)) {
+        let w = m.w;
+        for (r, row) in [qy, qy + 1].into_iter().enumerate() {
+            let base = row * w;
+            let (a, b) = (base + qx0, base + qx0 + n);
+            // Column qx0 + n: the quads' last right corner.
+            let last = if qx0 + n == w { base } else { b };
+            copy_lanes(&mut self.x[r], &m.x[a..b]);
+            copy_lanes(&mut self.y[r], &m.y[a..b]);
+            copy_lanes(&mut self.z[r], &m.z[a..b]);
+            self.x[r][n] = m.x[last];
+            self.y[r][n] = m.y[last];
+            self.z[r][n] = m.z[last];
+            self.x[r][n + 1..].fill(INVALID);
+            let pole = if row < m.row0 {
+                Some(m.pole_colors[0].unwrap_or_default())
+            } else if row >= m.row0 + m.h {
+                Some(m.pole_colors[1].unwrap_or_default())
+            } else {
+                None
+            };
+            let [cr, cg, cb] = self.c.each_mut().map(|c| &mut c[r]);
+            if let Some(p) = pole {
+                cr[..=n].fill(p[0]);
+                cg[..=n].fill(p[1]);
+                cb[..=n].fill(p[2]);
+                continue;
+            }
+            let px = |i: usize| 3 * (i - m.row0 * w);
+            let src = &img[px(a)..px(b)];
+            if let Ok(src) = <&[f32; 3 * SEGMENT]>::try_from(src) {
+                // A whole segment: a loop of fixed length, which vectorizes.
+                for k in 0..SEGMENT {
+                    (cr[k], cg[k], cb[k]) = (src[3 * k], src[3 * k + 1], src[3 * k + 2]);
+                }
+            } else {
+                for (k, p) in src.chunks_exact(3).enumerate() {
+                    (cr[k], cg[k], cb[k]) = (p[0], p[1], p[2]);
+                }
+            }
+            let p = &img[px(last)..px(last) + 3];
+            (cr[n], cg[n], cb[n]) = (p[0], p[1], p[2]);
+        }
+    }
+}
+
+/// Copies `src` (at most [`SEGMENT`] values) to the start of `dst`; a whole segment as one
+/// copy of fixed size.
+#[inline(always)]
+fn copy_lanes<T: Copy>(dst: &mut [T; SEGMENT + 1], src: &[T]) {
+    match <&[T; SEGMENT]>::try_from(src) {
+        Ok(src) => dst[..SEGMENT].copy_from_slice(src),
+        Err(_) => dst[..src.len()].copy_from_slice(src),
+    }
+}
+
+/// The lanes as the bits of a word (lane `k`, bit `k`), eight at a time: a word of eight 0/1
+/// bytes times `0x0102_0408_1020_4080` collects them in its top byte.
+#[inline(always)]
+fn bits(lanes: &[bool; SEGMENT]) -> u64 {
+    let mut out = 0;
+    for (i, chunk) in lanes.chunks_exact(8).enumerate() {
+        let b = u64::from_le_bytes(std::array::from_fn(|j| u8::from(chunk[j])));
+        out |= (b.wrapping_mul(0x0102_0408_1020_4080) >> 56) << (8 * i);
+    }
+    out
+}
+
+/// What [`prepare`] needs of the band, the target and the view.
+struct Limits<'a> {
+    /// The band's first and past-the-last target rows.
+    r0: i32,
+    r1: i32,
+    /// The target's width in pixels.
+    tw: i32,
+    /// Half a 360-degree target's width in sub-pixels (`i32::MAX` for other targets): a quad
+    /// wider than this crosses the seam.
+    half_seam: i32,
+    /// The edge metric's cosines ([`EdgeMetric::cos`]; empty: none).
+    cos: &'a [f32],
+    /// [`MAX_STRETCH`] medians, and the median, in target pixels.
+    cutoff: f32,
+    median: f32,
+}
+
+/// The most pixel centres per axis in a quad that [`prepare`] draws itself: 2 x 2 candidates
+/// (boxes under three pixels wide and tall) cover all but a few per cent of the quads when the
+/// mesh is about as fine as the target.
+const SMALL: i32 = 2;
+
+/// A segment's quads, prepared by [`prepare`]: their corners and bounds ([`Geometry`]), both
+/// triangles' setups ([`Setups`]), and the fragments of the small quads ([`Candidates`], one
+/// per candidate pixel centre). Each stage is a function of its own, so that the compiler knows
+/// its inputs and outputs apart and vectorizes its loop.
+#[derive(Default)]
+struct Prep {
+    rows: Rows,
+    geo: Geometry,
+    cos: Cosines,
+    setups: Setups,
+    /// Per candidate `j`: column `j & 1` and row `j >> 1` from the box's first centre.
+    cand: [Candidates; 4],
+}
+
+/// Per quad lane: the corners (a missing `a` or `d` replaced by `b`, as the bounds need) and
+/// which path draws the quad.
+struct Geometry {
+    x: [[i32; SEGMENT]; 4],
+    y: [[i32; SEGMENT]; 4],
+    valid_a: [bool; SEGMENT],
+    valid_d: [bool; SEGMENT],
+    /// Boxes of more than [`SMALL`] x [`SMALL`] centres, or across the seam: [`Drawer::quad`].
+    many: [bool; SEGMENT],
+    /// The others with a centre in the band and the target: drawn from [`Candidates`].
+    small: [bool; SEGMENT],
+    /// The box's first centre, and whether it has a second column and row.
+    x0: [i32; SEGMENT],
+    y0: [i32; SEGMENT],
+    more_x: [bool; SEGMENT],
+    more_y: [bool; SEGMENT],
+    /// The edge metric's cosine index of edges ab, bc, ca, dc, bd.
+    cos_at: [[i32; SEGMENT]; 5],
+}
+
+impl Default for Geometry {
+    fn default() -> Self {
+        Self {
+            x: [[0; SEGMENT]; 4],
+            y: [[0; SEGMENT]; 4],
+            valid_a: [false; SEGMENT],
+            valid_d: [false; SEGMENT],
+            many: [false; SEGMENT],
+            small: [false; SEGMENT],
+            x0: [0; SEGMENT],
+            y0: [0; SEGMENT],
+            more_x: [false; SEGMENT],
+            more_y: [false; SEGMENT],
+            cos_at: [[0; SEGMENT]; 5],
+        }
+    }
+}
+
+impl Geometry {
+    /// Quad lane `k`'s corners `a, b, c, d`.
+    #[inline(always)]
+    fn corners(&self, k: usize) -> [V; 4] {
+        [0, 1, 2, 3].map(|j| V {
+            x: self.x[j][k] as i64,
+            y: self.y[j][k] as i64,
+        })
+    }
+}
+
+/// The edge metric's cosines at [`Geometry::cos_at`] (1 on perspective targets).
+struct Cosines([[f32; SEGMENT]; 5]);
+
+impl Default for Cosines {
+    fn default() -> Self {
+        Self([[1.0; SEGMENT]; 5])
+    }
+}
+
+/// Per quad lane and triangle (abc, bdc): drawn at all, `1 / area2`, quality.
+struct Setups {
+    drawn: [[bool; SEGMENT]; 2],
+    inv_area: [[f32; SEGMENT]; 2],
+    q: [[f32; SEGMENT]; 2],
+}
+
+impl Default for Setups {
+    fn default() -> Self {
+        Self {
+            drawn: [[false; SEGMENT]; 2],
+            inv_area: [[0.0; SEGMENT]; 2],
+            q: [[0.0; SEGMENT]; 2],
+        }
+    }
+}
+
+/// One candidate pixel centre per quad lane: whether it is a fragment, and its band pixel,
+/// depth, quality and colour.
+struct Candidates {
+    frag: [bool; SEGMENT],
+    at: [u32; SEGMENT],
+    z: [f32; SEGMENT],
+    q: [f32; SEGMENT],
+    c: [[f32; SEGMENT]; 3],
+}
+
+impl Default for Candidates {
+    fn default() -> Self {
+        Self {
+            frag: [false; SEGMENT],
+            at: [0; SEGMENT],
+            z: [0.0; SEGMENT],
+            q: [0.0; SEGMENT],
+            c: [[0.0; SEGMENT]; 3],
+        }
+    }
+}
+
+/// [`prepare_lanes`], compiled for AVX2 where the CPU has it.
+#[inline(always)]
+fn prepare(cpu: Option<crate::simd::Avx2>, src: &Source<'_>, l: &Limits<'_>, out: &mut Prep) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(cpu) = cpu {
+        return avx2::prepare(cpu, src, l, out);
+    }
+    let _ = cpu;
+    prepare_lanes(src, l, out, candidates);
+}
+
+/// A segment of a view's mesh: the `n` quads from `(qx0, qy)`, and the segment drawn after
+/// it, if any (its rows are fetched into the cache meanwhile).
+struct Source<'a> {
+    mesh: &'a Mesh,
+    img: &'a [f32],
+    qx0: usize,
+    qy: usize,
+    n: usize,
+    next: Option<(usize, usize)>,
+}
+
+/// The stages of [`prepare_lanes`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::*;
+
+    /// [`prepare_lanes`] in AVX2, which `_cpu` proves the CPU can run.
+    pub(super) fn prepare(
+        _cpu: crate::simd::Avx2,
+        src: &Source<'_>,
+        l: &Limits<'_>,
+        out: &mut Prep,
+    ) {
+        // SAFETY: the token exists only where the CPU has AVX2.
+        unsafe { run(src, l, out) }
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn run(src: &Source<'_>, l: &Limits<'_>, out: &mut Prep) {
+        if let Some(next) = src.next {
+            prefetch(src.mesh, src.img, next);
+        }
+        prepare_lanes(src, l, out, |r, g, s, l, o, c| candidates(r, g, s, l, o, c));
+    }
+
+    /// Asks the cache for the rows of the segment at `(qx0, qy)`: the mesh is streamed from
+    /// memory, a segment's rows are too short for the hardware prefetcher, and without this
+    /// the loads of a segment's first vertices wait on memory.
+    #[target_feature(enable = "avx2")]
+    fn prefetch(m: &Mesh, img: &[f32], (qx0, qy): (usize, usize)) {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        const LINE: usize = 64;
+        let fetch = |bytes: &[u8]| {
+            for i in (0..bytes.len()).step_by(LINE) {
+                _mm_prefetch::<_MM_HINT_T0>(bytes[i..].as_ptr().cast());
+            }
+        };
+        let w = m.w;
+        for row in [qy, qy + 1] {
+            let a = row * w + qx0;
+            let b = (a + SEGMENT + 1).min((row + 1) * w);
+            fetch(bytemuck::cast_slice(&m.x[a..b]));
+            fetch(bytemuck::cast_slice(&m.y[a..b]));
+            fetch(bytemuck::cast_slice(&m.z[a..b]));
+            if (m.row0..m.row0 + m.h).contains(&row) {
+                let first = m.row0 * w;
+                fetch(bytemuck::cast_slice(&img[3 * (a - first)..3 * (b - first)]));
+            }
+        }
+    }
+
+    /// [`Band::accumulate`] in AVX2, which `_cpu` proves the CPU can run.
+    pub(super) fn accumulate(
+        _cpu: crate::simd::Avx2,
+        band: &mut Band,
+        m: usize,
+        weight: BlendWeight,
+    ) {
+        #[target_feature(enable = "avx2")]
+        fn run(band: &mut Band, m: usize, weight: BlendWeight) {
+            band.accumulate_lanes(m, weight);
+        }
+        // SAFETY: the token exists only where the CPU has AVX2.
+        unsafe { run(band, m, weight) }
+    }
+
+    /// Stage 3 on its own: inlined into the stages before it, its loop no longer vectorizes.
+    #[target_feature(enable = "avx2")]
+    #[inline(never)]
+    fn candidates(
+        rows: &Rows,
+        g: &Geometry,
+        setups: &Setups,
+        l: &Limits<'_>,
+        offset: (i32, i32),
+        out: &mut Candidates,
+    ) {
+        super::candidates(rows, g, setups, l, offset, out);
+    }
+}
+
+/// `area2` in `i32`, wrapping: exact wherever the points lie within 2^15 sub-pixels of each
+/// other (as in the small quads, whose boxes are under three pixels wide and tall); the other
+/// lanes' values are not used.
+#[inline(always)]
+fn area2_i32(ax: i32, ay: i32, bx: i32, by: i32, cx: i32, cy: i32) -> i32 {
+    (bx.wrapping_sub(ax))
+        .wrapping_mul(cy.wrapping_sub(ay))
+        .wrapping_sub((by.wrapping_sub(ay)).wrapping_mul(cx.wrapping_sub(ax)))
+}
+
+/// [`first_centre`] in `i32`.
+#[inline(always)]
+fn first_centre_i32(m: i32) -> i32 {
+    (m - HALF as i32 + S as i32 - 1) >> SHIFT
+}
+
+/// [`last_centre`] in `i32`.
+#[inline(always)]
+fn last_centre_i32(m: i32) -> i32 {
+    (m - HALF as i32) >> SHIFT
+}
+
+/// [`top_left`] in `i32`.
+#[inline(always)]
+fn top_left_i32(px: i32, py: i32, qx: i32, qy: i32) -> bool {
+    let (dx, dy) = (qx.wrapping_sub(px), qy.wrapping_sub(py));
+    ((dy == 0) & (dx > 0)) | (dy < 0)
+}
+
+/// The segment's quads in branch-free loops over their lanes (they vectorize), so that scalar
+/// code only writes fragments: the bounds of [`Drawer::quad`]; for the small quads, both
+/// triangles' setups (stretch, quality, area) and, per candidate pixel centre, the inside test
+/// of [`Drawer::draw`] with its fill rule and the interpolated depth and colour.
+#[inline(always)]
+fn prepare_lanes(
+    src: &Source<'_>,
+    l: &Limits<'_>,
+    out: &mut Prep,
+    candidates: impl Fn(&Rows, &Geometry, &Setups, &Limits<'_>, (i32, i32), &mut Candidates),
+) {
+    out.rows.load(src.mesh, src.img, (src.qx0, src.qy, src.n));
+    let rows = &out.rows;
+    geometry(rows, l, &mut out.geo);
+    if !l.cos.is_empty() {
+        for (c, at) in out.cos.0.iter_mut().zip(&out.geo.cos_at) {
+            for (c, &i) in c.iter_mut().zip(at) {
+                *c = l.cos[i as usize];
+            }
+        }
+    }
+    setups(&out.geo, &out.cos, l, &mut out.setups);
+    let g = &out.geo;
+    let any = |f: fn(&Geometry, usize) -> bool| (0..SEGMENT).fold(false, |a, k| a | f(g, k));
+    let need = [
+        true,
+        any(|g, k| g.small[k] & g.more_x[k]),
+        any(|g, k| g.small[k] & g.more_y[k]),
+        any(|g, k| g.small[k] & g.more_x[k] & g.more_y[k]),
+    ];
+    for (j, cand) in out.cand.iter_mut().enumerate() {
+        if need[j] {
+            let offset = ((j & 1) as i32, (j >> 1) as i32);
+            candidates(rows, g, &out.setups, l, offset, cand);
+        } else {
+            cand.frag = [false; SEGMENT];
+        }
+    }
+}
+
+/// Stage 1 of [`prepare_lanes`]: corners, bounds, paths, cosine indices.
+#[inline(always)]
+fn geometry(rows: &Rows, l: &Limits<'_>, out: &mut Geometry) {
+    let (first, last) = (first_centre_i32, last_centre_i32);
+    let top_cos = (l.cos.len() as i32 - 1).max(0);
+    let [tx, bx] = &rows.x;
+    let [ty, by] = &rows.y;
+    for k in 0..SEGMENT {
+        let (xa, ya, xb, yb) = (tx[k], ty[k], tx[k + 1], ty[k + 1]);
+        let (xc, yc, xd, yd) = (bx[k], by[k], bx[k + 1], by[k + 1]);
+        let (va, vb, vc, vd) = (xa != INVALID, xb != INVALID, xc != INVALID, xd != INVALID);
+        // Triangle (a, b, c) needs a, b, c; (b, d, c) needs b, d, c. A missing corner takes
+        // b's place, so the bounds stay the other triangle's.
+        let ok = vb & vc & (va | vd);
+        let (xb, xc) = (if vb { xb } else { 0 }, if vc { xc } else { 0 });
+        let (xa, ya) = if va { (xa, ya) } else { (xb, yb) };
+        let (xd, yd) = if vd { (xd, yd) } else { (xb, yb) };
+        let (min_y, max_y) = (ya.min(yb).min(yc).min(yd), ya.max(yb).max(yc).max(yd));
+        let (min_x, max_x) = (xa.min(xb).min(xc).min(xd), xa.max(xb).max(xc).max(xd));
+        let (fx, lx, fy, ly) = (first(min_x), last(max_x), first(min_y), last(max_y));
+        let rows_ok = ok & (fy.max(l.r0) <= ly.min(l.r1 - 1));
+        let wide = max_x - min_x > l.half_seam;
+        let cols_ok = fx.max(0) <= lx.min(l.tw - 1);
+        // Small: at most SMALL centres per axis in the whole box (not only in its part inside
+        // the band and the target), which is then under three pixels wide and tall, and the
+        // `i32` edge functions exact.
+        let small = (lx - fx < SMALL) & (ly - fy < SMALL);
+        out.small[k] = rows_ok & !wide & cols_ok & small;
+        out.many[k] = rows_ok & (wide | (cols_ok & !small));
+        out.x0[k] = fx;
+        out.y0[k] = fy;
+        out.more_x[k] = lx > fx;
+        out.more_y[k] = ly > fy;
+        out.x[0][k] = xa;
+        out.y[0][k] = ya;
+        out.x[1][k] = xb;
+        out.y[1][k] = yb;
+        out.x[2][k] = xc;
+        out.y[2][k] = yc;
+        out.x[3][k] = xd;
+        out.y[3][k] = yd;
+        out.valid_a[k] = va;
+        out.valid_d[k] = vd;
+        // The metric's cosine at each edge's midpoint row, as `EdgeMetric::longest`.
+        let at = |ya: i32, yb: i32| {
+            (((ya + yb) >> 6) + (COS_MARGIN * COS_STEPS) as i32).clamp(0, top_cos)
+        };
+        out.cos_at[0][k] = at(ya, yb);
+        out.cos_at[1][k] = at(yb, yc);
+        out.cos_at[2][k] = at(yc, ya);
+        out.cos_at[3][k] = at(yd, yc);
+        out.cos_at[4][k] = at(yb, yd);
+    }
+}
+
+/// Stage 2 of [`prepare_lanes`]: both triangles' setups, as [`Drawer::setup`] makes them.
+#[inline(always)]
+fn setups(g: &Geometry, cos: &Cosines, l: &Limits<'_>, out: &mut Setups) {
+    let inv = 1.0 / S as f32;
+    let len2 = |px: i32, py: i32, qx: i32, qy: i32, cos: f32| {
+        let (dx, dy) = ((px - qx) as f32 * inv * cos, (py - qy) as f32 * inv);
+        dx * dx + dy * dy
+    };
+    let quality = |st: f32| {
+        let ql = st / l.median * std::f32::consts::SQRT_2;
+        (10000.0 - 1000.0 * ql).clamp(1.0, 10000.0)
+    };
+    let cos = &cos.0;
+    for k in 0..SEGMENT {
+        let (xa, ya, xb, yb) = (g.x[0][k], g.y[0][k], g.x[1][k], g.y[1][k]);
+        let (xc, yc, xd, yd) = (g.x[2][k], g.y[2][k], g.x[3][k], g.y[3][k]);
+        let ab = len2(xa, ya, xb, yb, cos[0][k]);
+        let bc = len2(xb, yb, xc, yc, cos[1][k]);
+        let ca = len2(xc, yc, xa, ya, cos[2][k]);
+        let dc = len2(xd, yd, xc, yc, cos[3][k]);
+        let bd = len2(xb, yb, xd, yd, cos[4][k]);
+        let area0 = area2_i32(xa, ya, xb, yb, xc, yc);
+        let area1 = area2_i32(xb, yb, xd, yd, xc, yc);
+        let (st0, st1) = (ab.max(bc).max(ca).sqrt(), dc.max(bc).max(bd).sqrt());
+        let small = g.small[k];
+        out.drawn[0][k] = small & g.valid_a[k] & (area0 > 0) & (st0 <= l.cutoff);
+        out.drawn[1][k] = small & g.valid_d[k] & (area1 > 0) & (st1 <= l.cutoff);
+        out.inv_area[0][k] = 1.0 / area0 as f32;
+        out.inv_area[1][k] = 1.0 / area1 as f32;
+        out.q[0][k] = quality(st0);
+        out.q[1][k] = quality(st1);
+    }
+}
+
+/// Stage 3 of [`prepare_lanes`]: the fragment of each small quad's candidate centre
+/// `(ox, oy)` from its box's first: the inside test of [`Drawer::draw`] with its fill rule,
+/// and the interpolated depth and colour.
+#[inline(always)]
+fn candidates(
+    rows: &Rows,
+    g: &Geometry,
+    setups: &Setups,
+    l: &Limits<'_>,
+    (ox, oy): (i32, i32),
+    out: &mut Candidates,
+) {
+    let (s, half) = (S as i32, HALF as i32);
+    let bias = |inside: bool| -i32::from(!inside);
+    let (need_x, need_y) = (ox != 0, oy != 0);
+    for k in 0..SEGMENT {
+        let (xa, ya, xb, yb) = (g.x[0][k], g.y[0][k], g.x[1][k], g.y[1][k]);
+        let (xc, yc, xd, yd) = (g.x[2][k], g.y[2][k], g.x[3][k], g.y[3][k]);
+        let (cx, cy) = (g.x0[k] + ox, g.y0[k] + oy);
+        let exists = (!need_x | g.more_x[k]) & (!need_y | g.more_y[k]);
+        let in_range = (cx >= 0) & (cx < l.tw) & (cy >= l.r0) & (cy < l.r1);
+        let (px, py) = (cx * s + half, cy * s + half);
+        let e_diag = area2_i32(xb, yb, xc, yc, px, py);
+        let t1 = !((e_diag > 0) | ((e_diag == 0) & top_left_i32(xb, yb, xc, yc)));
+        // t0 = (a, b, c): (b, c), (c, a), (a, b); t1 = (b, d, c): (d, c), (c, b), (b, d).
+        let (e0, e1, e2, b0, b1, b2) = if t1 {
+            (
+                area2_i32(xd, yd, xc, yc, px, py),
+                e_diag.wrapping_neg(),
+                area2_i32(xb, yb, xd, yd, px, py),
+                bias(top_left_i32(xd, yd, xc, yc)),
+                bias(top_left_i32(xc, yc, xb, yb)),
+                bias(top_left_i32(xb, yb, xd, yd)),
+            )
+        } else {
+            (
+                e_diag,
+                area2_i32(xc, yc, xa, ya, px, py),
+                area2_i32(xa, ya, xb, yb, px, py),
+                bias(top_left_i32(xb, yb, xc, yc)),
+                bias(top_left_i32(xc, yc, xa, ya)),
+                bias(top_left_i32(xa, ya, xb, yb)),
+            )
+        };
+        let inside = (e0.wrapping_add(b0) | e1.wrapping_add(b1) | e2.wrapping_add(b2)) >= 0;
+        let drawn = if t1 {
+            setups.drawn[1][k]
+        } else {
+            setups.drawn[0][k]
+        };
+        out.frag[k] = exists & in_range & inside & drawn;
+        out.at[k] = ((cy - l.r0) * l.tw + cx) as u32;
+        let ia = if t1 {
+            setups.inv_area[1][k]
+        } else {
+            setups.inv_area[0][k]
+        };
+        let l = [e0 as f32 * ia, e1 as f32 * ia, e2 as f32 * ia];
+        out.z[k] = interpolate(&rows.z, k, t1, l);
+        out.q[k] = if t1 { setups.q[1][k] } else { setups.q[0][k] };
+        for (ch, c) in out.c.iter_mut().enumerate() {
+            c[k] = interpolate(&rows.c[ch], k, t1, l);
+        }
+    }
+}
+
+/// The value at barycentric coordinates `l` in triangle `t1` (abc or bdc) of quad lane `k`
+/// of a vertex attribute's two `rows`: `l` weighs the vertices opposite the edges, a, b, c
+/// for abc and b, d, c for bdc.
+#[inline(always)]
+fn interpolate(rows: &[[f32; SEGMENT + 1]; 2], k: usize, t1: bool, l: [f32; 3]) -> f32 {
+    let [top, bottom] = rows;
+    let (w0, w1) = if t1 {
+        (top[k + 1], bottom[k + 1])
+    } else {
+        (top[k], top[k + 1])
+    };
+    l[0] * w0 + l[1] * w1 + l[2] * bottom[k]
+}
+
 /// One band's view of the target and one view's mesh: what a quad needs to draw itself.
 struct Drawer<'a> {
     mesh: &'a Mesh,
+    /// The CPU's AVX2, if it has it.
+    cpu: Option<crate::simd::Avx2>,
     img: &'a [f32],
     metric: &'a EdgeMetric,
     /// Target width in pixels.
@@ -464,65 +1149,72 @@ impl Drawer<'_> {
     #[inline(never)]
     fn segments(&self, band: &mut Band, segs: &[u32]) {
         let m = self.mesh;
-        for &s in segs {
+        let w = m.w;
+        let mut prep = Prep::default();
+        let limits = Limits {
+            r0: self.r0 as i32,
+            r1: self.r1 as i32,
+            tw: self.tw as i32,
+            half_seam: self.seam.map_or(i32::MAX, |s| (s / 2) as i32),
+            cos: &self.metric.cos,
+            cutoff: self.cutoff,
+            median: self.median,
+        };
+        let at = |s: u32| {
             let s = s as usize;
-            let qy = s / m.segments_per_row;
-            let qx0 = (s % m.segments_per_row) * SEGMENT;
-            for qx in qx0..(qx0 + SEGMENT).min(m.quads_x) {
-                self.quad(band, qx, qy);
+            ((s % m.segments_per_row) * SEGMENT, s / m.segments_per_row)
+        };
+        for (i, &s) in segs.iter().enumerate() {
+            let (qx0, qy) = at(s);
+            let n = SEGMENT.min(m.quads_x - qx0);
+            let src = Source {
+                mesh: m,
+                img: self.img,
+                qx0,
+                qy,
+                n,
+                next: segs.get(i + 1).map(|&s| at(s)),
+            };
+            prepare(self.cpu, &src, &limits, &mut prep);
+            let c = &prep.cand;
+            let small = bits(&std::array::from_fn(|k| {
+                c[0].frag[k] | c[1].frag[k] | c[2].frag[k] | c[3].frag[k]
+            }));
+            let many = bits(&prep.geo.many);
+            let mut todo = small | many;
+            while todo != 0 {
+                let k = todo.trailing_zeros() as usize;
+                todo &= todo - 1;
+                if many >> k & 1 == 0 {
+                    for c in prep.cand.iter().filter(|c| c.frag[k]) {
+                        let col = [c.c[0][k], c.c[1][k], c.c[2][k]];
+                        write(band, c.at[k] as usize, c.z[k], c.q[k], col);
+                    }
+                    continue;
+                }
+                let qx = qx0 + k;
+                let x1 = if qx + 1 == w { 0 } else { qx + 1 };
+                let idx = [
+                    qy * w + qx,
+                    qy * w + x1,
+                    (qy + 1) * w + qx,
+                    (qy + 1) * w + x1,
+                ];
+                let g = &prep.geo;
+                self.quad(band, &g.corners(k), &idx, g.valid_a[k], g.valid_d[k]);
             }
         }
     }
 
-    /// Draws quad `(qx, qy)`: both triangles, as the reference draws them.
+    /// Draws a quad of many pixel centres (or one across a 360-degree target's seam): both
+    /// triangles, as the reference draws them.
     #[inline(always)]
-    fn quad(&self, band: &mut Band, qx: usize, qy: usize) {
-        let m = self.mesh;
-        let w = m.w;
-        let x1 = if qx + 1 == w { 0 } else { qx + 1 };
-        let idx = [
-            qy * w + qx,
-            qy * w + x1,
-            (qy + 1) * w + qx,
-            (qy + 1) * w + x1,
-        ];
-        let (xa, xb, xc, xd) = (m.x[idx[0]], m.x[idx[1]], m.x[idx[2]], m.x[idx[3]]);
-        let (va, vd) = (xa != INVALID, xd != INVALID);
-        // Triangle (a, b, c) needs a, b, c; (b, d, c) needs b, d, c.
-        if xb == INVALID || xc == INVALID || !(va || vd) {
-            return;
-        }
-        let (yb, yc) = (m.y[idx[1]] as i64, m.y[idx[2]] as i64);
-        // A missing corner takes b's place: the bounds stay the other triangle's.
-        let (xa, ya) = if va {
-            (xa as i64, m.y[idx[0]] as i64)
-        } else {
-            (xb as i64, yb)
-        };
-        let (xd, yd) = if vd {
-            (xd as i64, m.y[idx[3]] as i64)
-        } else {
-            (xb as i64, yb)
-        };
-        let min_y = ya.min(yb).min(yc).min(yd);
-        let max_y = ya.max(yb).max(yc).max(yd);
+    fn quad(&self, band: &mut Band, v: &[V; 4], idx: &[usize; 4], va: bool, vd: bool) {
+        let min_y = v[0].y.min(v[1].y).min(v[2].y).min(v[3].y);
+        let max_y = v[0].y.max(v[1].y).max(v[2].y).max(v[3].y);
         let y0 = first_centre(min_y).max(self.r0);
         let y1 = last_centre(max_y).min(self.r1 - 1);
-        if y0 > y1 {
-            return;
-        }
-        let mut v = [
-            V { x: xa, y: ya },
-            V {
-                x: xb as i64,
-                y: yb,
-            },
-            V {
-                x: xc as i64,
-                y: yc,
-            },
-            V { x: xd, y: yd },
-        ];
+        let mut v = *v;
         let mut seamed = false;
         if let Some(tws) = self.seam {
             let min_x = v[0].x.min(v[1].x).min(v[2].x).min(v[3].x);
@@ -543,9 +1235,9 @@ impl Drawer<'_> {
             ],
             setup: [Setup::default(); 2],
         };
-        self.draw(band, &v, &idx, &mut tris, (y0, y1), 0);
+        self.draw(band, &v, idx, &mut tris, (y0, y1), 0);
         if seamed {
-            self.draw(band, &v, &idx, &mut tris, (y0, y1), -self.tw * S);
+            self.draw(band, &v, idx, &mut tris, (y0, y1), -self.tw * S);
         }
     }
 
@@ -613,29 +1305,7 @@ impl Drawer<'_> {
                         }
                     }
                 }
-                let s = &tris.setup[t];
-                let (l0, l1, l2) = (
-                    e[0] as f32 * s.inv_area,
-                    e[1] as f32 * s.inv_area,
-                    e[2] as f32 * s.inv_area,
-                );
-                let z = l0 * s.z[0] + l1 * s.z[1] + l2 * s.z[2];
-                let i = row + px as usize;
-                let (z_old, q_old) = (band.depth[i], band.quality[i]);
-                if q_old > 0.0 {
-                    let r = z / z_old;
-                    if r * r * r * q_old >= s.q {
-                        continue;
-                    }
-                }
-                let col = &s.col;
-                band.color[i] = [
-                    l0 * col[0][0] + l1 * col[1][0] + l2 * col[2][0],
-                    l0 * col[0][1] + l1 * col[1][1] + l2 * col[2][1],
-                    l0 * col[0][2] + l1 * col[1][2] + l2 * col[2][2],
-                ];
-                band.depth[i] = z;
-                band.quality[i] = s.q;
+                fragment(band, row + px as usize, e, &tris.setup[t]);
             }
         }
     }
@@ -690,6 +1360,8 @@ pub struct Synthesizer {
     /// buffers per task cost more in page faults than the drawing).
     bands: std::sync::Mutex<Vec<Band>>,
     timings: SynthTimings,
+    /// Never the AVX2 kernels (the tests compare the two builds of each loop).
+    scalar: bool,
 }
 
 /// A band buffer lent from a pool, returned to it when dropped.
@@ -729,6 +1401,15 @@ impl Synthesizer {
         Self::default()
     }
 
+    /// A synthesizer that never runs the AVX2 kernels.
+    #[cfg(test)]
+    pub(crate) fn scalar() -> Self {
+        Self {
+            scalar: true,
+            ..Self::default()
+        }
+    }
+
     /// The stage times of the last successful call.
     pub fn timings(&self) -> SynthTimings {
         self.timings
@@ -761,9 +1442,10 @@ impl Synthesizer {
         let t = std::time::Instant::now();
         let meshes = &self.meshes[..views.len()];
         let pool = &self.bands;
-        let f = settings.blending_factor;
+        let weight = BlendWeight::of(settings.blending_factor);
         let seam = target.is_full_360().then_some(tw as i64 * S);
         let n = tw * th;
+        let cpu = crate::simd::Avx2::detect().filter(|_| !self.scalar);
         let Synthesis {
             color,
             depth,
@@ -797,9 +1479,7 @@ impl Synthesizer {
                     let band = lease.band();
                     let m = out_z.len();
                     let (r0, r1) = ((b * BAND) as i64, (b * BAND + m / tw) as i64);
-                    band.sum_c[..m].fill([0.0; 3]);
-                    band.sum_z[..m].fill(0.0);
-                    band.sum_w[..m].fill(0.0);
+                    band.clear_sums(m);
                     for (mesh, &vi) in meshes.iter().zip(&order) {
                         let segs = &mesh.bands[b];
                         if segs.is_empty() {
@@ -808,6 +1488,7 @@ impl Synthesizer {
                         band.quality[..m].fill(0.0);
                         let drawer = Drawer {
                             mesh,
+                            cpu,
                             img: &views[vi].color.data,
                             metric: &metric,
                             tw: tw as i64,
@@ -818,34 +1499,9 @@ impl Synthesizer {
                             median: mesh.median,
                         };
                         drawer.segments(band, segs);
-                        for p in 0..m {
-                            let q = band.quality[p];
-                            if q > 0.0 {
-                                let z = band.depth[p];
-                                let wgt = blend_weight(q as f64, z as f64, f);
-                                let c = band.color[p];
-                                let sc = &mut band.sum_c[p];
-                                for k in 0..3 {
-                                    sc[k] += wgt * c[k] as f64;
-                                }
-                                band.sum_z[p] += wgt * z as f64;
-                                band.sum_w[p] += wgt;
-                            }
-                        }
+                        band.accumulate(cpu, m, weight);
                     }
-                    for p in 0..m {
-                        let sw = band.sum_w[p];
-                        let covered = sw > 0.0;
-                        out_cov[p] = covered;
-                        if covered {
-                            let c = band.sum_c[p];
-                            out_c[3 * p..3 * p + 3].copy_from_slice(&c.map(|s| (s / sw) as f32));
-                            out_z[p] = (band.sum_z[p] / sw) as f32;
-                        } else {
-                            out_c[3 * p..3 * p + 3].fill(0.0);
-                            out_z[p] = f32::INFINITY;
-                        }
-                    }
+                    band.resolve(out_c, out_z, out_cov);
                 },
             );
         let raster_ms = ms(t);
@@ -980,5 +1636,24 @@ fn fill_row(
         if let Some((c, z)) = fill(&cand, how, color, depth) {
             fills.push((p, c, z));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stats::seeded_rng;
+    use rand::RngExt;
+
+    #[test]
+    fn lanes_pack_into_their_bits() {
+        let mut rng = seeded_rng(7);
+        for _ in 0..200 {
+            let lanes: [bool; SEGMENT] = std::array::from_fn(|_| rng.random());
+            let naive = (0..SEGMENT).fold(0u64, |a, k| a | u64::from(lanes[k]) << k);
+            assert_eq!(bits(&lanes), naive);
+        }
+        assert_eq!(bits(&[true; SEGMENT]), u64::MAX);
+        assert_eq!(bits(&[false; SEGMENT]), 0);
     }
 }

@@ -489,6 +489,17 @@ fn the_fast_path_equals_the_reference() {
             let v = views(&cams, &imgs);
             let r = synthesize_reference(&v, &target, &settings).unwrap();
             let f = synthesize(&v, &target, &settings).unwrap();
+            // The kernels compiled for AVX2 and without: the same operations in the same order.
+            let mut scalar = Synthesis::default();
+            Synthesizer::scalar()
+                .synthesize_into(&v, &target, &settings, &mut scalar)
+                .unwrap();
+            assert!(
+                scalar.color.data == f.color.data
+                    && scalar.depth == f.depth
+                    && scalar.covered == f.covered,
+                "{case} {inpaint:?}: the scalar build differs from the AVX2 build"
+            );
             let differ = r
                 .covered
                 .iter()
