@@ -48,10 +48,13 @@ use crate::mpeg::{Camera, Projection};
 use crate::select::{PointCloud, RowProjection};
 use rayon::prelude::*;
 
-/// Target rows per band of the raster pass. A band's buffers (about 60 bytes a pixel, 4 MB at
-/// 2048 columns) are drawn and blended view after view while they are warm; bands of 16, 32
-/// and 64 rows (and segments of 16, 32 and 64 quads) measured alike at 2048 x 2048.
-pub const BAND: usize = 32;
+/// Target rows per band of the raster pass. A band's buffers (about 60 bytes a pixel, 8 MB at
+/// 2048 columns) are drawn and blended view after view while they are warm in the last-level
+/// cache. A segment that reaches several bands is prepared in each, so fewer, taller bands
+/// win, up to a point: at 2048 x 2048 from 4 views the raster took about 1.7x as long with
+/// bands of 8 rows as with 64, 1.15x with 32 and 1.03-1.13x with 128 (and 1.08x with segments
+/// of 32 quads instead of 64).
+pub const BAND: usize = 64;
 
 /// Quads per segment: the unit a band's list of work is made of.
 pub const SEGMENT: usize = 64;
