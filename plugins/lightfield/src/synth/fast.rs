@@ -674,11 +674,6 @@ struct Limits<'a> {
     median: f32,
 }
 
-/// The most pixel centres per axis in a quad that [`prepare`] draws itself: 2 x 2 candidates
-/// (boxes under three pixels wide and tall) cover all but a few per cent of the quads when the
-/// mesh is about as fine as the target.
-const SMALL: i32 = 2;
-
 /// A segment's quads, prepared by [`prepare`]: their corners and bounds ([`Geometry`]), both
 /// triangles' setups ([`Setups`]), and the fragments of the small quads ([`Candidates`], one
 /// per candidate pixel centre). Each stage is a function of its own, so that the compiler knows
@@ -689,8 +684,8 @@ struct Prep {
     geo: Geometry,
     cos: Cosines,
     setups: Setups,
-    /// Per candidate `j`: column `j & 1` and row `j >> 1` from the box's first centre.
-    cand: [Candidates; 4],
+    /// The box's first centre, and its second (right or below) if it has one.
+    cand: [Candidates; 2],
 }
 
 /// Per quad lane: the corners (a missing `a` or `d` replaced by `b`, as the bounds need) and
@@ -700,7 +695,7 @@ struct Geometry {
     y: [[i32; SEGMENT]; 4],
     valid_a: [bool; SEGMENT],
     valid_d: [bool; SEGMENT],
-    /// Boxes of more than [`SMALL`] x [`SMALL`] centres, or across the seam: [`Drawer::quad`].
+    /// Boxes of more than two centres, or across the seam: [`Drawer::quad`].
     many: [bool; SEGMENT],
     /// The others with a centre in the band and the target: drawn from [`Candidates`].
     small: [bool; SEGMENT],
@@ -885,10 +880,10 @@ mod avx2 {
         g: &Geometry,
         setups: &Setups,
         l: &Limits<'_>,
-        offset: (i32, i32),
+        second: bool,
         out: &mut Candidates,
     ) {
-        super::candidates(rows, g, setups, l, offset, out);
+        super::candidates(rows, g, setups, l, second, out);
     }
 }
 
@@ -930,7 +925,7 @@ fn prepare_lanes(
     src: &Source<'_>,
     l: &Limits<'_>,
     out: &mut Prep,
-    candidates: impl Fn(&Rows, &Geometry, &Setups, &Limits<'_>, (i32, i32), &mut Candidates),
+    candidates: impl Fn(&Rows, &Geometry, &Setups, &Limits<'_>, bool, &mut Candidates),
 ) {
     out.rows.load(src.mesh, src.img, (src.qx0, src.qy, src.n));
     let rows = &out.rows;
@@ -945,16 +940,10 @@ fn prepare_lanes(
     setups(&out.geo, &out.cos, l, &mut out.setups);
     let g = &out.geo;
     let any = |f: fn(&Geometry, usize) -> bool| (0..SEGMENT).fold(false, |a, k| a | f(g, k));
-    let need = [
-        true,
-        any(|g, k| g.small[k] & g.more_x[k]),
-        any(|g, k| g.small[k] & g.more_y[k]),
-        any(|g, k| g.small[k] & g.more_x[k] & g.more_y[k]),
-    ];
-    for (j, cand) in out.cand.iter_mut().enumerate() {
-        if need[j] {
-            let offset = ((j & 1) as i32, (j >> 1) as i32);
-            candidates(rows, g, &out.setups, l, offset, cand);
+    let need = [true, any(|g, k| g.small[k] & (g.more_x[k] | g.more_y[k]))];
+    for (second, cand) in out.cand.iter_mut().enumerate() {
+        if need[second] {
+            candidates(rows, g, &out.setups, l, second == 1, cand);
         } else {
             cand.frag = [false; SEGMENT];
         }
@@ -984,10 +973,11 @@ fn geometry(rows: &Rows, l: &Limits<'_>, out: &mut Geometry) {
         let rows_ok = ok & (fy.max(l.r0) <= ly.min(l.r1 - 1));
         let wide = max_x - min_x > l.half_seam;
         let cols_ok = fx.max(0) <= lx.min(l.tw - 1);
-        // Small: at most SMALL centres per axis in the whole box (not only in its part inside
-        // the band and the target), which is then under three pixels wide and tall, and the
-        // `i32` edge functions exact.
-        let small = (lx - fx < SMALL) & (ly - fy < SMALL);
+        // Small: one or two centres in the whole box (not only in its part inside the band and
+        // the target), which is then under three pixels wide and two tall (or the other way
+        // round), and the `i32` edge functions exact. These are all but a few per cent of the
+        // quads when the mesh is about as fine as the target (2 x 2 boxes are another 5 %).
+        let small = (lx - fx) + (ly - fy) <= 1;
         out.small[k] = rows_ok & !wide & cols_ok & small;
         out.many[k] = rows_ok & (wide | (cols_ok & !small));
         out.x0[k] = fx;
@@ -1059,17 +1049,22 @@ fn candidates(
     g: &Geometry,
     setups: &Setups,
     l: &Limits<'_>,
-    (ox, oy): (i32, i32),
+    second: bool,
     out: &mut Candidates,
 ) {
     let (s, half) = (S as i32, HALF as i32);
     let bias = |inside: bool| -i32::from(!inside);
-    let (need_x, need_y) = (ox != 0, oy != 0);
+
     for k in 0..SEGMENT {
         let (xa, ya, xb, yb) = (g.x[0][k], g.y[0][k], g.x[1][k], g.y[1][k]);
         let (xc, yc, xd, yd) = (g.x[2][k], g.y[2][k], g.x[3][k], g.y[3][k]);
+        let (more_x, more_y) = (g.more_x[k], g.more_y[k]);
+        let (ox, oy) = (
+            i32::from(second & more_x),
+            i32::from(second & !more_x & more_y),
+        );
         let (cx, cy) = (g.x0[k] + ox, g.y0[k] + oy);
-        let exists = (!need_x | g.more_x[k]) & (!need_y | g.more_y[k]);
+        let exists = !second | more_x | more_y;
         let in_range = (cx >= 0) & (cx < l.tw) & (cy >= l.r0) & (cy < l.r1);
         let (px, py) = (cx * s + half, cy * s + half);
         let e_diag = area2_i32(xb, yb, xc, yc, px, py);
@@ -1180,9 +1175,7 @@ impl Drawer<'_> {
             };
             prepare(self.cpu, &src, &limits, &mut prep);
             let c = &prep.cand;
-            let small = bits(&std::array::from_fn(|k| {
-                c[0].frag[k] | c[1].frag[k] | c[2].frag[k] | c[3].frag[k]
-            }));
+            let small = bits(&std::array::from_fn(|k| c[0].frag[k] | c[1].frag[k]));
             let many = bits(&prep.geo.many);
             let mut todo = small | many;
             while todo != 0 {
