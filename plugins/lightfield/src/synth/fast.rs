@@ -1431,9 +1431,15 @@ impl Synthesizer {
         let t = std::time::Instant::now();
         self.meshes
             .resize_with(views.len().max(self.meshes.len()), Mesh::default);
-        for (mesh, &i) in self.meshes.iter_mut().zip(&order) {
-            build_mesh(&views[i], target, &metric, mesh)?;
-        }
+        // Views in parallel too (each mesh's ray tables and band lists are built on one
+        // thread); the first view's error in the canonical order is the one reported.
+        let built: Vec<Result<()>> = self
+            .meshes
+            .par_iter_mut()
+            .zip(&order)
+            .map(|(mesh, &i)| build_mesh(&views[i], target, &metric, mesh))
+            .collect();
+        built.into_iter().collect::<Result<()>>()?;
         let mesh_ms = ms(t);
         let t = std::time::Instant::now();
         let meshes = &self.meshes[..views.len()];
