@@ -690,6 +690,7 @@ struct Prep {
 
 /// Per quad lane: the corners (a missing `a` or `d` replaced by `b`, as the bounds need) and
 /// which path draws the quad.
+#[derive(bytemuck::Zeroable)]
 struct Geometry {
     x: [[i32; SEGMENT]; 4],
     y: [[i32; SEGMENT]; 4],
@@ -710,19 +711,7 @@ struct Geometry {
 
 impl Default for Geometry {
     fn default() -> Self {
-        Self {
-            x: [[0; SEGMENT]; 4],
-            y: [[0; SEGMENT]; 4],
-            valid_a: [false; SEGMENT],
-            valid_d: [false; SEGMENT],
-            many: [false; SEGMENT],
-            small: [false; SEGMENT],
-            x0: [0; SEGMENT],
-            y0: [0; SEGMENT],
-            more_x: [false; SEGMENT],
-            more_y: [false; SEGMENT],
-            cos_at: [[0; SEGMENT]; 5],
-        }
+        bytemuck::Zeroable::zeroed()
     }
 }
 
@@ -747,6 +736,7 @@ impl Default for Cosines {
 }
 
 /// Per quad lane and triangle (abc, bdc): drawn at all, `1 / area2`, quality.
+#[derive(bytemuck::Zeroable)]
 struct Setups {
     drawn: [[bool; SEGMENT]; 2],
     inv_area: [[f32; SEGMENT]; 2],
@@ -755,16 +745,13 @@ struct Setups {
 
 impl Default for Setups {
     fn default() -> Self {
-        Self {
-            drawn: [[false; SEGMENT]; 2],
-            inv_area: [[0.0; SEGMENT]; 2],
-            q: [[0.0; SEGMENT]; 2],
-        }
+        bytemuck::Zeroable::zeroed()
     }
 }
 
 /// One candidate pixel centre per quad lane: whether it is a fragment, and its band pixel,
 /// depth, quality and colour.
+#[derive(bytemuck::Zeroable)]
 struct Candidates {
     frag: [bool; SEGMENT],
     at: [u32; SEGMENT],
@@ -775,13 +762,7 @@ struct Candidates {
 
 impl Default for Candidates {
     fn default() -> Self {
-        Self {
-            frag: [false; SEGMENT],
-            at: [0; SEGMENT],
-            z: [0.0; SEGMENT],
-            q: [0.0; SEGMENT],
-            c: [[0.0; SEGMENT]; 3],
-        }
+        bytemuck::Zeroable::zeroed()
     }
 }
 
