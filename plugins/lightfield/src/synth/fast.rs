@@ -17,9 +17,9 @@
 //!    view after view in the canonical order, the segments of quads that reach it, into
 //!    band-sized buffers, and blends them into band-sized sums. A segment's [`SEGMENT`] quads
 //!    are prepared in lanes, in loops without branches that vectorize (compiled for AVX2
-//!    where the CPU has it): the quads' corners and bounds; for each quad whose box holds at
-//!    most 2 x 2 pixel centres (all but a few per cent when the mesh is about as fine as the
-//!    target, and their edge functions then fit `i32`), both triangles' setups (stretch,
+//!    where the CPU has it): the quads' corners and bounds; for each quad whose box holds one
+//!    or two pixel centres (nine quads in ten when the mesh is about as fine as the target,
+//!    and their edge functions then fit `i32`), both triangles' setups (stretch,
 //!    quality, area) and, per candidate centre, the inside test with the fill rule and the
 //!    interpolated depth and colour. A quad's two triangles lie on opposite sides of its
 //!    diagonal, so a centre needs one diagonal test to know its triangle. Scalar code then
