@@ -758,6 +758,9 @@ fn bench_synth_reports_speed_and_quality_against_the_true_view() {
     let j = last_json(&ok(&lfvr(&dir, &args)));
     assert_eq!(j["size"], serde_json::json!([128, 128]));
     assert_eq!(j["views"].as_array().unwrap().len(), 4);
+    // Which build of the raster's lanes ran: the CPU's.
+    let avx2 = lightfield::simd::Avx2::detect().is_some();
+    assert_eq!(j["avx2"].as_bool(), Some(avx2));
     for key in [
         "synth_ms",
         "first_ms",

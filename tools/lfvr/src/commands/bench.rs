@@ -543,13 +543,20 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
         .map(|&i| rig.sources()[i].name.as_str())
         .collect();
     let (w, h) = (target.width(), target.height());
+    let avx2 = lightfield::simd::Avx2::detect().is_some();
     println!(
-        "view synthesis, {w}x{h} target at pose {:?} from {} ({}; greedy, d = {}), {} threads:",
+        "view synthesis, {w}x{h} target at pose {:?} from {} ({}; greedy, d = {}), {} threads, \
+         raster lanes in {}:",
         args.pose,
         names.len(),
         names.join(", "),
         args.d,
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        if avx2 {
+            "AVX2"
+        } else {
+            "the CPU's baseline vectors (no AVX2)"
+        }
     );
     println!(
         "  synth_ms        {synth_ms:9.1}   fast path, median of {} runs (buffers reused)",
@@ -593,6 +600,7 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
             "scene": args.scene,
             "rig": file.content_name,
             "threads": rayon::current_num_threads(),
+            "avx2": avx2,
             "synth_ms": synth_ms,
             "first_ms": first_ms,
             "mesh_ms": stages.mesh_ms,
