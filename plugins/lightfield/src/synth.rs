@@ -434,6 +434,13 @@ fn quality(longest: f64, median: f64) -> f64 {
     (10000.0 - 1000.0 * l).clamp(1.0, 10000.0)
 }
 
+/// [`quality`] in `f32`, for the fast path's lanes.
+#[inline(always)]
+fn quality_f32(longest: f32, median: f32) -> f32 {
+    let l = longest / median * std::f32::consts::SQRT_2;
+    (10000.0 - 1000.0 * l).clamp(1.0, 10000.0)
+}
+
 /// A view's warped vertex grid: its rows, with a row of copies of each pole vertex above and
 /// below on a full-sphere reference (so the quads between a pole row and the image's first or
 /// last row are the pole's fan: one of their two triangles is degenerate and dropped).

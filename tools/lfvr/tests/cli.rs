@@ -759,7 +759,7 @@ fn bench_synth_reports_speed_and_quality_against_the_true_view() {
     assert_eq!(j["size"], serde_json::json!([128, 128]));
     assert_eq!(j["views"].as_array().unwrap().len(), 4);
     // Which build of the raster's lanes ran: the CPU's.
-    let avx2 = lightfield::simd::Avx2::detect().is_some();
+    let avx2 = lightfield::synth::Synthesizer::new().lanes_in_avx2();
     assert_eq!(j["avx2"].as_bool(), Some(avx2));
     for key in [
         "synth_ms",

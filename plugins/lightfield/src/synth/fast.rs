@@ -40,7 +40,7 @@
 
 use super::{
     BlendWeight, Inpaint, MAX_STRETCH, SUBPIXEL, SourceView, SynthSettings, Synthesis,
-    canonical_order, check_inputs, fill, projection_camera, quality,
+    canonical_order, check_inputs, fill, projection_camera, quality, quality_f32,
 };
 use crate::error::Result;
 use crate::image::RgbImage;
@@ -127,6 +127,26 @@ struct Mesh {
 }
 
 impl Mesh {
+    /// The colour of grid vertex `i` if it lies on a pole row (the pole's colour; black for a
+    /// pole without one), `None` on the image's rows.
+    #[inline(always)]
+    fn pole_color(&self, i: usize) -> Option<[f32; 3]> {
+        let (first, end) = (self.row0 * self.w, (self.row0 + self.h) * self.w);
+        if i < first {
+            Some(self.pole_colors[0].unwrap_or_default())
+        } else if i >= end {
+            Some(self.pole_colors[1].unwrap_or_default())
+        } else {
+            None
+        }
+    }
+
+    /// The image pixel of grid vertex `i` on one of the image's rows.
+    #[inline(always)]
+    fn pixel(&self, i: usize) -> usize {
+        i - self.row0 * self.w
+    }
+
     /// The vertices of triangle `t` of quad `(qx, qy)` if all three exist and its winding is
     /// positive, unwrapped across a 360-degree target's seam (as the reference does).
     fn triangle(&self, qx: usize, qy: usize, t: usize, seam: Option<i64>) -> Option<[V; 3]> {
@@ -434,9 +454,7 @@ impl Band {
             sum_w: vec![0.0; n],
         }
     }
-}
 
-impl Band {
     fn clear_sums(&mut self, m: usize) {
         for s in &mut self.sum_c {
             s[..m].fill(0.0);
@@ -603,21 +621,14 @@ impl Rows {
             self.y[r][n] = m.y[last];
             self.z[r][n] = m.z[last];
             self.x[r][n + 1..].fill(INVALID);
-            let pole = if row < m.row0 {
-                Some(m.pole_colors[0].unwrap_or_default())
-            } else if row >= m.row0 + m.h {
-                Some(m.pole_colors[1].unwrap_or_default())
-            } else {
-                None
-            };
             let [cr, cg, cb] = self.c.each_mut().map(|c| &mut c[r]);
-            if let Some(p) = pole {
+            if let Some(p) = m.pole_color(base) {
                 cr[..=n].fill(p[0]);
                 cg[..=n].fill(p[1]);
                 cb[..=n].fill(p[2]);
                 continue;
             }
-            let px = |i: usize| 3 * (i - m.row0 * w);
+            let px = |i: usize| 3 * m.pixel(i);
             let src = &img[px(a)..px(b)];
             if let Ok(src) = <&[f32; 3 * SEGMENT]>::try_from(src) {
                 // A whole segment: a loop of fixed length, which vectorizes.
@@ -678,7 +689,6 @@ struct Limits<'a> {
 /// triangles' setups ([`Setups`]), and the fragments of the small quads ([`Candidates`], one
 /// per candidate pixel centre). Each stage is a function of its own, so that the compiler knows
 /// its inputs and outputs apart and vectorizes its loop.
-#[derive(Default)]
 struct Prep {
     rows: Rows,
     geo: Geometry,
@@ -709,9 +719,16 @@ struct Geometry {
     cos_at: [[i32; SEGMENT]; 5],
 }
 
-impl Default for Geometry {
+impl Default for Prep {
     fn default() -> Self {
-        bytemuck::Zeroable::zeroed()
+        use bytemuck::Zeroable;
+        Self {
+            rows: Rows::default(),
+            geo: Geometry::zeroed(),
+            cos: Cosines::default(),
+            setups: Setups::zeroed(),
+            cand: Zeroable::zeroed(),
+        }
     }
 }
 
@@ -743,12 +760,6 @@ struct Setups {
     q: [[f32; SEGMENT]; 2],
 }
 
-impl Default for Setups {
-    fn default() -> Self {
-        bytemuck::Zeroable::zeroed()
-    }
-}
-
 /// One candidate pixel centre per quad lane: whether it is a fragment, and its band pixel,
 /// depth, quality and colour.
 #[derive(bytemuck::Zeroable)]
@@ -758,12 +769,6 @@ struct Candidates {
     z: [f32; SEGMENT],
     q: [f32; SEGMENT],
     c: [[f32; SEGMENT]; 3],
-}
-
-impl Default for Candidates {
-    fn default() -> Self {
-        bytemuck::Zeroable::zeroed()
-    }
 }
 
 /// [`prepare_lanes`], compiled for AVX2 where the CPU has it.
@@ -778,7 +783,7 @@ fn prepare(cpu: Option<crate::simd::Avx2>, src: &Source<'_>, l: &Limits<'_>, out
 }
 
 /// A segment of a view's mesh: the `n` quads from `(qx0, qy)`, and the segment drawn after
-/// it, if any (its rows are fetched into the cache meanwhile).
+/// it, if any (the AVX2 build fetches its rows into the cache meanwhile).
 struct Source<'a> {
     mesh: &'a Mesh,
     img: &'a [f32],
@@ -831,9 +836,8 @@ mod avx2 {
             fetch(bytemuck::cast_slice(&m.x[a..b]));
             fetch(bytemuck::cast_slice(&m.y[a..b]));
             fetch(bytemuck::cast_slice(&m.z[a..b]));
-            if (m.row0..m.row0 + m.h).contains(&row) {
-                let first = m.row0 * w;
-                fetch(bytemuck::cast_slice(&img[3 * (a - first)..3 * (b - first)]));
+            if m.pole_color(a).is_none() {
+                fetch(bytemuck::cast_slice(&img[3 * m.pixel(a)..3 * m.pixel(b)]));
             }
         }
     }
@@ -995,10 +999,7 @@ fn setups(g: &Geometry, cos: &Cosines, l: &Limits<'_>, out: &mut Setups) {
         let (dx, dy) = ((px - qx) as f32 * inv * cos, (py - qy) as f32 * inv);
         dx * dx + dy * dy
     };
-    let quality = |st: f32| {
-        let ql = st / l.median * std::f32::consts::SQRT_2;
-        (10000.0 - 1000.0 * ql).clamp(1.0, 10000.0)
-    };
+    let quality = |st: f32| quality_f32(st, l.median);
     let cos = &cos.0;
     for k in 0..SEGMENT {
         let (xa, ya, xb, yb) = (g.x[0][k], g.y[0][k], g.x[1][k], g.y[1][k]);
@@ -1306,17 +1307,11 @@ impl Drawer<'_> {
             (idx[1], idx[3], idx[2])
         };
         let (img, m) = (self.img, self.mesh);
-        // Grid index to colour: the pole rows' colours, else the image's pixel.
-        let (first, end) = (m.row0 * m.w, (m.row0 + m.h) * m.w);
         let px = |i: usize| {
-            if i < first {
-                m.pole_colors[0].unwrap_or_default()
-            } else if i >= end {
-                m.pole_colors[1].unwrap_or_default()
-            } else {
-                let j = i - first;
+            m.pole_color(i).unwrap_or_else(|| {
+                let j = m.pixel(i);
                 [img[3 * j], img[3 * j + 1], img[3 * j + 2]]
-            }
+            })
         };
         let z = &self.mesh.z;
         out.inv_area = 1.0 / area as f32;
@@ -1387,6 +1382,17 @@ impl Synthesizer {
         }
     }
 
+    /// The CPU's AVX2, where the raster's lanes run in it (see the module docs).
+    fn avx2(&self) -> Option<crate::simd::Avx2> {
+        crate::simd::Avx2::detect().filter(|_| !self.scalar)
+    }
+
+    /// Whether the raster's lanes run in their AVX2 build (else in the CPU's baseline
+    /// vectors).
+    pub fn lanes_in_avx2(&self) -> bool {
+        self.avx2().is_some()
+    }
+
     /// The stage times of the last successful call.
     pub fn timings(&self) -> SynthTimings {
         self.timings
@@ -1428,7 +1434,7 @@ impl Synthesizer {
         let weight = BlendWeight::of(settings.blending_factor);
         let seam = target.is_full_360().then_some(tw as i64 * S);
         let n = tw * th;
-        let cpu = crate::simd::Avx2::detect().filter(|_| !self.scalar);
+        let cpu = self.avx2();
         let Synthesis {
             color,
             depth,

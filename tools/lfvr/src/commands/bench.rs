@@ -543,7 +543,7 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
         .map(|&i| rig.sources()[i].name.as_str())
         .collect();
     let (w, h) = (target.width(), target.height());
-    let avx2 = lightfield::simd::Avx2::detect().is_some();
+    let avx2 = synth.lanes_in_avx2();
     println!(
         "view synthesis, {w}x{h} target at pose {:?} from {} ({}; greedy, d = {}), {} threads, \
          raster lanes in {}:",
