@@ -1022,9 +1022,9 @@ fn setups(g: &Geometry, cos: &Cosines, l: &Limits<'_>, out: &mut Setups) {
     }
 }
 
-/// Stage 3 of [`prepare_lanes`]: the fragment of each small quad's candidate centre
-/// `(ox, oy)` from its box's first: the inside test of [`Drawer::draw`] with its fill rule,
-/// and the interpolated depth and colour.
+/// Stage 3 of [`prepare_lanes`]: the fragment of each small quad's first pixel centre, or of
+/// its `second` (right or below) where it has one: the inside test of [`Drawer::draw`] with
+/// its fill rule, and the interpolated depth and colour.
 #[inline(always)]
 fn candidates(
     rows: &Rows,
