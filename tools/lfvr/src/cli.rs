@@ -887,6 +887,71 @@ pub enum Bench {
     Synth(BenchSynth),
     /// Depth estimation from the views (`lfvr estimate-depth`) against reading the views once.
     Depth(BenchDepth),
+    /// Gaze depth of field on a synthesized view, both methods, against the true thin lens.
+    Focus(BenchFocus),
+}
+
+/// `lfvr bench focus`
+#[derive(Args, Debug)]
+pub struct BenchFocus {
+    /// The camera rig (a built-in one or an MPEG camera file).
+    #[command(flatten)]
+    pub rig: RigArgs,
+    /// Built-in scene name or scene JSON file the dataset and the true view are rendered from.
+    #[arg(long, default_value = "museum")]
+    pub scene: String,
+    /// Resolution scale of the generated dataset (1 = the rig's 2048x2048).
+    #[arg(long, default_value_t = 0.25)]
+    pub scale: f64,
+    /// Supersamples per pixel and axis of the dataset.
+    #[arg(long, value_parser = spp_range(), default_value_t = 4)]
+    pub spp: usize,
+    /// The eye's head pose `X,Y,Z,YAW,PITCH,ROLL` (metres from the rig centre, degrees, MPEG
+    /// axes).
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true,
+          default_value = "0.1,-0.1,0,20,-10,0")]
+    pub pose: Pose,
+    /// The eye's perspective view, `WxH` pixels.
+    #[arg(long, default_value = "512x512", value_parser = parse_pair)]
+    pub size: (usize, usize),
+    /// Its horizontal field of view, degrees.
+    #[arg(long, default_value_t = 60.0, value_parser = pinhole_fov_deg)]
+    pub fov_deg: f64,
+    /// The gaze pixel `X,Y` whose synthesized depth is focused [default: the centre].
+    #[arg(long, value_parser = parse_pair)]
+    pub gaze: Option<(usize, usize)>,
+    /// Pupil diameter in millimetres: method A's disc; method B's square aperture and the
+    /// lens's have its area.
+    #[arg(long, default_value_t = 20.0)]
+    pub pupil_mm: f64,
+    /// Eye positions per axis of method B, one run each (comma-separated, 1 to 9).
+    #[arg(long, value_delimiter = ',', default_value = "3,5",
+          value_parser = count_range(9))]
+    pub views_per_axis: Vec<usize>,
+    /// Aperture samples per axis of the true thin lens.
+    #[arg(long, value_parser = count_range(32), default_value_t = 8)]
+    pub lens_samples: usize,
+    /// Pixel samples per axis of the true thin lens and the true pinhole view.
+    #[arg(long, value_parser = spp_range(), default_value_t = 2)]
+    pub lens_spp: usize,
+    /// Views selected by the hole-aware greedy algorithm.
+    #[arg(short, default_value_t = lightfield::select::DEFAULT_VIEWS)]
+    pub k: usize,
+    /// Down-sampling ratio of the selection's masks.
+    #[arg(short, default_value_t = lightfield::select::RECOMMENDED_RATIO)]
+    pub d: usize,
+    /// Timed runs of the synthesis and of method A (medians; method B runs once).
+    #[arg(long, value_parser = count_range(100), default_value_t = 3)]
+    pub runs: usize,
+    /// A folder for the images (the truth, the true pinhole view and each method's).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Replace an existing --out folder.
+    #[arg(long)]
+    pub force: bool,
+    /// Print one JSON object as the last stdout line.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `lfvr bench depth`

@@ -88,7 +88,8 @@ fn message(e: &anyhow::Error) -> String {
 fn run(cli: cli::Cli) -> anyhow::Result<()> {
     use cli::{Bench, Command, Generate, Offline, Reproduce};
     use commands::{
-        bench, depth, generate, lightfield, reproduce_refocus, reproduce_selection, select, synth,
+        bench, bench_focus, depth, generate, lightfield, reproduce_refocus, reproduce_selection,
+        select, synth,
     };
     match cli.command {
         Command::Generate(Generate::Lightfield(args)) => generate::light_field(&args),
@@ -112,6 +113,7 @@ fn run(cli: cli::Cli) -> anyhow::Result<()> {
         Command::Bench(Bench::Select(args)) => bench::select(&args),
         Command::Bench(Bench::Synth(args)) => bench::synth(&args),
         Command::Bench(Bench::Depth(args)) => bench::depth(&args),
+        Command::Bench(Bench::Focus(args)) => bench_focus::focus(&args),
         Command::Reproduce(Reproduce::Selection(args)) => reproduce_selection::selection(&args),
         Command::Reproduce(Reproduce::Refocus(args)) => reproduce_refocus::refocus(&args),
         Command::Reproduce(Reproduce::Depth(args)) => depth::reproduce(&args),

@@ -794,6 +794,79 @@ fn bench_synth_reports_speed_and_quality_against_the_true_view() {
 }
 
 #[test]
+fn bench_focus_measures_both_depth_of_field_methods_against_the_thin_lens() {
+    let dir = tmp("bench-focus");
+    let out = dir.join("images");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let out_s = s(&out);
+    // A 30 cm pupil focused on the sphere ahead: a blur of several pixels at 64x64.
+    let args = [
+        "bench",
+        "focus",
+        "--scale",
+        "0.0625",
+        "--spp",
+        "2",
+        "--size",
+        "64x64",
+        "--gaze",
+        "25,49",
+        "--pupil-mm",
+        "300",
+        "--views-per-axis",
+        "1,3",
+        "--lens-samples",
+        "4",
+        "--lens-spp",
+        "1",
+        "--runs",
+        "1",
+        "--out",
+        &out_s,
+        "--json",
+    ];
+    let j = last_json(&ok(&lfvr(&dir, &args)));
+    assert_eq!(j["size"], serde_json::json!([64, 64]));
+    assert_eq!(j["views"].as_array().unwrap().len(), 4);
+    let focus = j["focus_m"].as_f64().unwrap();
+    assert!(focus > 0.1 && focus < 100.0, "{focus}");
+    let rows = j["methods"].as_array().unwrap();
+    let syntheses: Vec<u64> = rows
+        .iter()
+        .map(|r| r["syntheses"].as_u64().unwrap())
+        .collect();
+    assert_eq!(syntheses, [1, 1, 1, 9]);
+    let psnr: Vec<f64> = rows.iter().map(|r| r["psnr"].as_f64().unwrap()).collect();
+    // Against the defocused truth, both methods beat the sharp pinhole view; B with one eye
+    // position is that pinhole view.
+    assert!(
+        psnr[1] > psnr[0] + 1.0 && psnr[3] > psnr[0] + 1.0,
+        "{psnr:?}"
+    );
+    assert!((psnr[2] - psnr[0]).abs() < 1e-6, "{psnr:?}");
+    for r in rows {
+        let ssim = r["ssim"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&ssim), "{r}");
+    }
+    for name in [
+        "truth",
+        "true_pinhole",
+        "0_pinhole_no_depth_of_field",
+        "1_a_blur_by_depth",
+        "3_b_3x3_synthesized_light_field",
+    ] {
+        let p = out.join(format!("{name}.png"));
+        assert_eq!(png_samples(&p).len(), 64 * 64 * 3, "{}", p.display());
+    }
+    // The images are not overwritten without --force.
+    let again = lfvr(&dir, &args);
+    assert!(!again.status.success());
+    let e = String::from_utf8_lossy(&again.stderr).into_owned();
+    assert!(e.contains("--force"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn reproduce_selection_writes_tables_plots_and_report() {
     let dir = tmp("reproduce");
     let out = dir.join("repro");

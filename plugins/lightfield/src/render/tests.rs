@@ -947,7 +947,8 @@ fn depth_of_field_on_a_pinhole_view_approaches_the_thin_lens_render() {
     };
     let ours = depth_of_field(&pinhole.image, &pinhole.depth.values, &mpeg, 1.0, &dof).unwrap();
     let (before, after) = (pinhole.image.psnr(&truth), ours.psnr(&truth));
-    // Measured: 13.5 dB for the pinhole image, 22.9 dB after the blur.
+    eprintln!("against the thin lens: pinhole {before:.2} dB, blurred {after:.2} dB");
+    // Measured: 13.5 dB for the pinhole image, 22.3 dB after the blur.
     assert!(
         after > before + 6.0,
         "pinhole {before:.2} dB, ours {after:.2} dB"

@@ -1,25 +1,44 @@
 //! Gaze-contingent depth of field on a synthesized view (thesis future work 1: the two systems
 //! meet). The synthesized 3DoF+ view is sharp everywhere, as a pinhole sees it; an eye focused
-//! at the depth under the gaze sees nearer and farther surfaces blurred. This module blurs a
-//! synthesized view by its own depth map as a thin lens focused at `focus_m` would.
+//! at the depth under the gaze sees nearer and farther surfaces blurred. This module renders
+//! what a thin lens focused at `focus_m` would see, in two ways (below).
 //!
 //! **Model.** A point at depth `z` seen through a pupil (aperture) of diameter `A` focused at
 //! `z_f` is a disc (the circle of confusion) of angular diameter `A |1/z - 1/z_f|` radians
 //! ([`coc_radius_px`] gives its radius in pixels of the image). Each pixel spreads its colour
-//! uniformly over its disc; a pixel's output is the normalised sum of the discs that cover it
-//! (scatter, computed as a gather over a window of [`DepthOfField::max_radius_px`]). Occlusion:
+//! uniformly over its disc, anti-aliased at its edge, with a total weight of 1; a pixel's
+//! output is the normalised sum of the discs that cover it (scatter, computed as a gather over
+//! a window of [`DepthOfField::max_radius_px`]). Occlusion:
 //! a farther pixel's disc does not spread over a nearer pixel unless that nearer pixel is itself
 //! blurred at least as far, so an in-focus foreground keeps its edge over a blurred background,
 //! while a blurred foreground spreads over the background behind it, as in a real lens.
 //!
-//! **Reading chosen.** The thesis proposes depth of field on the synthesized view and leaves the
-//! method open ("blur by the difference", or a small light field around the eye refocused by
-//! shift-sum). This module is the first: one synthesis and one blur per gaze depth. The second
-//! would synthesize one view per aperture sample and cost their number of syntheses per change.
+//! **Two methods.** The thesis proposes depth of field on the synthesized view and leaves the
+//! method open: "blur by the difference", or a small light field around the eye refocused by
+//! shift-sum. Both are here.
+//! - **A, [`depth_of_field`]:** one synthesis and one blur of it per gaze depth, on any
+//!   projection. This is what the 3DoF+ scene runs.
+//! - **B, [`SyntheticAperture`]:** the eye's camera moved to each point of an `n x n` square
+//!   aperture, one synthesis per point, laid out as a [`LightField`] of the auto-refocus half
+//!   ([`SyntheticAperture::synthesize`]). Then the refocus core's shift-sum (Eq. 2.4,
+//!   [`crate::refocus::refocus`]) at the gaze depth's slope ([`SyntheticAperture::refocus`]).
+//!   - It sees the parallax of a real pupil: a blurred foreground edge shows the background
+//!     behind it. A cannot, because the single pinhole view never saw that background.
+//!   - It costs `n^2` syntheses per head pose. Only a refocus per gaze depth, which the focal
+//!     cache of chapter 3 could hold.
+//!   - The views are offset on a plane, so it needs a perspective camera (an eye's view). On an
+//!     equirectangular panorama, offsets along one plane give no parallax 90 degrees away.
+//!
+//! `lfvr bench focus` measures both against the ground-truth renderer's thin lens; the
+//! README has the figures and the choice.
 
+use super::{SourceView, SynthSettings, Synthesis, Synthesizer};
 use crate::error::{LfError, Result};
 use crate::image::RgbImage;
+use crate::lightfield::{AngularGrid, LightField, ViewData};
 use crate::mpeg::{Camera, Projection};
+use crate::render::LightFieldCamera;
+use glam::DVec3;
 use rayon::prelude::*;
 
 /// Settings of the depth of field.
@@ -110,6 +129,34 @@ pub fn depth_of_field(
         .collect();
     let wraps = camera.is_full_360();
     let win = dof.max_radius_px as i64;
+    // The neighbour `(x + dx, y + dy)` of pixel `(x, y)` inside the image (wrapped at a
+    // 360-degree seam), as an index.
+    let neighbour = |x: usize, y: usize, dx: i64, dy: i64| -> Option<usize> {
+        let qy = y as i64 + dy;
+        let mut qx = x as i64 + dx;
+        if wraps {
+            qx = qx.rem_euclid(w as i64);
+        }
+        ((0..h as i64).contains(&qy) && (0..w as i64).contains(&qx))
+            .then(|| qy as usize * w + qx as usize)
+    };
+    // Each pixel spreads a total weight of 1: its disc's weights over the window, summed.
+    let norms: Vec<f32> = (0..w * h)
+        .into_par_iter()
+        .map(|p| {
+            let (x, y) = (p % w, p / w);
+            let (r, rx) = radii[p];
+            let mut total = 0f32;
+            for dy in -win..=win {
+                for dx in -win..=win {
+                    if neighbour(x, y, dx, dy).is_some() {
+                        total += disc(dx, dy, r, rx);
+                    }
+                }
+            }
+            total
+        })
+        .collect();
     let mut out = RgbImage::new(w, h);
     out.data
         .par_chunks_mut(w * 3)
@@ -121,35 +168,21 @@ pub fn depth_of_field(
                 let mut sum = [0f32; 3];
                 let mut total = 0f32;
                 for dy in -win..=win {
-                    let qy = y as i64 + dy;
-                    if qy < 0 || qy >= h as i64 {
-                        continue;
-                    }
                     for dx in -win..=win {
-                        let mut qx = x as i64 + dx;
-                        if wraps {
-                            qx = qx.rem_euclid(w as i64);
-                        } else if qx < 0 || qx >= w as i64 {
+                        let Some(q) = neighbour(x, y, dx, dy) else {
                             continue;
-                        }
-                        let q = qy as usize * w + qx as usize;
+                        };
                         let (rq, rqx) = radii[q];
-                        // Inside q's disc (an ellipse on equirectangular rows), pixel centres
-                        // within half a pixel count, so a sharp pixel covers itself.
-                        let (ex, ey) = (dx as f32 / (rqx + 0.5), dy as f32 / (rq + 0.5));
-                        if ex * ex + ey * ey > 1.0 {
+                        let cover = disc(dx, dy, rq, rqx);
+                        if cover == 0.0 {
                             continue;
                         }
                         // A farther pixel does not spread over a nearer, sharper one.
-                        let zq = depth[q];
-                        if q != p && zq > zp * 1.02 {
-                            let (fx, fy) = (dx as f32 / (rpx + 0.5), dy as f32 / (rp + 0.5));
-                            if fx * fx + fy * fy > 1.0 {
-                                continue;
-                            }
+                        if q != p && depth[q] > zp * 1.02 && disc(dx, dy, rp, rpx) == 0.0 {
+                            continue;
                         }
-                        let wq = 1.0 / ((rq + 0.5) * (rqx + 0.5));
-                        let c = color.pixel(qx as usize, qy as usize);
+                        let wq = cover / norms[q];
+                        let c = color.pixel(q % w, q / w);
                         for k in 0..3 {
                             sum[k] += wq * c[k];
                         }
@@ -162,6 +195,161 @@ pub fn depth_of_field(
             }
         });
     Ok(out)
+}
+
+/// How much of the pixel at offset `(dx, dy)` an anti-aliased disc of radius `r` pixels
+/// (vertically; `rx` horizontally, an ellipse on equirectangular rows) covers: 1 within `r -
+/// 1/2` of its centre, 0 beyond `r + 1/2`, linear in between. A sharp pixel (`r = 0`) covers
+/// only itself, and a disc that grows past half a pixel takes its neighbours in gradually
+/// (a hard-edged disc jumps from one pixel to five, which blurs sub-pixel circles of
+/// confusion far too much).
+#[inline]
+fn disc(dx: i64, dy: i64, r: f32, rx: f32) -> f32 {
+    let (ex, ey) = (dx as f32 / (rx + 0.5), dy as f32 / (r + 0.5));
+    ((r + 0.5) * (1.0 - (ex * ex + ey * ey).sqrt())).clamp(0.0, 1.0)
+}
+
+/// Method B of the module docs: a square synthetic aperture of `n x n` eye positions, whose
+/// synthesized views form a light field that the refocus core refocuses.
+///
+/// The positions are those of [`LightFieldCamera`] with `U = V = n` and baseline `side_m /
+/// n`: the eye camera moved along its own right and down axes (MPEG `-y` and `-z`), keeping
+/// its orientation. The ground-truth renderer's [`ThinLens::for_light_field`] samples the same
+/// points, so its image is what this light field refocuses to, up to the synthesis and the
+/// shift-sum's bilinear interpolation.
+///
+/// [`ThinLens::for_light_field`]: crate::render::ThinLens::for_light_field
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SyntheticAperture {
+    /// Side of the square aperture, in metres.
+    pub side_m: f64,
+    /// Eye positions per axis (`n`, 1 to [`SyntheticAperture::MAX_VIEWS_PER_AXIS`]).
+    pub views_per_axis: usize,
+}
+
+impl SyntheticAperture {
+    /// The most eye positions per axis (each is a synthesis).
+    pub const MAX_VIEWS_PER_AXIS: usize = 9;
+
+    /// The square aperture of the same area as a round pupil of `diameter_m` (the
+    /// [`DepthOfField::aperture_m`] of method A): side `diameter_m sqrt(pi) / 2`.
+    pub fn of_pupil(diameter_m: f64, views_per_axis: usize) -> Self {
+        Self {
+            side_m: diameter_m * std::f64::consts::PI.sqrt() / 2.0,
+            views_per_axis,
+        }
+    }
+
+    /// The light-field camera of the eye `target` (perspective): `n x n` views of baseline
+    /// `side_m / n` around it. Errors name the field that is out of range.
+    pub fn light_field_camera(&self, target: &Camera) -> Result<LightFieldCamera> {
+        let n = self.views_per_axis;
+        if !(1..=Self::MAX_VIEWS_PER_AXIS).contains(&n) {
+            return Err(LfError::Invalid(format!(
+                "synthetic aperture: views_per_axis must be 1 to {}, got {n}",
+                Self::MAX_VIEWS_PER_AXIS
+            )));
+        }
+        if !(self.side_m.is_finite() && self.side_m >= 0.0) {
+            return Err(LfError::Invalid(format!(
+                "synthetic aperture: side_m must be a finite number >= 0 m, got {}",
+                self.side_m
+            )));
+        }
+        if !matches!(target.projection, Projection::Perspective { .. }) {
+            return Err(LfError::Invalid(format!(
+                "synthetic aperture: camera `{}` is equirectangular; the aperture's views are \
+                 offset on a plane, so they need a perspective camera",
+                target.name
+            )));
+        }
+        Ok(LightFieldCamera {
+            base: target.to_render_camera(),
+            grid: AngularGrid::new(n, n),
+            baseline_m: self.side_m / n as f64,
+        })
+    }
+
+    /// The eye cameras, layer-major (`v n + u`): `target` moved by
+    /// [`LightFieldCamera::view_offset`] along its right (MPEG `-y`) and down (`-z`) axes.
+    pub fn cameras(&self, target: &Camera) -> Result<Vec<Camera>> {
+        let lf = self.light_field_camera(target)?;
+        let r = target.rotation();
+        let (right, down) = (r * DVec3::NEG_Y, r * DVec3::NEG_Z);
+        let n = self.views_per_axis;
+        Ok((0..n * n)
+            .map(|i| {
+                let a = lf.view_offset(i % n, i / n);
+                let mut c = target.clone();
+                c.name = format!("{}@aperture{i}", target.name);
+                c.position += right * a.x + down * a.y;
+                c
+            })
+            .collect())
+    }
+
+    /// Synthesizes the view of every eye camera ([`SyntheticAperture::cameras`]) from `views`
+    /// with `synth`, into the light field of [`SyntheticAperture::light_field`].
+    pub fn synthesize(
+        &self,
+        synth: &mut Synthesizer,
+        views: &[SourceView<'_>],
+        target: &Camera,
+        settings: &SynthSettings,
+    ) -> Result<LightField> {
+        let cameras = self.cameras(target)?;
+        let mut out = Synthesis::default();
+        let images = cameras
+            .iter()
+            .map(|camera| {
+                synth.synthesize_into(views, camera, settings, &mut out)?;
+                Ok(std::mem::replace(&mut out.color, RgbImage::new(0, 0)))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        self.light_field(target, &images)
+    }
+
+    /// The light field of the eye cameras' `images` (layer-major, as
+    /// [`SyntheticAperture::cameras`]), float views with the light-field camera's projection
+    /// and calibration ([`LightFieldCamera::calibration`]).
+    pub fn light_field(&self, target: &Camera, images: &[RgbImage]) -> Result<LightField> {
+        let lf = self.light_field_camera(target)?;
+        let (w, h) = (target.width(), target.height());
+        if images.len() != lf.grid.len() || images.iter().any(|i| (i.width, i.height) != (w, h)) {
+            return Err(LfError::Invalid(format!(
+                "synthetic aperture: {} images of {w}x{h} are needed for camera `{}`",
+                lf.grid.len(),
+                target.name
+            )));
+        }
+        let data: Vec<f32> = images.iter().flat_map(|i| i.data.iter().copied()).collect();
+        LightField::new(
+            lf.grid,
+            w,
+            h,
+            lf.base.projection(),
+            lf.calibration(),
+            ViewData::F32(data.into()),
+            None,
+        )
+    }
+
+    /// The light field of [`SyntheticAperture::synthesize`] refocused at `focus_m` metres
+    /// (forward depth): the shift-sum at the calibration's slope for that depth.
+    pub fn refocus(lf: &LightField, focus_m: f64) -> Result<RgbImage> {
+        if !(focus_m.is_finite() && focus_m > 0.0) {
+            return Err(LfError::Invalid(format!(
+                "synthetic aperture: focus_m must be a finite distance > 0 m, got {focus_m}"
+            )));
+        }
+        let slope = lf
+            .calibration()
+            .slope_for_depth(lf.grid(), focus_m)
+            .ok_or_else(|| {
+                LfError::Invalid("synthetic aperture: the light field has no calibration".into())
+            })?;
+        crate::refocus::refocus(lf, slope)
+    }
 }
 
 /// The focus depth under a gaze pixel: the median of the finite depths within `radius` pixels

@@ -575,3 +575,183 @@ fn a_reused_synthesizer_gives_what_a_fresh_one_gives() {
         .unwrap();
     assert_eq!(out, synthesize(&v[..2], &museum_target, &settings).unwrap());
 }
+
+/// The depth-of-field scene: a finely textured box 1.2 m ahead in front of a finely textured
+/// wall 3 m ahead.
+fn focus_scene() -> Scene {
+    let fine = |seed| Texture::Noise {
+        scale_m: 0.1,
+        octaves: 3,
+        a: [0.1, 0.2, 0.5],
+        b: [0.95, 0.85, 0.3],
+        seed,
+    };
+    Scene {
+        objects: vec![
+            plane("wall", -3.0, fine(5), None),
+            Object {
+                name: "box".into(),
+                shape: Shape::Box {
+                    centre: DVec3::new(0.1, 0.0, -1.2),
+                    half_size: DVec3::new(0.15, 0.2, 0.1),
+                    yaw_deg: 10.0,
+                },
+                texture: fine(9),
+            },
+        ],
+        background: [0.0; 3],
+    }
+}
+
+#[test]
+fn the_synthetic_aperture_sits_where_the_thin_lens_samples() {
+    use crate::render::ThinLens;
+    use focus::SyntheticAperture;
+    let target = pinhole("eye", DVec3::new(0.2, -0.1, 0.05), 25.0, 48, 32);
+    let ap = SyntheticAperture {
+        side_m: 0.09,
+        views_per_axis: 3,
+    };
+    let lf = ap.light_field_camera(&target).unwrap();
+    let lens = ThinLens::for_light_field(&lf, 2.0);
+    assert!((lens.aperture_half_m - 0.045).abs() < 1e-12);
+    let cams = ap.cameras(&target).unwrap();
+    let offsets = lens.aperture_offsets();
+    assert_eq!(cams.len(), offsets.len());
+    // Each eye camera is the light-field camera's view (u, v), the lens's aperture point
+    // (row-major over (v, u)), in the renderer's Bevy frame.
+    for (i, (c, o)) in cams.iter().zip(&offsets).enumerate() {
+        let (origin, _) = lf.view_ray(i % 3, i / 3, 24.0, 16.0);
+        let p = crate::pose::omaf_to_bevy(c.position);
+        assert!((p - origin).length() < 1e-12, "view {i}: {p} vs {origin}");
+        let Camera { rotation_deg, .. } = c;
+        assert_eq!(*rotation_deg, target.rotation_deg);
+        let moved = c.to_camera(target.position);
+        // In the eye's frame the view moved right (-y) by o.x and down (-z) by o.y.
+        assert!(
+            (moved - DVec3::new(0.0, o.x, o.y)).length() < 1e-12,
+            "{moved} {o}"
+        );
+    }
+}
+
+#[test]
+fn the_synthetic_aperture_refocuses_to_the_thin_lens_image() {
+    use crate::render::{ThinLens, render_thin_lens};
+    use focus::{DepthOfField, SyntheticAperture, depth_of_field};
+    let scene = focus_scene();
+    // Four wider references around the eye, 24 cm apart.
+    let wide = |name: &str, y: f64, z: f64| {
+        let mut c = pinhole(name, DVec3::new(0.0, y, z), 0.0, 96, 72);
+        c.projection = Projection::Perspective {
+            focal: [60.0, 60.0],
+            principal: [48.0, 36.0],
+        };
+        c
+    };
+    let refs = [
+        wide("a", 0.12, 0.12),
+        wide("b", -0.12, 0.12),
+        wide("c", 0.12, -0.12),
+        wide("d", -0.12, -0.12),
+    ];
+    let imgs: Vec<_> = refs
+        .iter()
+        .map(|c| render(&scene, c, DVec3::ZERO, 4))
+        .collect();
+    // The eye (focal length 51.2 px) focused on the wall 3 m ahead, with a baseline that
+    // moves the wall by exactly one pixel per view: the shift-sum then resamples nothing.
+    let target = pinhole("eye", DVec3::ZERO, 0.0, 64, 48);
+    let focus = 3.0;
+    let ap = SyntheticAperture {
+        side_m: 3.0 * focus / 51.2,
+        views_per_axis: 3,
+    };
+    // One ray per pixel and aperture point, through the pixel centre (the supersamples'
+    // jitter depends on the pixel, so it differs between shifted pixels).
+    let opts = RenderOptions::default();
+    // The lens through the same 3 x 3 aperture points.
+    let lens = ThinLens::for_light_field(&ap.light_field_camera(&target).unwrap(), focus);
+    let truth = render_thin_lens(&scene, &lens, &opts).image;
+    // 1. Refocusing the true views of the eye cameras gives the lens's image: the same rays
+    //    (away from the border, where the shift-sum clamps and the lens sees past the image).
+    let cams = ap.cameras(&target).unwrap();
+    let true_views: Vec<RgbImage> = cams
+        .iter()
+        .map(|c| render(&scene, c, DVec3::ZERO, 1).0)
+        .collect();
+    let true_lf = ap.light_field(&target, &true_views).unwrap();
+    let exact = SyntheticAperture::refocus(&true_lf, focus).unwrap();
+    let inner = |img: &RgbImage| img.crop(2, 2, 60, 44);
+    let diff = inner(&exact).max_abs_diff(&inner(&truth));
+    assert!(diff < 1e-4, "{diff}");
+    // Focused elsewhere it is not the lens's image.
+    let wrong = SyntheticAperture::refocus(&true_lf, 1.2).unwrap();
+    assert!(inner(&wrong).psnr(&inner(&truth)) < 30.0);
+    // 2. Synthesized views: the shift-sum averages their errors, so the refocused image is at
+    //    least as close to the exact one as the views are to their true views on average.
+    let mut synth = Synthesizer::new();
+    let settings = SynthSettings::default();
+    let lf = ap
+        .synthesize(&mut synth, &views(&refs, &imgs), &target, &settings)
+        .unwrap();
+    assert_eq!((lf.grid().u, lf.grid().v), (3, 3));
+    let mse = |a: &RgbImage, b: &RgbImage| 10f64.powf(-inner(a).psnr(&inner(b)) / 10.0);
+    let views_mse = (0..9)
+        .map(|i| mse(&lf.view_image(i % 3, i / 3), &true_views[i]))
+        .sum::<f64>()
+        / 9.0;
+    let ours = SyntheticAperture::refocus(&lf, focus).unwrap();
+    let views_psnr = -10.0 * views_mse.log10();
+    let b = inner(&ours).psnr(&inner(&exact));
+    assert!(b >= views_psnr - 0.1, "{b:.2} dB, views {views_psnr:.2} dB");
+    // 3. Against the lens, B on synthesized views beats the synthesized pinhole view (the wall
+    //    is in focus, so only the box differs; the synthesis's own error dominates). Method A (a
+    //    round pupil of the same area on the synthesized centre view and its depth) is printed.
+    let centre = synthesize(&views(&refs, &imgs), &target, &settings).unwrap();
+    let a = depth_of_field(
+        &centre.color,
+        &centre.depth,
+        &target,
+        focus,
+        &DepthOfField {
+            aperture_m: 2.0 * ap.side_m / std::f64::consts::PI.sqrt(),
+            max_radius_px: 8,
+        },
+    )
+    .unwrap();
+    let (pin, a, b) = (
+        inner(&centre.color).psnr(&inner(&truth)),
+        inner(&a).psnr(&inner(&truth)),
+        inner(&ours).psnr(&inner(&truth)),
+    );
+    eprintln!("against the lens: pinhole {pin:.2} dB, method A {a:.2} dB, method B {b:.2} dB");
+    // Measured: pinhole 31.01 dB, method A 31.43 dB, method B 31.67 dB.
+    assert!(b > pin + 0.3, "pinhole {pin:.2} dB, method B {b:.2} dB");
+    // Bad input names the field.
+    let err = |r: Result<crate::lightfield::LightField>| r.unwrap_err().to_string();
+    let bad = SyntheticAperture {
+        views_per_axis: 0,
+        ..ap
+    };
+    let e = err(bad.synthesize(&mut synth, &views(&refs, &imgs), &target, &settings));
+    assert!(e.contains("views_per_axis"), "{e}");
+    let bad = SyntheticAperture {
+        side_m: f64::NAN,
+        ..ap
+    };
+    let e = err(bad.synthesize(&mut synth, &views(&refs, &imgs), &target, &settings));
+    assert!(e.contains("side_m"), "{e}");
+    let (_, _, erp) = museum_case(1.0 / 32.0);
+    let e = err(ap.synthesize(&mut synth, &views(&refs, &imgs), &erp, &settings));
+    assert!(
+        e.contains("equirectangular") && e.contains(&erp.name),
+        "{e}"
+    );
+    let e = err(ap.light_field(&target, &true_views[..4]));
+    assert!(e.contains("9 images of 64x48"), "{e}");
+    let e = SyntheticAperture::refocus(&lf, 0.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("focus_m"), "{e}");
+}

@@ -2,6 +2,7 @@
 //! `data`, `output`, `plot`, `progress`) and the core, never another command module.
 
 pub(crate) mod bench;
+pub(crate) mod bench_focus;
 pub(crate) mod depth;
 pub(crate) mod generate;
 pub(crate) mod lightfield;
