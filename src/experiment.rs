@@ -3,7 +3,8 @@
 //!
 //! [`PoseTraceExperimentPlugin`] runs a [`PoseTraceExperiment`] in **lockstep**: it puts the
 //! head at a row's pose (as [`HeadPose`], and the [`GazeHead`] entity's transform if there is
-//! one, which must have no parent; no head entity or window is needed), waits until
+//! one, under a parent too: its local transform is what puts it at the pose in the world; no
+//! head entity or window is needed), waits until
 //! the pipeline has settled on it (the selection and the synthesis for that pose have arrived,
 //! or the head moved less than the re-selection thresholds and the last set stays, exactly as
 //! a viewer would see it), records an [`ExperimentRow`] and goes on with the next row. With
@@ -177,6 +178,14 @@ fn same_pose(a: &Pose, b: &Pose) -> bool {
         && a.head_rotation().angle_between(b.head_rotation()) < 1e-6
 }
 
+/// A head entity as the experiment moves it: its transform, its parent, and the desktop
+/// camera's mouse-look angles where it is the player's camera.
+type HeadItem = (
+    &'static mut Transform,
+    Option<&'static ChildOf>,
+    Option<&'static mut lfvr_player::PlayerCamera>,
+);
+
 #[allow(clippy::too_many_arguments)]
 fn run_experiment(
     experiment: Option<Res<PoseTraceExperiment>>,
@@ -188,7 +197,8 @@ fn run_experiment(
     synthesis_state: Res<ViewSynthesisState>,
     active: Option<Res<ActiveDataset>>,
     datasets: Res<Assets<MultiViewDataset>>,
-    mut heads: Query<(&mut Transform, Option<&mut lfvr_player::PlayerCamera>), With<GazeHead>>,
+    mut heads: Query<HeadItem, With<GazeHead>>,
+    parents: Query<&GlobalTransform>,
     mut exit: MessageWriter<AppExit>,
 ) {
     let Some(exp) = experiment else { return };
@@ -212,8 +222,14 @@ fn run_experiment(
     let mut put_head = |pose: &Pose, head: &mut HeadPose| {
         head.0 = *pose;
         let (t, r) = pose.to_bevy();
-        for (mut h, cam) in &mut heads {
-            *h = Transform::from_translation(t.as_vec3()).with_rotation(r.as_quat());
+        let world = Transform::from_translation(t.as_vec3()).with_rotation(r.as_quat());
+        for (mut h, parent, cam) in &mut heads {
+            // A head under a parent (a rig, an XR tracking root) gets the local transform that
+            // puts it at the pose in the world.
+            *h = match parent.and_then(|p| parents.get(p.parent()).ok()) {
+                Some(p) => GlobalTransform::from(world).reparented_to(p),
+                None => world,
+            };
             // The desktop camera's mouse-look goes on from the pose, not from its own angles.
             if let Some(mut cam) = cam {
                 cam.yaw_deg = pose.yaw_deg as f32;

@@ -48,9 +48,9 @@ pub fn plugins() -> PluginGroupBuilder {
 }
 
 /// A windowless app of the 3DoF+ pipeline on the CPU, with no renderer at all: Bevy's minimal
-/// plugins, the asset server rooted at `asset_root`, images, the asset plugin, view selection,
-/// view synthesis and the pose-trace experiment, and with `log` Bevy's log output. Drive it
-/// with `App::update` or `App::run`.
+/// plugins, transform propagation (a head entity under a parent), the asset server rooted at
+/// `asset_root`, images, the asset plugin, view selection, view synthesis and the pose-trace
+/// experiment, and with `log` Bevy's log output. Drive it with `App::update` or `App::run`.
 pub fn three_dof_cpu_app(asset_root: &Path, log: bool) -> App {
     let mut app = App::new();
     if log {
@@ -58,6 +58,7 @@ pub fn three_dof_cpu_app(asset_root: &Path, log: bool) -> App {
     }
     app.add_plugins((
         MinimalPlugins,
+        bevy::transform::TransformPlugin,
         AssetPlugin {
             file_path: asset_root.display().to_string(),
             ..default()

@@ -7,7 +7,7 @@ use lightfield_vr::experiment::{ExperimentLog, PoseTraceExperiment, rows_csv};
 use lightfield_vr::lfvr_assets::{ActiveDataset, DisplayedPanorama, MultiViewDataset};
 use lightfield_vr::lfvr_gaze::GazeHead;
 use lightfield_vr::lfvr_select::{
-    ViewSelection, ViewSelectionSettings, ViewSelectionState, ViewSetChanged,
+    HeadPose, ViewSelection, ViewSelectionSettings, ViewSelectionState, ViewSetChanged,
 };
 use lightfield_vr::lfvr_synth::{
     ViewSynthesis, ViewSynthesisSettings, ViewSynthesisState, three_dof_idle,
@@ -341,19 +341,61 @@ fn a_pose_trace_experiment_records_what_the_core_computes_per_row() {
     }
 }
 
-/// Gaze-contingent depth of field on the synthesized view: the displayed image is the core's
-/// blur of the core's synthesis at the synthesized depth under the gaze (straight ahead
-/// without a gaze plugin), and switching it off shows the sharp view again.
+/// A head under a parent (a rig entity, as an XR tracking root is) is put at each row's pose
+/// in the world: the rows complete, and the tracked head pose is the row's.
 #[test]
-fn depth_of_field_blurs_the_shown_view_at_the_gaze_depth() {
-    use lightfield_vr::lfvr_synth::gaze_focus;
-    use lightfield_vr::lightfield::synth::focus::{DepthOfField, depth_of_field};
-    let dir = dataset("three-dof-dof");
+fn a_pose_trace_experiment_moves_a_parented_head_to_the_pose_in_the_world() {
+    let dir = dataset("three-dof-parented");
     let mut app = app();
-    let dof = DepthOfField {
-        aperture_m: 0.03,
-        ..DepthOfField::default()
-    };
+    let handle = app
+        .world()
+        .resource::<AssetServer>()
+        .load::<MultiViewDataset>(rel(dir.path()));
+    app.insert_resource(ActiveDataset(handle));
+    let rig = Transform::from_xyz(0.5, -0.2, 1.0).with_rotation(Quat::from_rotation_y(0.7));
+    let world = app.world_mut();
+    let parent = world.spawn((rig, GlobalTransform::from(rig))).id();
+    world.spawn((GazeHead, Transform::default(), ChildOf(parent)));
+    let poses = vec![
+        Pose::from_array([0.05, 0.0, 0.0, 10.0, 0.0, 0.0]),
+        Pose::from_array([-0.1, 0.05, 0.02, -30.0, 5.0, 0.0]),
+    ];
+    app.insert_resource(PoseTraceExperiment {
+        poses: poses.clone(),
+        ground_truth: false,
+        output: None,
+        exit_when_done: false,
+    });
+    for _ in 0..20_000 {
+        app.update();
+        if app.world().resource::<ExperimentLog>().done {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    let log = app.world().resource::<ExperimentLog>().clone();
+    assert!(log.done, "{} of {} rows", log.rows.len(), poses.len());
+    for (row, pose) in log.rows.iter().zip(&poses) {
+        assert_eq!(row.pose, *pose);
+        assert!(
+            row.selected_at.position.distance(pose.position) < 1e-4,
+            "{row:?}"
+        );
+    }
+    let head = app.world().resource::<HeadPose>().0;
+    let last = poses.last().unwrap();
+    assert!(head.position.distance(last.position) < 1e-4, "{head:?}");
+    assert!((head.yaw_deg - last.yaw_deg).abs() < 1e-3, "{head:?}");
+}
+
+/// An app on a fresh dataset `name` with depth of field `dof`, settled with the head 5 cm
+/// ahead of the rig centre.
+fn settled_with_depth_of_field(
+    name: &str,
+    dof: lightfield_vr::lightfield::synth::focus::DepthOfField,
+) -> (TempDir, App) {
+    let dir = dataset(name);
+    let mut app = app();
     app.insert_resource(ViewSynthesisSettings {
         depth_of_field: Some(dof),
         ..default()
@@ -365,6 +407,21 @@ fn depth_of_field_blurs_the_shown_view_at_the_gaze_depth() {
     app.insert_resource(ActiveDataset(handle));
     set_head(&mut app, &Pose::from_array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0]));
     settle(&mut app);
+    (dir, app)
+}
+
+/// Gaze-contingent depth of field on the synthesized view: the displayed image is the core's
+/// blur of the core's synthesis at the synthesized depth under the gaze (straight ahead
+/// without a gaze plugin), and switching it off shows the sharp view again.
+#[test]
+fn depth_of_field_blurs_the_shown_view_at_the_gaze_depth() {
+    use lightfield_vr::lfvr_synth::gaze_focus;
+    use lightfield_vr::lightfield::synth::focus::{DepthOfField, depth_of_field};
+    let dof = DepthOfField {
+        aperture_m: 0.03,
+        ..DepthOfField::default()
+    };
+    let (_dir, mut app) = settled_with_depth_of_field("three-dof-dof", dof);
     let synth = app.world().resource::<ViewSynthesis>().clone();
     let out = synth.result.clone().unwrap();
     let target = synth.target.clone().unwrap();
@@ -396,6 +453,41 @@ fn depth_of_field_blurs_the_shown_view_at_the_gaze_depth() {
     for &i in changed.iter().take(50) {
         assert_eq!(texel(&app, i), q(out.color.data[i * 3]), "pixel {i}");
     }
+}
+
+/// Depth-of-field settings the blur refuses are an error on the state, once, and no blur is
+/// started for them (it was started again every frame); valid settings blur again.
+#[test]
+fn refused_depth_of_field_settings_are_reported_and_start_nothing() {
+    use lightfield_vr::lightfield::synth::focus::DepthOfField;
+    let bad = DepthOfField {
+        aperture_m: f64::NAN,
+        ..DepthOfField::default()
+    };
+    let (_dir, mut app) = settled_with_depth_of_field("three-dof-dof-refused", bad);
+    // Settled means nothing in flight; it stays so, frame after frame.
+    for _ in 0..20 {
+        app.update();
+        assert!(app.world().resource::<ViewSynthesisState>().idle());
+    }
+    let e = app.world().resource::<ViewSynthesisState>().error.clone();
+    assert!(
+        e.as_deref().is_some_and(|e| e.contains("aperture_m")),
+        "{e:?}"
+    );
+    assert_eq!(app.world().resource::<ViewSynthesis>().focus, None);
+    // Valid settings blur the view.
+    app.world_mut()
+        .resource_mut::<ViewSynthesisSettings>()
+        .depth_of_field = Some(DepthOfField::default());
+    for _ in 0..20_000 {
+        app.update();
+        if app.world().resource::<ViewSynthesis>().focus.is_some() {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    panic!("valid settings did not blur the view");
 }
 
 /// With an offline table the set is the table's for the nearest grid viewpoint (by view name),

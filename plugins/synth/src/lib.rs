@@ -214,6 +214,8 @@ pub struct ViewSynthesisState {
     refocus: Option<(u64, Task<Option<Focused>>)>,
     /// The depth-of-field settings of the view shown.
     shown_dof: Option<DepthOfField>,
+    /// Why the depth-of-field settings were refused, while they are.
+    refused_dof: Option<String>,
     /// The GPU synthesis requested and not finished yet (its serial).
     gpu_pending: Option<u64>,
     /// The synthesis settings (and backend) of the last request: a change requests again.
@@ -227,6 +229,15 @@ impl ViewSynthesisState {
     /// Whether nothing is in flight (on the task pool or the GPU).
     pub fn idle(&self) -> bool {
         self.task.is_none() && self.refocus.is_none() && self.gpu_pending.is_none()
+    }
+
+    /// Forgets refused depth-of-field settings, and their error if it is the last one.
+    fn forget_refused_dof(&mut self) {
+        if let Some(e) = self.refused_dof.take()
+            && self.error.as_ref() == Some(&e)
+        {
+            self.error = None;
+        }
     }
 }
 
@@ -559,8 +570,21 @@ fn refocus_synthesis(
             replace(&mut images, &synthesis.image, color_image(&out));
             synthesis.focus = None;
         }
+        state.forget_refused_dof();
         return;
     };
+    // Settings the blur refuses are reported once, and nothing is started for them (a blur
+    // that fails would otherwise be started again every frame).
+    if let Err(e) = dof.validate() {
+        let e = e.to_string();
+        if state.refused_dof.as_ref() != Some(&e) {
+            error!("{e}");
+            state.error = Some(e.clone());
+            state.refused_dof = Some(e);
+        }
+        return;
+    }
+    state.forget_refused_dof();
     let gaze_dir = gaze.map_or(Vec3::NEG_Z, |g| g.world_direction);
     let Some(focus_m) = gaze_focus(&out, &target, gaze_dir) else {
         return;

@@ -894,23 +894,9 @@ pub enum Bench {
 /// `lfvr bench focus`
 #[derive(Args, Debug)]
 pub struct BenchFocus {
-    /// The camera rig (a built-in one or an MPEG camera file).
+    /// The generated dataset and the eye's head pose.
     #[command(flatten)]
-    pub rig: RigArgs,
-    /// Built-in scene name or scene JSON file the dataset and the true view are rendered from.
-    #[arg(long, default_value = "museum")]
-    pub scene: String,
-    /// Resolution scale of the generated dataset (1 = the rig's 2048x2048).
-    #[arg(long, default_value_t = 0.25)]
-    pub scale: f64,
-    /// Supersamples per pixel and axis of the dataset.
-    #[arg(long, value_parser = spp_range(), default_value_t = 4)]
-    pub spp: usize,
-    /// The eye's head pose `X,Y,Z,YAW,PITCH,ROLL` (metres from the rig centre, degrees, MPEG
-    /// axes).
-    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true,
-          default_value = "0.1,-0.1,0,20,-10,0")]
-    pub pose: Pose,
+    pub data: BenchDataset,
     /// The eye's perspective view, `WxH` pixels.
     #[arg(long, default_value = "512x512", value_parser = parse_pair)]
     pub size: (usize, usize),
@@ -994,9 +980,10 @@ pub struct BenchSelect {
     pub json: bool,
 }
 
-/// `lfvr bench synth`
+/// The generated dataset of `lfvr bench synth` and `lfvr bench focus` (cached between runs),
+/// and the head pose in it.
 #[derive(Args, Debug)]
-pub struct BenchSynth {
+pub struct BenchDataset {
     /// The camera rig (a built-in one or an MPEG camera file).
     #[command(flatten)]
     pub rig: RigArgs,
@@ -1006,14 +993,23 @@ pub struct BenchSynth {
     /// Resolution scale of the generated dataset (1 = the rig's 2048x2048).
     #[arg(long, default_value_t = 1.0)]
     pub scale: f64,
-    /// Supersamples per pixel and axis of the dataset and the true view (anti-aliased ground
-    /// truth: with 1 the scenes' textures alias and every synthesizer is capped near 25 dB).
+    /// Supersamples per pixel and axis of the dataset (and of `bench synth`'s true view):
+    /// anti-aliased ground truth; with 1 the scenes' textures alias and every synthesizer is
+    /// capped near 25 dB.
     #[arg(long, value_parser = spp_range(), default_value_t = 4)]
     pub spp: usize,
     /// Head pose `X,Y,Z,YAW,PITCH,ROLL` (metres from the rig centre, degrees, MPEG axes).
     #[arg(long, value_parser = parse_pose, allow_hyphen_values = true,
           default_value = "0.1,-0.1,0,20,-10,0")]
     pub pose: Pose,
+}
+
+/// `lfvr bench synth`
+#[derive(Args, Debug)]
+pub struct BenchSynth {
+    /// The generated dataset and the head pose.
+    #[command(flatten)]
+    pub data: BenchDataset,
     /// Views selected by the hole-aware greedy algorithm.
     #[arg(short, default_value_t = lightfield::select::DEFAULT_VIEWS)]
     pub k: usize,

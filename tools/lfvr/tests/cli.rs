@@ -763,6 +763,7 @@ fn bench_synth_reports_speed_and_quality_against_the_true_view() {
     assert_eq!(j["avx2"].as_bool(), Some(avx2));
     for key in [
         "synth_ms",
+        "synth_min_ms",
         "first_ms",
         "reference_ms",
         "reference_over_synth",

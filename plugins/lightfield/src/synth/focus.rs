@@ -60,6 +60,19 @@ impl Default for DepthOfField {
     }
 }
 
+impl DepthOfField {
+    /// Checks the settings: a finite aperture of at least 0 m.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.aperture_m.is_finite() && self.aperture_m >= 0.0) {
+            return Err(LfError::Invalid(format!(
+                "depth of field: aperture_m must be a finite number >= 0 m, got {}",
+                self.aperture_m
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Radius in pixels of the circle of confusion of a point at `depth_m` with the eye focused at
 /// `focus_m`: `A |1/z - 1/z_f| / 2` radians times `px_per_rad`. Infinite depths count as
 /// `1/z = 0`; an invalid depth gives 0 (left sharp).
@@ -101,12 +114,7 @@ pub fn depth_of_field(
             camera.height()
         )));
     }
-    if !(dof.aperture_m.is_finite() && dof.aperture_m >= 0.0) {
-        return Err(LfError::Invalid(format!(
-            "depth of field: aperture must be a finite number >= 0 m, got {}",
-            dof.aperture_m
-        )));
-    }
+    dof.validate()?;
     let ppr = pixels_per_radian(camera);
     let max_r = dof.max_radius_px as f64;
     // Per pixel: (vertical radius, horizontal radius), both clamped to the window.
@@ -216,7 +224,8 @@ fn disc(dx: i64, dy: i64, r: f32, rx: f32) -> f32 {
 /// n`: the eye camera moved along its own right and down axes (MPEG `-y` and `-z`), keeping
 /// its orientation. The ground-truth renderer's [`ThinLens::for_light_field`] samples the same
 /// points, so its image is what this light field refocuses to, up to the synthesis and the
-/// shift-sum's bilinear interpolation.
+/// shift-sum's bilinear interpolation. One slope focuses both axes where the pixels are
+/// square (`fx = fy`, as in the rigs' and the players' cameras); the calibration takes `fx`.
 ///
 /// [`ThinLens::for_light_field`]: crate::render::ThinLens::for_light_field
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -298,6 +307,17 @@ impl SyntheticAperture {
         settings: &SynthSettings,
     ) -> Result<LightField> {
         let cameras = self.cameras(target)?;
+        // The views and their light field, float RGB.
+        let pixels = (target.width() * target.height()) as u64;
+        crate::memory::ensure_available(
+            &format!(
+                "synthesizing a {0}x{0} aperture of {1}x{2} views",
+                self.views_per_axis,
+                target.width(),
+                target.height()
+            ),
+            2 * cameras.len() as u64 * pixels * 12,
+        )?;
         let mut out = Synthesis::default();
         let images = cameras
             .iter()

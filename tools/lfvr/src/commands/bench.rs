@@ -463,15 +463,15 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
     if args.k == 0 {
         bail!("-k must be at least 1");
     }
-    let (file, _) = load_rig(&args.rig)?;
-    let dir = cached_mvd(&file, &args.scene, args.scale, args.spp)?;
+    let (file, _) = load_rig(&args.data.rig)?;
+    let dir = cached_mvd(&file, &args.data.scene, args.data.scale, args.data.spp)?;
     let ds = MvdDataset::open(&dir)?;
     let rig = Selector::open(&dir, args.d)?;
     let first = rig
         .sources()
         .first()
         .with_context(|| format!("{}: no source views", dir.display()))?;
-    let target = target_camera(&ds.cameras, first, &args.pose);
+    let target = target_camera(&ds.cameras, first, &args.data.pose);
     let masks = rig.masks(&target);
     let greedy = rig.select(Algorithm::Greedy, args.k, &target, &masks, None);
     let load = |names: &[usize]| -> Result<Vec<(lightfield::mpeg::Camera, RgbImage, Vec<f32>)>> {
@@ -499,6 +499,7 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
         synth.synthesize_into(&views, &target, &settings, &mut out)?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
+    let synth_min_ms = lightfield::stats::min(times.iter().copied());
     let synth_ms = median(times);
     let stages = synth.timings();
     let reference = if args.no_reference {
@@ -511,11 +512,11 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
     };
     eprintln!(
         "rendering the true target view ({0}x{0} samples per pixel)...",
-        args.spp.max(1)
+        args.data.spp.max(1)
     );
-    let scene = load_scene(&args.scene)?;
+    let scene = load_scene(&args.data.scene)?;
     let opts = RenderOptions {
-        samples_per_axis: args.spp.max(1),
+        samples_per_axis: args.data.spp.max(1),
         ..Default::default()
     };
     let (truth, _) = render_view(&scene, &target, scene_origin(&ds.cameras), &opts);
@@ -547,7 +548,7 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
     println!(
         "view synthesis, {w}x{h} target at pose {:?} from {} ({}; greedy, d = {}), {} threads, \
          raster lanes in {}:",
-        args.pose,
+        args.data.pose,
         names.len(),
         names.join(", "),
         args.d,
@@ -559,7 +560,8 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
         }
     );
     println!(
-        "  synth_ms        {synth_ms:9.1}   fast path, median of {} runs (buffers reused)",
+        "  synth_ms        {synth_ms:9.1}   fast path, median of {} runs (buffers reused; fastest \
+         {synth_min_ms:.1}, what A/B comparisons on a shared machine read)",
         args.runs.max(1)
     );
     println!(
@@ -579,7 +581,7 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
     );
     println!(
         "  psnr_gt         {psnr_gt:9.2} dB RGB against the true view ({0}x{0} spp)",
-        args.spp.max(1)
+        args.data.spp.max(1)
     );
     println!("  psnr_luma_gt    {psnr_luma_gt:9.2} dB luma (BT.709)");
     println!("  wspsnr_gt       {wspsnr_gt:9.2} dB WS-PSNR RGB");
@@ -594,14 +596,15 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
         let j = serde_json::json!({
             "size": [w, h],
             "views": names,
-            "pose": args.pose.to_array(),
+            "pose": args.data.pose.to_array(),
             "d": args.d,
-            "spp": args.spp,
-            "scene": args.scene,
+            "spp": args.data.spp,
+            "scene": args.data.scene,
             "rig": file.content_name,
             "threads": rayon::current_num_threads(),
             "avx2": avx2,
             "synth_ms": synth_ms,
+            "synth_min_ms": synth_min_ms,
             "first_ms": first_ms,
             "mesh_ms": stages.mesh_ms,
             "raster_ms": stages.raster_ms,

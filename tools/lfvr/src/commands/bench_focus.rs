@@ -9,7 +9,8 @@
 //! - **Truth:** the thin lens through a square aperture of the pupil's area, sampled
 //!   `lens_samples^2` times.
 //!
-//! Times are ratios to one synthesis of the eye's view, measured in the same run.
+//! Each method's time is all it takes from the selected views (its syntheses, then its blur or
+//! refocus), reported as a multiple of one synthesis of the eye's view in the same run.
 
 use crate::cli::BenchFocus;
 use crate::data::*;
@@ -58,8 +59,8 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
         crate::output::check_out(out, args.force)?;
     }
     let pupil_m = args.pupil_mm * 1e-3;
-    let (file, _) = load_rig(&args.rig)?;
-    let dir = cached_mvd(&file, &args.scene, args.scale, args.spp)?;
+    let (file, _) = load_rig(&args.data.rig)?;
+    let dir = cached_mvd(&file, &args.data.scene, args.data.scale, args.data.spp)?;
     let ds = MvdDataset::open(&dir)?;
     let rig = open_selector(&dir, args.d)?;
     let first = rig
@@ -79,7 +80,7 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
         },
         first.depth_range,
     );
-    let mut eye = target_camera(&ds.cameras, &template, &args.pose);
+    let mut eye = target_camera(&ds.cameras, &template, &args.data.pose);
     eye.name = "eye".into();
     let masks = rig.masks(&eye);
     let chosen = rig.select(Algorithm::Greedy, args.k, &eye, &masks, None);
@@ -124,10 +125,12 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
         max_radius_px: (widest.ceil() as usize).clamp(1, MAX_RADIUS_PX),
     };
     let mut rows = Vec::new();
+    // Each row's time is all it takes from the selected views: its syntheses and its blur or
+    // refocus.
     rows.push(Row {
         name: "pinhole (no depth of field)".into(),
         image: pinhole.color.clone(),
-        ms: 0.0,
+        ms: synth_ms,
         syntheses: 1,
     });
     let mut times = Vec::new();
@@ -146,7 +149,7 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
     rows.push(Row {
         name: "A: blur by depth".into(),
         image: blurred.expect("at least one run"),
-        ms: median(times),
+        ms: synth_ms + median(times),
         syntheses: 1,
     });
     for &n in &args.views_per_axis {
@@ -171,7 +174,7 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
         aperture_half_m: side / 2.0,
         samples: args.lens_samples.max(1),
     };
-    let scene = load_scene(&args.scene)?;
+    let scene = load_scene(&args.data.scene)?;
     let pb = bar(lens.progress_total(), "rendering the true thin-lens view");
     let tick = |n: u64| pb.inc(n);
     let opts = RenderOptions {
@@ -196,7 +199,7 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
          ({}), {:.0} mm pupil focused at {focus_m:.3} m (gaze pixel {gaze:?}); truth: the thin \
          lens of the same area, {}x{} aperture samples, {}x{} pixel samples",
         args.fov_deg,
-        args.pose,
+        args.data.pose,
         names.len(),
         names.join(", "),
         args.pupil_mm,
@@ -259,7 +262,7 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
         let j = serde_json::json!({
             "size": [w, h],
             "fov_deg": args.fov_deg,
-            "pose": args.pose.to_array(),
+            "pose": args.data.pose.to_array(),
             "views": names,
             "pupil_mm": args.pupil_mm,
             "focus_m": focus_m,
