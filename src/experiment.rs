@@ -225,7 +225,8 @@ fn run_experiment(
         let world = Transform::from_translation(t.as_vec3()).with_rotation(r.as_quat());
         for (mut h, parent, cam) in &mut heads {
             // A head under a parent (a rig, an XR tracking root) gets the local transform that
-            // puts it at the pose in the world.
+            // puts it at the pose in the world, as the parent stood at the last propagation (a
+            // parent that moves meanwhile moves the head a frame later; the row then waits).
             *h = match parent.and_then(|p| parents.get(p.parent()).ok()) {
                 Some(p) => GlobalTransform::from(world).reparented_to(p),
                 None => world,

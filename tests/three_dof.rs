@@ -455,8 +455,9 @@ fn depth_of_field_blurs_the_shown_view_at_the_gaze_depth() {
     }
 }
 
-/// Depth-of-field settings the blur refuses are an error on the state, once, and no blur is
-/// started for them (it was started again every frame); valid settings blur again.
+/// Depth-of-field settings the blur refuses are an error on the state, once, that a new
+/// synthesis does not clear, and no blur is started for them (it was started again every
+/// frame); valid settings blur again and clear it.
 #[test]
 fn refused_depth_of_field_settings_are_reported_and_start_nothing() {
     use lightfield_vr::lightfield::synth::focus::DepthOfField;
@@ -470,19 +471,32 @@ fn refused_depth_of_field_settings_are_reported_and_start_nothing() {
         app.update();
         assert!(app.world().resource::<ViewSynthesisState>().idle());
     }
-    let e = app.world().resource::<ViewSynthesisState>().error.clone();
-    assert!(
-        e.as_deref().is_some_and(|e| e.contains("aperture_m")),
-        "{e:?}"
+    let refused = |app: &App| {
+        let e = app.world().resource::<ViewSynthesisState>().error.clone();
+        assert!(
+            e.as_deref().is_some_and(|e| e.contains("aperture_m")),
+            "{e:?}"
+        );
+        assert_eq!(app.world().resource::<ViewSynthesis>().focus, None);
+    };
+    refused(&app);
+    // A new synthesis (the head moved) does not clear the refusal.
+    let generation = app.world().resource::<ViewSynthesis>().generation;
+    set_head(
+        &mut app,
+        &Pose::from_array([-0.1, 0.05, 0.0, 0.0, 0.0, 0.0]),
     );
-    assert_eq!(app.world().resource::<ViewSynthesis>().focus, None);
-    // Valid settings blur the view.
+    settle(&mut app);
+    assert!(app.world().resource::<ViewSynthesis>().generation > generation);
+    refused(&app);
+    // Valid settings blur the view and clear the error.
     app.world_mut()
         .resource_mut::<ViewSynthesisSettings>()
         .depth_of_field = Some(DepthOfField::default());
     for _ in 0..20_000 {
         app.update();
         if app.world().resource::<ViewSynthesis>().focus.is_some() {
+            assert_eq!(app.world().resource::<ViewSynthesisState>().error, None);
             return;
         }
         std::thread::sleep(std::time::Duration::from_millis(1));

@@ -366,7 +366,8 @@ fn collect_synthesis(
             return;
         }
     };
-    state.error = None;
+    // A success clears the last error, but not refused depth-of-field settings.
+    state.error = state.refused_dof.clone();
     state.shown_dof = dof.filter(|_| focused.is_some());
     let (w, h) = (target.width(), target.height());
     let color = match &focused {
@@ -565,17 +566,22 @@ fn refocus_synthesis(
     let (Some(out), Some(target)) = (synthesis.result.clone(), synthesis.target.clone()) else {
         return;
     };
-    let Some(dof) = settings.depth_of_field else {
+    // The sharp view, where a blurred one is shown.
+    let mut show_sharp = |synthesis: &mut ViewSynthesis| {
         if synthesis.focus.is_some() {
             replace(&mut images, &synthesis.image, color_image(&out));
             synthesis.focus = None;
         }
+    };
+    let Some(dof) = settings.depth_of_field else {
+        show_sharp(&mut synthesis);
         state.forget_refused_dof();
         return;
     };
-    // Settings the blur refuses are reported once, and nothing is started for them (a blur
-    // that fails would otherwise be started again every frame).
+    // Settings the blur refuses are reported once, the view is shown sharp, and nothing is
+    // started for them (a blur that fails would otherwise be started again every frame).
     if let Err(e) = dof.validate() {
+        show_sharp(&mut synthesis);
         let e = e.to_string();
         if state.refused_dof.as_ref() != Some(&e) {
             error!("{e}");

@@ -904,7 +904,7 @@ pub struct BenchFocus {
     #[arg(long, default_value_t = 60.0, value_parser = pinhole_fov_deg)]
     pub fov_deg: f64,
     /// The gaze pixel `X,Y` whose synthesized depth is focused [default: the centre].
-    #[arg(long, value_parser = parse_pair)]
+    #[arg(long, value_parser = parse_pixel)]
     pub gaze: Option<(usize, usize)>,
     /// Pupil diameter in millimetres: method A's disc; method B's square aperture and the
     /// lens's have its area.
@@ -1069,7 +1069,6 @@ pub fn parse_pair(s: &str) -> Result<(usize, usize), String> {
     Ok((a, b))
 }
 
-/// Parses `X,Y` pixel coordinates.
 /// `MIN,MAX`: two finite numbers, the first below the second.
 pub fn parse_range(s: &str) -> Result<[f32; 2], String> {
     let (a, b) = s
@@ -1089,6 +1088,7 @@ pub fn parse_range(s: &str) -> Result<[f32; 2], String> {
     Ok([lo, hi])
 }
 
+/// Parses `X,Y` pixel coordinates.
 pub fn parse_pixel(s: &str) -> Result<(usize, usize), String> {
     let (a, b) = s
         .split_once(',')

@@ -196,6 +196,23 @@ pub(crate) fn estimate_missing_depth(lf: &mut LightField, path: &Path) -> Result
     Ok(())
 }
 
+/// The source views `indices` of `rig` (a selector of `ds`) with their frame-0 texture and
+/// depth, for the synthesizer ([`source_views`]).
+pub(crate) fn load_views(
+    rig: &lightfield::select::Selector,
+    ds: &lightfield::mvd::MvdDataset,
+    indices: &[usize],
+) -> Result<Vec<(lightfield::mpeg::Camera, RgbImage, Vec<f32>)>> {
+    indices
+        .iter()
+        .map(|&i| {
+            let c = rig.sources()[i].clone();
+            let (t, d) = (ds.texture(&c.name, 0)?, ds.depth(&c.name, 0)?);
+            Ok((c, t, d))
+        })
+        .collect()
+}
+
 /// Borrowed synthesizer inputs of loaded views.
 pub(crate) fn source_views(
     v: &[(lightfield::mpeg::Camera, RgbImage, Vec<f32>)],

@@ -61,12 +61,24 @@ impl Default for DepthOfField {
 }
 
 impl DepthOfField {
-    /// Checks the settings: a finite aperture of at least 0 m.
+    /// The largest accepted [`DepthOfField::max_radius_px`]: the blur gathers `(2 r + 1)^2`
+    /// pixels per pixel, twice.
+    pub const MAX_RADIUS_PX: usize = 64;
+
+    /// Checks the settings: a finite aperture of at least 0 m and a window of at most
+    /// [`DepthOfField::MAX_RADIUS_PX`].
     pub fn validate(&self) -> Result<()> {
         if !(self.aperture_m.is_finite() && self.aperture_m >= 0.0) {
             return Err(LfError::Invalid(format!(
                 "depth of field: aperture_m must be a finite number >= 0 m, got {}",
                 self.aperture_m
+            )));
+        }
+        if self.max_radius_px > Self::MAX_RADIUS_PX {
+            return Err(LfError::Invalid(format!(
+                "depth of field: max_radius_px must be at most {} pixels, got {}",
+                Self::MAX_RADIUS_PX,
+                self.max_radius_px
             )));
         }
         Ok(())
@@ -115,6 +127,9 @@ pub fn depth_of_field(
         )));
     }
     dof.validate()?;
+    if w == 0 || h == 0 {
+        return Ok(color.clone());
+    }
     let ppr = pixels_per_radian(camera);
     let max_r = dof.max_radius_px as f64;
     // Per pixel: (vertical radius, horizontal radius), both clamped to the window.
@@ -502,5 +517,21 @@ mod tests {
             ..DepthOfField::default()
         };
         assert!(depth_of_field(&img, &[1.0; 16], &cam, 1.0, &bad).is_err());
+        let wide = DepthOfField {
+            max_radius_px: DepthOfField::MAX_RADIUS_PX + 1,
+            ..DepthOfField::default()
+        };
+        let e = depth_of_field(&img, &[1.0; 16], &cam, 1.0, &wide).unwrap_err();
+        assert!(e.to_string().contains("max_radius_px"), "{e}");
+        // An empty image stays empty.
+        let empty = persp(0, 0, 10.0);
+        let out = depth_of_field(
+            &RgbImage::new(0, 0),
+            &[],
+            &empty,
+            1.0,
+            &DepthOfField::default(),
+        );
+        assert_eq!(out.unwrap(), RgbImage::new(0, 0));
     }
 }

@@ -474,17 +474,7 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
     let target = target_camera(&ds.cameras, first, &args.data.pose);
     let masks = rig.masks(&target);
     let greedy = rig.select(Algorithm::Greedy, args.k, &target, &masks, None);
-    let load = |names: &[usize]| -> Result<Vec<(lightfield::mpeg::Camera, RgbImage, Vec<f32>)>> {
-        names
-            .iter()
-            .map(|&i| {
-                let c = rig.sources()[i].clone();
-                let (t, d) = (ds.texture(&c.name, 0)?, ds.depth(&c.name, 0)?);
-                Ok((c, t, d))
-            })
-            .collect()
-    };
-    let chosen = load(&greedy.views)?;
+    let chosen = load_views(&rig, &ds, &greedy.views)?;
     let views = source_views(&chosen);
     let settings = SynthSettings::default();
     let mut synth = Synthesizer::new();
@@ -522,7 +512,7 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
     let (truth, _) = render_view(&scene, &target, scene_origin(&ds.cameras), &opts);
     eprintln!("synthesizing from all {} views...", rig.sources().len());
     let all_idx: Vec<usize> = (0..rig.sources().len()).collect();
-    let all = load(&all_idx)?;
+    let all = load_views(&rig, &ds, &all_idx)?;
     let mut all_out = Synthesis::default();
     synth.synthesize_into(&source_views(&all), &target, &settings, &mut all_out)?;
     let psnr_gt = metrics::psnr_rgb(&out.color, &truth, None)?;

@@ -10,7 +10,10 @@
 //!   `lens_samples^2` times.
 //!
 //! Each method's time is all it takes from the selected views (its syntheses, then its blur or
-//! refocus), reported as a multiple of one synthesis of the eye's view in the same run.
+//! refocus), reported as a multiple of one synthesis of the eye's view in the same run. Both
+//! focus at the depth the pinhole synthesis has under the gaze; for odd `n` that synthesis is
+//! B's centre view, so B needs no other. The synthesis and A are medians of `--runs`; B runs
+//! once.
 
 use crate::cli::BenchFocus;
 use crate::data::*;
@@ -33,6 +36,9 @@ use std::time::Instant;
 /// Largest blur window method A is given, pixels.
 const MAX_RADIUS_PX: usize = 24;
 
+/// Largest side of the eye's view, pixels.
+const MAX_SIDE: usize = 16384;
+
 /// One method's result: its image, quality against the lens and time.
 struct Row {
     name: String,
@@ -43,8 +49,12 @@ struct Row {
 
 pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
     let (w, h) = args.size;
-    if w == 0 || h == 0 {
-        bail!("--size must be at least 1x1, got {w}x{h}");
+    if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
+        bail!("--size must be 1x1 to {MAX_SIDE}x{MAX_SIDE} pixels, got {w}x{h}");
+    }
+    let gaze = args.gaze.unwrap_or((w / 2, h / 2));
+    if gaze.0 >= w || gaze.1 >= h {
+        bail!("--gaze {},{} lies outside the {w}x{h} view", gaze.0, gaze.1);
     }
     if !(args.pupil_mm.is_finite() && args.pupil_mm > 0.0) {
         bail!(
@@ -68,15 +78,22 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
         .first()
         .with_context(|| format!("{}: no source views", dir.display()))?;
     // The eye: a perspective camera of --size and --fov-deg at the pose.
-    let f = w as f64 / 2.0 / (args.fov_deg.to_radians() / 2.0).tan();
+    let lightfield::render::Camera::Perspective {
+        focal_px,
+        principal_px,
+        ..
+    } = lightfield::render::Camera::perspective(w, h, args.fov_deg)
+    else {
+        unreachable!("a perspective camera")
+    };
     let template = Camera::new(
         "eye",
         first.position,
         first.rotation_deg,
         [w as u32, h as u32],
         Projection::Perspective {
-            focal: [f, f],
-            principal: [w as f64 / 2.0, h as f64 / 2.0],
+            focal: focal_px,
+            principal: principal_px,
         },
         first.depth_range,
     );
@@ -84,15 +101,7 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
     eye.name = "eye".into();
     let masks = rig.masks(&eye);
     let chosen = rig.select(Algorithm::Greedy, args.k, &eye, &masks, None);
-    let loaded = chosen
-        .views
-        .iter()
-        .map(|&i| {
-            let c = rig.sources()[i].clone();
-            let (t, d) = (ds.texture(&c.name, 0)?, ds.depth(&c.name, 0)?);
-            Ok((c, t, d))
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let loaded = load_views(&rig, &ds, &chosen.views)?;
     let views = source_views(&loaded);
     let settings = SynthSettings::default();
     let mut synth = Synthesizer::new();
@@ -106,10 +115,6 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     let synth_ms = median(times);
-    let gaze = args.gaze.unwrap_or((w / 2, h / 2));
-    if gaze.0 >= w || gaze.1 >= h {
-        bail!("--gaze {},{} lies outside the {w}x{h} view", gaze.0, gaze.1);
-    }
     let focus_m = focus_depth(&pinhole.depth, w, gaze, 2)
         .with_context(|| format!("no view covers the gaze pixel {gaze:?}: nothing to focus on"))?;
     // Method A: the blur window large enough for every depth in the view (up to the cap).
