@@ -42,6 +42,18 @@ fn set_head(app: &mut App, pose: &Pose) {
     }
 }
 
+/// Updates `app` until `done` holds (at most 20 000 frames of at least 1 ms); whether it did.
+fn update_until(app: &mut App, done: impl Fn(&World) -> bool) -> bool {
+    for _ in 0..20_000 {
+        app.update();
+        if done(app.world()) {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    false
+}
+
 fn settle(app: &mut App) {
     for _ in 0..20_000 {
         app.update();
@@ -282,13 +294,7 @@ fn a_pose_trace_experiment_records_what_the_core_computes_per_row() {
         output: Some(csv.clone()),
         exit_when_done: true,
     });
-    for _ in 0..20_000 {
-        app.update();
-        if app.world().resource::<ExperimentLog>().done {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(1));
-    }
+    update_until(&mut app, |w| w.resource::<ExperimentLog>().done);
     let log = app.world().resource::<ExperimentLog>().clone();
     assert!(
         log.done,
@@ -366,13 +372,7 @@ fn a_pose_trace_experiment_moves_a_parented_head_to_the_pose_in_the_world() {
         output: None,
         exit_when_done: false,
     });
-    for _ in 0..20_000 {
-        app.update();
-        if app.world().resource::<ExperimentLog>().done {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(1));
-    }
+    update_until(&mut app, |w| w.resource::<ExperimentLog>().done);
     let log = app.world().resource::<ExperimentLog>().clone();
     assert!(log.done, "{} of {} rows", log.rows.len(), poses.len());
     for (row, pose) in log.rows.iter().zip(&poses) {
@@ -493,15 +493,11 @@ fn refused_depth_of_field_settings_are_reported_and_start_nothing() {
     app.world_mut()
         .resource_mut::<ViewSynthesisSettings>()
         .depth_of_field = Some(DepthOfField::default());
-    for _ in 0..20_000 {
-        app.update();
-        if app.world().resource::<ViewSynthesis>().focus.is_some() {
-            assert_eq!(app.world().resource::<ViewSynthesisState>().error, None);
-            return;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(1));
-    }
-    panic!("valid settings did not blur the view");
+    assert!(
+        update_until(&mut app, |w| w.resource::<ViewSynthesis>().focus.is_some()),
+        "valid settings did not blur the view"
+    );
+    assert_eq!(app.world().resource::<ViewSynthesisState>().error, None);
 }
 
 /// With an offline table the set is the table's for the nearest grid viewpoint (by view name),
