@@ -116,6 +116,19 @@ pub fn depth_of_field(
     focus_m: f64,
     dof: &DepthOfField,
 ) -> Result<RgbImage> {
+    blur(color, depth, camera, focus_m, dof, false)
+}
+
+/// [`depth_of_field`]; with `full_window` every sum runs over the whole window (the tests'
+/// reference: the fast sums skip only terms that are 0, so the two are equal bit for bit).
+fn blur(
+    color: &RgbImage,
+    depth: &[f32],
+    camera: &Camera,
+    focus_m: f64,
+    dof: &DepthOfField,
+    full_window: bool,
+) -> Result<RgbImage> {
     let (w, h) = (color.width, color.height);
     if (w, h) != (camera.width(), camera.height()) || depth.len() != w * h {
         return Err(LfError::Invalid(format!(
@@ -163,15 +176,31 @@ pub fn depth_of_field(
         ((0..h as i64).contains(&qy) && (0..w as i64).contains(&qx))
             .then(|| qy as usize * w + qx as usize)
     };
+    // How far each pixel's disc reaches, vertically and horizontally (its weights are 0
+    // beyond), within the window.
+    let reach: Vec<(i64, i64)> = radii
+        .iter()
+        .map(|&(r, rx)| {
+            let side = |r: f32| {
+                if full_window {
+                    win
+                } else {
+                    ((r + 0.5).ceil() as i64).min(win)
+                }
+            };
+            (side(r), side(rx))
+        })
+        .collect();
     // Each pixel spreads a total weight of 1: its disc's weights over the window, summed.
     let norms: Vec<f32> = (0..w * h)
         .into_par_iter()
         .map(|p| {
             let (x, y) = (p % w, p / w);
             let (r, rx) = radii[p];
+            let (ry, rx_reach) = reach[p];
             let mut total = 0f32;
-            for dy in -win..=win {
-                for dx in -win..=win {
+            for dy in -ry..=ry {
+                for dx in -rx_reach..=rx_reach {
                     if neighbour(x, y, dx, dy).is_some() {
                         total += disc(dx, dy, r, rx);
                     }
@@ -180,6 +209,9 @@ pub fn depth_of_field(
             total
         })
         .collect();
+    // The gather at a pixel reaches as far as the farthest-reaching disc in its window (the
+    // others add nothing there): the window's maximum, in each direction.
+    let gather = window_max(&reach, w, h, win, wraps);
     let mut out = RgbImage::new(w, h);
     out.data
         .par_chunks_mut(w * 3)
@@ -188,10 +220,11 @@ pub fn depth_of_field(
             for x in 0..w {
                 let p = y * w + x;
                 let (zp, (rp, rpx)) = (depth[p], radii[p]);
+                let (gy, gx) = gather[p];
                 let mut sum = [0f32; 3];
                 let mut total = 0f32;
-                for dy in -win..=win {
-                    for dx in -win..=win {
+                for dy in -gy..=gy {
+                    for dx in -gx..=gx {
                         let Some(q) = neighbour(x, y, dx, dy) else {
                             continue;
                         };
@@ -218,6 +251,37 @@ pub fn depth_of_field(
             }
         });
     Ok(out)
+}
+
+/// Per pixel of a `w x h` image, the largest of `values` (per component) over the pixels within
+/// `win` of it in both directions (wrapping horizontally with `wraps`): a separable maximum
+/// filter, rows then columns.
+fn window_max(values: &[(i64, i64)], w: usize, h: usize, win: i64, wraps: bool) -> Vec<(i64, i64)> {
+    let max2 = |a: (i64, i64), b: (i64, i64)| (a.0.max(b.0), a.1.max(b.1));
+    let mut rows = vec![(0, 0); w * h];
+    rows.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
+        let row = &values[y * w..(y + 1) * w];
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = (-win..=win)
+                .filter_map(|dx| {
+                    let qx = x as i64 + dx;
+                    let qx = if wraps { qx.rem_euclid(w as i64) } else { qx };
+                    (0..w as i64).contains(&qx).then(|| row[qx as usize])
+                })
+                .fold((0, 0), max2);
+        }
+    });
+    let mut out = vec![(0, 0); w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
+        let (y0, y1) = (
+            (y as i64 - win).max(0) as usize,
+            (y as i64 + win).min(h as i64 - 1) as usize,
+        );
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = (y0..=y1).map(|qy| rows[qy * w + x]).fold((0, 0), max2);
+        }
+    });
+    out
 }
 
 /// How much of the pixel at offset `(dx, dy)` an anti-aliased disc of radius `r` pixels
@@ -501,6 +565,45 @@ mod tests {
         assert!(out.pixel(w / 2, 10)[0] < 0.95, "{:?}", out.pixel(w / 2, 10));
         let (a, b) = (out.pixel(w - 3, 10), img.pixel(w - 3, 10));
         assert!((0..3).all(|k| (a[k] - b[k]).abs() < 1e-6), "{a:?} {b:?}");
+    }
+
+    #[test]
+    fn the_windows_cut_to_the_discs_change_no_bit() {
+        // Depths from 0.5 to 8 m in blocks and ramps, focused at 1.5 m: radii from 0 to the
+        // window, on a perspective view and on a 360-degree panorama (its seam wraps).
+        let pano = Camera::new(
+            "pano",
+            DVec3::ZERO,
+            [0.0; 3],
+            [64, 32],
+            Projection::Equirect {
+                hor_range_deg: [-180.0, 180.0],
+                ver_range_deg: [-90.0, 90.0],
+            },
+            [0.1, 100.0],
+        );
+        for cam in [persp(48, 32, 60.0), pano] {
+            let (w, h) = (cam.width(), cam.height());
+            let img = stripes(w, h);
+            let depth: Vec<f32> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = (i % w, i / w);
+                    if (x / 7 + y / 5) % 3 == 0 {
+                        0.5 + (x % 7) as f32 * 0.05
+                    } else {
+                        1.0 + (x * 3 + y) as f32 % 7.0
+                    }
+                })
+                .collect();
+            let dof = DepthOfField {
+                aperture_m: 0.05,
+                max_radius_px: 5,
+            };
+            let fast = blur(&img, &depth, &cam, 1.5, &dof, false).unwrap();
+            let full = blur(&img, &depth, &cam, 1.5, &dof, true).unwrap();
+            assert_eq!(fast, full, "{}", cam.name);
+            assert_ne!(fast, img, "{}: the blur changed nothing", cam.name);
+        }
     }
 
     #[test]
