@@ -42,6 +42,15 @@ fn set_head(app: &mut App, pose: &Pose) {
     }
 }
 
+/// Loads the dataset at `path` (a folder or a camera file) and makes it the active one.
+fn activate(app: &mut App, path: impl AsRef<std::path::Path>) {
+    let handle = app
+        .world()
+        .resource::<AssetServer>()
+        .load::<MultiViewDataset>(rel(path.as_ref()));
+    app.insert_resource(ActiveDataset(handle));
+}
+
 /// Updates `app` until `done` holds (at most 20 000 frames of at least 1 ms); whether it did.
 fn update_until(app: &mut App, done: impl Fn(&World) -> bool) -> bool {
     for _ in 0..20_000 {
@@ -85,11 +94,7 @@ fn dataset(name: &str) -> TempDir {
 fn the_pipeline_selects_and_synthesizes_what_the_core_does_at_the_head_pose() {
     let dir = dataset("three-dof-app");
     let mut app = app();
-    let handle = app
-        .world()
-        .resource::<AssetServer>()
-        .load::<MultiViewDataset>(rel(&dir.path().join("cameras.json")));
-    app.insert_resource(ActiveDataset(handle));
+    activate(&mut app, dir.path().join("cameras.json"));
     let pose = Pose::from_array([0.1, -0.05, 0.02, 30.0, -10.0, 0.0]);
     set_head(&mut app, &pose);
     settle(&mut app);
@@ -274,11 +279,7 @@ fn a_pose_trace_experiment_records_what_the_core_computes_per_row() {
         algorithm: Algorithm::Greedy,
         ..default()
     });
-    let handle = app
-        .world()
-        .resource::<AssetServer>()
-        .load::<MultiViewDataset>(rel(dir.path()));
-    app.insert_resource(ActiveDataset(handle));
+    activate(&mut app, dir.path());
     let poses = vec![
         Pose::from_array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
         Pose::from_array([0.1, 0.05, 0.0, 40.0, 10.0, 0.0]),
@@ -353,11 +354,7 @@ fn a_pose_trace_experiment_records_what_the_core_computes_per_row() {
 fn a_pose_trace_experiment_moves_a_parented_head_to_the_pose_in_the_world() {
     let dir = dataset("three-dof-parented");
     let mut app = app();
-    let handle = app
-        .world()
-        .resource::<AssetServer>()
-        .load::<MultiViewDataset>(rel(dir.path()));
-    app.insert_resource(ActiveDataset(handle));
+    activate(&mut app, dir.path());
     let rig = Transform::from_xyz(0.5, -0.2, 1.0).with_rotation(Quat::from_rotation_y(0.7));
     let world = app.world_mut();
     let parent = world.spawn((rig, GlobalTransform::from(rig))).id();
@@ -400,11 +397,7 @@ fn settled_with_depth_of_field(
         depth_of_field: Some(dof),
         ..default()
     });
-    let handle = app
-        .world()
-        .resource::<AssetServer>()
-        .load::<MultiViewDataset>(rel(dir.path()));
-    app.insert_resource(ActiveDataset(handle));
+    activate(&mut app, dir.path());
     set_head(&mut app, &Pose::from_array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0]));
     settle(&mut app);
     (dir, app)
@@ -536,11 +529,7 @@ fn an_offline_table_gives_the_set_of_the_nearest_viewpoint() {
         offline: Some(std::sync::Arc::new(table)),
         ..default()
     });
-    let handle = app
-        .world()
-        .resource::<AssetServer>()
-        .load::<MultiViewDataset>(rel(dir.path()));
-    app.insert_resource(ActiveDataset(handle));
+    activate(&mut app, dir.path());
     let pose = Pose::from_array([0.17, -0.04, 0.0, 10.0, 0.0, 0.0]);
     set_head(&mut app, &pose);
     settle(&mut app);

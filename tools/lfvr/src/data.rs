@@ -213,6 +213,25 @@ pub(crate) fn load_views(
         .collect()
 }
 
+/// The `k` views the hole-aware greedy selector of `rig` (a selector of `ds`) picks for
+/// `target`, loaded as [`load_views`] loads them, in the order chosen.
+pub(crate) fn load_greedy(
+    rig: &lightfield::select::Selector,
+    ds: &lightfield::mvd::MvdDataset,
+    target: &lightfield::mpeg::Camera,
+    k: usize,
+) -> Result<Vec<(lightfield::mpeg::Camera, RgbImage, Vec<f32>)>> {
+    let masks = rig.masks(target);
+    let chosen = rig.select(
+        lightfield::select::Algorithm::Greedy,
+        k,
+        target,
+        &masks,
+        None,
+    );
+    load_views(rig, ds, &chosen.views)
+}
+
 /// Borrowed synthesizer inputs of loaded views.
 pub(crate) fn source_views(
     v: &[(lightfield::mpeg::Camera, RgbImage, Vec<f32>)],

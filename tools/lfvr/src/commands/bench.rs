@@ -472,9 +472,7 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
         .first()
         .with_context(|| format!("{}: no source views", dir.display()))?;
     let target = target_camera(&ds.cameras, first, &args.data.pose);
-    let masks = rig.masks(&target);
-    let greedy = rig.select(Algorithm::Greedy, args.k, &target, &masks, None);
-    let chosen = load_views(&rig, &ds, &greedy.views)?;
+    let chosen = load_greedy(&rig, &ds, &target, args.k)?;
     let views = source_views(&chosen);
     let settings = SynthSettings::default();
     let mut synth = Synthesizer::new();
@@ -528,11 +526,7 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
         ),
         None => (None, None),
     };
-    let names: Vec<&str> = greedy
-        .views
-        .iter()
-        .map(|&i| rig.sources()[i].name.as_str())
-        .collect();
+    let names: Vec<&str> = chosen.iter().map(|(c, _, _)| c.name.as_str()).collect();
     let (w, h) = (target.width(), target.height());
     let avx2 = synth.lanes_in_avx2();
     println!(

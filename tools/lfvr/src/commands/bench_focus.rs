@@ -25,7 +25,6 @@ use lightfield::metrics;
 use lightfield::mpeg::{Camera, Projection};
 use lightfield::mvd::{MvdDataset, render_view, scene_origin, target_camera};
 use lightfield::render::{RenderOptions, ThinLens, render_thin_lens};
-use lightfield::select::Algorithm;
 use lightfield::stats::median;
 use lightfield::synth::focus::{
     DepthOfField, SyntheticAperture, coc_radius_px, depth_of_field, focus_depth,
@@ -99,9 +98,7 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
     );
     let mut eye = target_camera(&ds.cameras, &template, &args.data.pose);
     eye.name = "eye".into();
-    let masks = rig.masks(&eye);
-    let chosen = rig.select(Algorithm::Greedy, args.k, &eye, &masks, None);
-    let loaded = load_views(&rig, &ds, &chosen.views)?;
+    let loaded = load_greedy(&rig, &ds, &eye, args.k)?;
     let views = source_views(&loaded);
     let settings = SynthSettings::default();
     let mut synth = Synthesizer::new();
@@ -194,11 +191,7 @@ pub(crate) fn focus(args: &BenchFocus) -> Result<()> {
         ..Default::default()
     };
     let (true_pinhole, _) = render_view(&scene, &eye, scene_origin(&ds.cameras), &pin_opts);
-    let names: Vec<&str> = chosen
-        .views
-        .iter()
-        .map(|&i| rig.sources()[i].name.as_str())
-        .collect();
+    let names: Vec<&str> = loaded.iter().map(|(c, _, _)| c.name.as_str()).collect();
     println!(
         "depth of field on a synthesized {w}x{h} view ({:.0} degrees) at pose {:?} from {} \
          ({}), {:.0} mm pupil focused at {focus_m:.3} m (gaze pixel {gaze:?}); truth: the thin \
