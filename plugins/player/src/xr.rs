@@ -36,7 +36,7 @@ use bevy_mod_openxr::resources::{OxrInstance, OxrSystemId};
 use bevy_mod_openxr::session::OxrSession;
 use bevy_mod_openxr::{add_xr_plugins, openxr_session_running};
 use bevy_mod_xr::camera::XrCamera;
-use bevy_mod_xr::session::{XrSessionCreated, XrState, session_available};
+use bevy_mod_xr::session::{XrPreDestroySession, XrSessionCreated, XrState, session_available};
 use bevy_mod_xr::spaces::XrSpaceLocationFlags;
 use lfvr_gaze::{Gaze, GazeHead, GazeSettings, GazeSource, GazeSourceKind, GazeSystems};
 
@@ -146,6 +146,7 @@ impl Plugin for XrPlayerPlugin {
             .add_systems(Startup, create_eye_gaze_action.run_if(session_available))
             .add_systems(OxrSendActionBindings, suggest_eye_gaze_binding)
             .add_systems(XrSessionCreated, (attach_eye_gaze, spawn_eye_gaze_space))
+            .add_systems(XrPreDestroySession, despawn_eye_gaze_space)
             .add_systems(
                 PreUpdate,
                 sync_eye_gaze
@@ -162,9 +163,21 @@ struct EyeGazeAction {
     pose: openxr::Action<openxr::Posef>,
 }
 
-/// Marks the located eye-gaze space.
+/// Marks the located eye-gaze space. It belongs to one session: [`despawn_eye_gaze_space`]
+/// removes it before the session ends, and the next session spawns its own.
 #[derive(Component)]
 struct EyeGazeSpace;
+
+/// Despawns the eye-gaze space of a session that is about to be destroyed. The OpenXR space
+/// dies with its session; its entity must go too, or a re-created session (the runtime lost
+/// and found the headset, the app asked to exit and start again) would leave
+/// [`read_eye_gaze`] reading the stale space beside the new one.
+fn despawn_eye_gaze_space(mut commands: Commands, spaces: Query<Entity, With<EyeGazeSpace>>) {
+    for e in &spaces {
+        debug!("removing the eye-gaze space of the ending OpenXR session");
+        commands.entity(e).despawn();
+    }
+}
 
 fn create_eye_gaze_action(
     mut commands: Commands,
@@ -374,5 +387,31 @@ mod tests {
             assert_eq!(choose_xr_gaze(&chosen, true, Ok(true)), None);
             assert_eq!(choose_xr_gaze(&chosen, false, Ok(false)), None);
         }
+    }
+
+    #[test]
+    fn an_ending_session_takes_its_eye_gaze_space_along() {
+        let mut app = App::new();
+        app.add_plugins((MinimalPlugins, XrPlayerPlugin));
+        let space = app
+            .world_mut()
+            .spawn((EyeGazeSpace, Transform::default()))
+            .id();
+        let other = app.world_mut().spawn(Transform::default()).id();
+        app.world_mut().run_schedule(XrPreDestroySession);
+        let world = app.world_mut();
+        assert!(
+            world.get_entity(space).is_err(),
+            "the session's space stayed"
+        );
+        assert!(
+            world.get_entity(other).is_ok(),
+            "an unrelated entity went too"
+        );
+        let left = world
+            .query_filtered::<(), With<EyeGazeSpace>>()
+            .iter(world)
+            .count();
+        assert_eq!(left, 0);
     }
 }
