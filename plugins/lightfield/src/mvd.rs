@@ -22,7 +22,7 @@
 
 use crate::error::{LfError, Result};
 use crate::image::RgbImage;
-use crate::mpeg::yuv::{Chroma, YuvFormat};
+use crate::mpeg::yuv::{Chroma, YuvCoding, YuvFormat};
 use crate::mpeg::{
     self, Camera, CameraFile, Projection, depth_to_frame, rgb_to_yuv_frame, write_frames,
 };
@@ -49,8 +49,9 @@ pub struct RenderRecord {
     pub samples_per_axis: usize,
     /// The resolution scale applied to the source camera file.
     pub scale: f64,
-    /// How the textures' YUV samples code colour: `"BT.709 limited range"` (RVS and TMIV's
-    /// convention for YUV 4:2:0 video).
+    /// How the textures' YUV samples code colour, as [`YuvCoding`] writes it: `"BT.709 limited
+    /// range"` (RVS and TMIV's convention for YUV 4:2:0 video). MPEG camera files have no
+    /// field for it; [`MvdDataset::open`] reads it from here.
     pub texture_coding: String,
 }
 
@@ -61,8 +62,32 @@ impl RenderRecord {
             scene: scene.clone(),
             samples_per_axis: opts.samples_per_axis.max(1),
             scale,
-            texture_coding: TEXTURE_CODING.into(),
+            texture_coding: TEXTURE_CODING.to_string(),
         }
+    }
+
+    /// Reads `dir/render.json`: `None` for a folder without one (a real capture, or a dataset
+    /// from another tool), an error naming the file for one that cannot be read.
+    pub fn read(dir: &Path) -> Result<Option<Self>> {
+        let path = dir.join(RENDER_FILE);
+        if !path.exists() {
+            return Ok(None);
+        }
+        let text = crate::io::fs::read_regular_to_string(&path)?;
+        serde_json::from_str(&text)
+            .map(Some)
+            .map_err(|e| LfError::Invalid(format!("{}: {e}", path.display())))
+    }
+
+    /// The [`YuvCoding`] its `texture_coding` names; an error naming `dir/render.json` and
+    /// the field when it names none.
+    pub fn coding(&self, dir: &Path) -> Result<YuvCoding> {
+        self.texture_coding.parse().map_err(|e| {
+            LfError::Invalid(format!(
+                "{}: texture_coding: {e}",
+                dir.join(RENDER_FILE).display()
+            ))
+        })
     }
 
     /// Writes it as `dir/render.json` (atomically).
@@ -74,7 +99,17 @@ impl RenderRecord {
 }
 
 /// The texture coding [`write_mvd`] uses.
-pub const TEXTURE_CODING: &str = "BT.709 limited range";
+pub const TEXTURE_CODING: YuvCoding = YuvCoding::BT709_LIMITED;
+
+/// How the YUV textures in folder `dir` code colour: what its `render.json` records, BT.709
+/// limited range (MPEG content's convention) for a folder without one. Errors as
+/// [`RenderRecord::read`] and [`RenderRecord::coding`].
+pub fn folder_coding(dir: &Path) -> Result<YuvCoding> {
+    match RenderRecord::read(dir)? {
+        Some(record) => record.coding(dir),
+        None => Ok(YuvCoding::default()),
+    }
+}
 
 /// The camera with its resolution multiplied by `scale` (rounded to even sizes for 4:2:0;
 /// focal length and principal point scaled with it).
@@ -215,7 +250,7 @@ pub fn write_mvd(
     crate::atomic::write_dir_with(dir, overwrite, |tmp| {
         for c in &scaled {
             let (image, depth) = render_view(scene, c, origin, opts);
-            let texture = rgb_to_yuv_frame(&image, c.bit_depth_color)?;
+            let texture = rgb_to_yuv_frame(&image, c.bit_depth_color, TEXTURE_CODING)?;
             write_frames(tmp.join(texture_file_name(c)), &[texture])?;
             let depth = depth_to_frame(&depth, c.width(), c.height(), c)?;
             write_frames(tmp.join(depth_file_name(c)), &[depth])?;
@@ -245,28 +280,28 @@ pub struct MvdDataset {
     pub dir: PathBuf,
     /// Its camera file.
     pub cameras: CameraFile,
+    /// How its YUV textures code colour: `render.json`'s `texture_coding`, BT.709 limited range
+    /// for a folder without one (what MPEG content uses). A caller that knows better (a user's
+    /// `--yuv-coding`) may set it.
+    pub coding: YuvCoding,
 }
 
 impl MvdDataset {
-    /// Opens a dataset folder.
+    /// Opens a dataset folder: its camera file, and the texture coding its `render.json`
+    /// records. A `render.json` that cannot be read, or names no known coding, is an error that
+    /// names the file (and the field).
     pub fn open(dir: &Path) -> Result<Self> {
         Ok(Self {
             dir: dir.to_path_buf(),
             cameras: CameraFile::from_json_file(dir.join(CAMERAS_FILE))?,
+            coding: folder_coding(dir)?,
         })
     }
 
     /// How the dataset was rendered (its `render.json`), `None` for a folder without one (a
     /// real capture, or a dataset from another tool).
     pub fn render_record(&self) -> Result<Option<RenderRecord>> {
-        let path = self.dir.join(RENDER_FILE);
-        if !path.exists() {
-            return Ok(None);
-        }
-        let text = crate::io::fs::read_regular_to_string(&path)?;
-        serde_json::from_str(&text)
-            .map(Some)
-            .map_err(|e| LfError::Invalid(format!("{}: {e}", path.display())))
+        RenderRecord::read(&self.dir)
     }
 
     /// The source cameras whose texture and depth files are in the folder (a dataset may hold a
@@ -325,10 +360,10 @@ impl MvdDataset {
         })
     }
 
-    /// Frame `frame` of a view's texture as RGB.
+    /// Frame `frame` of a view's texture as RGB, decoded with [`Self::coding`].
     pub fn texture(&self, name: &str, frame: usize) -> Result<RgbImage> {
         let c = self.camera(name)?;
-        mpeg::read_texture(self.dir.join(texture_file_name(c)), c, frame)
+        mpeg::read_texture(self.dir.join(texture_file_name(c)), c, frame, self.coding)
     }
 
     /// Frame `frame` of a view's depth map in metres (NaN where invalid).
@@ -531,7 +566,8 @@ mod tests {
         let rec = ds.render_record().unwrap().unwrap();
         assert_eq!(rec.scene, scene);
         assert_eq!((rec.samples_per_axis, rec.scale), (2, 1.0 / 64.0));
-        assert_eq!(rec.texture_coding, TEXTURE_CODING);
+        assert_eq!(rec.texture_coding, "BT.709 limited range");
+        assert_eq!(ds.coding, TEXTURE_CODING);
         // A folder without the record (a real capture) has none; a broken one is an error that
         // names the file.
         std::fs::remove_file(dir.join(RENDER_FILE)).unwrap();
@@ -539,6 +575,25 @@ mod tests {
         std::fs::write(dir.join(RENDER_FILE), "{\"scene\": 3}").unwrap();
         let e = ds.render_record().unwrap_err().to_string();
         assert!(e.contains(RENDER_FILE), "{e}");
+        let e = MvdDataset::open(&dir).unwrap_err().to_string();
+        assert!(e.contains(RENDER_FILE), "{e}");
+        // The coding the record names is the one the textures are read with.
+        let mut other = rec.clone();
+        other.texture_coding = "BT.601 full range".into();
+        other.write(&dir).unwrap();
+        assert_eq!(
+            MvdDataset::open(&dir).unwrap().coding,
+            YuvCoding::BT601_FULL
+        );
+        other.texture_coding = "BT.710 limited range".into();
+        other.write(&dir).unwrap();
+        let e = MvdDataset::open(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains(RENDER_FILE) && e.contains("texture_coding: `BT.710"),
+            "{e}"
+        );
+        std::fs::remove_file(dir.join(RENDER_FILE)).unwrap();
+        assert_eq!(MvdDataset::open(&dir).unwrap().coding, TEXTURE_CODING);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -559,7 +614,8 @@ mod tests {
             let (image, depth) = render_view(&scene, c, scene_origin(&file), &opts);
             let tex = ds.texture(name, 0).unwrap();
             // The file holds exactly the 4:2:0 encoding of the render...
-            let encoded = yuv_frame_to_rgb(&rgb_to_yuv_frame(&image, c.bit_depth_color).unwrap());
+            let frame = rgb_to_yuv_frame(&image, c.bit_depth_color, TEXTURE_CODING).unwrap();
+            let encoded = yuv_frame_to_rgb(&frame, TEXTURE_CODING);
             assert_eq!(tex, encoded);
             // ...whose luma is faithful (chroma is subsampled 2 x 2).
             let luma = |img: &RgbImage| {

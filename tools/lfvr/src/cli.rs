@@ -1,6 +1,7 @@
 //! Command-line arguments.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use lightfield::mpeg::YuvCoding;
 use lightfield::pose::Pose;
 use lightfield::select::Algorithm;
 use std::path::PathBuf;
@@ -838,6 +839,11 @@ pub struct SynthArgs {
     /// Replace existing outputs.
     #[arg(long)]
     pub force: bool,
+    /// How the YUV textures (and YUV outputs) code colour, e.g. "BT.709 limited range" or
+    /// bt601-full [default: what the dataset's `render.json` records (beside the input camera
+    /// file for a configuration), else BT.709 limited range, as MPEG content uses].
+    #[arg(long, value_parser = parse_yuv_coding)]
+    pub yuv_coding: Option<YuvCoding>,
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
     pub json: bool,
@@ -866,9 +872,25 @@ pub struct MetricsArgs {
     /// For `.yuv` images: the frame to compare.
     #[arg(long, default_value_t = 0)]
     pub frame: usize,
+    /// How YUV images code colour [default: what the `render.json` beside `--yuv-camera`'s
+    /// file records, else BT.709 limited range].
+    #[arg(long, value_parser = parse_yuv_coding)]
+    pub yuv_coding: Option<YuvCoding>,
+    /// The image is a PNG that OpenCV converted from YUV samples, as MPEG's RVS writes PNG
+    /// output from YUV inputs: undo OpenCV's BT.601 full-range conversion and decode the
+    /// samples with the YUV coding (`--yuv-coding`, at `--yuv-camera`'s `BitDepthColor`, else
+    /// 10 bits). Compared as it is, such a PNG of BT.709 limited-range content loses about
+    /// 3 dB.
+    #[arg(long)]
+    pub opencv_png: bool,
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Parses a YUV coding such as `"BT.709 limited range"` or `bt601-full`.
+pub fn parse_yuv_coding(s: &str) -> Result<YuvCoding, String> {
+    s.parse()
 }
 
 /// Parses `X,Y,Z,YAW,PITCH,ROLL`.

@@ -1531,7 +1531,7 @@ fn synth_runs_an_rvs_configuration_with_a_pose_trace() {
             ],
         ));
         let frame = lightfield::mpeg::read_frame(&out, format, f).unwrap();
-        let yuv = lightfield::mpeg::yuv_frame_to_rgb(&frame);
+        let yuv = lightfield::mpeg::yuv_frame_to_rgb(&frame, Default::default());
         let (w, h) = png_size(&png);
         let reference = lightfield::RgbImage::from_rgb8(w as usize, h as usize, &png_samples(&png));
         let psnr = lightfield::metrics::psnr_luma(&yuv, &reference, None).unwrap();
@@ -1558,6 +1558,87 @@ fn synth_runs_an_rvs_configuration_with_a_pose_trace() {
     let e = lfvr(&dir, &["metrics", &s(&out), &s(&dir.join("ref0.png"))]);
     let err = String::from_utf8_lossy(&e.stderr);
     assert!(!e.status.success() && err.contains("--yuv-camera"), "{err}");
+    // The YUV coding. Frame 0 as RVS writes PNG from YUV: OpenCV's documented BT.601
+    // full-range conversion of the samples as fractions of full scale, then 8 bits.
+    let camera = format!("{}:center", s(&ds.join("cameras.json")));
+    let ref0 = s(&dir.join("ref0.png"));
+    let luma = |extra: &[&str], image: &str| {
+        let mut args = vec!["metrics", image, &ref0, "--yuv-camera", &camera, "--json"];
+        args.extend_from_slice(extra);
+        last_json(&ok(&lfvr(&dir, &args)))["psnr_luma"]
+            .as_f64()
+            .unwrap()
+    };
+    let base = luma(&[], &s(&out));
+    let frame = lightfield::mpeg::read_frame(&out, format, 0).unwrap();
+    let max = f64::from(format.max_value());
+    let mut png = lightfield::RgbImage::new(256, 128);
+    for y in 0..128 {
+        for x in 0..256 {
+            let c = (y / 2) * 128 + x / 2;
+            let (l, u, v) = (
+                f64::from(frame.y[y * 256 + x]) / max,
+                f64::from(frame.u[c]) / max - 0.5,
+                f64::from(frame.v[c]) / max - 0.5,
+            );
+            let rgb = [l + 1.403 * v, l - 0.714 * v - 0.344 * u, l + 1.773 * u];
+            png.set_pixel(x, y, rgb.map(|c| c.clamp(0.0, 1.0) as f32));
+        }
+    }
+    let rvs = dir.join("rvs.png");
+    png.save_png(&rvs).unwrap();
+    let naive = luma(&[], &s(&rvs));
+    let undone = luma(&["--opencv-png"], &s(&rvs));
+    // Undone, only the PNG's 8-bit rounding is left (about 58 dB here; read as it is, 34 dB).
+    assert!(
+        undone > 50.0 && undone <= base + 0.1 && naive < undone - 15.0,
+        "YUV {base:.2} dB, its OpenCV PNG {naive:.2} dB as it is, {undone:.2} dB undone"
+    );
+    let e = lfvr(
+        &dir,
+        &[
+            "metrics",
+            &s(&out),
+            &ref0,
+            "--yuv-camera",
+            &camera,
+            "--opencv-png",
+        ],
+    );
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(!e.status.success() && err.contains("--opencv-png"), "{err}");
+    // --yuv-coding decodes differently, and a dataset's render.json sets the default.
+    let full = luma(&["--yuv-coding", "bt601-full"], &s(&out));
+    assert!(
+        full < base - 1.0,
+        "{full} dB read as BT.601 full range, {base} dB"
+    );
+    let rec = ds.join("render.json");
+    let saved = std::fs::read_to_string(&rec).unwrap();
+    assert!(saved.contains("\"BT.709 limited range\""), "{saved}");
+    std::fs::write(
+        &rec,
+        saved.replace("BT.709 limited range", "BT.601 full range"),
+    )
+    .unwrap();
+    assert_eq!(luma(&[], &s(&out)), full);
+    std::fs::write(&rec, saved.replace("BT.709 limited range", "BT.710")).unwrap();
+    let e = lfvr(&dir, &["metrics", &s(&out), &ref0, "--yuv-camera", &camera]);
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(
+        !e.status.success() && err.contains("render.json") && err.contains("texture_coding"),
+        "{err}"
+    );
+    let e = lfvr(
+        &dir,
+        &["metrics", &s(&out), &ref0, "--yuv-coding", "bt.709"],
+    );
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(
+        !e.status.success() && err.contains("BT.601, BT.709 or BT.2020"),
+        "{err}"
+    );
+    std::fs::write(&rec, saved).unwrap();
     // Existing outputs are kept without --force; a config naming an input as output is refused.
     assert!(!lfvr(&dir, &["synth", &s(&cfg)]).status.success());
     let mut bad = config.clone();

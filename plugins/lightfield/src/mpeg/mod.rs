@@ -30,9 +30,9 @@
 //! - [`rig`]: built-in rigs ([`MuseumRig`], [`ClassroomRig`]): camera files generated from a
 //!   rig's description, the default of every command that takes a camera file.
 //! - [`yuv`]: planar YUV 4:2:0 / 4:0:0 texture and depth files as RVS and TMIV read them
-//!   ([`read_frame`], [`frame_count`], [`write_frames`]), BT.709 limited-range conversion to and
-//!   from RGB ([`rgb_to_yuv_frame`], [`yuv_frame_to_rgb`]) and depth maps in metres
-//!   ([`depth_to_frame`], [`frame_to_depth`]).
+//!   ([`read_frame`], [`frame_count`], [`write_frames`]), conversion to and from RGB in a
+//!   [`YuvCoding`] (BT.709 limited range by default; [`rgb_to_yuv_frame`], [`yuv_frame_to_rgb`])
+//!   and depth maps in metres ([`depth_to_frame`], [`frame_to_depth`]).
 
 mod camera;
 pub mod config;
@@ -50,8 +50,9 @@ pub use depth::{FAR_INFINITY_M, depth_from_level, is_infinite_far, level_from_de
 pub use json::CameraFile;
 pub use rig::{ClassroomRig, MuseumRig, RigLayout};
 pub use yuv::{
-    Chroma, YuvFormat, YuvFrame, depth_to_frame, frame_count, frame_to_depth, read_depth_frame,
-    read_frame, read_texture, rgb_to_yuv_frame, write_frames, yuv_frame_to_rgb,
+    Chroma, YuvCoding, YuvFormat, YuvFrame, YuvMatrix, YuvRange, depth_to_frame, frame_count,
+    frame_to_depth, read_depth_frame, read_frame, read_texture, rgb_to_yuv_frame,
+    undo_opencv_yuv_to_rgb, write_frames, yuv_frame_to_rgb,
 };
 
 // The frame conversions live with the pose type; camera code reaches them here too.

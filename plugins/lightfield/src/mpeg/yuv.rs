@@ -15,11 +15,22 @@
 //!
 //! # Colour conversion
 //!
-//! BT.709 with limited ("video") range, as TMIV and RVS content uses: with `s = 2^(bits-8)`,
-//! `Y = s (16 + 219 Y')`, `Cb = s (128 + 224 Pb)`, `Cr = s (128 + 224 Pr)`, where
-//! `Y' = 0.2126 R + 0.7152 G + 0.0722 B`, `Pb = (B - Y') / 1.8556`, `Pr = (R - Y') / 1.5748`
-//! and `R, G, B` are the display-encoded `0..=1` values of [`RgbImage`] (no linearisation).
-//! Samples are rounded to the nearest integer and clamped to `0..=2^bits - 1`.
+//! A [`YuvCoding`] names the matrix and the range (ITU-T H.273). The default, and what
+//! [`crate::mvd::write_mvd`] writes, is BT.709 with limited ("video") range, as TMIV and RVS
+//! content uses. With `n` bits per sample and `s = 2^(n-8)`:
+//! - limited range: `Y = s (16 + 219 Y')`, `Cb = s (128 + 224 Pb)`, `Cr = s (128 + 224 Pr)`;
+//! - full range: `Y = (2^n - 1) Y'`, `Cb = 2^(n-1) + (2^n - 1) Pb`, `Cr = 2^(n-1) + (2^n - 1) Pr`;
+//!
+//! where `Y' = KR R + KG G + KB B`, `Pb = (B - Y') / (2 (1 - KB))`, `Pr = (R - Y') / (2 (1 - KR))`
+//! with the matrix's `KR, KB` (BT.709: 0.2126, 0.0722; BT.601: 0.299, 0.114; BT.2020: 0.2627,
+//! 0.0593; `KG = 1 - KR - KB`), and `R, G, B` are the display-encoded `0..=1` values of
+//! [`RgbImage`] (no linearisation). Samples are rounded to the nearest integer and clamped to
+//! `0..=2^n - 1`.
+//!
+//! MPEG camera files name no matrix or range. A dataset records its coding in `render.json`
+//! ([`crate::mvd::MvdDataset::coding`]); the CLI takes `--yuv-coding` for other files.
+//! [`undo_opencv_yuv_to_rgb`] recovers the colours of a PNG that OpenCV's BT.601 full-range
+//! conversion made from samples of another coding (how RVS writes PNG output from YUV inputs).
 //!
 //! Chroma subsampling (4:4:4 to 4:2:0) averages `Cb` and `Cr` over each 2x2 pixel block before
 //! rounding (a box filter centred between the four pixels); upsampling back repeats each chroma
@@ -37,12 +48,173 @@ use std::path::Path;
 /// The most pixels (`width * height`) of one frame accepted (guards against absurd sizes).
 pub const MAX_FRAME_PIXELS: u64 = 1 << 28;
 
-/// BT.709 luma weight of red.
-const KR: f64 = 0.2126;
-/// BT.709 luma weight of blue.
-const KB: f64 = 0.0722;
-/// BT.709 luma weight of green.
-const KG: f64 = 1.0 - KR - KB;
+/// The matrix of a [`YuvCoding`]: the luma weights of red and blue (ITU-T H.273
+/// `MatrixCoefficients`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum YuvMatrix {
+    /// ITU-R BT.601 (`KR` 0.299, `KB` 0.114; OpenCV's `COLOR_YUV2BGR`, JPEG).
+    Bt601,
+    /// ITU-R BT.709 (`KR` 0.2126, `KB` 0.0722; HD video, MPEG immersive video content).
+    #[default]
+    Bt709,
+    /// ITU-R BT.2020 non-constant luminance (`KR` 0.2627, `KB` 0.0593).
+    Bt2020,
+}
+
+impl YuvMatrix {
+    /// `(KR, KB)`, the luma weights of red and blue.
+    pub fn weights(self) -> (f64, f64) {
+        match self {
+            Self::Bt601 => (0.299, 0.114),
+            Self::Bt709 => (0.2126, 0.0722),
+            Self::Bt2020 => (0.2627, 0.0593),
+        }
+    }
+
+    /// `"BT.601"`, `"BT.709"` or `"BT.2020"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Bt601 => "BT.601",
+            Self::Bt709 => "BT.709",
+            Self::Bt2020 => "BT.2020",
+        }
+    }
+
+    /// `(Y', Pb, Pr)` of display-encoded RGB in `0..=1` (not clamped).
+    fn to_ypbpr(self, [r, g, b]: [f64; 3]) -> [f64; 3] {
+        let (kr, kb) = self.weights();
+        let y = kr * r + (1.0 - kr - kb) * g + kb * b;
+        [
+            y,
+            (b - y) / (2.0 * (1.0 - kb)),
+            (r - y) / (2.0 * (1.0 - kr)),
+        ]
+    }
+
+    /// RGB of `(Y', Pb, Pr)` (not clamped); inverts [`Self::to_ypbpr`].
+    fn to_rgb(self, [y, pb, pr]: [f64; 3]) -> [f64; 3] {
+        let (kr, kb) = self.weights();
+        let r = y + 2.0 * (1.0 - kr) * pr;
+        let b = y + 2.0 * (1.0 - kb) * pb;
+        [r, (y - kr * r - kb * b) / (1.0 - kr - kb), b]
+    }
+}
+
+/// The range of a [`YuvCoding`] (ITU-T H.273 `VideoFullRangeFlag`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum YuvRange {
+    /// Limited ("video", "TV") range: 8-bit `Y` in `16..=235`, chroma in `16..=240`.
+    #[default]
+    Limited,
+    /// Full ("PC", "JPEG") range: 8-bit samples in `0..=255`.
+    Full,
+}
+
+/// How a YUV file's samples code colour: a matrix and a range. Written and parsed as
+/// `"BT.709 limited range"` (the default), `"BT.601 full range"`, ...; the parser also takes
+/// short forms such as `bt709-limited`, `bt601-full` or `709 tv` (case-insensitive).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct YuvCoding {
+    /// The matrix.
+    pub matrix: YuvMatrix,
+    /// The range.
+    pub range: YuvRange,
+}
+
+impl YuvCoding {
+    /// BT.709 limited range, as RVS and TMIV content and our datasets use.
+    pub const BT709_LIMITED: Self = Self {
+        matrix: YuvMatrix::Bt709,
+        range: YuvRange::Limited,
+    };
+    /// BT.601 full range, what OpenCV's `COLOR_YUV2BGR` / `COLOR_BGR2YUV` assume.
+    pub const BT601_FULL: Self = Self {
+        matrix: YuvMatrix::Bt601,
+        range: YuvRange::Full,
+    };
+
+    /// `(offset, scale)` of `Y` and of chroma at `bits` bits per sample: a sample is
+    /// `offset + scale * value`, with `value` being `Y'` in `0..=1` or `Pb`/`Pr` in
+    /// `-0.5..=0.5`.
+    fn levels(self, bits: u32) -> [(f64, f64); 2] {
+        let bits = bits.clamp(1, 16);
+        match self.range {
+            YuvRange::Limited => {
+                let s = f64::from(1u32 << bits) / 256.0;
+                [(16.0 * s, 219.0 * s), (128.0 * s, 224.0 * s)]
+            }
+            YuvRange::Full => {
+                let max = f64::from((1u32 << bits) - 1);
+                [(0.0, max), (f64::from(1u32 << (bits - 1)), max)]
+            }
+        }
+    }
+
+    /// The samples `[Y, Cb, Cr]` of display-encoded RGB (clamped to `0..=1` first, NaN as 0),
+    /// before rounding.
+    fn encode(self, rgb: [f32; 3], bits: u32) -> [f64; 3] {
+        let rgb = rgb.map(|c| {
+            if c.is_nan() {
+                0.0
+            } else {
+                f64::from(c.clamp(0.0, 1.0))
+            }
+        });
+        let [y, pb, pr] = self.matrix.to_ypbpr(rgb);
+        let [(yo, ys), (co, cs)] = self.levels(bits);
+        [yo + ys * y, co + cs * pb, co + cs * pr]
+    }
+
+    /// Display-encoded RGB (not clamped) of samples `[Y, Cb, Cr]`; inverts [`Self::encode`].
+    fn decode(self, [y, cb, cr]: [f64; 3], bits: u32) -> [f64; 3] {
+        let [(yo, ys), (co, cs)] = self.levels(bits);
+        self.matrix
+            .to_rgb([(y - yo) / ys, (cb - co) / cs, (cr - co) / cs])
+    }
+}
+
+impl std::fmt::Display for YuvCoding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let range = match self.range {
+            YuvRange::Limited => "limited",
+            YuvRange::Full => "full",
+        };
+        write!(f, "{} {range} range", self.matrix.name())
+    }
+}
+
+impl std::str::FromStr for YuvCoding {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let expected = || {
+            format!(
+                "`{s}` is no YUV coding: expected a matrix (BT.601, BT.709 or BT.2020) and a \
+                 range (limited or full), e.g. \"BT.709 limited range\" or bt601-full"
+            )
+        };
+        let lower = s.to_ascii_lowercase();
+        let words: Vec<&str> = lower
+            .split(|c: char| c.is_whitespace() || c == '-' || c == '_' || c == ',')
+            .filter(|w| !w.is_empty() && *w != "range")
+            .collect();
+        let [matrix, range] = words.as_slice() else {
+            return Err(expected());
+        };
+        let matrix = match matrix.trim_start_matches("bt").trim_start_matches('.') {
+            "601" => YuvMatrix::Bt601,
+            "709" => YuvMatrix::Bt709,
+            "2020" => YuvMatrix::Bt2020,
+            _ => return Err(expected()),
+        };
+        let range = match *range {
+            "limited" | "tv" | "video" => YuvRange::Limited,
+            "full" | "pc" | "jpeg" => YuvRange::Full,
+            _ => return Err(expected()),
+        };
+        Ok(Self { matrix, range })
+    }
+}
 
 /// Chroma layout of a planar YUV file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -437,32 +609,14 @@ fn quantise(x: f64, max: u16) -> u16 {
     x.round().clamp(0.0, f64::from(max)) as u16
 }
 
-/// BT.709 `(Y', Pb, Pr)` of display-encoded RGB in `0..=1` (clamped first, NaN as 0).
-#[inline]
-fn rgb_to_ypbpr(rgb: [f32; 3]) -> [f64; 3] {
-    let [r, g, b] = rgb.map(|c| {
-        if c.is_nan() {
-            0.0
-        } else {
-            f64::from(c.clamp(0.0, 1.0))
-        }
-    });
-    let y = KR * r + KG * g + KB * b;
-    [
-        y,
-        (b - y) / (2.0 * (1.0 - KB)),
-        (r - y) / (2.0 * (1.0 - KR)),
-    ]
-}
-
 /// Converts an RGB image (display-encoded `0..=1`, see [`RgbImage`]) to a `YUV420` frame of
-/// `bits` bits per sample, BT.709 limited range (module documentation): `Y` in
-/// `16..=235 * 2^(bits-8)`, `Cb`/`Cr` in `16..=240 * 2^(bits-8)`, chroma averaged over each
+/// `bits` bits per sample in `coding` (module documentation; for BT.709 limited range `Y` is in
+/// `16..=235 * 2^(bits-8)`, `Cb`/`Cr` in `16..=240 * 2^(bits-8)`), chroma averaged over each
 /// 2x2 block. Out-of-range RGB values are clamped to `0..=1`, NaN is read as 0.
 ///
 /// Fails ([`LfError::Invalid`]) for an odd width or height, an empty image or `bits` outside
 /// `1..=16` (the limited-range offsets need `bits >= 8` to be meaningful).
-pub fn rgb_to_yuv_frame(image: &RgbImage, bits: u32) -> Result<YuvFrame> {
+pub fn rgb_to_yuv_frame(image: &RgbImage, bits: u32, coding: YuvCoding) -> Result<YuvFrame> {
     let format = YuvFormat {
         width: image.width,
         height: image.height,
@@ -479,37 +633,36 @@ pub fn rgb_to_yuv_frame(image: &RgbImage, bits: u32) -> Result<YuvFrame> {
             }
         }));
     }
-    let s = f64::from(1u32 << bits) / 256.0;
     let max = format.max_value();
     let (w, h) = (image.width, image.height);
     let (cw, ch) = format.chroma_size();
     let mut frame = YuvFrame::filled(format, 0);
-    let mut pb = vec![0.0f64; cw * ch];
-    let mut pr = vec![0.0f64; cw * ch];
+    let mut cb = vec![0.0f64; cw * ch];
+    let mut cr = vec![0.0f64; cw * ch];
     for yy in 0..h {
         for x in 0..w {
-            let [l, b, r] = rgb_to_ypbpr(image.pixel(x, yy));
-            frame.y[yy * w + x] = quantise(s * (16.0 + 219.0 * l), max);
+            let [l, b, r] = coding.encode(image.pixel(x, yy), bits);
+            frame.y[yy * w + x] = quantise(l, max);
             let c = (yy / 2) * cw + x / 2;
-            pb[c] += b;
-            pr[c] += r;
+            cb[c] += b;
+            cr[c] += r;
         }
     }
     for c in 0..cw * ch {
-        frame.u[c] = quantise(s * (128.0 + 224.0 * pb[c] / 4.0), max);
-        frame.v[c] = quantise(s * (128.0 + 224.0 * pr[c] / 4.0), max);
+        frame.u[c] = quantise(cb[c] / 4.0, max);
+        frame.v[c] = quantise(cr[c] / 4.0, max);
     }
     Ok(frame)
 }
 
-/// Converts a frame to RGB (display-encoded `0..=1`, clamped), inverting the BT.709
-/// limited-range coding of [`rgb_to_yuv_frame`] with `frame.format.bits`. `YUV420` chroma is
-/// upsampled by nearest neighbour (each sample covers its 2x2 block); a `YUV400` frame is grey.
+/// Converts a frame to RGB (display-encoded `0..=1`, clamped), inverting `coding` at
+/// `frame.format.bits` ([`rgb_to_yuv_frame`]). `YUV420` chroma is upsampled by nearest
+/// neighbour (each sample covers its 2x2 block); a `YUV400` frame is grey.
 ///
 /// # Panics
 ///
 /// When a plane's length differs from the format's plane size.
-pub fn yuv_frame_to_rgb(frame: &YuvFrame) -> RgbImage {
+pub fn yuv_frame_to_rgb(frame: &YuvFrame, coding: YuvCoding) -> RgbImage {
     let f = frame.format;
     let (w, h) = (f.width, f.height);
     let (cw, _) = f.chroma_size();
@@ -521,28 +674,44 @@ pub fn yuv_frame_to_rgb(frame: &YuvFrame) -> RgbImage {
             "U and V plane sizes of a {w}x{h} YUV420 frame"
         );
     }
-    let s = f64::from(1u32 << f.bits.clamp(1, 16)) / 256.0;
+    let mid = f64::from(f.mid_value());
     let mut image = RgbImage::new(w, h);
     for yy in 0..h {
         for x in 0..w {
-            let l = (f64::from(frame.y[yy * w + x]) / s - 16.0) / 219.0;
-            let (pb, pr) = match f.chroma {
+            let (cb, cr) = match f.chroma {
                 Chroma::Yuv420 => {
                     let c = (yy / 2) * cw + x / 2;
-                    (
-                        (f64::from(frame.u[c]) / s - 128.0) / 224.0,
-                        (f64::from(frame.v[c]) / s - 128.0) / 224.0,
-                    )
+                    (f64::from(frame.u[c]), f64::from(frame.v[c]))
                 }
-                Chroma::Yuv400 => (0.0, 0.0),
+                // Neutral chroma in either range (the chroma offset is 2^(bits-1) in both).
+                Chroma::Yuv400 => (mid, mid),
             };
-            let r = l + 2.0 * (1.0 - KR) * pr;
-            let b = l + 2.0 * (1.0 - KB) * pb;
-            let g = (l - KR * r - KB * b) / KG;
-            image.set_pixel(x, yy, [r, g, b].map(|c| c.clamp(0.0, 1.0) as f32));
+            let rgb = coding.decode([f64::from(frame.y[yy * w + x]), cb, cr], f.bits);
+            image.set_pixel(x, yy, rgb.map(|c| c.clamp(0.0, 1.0) as f32));
         }
     }
     image
+}
+
+/// The colours behind a PNG that OpenCV's `cvtColor(.., COLOR_YUV2BGR)` made from YUV samples
+/// of `coding` at `bits` bits per sample: OpenCV decodes every YUV as BT.601 full range, so the
+/// image's RGB is re-encoded with that coding (exactly, before rounding) and decoded with the
+/// samples' own. RVS writes its PNG output this way from YUV inputs; compared as it is, a
+/// BT.709 limited-range synthesis loses about 3 dB against its true view. Returns values
+/// clamped to `0..=1`.
+pub fn undo_opencv_yuv_to_rgb(image: &RgbImage, coding: YuvCoding, bits: u32) -> RgbImage {
+    // OpenCV sees the samples as fractions of their full scale; `bits` only places the
+    // limited-range offsets within it (16 * 2^(bits-8) of 2^bits - 1), a fraction of an 8-bit
+    // step between bit depths.
+    let mut out = RgbImage::new(image.width, image.height);
+    for y in 0..image.height {
+        for x in 0..image.width {
+            let samples = YuvCoding::BT601_FULL.encode(image.pixel(x, y), bits);
+            let rgb = coding.decode(samples, bits);
+            out.set_pixel(x, y, rgb.map(|c| c.clamp(0.0, 1.0) as f32));
+        }
+    }
+    out
 }
 
 /// Codes a depth map (metres, rows top to bottom, `width * height` values; the camera's depth
@@ -610,12 +779,17 @@ pub fn frame_to_depth(frame: &YuvFrame, camera: &Camera) -> Vec<f32> {
 }
 
 /// Frame `frame` of a camera's texture file as RGB: the camera's `Resolution`,
-/// `BitDepthColor` and `ColorSpace`, BT.709 limited range ([`read_frame`],
+/// `BitDepthColor` and `ColorSpace`, decoded with `coding` ([`read_frame`],
 /// [`yuv_frame_to_rgb`]).
-pub fn read_texture(path: impl AsRef<Path>, camera: &Camera, frame: usize) -> Result<RgbImage> {
+pub fn read_texture(
+    path: impl AsRef<Path>,
+    camera: &Camera,
+    frame: usize,
+    coding: YuvCoding,
+) -> Result<RgbImage> {
     let path = path.as_ref();
     let format = YuvFormat::from_camera_texture(camera).map_err(|e| reading(path, e))?;
-    Ok(yuv_frame_to_rgb(&read_frame(path, format, frame)?))
+    Ok(yuv_frame_to_rgb(&read_frame(path, format, frame)?, coding))
 }
 
 /// A camera's format error, named by the file that was to be read with it.
@@ -842,7 +1016,7 @@ mod tests {
     }
 
     fn yuv_of(rgb: [f32; 3], bits: u32) -> (u16, u16, u16) {
-        let f = rgb_to_yuv_frame(&solid(rgb), bits).unwrap();
+        let f = rgb_to_yuv_frame(&solid(rgb), bits, YuvCoding::default()).unwrap();
         assert!(f.y.iter().all(|&s| s == f.y[0]));
         assert!(f.u.iter().all(|&s| s == f.u[0]) && f.v.iter().all(|&s| s == f.v[0]));
         assert_eq!((f.y.len(), f.u.len()), (8, 2));
@@ -868,7 +1042,10 @@ mod tests {
             ([1.0, 0.0, 0.0], 10),
             ([1.0, 0.0, 0.0], 8),
         ] {
-            let back = yuv_frame_to_rgb(&rgb_to_yuv_frame(&solid(rgb), bits).unwrap());
+            let back = yuv_frame_to_rgb(
+                &rgb_to_yuv_frame(&solid(rgb), bits, YuvCoding::default()).unwrap(),
+                YuvCoding::default(),
+            );
             let d = back.max_abs_diff(&solid(rgb));
             assert!(
                 d < if bits == 8 { 1e-2 } else { 3e-3 },
@@ -877,13 +1054,15 @@ mod tests {
         }
         // Grey for YUV400, and the clamping of out-of-range input.
         let grey = YuvFrame::filled(fmt(2, 2, 10, Chroma::Yuv400), 940);
-        assert_eq!(yuv_frame_to_rgb(&grey).pixel(1, 1), [1.0; 3]);
+        assert_eq!(
+            yuv_frame_to_rgb(&grey, YuvCoding::default()).pixel(1, 1),
+            [1.0; 3]
+        );
         assert_eq!(yuv_of([2.0, -1.0, f32::NAN], 8), yuv_of([1.0, 0.0, 0.0], 8));
     }
 
-    #[test]
-    fn smooth_image_round_trip_psnr() {
-        let (w, h) = (96, 64);
+    /// A smooth, colourful test image.
+    fn smooth(w: usize, h: usize) -> RgbImage {
         let mut im = RgbImage::new(w, h);
         for y in 0..h {
             for x in 0..w {
@@ -899,7 +1078,109 @@ mod tests {
                 );
             }
         }
-        let frame = rgb_to_yuv_frame(&im, 10).unwrap();
+        im
+    }
+
+    #[test]
+    fn every_coding_has_its_exact_values_and_round_trips() {
+        let coded = |rgb: [f32; 3], bits: u32, coding: YuvCoding| {
+            let f = rgb_to_yuv_frame(&solid(rgb), bits, coding).unwrap();
+            (f.y[0], f.u[0], f.v[0])
+        };
+        // JPEG's full-range BT.601: red is (76.245, 84.97, 255.5) before rounding and clamping.
+        let jpeg = YuvCoding::BT601_FULL;
+        assert_eq!(coded([0.0; 3], 8, jpeg), (0, 128, 128));
+        assert_eq!(coded([1.0; 3], 8, jpeg), (255, 128, 128));
+        assert_eq!(coded([1.0, 0.0, 0.0], 8, jpeg), (76, 85, 255));
+        assert_eq!(coded([0.0, 0.0, 1.0], 8, jpeg), (29, 255, 107));
+        // 10-bit full range: Y = 1023 Y', chroma 512 + 1023 P.
+        assert_eq!(coded([1.0; 3], 10, jpeg), (1023, 512, 512));
+        // BT.2020 limited, 10 bits, green: Y = 64 + 876 * 0.678 = 657.93, Cb = 512 - 896 *
+        // 0.678 / 1.8814 = 189.11, Cr = 512 - 896 * 0.678 / 1.4746 = 100.03.
+        let uhd = YuvCoding {
+            matrix: YuvMatrix::Bt2020,
+            range: YuvRange::Limited,
+        };
+        assert_eq!(coded([0.0, 1.0, 0.0], 10, uhd), (658, 189, 100));
+        let im = smooth(96, 64);
+        for matrix in [YuvMatrix::Bt601, YuvMatrix::Bt709, YuvMatrix::Bt2020] {
+            for range in [YuvRange::Limited, YuvRange::Full] {
+                let coding = YuvCoding { matrix, range };
+                assert_eq!(coding.to_string().parse::<YuvCoding>(), Ok(coding));
+                let frame = rgb_to_yuv_frame(&im, 10, coding).unwrap();
+                let psnr = yuv_frame_to_rgb(&frame, coding).psnr(&im);
+                assert!(psnr > 40.0, "{coding}: {psnr} dB");
+                // Grey stays grey in every coding.
+                let grey = solid([0.25; 3]);
+                let back = yuv_frame_to_rgb(&rgb_to_yuv_frame(&grey, 16, coding).unwrap(), coding);
+                assert!(back.max_abs_diff(&grey) < 1e-4, "{coding}");
+            }
+        }
+    }
+
+    #[test]
+    fn codings_parse_from_their_names_and_short_forms() {
+        let ok = |s: &str| s.parse::<YuvCoding>().unwrap();
+        assert_eq!(ok("BT.709 limited range"), YuvCoding::BT709_LIMITED);
+        assert_eq!(YuvCoding::default(), YuvCoding::BT709_LIMITED);
+        assert_eq!(YuvCoding::BT709_LIMITED.to_string(), "BT.709 limited range");
+        assert_eq!(ok("bt601-full"), YuvCoding::BT601_FULL);
+        assert_eq!(ok("601 PC"), YuvCoding::BT601_FULL);
+        assert_eq!(ok("bt.2020_tv").matrix, YuvMatrix::Bt2020);
+        for bad in [
+            "",
+            "BT.709",
+            "BT.709 limited full",
+            "BT.710 limited",
+            "rgb full",
+        ] {
+            let e = bad.parse::<YuvCoding>().unwrap_err();
+            assert!(e.contains("BT.601, BT.709 or BT.2020"), "{bad}: {e}");
+        }
+    }
+
+    /// OpenCV's `COLOR_YUV2BGR` on float samples, as its documentation gives it (BT.601,
+    /// full range, delta 0.5): an implementation independent of [`YuvCoding`].
+    fn opencv_yuv_to_rgb(y: f64, u: f64, v: f64) -> [f64; 3] {
+        [
+            y + 1.403 * (v - 0.5),
+            y - 0.714 * (v - 0.5) - 0.344 * (u - 0.5),
+            y + 1.773 * (u - 0.5),
+        ]
+    }
+
+    #[test]
+    fn opencv_png_of_video_range_samples_is_undone() {
+        let im = smooth(96, 64);
+        let coding = YuvCoding::BT709_LIMITED;
+        let frame = rgb_to_yuv_frame(&im, 10, coding).unwrap();
+        let decoded = yuv_frame_to_rgb(&frame, coding);
+        // What RVS writes: the samples as fractions of full scale through OpenCV, then 8 bits.
+        let max = f64::from(frame.format.max_value());
+        let mut png = RgbImage::new(96, 64);
+        for y in 0..64 {
+            for x in 0..96 {
+                let c = (y / 2) * 48 + x / 2;
+                let [r, g, b] = opencv_yuv_to_rgb(
+                    f64::from(frame.y[y * 96 + x]) / max,
+                    f64::from(frame.u[c]) / max,
+                    f64::from(frame.v[c]) / max,
+                );
+                let byte = |c: f64| ((c.clamp(0.0, 1.0) * 255.0).round() / 255.0) as f32;
+                png.set_pixel(x, y, [byte(r), byte(g), byte(b)]);
+            }
+        }
+        let naive = png.psnr(&decoded);
+        let undone = undo_opencv_yuv_to_rgb(&png, coding, 10);
+        let fixed = undone.psnr(&decoded);
+        assert!(naive < 30.0, "read as it is: {naive} dB");
+        assert!(fixed > 45.0, "undone: {fixed} dB (naive {naive} dB)");
+    }
+
+    #[test]
+    fn smooth_image_round_trip_psnr() {
+        let im = smooth(96, 64);
+        let frame = rgb_to_yuv_frame(&im, 10, YuvCoding::default()).unwrap();
         assert!(frame.y.iter().all(|&s| (64..=940).contains(&s)));
         assert!(
             frame
@@ -908,7 +1189,7 @@ mod tests {
                 .chain(&frame.v)
                 .all(|&s| (64..=960).contains(&s))
         );
-        let back = yuv_frame_to_rgb(&frame);
+        let back = yuv_frame_to_rgb(&frame, YuvCoding::default());
         let psnr = back.psnr(&im);
         assert!(psnr > 40.0, "PSNR {psnr} dB");
         // Through a file too.
@@ -917,9 +1198,9 @@ mod tests {
         write_frames(&p, std::slice::from_ref(&frame)).unwrap();
         assert_eq!(read_frame(&p, frame.format, 0).unwrap(), frame);
         // Odd sizes and bad bit depths are refused.
-        assert!(rgb_to_yuv_frame(&RgbImage::new(3, 2), 10).is_err());
-        assert!(rgb_to_yuv_frame(&RgbImage::new(4, 2), 0).is_err());
-        assert!(rgb_to_yuv_frame(&RgbImage::new(4, 2), 17).is_err());
+        assert!(rgb_to_yuv_frame(&RgbImage::new(3, 2), 10, YuvCoding::default()).is_err());
+        assert!(rgb_to_yuv_frame(&RgbImage::new(4, 2), 0, YuvCoding::default()).is_err());
+        assert!(rgb_to_yuv_frame(&RgbImage::new(4, 2), 17, YuvCoding::default()).is_err());
     }
 
     /// Depth round trip within half a quantisation step of inverse depth.

@@ -34,7 +34,10 @@ pub(crate) fn synth(args: &SynthArgs) -> Result<()> {
         }
     }
     let settings = synth_settings(args, None);
-    let ds = MvdDataset::open(dataset)?;
+    let mut ds = MvdDataset::open(dataset)?;
+    if let Some(coding) = args.yuv_coding {
+        ds.coding = coding;
+    }
     let sources: Vec<lightfield::mpeg::Camera> = ds.source_views().into_iter().cloned().collect();
     let first = sources.first().with_context(|| {
         format!(
@@ -193,6 +196,14 @@ pub(crate) fn synth_config(path: &Path, args: &SynthArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     let inputs = CameraFile::from_json_file(&cfg.input_cameras)?;
+    // The textures' coding: the user's, or what a dataset folder holding the input camera file
+    // records (the default of MPEG content otherwise). YUV outputs are written in it too.
+    let coding = match args.yuv_coding {
+        Some(c) => c,
+        None => lightfield::mvd::folder_coding(
+            cfg.input_cameras.parent().unwrap_or_else(|| Path::new(".")),
+        )?,
+    };
     let virtuals = CameraFile::from_json_file(&cfg.virtual_cameras)?;
     let find = |file: &CameraFile, at: &Path, name: &str, key: &str| {
         file.camera(name).cloned().with_context(|| {
@@ -297,7 +308,7 @@ pub(crate) fn synth_config(path: &Path, args: &SynthArgs) -> Result<()> {
                 let (tex, ti) = file_for(tex, frame);
                 let color = if is_yuv(&tex) {
                     let ti = still_frame(&tex, YuvFormat::from_camera_texture(c)?, ti)?;
-                    read_texture(&tex, c, ti)?
+                    read_texture(&tex, c, ti, coding)?
                 } else {
                     io::read_rgb_image(&tex)?
                 };
@@ -331,7 +342,7 @@ pub(crate) fn synth_config(path: &Path, args: &SynthArgs) -> Result<()> {
             synth.synthesize_into(&views, &target, &settings, &mut out)?;
             let o = &cfg.outputs[v];
             if is_yuv(o) {
-                yuv[v].push(rgb_to_yuv_frame(&out.color, vc.bit_depth_color)?);
+                yuv[v].push(rgb_to_yuv_frame(&out.color, vc.bit_depth_color, coding)?);
             } else {
                 let (name, _) = file_for(o, frame);
                 write_rgb_image(&name, &out.color)?;
@@ -397,6 +408,15 @@ pub(crate) fn metrics(args: &MetricsArgs) -> Result<()> {
             )
         }
     };
+    // YUV samples' coding: the user's, or what the dataset holding the camera file records.
+    let coding = match (args.yuv_coding, &args.yuv_camera) {
+        (Some(c), _) => c,
+        (None, Some(spec)) => {
+            let file = Path::new(spec.rsplit_once(':').map_or(spec.as_str(), |(f, _)| f));
+            lightfield::mvd::folder_coding(file.parent().unwrap_or_else(|| Path::new(".")))?
+        }
+        (None, None) => lightfield::mpeg::YuvCoding::default(),
+    };
     let read = |path: &Path| -> Result<RgbImage> {
         let yuv = path
             .extension()
@@ -410,9 +430,24 @@ pub(crate) fn metrics(args: &MetricsArgs) -> Result<()> {
                 path.display()
             )
         })?;
-        Ok(lightfield::mpeg::read_texture(path, c, args.frame)?)
+        Ok(lightfield::mpeg::read_texture(path, c, args.frame, coding)?)
     };
-    let a = read(&args.image)?;
+    let mut a = read(&args.image)?;
+    if args.opencv_png {
+        if args
+            .image
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("yuv"))
+        {
+            bail!(
+                "--opencv-png: {} is a YUV file, read with its own coding; the option is for \
+                 PNG output that OpenCV converted from YUV",
+                args.image.display()
+            );
+        }
+        let bits = camera.as_ref().map_or(10, |c| c.bit_depth_color);
+        a = lightfield::mpeg::undo_opencv_yuv_to_rgb(&a, coding, bits);
+    }
     let b = read(&args.reference)?;
     if (a.width, a.height) != (b.width, b.height) {
         bail!(
