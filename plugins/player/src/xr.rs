@@ -4,9 +4,11 @@
 //! loader, no runtime installed, or no headset) bevy_mod_openxr logs the error, keeps the
 //! normal renderer and sets [`XrState::Unavailable`]; [`XrPlayerPlugin`] then logs the
 //! fallback reason once and the desktop camera and window go on as usual. With a session, the
-//! per-eye cameras get the exact-colour settings of [`crate::exact_camera`] and the first eye
-//! becomes the [`GazeHead`], so gaze mapping and the refocus viewport follow the headset.
-//! Each eye samples the panorama in its own direction (the sphere shader is per view).
+//! per-eye cameras get the exact-colour settings of [`crate::exact_camera`], and an [`XrHead`]
+//! entity at the midpoint of the eyes, turned as they are, becomes the [`GazeHead`]: gaze
+//! mapping, the refocus viewport and the 3DoF+ head pose follow the headset, and a 3DoF+ view
+//! is synthesized at the centre of the head, not at one eye. Each eye samples the panorama in
+//! its own direction (the sphere shader is per view); both see the one panorama.
 //!
 //! **Gaze in a headset** ([`choose_xr_gaze`]): [`xr_plugins`] asks for
 //! `XR_EXT_eye_gaze_interaction`. Runtimes offer that extension whether or not the system has
@@ -143,6 +145,10 @@ impl Plugin for XrPlayerPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<XrStatus>()
             .add_systems(PreUpdate, (report_xr_state, adopt_xr_cameras))
+            .add_systems(
+                PostUpdate,
+                follow_eyes.after(bevy::transform::TransformSystems::Propagate),
+            )
             .add_systems(Startup, create_eye_gaze_action.run_if(session_available))
             .add_systems(OxrSendActionBindings, suggest_eye_gaze_binding)
             .add_systems(XrSessionCreated, (attach_eye_gaze, spawn_eye_gaze_space))
@@ -338,20 +344,62 @@ fn report_xr_state(state: Option<Res<XrState>>, mut status: ResMut<XrStatus>) {
     };
 }
 
+/// The viewer's head in a headset, and the [`GazeHead`] there: the midpoint of the eye
+/// cameras (the cyclopean eye), with their mean orientation, kept by [`follow_eyes`] each frame
+/// after transform propagation (so it lags the eyes by as much as any `GlobalTransform` read
+/// in `Update` does). One is spawned when the first eyes appear, and it outlives sessions.
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct XrHead;
+
 fn adopt_xr_cameras(
     mut commands: Commands,
-    added: Query<(Entity, &XrCamera), Added<XrCamera>>,
+    added: Query<Entity, Added<XrCamera>>,
     desktop: Query<Entity, (With<PlayerCamera>, With<GazeHead>)>,
+    heads: Query<(), With<XrHead>>,
 ) {
-    for (entity, eye) in &added {
-        let mut e = commands.entity(entity);
-        e.insert((Tonemapping::None, DebandDither::Disabled, Msaa::Off));
-        if eye.0 == 0 {
-            e.insert(GazeHead);
-            for d in &desktop {
-                commands.entity(d).remove::<GazeHead>();
-            }
+    for entity in &added {
+        commands
+            .entity(entity)
+            .insert((Tonemapping::None, DebandDither::Disabled, Msaa::Off));
+    }
+    if !added.is_empty() && heads.is_empty() {
+        commands.spawn((XrHead, GazeHead, Transform::default(), Name::new("XR head")));
+        for d in &desktop {
+            commands.entity(d).remove::<GazeHead>();
         }
+    }
+}
+
+type HeadItem = (&'static mut Transform, &'static mut GlobalTransform);
+type HeadOnly = (With<XrHead>, Without<XrCamera>);
+
+/// Puts the [`XrHead`] at the midpoint of the eyes with their mean orientation (the quaternions'
+/// normalised sum, signs aligned to the first eye: exact for two eyes, which differ by little).
+/// Without eyes (between sessions) the head stays where it was.
+fn follow_eyes(eyes: Query<(&XrCamera, &GlobalTransform)>, mut heads: Query<HeadItem, HeadOnly>) {
+    let mut eyes: Vec<(u32, Transform)> = eyes
+        .iter()
+        .map(|(eye, at)| (eye.0, at.compute_transform()))
+        .collect();
+    let Some(&(_, first)) = eyes.iter().min_by_key(|(i, _)| *i) else {
+        return;
+    };
+    eyes.sort_by_key(|(i, _)| *i);
+    let n = eyes.len() as f32;
+    let position = eyes.iter().map(|(_, t)| t.translation).sum::<Vec3>() / n;
+    let sum = eyes.iter().fold(Vec4::ZERO, |acc, (_, t)| {
+        let q = Vec4::from(t.rotation);
+        acc + if q.dot(Vec4::from(first.rotation)) < 0.0 {
+            -q
+        } else {
+            q
+        }
+    });
+    let rotation = Quat::from_vec4(sum).normalize();
+    let head = Transform::from_translation(position).with_rotation(rotation);
+    for (mut t, mut g) in &mut heads {
+        *t = head;
+        *g = GlobalTransform::from(head);
     }
 }
 
@@ -413,5 +461,72 @@ mod tests {
             .iter(world)
             .count();
         assert_eq!(left, 0);
+    }
+
+    #[test]
+    fn the_head_is_the_midpoint_of_the_eyes_and_outlives_them() {
+        let mut app = App::new();
+        app.add_plugins((MinimalPlugins, TransformPlugin, XrPlayerPlugin));
+        let desktop = app
+            .world_mut()
+            .spawn((
+                PlayerCamera {
+                    yaw_deg: 0.0,
+                    pitch_deg: 0.0,
+                },
+                GazeHead,
+            ))
+            .id();
+        let forward = Quat::from_rotation_y(0.4) * Quat::from_rotation_x(-0.1);
+        // Eyes 6.4 cm apart along the head's right axis, canted 2 degrees outwards each.
+        let right = forward * Vec3::X;
+        let centre = Vec3::new(0.1, 1.6, -0.2);
+        let cant = Quat::from_rotation_y(2f32.to_radians());
+        let eye = |i: u32, side: f32, turn: Quat| {
+            (
+                XrCamera(i),
+                Transform::from_translation(centre + side * 0.032 * right)
+                    .with_rotation(forward * turn),
+            )
+        };
+        let left = app.world_mut().spawn(eye(0, -1.0, cant)).id();
+        let right_eye = app.world_mut().spawn(eye(1, 1.0, cant.inverse())).id();
+        app.update();
+        app.update();
+        let world = app.world_mut();
+        let mut heads = world.query_filtered::<(Entity, &GlobalTransform), With<GazeHead>>();
+        let found: Vec<(Entity, GlobalTransform)> =
+            heads.iter(world).map(|(e, g)| (e, *g)).collect();
+        assert_eq!(found.len(), 1, "one GazeHead: {found:?}");
+        let (head, at) = found[0];
+        assert!(world.get::<XrHead>(head).is_some());
+        assert!(world.get::<GazeHead>(desktop).is_none());
+        assert!(world.get::<GazeHead>(left).is_none());
+        assert!(at.translation().distance(centre) < 1e-5, "{at:?}");
+        assert!(at.rotation().angle_between(forward) < 1e-4, "{at:?}");
+        // A session ends (the eyes go) and another starts: the one head stays, and follows.
+        world.entity_mut(left).despawn();
+        world.entity_mut(right_eye).despawn();
+        app.update();
+        let moved = centre + Vec3::new(0.0, 0.0, 0.5);
+        let world = app.world_mut();
+        world.spawn((
+            XrCamera(0),
+            Transform::from_translation(moved - 0.03 * Vec3::X),
+        ));
+        world.spawn((
+            XrCamera(1),
+            Transform::from_translation(moved + 0.03 * Vec3::X),
+        ));
+        app.update();
+        app.update();
+        let world = app.world_mut();
+        let at: Vec<GlobalTransform> = world
+            .query_filtered::<&GlobalTransform, With<GazeHead>>()
+            .iter(world)
+            .copied()
+            .collect();
+        assert_eq!(at.len(), 1);
+        assert!(at[0].translation().distance(moved) < 1e-5, "{:?}", at[0]);
     }
 }
