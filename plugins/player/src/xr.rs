@@ -377,26 +377,20 @@ type HeadOnly = (With<XrHead>, Without<XrCamera>);
 /// normalised sum, signs aligned to the first eye: exact for two eyes, which differ by little).
 /// Without eyes (between sessions) the head stays where it was.
 fn follow_eyes(eyes: Query<(&XrCamera, &GlobalTransform)>, mut heads: Query<HeadItem, HeadOnly>) {
-    let mut eyes: Vec<(u32, Transform)> = eyes
-        .iter()
-        .map(|(eye, at)| (eye.0, at.compute_transform()))
-        .collect();
-    let Some(&(_, first)) = eyes.iter().min_by_key(|(i, _)| *i) else {
+    let Some((_, first)) = eyes.iter().min_by_key(|(eye, _)| eye.0) else {
         return;
     };
-    eyes.sort_by_key(|(i, _)| *i);
-    let n = eyes.len() as f32;
-    let position = eyes.iter().map(|(_, t)| t.translation).sum::<Vec3>() / n;
-    let sum = eyes.iter().fold(Vec4::ZERO, |acc, (_, t)| {
-        let q = Vec4::from(t.rotation);
-        acc + if q.dot(Vec4::from(first.rotation)) < 0.0 {
-            -q
-        } else {
-            q
-        }
-    });
-    let rotation = Quat::from_vec4(sum).normalize();
-    let head = Transform::from_translation(position).with_rotation(rotation);
+    let reference = Vec4::from(first.rotation());
+    let (mut position, mut sum, mut n) = (Vec3::ZERO, Vec4::ZERO, 0.0);
+    for (_, at) in &eyes {
+        let (_, rotation, translation) = at.to_scale_rotation_translation();
+        position += translation;
+        n += 1.0;
+        let q = Vec4::from(rotation);
+        sum += if q.dot(reference) < 0.0 { -q } else { q };
+    }
+    let head =
+        Transform::from_translation(position / n).with_rotation(Quat::from_vec4(sum).normalize());
     for (mut t, mut g) in &mut heads {
         *t = head;
         *g = GlobalTransform::from(head);
