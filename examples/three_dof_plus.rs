@@ -9,6 +9,7 @@
 //! cargo run --release --example three_dof_plus -- --pose 0.1,0,0,30,0,0 --frames 5 --screenshot out.png
 //! cargo run --release --example three_dof_plus -- --trace assets/traces/museum_walk.csv
 //! cargo run --release --example three_dof_plus -- --dof-mm 20   # focus where the mouse points
+//! cargo run --release --example three_dof_plus -- --xr            # a headset: a view per eye
 //! ```
 //!
 //! Without a path it opens the built-in Museum-like rig (24 outward-facing 180-degree cameras
@@ -83,9 +84,15 @@ struct Args {
     /// Synthesize on the GPU (render-world passes) instead of the CPU task pool.
     #[arg(long, conflicts_with = "dof_mm")]
     gpu: bool,
-    /// Run in an OpenXR headset (falls back to the window without a runtime).
+    /// Run in an OpenXR headset (falls back to the window without a runtime); the view is
+    /// synthesized per eye (`--ipd-mm`).
     #[arg(long)]
     xr: bool,
+    /// Synthesize a view per eye, the eyes this far apart in millimetres [default with --xr:
+    /// 63, the adult mean; without: one view at the head]. The window shows the left eye's;
+    /// in a headset each eye sees its own. The CPU path only.
+    #[arg(long)]
+    ipd_mm: Option<f64>,
     /// Window size `WxH` in pixels.
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     window: (u32, u32),
@@ -180,6 +187,15 @@ fn main() -> Result<()> {
                     lightfield_vr::lightfield::select::offline::OfflineTable::read(p)?,
                 )),
                 None => None,
+            },
+            stereo_ipd_m: match args.ipd_mm {
+                Some(mm) if !(mm.is_finite() && mm > 0.0 && mm <= 100.0) => {
+                    bail!("--ipd-mm {mm}: must be in (0, 100]")
+                }
+                Some(mm) => Some(mm * 1e-3),
+                None => args
+                    .xr
+                    .then_some(lightfield_vr::lightfield::pose::DEFAULT_IPD_M),
             },
             ..default()
         });

@@ -609,6 +609,7 @@ fn sphere_shows_a_rotated_camera_image_where_the_camera_projects() {
             decode_srgb: true,
         }),
         depth_preview: None,
+        right_eye: None,
     });
     let (tw, th) = (64u32, 64u32);
     let target = render_target(&mut app, tw, th);

@@ -541,3 +541,116 @@ fn an_offline_table_gives_the_set_of_the_nearest_viewpoint() {
     let covered = union_count(&masks, &sel.views);
     assert_eq!(sel.coverage, covered as f64 / masks[0].len() as f64);
 }
+
+/// Stereo: with the eyes 64 mm apart, each eye gets the core's synthesis at its own position
+/// (the selection's views, chosen at the head's centre), the right one on
+/// `DisplayedPanorama::right_eye`; a turn of the head moves the eyes and synthesizes again; with
+/// depth of field both eyes are blurred at the left eye's gaze depth.
+#[test]
+fn stereo_synthesizes_a_view_per_eye_where_the_eyes_are() {
+    use lightfield_vr::lfvr_synth::gaze_focus;
+    use lightfield_vr::lightfield::pose::Eye;
+    use lightfield_vr::lightfield::synth::focus::{DepthOfField, depth_of_field};
+    let dir = dataset("three-dof-stereo");
+    let mut app = app();
+    let ipd = 0.064;
+    app.insert_resource(ViewSelectionSettings {
+        stereo_ipd_m: Some(ipd),
+        ..default()
+    });
+    activate(&mut app, dir.path());
+    let pose = Pose::from_array([0.05, -0.02, 0.0, 30.0, 0.0, 0.0]);
+    set_head(&mut app, &pose);
+    settle(&mut app);
+
+    let ds = MvdDataset::open(dir.path()).unwrap();
+    let views = ds.load_source_views(0).unwrap();
+    let d = app.world().resource::<ViewSelectionSettings>().d;
+    let selector = Selector::from_views(&ds.cameras, &views, d, dir.path()).unwrap();
+    let check = |app: &App, pose: &Pose| {
+        let sel = app.world().resource::<ViewSelection>().clone();
+        let [left, right] = sel.eyes.clone().expect("eye targets");
+        assert_eq!(left, selector.viewer_target(&sel.pose.eye(Eye::Left, ipd)));
+        assert_eq!(
+            right,
+            selector.viewer_target(&sel.pose.eye(Eye::Right, ipd))
+        );
+        assert!((sel.pose.position - pose.position).length() < 1e-6);
+        assert!(((right.position - left.position).length() - ipd).abs() < 1e-9);
+        let synth = app.world().resource::<ViewSynthesis>().clone();
+        let r = synth.right.clone().expect("a right eye");
+        assert_eq!(synth.target.as_ref(), Some(&left));
+        assert_eq!(r.target, right);
+        let settings = app.world().resource::<ViewSynthesisSettings>().synth;
+        let sources: Vec<_> = sel.views.iter().map(|&i| views[i].source()).collect();
+        for (got, target) in [
+            (synth.result.clone().unwrap(), &left),
+            (r.result.clone(), &right),
+        ] {
+            let core = synthesize(&sources, target, &settings).unwrap();
+            assert_eq!(got.covered, core.covered);
+            let err = got
+                .color
+                .data
+                .iter()
+                .zip(&core.color.data)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0f32, f32::max);
+            assert!(
+                err < 1e-6,
+                "{}: colour differs from the core by {err}",
+                target.name
+            );
+        }
+        let shown = app.world().resource::<DisplayedPanorama>().clone();
+        assert_eq!(shown.image, synth.image);
+        assert_eq!(shown.right_eye.as_ref(), Some(&r.image));
+        // The eyes see different views (parallax).
+        let left_out = synth.result.clone().unwrap();
+        assert_ne!(left_out.color.data, r.result.color.data);
+        (synth, r)
+    };
+    let (first, _) = check(&app, &pose);
+    // A turn of the head moves the eyes 4.5 cm: a new selection and a view per eye again.
+    let turned = Pose::from_array([0.05, -0.02, 0.0, 120.0, 0.0, 0.0]);
+    set_head(&mut app, &turned);
+    settle(&mut app);
+    let (second, _) = check(&app, &turned);
+    assert!(second.generation > first.generation);
+
+    // Depth of field: both eyes at the left eye's gaze depth.
+    let dof = DepthOfField {
+        aperture_m: 0.03,
+        ..DepthOfField::default()
+    };
+    app.world_mut()
+        .resource_mut::<ViewSynthesisSettings>()
+        .depth_of_field = Some(dof);
+    assert!(update_until(&mut app, |w| {
+        w.resource::<ViewSynthesis>().focus.is_some() && w.resource::<ViewSynthesisState>().idle()
+    }));
+    let synth = app.world().resource::<ViewSynthesis>().clone();
+    let left = synth.result.clone().unwrap();
+    let target = synth.target.clone().unwrap();
+    let focus = gaze_focus(&left, &target, Vec3::NEG_Z).expect("a depth straight ahead");
+    assert_eq!(synth.focus.map(|f| f.0), Some(focus));
+    let r = synth.right.clone().unwrap();
+    let want = depth_of_field(&r.result.color, &r.result.depth, &r.target, focus, &dof).unwrap();
+    let img = app
+        .world()
+        .resource::<Assets<Image>>()
+        .get(&r.image)
+        .unwrap();
+    let data = img.data.as_ref().unwrap();
+    let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+    let changed: Vec<usize> = (0..r.result.covered.len())
+        .filter(|&i| q(want.data[i * 3]) != q(r.result.color.data[i * 3]))
+        .collect();
+    assert!(
+        !changed.is_empty(),
+        "the blur changed nothing in the right eye"
+    );
+    for &i in changed.iter().take(50) {
+        assert_eq!(data[i * 4], q(want.data[i * 3]), "right-eye pixel {i}");
+    }
+}

@@ -315,6 +315,10 @@ pub struct DisplayedPanorama {
     pub mapping: Option<PanoramaMapping>,
     /// A grey depth preview of the same mapping (`Rgba8UnormSrgb`, shown on request).
     pub depth_preview: Option<Handle<Image>>,
+    /// In stereo, what the right eye sees instead of `image` (same format and mapping); `image`
+    /// is then the left eye's, which the desktop window shows too. `None`: both eyes see
+    /// `image`.
+    pub right_eye: Option<Handle<Image>>,
 }
 
 /// How a displayed image maps to directions from the eye.

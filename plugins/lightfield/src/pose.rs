@@ -147,7 +147,34 @@ impl Pose {
     pub fn head_rotation(&self) -> DQuat {
         self.to_bevy().1
     }
+
+    /// The pose of one eye of a head at this pose whose eyes are `ipd_m` metres apart: the
+    /// head's position moved by half of it along the head's own left axis (`+y` of the head,
+    /// turned with it) for [`Eye::Left`], or its right axis; the orientation is the head's.
+    pub fn eye(&self, eye: Eye, ipd_m: f64) -> Self {
+        let side = match eye {
+            Eye::Left => 0.5,
+            Eye::Right => -0.5,
+        };
+        Self {
+            position: self.position + self.rotation() * DVec3::new(0.0, side * ipd_m, 0.0),
+            ..*self
+        }
+    }
 }
+
+/// One of the viewer's two eyes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Eye {
+    /// The left eye (OpenXR's view 0).
+    Left,
+    /// The right eye (OpenXR's view 1).
+    Right,
+}
+
+/// The default distance between the eyes, metres: the adult mean interpupillary distance
+/// (about 63 mm).
+pub const DEFAULT_IPD_M: f64 = 0.063;
 
 impl std::str::FromStr for Pose {
     type Err = String;
@@ -178,6 +205,33 @@ mod tests {
     use crate::panorama::head_from_lonlat_deg;
     use crate::stats::seeded_rng;
     use rand::RngExt;
+
+    #[test]
+    fn eyes_sit_half_the_distance_to_either_side_of_the_head() {
+        let head = Pose::from_array([0.1, 0.2, 1.6, 0.0, 0.0, 0.0]);
+        // Looking along +x, the left eye is towards +y.
+        let l = head.eye(Eye::Left, 0.064);
+        assert!(close(l.position, DVec3::new(0.1, 0.232, 1.6)), "{l:?}");
+        assert_eq!(l.ypr_deg(), head.ypr_deg());
+        // Turned 90 degrees left (facing +y), the left eye is towards -x; rolled 90 degrees
+        // (the head's up towards its right), the left eye is up.
+        let turned = Pose::from_array([0.0, 0.0, 0.0, 90.0, 0.0, 0.0]);
+        assert!(close(
+            turned.eye(Eye::Left, 0.064).position,
+            DVec3::new(-0.032, 0.0, 0.0)
+        ));
+        let rolled = Pose::from_array([0.0, 0.0, 0.0, 0.0, 0.0, 90.0]);
+        assert!(close(
+            rolled.eye(Eye::Right, 0.064).position,
+            DVec3::new(0.0, 0.0, -0.032)
+        ));
+        // In Bevy's frame the eyes lie along the head's x axis (right is +x), IPD apart.
+        let any = Pose::from_array([0.3, -0.1, 1.2, 37.0, -12.0, 8.0]);
+        let (lt, rot) = any.eye(Eye::Left, 0.07).to_bevy();
+        let (rt, _) = any.eye(Eye::Right, 0.07).to_bevy();
+        let local = rot.inverse() * (rt - lt);
+        assert!(close(local, DVec3::new(0.07, 0.0, 0.0)), "{local:?}");
+    }
 
     #[test]
     fn poses_parse_from_six_numbers() {

@@ -322,6 +322,18 @@ impl Material for PanoramaMaterial {
 #[derive(Component, Clone, Debug, Default)]
 pub struct PanoramaSphere;
 
+/// The render layer of the right eye's sphere. In stereo the right eye sees its own image
+/// ([`DisplayedPanorama::right_eye`]) on a second, slightly smaller sphere on this layer only,
+/// drawn in front of the first; a camera that renders it (the headset's right eye, given this
+/// layer beside layer 0 by the `xr` module's `XrPlayerPlugin`) sees the right eye's view,
+/// every other camera the left's. Without a right-eye image that sphere shows the same as the
+/// first.
+pub const RIGHT_EYE_LAYER: usize = 7;
+
+/// Marks the right eye's sphere (see [`RIGHT_EYE_LAYER`]).
+#[derive(Component, Clone, Debug, Default)]
+pub struct RightEyeSphere;
+
 /// Spawns the sphere once something is to be shown.
 fn spawn_sphere(
     mut commands: Commands,
@@ -336,15 +348,26 @@ fn spawn_sphere(
     if !spheres.is_empty() {
         return;
     }
-    let material = materials.add(PanoramaMaterial {
-        params: PanoramaParams::of(&mapping),
-        image: displayed.image.clone(),
-    });
+    let mut material = || {
+        materials.add(PanoramaMaterial {
+            params: PanoramaParams::of(&mapping),
+            image: displayed.image.clone(),
+        })
+    };
+    let (left, right) = (material(), material());
     commands.spawn((
         Mesh3d(meshes.add(Sphere::new(SPHERE_RADIUS).mesh().uv(96, 48))),
-        MeshMaterial3d(material),
+        MeshMaterial3d(left),
         Transform::IDENTITY,
         PanoramaSphere,
+    ));
+    commands.spawn((
+        Mesh3d(meshes.add(Sphere::new(SPHERE_RADIUS * 0.99).mesh().uv(96, 48))),
+        MeshMaterial3d(right),
+        Transform::IDENTITY,
+        PanoramaSphere,
+        RightEyeSphere,
+        bevy::camera::visibility::RenderLayers::layer(RIGHT_EYE_LAYER),
     ));
 }
 
@@ -352,13 +375,18 @@ fn spawn_sphere(
 fn update_sphere(
     settings: Res<PlayerSettings>,
     displayed: Res<DisplayedPanorama>,
-    spheres: Query<&MeshMaterial3d<PanoramaMaterial>, With<PanoramaSphere>>,
+    spheres: Query<(&MeshMaterial3d<PanoramaMaterial>, Has<RightEyeSphere>), With<PanoramaSphere>>,
     mut materials: ResMut<Assets<PanoramaMaterial>>,
 ) {
     let Some(mapping) = displayed.mapping else {
         return;
     };
-    for material in &spheres {
+    for (material, right_eye) in &spheres {
+        let colour = match (&displayed.right_eye, right_eye) {
+            (Some(right), true) => right.clone(),
+            _ => displayed.image.clone(),
+        };
+        // The depth preview (the left eye's in stereo) is shown to both eyes.
         let (image, params) = match (&displayed.depth_preview, settings.show_depth) {
             // The depth preview is an sRGB texture, decoded by the sampler already.
             (Some(d), true) => (
@@ -368,7 +396,7 @@ fn update_sphere(
                     ..mapping
                 }),
             ),
-            _ => (displayed.image.clone(), PanoramaParams::of(&mapping)),
+            _ => (colour, PanoramaParams::of(&mapping)),
         };
         let Some(current) = materials.get(&material.0) else {
             continue;
@@ -455,5 +483,69 @@ mod tests {
             (p.yaw_deg - 90.0).abs() < 1e-4 && p.pitch_deg.abs() < 1e-4,
             "{p:?}"
         );
+    }
+
+    /// In stereo the right eye's sphere shows `right_eye` on its own layer; the first sphere,
+    /// which every other camera sees, the left eye's image; without a right-eye image both show
+    /// the one image.
+    #[test]
+    fn the_right_eye_sphere_shows_the_right_eye_image_on_its_layer() {
+        use bevy::camera::visibility::RenderLayers;
+        let mut app = App::new();
+        app.add_plugins((MinimalPlugins, AssetPlugin::default()))
+            .init_asset::<Mesh>()
+            .init_asset::<Image>()
+            .init_asset::<PanoramaMaterial>()
+            .init_resource::<PlayerSettings>()
+            .add_systems(Update, (spawn_sphere, update_sphere).chain());
+        let (left, right) = {
+            let mut images = app.world_mut().resource_mut::<Assets<Image>>();
+            (images.add(Image::default()), images.add(Image::default()))
+        };
+        let display = Display::Equirect(lightfield::panorama::Equirect::full(64, 32));
+        app.insert_resource(DisplayedPanorama {
+            image: left.clone(),
+            mapping: Some(PanoramaMapping {
+                display,
+                rotation: Quat::IDENTITY,
+                decode_srgb: true,
+            }),
+            depth_preview: None,
+            right_eye: Some(right.clone()),
+        });
+        app.update();
+        let shown = |app: &mut App| {
+            let world = app.world_mut();
+            let mut q = world.query::<(
+                &MeshMaterial3d<PanoramaMaterial>,
+                Option<&RenderLayers>,
+                Has<RightEyeSphere>,
+            )>();
+            let spheres: Vec<_> = q
+                .iter(world)
+                .map(|(m, l, r)| (m.0.clone(), l.cloned(), r))
+                .collect();
+            let materials = world.resource::<Assets<PanoramaMaterial>>();
+            spheres
+                .into_iter()
+                .map(|(m, l, r)| (materials.get(&m).unwrap().image.clone(), l, r))
+                .collect::<Vec<_>>()
+        };
+        let spheres = shown(&mut app);
+        assert_eq!(spheres.len(), 2);
+        for (image, layers, right_eye) in spheres {
+            if right_eye {
+                assert_eq!(image, right);
+                assert_eq!(layers, Some(RenderLayers::layer(RIGHT_EYE_LAYER)));
+            } else {
+                assert_eq!(image, left);
+                assert_eq!(layers, None, "the left sphere is on the default layer");
+            }
+        }
+        app.world_mut()
+            .resource_mut::<DisplayedPanorama>()
+            .right_eye = None;
+        app.update();
+        assert!(shown(&mut app).iter().all(|(image, _, _)| *image == left));
     }
 }

@@ -8,7 +8,9 @@
 //! entity at the midpoint of the eyes, turned as they are, becomes the [`GazeHead`]: gaze
 //! mapping, the refocus viewport and the 3DoF+ head pose follow the headset, and a 3DoF+ view
 //! is synthesized at the centre of the head, not at one eye. Each eye samples the panorama in
-//! its own direction (the sphere shader is per view); both see the one panorama.
+//! its own direction (the sphere shader is per view); the right eye (view 1) also renders
+//! [`RIGHT_EYE_LAYER`], so in stereo it sees the right eye's image
+//! ([`lfvr_assets::DisplayedPanorama::right_eye`]) and the left eye the left's.
 //!
 //! **Gaze in a headset** ([`choose_xr_gaze`]): [`xr_plugins`] asks for
 //! `XR_EXT_eye_gaze_interaction`. Runtimes offer that extension whether or not the system has
@@ -25,8 +27,9 @@
 
 pub mod loader;
 
-use crate::PlayerCamera;
+use crate::{PlayerCamera, RIGHT_EYE_LAYER};
 use bevy::app::PluginGroupBuilder;
+use bevy::camera::visibility::RenderLayers;
 use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
 use bevy::prelude::*;
 use bevy_mod_openxr::action_binding::{OxrSendActionBindings, OxrSuggestActionBinding};
@@ -353,14 +356,17 @@ pub struct XrHead;
 
 fn adopt_xr_cameras(
     mut commands: Commands,
-    added: Query<Entity, Added<XrCamera>>,
+    added: Query<(Entity, &XrCamera), Added<XrCamera>>,
     desktop: Query<Entity, (With<PlayerCamera>, With<GazeHead>)>,
     heads: Query<(), With<XrHead>>,
 ) {
-    for entity in &added {
-        commands
-            .entity(entity)
-            .insert((Tonemapping::None, DebandDither::Disabled, Msaa::Off));
+    for (entity, eye) in &added {
+        let mut e = commands.entity(entity);
+        e.insert((Tonemapping::None, DebandDither::Disabled, Msaa::Off));
+        if eye.0 == 1 {
+            // The right eye also sees the right eye's sphere (a stereo view's right image).
+            e.insert(RenderLayers::from_layers(&[0, RIGHT_EYE_LAYER]));
+        }
     }
     if !added.is_empty() && heads.is_empty() {
         commands.spawn((XrHead, GazeHead, Transform::default(), Name::new("XR head")));
@@ -498,6 +504,13 @@ mod tests {
         assert!(world.get::<GazeHead>(left).is_none());
         assert!(at.translation().distance(centre) < 1e-5, "{at:?}");
         assert!(at.rotation().angle_between(forward) < 1e-4, "{at:?}");
+        // The right eye sees the right eye's sphere, the left eye the default layer only.
+        let layers = world
+            .get::<RenderLayers>(right_eye)
+            .expect("right-eye layers");
+        assert!(layers.intersects(&RenderLayers::layer(RIGHT_EYE_LAYER)));
+        assert!(layers.intersects(&RenderLayers::layer(0)));
+        assert!(world.get::<RenderLayers>(left).is_none());
         // A session ends (the eyes go) and another starts: the one head stays, and follows.
         world.entity_mut(left).despawn();
         world.entity_mut(right_eye).despawn();

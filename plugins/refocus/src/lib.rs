@@ -481,6 +481,8 @@ fn prepare_cache(
         displayed.image = live;
         displayed.mapping = Some(info.mapping());
         displayed.depth_preview = pano.depth.as_ref().map(|d| d.preview.clone());
+        // A light-field panorama is one image for both eyes.
+        displayed.right_eye = None;
         state.centre = images.add(target());
         jobs.push(job(
             pano,

@@ -44,7 +44,7 @@ use bevy::tasks::{AsyncComputeTaskPool, Task};
 use lfvr_assets::{ActiveDataset, MultiViewDataset};
 use lfvr_gaze::GazeHead;
 use lightfield::mpeg::Camera;
-use lightfield::pose::Pose;
+use lightfield::pose::{Eye, Pose};
 use lightfield::select::offline::OfflineTable;
 use lightfield::select::{
     Algorithm, DEFAULT_VIEWS, HoleFilter, Mask, RECOMMENDED_RATIO, Selection, Selector,
@@ -106,6 +106,11 @@ pub struct ViewSelectionSettings {
     pub offline: Option<Arc<OfflineTable>>,
     /// Selection runs (off: the last set stays).
     pub enabled: bool,
+    /// Stereo: the eyes are this far apart, metres ([`lightfield::pose::DEFAULT_IPD_M`] is a
+    /// good value). Each selection then also gives both eyes' target cameras
+    /// ([`ViewSelection::eyes`], for a view per eye), and an eye that moves `reselect_m` (a turn
+    /// of the head moves them) selects again. `None` (the default): one view at the head.
+    pub stereo_ipd_m: Option<f64>,
 }
 
 impl Default for ViewSelectionSettings {
@@ -120,6 +125,7 @@ impl Default for ViewSelectionSettings {
             keep_masks: true,
             offline: None,
             enabled: true,
+            stereo_ipd_m: None,
         }
     }
 }
@@ -141,6 +147,10 @@ pub struct ViewSelection {
     pub pose: Pose,
     /// The target camera at that pose.
     pub target: Option<Camera>,
+    /// With [`ViewSelectionSettings::stereo_ipd_m`]: the left and right eyes' target cameras
+    /// (the target's projection at each eye's position, [`Pose::eye`]). The views are selected
+    /// for `target`, at the head's centre, between the eyes.
+    pub eyes: Option<[Camera; 2]>,
     /// The chosen views: indices into the dataset's views, in the order chosen.
     pub views: Vec<usize>,
     /// Their camera names.
@@ -182,12 +192,14 @@ struct Request {
     hole_filter: HoleFilter,
     /// The offline table's address (tables compare by identity: a new table selects again).
     offline: Option<usize>,
+    stereo_ipd_m: Option<f64>,
 }
 
 struct Selected {
     request: Request,
     names: Vec<String>,
     target: Camera,
+    eyes: Option<[Camera; 2]>,
     selection: Selection,
     masks: Arc<[Mask]>,
     masks_ms: f64,
@@ -246,7 +258,9 @@ pub fn table_set(table: &OfflineTable, selector: &Selector, pose: &Pose) -> Opti
 }
 
 /// Whether `pose` is far enough from `last` to select again; turning counts only when
-/// `rotation_matters` (a target that is not a full sphere turns with the head).
+/// `rotation_matters` (a target that is not a full sphere turns with the head), and in stereo
+/// ([`ViewSelectionSettings::stereo_ipd_m`]) through the eyes: either moving `reselect_m`
+/// selects again.
 pub fn moved(
     settings: &ViewSelectionSettings,
     last: &Pose,
@@ -258,7 +272,12 @@ pub fn moved(
         .head_rotation()
         .angle_between(pose.head_rotation())
         .to_degrees();
-    dist > settings.reselect_m || (rotation_matters && angle > settings.reselect_deg)
+    let eyes = settings.stereo_ipd_m.is_some_and(|ipd| {
+        [Eye::Left, Eye::Right].into_iter().any(|e| {
+            (pose.eye(e, ipd).position - last.eye(e, ipd).position).length() > settings.reselect_m
+        })
+    });
+    dist > settings.reselect_m || eyes || (rotation_matters && angle > settings.reselect_deg)
 }
 
 fn track_head(heads: Query<&GlobalTransform, With<GazeHead>>, mut head: ResMut<HeadPose>) {
@@ -347,6 +366,7 @@ fn request_selection(
         d,
         hole_filter: filter,
         offline: settings.offline.as_ref().map(|t| Arc::as_ptr(t) as usize),
+        stereo_ipd_m: settings.stereo_ipd_m,
     };
     if let Some(last) = &state.last {
         let same_settings = Request {
@@ -364,6 +384,9 @@ fn request_selection(
     let r = request.clone();
     let task = AsyncComputeTaskPool::get().spawn(async move {
         let target = selector.viewer_target(&r.pose);
+        let eyes = r.stereo_ipd_m.map(|ipd| {
+            [Eye::Left, Eye::Right].map(|e| selector.viewer_target(&r.pose.eye(e, ipd)))
+        });
         let t = Instant::now();
         let masks: Arc<[Mask]> = selector.masks(&target).into();
         let masks_ms = t.elapsed().as_secs_f64() * 1e3;
@@ -387,6 +410,7 @@ fn request_selection(
             request: r,
             names,
             target,
+            eyes,
             selection,
             masks: if keep_masks { masks } else { Arc::from([]) },
             masks_ms,
@@ -439,6 +463,7 @@ fn collect_selection(
         dataset: Some(done.request.dataset),
         pose: done.request.pose,
         target: Some(done.target),
+        eyes: done.eyes,
         views: done.selection.views,
         names,
         coverage: done.selection.coverage,
@@ -477,5 +502,14 @@ mod tests {
             !moved(&s, &a, &turned, false),
             "a world-aligned panorama ignores turns"
         );
+        // In stereo a turn moves the eyes: 6.3 cm apart, a turn of 18.3 degrees moves each 1 cm.
+        let stereo = ViewSelectionSettings {
+            stereo_ipd_m: Some(0.063),
+            ..s.clone()
+        };
+        let yaw = |deg: f64| Pose::from_array([0.0, 0.0, 0.0, deg, 0.0, 0.0]);
+        assert!(!moved(&stereo, &a, &yaw(18.0), false));
+        assert!(moved(&stereo, &a, &yaw(18.5), false));
+        assert!(!moved(&s, &a, &yaw(18.5), false));
     }
 }

@@ -11,6 +11,14 @@
 //! synthesis runs for each new selection (the head moved past the re-selection thresholds, or
 //! the selection settings changed) and when the synthesis settings change.
 //!
+//! **Stereo.** When the selection carries both eyes' targets
+//! ([`lfvr_select::ViewSelectionSettings::stereo_ipd_m`], [`ViewSelection::eyes`]), the CPU
+//! path synthesizes the same set at each eye: the left view takes the place of the mono one
+//! ([`ViewSynthesis::image`], [`DisplayedPanorama::image`], which the window shows), the right
+//! one goes to [`ViewSynthesis::right`] and [`DisplayedPanorama::right_eye`], which the player
+//! shows to the headset's right eye. With depth of field both are blurred at the left eye's
+//! gaze depth. The GPU path synthesizes the head's view for both eyes, and says so once.
+//!
 //! **Where it runs.** By default the core's fast CPU synthesizer ([`Synthesizer`], all cores,
 //! buffers kept between frames) on Bevy's [`AsyncComputeTaskPool`], so a frame never waits for
 //! it; the picture arrives some frames after the head moved ([`ViewSynthesis::latency_frames`]),
@@ -153,33 +161,66 @@ pub struct ViewSynthesis {
     /// The last synthesis, on the CPU (colour in 0..1, depth in metres, coverage mask), for
     /// experiments and tests.
     pub result: Option<std::sync::Arc<Synthesis>>,
+    /// In stereo (the selection has [`ViewSelection::eyes`], on the CPU path): the right eye's
+    /// view; the rest of this resource is then the left eye's (`target`, `image`, `result`,
+    /// `coverage`; `synth_ms` covers both eyes).
+    pub right: Option<RightEye>,
 }
 
-/// A synthesis's result: the synthesizer back, the view, its time, and with depth of field the
-/// blurred colour at the focus.
-type Job = (
-    Synthesizer,
-    lightfield::Result<Synthesis>,
-    f64,
-    Option<Focused>,
-);
+/// The right eye's synthesized view in stereo ([`ViewSynthesis::right`]).
+#[derive(Clone, Debug)]
+pub struct RightEye {
+    /// Its target camera (the selection's target at the right eye).
+    pub target: Camera,
+    /// Its colour image (`Rgba8Unorm`), also in [`DisplayedPanorama::right_eye`].
+    pub image: Handle<Image>,
+    /// The synthesis on the CPU.
+    pub result: std::sync::Arc<Synthesis>,
+}
 
-/// A view blurred at a focus depth.
+/// A synthesis's result: the synthesizer back, the view (the left eye's in stereo), its time
+/// (both eyes'), with depth of field the blurred colour at the focus, and in stereo the right
+/// eye's view.
+struct Job {
+    synthesizer: Synthesizer,
+    result: lightfield::Result<Synthesis>,
+    ms: f64,
+    focused: Option<Focused>,
+    right: Option<lightfield::Result<Synthesis>>,
+}
+
+/// A view blurred at a focus depth (in stereo, both eyes at the left eye's focus).
 struct Focused {
     focus_m: f64,
     color: lightfield::RgbImage,
+    right: Option<lightfield::RgbImage>,
     ms: f64,
 }
 
 /// Blurs `out` (of `target`) at the synthesized depth in the gaze direction `gaze` (world,
-/// Bevy axes); `None` where the gaze sees no depth or misses the image.
-fn focus_view(out: &Synthesis, target: &Camera, gaze: Vec3, dof: &DepthOfField) -> Option<Focused> {
+/// Bevy axes), and in stereo the right eye's view (of its target) at the same depth: the eyes
+/// converge on one point. `None` where the gaze sees no depth or misses the image.
+fn focus_view(
+    out: &Synthesis,
+    target: &Camera,
+    right: Option<(&Synthesis, &Camera)>,
+    gaze: Vec3,
+    dof: &DepthOfField,
+) -> Option<Focused> {
     let start = Instant::now();
     let focus_m = gaze_focus(out, target, gaze)?;
-    let color = depth_of_field(&out.color, &out.depth, target, focus_m, dof).ok()?;
+    let blur = |out: &Synthesis, target: &Camera| {
+        depth_of_field(&out.color, &out.depth, target, focus_m, dof).ok()
+    };
+    let color = blur(out, target)?;
+    let right = match right {
+        Some((out, target)) => Some(blur(out, target)?),
+        None => None,
+    };
     Some(Focused {
         focus_m,
         color,
+        right,
         ms: start.elapsed().as_secs_f64() * 1e3,
     })
 }
@@ -200,6 +241,7 @@ struct InFlight {
     generation: u64,
     pose: Pose,
     target: Camera,
+    right_target: Option<Camera>,
     views: Vec<usize>,
     started: u32,
     dof: Option<DepthOfField>,
@@ -288,30 +330,49 @@ fn request_synthesis(
     {
         return;
     }
-    let Some((ds, target)) = selected_inputs(&selection, active.as_deref(), &datasets) else {
+    let Some((ds, head_target)) = selected_inputs(&selection, active.as_deref(), &datasets) else {
         return;
+    };
+    // In stereo, a view per eye; the left one takes the mono view's place.
+    let (target, right_target) = match &selection.eyes {
+        Some([left, right]) => (left.clone(), Some(right.clone())),
+        None => (head_target, None),
     };
     let views = ds.views.clone();
     let chosen = selection.views.clone();
     let synth_settings = settings.synth;
     let mut synthesizer = state.synthesizer.take().unwrap_or_default();
-    let t = target.clone();
+    let (t, tr) = (target.clone(), right_target.clone());
     let c = chosen.clone();
     let dof = settings.depth_of_field;
     let gaze_dir = gaze.map_or(Vec3::NEG_Z, |g| g.world_direction);
     let task = AsyncComputeTaskPool::get().spawn(async move {
         let sources: Vec<_> = c.iter().map(|&i| views[i].source()).collect();
         let start = Instant::now();
-        let mut out = Synthesis::default();
-        let result = synthesizer
-            .synthesize_into(&sources, &t, &synth_settings, &mut out)
-            .map(|()| out);
+        let mut synthesize = |target: &Camera| {
+            let mut out = Synthesis::default();
+            synthesizer
+                .synthesize_into(&sources, target, &synth_settings, &mut out)
+                .map(|()| out)
+        };
+        let result = synthesize(&t);
+        let right = tr.as_ref().map(synthesize);
         let ms = start.elapsed().as_secs_f64() * 1e3;
-        let focused = match (&result, dof) {
-            (Ok(out), Some(dof)) => focus_view(out, &t, gaze_dir, &dof),
+        let focused = match (&result, &right, dof) {
+            (Ok(out), None, Some(dof)) => focus_view(out, &t, None, gaze_dir, &dof),
+            (Ok(out), Some(Ok(r)), Some(dof)) => {
+                let tr = tr.as_ref().expect("a right eye");
+                focus_view(out, &t, Some((r, tr)), gaze_dir, &dof)
+            }
             _ => None,
         };
-        (synthesizer, result, ms, focused)
+        Job {
+            synthesizer,
+            result,
+            ms,
+            focused,
+            right,
+        }
     });
     state.requested = selection.generation;
     state.requested_with = Some((settings.synth, false));
@@ -321,6 +382,7 @@ fn request_synthesis(
         generation: selection.generation,
         pose: selection.pose,
         target,
+        right_target,
         views: chosen,
         started: now,
         dof,
@@ -338,13 +400,21 @@ fn collect_synthesis(
     let Some(flight) = state.task.as_mut() else {
         return;
     };
-    let Some((synthesizer, result, synth_ms, focused)) = check_ready(&mut flight.task) else {
+    let Some(Job {
+        synthesizer,
+        result,
+        ms: synth_ms,
+        focused,
+        right,
+    }) = check_ready(&mut flight.task)
+    else {
         return;
     };
     let InFlight {
         generation,
         pose,
         target,
+        right_target,
         views,
         started,
         dof,
@@ -356,9 +426,9 @@ fn collect_synthesis(
     if generation < synthesis.generation || settings.gpu {
         return;
     }
-    let out = match result {
-        Ok(out) => out,
-        Err(e) => {
+    let (out, right) = match (result, right.transpose()) {
+        (Ok(out), Ok(right)) => (out, right),
+        (Err(e), _) | (_, Err(e)) => {
             error!("view synthesis from views {views:?}: {e}");
             state.error = Some(e.to_string());
             // Handled: the last view stays on display, and nothing waits for this one.
@@ -377,8 +447,21 @@ fn collect_synthesis(
     let depth = depth_preview(&out.depth, w, h);
     let image = replace(&mut images, &synthesis.image, color);
     let depth_preview = replace(&mut images, &synthesis.depth_preview, depth);
+    let right = right.zip(right_target).map(|(result, target)| {
+        let color = match focused.as_ref().and_then(|f| f.right.as_ref()) {
+            Some(blurred) => rgb_image(blurred),
+            None => color_image(&result),
+        };
+        let old = synthesis.right.as_ref().map(|r| r.image.clone());
+        RightEye {
+            target,
+            image: replace(&mut images, &old.unwrap_or_default(), color),
+            result: std::sync::Arc::new(result),
+        }
+    });
     displayed.image = image.clone();
     displayed.depth_preview = Some(depth_preview.clone());
+    displayed.right_eye = right.as_ref().map(|r| r.image.clone());
     displayed.mapping = Some(PanoramaMapping {
         display: target.display(),
         rotation: target.pose().head_rotation().as_quat(),
@@ -398,6 +481,7 @@ fn collect_synthesis(
         image,
         depth_preview,
         result: Some(std::sync::Arc::new(out)),
+        right,
     };
 }
 
@@ -491,8 +575,14 @@ fn request_gpu_synthesis(
     state.requested = selection.generation;
     state.requested_with = Some((settings.synth, true));
     state.gpu_pending = Some(selection.generation);
+    if selection.eyes.is_some() {
+        warn_once!(
+            "stereo view synthesis runs on the CPU path: the GPU path shows the view at the head's centre to both eyes"
+        );
+    }
     displayed.image = synthesis.image.clone();
     displayed.depth_preview = None;
+    displayed.right_eye = None;
     displayed.mapping = Some(PanoramaMapping {
         display: target.display(),
         rotation: target.pose().head_rotation().as_quat(),
@@ -503,6 +593,7 @@ fn request_gpu_synthesis(
     synthesis.views = selection.views.clone();
     synthesis.target = Some(target);
     synthesis.result = None;
+    synthesis.right = None;
     synthesis.focus = None;
     synthesis.coverage = f64::NAN;
     synthesis.synth_ms = f64::NAN;
@@ -556,6 +647,9 @@ fn refocus_synthesis(
             && generation == synthesis.generation
         {
             replace(&mut images, &synthesis.image, rgb_image(&f.color));
+            if let (Some(r), Some(color)) = (&synthesis.right, &f.right) {
+                replace(&mut images, &r.image, rgb_image(color));
+            }
             synthesis.focus = Some((f.focus_m, f.ms));
         }
         return;
@@ -570,6 +664,9 @@ fn refocus_synthesis(
     let mut show_sharp = |synthesis: &mut ViewSynthesis| {
         if synthesis.focus.is_some() {
             replace(&mut images, &synthesis.image, color_image(&out));
+            if let Some(r) = &synthesis.right {
+                replace(&mut images, &r.image, color_image(&r.result));
+            }
             synthesis.focus = None;
         }
     };
@@ -602,8 +699,14 @@ fn refocus_synthesis(
         return;
     }
     state.shown_dof = Some(dof);
-    let task =
-        AsyncComputeTaskPool::get().spawn(async move { focus_view(&out, &target, gaze_dir, &dof) });
+    let right = synthesis
+        .right
+        .as_ref()
+        .map(|r| (r.result.clone(), r.target.clone()));
+    let task = AsyncComputeTaskPool::get().spawn(async move {
+        let right = right.as_ref().map(|(out, target)| (&**out, target));
+        focus_view(&out, &target, right, gaze_dir, &dof)
+    });
     state.refocus = Some((synthesis.generation, task));
 }
 

@@ -281,6 +281,19 @@ fn draw_panel(
                 });
                 ui.checkbox(&mut synth.enabled, "synthesize");
                 ui.checkbox(&mut synth.gpu, "on the GPU");
+                let mut stereo = select.stereo_ipd_m.is_some();
+                ui.add_enabled(!synth.gpu, egui::Checkbox::new(&mut stereo, "a view per eye (CPU)"));
+                match (stereo, select.stereo_ipd_m.as_mut()) {
+                    (true, Some(ipd)) => {
+                        let mut mm = *ipd * 1e3;
+                        ui.add(egui::Slider::new(&mut mm, 50.0..=80.0).text("eye distance (mm)"));
+                        *ipd = mm * 1e-3;
+                    }
+                    (true, None) => {
+                        select.stereo_ipd_m = Some(lightfield::pose::DEFAULT_IPD_M);
+                    }
+                    (false, _) => select.stereo_ipd_m = None,
+                }
                 let mut dof = synth.depth_of_field.is_some();
                 ui.add_enabled(!synth.gpu, egui::Checkbox::new(&mut dof, "gaze depth of field (CPU)"));
                 match (dof, synth.depth_of_field.as_mut()) {
@@ -310,9 +323,10 @@ fn draw_panel(
                 } else if synthesis.generation > 0 {
                     let t = synthesis.timings;
                     ui.label(format!(
-                        "{:.3} % covered before inpainting\nsynthesis {:.1} ms (mesh {:.1}, raster {:.1}, inpaint {:.1}), on the CPU task pool, {} frames after the selection",
+                        "{:.3} % covered before inpainting\nsynthesis {:.1} ms{} (last view: mesh {:.1}, raster {:.1}, inpaint {:.1}), on the CPU task pool, {} frames after the selection",
                         100.0 * synthesis.coverage,
                         synthesis.synth_ms,
+                        if synthesis.right.is_some() { " for both eyes" } else { "" },
                         t.mesh_ms,
                         t.raster_ms,
                         t.inpaint_ms,
