@@ -90,7 +90,7 @@ struct Args {
     xr: bool,
     /// Synthesize a view per eye, the eyes this far apart in millimetres [default with --xr:
     /// 63, the adult mean; without: one view at the head]. The window shows the left eye's;
-    /// in a headset each eye sees its own. The CPU path only.
+    /// in a headset each eye sees its own.
     #[arg(long)]
     ipd_mm: Option<f64>,
     /// Window size `WxH` in pixels.

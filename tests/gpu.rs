@@ -824,34 +824,71 @@ fn gpu_synthesis_matches_the_core_synthesizer() {
         synth.synth_ms
     );
     let target = synth.target.clone().unwrap();
-    let (w, h) = (target.width(), target.height());
-    let gpu = read_back(&mut app, synth.image.clone(), w, h);
-
     let ds = MvdDataset::open(dir.path()).unwrap();
     let views = ds.load_source_views(0).unwrap();
-    let sources: Vec<_> = synth.views.iter().map(|&i| views[i].source()).collect();
-    let cpu = synthesize(&sources, &target, &Default::default()).unwrap();
-    let psnr = |mask: &dyn Fn(usize) -> bool| {
-        let (mut se, mut n) = (0f64, 0usize);
-        for p in 0..w * h {
-            if mask(p) {
-                for k in 0..3 {
-                    let d =
-                        (gpu.data[p * 3 + k] - cpu.color.data[p * 3 + k].clamp(0.0, 1.0)) as f64;
-                    se += d * d;
+    // The GPU's view `image` of `target` against the core's synthesis of the same views.
+    let check = |app: &mut App,
+                 image: Handle<Image>,
+                 target: &lightfield_vr::lightfield::mpeg::Camera,
+                 views_used: &[usize]| {
+        let (w, h) = (target.width(), target.height());
+        let gpu = read_back(app, image, w, h);
+        let sources: Vec<_> = views_used.iter().map(|&i| views[i].source()).collect();
+        let cpu = synthesize(&sources, target, &Default::default()).unwrap();
+        let psnr = |mask: &dyn Fn(usize) -> bool| {
+            let (mut se, mut n) = (0f64, 0usize);
+            for p in 0..w * h {
+                if mask(p) {
+                    for k in 0..3 {
+                        let d = (gpu.data[p * 3 + k] - cpu.color.data[p * 3 + k].clamp(0.0, 1.0))
+                            as f64;
+                        se += d * d;
+                    }
+                    n += 3;
                 }
-                n += 3;
             }
-        }
-        10.0 * (1.0 / (se / n as f64)).log10()
+            10.0 * (1.0 / (se / n as f64)).log10()
+        };
+        let covered = psnr(&|p| cpu.covered[p]);
+        let all = psnr(&|_| true);
+        // Measured on lavapipe: 54.3 dB over the covered pixels, 49.6 dB over all, at the
+        // head; 42.8 / 39.8 dB at its left eye (the same as a mono view there: the
+        // rasterization rules differ more at some poses), 55.7 / 42.7 dB at its right eye.
+        assert!(covered > 40.0, "{covered:.2} dB over the covered pixels");
+        assert!(all > 35.0, "{all:.2} dB over all pixels");
+        // Not the zeroed texture it started as: the view has the scene's colours.
+        assert!(gpu.data.iter().any(|&v| v > 0.2), "the output is empty");
     };
-    let covered = psnr(&|p| cpu.covered[p]);
-    let all = psnr(&|_| true);
-    // Measured on lavapipe: 54.3 dB over the covered pixels, 49.6 dB over all.
-    assert!(covered > 40.0, "{covered:.2} dB over the covered pixels");
-    assert!(all > 35.0, "{all:.2} dB over all pixels");
-    // Not the zeroed texture it started as: the view has the scene's colours.
-    assert!(gpu.data.iter().any(|&v| v > 0.2), "the output is empty");
+    check(&mut app, synth.image.clone(), &target, &synth.views);
+
+    // Stereo: both eyes in one submission, each held to the core at its eye.
+    app.world_mut()
+        .resource_mut::<lightfield_vr::lfvr_select::ViewSelectionSettings>()
+        .stereo_ipd_m = Some(0.064);
+    let before = synth.generation;
+    run_until(&mut app, 2000, |a| {
+        let sel = a.world().resource::<ViewSelection>().generation;
+        let done = a
+            .world()
+            .resource::<GpuSynthRequest>()
+            .done
+            .load(std::sync::atomic::Ordering::Acquire);
+        sel > before && done == sel
+    });
+    step(&mut app);
+    let sel = app.world().resource::<ViewSelection>().clone();
+    let [left, right] = sel.eyes.clone().expect("eye targets");
+    let synth = app.world().resource::<ViewSynthesis>().clone();
+    assert_eq!(synth.target.as_ref(), Some(&left));
+    let shown = app
+        .world()
+        .resource::<lightfield_vr::lfvr_assets::DisplayedPanorama>()
+        .clone();
+    assert_eq!(shown.image, synth.image);
+    let right_image = shown.right_eye.clone().expect("a right-eye image");
+    assert_ne!(right_image, synth.image);
+    check(&mut app, synth.image.clone(), &left, &sel.views);
+    check(&mut app, right_image, &right, &sel.views);
 }
 
 /// The asset loader reads every format the core reads, from disk, through the asset server;

@@ -348,7 +348,7 @@ fn report_xr_state(state: Option<Res<XrState>>, mut status: ResMut<XrStatus>) {
 }
 
 /// The viewer's head in a headset, and the [`GazeHead`] there: the midpoint of the eye
-/// cameras (the cyclopean eye), with their mean orientation, kept by [`follow_eyes`] each frame
+/// cameras (the cyclopean eye), with their mean orientation, kept there each frame
 /// after transform propagation (so it lags the eyes by as much as any `GlobalTransform` read
 /// in `Update` does). One is spawned when the first eyes appear, and it outlives sessions.
 #[derive(Component, Clone, Copy, Debug, Default)]

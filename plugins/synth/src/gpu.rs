@@ -59,6 +59,10 @@ pub struct GpuSynthJob {
     pub inpaint: lightfield::synth::Inpaint,
     /// The output (`Rgba8Unorm`, the target's size, storage binding).
     pub output: Handle<Image>,
+    /// In stereo: the right eye's target camera (`target` is then the left eye's, of the same
+    /// size) and its output, synthesized from the same views after the first, in the same
+    /// submission.
+    pub right: Option<(Camera, Handle<Image>)>,
 }
 
 /// The job the main world wants on the GPU (the newest only), and what the GPU has finished.
@@ -456,6 +460,30 @@ fn synthesize_on_gpu(
     ) else {
         return;
     };
+    // The target, and in stereo the right eye after it: the same passes, one after the other
+    // in one command encoder, so the intermediate targets serve both.
+    let mut eyes = vec![(&job.target, output)];
+    if let Some((target, handle)) = &job.right {
+        let Some(right) = images.get(handle) else {
+            return;
+        };
+        if (target.width(), target.height()) != (job.target.width(), job.target.height()) {
+            if let Some(slot) = &state.error
+                && let Ok(mut slot) = slot.lock()
+            {
+                *slot = Some(format!(
+                    "GPU synthesis: the right eye's target is {}x{}, the left eye's {}x{}",
+                    target.width(),
+                    target.height(),
+                    job.target.width(),
+                    job.target.height()
+                ));
+            }
+            state.pending = None;
+            return;
+        }
+        eyes.push((target, right));
+    }
     let t = &job.target;
     let size = UVec2::new(t.width() as u32, t.height() as u32);
     let view_size = job.views.first().map_or(UVec2::ONE, |(_, c)| {
@@ -469,151 +497,156 @@ fn synthesize_on_gpu(
         state.targets = Some(Targets::new(&device, size, view_size));
     }
     let targets = state.targets.as_ref().expect("made above");
-    let tgt = GpuCam::of(t, t.position);
-    let blend = BlendParams {
-        size,
-        blending_factor: job.blending_factor,
-        full360: u32::from(t.is_full_360()),
-        inpaint: match job.inpaint {
-            lightfield::synth::Inpaint::None => 0,
-            lightfield::synth::Inpaint::Nearest => 1,
-            lightfield::synth::Inpaint::Background => 2,
-        },
-    };
-    let mut blend_buffer = UniformBuffer::from(blend);
-    blend_buffer.write_buffer(&device, &queue);
     let groups = UVec2::new(size.x.div_ceil(8), size.y.div_ceil(8));
     let warp_layout = cache.get_bind_group_layout(&p.warp_layout);
     let points_layout = cache.get_bind_group_layout(&p.points_layout);
     let accumulate_layout = cache.get_bind_group_layout(&p.accumulate_layout);
     let resolve_layout = cache.get_bind_group_layout(&p.resolve_layout);
-    let accumulate_group = device.create_bind_group(
-        "synth_accumulate_group",
-        &accumulate_layout,
-        &BindGroupEntries::sequential((
-            &blend_buffer,
-            &targets.color,
-            &targets.depth_value,
-            targets.accum.as_entire_binding(),
-            targets.zaccum.as_entire_binding(),
-        )),
-    );
-    let resolve_group = device.create_bind_group(
-        "synth_resolve_group",
-        &resolve_layout,
-        &BindGroupEntries::sequential((
-            &blend_buffer,
-            targets.accum.as_entire_binding(),
-            targets.zaccum.as_entire_binding(),
-            targets.resolved.as_entire_binding(),
-            &output.texture_view,
-        )),
-    );
-    // One uniform buffer per view, alive until the encoder is submitted.
-    let mut uniforms = Vec::with_capacity(job.views.len());
-    for (layer, c) in &job.views {
-        let unit = (pixels_per_radian(t) / pixels_per_radian(c)) as f32;
-        let quads_x = if c.is_full_360() {
-            c.width()
-        } else {
-            c.width() - 1
-        };
-        let mut b = UniformBuffer::from(WarpParams {
-            src: GpuCam::of(c, c.position),
-            tgt,
-            layer: *layer,
-            quads_x: quads_x as u32,
-            unit,
-            max_stretch: MAX_STRETCH as f32,
-        });
-        b.write_buffer(&device, &queue);
-        uniforms.push((b, quads_x as u32 * (c.height() as u32 - 1) * 6));
-    }
-    let encoder = ctx.command_encoder();
-    encoder.clear_buffer(&targets.accum, 0, None);
-    encoder.clear_buffer(&targets.zaccum, 0, None);
-    let instances = if t.is_full_360() { 3 } else { 1 };
     let view_groups = UVec2::new(view_size.x.div_ceil(8), view_size.y.div_ceil(8));
-    for (uniform, vertices) in &uniforms {
-        let points_group = device.create_bind_group(
-            "synth_points_group",
-            &points_layout,
-            &BindGroupEntries::with_indices((
-                (0, uniform.binding().expect("written above")),
-                (2, depths.texture_view.into_binding()),
-                (3, targets.points.as_entire_binding()),
+    // Uniform buffers stay alive until the encoder is submitted.
+    let mut keep = Vec::new();
+    for (t, output) in eyes {
+        let tgt = GpuCam::of(t, t.position);
+        let blend = BlendParams {
+            size,
+            blending_factor: job.blending_factor,
+            full360: u32::from(t.is_full_360()),
+            inpaint: match job.inpaint {
+                lightfield::synth::Inpaint::None => 0,
+                lightfield::synth::Inpaint::Nearest => 1,
+                lightfield::synth::Inpaint::Background => 2,
+            },
+        };
+        let mut blend_buffer = UniformBuffer::from(blend);
+        blend_buffer.write_buffer(&device, &queue);
+        let accumulate_group = device.create_bind_group(
+            "synth_accumulate_group",
+            &accumulate_layout,
+            &BindGroupEntries::sequential((
+                &blend_buffer,
+                &targets.color,
+                &targets.depth_value,
+                targets.accum.as_entire_binding(),
+                targets.zaccum.as_entire_binding(),
             )),
         );
-        let group = device.create_bind_group(
-            "synth_warp_group",
-            &warp_layout,
-            &BindGroupEntries::with_indices((
-                (0, uniform.binding().expect("written above")),
-                (1, colors.texture_view.into_binding()),
-                (4, targets.points.as_entire_binding()),
+        let resolve_group = device.create_bind_group(
+            "synth_resolve_group",
+            &resolve_layout,
+            &BindGroupEntries::sequential((
+                &blend_buffer,
+                targets.accum.as_entire_binding(),
+                targets.zaccum.as_entire_binding(),
+                targets.resolved.as_entire_binding(),
+                &output.texture_view,
             )),
         );
+        // One uniform buffer per view, alive until the encoder is submitted.
+        let mut uniforms = Vec::with_capacity(job.views.len());
+        for (layer, c) in &job.views {
+            let unit = (pixels_per_radian(t) / pixels_per_radian(c)) as f32;
+            let quads_x = if c.is_full_360() {
+                c.width()
+            } else {
+                c.width() - 1
+            };
+            let mut b = UniformBuffer::from(WarpParams {
+                src: GpuCam::of(c, c.position),
+                tgt,
+                layer: *layer,
+                quads_x: quads_x as u32,
+                unit,
+                max_stretch: MAX_STRETCH as f32,
+            });
+            b.write_buffer(&device, &queue);
+            uniforms.push((b, quads_x as u32 * (c.height() as u32 - 1) * 6));
+        }
+        let encoder = ctx.command_encoder();
+        encoder.clear_buffer(&targets.accum, 0, None);
+        encoder.clear_buffer(&targets.zaccum, 0, None);
+        let instances = if t.is_full_360() { 3 } else { 1 };
+        for (uniform, vertices) in &uniforms {
+            let points_group = device.create_bind_group(
+                "synth_points_group",
+                &points_layout,
+                &BindGroupEntries::with_indices((
+                    (0, uniform.binding().expect("written above")),
+                    (2, depths.texture_view.into_binding()),
+                    (3, targets.points.as_entire_binding()),
+                )),
+            );
+            let group = device.create_bind_group(
+                "synth_warp_group",
+                &warp_layout,
+                &BindGroupEntries::with_indices((
+                    (0, uniform.binding().expect("written above")),
+                    (1, colors.texture_view.into_binding()),
+                    (4, targets.points.as_entire_binding()),
+                )),
+            );
+            {
+                let mut pass = encoder.begin_compute_pass(&ComputePassDescriptor {
+                    label: Some("synth_points"),
+                    ..default()
+                });
+                pass.set_pipeline(points);
+                pass.set_bind_group(0, &points_group, &[]);
+                pass.dispatch_workgroups(view_groups.x, view_groups.y, 1);
+            }
+            {
+                fn clear(view: &TextureView) -> RenderPassColorAttachment<'_> {
+                    RenderPassColorAttachment {
+                        view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: Operations {
+                            load: LoadOp::Clear(Default::default()),
+                            store: StoreOp::Store,
+                        },
+                    }
+                }
+                let mut pass = encoder.begin_render_pass(&RenderPassDescriptor {
+                    label: Some("synth_warp"),
+                    color_attachments: &[
+                        Some(clear(&targets.color)),
+                        Some(clear(&targets.depth_value)),
+                    ],
+                    depth_stencil_attachment: Some(RenderPassDepthStencilAttachment {
+                        view: &targets.depth_test,
+                        depth_ops: Some(Operations {
+                            load: LoadOp::Clear(1.0),
+                            store: StoreOp::Store,
+                        }),
+                        stencil_ops: None,
+                    }),
+                    ..default()
+                });
+                pass.set_pipeline(warp);
+                pass.set_bind_group(0, &group, &[]);
+                pass.draw(0..*vertices, 0..instances);
+            }
+            let mut pass = encoder.begin_compute_pass(&ComputePassDescriptor {
+                label: Some("synth_accumulate"),
+                ..default()
+            });
+            pass.set_pipeline(accumulate);
+            pass.set_bind_group(0, &accumulate_group, &[]);
+            pass.dispatch_workgroups(groups.x, groups.y, 1);
+        }
         {
             let mut pass = encoder.begin_compute_pass(&ComputePassDescriptor {
-                label: Some("synth_points"),
+                label: Some("synth_resolve"),
                 ..default()
             });
-            pass.set_pipeline(points);
-            pass.set_bind_group(0, &points_group, &[]);
-            pass.dispatch_workgroups(view_groups.x, view_groups.y, 1);
+            pass.set_bind_group(0, &resolve_group, &[]);
+            pass.set_pipeline(resolve);
+            pass.dispatch_workgroups(groups.x, groups.y, 1);
+            pass.set_pipeline(inpaint);
+            pass.dispatch_workgroups(groups.x, groups.y, 1);
         }
-        {
-            fn clear(view: &TextureView) -> RenderPassColorAttachment<'_> {
-                RenderPassColorAttachment {
-                    view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: Operations {
-                        load: LoadOp::Clear(Default::default()),
-                        store: StoreOp::Store,
-                    },
-                }
-            }
-            let mut pass = encoder.begin_render_pass(&RenderPassDescriptor {
-                label: Some("synth_warp"),
-                color_attachments: &[
-                    Some(clear(&targets.color)),
-                    Some(clear(&targets.depth_value)),
-                ],
-                depth_stencil_attachment: Some(RenderPassDepthStencilAttachment {
-                    view: &targets.depth_test,
-                    depth_ops: Some(Operations {
-                        load: LoadOp::Clear(1.0),
-                        store: StoreOp::Store,
-                    }),
-                    stencil_ops: None,
-                }),
-                ..default()
-            });
-            pass.set_pipeline(warp);
-            pass.set_bind_group(0, &group, &[]);
-            pass.draw(0..*vertices, 0..instances);
-        }
-        let mut pass = encoder.begin_compute_pass(&ComputePassDescriptor {
-            label: Some("synth_accumulate"),
-            ..default()
-        });
-        pass.set_pipeline(accumulate);
-        pass.set_bind_group(0, &accumulate_group, &[]);
-        pass.dispatch_workgroups(groups.x, groups.y, 1);
+        keep.push((blend_buffer, uniforms));
     }
-    {
-        let mut pass = encoder.begin_compute_pass(&ComputePassDescriptor {
-            label: Some("synth_resolve"),
-            ..default()
-        });
-        pass.set_bind_group(0, &resolve_group, &[]);
-        pass.set_pipeline(resolve);
-        pass.dispatch_workgroups(groups.x, groups.y, 1);
-        pass.set_pipeline(inpaint);
-        pass.dispatch_workgroups(groups.x, groups.y, 1);
-    }
-    drop(uniforms);
+    drop(keep);
     state.pending = None;
     state.in_flight = Some((job.serial, std::time::Instant::now()));
 }

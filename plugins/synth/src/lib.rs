@@ -17,7 +17,8 @@
 //! ([`ViewSynthesis::image`], [`DisplayedPanorama::image`], which the window shows), the right
 //! one goes to [`ViewSynthesis::right`] and [`DisplayedPanorama::right_eye`], which the player
 //! shows to the headset's right eye. With depth of field both are blurred at the left eye's
-//! gaze depth. The GPU path synthesizes the head's view for both eyes, and says so once.
+//! gaze depth. The GPU path renders both eyes in one submission (the right one only on
+//! [`DisplayedPanorama::right_eye`]: [`ViewSynthesis::right`] holds CPU results).
 //!
 //! **Where it runs.** By default the core's fast CPU synthesizer ([`Synthesizer`], all cores,
 //! buffers kept between frames) on Bevy's [`AsyncComputeTaskPool`], so a frame never waits for
@@ -161,9 +162,10 @@ pub struct ViewSynthesis {
     /// The last synthesis, on the CPU (colour in 0..1, depth in metres, coverage mask), for
     /// experiments and tests.
     pub result: Option<std::sync::Arc<Synthesis>>,
-    /// In stereo (the selection has [`ViewSelection::eyes`], on the CPU path): the right eye's
+    /// In stereo (the selection has [`ViewSelection::eyes`]) on the CPU path: the right eye's
     /// view; the rest of this resource is then the left eye's (`target`, `image`, `result`,
-    /// `coverage`; `synth_ms` covers both eyes).
+    /// `coverage`; `synth_ms` covers both eyes). On the GPU path `None` (the right image is on
+    /// [`DisplayedPanorama::right_eye`]; `target` and `image` are still the left eye's).
     pub right: Option<RightEye>,
 }
 
@@ -260,6 +262,8 @@ pub struct ViewSynthesisState {
     refused_dof: Option<String>,
     /// The GPU synthesis requested and not finished yet (its serial).
     gpu_pending: Option<u64>,
+    /// The GPU path's right-eye output in stereo (kept between jobs of one size).
+    gpu_right: Handle<Image>,
     /// The synthesis settings (and backend) of the last request: a change requests again.
     requested_with: Option<(SynthSettings, bool)>,
     requested: u64,
@@ -510,8 +514,13 @@ fn request_gpu_synthesis(
     {
         return;
     }
-    let Some((ds, target)) = selected_inputs(&selection, active.as_deref(), &datasets) else {
+    let Some((ds, head_target)) = selected_inputs(&selection, active.as_deref(), &datasets) else {
         return;
+    };
+    // In stereo, a view per eye (one size: both are the selection's target at an eye).
+    let (target, right_target) = match &selection.eyes {
+        Some([left, right]) => (left.clone(), Some(right.clone())),
+        None => (head_target, None),
     };
     let (w, h) = (target.width(), target.height());
     let limits = limits.map(|l| *l).unwrap_or_default();
@@ -537,27 +546,11 @@ fn request_gpu_synthesis(
         synthesis.generation = selection.generation;
         return;
     }
-    let same_size = images.get(&synthesis.image).is_some_and(|i| {
-        (i.width() as usize, i.height() as usize) == (w, h)
-            && i.texture_descriptor
-                .usage
-                .contains(TextureUsages::STORAGE_BINDING)
+    synthesis.image = storage_output(&mut images, &synthesis.image, w, h);
+    let right = right_target.map(|t| {
+        state.gpu_right = storage_output(&mut images, &state.gpu_right, w, h);
+        (t, state.gpu_right.clone())
     });
-    if !same_size {
-        let mut out = texture_image(
-            vec![0; w * h * 4],
-            (w, h, 1),
-            TextureFormat::Rgba8Unorm,
-            false,
-            false,
-            ImageSampler::linear(),
-        );
-        out.texture_descriptor.usage = TextureUsages::STORAGE_BINDING
-            | TextureUsages::TEXTURE_BINDING
-            | TextureUsages::COPY_SRC
-            | TextureUsages::COPY_DST;
-        synthesis.image = images.add(out);
-    }
     request.job = Some(GpuSynthJob {
         serial: selection.generation,
         colors: ds.colors.clone(),
@@ -571,18 +564,14 @@ fn request_gpu_synthesis(
         blending_factor: settings.synth.blending_factor as f32,
         inpaint: settings.synth.inpaint,
         output: synthesis.image.clone(),
+        right: right.clone(),
     });
     state.requested = selection.generation;
     state.requested_with = Some((settings.synth, true));
     state.gpu_pending = Some(selection.generation);
-    if selection.eyes.is_some() {
-        warn_once!(
-            "stereo view synthesis runs on the CPU path: the GPU path shows the view at the head's centre to both eyes"
-        );
-    }
     displayed.image = synthesis.image.clone();
     displayed.depth_preview = None;
-    displayed.right_eye = None;
+    displayed.right_eye = right.map(|(_, image)| image);
     displayed.mapping = Some(PanoramaMapping {
         display: target.display(),
         rotation: target.pose().head_rotation().as_quat(),
@@ -597,6 +586,38 @@ fn request_gpu_synthesis(
     synthesis.focus = None;
     synthesis.coverage = f64::NAN;
     synthesis.synth_ms = f64::NAN;
+}
+
+/// `handle`'s image if it is a `w x h` storage texture (the GPU path's output), else a new,
+/// zeroed one.
+fn storage_output(
+    images: &mut Assets<Image>,
+    handle: &Handle<Image>,
+    w: usize,
+    h: usize,
+) -> Handle<Image> {
+    let fits = images.get(handle).is_some_and(|i| {
+        (i.width() as usize, i.height() as usize) == (w, h)
+            && i.texture_descriptor
+                .usage
+                .contains(TextureUsages::STORAGE_BINDING)
+    });
+    if fits {
+        return handle.clone();
+    }
+    let mut out = texture_image(
+        vec![0; w * h * 4],
+        (w, h, 1),
+        TextureFormat::Rgba8Unorm,
+        false,
+        false,
+        ImageSampler::linear(),
+    );
+    out.texture_descriptor.usage = TextureUsages::STORAGE_BINDING
+        | TextureUsages::TEXTURE_BINDING
+        | TextureUsages::COPY_SRC
+        | TextureUsages::COPY_DST;
+    images.add(out)
 }
 
 /// With [`ViewSynthesisSettings::gpu`]: the GPU's time for the view on display, once it is done.

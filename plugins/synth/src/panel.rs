@@ -282,7 +282,7 @@ fn draw_panel(
                 ui.checkbox(&mut synth.enabled, "synthesize");
                 ui.checkbox(&mut synth.gpu, "on the GPU");
                 let mut stereo = select.stereo_ipd_m.is_some();
-                ui.add_enabled(!synth.gpu, egui::Checkbox::new(&mut stereo, "a view per eye (CPU)"));
+                ui.checkbox(&mut stereo, "a view per eye");
                 match (stereo, select.stereo_ipd_m.as_mut()) {
                     (true, Some(ipd)) => {
                         let mut mm = *ipd * 1e3;
