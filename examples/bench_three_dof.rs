@@ -7,6 +7,7 @@
 //! ```text
 //! cargo run --release --example bench_three_dof                         # scale 0.5: 1024x1024 views, 2048x1024 target
 //! cargo run --release --example bench_three_dof -- --scale 1 --poses 10 --json
+//! cargo run --release --example bench_three_dof -- --ipd-mm 63     # a view per eye
 //! ```
 //!
 //! The dataset is the built-in Museum-like rig (rendered once and cached); the target is the
@@ -39,6 +40,10 @@ struct Args {
     /// of the CPU task pool; `synth_ms` is then the GPU's submission-to-completion time.
     #[arg(long)]
     gpu: bool,
+    /// Stereo: a view per eye, the eyes this far apart in millimetres (the selection is made
+    /// at the head; `synth_ms` then covers both eyes).
+    #[arg(long)]
+    ipd_mm: Option<f64>,
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
     json: bool,
@@ -48,6 +53,11 @@ fn main() -> Result<()> {
     let args = Args::parse();
     if !(args.scale > 0.0 && args.scale <= 1.0) {
         bail!("--scale {}: must be in (0, 1]", args.scale);
+    }
+    if let Some(mm) = args.ipd_mm
+        && !(mm.is_finite() && mm > 0.0 && mm <= 100.0)
+    {
+        bail!("--ipd-mm {mm}: must be in (0, 100]");
     }
     if !(2..=300).contains(&args.poses) {
         bail!("--poses {}: must be from 2 to 300", args.poses);
@@ -72,6 +82,7 @@ fn main() -> Result<()> {
     };
     app.insert_resource(ViewSelectionSettings {
         algorithm: Algorithm::Greedy,
+        stereo_ipd_m: args.ipd_mm.map(|mm| mm * 1e-3),
         ..default()
     })
     .insert_resource(PoseTraceExperiment {
@@ -180,6 +191,7 @@ fn main() -> Result<()> {
         let j = serde_json::json!({
             "scale": args.scale,
             "gpu": args.gpu,
+            "ipd_mm": args.ipd_mm,
             "poses": poses.len(),
             "fresh": fresh.len(),
             "views": ds.views.len(),
