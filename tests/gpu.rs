@@ -807,16 +807,20 @@ fn gpu_synthesis_matches_the_core_synthesizer() {
     app.insert_resource(ActiveDataset(handle));
     let pose = Pose::from_array([0.08, -0.05, 0.02, 0.0, 0.0, 0.0]);
     app.insert_resource(HeadPose(pose));
-    run_until(&mut app, 2000, |a| {
-        let sel = a.world().resource::<ViewSelection>().generation;
-        let done = a
-            .world()
-            .resource::<GpuSynthRequest>()
-            .done
-            .load(std::sync::atomic::Ordering::Acquire);
-        sel > 0 && done == sel
-    });
-    step(&mut app);
+    // Until a selection after `generation` has arrived and the GPU has synthesized it.
+    let synthesized_after = |app: &mut App, generation: u64| {
+        run_until(app, 2000, |a| {
+            let sel = a.world().resource::<ViewSelection>().generation;
+            let done = a
+                .world()
+                .resource::<GpuSynthRequest>()
+                .done
+                .load(std::sync::atomic::Ordering::Acquire);
+            sel > generation && done == sel
+        });
+        step(app);
+    };
+    synthesized_after(&mut app, 0);
     let synth = app.world().resource::<ViewSynthesis>().clone();
     assert!(
         synth.synth_ms > 0.0,
@@ -865,17 +869,7 @@ fn gpu_synthesis_matches_the_core_synthesizer() {
     app.world_mut()
         .resource_mut::<lightfield_vr::lfvr_select::ViewSelectionSettings>()
         .stereo_ipd_m = Some(0.064);
-    let before = synth.generation;
-    run_until(&mut app, 2000, |a| {
-        let sel = a.world().resource::<ViewSelection>().generation;
-        let done = a
-            .world()
-            .resource::<GpuSynthRequest>()
-            .done
-            .load(std::sync::atomic::Ordering::Acquire);
-        sel > before && done == sel
-    });
-    step(&mut app);
+    synthesized_after(&mut app, synth.generation);
     let sel = app.world().resource::<ViewSelection>().clone();
     let [left, right] = sel.eyes.clone().expect("eye targets");
     let synth = app.world().resource::<ViewSynthesis>().clone();

@@ -138,13 +138,7 @@ fn the_pipeline_selects_and_synthesizes_what_the_core_does_at_the_head_pose() {
     .unwrap();
     let got = synth.result.as_ref().unwrap();
     assert_eq!(got.covered, core.covered);
-    let err = got
-        .color
-        .data
-        .iter()
-        .zip(&core.color.data)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0f32, f32::max);
+    let err = got.color.max_abs_diff(&core.color);
     assert!(err < 1e-6, "colour differs from the core by {err}");
     assert!(synth.coverage > 0.8, "{}", synth.coverage);
 
@@ -589,13 +583,7 @@ fn stereo_synthesizes_a_view_per_eye_where_the_eyes_are() {
         ] {
             let core = synthesize(&sources, target, &settings).unwrap();
             assert_eq!(got.covered, core.covered);
-            let err = got
-                .color
-                .data
-                .iter()
-                .zip(&core.color.data)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0f32, f32::max);
+            let err = got.color.max_abs_diff(&core.color);
             assert!(
                 err < 1e-6,
                 "{}: colour differs from the core by {err}",
