@@ -355,16 +355,17 @@ fn spawn_sphere(
         })
     };
     let (left, right) = (material(), material());
+    let mesh = meshes.add(Sphere::new(SPHERE_RADIUS).mesh().uv(96, 48));
     commands.spawn((
-        Mesh3d(meshes.add(Sphere::new(SPHERE_RADIUS).mesh().uv(96, 48))),
+        Mesh3d(mesh.clone()),
         MeshMaterial3d(left),
         Transform::IDENTITY,
         PanoramaSphere,
     ));
     commands.spawn((
-        Mesh3d(meshes.add(Sphere::new(SPHERE_RADIUS * 0.99).mesh().uv(96, 48))),
+        Mesh3d(mesh),
         MeshMaterial3d(right),
-        Transform::IDENTITY,
+        Transform::from_scale(Vec3::splat(0.99)),
         PanoramaSphere,
         RightEyeSphere,
         bevy::camera::visibility::RenderLayers::layer(RIGHT_EYE_LAYER),

@@ -505,31 +505,32 @@ fn synthesize_on_gpu(
     let view_groups = UVec2::new(view_size.x.div_ceil(8), view_size.y.div_ceil(8));
     // Uniform buffers stay alive until the encoder is submitted.
     let mut keep = Vec::new();
+    // The blend's settings and its bind group are the eyes' both (one size and projection).
+    let blend = BlendParams {
+        size,
+        blending_factor: job.blending_factor,
+        full360: u32::from(t.is_full_360()),
+        inpaint: match job.inpaint {
+            lightfield::synth::Inpaint::None => 0,
+            lightfield::synth::Inpaint::Nearest => 1,
+            lightfield::synth::Inpaint::Background => 2,
+        },
+    };
+    let mut blend_buffer = UniformBuffer::from(blend);
+    blend_buffer.write_buffer(&device, &queue);
+    let accumulate_group = device.create_bind_group(
+        "synth_accumulate_group",
+        &accumulate_layout,
+        &BindGroupEntries::sequential((
+            &blend_buffer,
+            &targets.color,
+            &targets.depth_value,
+            targets.accum.as_entire_binding(),
+            targets.zaccum.as_entire_binding(),
+        )),
+    );
     for (t, output) in eyes {
         let tgt = GpuCam::of(t, t.position);
-        let blend = BlendParams {
-            size,
-            blending_factor: job.blending_factor,
-            full360: u32::from(t.is_full_360()),
-            inpaint: match job.inpaint {
-                lightfield::synth::Inpaint::None => 0,
-                lightfield::synth::Inpaint::Nearest => 1,
-                lightfield::synth::Inpaint::Background => 2,
-            },
-        };
-        let mut blend_buffer = UniformBuffer::from(blend);
-        blend_buffer.write_buffer(&device, &queue);
-        let accumulate_group = device.create_bind_group(
-            "synth_accumulate_group",
-            &accumulate_layout,
-            &BindGroupEntries::sequential((
-                &blend_buffer,
-                &targets.color,
-                &targets.depth_value,
-                targets.accum.as_entire_binding(),
-                targets.zaccum.as_entire_binding(),
-            )),
-        );
         let resolve_group = device.create_bind_group(
             "synth_resolve_group",
             &resolve_layout,
@@ -644,9 +645,9 @@ fn synthesize_on_gpu(
             pass.set_pipeline(inpaint);
             pass.dispatch_workgroups(groups.x, groups.y, 1);
         }
-        keep.push((blend_buffer, uniforms));
+        keep.push(uniforms);
     }
-    drop(keep);
+    drop((keep, blend_buffer));
     state.pending = None;
     state.in_flight = Some((job.serial, std::time::Instant::now()));
 }

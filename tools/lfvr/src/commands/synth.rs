@@ -255,7 +255,6 @@ pub(crate) fn synth_config(path: &Path, args: &SynthArgs) -> Result<()> {
             cfg.virtual_cameras.as_path(),
         ])
         .collect();
-    let is_yuv = |p: &Path| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("yuv"));
     for (i, o) in cfg.outputs.iter().enumerate() {
         refuse_inputs_as_output(o, &inputs_all)
             .with_context(|| format!("{}: `OutputFiles`", path.display()))?;
@@ -371,6 +370,11 @@ pub(crate) fn synth_config(path: &Path, args: &SynthArgs) -> Result<()> {
     Ok(())
 }
 
+/// Whether `p` names a planar YUV file (by its `.yuv` extension).
+fn is_yuv(p: &Path) -> bool {
+    p.extension().is_some_and(|e| e.eq_ignore_ascii_case("yuv"))
+}
+
 /// The frame of a YUV file to read for frame `frame`: itself, or frame 0 of a file that holds
 /// a single frame (a still capture seen along a pose trace); past the end of a sequence, an
 /// error naming the file.
@@ -393,7 +397,14 @@ pub(crate) fn still_frame(
 /// `lfvr metrics`: PSNR, luma PSNR, SSIM (and WS-PSNR) of an image against a reference.
 pub(crate) fn metrics(args: &MetricsArgs) -> Result<()> {
     use lightfield::metrics;
-    // A YUV file's camera, from `--yuv-camera FILE:NAME`.
+    if args.opencv_png && is_yuv(&args.image) {
+        bail!(
+            "--opencv-png: {} is a YUV file, read with its own coding; the option is for \
+             PNG output that OpenCV converted from YUV",
+            args.image.display()
+        );
+    }
+    // A YUV file's camera, from `--yuv-camera FILE:NAME`, and the file's folder.
     let camera = match &args.yuv_camera {
         None => None,
         Some(spec) => {
@@ -401,27 +412,23 @@ pub(crate) fn metrics(args: &MetricsArgs) -> Result<()> {
                 .rsplit_once(':')
                 .with_context(|| format!("--yuv-camera {spec}: expected CAMERAS.json:NAME"))?;
             let cams = lightfield::mpeg::CameraFile::from_json_file(file)?;
-            Some(
-                cams.camera(name)
-                    .cloned()
-                    .with_context(|| format!("--yuv-camera: {file} has no camera `{name}`"))?,
-            )
+            let camera = cams
+                .camera(name)
+                .cloned()
+                .with_context(|| format!("--yuv-camera: {file} has no camera `{name}`"))?;
+            let folder = Path::new(file).parent().unwrap_or_else(|| Path::new("."));
+            Some((camera, folder.to_path_buf()))
         }
     };
     // YUV samples' coding: the user's, or what the dataset holding the camera file records.
-    let coding = match (args.yuv_coding, &args.yuv_camera) {
+    let coding = match (args.yuv_coding, &camera) {
         (Some(c), _) => c,
-        (None, Some(spec)) => {
-            let file = Path::new(spec.rsplit_once(':').map_or(spec.as_str(), |(f, _)| f));
-            lightfield::mvd::folder_coding(file.parent().unwrap_or_else(|| Path::new(".")))?
-        }
+        (None, Some((_, folder))) => lightfield::mvd::folder_coding(folder)?,
         (None, None) => lightfield::mpeg::YuvCoding::default(),
     };
+    let camera = camera.map(|(c, _)| c);
     let read = |path: &Path| -> Result<RgbImage> {
-        let yuv = path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("yuv"));
-        if !yuv {
+        if !is_yuv(path) {
             return Ok(io::read_rgb_image(path)?);
         }
         let c = camera.as_ref().with_context(|| {
@@ -434,17 +441,6 @@ pub(crate) fn metrics(args: &MetricsArgs) -> Result<()> {
     };
     let mut a = read(&args.image)?;
     if args.opencv_png {
-        if args
-            .image
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("yuv"))
-        {
-            bail!(
-                "--opencv-png: {} is a YUV file, read with its own coding; the option is for \
-                 PNG output that OpenCV converted from YUV",
-                args.image.display()
-            );
-        }
         let bits = camera.as_ref().map_or(10, |c| c.bit_depth_color);
         a = lightfield::mpeg::undo_opencv_yuv_to_rgb(&a, coding, bits);
     }
