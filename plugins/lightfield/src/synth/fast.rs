@@ -434,7 +434,8 @@ fn build_mesh(
 /// the blend's sums.
 #[derive(Debug)]
 struct Band {
-    color: Vec<[f32; 3]>,
+    /// Per colour channel.
+    color: [Vec<f32>; 3],
     depth: Vec<f32>,
     quality: Vec<f32>,
     /// Per colour channel.
@@ -446,7 +447,7 @@ struct Band {
 impl Band {
     fn new(n: usize) -> Self {
         Self {
-            color: vec![[0.0; 3]; n],
+            color: std::array::from_fn(|_| vec![0.0; n]),
             depth: vec![0.0; n],
             quality: vec![0.0; n],
             sum_c: std::array::from_fn(|_| vec![0.0; n]),
@@ -476,29 +477,43 @@ impl Band {
 
     #[inline(always)]
     fn accumulate_lanes(&mut self, m: usize, weight: BlendWeight) {
-        let [sr, sg, sb] = &mut self.sum_c;
-        let sums = sr[..m]
-            .iter_mut()
-            .zip(&mut sg[..m])
-            .zip(&mut sb[..m])
-            .zip(self.sum_z[..m].iter_mut().zip(&mut self.sum_w[..m]));
-        let frags = self.quality[..m]
-            .iter()
-            .zip(&self.depth[..m])
-            .zip(&self.color[..m]);
-        for ((((sr, sg), sb), (sz, sw)), ((&q, &z), c)) in sums.zip(frags) {
-            let drawn = q > 0.0;
-            let w = if drawn {
-                weight.at(q as f64, z as f64)
-            } else {
-                0.0
+        // RVS's default exponent as a constant, which folds the weight's square-and-multiply
+        // into three multiplications (the same ones, so the same values).
+        const DEFAULT: BlendWeight = BlendWeight::Whole(5);
+        match weight {
+            BlendWeight::Whole(5) => self.sum_lanes(m, |q, z| DEFAULT.at(q, z)),
+            w => self.sum_lanes(m, |q, z| w.at(q, z)),
+        }
+    }
+
+    /// The sums in chunks: the weights first, then each sum in a loop of its own over planar
+    /// slices (one loop over all eight streams ran scalar).
+    #[inline(always)]
+    fn sum_lanes(&mut self, m: usize, weight: impl Fn(f64, f64) -> f64) {
+        const CHUNK: usize = 256;
+        let mut ws = [0f64; CHUNK];
+        for a in (0..m).step_by(CHUNK) {
+            let b = (a + CHUNK).min(m);
+            let ws = &mut ws[..b - a];
+            let depth = &self.depth[a..b];
+            for ((w, &q), &z) in ws.iter_mut().zip(&self.quality[a..b]).zip(depth) {
+                // Quality 0: no fragment (the other buffers hold an earlier one): weight 0.
+                let wq = weight(q as f64, z as f64);
+                *w = if q > 0.0 { wq } else { 0.0 };
+            }
+            // Weights of fragments are positive (at least `f64::MIN_POSITIVE`).
+            let add = |sum: &mut [f64], values: &[f32]| {
+                for ((s, &w), &v) in sum.iter_mut().zip(&*ws).zip(values) {
+                    *s += w * if w > 0.0 { v as f64 } else { 0.0 };
+                }
             };
-            let (z, c) = if drawn { (z, *c) } else { (0.0, [0.0; 3]) };
-            *sr += w * c[0] as f64;
-            *sg += w * c[1] as f64;
-            *sb += w * c[2] as f64;
-            *sz += w * z as f64;
-            *sw += w;
+            for (sum, c) in self.sum_c.iter_mut().zip(&self.color) {
+                add(&mut sum[a..b], &c[a..b]);
+            }
+            add(&mut self.sum_z[a..b], depth);
+            for (s, &w) in self.sum_w[a..b].iter_mut().zip(&*ws) {
+                *s += w;
+            }
         }
     }
 
@@ -574,7 +589,9 @@ fn write(band: &mut Band, i: usize, z: f32, q: f32, c: [f32; 3]) {
             return;
         }
     }
-    band.color[i] = c;
+    for (ch, c) in band.color.iter_mut().zip(c) {
+        ch[i] = c;
+    }
     band.depth[i] = z;
     band.quality[i] = q;
 }
@@ -708,6 +725,8 @@ struct Geometry {
     valid_d: [bool; SEGMENT],
     /// Boxes of more than two centres, or across the seam: [`Drawer::quad`].
     many: [bool; SEGMENT],
+    /// Across a 360-degree target's seam (its corners' lengths are not the triangles').
+    wide: [bool; SEGMENT],
     /// The others with a centre in the band and the target: drawn from [`Candidates`].
     small: [bool; SEGMENT],
     /// The box's first centre, and whether it has a second column and row.
@@ -756,6 +775,11 @@ impl Default for Cosines {
 #[derive(bytemuck::Zeroable)]
 struct Setups {
     drawn: [[bool; SEGMENT]; 2],
+    /// Of any quad: the triangle has its corners and is not stretched beyond the cutoff (the
+    /// test of [`Drawer::setup`], in the same `f32` operations), or the quad crosses the seam
+    /// (not known here). A large quad with neither is not drawn at all: such quads span depth
+    /// discontinuities, and their boxes hold about half the centres the general path would test.
+    live: [[bool; SEGMENT]; 2],
     inv_area: [[f32; SEGMENT]; 2],
     q: [[f32; SEGMENT]; 2],
 }
@@ -965,6 +989,7 @@ fn geometry(rows: &Rows, l: &Limits<'_>, out: &mut Geometry) {
         let small = (lx - fx) + (ly - fy) <= 1;
         out.small[k] = rows_ok & !wide & cols_ok & small;
         out.many[k] = rows_ok & (wide | (cols_ok & !small));
+        out.wide[k] = wide;
         out.x0[k] = fx;
         out.y0[k] = fy;
         out.more_x[k] = lx > fx;
@@ -1013,8 +1038,14 @@ fn setups(g: &Geometry, cos: &Cosines, l: &Limits<'_>, out: &mut Setups) {
         let area1 = area2_i32(xb, yb, xd, yd, xc, yc);
         let (st0, st1) = (ab.max(bc).max(ca).sqrt(), dc.max(bc).max(bd).sqrt());
         let small = g.small[k];
-        out.drawn[0][k] = small & g.valid_a[k] & (area0 > 0) & (st0 <= l.cutoff);
-        out.drawn[1][k] = small & g.valid_d[k] & (area1 > 0) & (st1 <= l.cutoff);
+        let (live0, live1) = (
+            g.valid_a[k] & ((st0 <= l.cutoff) | g.wide[k]),
+            g.valid_d[k] & ((st1 <= l.cutoff) | g.wide[k]),
+        );
+        out.live[0][k] = live0;
+        out.live[1][k] = live1;
+        out.drawn[0][k] = small & live0 & (area0 > 0);
+        out.drawn[1][k] = small & live1 & (area1 > 0);
         out.inv_area[0][k] = 1.0 / area0 as f32;
         out.inv_area[1][k] = 1.0 / area1 as f32;
         out.q[0][k] = quality(st0);
@@ -1158,7 +1189,8 @@ impl Drawer<'_> {
             prepare(self.cpu, &src, &limits, &mut prep);
             let c = &prep.cand;
             let small = bits(&std::array::from_fn(|k| c[0].frag[k] | c[1].frag[k]));
-            let many = bits(&prep.geo.many);
+            let [live0, live1] = prep.setups.live.each_ref().map(bits);
+            let many = bits(&prep.geo.many) & (live0 | live1);
             let mut todo = small | many;
             while todo != 0 {
                 let k = todo.trailing_zeros() as usize;
@@ -1178,8 +1210,8 @@ impl Drawer<'_> {
                     (qy + 1) * w + qx,
                     (qy + 1) * w + x1,
                 ];
-                let g = &prep.geo;
-                self.quad(band, &g.corners(k), &idx, g.valid_a[k], g.valid_d[k]);
+                let live = [live0 >> k & 1 == 1, live1 >> k & 1 == 1];
+                self.quad(band, &prep.geo.corners(k), &idx, live);
             }
         }
     }
@@ -1187,11 +1219,7 @@ impl Drawer<'_> {
     /// Draws a quad of many pixel centres (or one across a 360-degree target's seam): both
     /// triangles, as the reference draws them.
     #[inline(always)]
-    fn quad(&self, band: &mut Band, v: &[V; 4], idx: &[usize; 4], va: bool, vd: bool) {
-        let min_y = v[0].y.min(v[1].y).min(v[2].y).min(v[3].y);
-        let max_y = v[0].y.max(v[1].y).max(v[2].y).max(v[3].y);
-        let y0 = first_centre(min_y).max(self.r0);
-        let y1 = last_centre(max_y).min(self.r1 - 1);
+    fn quad(&self, band: &mut Band, v: &[V; 4], idx: &[usize; 4], live: [bool; 2]) {
         let mut v = *v;
         let mut seamed = false;
         if let Some(tws) = self.seam {
@@ -1206,20 +1234,37 @@ impl Drawer<'_> {
                 seamed = true;
             }
         }
+        // The box of the live triangles only: where one triangle spans a depth edge, the
+        // quad's box is mostly its (the other triangle's box is a few centres).
+        let boxed = [
+            if live[0] { v[0] } else { v[1] },
+            v[1],
+            v[2],
+            if live[1] { v[3] } else { v[1] },
+        ];
+        let min_y = boxed.iter().map(|p| p.y).fold(i64::MAX, i64::min);
+        let max_y = boxed.iter().map(|p| p.y).fold(i64::MIN, i64::max);
+        let ys = (
+            first_centre(min_y).max(self.r0),
+            last_centre(max_y).min(self.r1 - 1),
+        );
+        let xs = (
+            boxed.iter().map(|p| p.x).fold(i64::MAX, i64::min),
+            boxed.iter().map(|p| p.x).fold(i64::MIN, i64::max),
+        );
         let mut tris = Tris {
-            state: [
-                if va { UNKNOWN } else { SKIP },
-                if vd { UNKNOWN } else { SKIP },
-            ],
+            state: live.map(|l| if l { UNKNOWN } else { SKIP }),
             setup: [Setup::default(); 2],
         };
-        self.draw(band, &v, idx, &mut tris, (y0, y1), 0);
+        self.draw(band, &v, idx, &mut tris, xs, ys, 0);
         if seamed {
-            self.draw(band, &v, idx, &mut tris, (y0, y1), -self.tw * S);
+            self.draw(band, &v, idx, &mut tris, xs, ys, -self.tw * S);
         }
     }
 
-    /// Draws the quad's pixel centres shifted by `dx` sub-pixels.
+    /// Draws the quad's pixel centres in rows `y0..=y1` and sub-pixel columns
+    /// `min_x..=max_x`, shifted by `dx` sub-pixels.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn draw(
         &self,
@@ -1227,11 +1272,11 @@ impl Drawer<'_> {
         v: &[V; 4],
         idx: &[usize; 4],
         tris: &mut Tris,
+        (min_x, max_x): (i64, i64),
         (y0, y1): (i64, i64),
         dx: i64,
     ) {
-        let min_x = v[0].x.min(v[1].x).min(v[2].x).min(v[3].x) + dx;
-        let max_x = v[0].x.max(v[1].x).max(v[2].x).max(v[3].x) + dx;
+        let (min_x, max_x) = (min_x + dx, max_x + dx);
         let x0 = first_centre(min_x).max(0);
         let x1 = last_centre(max_x).min(self.tw - 1);
         if x0 > x1 {

@@ -91,14 +91,7 @@ impl RowProjection {
     ) {
         let n = cloud.cols;
         let row = self.plan.input(cloud, by);
-        for (i, d) in depth[..n].iter_mut().enumerate() {
-            let (x, y, z) = row.point(i);
-            *d = if self.erp {
-                (x * x + y * y + z * z).sqrt()
-            } else {
-                x
-            };
-        }
+        row.depths(&mut depth[..n], self.erp);
         let (s2, flags) = scratch[..2 * n].split_at_mut(n);
         self.plan.proj.pixels(
             &row,
@@ -441,5 +434,48 @@ impl RowInput<'_> {
             z * (s * self.col[1][i] + ay) + by,
             z * (s * self.col[2][i] + az) + bz,
         )
+    }
+
+    /// Each point's depth in the target: its distance from the centre (`radial`, as
+    /// equirectangular cameras measure it) or its forward coordinate `x`. Compiled for AVX2
+    /// where the CPU has it.
+    pub(super) fn depths(&self, out: &mut [f32], radial: bool) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(cpu) = crate::simd::Avx2::detect() {
+            #[target_feature(enable = "avx2")]
+            fn run(row: &RowInput<'_>, out: &mut [f32], radial: bool) {
+                row.depths_lanes(out, radial);
+            }
+            let _ = cpu;
+            // SAFETY: the token exists only where the CPU has AVX2.
+            return unsafe { run(self, out, radial) };
+        }
+        self.depths_lanes(out, radial);
+    }
+
+    /// [`Self::depths`] over zipped slices, a loop without bounds checks that vectorizes (an
+    /// indexed loop over [`Self::point`] ran scalar, its square roots one at a time).
+    #[inline(always)]
+    fn depths_lanes(&self, out: &mut [f32], radial: bool) {
+        let (s, [ax, ay, az], [bx, by, bz]) = (self.scale, self.add, self.offset);
+        let [cx, cy, cz] = self.col;
+        let it = out
+            .iter_mut()
+            .zip(self.depth)
+            .zip(cx.iter().zip(cy).zip(cz));
+        if radial {
+            for ((o, &z), ((&cx, &cy), &cz)) in it {
+                let (x, y, w) = (
+                    z * (s * cx + ax) + bx,
+                    z * (s * cy + ay) + by,
+                    z * (s * cz + az) + bz,
+                );
+                *o = (x * x + y * y + w * w).sqrt();
+            }
+        } else {
+            for ((o, &z), ((&cx, _), _)) in it {
+                *o = z * (s * cx + ax) + bx;
+            }
+        }
     }
 }
