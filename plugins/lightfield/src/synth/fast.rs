@@ -442,6 +442,9 @@ struct Band {
     sum_c: [Vec<f64>; 3],
     sum_z: Vec<f64>,
     sum_w: Vec<f64>,
+    /// The sums hold no view yet: the next view's sums overwrite them (no pass that clears
+    /// 40 bytes a pixel first).
+    empty: bool,
 }
 
 impl Band {
@@ -453,15 +456,13 @@ impl Band {
             sum_c: std::array::from_fn(|_| vec![0.0; n]),
             sum_z: vec![0.0; n],
             sum_w: vec![0.0; n],
+            empty: true,
         }
     }
 
-    fn clear_sums(&mut self, m: usize) {
-        for s in &mut self.sum_c {
-            s[..m].fill(0.0);
-        }
-        self.sum_z[..m].fill(0.0);
-        self.sum_w[..m].fill(0.0);
+    /// Empties the sums (see [`Band::empty`]).
+    fn clear_sums(&mut self) {
+        self.empty = true;
     }
 
     /// Adds the first `m` pixels of the view just drawn to the blend's sums, in a loop without
@@ -480,16 +481,19 @@ impl Band {
         // RVS's default exponent as a constant, which folds the weight's square-and-multiply
         // into three multiplications (the same ones, so the same values).
         const DEFAULT: BlendWeight = BlendWeight::Whole(5);
-        match weight {
-            BlendWeight::Whole(5) => self.sum_lanes(m, |q, z| DEFAULT.at(q, z)),
-            w => self.sum_lanes(m, |q, z| w.at(q, z)),
+        match (weight, self.empty) {
+            (BlendWeight::Whole(5), true) => self.sum_lanes::<true>(m, |q, z| DEFAULT.at(q, z)),
+            (BlendWeight::Whole(5), false) => self.sum_lanes::<false>(m, |q, z| DEFAULT.at(q, z)),
+            (w, true) => self.sum_lanes::<true>(m, |q, z| w.at(q, z)),
+            (w, false) => self.sum_lanes::<false>(m, |q, z| w.at(q, z)),
         }
+        self.empty = false;
     }
 
     /// The sums in chunks: the weights first, then each sum in a loop of its own over planar
     /// slices (one loop over all eight streams ran scalar).
     #[inline(always)]
-    fn sum_lanes(&mut self, m: usize, weight: impl Fn(f64, f64) -> f64) {
+    fn sum_lanes<const FIRST: bool>(&mut self, m: usize, weight: impl Fn(f64, f64) -> f64) {
         const CHUNK: usize = 256;
         let mut ws = [0f64; CHUNK];
         for a in (0..m).step_by(CHUNK) {
@@ -504,7 +508,8 @@ impl Band {
             // Weights of fragments are positive (at least `f64::MIN_POSITIVE`).
             let add = |sum: &mut [f64], values: &[f32]| {
                 for ((s, &w), &v) in sum.iter_mut().zip(&*ws).zip(values) {
-                    *s += w * if w > 0.0 { v as f64 } else { 0.0 };
+                    let base = if FIRST { 0.0 } else { *s };
+                    *s = base + w * if w > 0.0 { v as f64 } else { 0.0 };
                 }
             };
             for (sum, c) in self.sum_c.iter_mut().zip(&self.color) {
@@ -512,7 +517,7 @@ impl Band {
             }
             add(&mut self.sum_z[a..b], depth);
             for (s, &w) in self.sum_w[a..b].iter_mut().zip(&*ws) {
-                *s += w;
+                *s = if FIRST { 0.0 } else { *s } + w;
             }
         }
     }
@@ -520,6 +525,12 @@ impl Band {
     /// The blend of the band's views: colour, depth (infinite where no view draws) and
     /// coverage.
     fn resolve(&self, color: &mut [f32], depth: &mut [f32], covered: &mut [bool]) {
+        if self.empty {
+            color.fill(0.0);
+            depth.fill(f32::INFINITY);
+            covered.fill(false);
+            return;
+        }
         let [sr, sg, sb] = &self.sum_c;
         for (p, ((c, z), cov)) in color
             .chunks_exact_mut(3)
@@ -1513,7 +1524,7 @@ impl Synthesizer {
                     let band = lease.band();
                     let m = out_z.len();
                     let (r0, r1) = ((b * BAND) as i64, (b * BAND + m / tw) as i64);
-                    band.clear_sums(m);
+                    band.clear_sums();
                     for (mesh, &vi) in meshes.iter().zip(&order) {
                         let segs = &mesh.bands[b];
                         if segs.is_empty() {
