@@ -26,8 +26,10 @@
 //!    only walks the quads in the reference's row-major order (so the soft depth test sees
 //!    fragments in the same order) and writes their fragments; the few larger quads (and those
 //!    across a 360-degree target's seam) take the general path, which sets a triangle up only
-//!    once a pixel centre falls in it. The next segment's rows are fetched into the cache while
-//!    one is drawn. Nothing is allocated per pixel or per triangle.
+//!    once a pixel centre falls in it, and tests only the centres in the box of the triangles
+//!    the lanes found not stretched past the cutoff (a quad with neither is skipped). The
+//!    next segment's rows are fetched into the cache while one is drawn. Nothing is allocated
+//!    per pixel or per triangle.
 //! 4. **Inpainting** with the reference's rule, rows in parallel, only at uncovered pixels.
 //!
 //! It equals the reference up to the vertices' `f32` rounding (a few 1/256-pixel steps, which
