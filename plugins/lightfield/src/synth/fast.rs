@@ -740,6 +740,9 @@ struct Geometry {
     many: [bool; SEGMENT],
     /// Across a 360-degree target's seam (its corners' lengths are not the triangles').
     wide: [bool; SEGMENT],
+    /// Not wide, and under 128 pixels wide and tall: the lanes' `i32` areas are exact, so
+    /// [`Setups`] serve the general path too.
+    fits: [bool; SEGMENT],
     /// The others with a centre in the band and the target: drawn from [`Candidates`].
     small: [bool; SEGMENT],
     /// The box's first centre, and whether it has a second column and row.
@@ -788,10 +791,10 @@ impl Default for Cosines {
 #[derive(bytemuck::Zeroable)]
 struct Setups {
     drawn: [[bool; SEGMENT]; 2],
-    /// Of any quad: the triangle has its corners and is not stretched beyond the cutoff (the
-    /// test of [`Drawer::setup`], in the same `f32` operations), or the quad crosses the seam
-    /// (not known here). A large quad with neither is not drawn at all: such quads span depth
-    /// discontinuities, and their boxes hold about half the centres the general path would test.
+    /// Of any quad: the triangle has its corners and, if the quad [`Geometry::fits`], is not
+    /// stretched beyond the cutoff (the others are measured by [`Drawer::setup`]). A large
+    /// quad with neither is not drawn at all: such quads span depth discontinuities, and their
+    /// boxes held about half the centres the general path tested.
     live: [[bool; SEGMENT]; 2],
     inv_area: [[f32; SEGMENT]; 2],
     q: [[f32; SEGMENT]; 2],
@@ -1003,6 +1006,7 @@ fn geometry(rows: &Rows, l: &Limits<'_>, out: &mut Geometry) {
         out.small[k] = rows_ok & !wide & cols_ok & small;
         out.many[k] = rows_ok & (wide | (cols_ok & !small));
         out.wide[k] = wide;
+        out.fits[k] = !wide & (max_x - min_x < 1 << 15) & (max_y - min_y < 1 << 15);
         out.x0[k] = fx;
         out.y0[k] = fy;
         out.more_x[k] = lx > fx;
@@ -1029,7 +1033,8 @@ fn geometry(rows: &Rows, l: &Limits<'_>, out: &mut Geometry) {
     }
 }
 
-/// Stage 2 of [`prepare_lanes`]: both triangles' setups, as [`Drawer::setup`] makes them.
+/// Stage 2 of [`prepare_lanes`]: both triangles' setups, as [`Drawer::setup`] makes them
+/// (the quality in `f32`).
 #[inline(always)]
 fn setups(g: &Geometry, cos: &Cosines, l: &Limits<'_>, out: &mut Setups) {
     let inv = 1.0 / S as f32;
@@ -1052,8 +1057,8 @@ fn setups(g: &Geometry, cos: &Cosines, l: &Limits<'_>, out: &mut Setups) {
         let (st0, st1) = (ab.max(bc).max(ca).sqrt(), dc.max(bc).max(bd).sqrt());
         let small = g.small[k];
         let (live0, live1) = (
-            g.valid_a[k] & ((st0 <= l.cutoff) | g.wide[k]),
-            g.valid_d[k] & ((st1 <= l.cutoff) | g.wide[k]),
+            g.valid_a[k] & ((st0 <= l.cutoff) | !g.fits[k]),
+            g.valid_d[k] & ((st1 <= l.cutoff) | !g.fits[k]),
         );
         out.live[0][k] = live0;
         out.live[1][k] = live1;
@@ -1224,15 +1229,48 @@ impl Drawer<'_> {
                     (qy + 1) * w + x1,
                 ];
                 let live = [live0 >> k & 1 == 1, live1 >> k & 1 == 1];
-                self.quad(band, &prep.geo.corners(k), &idx, live);
+                let tris = if prep.geo.fits[k] {
+                    // Set up from the lanes: a live triangle of positive area is drawn.
+                    let (su, r) = (&prep.setups, &prep.rows);
+                    // The vertices a, b, c (t = 0) or b, d, c (t = 1) in the rows' lanes.
+                    let corners = |t: usize| {
+                        if t == 0 {
+                            [(0, k), (0, k + 1), (1, k)]
+                        } else {
+                            [(0, k + 1), (1, k + 1), (1, k)]
+                        }
+                    };
+                    let setup = |t: usize| Setup {
+                        inv_area: su.inv_area[t][k],
+                        z: corners(t).map(|(row, i)| r.z[row][i]),
+                        col: corners(t).map(|(row, i)| [0, 1, 2].map(|ch| r.c[ch][row][i])),
+                        q: su.q[t][k],
+                    };
+                    let on = |t: usize| {
+                        let ia = su.inv_area[t][k];
+                        live[t] && ia > 0.0 && ia.is_finite()
+                    };
+                    Tris {
+                        state: [0, 1].map(|t| if on(t) { READY } else { SKIP }),
+                        setup: [setup(0), setup(1)],
+                    }
+                } else {
+                    Tris {
+                        state: live.map(|l| if l { UNKNOWN } else { SKIP }),
+                        setup: [Setup::default(); 2],
+                    }
+                };
+                self.quad(band, &prep.geo.corners(k), &idx, tris);
             }
         }
     }
 
     /// Draws a quad of many pixel centres (or one across a 360-degree target's seam): both
-    /// triangles, as the reference draws them.
+    /// triangles, as the reference draws them, from their states and setups `tris` (a triangle
+    /// `UNKNOWN` there is set up when a centre first falls in it).
     #[inline(always)]
-    fn quad(&self, band: &mut Band, v: &[V; 4], idx: &[usize; 4], live: [bool; 2]) {
+    fn quad(&self, band: &mut Band, v: &[V; 4], idx: &[usize; 4], mut tris: Tris) {
+        let live = tris.state.map(|s| s != SKIP);
         let mut v = *v;
         let mut seamed = false;
         if let Some(tws) = self.seam {
@@ -1265,10 +1303,6 @@ impl Drawer<'_> {
             boxed.iter().map(|p| p.x).fold(i64::MAX, i64::min),
             boxed.iter().map(|p| p.x).fold(i64::MIN, i64::max),
         );
-        let mut tris = Tris {
-            state: live.map(|l| if l { UNKNOWN } else { SKIP }),
-            setup: [Setup::default(); 2],
-        };
         self.draw(band, &v, idx, &mut tris, xs, ys, 0);
         if seamed {
             self.draw(band, &v, idx, &mut tris, xs, ys, -self.tw * S);
