@@ -573,9 +573,29 @@ struct Tris {
     setup: [Setup; 2],
 }
 
+/// A band's warp buffers as slices of one length, so that a fragment's write checks its
+/// pixel's index once (not once per buffer).
+struct Warp<'a> {
+    color: [&'a mut [f32]; 3],
+    depth: &'a mut [f32],
+    quality: &'a mut [f32],
+}
+
+impl Band {
+    fn warp(&mut self) -> Warp<'_> {
+        let n = self.quality.len();
+        let [r, g, b] = &mut self.color;
+        Warp {
+            color: [&mut r[..n], &mut g[..n], &mut b[..n]],
+            depth: &mut self.depth[..n],
+            quality: &mut self.quality[..n],
+        }
+    }
+}
+
 /// Writes the fragment at band pixel `i` with edge functions `e` of its triangle `s`.
 #[inline(always)]
-fn fragment(band: &mut Band, i: usize, e: [i64; 3], s: &Setup) {
+fn fragment(band: &mut Warp<'_>, i: usize, e: [i64; 3], s: &Setup) {
     let (l0, l1, l2) = (
         e[0] as f32 * s.inv_area,
         e[1] as f32 * s.inv_area,
@@ -594,7 +614,7 @@ fn fragment(band: &mut Band, i: usize, e: [i64; 3], s: &Setup) {
 /// Writes a fragment of depth `z`, quality `q` and colour `c` at band pixel `i`, unless the
 /// soft depth test keeps the fragment already there.
 #[inline(always)]
-fn write(band: &mut Band, i: usize, z: f32, q: f32, c: [f32; 3]) {
+fn write(band: &mut Warp<'_>, i: usize, z: f32, q: f32, c: [f32; 3]) {
     let (z_old, q_old) = (band.depth[i], band.quality[i]);
     if q_old > 0.0 {
         let r = z / z_old;
@@ -1177,6 +1197,7 @@ impl Drawer<'_> {
     /// Draws the quads of the segments `segs`, in order.
     #[inline(never)]
     fn segments(&self, band: &mut Band, segs: &[u32]) {
+        let band = &mut band.warp();
         let m = self.mesh;
         let w = m.w;
         let mut prep = Prep::default();
@@ -1269,7 +1290,7 @@ impl Drawer<'_> {
     /// triangles, as the reference draws them, from their states and setups `tris` (a triangle
     /// `UNKNOWN` there is set up when a centre first falls in it).
     #[inline(always)]
-    fn quad(&self, band: &mut Band, v: &[V; 4], idx: &[usize; 4], mut tris: Tris) {
+    fn quad(&self, band: &mut Warp<'_>, v: &[V; 4], idx: &[usize; 4], mut tris: Tris) {
         let live = tris.state.map(|s| s != SKIP);
         let mut v = *v;
         let mut seamed = false;
@@ -1315,7 +1336,7 @@ impl Drawer<'_> {
     #[inline(always)]
     fn draw(
         &self,
-        band: &mut Band,
+        band: &mut Warp<'_>,
         v: &[V; 4],
         idx: &[usize; 4],
         tris: &mut Tris,
