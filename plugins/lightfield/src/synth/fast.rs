@@ -47,7 +47,7 @@ use super::{
 use crate::error::Result;
 use crate::image::RgbImage;
 use crate::mpeg::{Camera, Projection};
-use crate::select::{PointCloud, RowProjection};
+use crate::select::RowProjection;
 use rayon::prelude::*;
 
 /// Target rows per band of the raster pass. A band's buffers (about 60 bytes a pixel, 8 MB at
@@ -246,18 +246,12 @@ fn round_small(x: f32) -> i32 {
 }
 
 /// Steps 1 and 2 of the module docs for one view.
-fn build_mesh(
-    view: &SourceView<'_>,
-    target: &Camera,
-    metric: &EdgeMetric,
-    mesh: &mut Mesh,
-) -> Result<()> {
+fn build_mesh(view: &SourceView<'_>, target: &Camera, metric: &EdgeMetric, mesh: &mut Mesh) {
     let c = view.camera;
     let (w, h) = (c.width(), c.height());
     let (tw, th) = (target.width(), target.height());
     let (proj, offset) = projection_camera(target);
-    let cloud = PointCloud::from_depth(c, view.depth, 1)?;
-    let rows = RowProjection::new(&cloud, &proj);
+    let rows = RowProjection::new(c, &proj);
     // Camera::project's range checks of equirectangular coordinates, on the (extended)
     // projection camera; then the reference's bound on far-away vertices (which also keeps
     // every coordinate times 256 below 2^22).
@@ -310,9 +304,9 @@ fn build_mesh(
         )
         .enumerate()
         .for_each_init(
-            || (vec![0f32; w], vec![0f32; w], vec![0f32; 2 * w]),
+            || (vec![0f32; w], vec![0f32; w], vec![0f32; 3 * w]),
             |(u, v, scratch), (row, (((xr, yr), zr), rr))| {
-                rows.row(&cloud, row, u, v, zr, scratch);
+                rows.row(&view.depth[row * w..(row + 1) * w], row, u, v, zr, scratch);
                 // Zipped slices of one length: no bounds checks, no branches (`&`, not `&&`),
                 // so the loop vectorizes.
                 let it = xr
@@ -428,8 +422,6 @@ fn build_mesh(
             }
         }
     }
-
-    Ok(())
 }
 
 /// A band's buffers: one view's warp (colour, depth, quality; quality 0 is no fragment) and
@@ -1532,14 +1524,11 @@ impl Synthesizer {
         self.meshes
             .resize_with(views.len().max(self.meshes.len()), Mesh::default);
         // Views in parallel too (each mesh's ray tables and band lists are built on one
-        // thread); the first view's error in the canonical order is the one reported.
-        let built: Vec<Result<()>> = self
-            .meshes
+        // thread; `check_inputs` has checked the views).
+        self.meshes
             .par_iter_mut()
             .zip(&order)
-            .map(|(mesh, &i)| build_mesh(&views[i], target, &metric, mesh))
-            .collect();
-        built.into_iter().collect::<Result<()>>()?;
+            .for_each(|(mesh, &i)| build_mesh(&views[i], target, &metric, mesh));
         let mesh_ms = ms(t);
         let t = std::time::Instant::now();
         let meshes = &self.meshes[..views.len()];

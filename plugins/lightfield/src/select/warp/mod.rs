@@ -39,12 +39,74 @@ pub struct PointCloud {
     rows: usize,
     /// `rows x cols` depths (metres as [`Camera::unproject`] takes them); `NaN` where invalid.
     depth: Vec<f32>,
-    /// Per sampled column, the ray's column factor `c(x)` (camera space).
-    col_dir: Vec<DVec3>,
-    /// Per sampled row, the ray's row scale `s(y)` and row term `t(y)` (camera space `z`).
-    row_scale: Vec<f64>,
-    row_z: Vec<f64>,
+    rays: Rays,
     valid: usize,
+}
+
+/// A camera's rays at the pixels sampled every `d` pixels, as separable tables: the ray at
+/// `(x, y)` is `s(y) c(x) + (0, 0, t(y))` (ERP `(cos t cos p, cos t sin p, sin t)`, perspective
+/// `(1, -(x - cx) / fx, -(y - cy) / fy)`).
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Rays {
+    /// Per sampled column, the ray's column factor `c(x)` (camera space).
+    pub(super) col_dir: Vec<DVec3>,
+    /// Per sampled row, the ray's row scale `s(y)` and row term `t(y)` (camera space `z`).
+    pub(super) row_scale: Vec<f64>,
+    pub(super) row_z: Vec<f64>,
+}
+
+impl Rays {
+    pub(super) fn new(camera: &Camera, d: usize) -> Self {
+        let (w, h) = (camera.width(), camera.height());
+        let (cols, rows) = (w.div_ceil(d), h.div_ceil(d));
+        let ray = |x: usize, y: usize| camera.ray(DVec2::new(x as f64 + 0.5, y as f64 + 0.5));
+        let (col_dir, row_scale, row_z) = match camera.projection {
+            Projection::Equirect { .. } => {
+                // Row 0's latitude may be a pole (cos = 0): take the longitude from the
+                // image's middle row, the latitude from column 0.
+                let mid = h / 2;
+                let col_dir = (0..cols)
+                    .map(|bx| {
+                        let r = ray(sample(bx, d, w), mid);
+                        DVec3::new(r.x, r.y, 0.0).normalize_or_zero()
+                    })
+                    .collect();
+                let (scale, z) = (0..rows)
+                    .map(|by| {
+                        let r = ray(0, sample(by, d, h));
+                        (r.x.hypot(r.y), r.z)
+                    })
+                    .unzip();
+                (col_dir, scale, z)
+            }
+            Projection::Perspective { .. } => {
+                let col_dir = (0..cols)
+                    .map(|bx| {
+                        let r = ray(sample(bx, d, w), 0);
+                        DVec3::new(r.x, r.y, 0.0)
+                    })
+                    .collect();
+                let z = (0..rows).map(|by| ray(0, sample(by, d, h)).z).collect();
+                (col_dir, vec![1.0; rows], z)
+            }
+        };
+        Self {
+            col_dir,
+            row_scale,
+            row_z,
+        }
+    }
+}
+
+/// A depth map's value as a cloud keeps it: `NaN` where it is not finite and positive
+/// (invalid).
+#[inline(always)]
+pub(super) fn valid_or_nan(z: f32) -> f32 {
+    if z.is_finite() && z > 0.0 {
+        z
+    } else {
+        f32::NAN
+    }
 }
 
 /// Sets the mask bit of every index (indices past the mask are misses and skipped).
@@ -103,13 +165,6 @@ impl PointCloud {
             .into());
         }
         let (cols, rows) = (w.div_ceil(d), h.div_ceil(d));
-        let valid_or_nan = |z: f32| {
-            if z.is_finite() && z > 0.0 {
-                z
-            } else {
-                f32::NAN
-            }
-        };
         let mut samples = Vec::with_capacity(cols * rows);
         if d == 1 {
             // Every pixel: one pass that vectorizes.
@@ -120,48 +175,13 @@ impl PointCloud {
             samples.extend((0..cols).map(|bx| valid_or_nan(depth[y * w + sample(bx, d, w)])));
         }
         let valid = samples.iter().filter(|z| !z.is_nan()).count();
-        // The ray at (x, y) is s(y) c(x) + (0, 0, t(y)): ERP `(cos t cos p, cos t sin p, sin t)`,
-        // perspective `(1, -(x - cx) / fx, -(y - cy) / fy)`.
-        let ray = |x: usize, y: usize| camera.ray(DVec2::new(x as f64 + 0.5, y as f64 + 0.5));
-        let (col_dir, row_scale, row_z) = match camera.projection {
-            Projection::Equirect { .. } => {
-                // Row 0's latitude may be a pole (cos = 0): take the longitude from the
-                // image's middle row, the latitude from column 0.
-                let mid = h / 2;
-                let col_dir = (0..cols)
-                    .map(|bx| {
-                        let r = ray(sample(bx, d, w), mid);
-                        DVec3::new(r.x, r.y, 0.0).normalize_or_zero()
-                    })
-                    .collect();
-                let (scale, z) = (0..rows)
-                    .map(|by| {
-                        let r = ray(0, sample(by, d, h));
-                        (r.x.hypot(r.y), r.z)
-                    })
-                    .unzip();
-                (col_dir, scale, z)
-            }
-            Projection::Perspective { .. } => {
-                let col_dir = (0..cols)
-                    .map(|bx| {
-                        let r = ray(sample(bx, d, w), 0);
-                        DVec3::new(r.x, r.y, 0.0)
-                    })
-                    .collect();
-                let z = (0..rows).map(|by| ray(0, sample(by, d, h)).z).collect();
-                (col_dir, vec![1.0; rows], z)
-            }
-        };
         Ok(Self {
             camera: camera.clone(),
             d,
             cols,
             rows,
             depth: samples,
-            col_dir,
-            row_scale,
-            row_z,
+            rays: Rays::new(camera, d),
             valid,
         })
     }
@@ -211,7 +231,14 @@ impl PointCloud {
         if mask.words().len() * 64 >= (u32::MAX - 63) as usize {
             return self.warp_reference(target);
         }
-        let plan = WarpPlan::new(self, target, mask.words_per_row(), u32::MAX);
+        let plan = WarpPlan::new(
+            &self.camera,
+            &self.rays,
+            d,
+            target,
+            mask.words_per_row(),
+            u32::MAX,
+        );
         let words = mask.words_mut();
         let (mut idx, mut scratch) = (vec![0u32; self.cols], vec![0f32; 3 * self.cols]);
         for by in 0..self.rows {
@@ -526,7 +553,14 @@ mod tests {
         let d = cloud.d;
         let name = format!("{} -> {} d {d}", cloud.camera.name, target.name);
         let m = Mask::new(target.width().div_ceil(d), target.height().div_ceil(d));
-        let plan = WarpPlan::new(cloud, target, m.words_per_row(), u32::MAX);
+        let plan = WarpPlan::new(
+            &cloud.camera,
+            &cloud.rays,
+            d,
+            target,
+            m.words_per_row(),
+            u32::MAX,
+        );
         let (w, h) = (target.width() as f64, target.height() as f64);
         let mut want = m.clone();
         let (mut landed, mut points) = (0, cloud.points());

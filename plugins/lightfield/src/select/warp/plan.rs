@@ -18,29 +18,32 @@ pub(super) struct WarpPlan {
 }
 
 impl WarpPlan {
+    /// The plan of the rays `rays` of `camera` (sampled every `d` pixels) into `target`.
     pub(super) fn new(
-        cloud: &PointCloud,
+        camera: &Camera,
+        rays: &Rays,
+        d: usize,
         target: &Camera,
         words_per_row: usize,
         miss: u32,
     ) -> Self {
-        let (a, b) = relative_transform(&cloud.camera, target);
-        let cols: Vec<DVec3> = cloud.col_dir.iter().map(|&c| a * c).collect();
+        let (a, b) = relative_transform(camera, target);
+        let cols: Vec<DVec3> = rays.col_dir.iter().map(|&c| a * c).collect();
         let f32s = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32];
         Self {
             col: [0, 1, 2].map(|k| cols.iter().map(|c| c[k] as f32).collect()),
-            row_scale: cloud.row_scale.iter().map(|&s| s as f32).collect(),
-            row_add: cloud.row_z.iter().map(|&t| f32s(a.z_axis * t)).collect(),
+            row_scale: rays.row_scale.iter().map(|&s| s as f32).collect(),
+            row_add: rays.row_z.iter().map(|&t| f32s(a.z_axis * t)).collect(),
             offset: f32s(b),
-            proj: Projector::new(target, cloud.d, words_per_row, miss),
+            proj: Projector::new(target, d, words_per_row, miss),
         }
     }
 
-    /// Row `by` of the cloud with the plan's tables.
-    pub(super) fn input<'a>(&'a self, cloud: &'a PointCloud, by: usize) -> RowInput<'a> {
-        let n = cloud.cols;
+    /// Sampled row `by`, of depths `depth` (`NaN` where invalid), with the plan's tables.
+    pub(super) fn input<'a>(&'a self, depth: &'a [f32], by: usize) -> RowInput<'a> {
+        let n = depth.len();
         RowInput {
-            depth: &cloud.depth[by * n..(by + 1) * n],
+            depth,
             col: [&self.col[0][..n], &self.col[1][..n], &self.col[2][..n]],
             scale: self.row_scale[by],
             add: self.row_add[by],
@@ -52,47 +55,55 @@ impl WarpPlan {
     /// miss.
     pub(super) fn row(&self, cloud: &PointCloud, by: usize, out: &mut [u32], scratch: &mut [f32]) {
         let n = cloud.cols;
-        let row = self.input(cloud, by);
+        let row = self.input(&cloud.depth[by * n..(by + 1) * n], by);
         self.proj
             .indices(&row, &mut out[..n], &mut scratch[..3 * n]);
     }
 }
 
-/// A cloud's rows projected to continuous pixel coordinates of a camera, in `f32`: the fast
+/// A view's rows projected to continuous pixel coordinates of a camera, in `f32`: the fast
 /// path of [`Camera::project`] for whole rows (the same tables and `atan2` as
-/// [`PointCloud::warp`]), used by the synthesizer's fast path. Build the cloud with `d = 1` to
-/// project every pixel.
+/// [`PointCloud::warp`]), used by the synthesizer's fast path on every pixel of a view. It
+/// reads the view's depth map row by row, so no cloud (a copy of the depth map) is built.
 pub(crate) struct RowProjection {
     plan: WarpPlan,
     erp: bool,
+    cols: usize,
 }
 
 impl RowProjection {
-    /// The projection of `cloud`'s points into `camera`.
-    pub(crate) fn new(cloud: &PointCloud, camera: &Camera) -> Self {
+    /// The projection of the pixels of `view` (a reference camera) into `camera`.
+    pub(crate) fn new(view: &Camera, camera: &Camera) -> Self {
         Self {
-            plan: WarpPlan::new(cloud, camera, 0, u32::MAX),
+            plan: WarpPlan::new(view, &Rays::new(view, 1), 1, camera, 0, u32::MAX),
             erp: matches!(camera.projection, Projection::Equirect { .. }),
+            cols: view.width(),
         }
     }
 
-    /// For each point of row `by`: its continuous pixel coordinates `(u, v)` (`u` is `NaN`
-    /// where [`Camera::project`] gives `None` or the point is invalid; equirectangular `u` is
-    /// not range-checked, `v` is not checked at all) and its depth in the camera's convention
-    /// (radial for equirectangular, forward for perspective). `scratch` holds twice a row.
+    /// For each pixel of row `by`, whose depths (metres, as [`Camera::unproject`] takes them;
+    /// invalid where not finite and positive) are `depth_row`: its continuous pixel
+    /// coordinates `(u, v)` (`u` is `NaN` where [`Camera::project`] gives `None` or the depth
+    /// is invalid; equirectangular `u` is not range-checked, `v` is not checked at all) and
+    /// its depth in the camera's convention (radial for equirectangular, forward for
+    /// perspective). `scratch` holds three times a row.
     pub(crate) fn row(
         &self,
-        cloud: &PointCloud,
+        depth_row: &[f32],
         by: usize,
         u: &mut [f32],
         v: &mut [f32],
         depth: &mut [f32],
         scratch: &mut [f32],
     ) {
-        let n = cloud.cols;
-        let row = self.plan.input(cloud, by);
+        let n = self.cols;
+        let (clean, rest) = scratch[..3 * n].split_at_mut(n);
+        for (c, &z) in clean.iter_mut().zip(&depth_row[..n]) {
+            *c = valid_or_nan(z);
+        }
+        let row = self.plan.input(clean, by);
         row.depths(&mut depth[..n], self.erp);
-        let (s2, flags) = scratch[..2 * n].split_at_mut(n);
+        let (s2, flags) = rest.split_at_mut(n);
         self.plan.proj.pixels(
             &row,
             bytemuck::cast_slice_mut(&mut u[..n]),
