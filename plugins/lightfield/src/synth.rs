@@ -629,19 +629,24 @@ impl BlendWeight {
     fn at(self, q: f64, z: f64) -> f64 {
         let b = q * 1e-4 / z;
         let w = match self {
-            Self::Whole(n) => {
-                let (mut r, mut p) = (1.0, b);
-                for bit in 0..7 {
-                    let m = if n >> bit & 1 == 1 { p } else { 1.0 };
-                    r *= m;
-                    p *= p;
-                }
-                r
-            }
+            Self::Whole(n) => pow_whole(b, 1.0, n),
             Self::Real(f) => b.powf(f),
         };
         w.max(f64::MIN_POSITIVE)
     }
+}
+
+/// `b^n` for a whole `n` up to 127 (`one` is 1 in `T`): square and multiply over its 7 bits,
+/// in a loop of fixed length without branches.
+#[inline(always)]
+fn pow_whole<T: Copy + std::ops::Mul<Output = T>>(b: T, one: T, n: u32) -> T {
+    let (mut r, mut p) = (one, b);
+    for bit in 0..7 {
+        let m = if n >> bit & 1 == 1 { p } else { one };
+        r = r * m;
+        p = p * p;
+    }
+    r
 }
 
 /// The checks both synthesizers make before drawing anything.

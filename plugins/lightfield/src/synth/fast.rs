@@ -42,7 +42,7 @@
 
 use super::{
     BlendWeight, Inpaint, MAX_STRETCH, SUBPIXEL, SourceView, SynthSettings, Synthesis,
-    canonical_order, check_inputs, fill, projection_camera, quality, quality_f32,
+    canonical_order, check_inputs, fill, pow_whole, projection_camera, quality, quality_f32,
 };
 use crate::error::Result;
 use crate::image::RgbImage;
@@ -50,8 +50,8 @@ use crate::mpeg::{Camera, Projection};
 use crate::select::RowProjection;
 use rayon::prelude::*;
 
-/// Target rows per band of the raster pass. A band's buffers (about 60 bytes a pixel, 8 MB at
-/// 2048 columns) are drawn and blended view after view while they are warm in the last-level
+/// Target rows per band of the raster pass. A band's buffers (40 bytes a pixel with `f32`
+/// sums, 5 MB at 2048 columns; 60 with `f64` sums) are drawn and blended view after view while they are warm in the last-level
 /// cache. A segment that reaches several bands is prepared in each, so fewer, taller bands
 /// win, up to a point: at 2048 x 2048 from 4 views the raster took about 1.7x as long with
 /// bands of 8 rows as with 64, 1.15x with 32 and 1.03-1.13x with 128 (and 1.08x with segments
@@ -121,6 +121,10 @@ struct Mesh {
     pole_colors: [Option<[f32; 3]>; 2],
     /// Per vertex row and segment, the range of the target `y` (sub-pixels) its vertices reach.
     reach: Vec<[i32; 2]>,
+    /// The smallest and largest depth of its vertices (metres; empty: none).
+    z_range: [f32; 2],
+    /// Per image row, the same.
+    row_z_range: Vec<[f32; 2]>,
     /// The view's median longest edge (at least 1/256 pixel).
     median: f32,
     /// Per band, the segments (`qy * segments_per_row + qx / SEGMENT`) that reach it, in order.
@@ -245,6 +249,37 @@ fn round_small(x: f32) -> i32 {
     ((x + MAGIC).to_bits() as i32).wrapping_sub(MAGIC.to_bits() as i32)
 }
 
+/// The smallest and largest depth `z` of the valid vertices (`x` not [`INVALID`]; their
+/// depths are positive), for the blend's precision; `[inf, -inf]` for none. Over the depths'
+/// bits (positive floats order as integers): a reduction that vectorizes (one over `f32::min`
+/// does not), compiled for AVX2 where the CPU has it (`i32` min and max are SSE4.1).
+fn depth_range(x: &[i32], z: &[f32]) -> [f32; 2] {
+    #[inline(always)]
+    fn lanes(x: &[i32], z: &[f32]) -> [f32; 2] {
+        let (mut lo, mut hi) = (i32::MAX, i32::MIN);
+        for (&x, &z) in x.iter().zip(z) {
+            let (ok, bits) = (x != INVALID, z.to_bits() as i32);
+            lo = lo.min(if ok { bits } else { i32::MAX });
+            hi = hi.max(if ok { bits } else { i32::MIN });
+        }
+        if lo <= hi {
+            [f32::from_bits(lo as u32), f32::from_bits(hi as u32)]
+        } else {
+            [f32::INFINITY, f32::NEG_INFINITY]
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::Avx2::detect().is_some() {
+        #[target_feature(enable = "avx2")]
+        fn run(x: &[i32], z: &[f32]) -> [f32; 2] {
+            lanes(x, z)
+        }
+        // SAFETY: the CPU has AVX2 (just detected).
+        return unsafe { run(x, z) };
+    }
+    lanes(x, z)
+}
+
 /// Steps 1 and 2 of the module docs for one view.
 fn build_mesh(view: &SourceView<'_>, target: &Camera, metric: &EdgeMetric, mesh: &mut Mesh) {
     let c = view.camera;
@@ -294,6 +329,7 @@ fn build_mesh(view: &SourceView<'_>, target: &Camera, metric: &EdgeMetric, mesh:
     mesh.reach
         .resize(grid_rows * segments_per_row, [i32::MAX, i32::MIN]);
     let image = row0 * w..(row0 + h) * w;
+    mesh.row_z_range.resize(h, [0.0; 2]);
     mesh.x[image.clone()]
         .par_chunks_mut(w)
         .zip(mesh.y[image.clone()].par_chunks_mut(w))
@@ -302,10 +338,11 @@ fn build_mesh(view: &SourceView<'_>, target: &Camera, metric: &EdgeMetric, mesh:
             mesh.reach[row0 * segments_per_row..(row0 + h) * segments_per_row]
                 .par_chunks_mut(segments_per_row),
         )
+        .zip(mesh.row_z_range.par_iter_mut())
         .enumerate()
         .for_each_init(
             || (vec![0f32; w], vec![0f32; w], vec![0f32; 3 * w]),
-            |(u, v, scratch), (row, (((xr, yr), zr), rr))| {
+            |(u, v, scratch), (row, ((((xr, yr), zr), rr), z_range))| {
                 rows.row(&view.depth[row * w..(row + 1) * w], row, u, v, zr, scratch);
                 // Zipped slices of one length: no bounds checks, no branches (`&`, not `&&`),
                 // so the loop vectorizes.
@@ -330,6 +367,7 @@ fn build_mesh(view: &SourceView<'_>, target: &Camera, metric: &EdgeMetric, mesh:
                     *xo = if ok { xi } else { INVALID };
                     *yo = round_small(qv * SUBPIXEL as f32);
                 }
+                *z_range = depth_range(xr, zr);
                 for (s, r) in rr.iter_mut().enumerate() {
                     // Columns s*SEGMENT ..= s*SEGMENT + SEGMENT (the quads' right corners;
                     // column 0 again after the last on a 360-degree reference).
@@ -350,6 +388,12 @@ fn build_mesh(view: &SourceView<'_>, target: &Camera, metric: &EdgeMetric, mesh:
                 }
             },
         );
+    mesh.z_range = mesh
+        .row_z_range
+        .iter()
+        .fold([f32::INFINITY, f32::NEG_INFINITY], |r, z| {
+            [r[0].min(z[0]), r[1].max(z[1])]
+        });
     mesh.pole_colors = [None, None];
     if let Some(poles) = poles {
         // The pole vertices in f64, as the reference warps them.
@@ -363,6 +407,8 @@ fn build_mesh(view: &SourceView<'_>, target: &Camera, metric: &EdgeMetric, mesh:
                     mesh.x[r.clone()].fill(v.x as i32);
                     mesh.y[r.clone()].fill(v.y as i32);
                     mesh.z[r].fill(v.z as f32);
+                    let z = v.z as f32;
+                    mesh.z_range = [mesh.z_range[0].min(z), mesh.z_range[1].max(z)];
                     mesh.reach[row * segments_per_row..(row + 1) * segments_per_row]
                         .fill([v.y as i32; 2]);
                 }
@@ -432,13 +478,163 @@ struct Band {
     color: [Vec<f32>; 3],
     depth: Vec<f32>,
     quality: Vec<f32>,
-    /// Per colour channel.
-    sum_c: [Vec<f64>; 3],
-    sum_z: Vec<f64>,
-    sum_w: Vec<f64>,
+    sums: Sums,
     /// The sums hold no view yet: the next view's sums overwrite them (no pass that clears
-    /// 40 bytes a pixel first).
+    /// them first).
     empty: bool,
+}
+
+/// How a frame blends (step 4 of the synthesizer's docs): in `f32` sums where every weight
+/// provably fits `f32`'s range, else in `f64` (the reference's precision).
+#[derive(Clone, Copy, Debug)]
+enum Blend {
+    /// Weights `(q k / z)^n`: the reference's `(1e-4 q / z)^n` times the frame's constant
+    /// `(1e4 k)^n`, which cancels in the blend. `k = 0.01 sqrt(z_min z_max)` over the views'
+    /// vertex depths puts the weights in `[r^-n, r^n]`, `r = sqrt(1e4 z_max / z_min)`, and
+    /// this is chosen only where `n log2 r <= 100`: no weight or sum leaves `f32`'s range.
+    /// Half the memory traffic of `f64` sums, which made the blend memory-bound.
+    F32 {
+        n: u32,
+        k: f32,
+    },
+    F64(BlendWeight),
+}
+
+impl Blend {
+    /// The blend of weights `weight` for fragments of depths in `z_range` (metres; empty or
+    /// not positive: `f64`).
+    fn of(weight: BlendWeight, [z_min, z_max]: [f32; 2]) -> Self {
+        let (z_min, z_max) = (z_min as f64, z_max as f64);
+        match weight {
+            BlendWeight::Whole(n) if z_min > 0.0 && z_max >= z_min && z_max.is_finite() => {
+                let r = (1e4 * z_max / z_min).sqrt();
+                if n as f64 * r.log2() <= 100.0 {
+                    return Self::F32 {
+                        n,
+                        k: (0.01 * (z_min * z_max).sqrt()) as f32,
+                    };
+                }
+                Self::F64(weight)
+            }
+            _ => Self::F64(weight),
+        }
+    }
+}
+
+/// A precision of the blend's sums.
+trait Sum:
+    Copy
+    + PartialOrd
+    + std::ops::Add<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+{
+    const ZERO: Self;
+    fn of(v: f32) -> Self;
+    fn to_f32(self) -> f32;
+}
+
+impl Sum for f32 {
+    const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn of(v: f32) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self
+    }
+}
+
+impl Sum for f64 {
+    const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn of(v: f32) -> Self {
+        v as f64
+    }
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self as f32
+    }
+}
+
+/// The blend's sums of a band: per colour channel, of depth, of weight.
+#[derive(Debug)]
+struct SumsOf<T> {
+    c: [Vec<T>; 3],
+    z: Vec<T>,
+    w: Vec<T>,
+}
+
+impl<T: Sum> SumsOf<T> {
+    fn new(n: usize) -> Self {
+        Self {
+            c: std::array::from_fn(|_| vec![T::ZERO; n]),
+            z: vec![T::ZERO; n],
+            w: vec![T::ZERO; n],
+        }
+    }
+
+    /// Adds the first `m` pixels of a view's warp (`FIRST`: writes them) with the weights
+    /// `weight(q, z)`, in chunks: the weights first, then each sum in a loop of its own over
+    /// planar slices (one loop over all eight streams ran scalar).
+    #[inline(always)]
+    fn add<const FIRST: bool>(&mut self, warp: &Band, m: usize, weight: impl Fn(f32, f32) -> T) {
+        const CHUNK: usize = 256;
+        let mut ws = [T::ZERO; CHUNK];
+        for a in (0..m).step_by(CHUNK) {
+            let b = (a + CHUNK).min(m);
+            let ws = &mut ws[..b - a];
+            let depth = &warp.depth[a..b];
+            for ((w, &q), &z) in ws.iter_mut().zip(&warp.quality[a..b]).zip(depth) {
+                // Quality 0: no fragment (the other buffers hold an earlier one): weight 0.
+                let wq = weight(q, z);
+                *w = if q > 0.0 { wq } else { T::ZERO };
+            }
+            // Weights of fragments are positive (at least the precision's smallest normal).
+            let add = |sum: &mut [T], values: &[f32]| {
+                for ((s, &w), &v) in sum.iter_mut().zip(&*ws).zip(values) {
+                    let base = if FIRST { T::ZERO } else { *s };
+                    *s = base + w * if w > T::ZERO { T::of(v) } else { T::ZERO };
+                }
+            };
+            for (sum, c) in self.c.iter_mut().zip(&warp.color) {
+                add(&mut sum[a..b], &c[a..b]);
+            }
+            add(&mut self.z[a..b], depth);
+            for (s, &w) in self.w[a..b].iter_mut().zip(&*ws) {
+                *s = if FIRST { T::ZERO } else { *s } + w;
+            }
+        }
+    }
+
+    /// The blend: colour, depth (infinite where no view draws) and coverage.
+    fn resolve(&self, color: &mut [f32], depth: &mut [f32], covered: &mut [bool]) {
+        let [sr, sg, sb] = &self.c;
+        for (p, ((c, z), cov)) in color
+            .chunks_exact_mut(3)
+            .zip(depth.iter_mut())
+            .zip(covered.iter_mut())
+            .enumerate()
+        {
+            let sw = self.w[p];
+            *cov = sw > T::ZERO;
+            if *cov {
+                c.copy_from_slice(&[sr[p], sg[p], sb[p]].map(|s| (s / sw).to_f32()));
+                *z = (self.z[p] / sw).to_f32();
+            } else {
+                c.fill(0.0);
+                *z = f32::INFINITY;
+            }
+        }
+    }
+}
+
+/// A band's sums in the frame's precision ([`Blend`]).
+#[derive(Debug)]
+enum Sums {
+    F32(SumsOf<f32>),
+    F64(SumsOf<f64>),
 }
 
 impl Band {
@@ -447,73 +643,58 @@ impl Band {
             color: std::array::from_fn(|_| vec![0.0; n]),
             depth: vec![0.0; n],
             quality: vec![0.0; n],
-            sum_c: std::array::from_fn(|_| vec![0.0; n]),
-            sum_z: vec![0.0; n],
-            sum_w: vec![0.0; n],
+            sums: Sums::F32(SumsOf::new(n)),
             empty: true,
         }
     }
 
-    /// Empties the sums (see [`Band::empty`]).
-    fn clear_sums(&mut self) {
+    /// Empties the sums (see [`Band::empty`]), in the precision of `blend`.
+    fn clear_sums(&mut self, blend: Blend) {
         self.empty = true;
+        let n = self.depth.len();
+        match (&self.sums, blend) {
+            (Sums::F32(_), Blend::F32 { .. }) | (Sums::F64(_), Blend::F64(_)) => {}
+            (_, Blend::F32 { .. }) => self.sums = Sums::F32(SumsOf::new(n)),
+            (_, Blend::F64(_)) => self.sums = Sums::F64(SumsOf::new(n)),
+        }
     }
 
-    /// Adds the first `m` pixels of the view just drawn to the blend's sums, in a loop without
+    /// Adds the first `m` pixels of the view just drawn to the blend's sums, in loops without
     /// branches (compiled for AVX2 where the CPU has it).
-    fn accumulate(&mut self, cpu: Option<crate::simd::Avx2>, m: usize, weight: BlendWeight) {
+    fn accumulate(&mut self, cpu: Option<crate::simd::Avx2>, m: usize, blend: Blend) {
         #[cfg(target_arch = "x86_64")]
         if let Some(cpu) = cpu {
-            return avx2::accumulate(cpu, self, m, weight);
+            return avx2::accumulate(cpu, self, m, blend);
         }
         let _ = cpu;
-        self.accumulate_lanes(m, weight);
+        self.accumulate_lanes(m, blend);
     }
 
     #[inline(always)]
-    fn accumulate_lanes(&mut self, m: usize, weight: BlendWeight) {
-        // RVS's default exponent as a constant, which folds the weight's square-and-multiply
-        // into three multiplications (the same ones, so the same values).
-        const DEFAULT: BlendWeight = BlendWeight::Whole(5);
-        match (weight, self.empty) {
-            (BlendWeight::Whole(5), true) => self.sum_lanes::<true>(m, |q, z| DEFAULT.at(q, z)),
-            (BlendWeight::Whole(5), false) => self.sum_lanes::<false>(m, |q, z| DEFAULT.at(q, z)),
-            (w, true) => self.sum_lanes::<true>(m, |q, z| w.at(q, z)),
-            (w, false) => self.sum_lanes::<false>(m, |q, z| w.at(q, z)),
-        }
-        self.empty = false;
-    }
-
-    /// The sums in chunks: the weights first, then each sum in a loop of its own over planar
-    /// slices (one loop over all eight streams ran scalar).
-    #[inline(always)]
-    fn sum_lanes<const FIRST: bool>(&mut self, m: usize, weight: impl Fn(f64, f64) -> f64) {
-        const CHUNK: usize = 256;
-        let mut ws = [0f64; CHUNK];
-        for a in (0..m).step_by(CHUNK) {
-            let b = (a + CHUNK).min(m);
-            let ws = &mut ws[..b - a];
-            let depth = &self.depth[a..b];
-            for ((w, &q), &z) in ws.iter_mut().zip(&self.quality[a..b]).zip(depth) {
-                // Quality 0: no fragment (the other buffers hold an earlier one): weight 0.
-                let wq = weight(q as f64, z as f64);
-                *w = if q > 0.0 { wq } else { 0.0 };
-            }
-            // Weights of fragments are positive (at least `f64::MIN_POSITIVE`).
-            let add = |sum: &mut [f64], values: &[f32]| {
-                for ((s, &w), &v) in sum.iter_mut().zip(&*ws).zip(values) {
-                    let base = if FIRST { 0.0 } else { *s };
-                    *s = base + w * if w > 0.0 { v as f64 } else { 0.0 };
+    fn accumulate_lanes(&mut self, m: usize, blend: Blend) {
+        let mut sums = std::mem::replace(&mut self.sums, Sums::F32(SumsOf::new(0)));
+        let first = self.empty;
+        match (&mut sums, blend) {
+            (Sums::F32(s), Blend::F32 { n, k }) => {
+                let weight = |q: f32, z: f32| pow_whole(q * k / z, 1.0, n).max(f32::MIN_POSITIVE);
+                if first {
+                    s.add::<true>(self, m, weight)
+                } else {
+                    s.add::<false>(self, m, weight)
                 }
-            };
-            for (sum, c) in self.sum_c.iter_mut().zip(&self.color) {
-                add(&mut sum[a..b], &c[a..b]);
             }
-            add(&mut self.sum_z[a..b], depth);
-            for (s, &w) in self.sum_w[a..b].iter_mut().zip(&*ws) {
-                *s = if FIRST { 0.0 } else { *s } + w;
+            (Sums::F64(s), Blend::F64(w)) => {
+                let weight = |q: f32, z: f32| w.at(q as f64, z as f64);
+                if first {
+                    s.add::<true>(self, m, weight)
+                } else {
+                    s.add::<false>(self, m, weight)
+                }
             }
+            _ => unreachable!("clear_sums sets the frame's precision"),
         }
+        self.sums = sums;
+        self.empty = false;
     }
 
     /// The blend of the band's views: colour, depth (infinite where no view draws) and
@@ -525,22 +706,9 @@ impl Band {
             covered.fill(false);
             return;
         }
-        let [sr, sg, sb] = &self.sum_c;
-        for (p, ((c, z), cov)) in color
-            .chunks_exact_mut(3)
-            .zip(depth.iter_mut())
-            .zip(covered.iter_mut())
-            .enumerate()
-        {
-            let sw = self.sum_w[p];
-            *cov = sw > 0.0;
-            if *cov {
-                c.copy_from_slice(&[sr[p], sg[p], sb[p]].map(|s| (s / sw) as f32));
-                *z = (self.sum_z[p] / sw) as f32;
-            } else {
-                c.fill(0.0);
-                *z = f32::INFINITY;
-            }
+        match &self.sums {
+            Sums::F32(s) => s.resolve(color, depth, covered),
+            Sums::F64(s) => s.resolve(color, depth, covered),
         }
     }
 }
@@ -895,18 +1063,13 @@ mod avx2 {
     }
 
     /// [`Band::accumulate`] in AVX2, which `_cpu` proves the CPU can run.
-    pub(super) fn accumulate(
-        _cpu: crate::simd::Avx2,
-        band: &mut Band,
-        m: usize,
-        weight: BlendWeight,
-    ) {
+    pub(super) fn accumulate(_cpu: crate::simd::Avx2, band: &mut Band, m: usize, blend: Blend) {
         #[target_feature(enable = "avx2")]
-        fn run(band: &mut Band, m: usize, weight: BlendWeight) {
-            band.accumulate_lanes(m, weight);
+        fn run(band: &mut Band, m: usize, blend: Blend) {
+            band.accumulate_lanes(m, blend);
         }
         // SAFETY: the token exists only where the CPU has AVX2.
-        unsafe { run(band, m, weight) }
+        unsafe { run(band, m, blend) }
     }
 
     /// Stage 3 on its own: inlined into the stages before it, its loop no longer vectorizes.
@@ -976,8 +1139,10 @@ fn prepare_lanes(
     }
     setups(&out.geo, &out.cos, l, &mut out.setups);
     let g = &out.geo;
-    let any = |f: fn(&Geometry, usize) -> bool| (0..SEGMENT).fold(false, |a, k| a | f(g, k));
-    let need = [true, any(|g, k| g.small[k] & (g.more_x[k] | g.more_y[k]))];
+    // (As words of lane bits: a fold over the lanes through a function pointer cost 3 % of
+    // the synthesis.)
+    let second = bits(&g.small) & (bits(&g.more_x) | bits(&g.more_y)) != 0;
+    let need = [true, second];
     for (second, cand) in out.cand.iter_mut().enumerate() {
         if need[second] {
             candidates(rows, g, &out.setups, l, second == 1, cand);
@@ -1533,7 +1698,12 @@ impl Synthesizer {
         let t = std::time::Instant::now();
         let meshes = &self.meshes[..views.len()];
         let pool = &self.bands;
-        let weight = BlendWeight::of(settings.blending_factor);
+        let z_range = meshes
+            .iter()
+            .fold([f32::INFINITY, f32::NEG_INFINITY], |r, m| {
+                [r[0].min(m.z_range[0]), r[1].max(m.z_range[1])]
+            });
+        let blend = Blend::of(BlendWeight::of(settings.blending_factor), z_range);
         let seam = target.is_full_360().then_some(tw as i64 * S);
         let n = tw * th;
         let cpu = self.avx2();
@@ -1570,7 +1740,7 @@ impl Synthesizer {
                     let band = lease.band();
                     let m = out_z.len();
                     let (r0, r1) = ((b * BAND) as i64, (b * BAND + m / tw) as i64);
-                    band.clear_sums();
+                    band.clear_sums(blend);
                     for (mesh, &vi) in meshes.iter().zip(&order) {
                         let segs = &mesh.bands[b];
                         if segs.is_empty() {
@@ -1590,7 +1760,7 @@ impl Synthesizer {
                             median: mesh.median,
                         };
                         drawer.segments(band, segs);
-                        band.accumulate(cpu, m, weight);
+                        band.accumulate(cpu, m, blend);
                     }
                     band.resolve(out_c, out_z, out_cov);
                 },
@@ -1735,6 +1905,38 @@ mod tests {
     use super::*;
     use crate::stats::seeded_rng;
     use rand::RngExt;
+
+    #[test]
+    fn the_blend_is_in_f32_only_where_its_weights_fit() {
+        // Museum-like depths: f32, and the extreme weights (best quality nearest, worst
+        // farthest) stay within 2^-100 ..= 2^100.
+        let Blend::F32 { n, k } = Blend::of(BlendWeight::Whole(5), [0.5, 50.0]) else {
+            panic!("museum depths blend in f64")
+        };
+        let weight = |q: f32, z: f32| pow_whole(q * k / z, 1.0, n);
+        let (hi, lo) = (weight(1e4, 0.5), weight(1.0, 50.0));
+        assert!(
+            hi <= 2f32.powi(100) && lo >= 2f32.powi(-100),
+            "{lo:e} {hi:e}"
+        );
+        // Their ratio is the f64 weights' ratio.
+        let (hi64, lo64) = (
+            BlendWeight::Whole(5).at(1e4, 0.5),
+            BlendWeight::Whole(5).at(1.0, 50.0),
+        );
+        let ratio = (hi as f64 / lo as f64) / (hi64 / lo64);
+        assert!((ratio - 1.0).abs() < 1e-5, "{ratio}");
+        // A depth range of 1e12, a real exponent, a large exponent, no vertices: f64.
+        for (w, z) in [
+            (BlendWeight::Whole(5), [1e-6, 1e6]),
+            (BlendWeight::Real(2.5), [0.5, 50.0]),
+            (BlendWeight::Whole(40), [0.5, 50.0]),
+            (BlendWeight::Whole(5), [f32::INFINITY, f32::NEG_INFINITY]),
+            (BlendWeight::Whole(5), [0.0, 50.0]),
+        ] {
+            assert!(matches!(Blend::of(w, z), Blend::F64(_)), "{w:?} {z:?}");
+        }
+    }
 
     #[test]
     fn lanes_pack_into_their_bits() {

@@ -481,10 +481,22 @@ fn the_fast_path_equals_the_reference() {
     t360.rotation_deg = [100.0, 0.0, 0.0];
     cases.push(("360", src360, imgs360, t360));
     for (case, cams, imgs, target) in cases {
-        for inpaint in [Inpaint::None, Inpaint::Background, Inpaint::Nearest] {
+        // RVS's blending factor 5 (the fast path blends in f32 sums here), and on the museum
+        // case 2.5 (in f64 sums; with a weaker depth preference, views blend more evenly at
+        // depth edges, where the vertices' rounding moves more depths past the 0.1 % below).
+        let runs = [
+            (Inpaint::None, 5.0),
+            (Inpaint::Background, 5.0),
+            (Inpaint::Nearest, 5.0),
+            (Inpaint::None, 2.5),
+        ];
+        let runs = runs
+            .into_iter()
+            .filter(|&(_, f)| f == 5.0 || case == "museum");
+        for (inpaint, blending_factor) in runs {
             let settings = SynthSettings {
                 inpaint,
-                ..Default::default()
+                blending_factor,
             };
             let v = views(&cams, &imgs);
             let r = synthesize_reference(&v, &target, &settings).unwrap();
@@ -498,7 +510,7 @@ fn the_fast_path_equals_the_reference() {
                 scalar.color.data == f.color.data
                     && scalar.depth == f.depth
                     && scalar.covered == f.covered,
-                "{case} {inpaint:?}: the scalar build differs from the AVX2 build"
+                "{case} {inpaint:?} {blending_factor}: the scalar build differs from the AVX2 build"
             );
             let differ = r
                 .covered
@@ -509,7 +521,7 @@ fn the_fast_path_equals_the_reference() {
             let n = r.covered.len();
             assert!(
                 differ * 2000 <= n,
-                "{case} {inpaint:?}: coverage differs at {differ} of {n} pixels"
+                "{case} {inpaint:?} {blending_factor}: coverage differs at {differ} of {n} pixels"
             );
             let mask: Vec<bool> = r
                 .covered
@@ -520,13 +532,13 @@ fn the_fast_path_equals_the_reference() {
             let psnr = crate::metrics::psnr_rgb(&f.color, &r.color, Some(&mask)).unwrap();
             assert!(
                 psnr > 50.0,
-                "{case} {inpaint:?}: {psnr:.1} dB on the covered pixels"
+                "{case} {inpaint:?} {blending_factor}: {psnr:.1} dB on the covered pixels"
             );
             let psnr_all = crate::metrics::psnr_rgb(&f.color, &r.color, None).unwrap();
             if inpaint != Inpaint::None {
                 assert!(
                     psnr_all > 40.0,
-                    "{case} {inpaint:?}: {psnr_all:.1} dB with the fills"
+                    "{case} {inpaint:?} {blending_factor}: {psnr_all:.1} dB with the fills"
                 );
             }
             // Depths agree to 0.1 % but where views of different depths blend (at depth edges)
@@ -540,10 +552,10 @@ fn the_fast_path_equals_the_reference() {
                 .count();
             assert!(
                 zdiff * 1000 <= n,
-                "{case} {inpaint:?}: depth differs at {zdiff} of {n} pixels"
+                "{case} {inpaint:?} {blending_factor}: depth differs at {zdiff} of {n} pixels"
             );
             eprintln!(
-                "{case} {inpaint:?}: coverage {:.4} / {:.4}, {differ} pixels differ, \
+                "{case} {inpaint:?} {blending_factor}: coverage {:.4} / {:.4}, {differ} pixels differ, \
                  {psnr:.1} dB covered, {psnr_all:.1} dB all, depth differs at {zdiff}",
                 r.coverage(),
                 f.coverage()
