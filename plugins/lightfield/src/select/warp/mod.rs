@@ -102,7 +102,8 @@ impl Rays {
 /// (invalid).
 #[inline(always)]
 pub(super) fn valid_or_nan(z: f32) -> f32 {
-    if z.is_finite() && z > 0.0 {
+    // `&`, not `&&`: no branch, so loops over it vectorize.
+    if z.is_finite() & (z > 0.0) {
         z
     } else {
         f32::NAN
