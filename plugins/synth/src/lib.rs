@@ -303,16 +303,23 @@ pub fn three_dof_idle(
 
 /// The active dataset and the selection's target camera, when the selection is of that
 /// dataset and it is loaded.
+/// The selection's dataset and the target cameras to synthesize: the selection's target, or
+/// in stereo the left eye's (in the mono view's place) and the right eye's.
 fn selected_inputs<'a>(
     selection: &ViewSelection,
     active: Option<&ActiveDataset>,
     datasets: &'a Assets<MultiViewDataset>,
-) -> Option<(&'a MultiViewDataset, Camera)> {
+) -> Option<(&'a MultiViewDataset, Camera, Option<Camera>)> {
     let active = active?;
     if selection.dataset != Some(active.0.id()) {
         return None;
     }
-    Some((datasets.get(&active.0)?, selection.target.clone()?))
+    let head = selection.target.clone()?;
+    let (target, right) = match &selection.eyes {
+        Some([left, right]) => (left.clone(), Some(right.clone())),
+        None => (head, None),
+    };
+    Some((datasets.get(&active.0)?, target, right))
 }
 
 fn request_synthesis(
@@ -334,13 +341,10 @@ fn request_synthesis(
     {
         return;
     }
-    let Some((ds, head_target)) = selected_inputs(&selection, active.as_deref(), &datasets) else {
+    let Some((ds, target, right_target)) =
+        selected_inputs(&selection, active.as_deref(), &datasets)
+    else {
         return;
-    };
-    // In stereo, a view per eye; the left one takes the mono view's place.
-    let (target, right_target) = match &selection.eyes {
-        Some([left, right]) => (left.clone(), Some(right.clone())),
-        None => (head_target, None),
     };
     let views = ds.views.clone();
     let chosen = selection.views.clone();
@@ -514,13 +518,11 @@ fn request_gpu_synthesis(
     {
         return;
     }
-    let Some((ds, head_target)) = selected_inputs(&selection, active.as_deref(), &datasets) else {
+    // In stereo both eyes' targets are the selection's target at an eye: one size.
+    let Some((ds, target, right_target)) =
+        selected_inputs(&selection, active.as_deref(), &datasets)
+    else {
         return;
-    };
-    // In stereo, a view per eye (one size: both are the selection's target at an eye).
-    let (target, right_target) = match &selection.eyes {
-        Some([left, right]) => (left.clone(), Some(right.clone())),
-        None => (head_target, None),
     };
     let (w, h) = (target.width(), target.height());
     let limits = limits.map(|l| *l).unwrap_or_default();

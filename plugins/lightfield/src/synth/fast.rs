@@ -575,18 +575,24 @@ impl<T: Sum> SumsOf<T> {
         }
     }
 
-    /// Adds the first `m` pixels of a view's warp (`FIRST`: writes them) with the weights
-    /// `weight(q, z)`, in chunks: the weights first, then each sum in a loop of its own over
-    /// planar slices (one loop over all eight streams ran scalar).
+    /// Adds the first `m` pixels of a view's warp (its `color`, `depth` and `quality`;
+    /// `FIRST`: writes them) with the weights `weight(q, z)`, in chunks: the weights first,
+    /// then each sum in a loop of its own over planar slices (one loop over all eight streams
+    /// ran scalar).
     #[inline(always)]
-    fn add<const FIRST: bool>(&mut self, warp: &Band, m: usize, weight: impl Fn(f32, f32) -> T) {
+    fn add<const FIRST: bool>(
+        &mut self,
+        (color, depth, quality): (&[Vec<f32>; 3], &[f32], &[f32]),
+        m: usize,
+        weight: impl Fn(f32, f32) -> T,
+    ) {
         const CHUNK: usize = 256;
         let mut ws = [T::ZERO; CHUNK];
         for a in (0..m).step_by(CHUNK) {
             let b = (a + CHUNK).min(m);
             let ws = &mut ws[..b - a];
-            let depth = &warp.depth[a..b];
-            for ((w, &q), &z) in ws.iter_mut().zip(&warp.quality[a..b]).zip(depth) {
+            let depth = &depth[a..b];
+            for ((w, &q), &z) in ws.iter_mut().zip(&quality[a..b]).zip(depth) {
                 // Quality 0: no fragment (the other buffers hold an earlier one): weight 0.
                 let wq = weight(q, z);
                 *w = if q > 0.0 { wq } else { T::ZERO };
@@ -598,7 +604,7 @@ impl<T: Sum> SumsOf<T> {
                     *s = base + w * if w > T::ZERO { T::of(v) } else { T::ZERO };
                 }
             };
-            for (sum, c) in self.c.iter_mut().zip(&warp.color) {
+            for (sum, c) in self.c.iter_mut().zip(color) {
                 add(&mut sum[a..b], &c[a..b]);
             }
             add(&mut self.z[a..b], depth);
@@ -672,29 +678,34 @@ impl Band {
 
     #[inline(always)]
     fn accumulate_lanes(&mut self, m: usize, blend: Blend) {
-        let mut sums = std::mem::replace(&mut self.sums, Sums::F32(SumsOf::new(0)));
-        let first = self.empty;
-        match (&mut sums, blend) {
+        let Self {
+            color,
+            depth,
+            quality,
+            sums,
+            empty,
+        } = self;
+        let warp = (&*color, depth.as_slice(), quality.as_slice());
+        match (sums, blend) {
             (Sums::F32(s), Blend::F32 { n, k }) => {
                 let weight = |q: f32, z: f32| pow_whole(q * k / z, 1.0, n).max(f32::MIN_POSITIVE);
-                if first {
-                    s.add::<true>(self, m, weight)
+                if *empty {
+                    s.add::<true>(warp, m, weight)
                 } else {
-                    s.add::<false>(self, m, weight)
+                    s.add::<false>(warp, m, weight)
                 }
             }
             (Sums::F64(s), Blend::F64(w)) => {
                 let weight = |q: f32, z: f32| w.at(q as f64, z as f64);
-                if first {
-                    s.add::<true>(self, m, weight)
+                if *empty {
+                    s.add::<true>(warp, m, weight)
                 } else {
-                    s.add::<false>(self, m, weight)
+                    s.add::<false>(warp, m, weight)
                 }
             }
             _ => unreachable!("clear_sums sets the frame's precision"),
         }
-        self.sums = sums;
-        self.empty = false;
+        *empty = false;
     }
 
     /// The blend of the band's views: colour, depth (infinite where no view draws) and
