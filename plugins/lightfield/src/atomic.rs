@@ -36,13 +36,20 @@ struct Live<T> {
     path: PathBuf,
 }
 
-impl<T> Live<T> {
-    fn new(temp: T, path: &Path) -> Self {
-        live().push(path.to_path_buf());
-        Self {
-            temp,
-            path: path.to_path_buf(),
-        }
+impl<T> Live<Option<T>> {
+    /// Makes a temporary with `make` (which also creates the folder it goes in) and registers
+    /// it, all under the registry's lock. So once a signal handler holds the lock, no new
+    /// temporary can appear (nor a removed temporary folder be made again to hold one) while it
+    /// removes those listed.
+    fn create(make: impl FnOnce() -> Result<T>, path_of: impl FnOnce(&T) -> &Path) -> Result<Self> {
+        let mut list = live();
+        let temp = make()?;
+        let path = path_of(&temp).to_path_buf();
+        list.push(path.clone());
+        Ok(Self {
+            temp: Some(temp),
+            path,
+        })
     }
 }
 
@@ -63,13 +70,22 @@ pub fn remove_unfinished() -> usize {
     removed
 }
 
-/// Removes the files and folders listed, returning how many were there.
+/// Removes the files and folders listed, returning how many outputs were there: a temporary
+/// inside another listed temporary (a file being written into a dataset's temporary folder)
+/// goes with it and is not counted again.
 fn remove_all(paths: &[PathBuf]) -> usize {
     paths
         .iter()
         .filter(|path| {
+            !paths
+                .iter()
+                .any(|outer| outer != *path && path.starts_with(outer))
+        })
+        .filter(|path| {
             if path.is_dir() {
-                std::fs::remove_dir_all(path).is_ok()
+                // A thread still writing into the folder (with a handle opened before the
+                // registry was locked) can make one removal meet a new entry: try again.
+                (0..8).any(|_| std::fs::remove_dir_all(path).is_ok() || !path.exists())
             } else {
                 std::fs::remove_file(path).is_ok()
             }
@@ -195,12 +211,16 @@ pub fn write_file_with(
     fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<()> {
     check_output(path, true)?;
-    let (parent, prefix) = sibling_parts(path)?;
-    let file = temp_builder(&prefix, false)
-        .tempfile_in(&parent)
-        .map_err(|e| LfError::io(path, e))?;
-    let path_tmp = file.path().to_path_buf();
-    let mut tmp = Live::new(Some(file), &path_tmp);
+    let mut tmp = Live::create(
+        || {
+            let (parent, prefix) = sibling_parts(path)?;
+            temp_builder(&prefix, false)
+                .tempfile_in(&parent)
+                .map_err(|e| LfError::io(path, e))
+        },
+        |f| f.path(),
+    )?;
+    let path_tmp = tmp.path.clone();
     let file = tmp.temp.as_ref().expect("set above");
     let result = (|| {
         let mut w = std::io::BufWriter::with_capacity(1 << 20, file.as_file());
@@ -247,15 +267,14 @@ pub fn write_dir_with(
             ),
         ));
     }
-    let (parent, prefix) = sibling_parts(dir)?;
     let temp_dir = || {
+        let (parent, prefix) = sibling_parts(dir)?;
         temp_builder(&prefix, true)
             .tempdir_in(&parent)
             .map_err(|e| LfError::io(dir, e))
     };
-    let new = temp_dir()?;
-    let new_path = new.path().to_path_buf();
-    let mut tmp = Live::new(Some(new), &new_path);
+    let mut tmp = Live::create(temp_dir, |d| d.path())?;
+    let new_path = tmp.path.clone();
     fill(&new_path)?;
     let new = tmp.temp.take().expect("set above").keep();
     // From here the new folder is no longer removed on drop; the registry still lists it.
@@ -310,12 +329,16 @@ pub fn write_together<E: From<LfError>>(outputs: Vec<Output<'_, E>>) -> Result<(
     }
     let mut staged = Vec::with_capacity(outputs.len());
     for (path, write) in outputs {
-        let (parent, prefix) = sibling_parts(&path)?;
-        let stage = temp_builder(&prefix, true)
-            .tempdir_in(&parent)
-            .map_err(|e| LfError::io(&path, e))?;
-        let stage_path = stage.path().to_path_buf();
-        let stage = Live::new(Some(stage), &stage_path);
+        let stage = Live::create(
+            || {
+                let (parent, prefix) = sibling_parts(&path)?;
+                temp_builder(&prefix, true)
+                    .tempdir_in(&parent)
+                    .map_err(|e| LfError::io(&path, e))
+            },
+            |d| d.path(),
+        )?;
+        let stage_path = stage.path.clone();
         let file = stage_path.join(path.file_name().unwrap_or_else(|| "out".as_ref()));
         write(&file)?;
         staged.push((path, file, stage));
@@ -401,6 +424,33 @@ mod tests {
 
     /// Devices, FIFOs, folder-like file names and paths under a file are refused before
     /// anything is written; `/dev/null` stays a device.
+    /// While a signal handler holds the registry (as `remove_unfinished` does until the process
+    /// exits), a write that starts cannot make its temporary, nor make a removed temporary
+    /// folder again to hold it; and a file inside a listed folder counts with the folder.
+    #[test]
+    fn no_temporary_appears_while_the_handler_removes() {
+        let scratch = crate::test_support::TempDir::new("atomic-handler");
+        let folder = scratch.join("ds.tmp-x");
+        std::fs::create_dir_all(&folder).unwrap();
+        let inner = folder.join("v0.yuv.tmp-y");
+        std::fs::write(&inner, b"partial").unwrap();
+        let list = live();
+        let writer = {
+            let file = folder.join("v1.yuv");
+            std::thread::spawn(move || write_file(&file, b"view"))
+        };
+        assert_eq!(remove_all(&[folder.clone(), inner]), 1);
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        assert!(
+            !folder.exists(),
+            "a write made the removed folder again while the registry was held"
+        );
+        drop(list);
+        // Released (which a handler never does), the write goes on as usual.
+        writer.join().unwrap().unwrap();
+        assert_eq!(std::fs::read(folder.join("v1.yuv")).unwrap(), b"view");
+    }
+
     #[test]
     fn special_outputs_are_refused_and_kept() {
         let scratch = crate::test_support::TempDir::new("atomic-special");
