@@ -280,8 +280,77 @@ fn depth_range(x: &[i32], z: &[f32]) -> [f32; 2] {
     lanes(x, z)
 }
 
+/// How a row of projected vertices becomes target sub-pixels: the projection camera's
+/// coordinate bounds `u` and `v`, the target's `offset` in it, and the target's `size`
+/// (pixels), within two sizes of which a vertex stays (the reference's bound).
+struct Snap {
+    u: (f32, f32),
+    v: (f32, f32),
+    offset: (f32, f32),
+    size: (f32, f32),
+}
+
+impl Snap {
+    /// The sub-pixel coordinates `x`, `y` of a row's projected coordinates `u`, `v` and depths
+    /// `z` ([`INVALID`] `x`: no vertex), compiled for AVX2 where the CPU has it.
+    #[inline(always)]
+    fn row(
+        &self,
+        cpu: Option<crate::simd::Avx2>,
+        uvz: (&[f32], &[f32], &[f32]),
+        xy: (&mut [i32], &mut [i32]),
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(_cpu) = cpu {
+            #[target_feature(enable = "avx2")]
+            fn run(s: &Snap, uvz: (&[f32], &[f32], &[f32]), xy: (&mut [i32], &mut [i32])) {
+                s.row_lanes(uvz, xy);
+            }
+            // SAFETY: the token exists only where the CPU has AVX2.
+            return unsafe { run(self, uvz, xy) };
+        }
+        let _ = cpu;
+        self.row_lanes(uvz, xy);
+    }
+
+    #[inline(always)]
+    fn row_lanes(&self, (u, v, z): (&[f32], &[f32], &[f32]), (xr, yr): (&mut [i32], &mut [i32])) {
+        let ((u_lo, u_hi), (v_lo, v_hi)) = (self.u, self.v);
+        let ((ox, oy), (twf, thf)) = (self.offset, self.size);
+        // Zipped slices of one length: no bounds checks, no branches (`&`, not `&&`), so the
+        // loop vectorizes.
+        let it = xr
+            .iter_mut()
+            .zip(yr.iter_mut())
+            .zip(u.iter().zip(v.iter()).zip(z.iter()));
+        for ((xo, yo), ((&pu, &pv), &z)) in it {
+            let (qu, qv) = (pu - ox, pv - oy);
+            let ok = (z > 0.0)
+                & (z < f32::INFINITY)
+                & (pu >= u_lo)
+                & (pu <= u_hi)
+                & (pv >= v_lo)
+                & (pv <= v_hi)
+                & (qu >= -2.0 * twf)
+                & (qu <= 3.0 * twf)
+                & (qv >= -2.0 * thf)
+                & (qv <= 3.0 * thf);
+            let (qu, qv) = if ok { (qu, qv) } else { (0.0, 0.0) };
+            let xi = round_small(qu * SUBPIXEL as f32);
+            *xo = if ok { xi } else { INVALID };
+            *yo = round_small(qv * SUBPIXEL as f32);
+        }
+    }
+}
+
 /// Steps 1 and 2 of the module docs for one view.
-fn build_mesh(view: &SourceView<'_>, target: &Camera, metric: &EdgeMetric, mesh: &mut Mesh) {
+fn build_mesh(
+    view: &SourceView<'_>,
+    target: &Camera,
+    metric: &EdgeMetric,
+    cpu: Option<crate::simd::Avx2>,
+    mesh: &mut Mesh,
+) {
     let c = view.camera;
     let (w, h) = (c.width(), c.height());
     let (tw, th) = (target.width(), target.height());
@@ -306,8 +375,12 @@ fn build_mesh(view: &SourceView<'_>, target: &Camera, metric: &EdgeMetric, mesh:
     } else {
         (f32::NEG_INFINITY, f32::INFINITY)
     };
-    let (ox, oy) = (offset.x as f32, offset.y as f32);
-    let (twf, thf) = (tw as f32, th as f32);
+    let snap = Snap {
+        u: (u_lo, u_hi),
+        v: (v_lo, v_hi),
+        offset: (offset.x as f32, offset.y as f32),
+        size: (tw as f32, th as f32),
+    };
     let quads_x = if c.is_full_360() {
         w
     } else {
@@ -344,29 +417,7 @@ fn build_mesh(view: &SourceView<'_>, target: &Camera, metric: &EdgeMetric, mesh:
             || (vec![0f32; w], vec![0f32; w], vec![0f32; 3 * w]),
             |(u, v, scratch), (row, ((((xr, yr), zr), rr), z_range))| {
                 rows.row(&view.depth[row * w..(row + 1) * w], row, u, v, zr, scratch);
-                // Zipped slices of one length: no bounds checks, no branches (`&`, not `&&`),
-                // so the loop vectorizes.
-                let it = xr
-                    .iter_mut()
-                    .zip(yr.iter_mut())
-                    .zip(u.iter().zip(v.iter()).zip(zr.iter()));
-                for ((xo, yo), ((&pu, &pv), &z)) in it {
-                    let (qu, qv) = (pu - ox, pv - oy);
-                    let ok = (z > 0.0)
-                        & (z < f32::INFINITY)
-                        & (pu >= u_lo)
-                        & (pu <= u_hi)
-                        & (pv >= v_lo)
-                        & (pv <= v_hi)
-                        & (qu >= -2.0 * twf)
-                        & (qu <= 3.0 * twf)
-                        & (qv >= -2.0 * thf)
-                        & (qv <= 3.0 * thf);
-                    let (qu, qv) = if ok { (qu, qv) } else { (0.0, 0.0) };
-                    let xi = round_small(qu * SUBPIXEL as f32);
-                    *xo = if ok { xi } else { INVALID };
-                    *yo = round_small(qv * SUBPIXEL as f32);
-                }
+                snap.row(cpu, (u, v, zr), (xr, yr));
                 *z_range = depth_range(xr, zr);
                 for (s, r) in rr.iter_mut().enumerate() {
                     // Columns s*SEGMENT ..= s*SEGMENT + SEGMENT (the quads' right corners;
@@ -1013,6 +1064,17 @@ fn prepare(cpu: Option<crate::simd::Avx2>, src: &Source<'_>, l: &Limits<'_>, out
     prepare_lanes(src, l, out, candidates);
 }
 
+/// The edge metric's cosines `cos` at the indices `at` (each within `cos`), in a scalar
+/// loop (AVX2's gathers were slower).
+#[inline(always)]
+fn cosines(cos: &[f32], at: &[[i32; SEGMENT]; 5], out: &mut Cosines) {
+    for (c, at) in out.0.iter_mut().zip(at) {
+        for (c, &i) in c.iter_mut().zip(at) {
+            *c = cos[i as usize];
+        }
+    }
+}
+
 /// A segment of a view's mesh: the `n` quads from `(qx0, qy)`, and the segment drawn after
 /// it, if any (the AVX2 build fetches its rows into the cache meanwhile).
 struct Source<'a> {
@@ -1142,11 +1204,7 @@ fn prepare_lanes(
     let rows = &out.rows;
     geometry(rows, l, &mut out.geo);
     if !l.cos.is_empty() {
-        for (c, at) in out.cos.0.iter_mut().zip(&out.geo.cos_at) {
-            for (c, &i) in c.iter_mut().zip(at) {
-                *c = l.cos[i as usize];
-            }
-        }
+        cosines(l.cos, &out.geo.cos_at, &mut out.cos);
     }
     setups(&out.geo, &out.cos, l, &mut out.setups);
     let g = &out.geo;
@@ -1695,6 +1753,7 @@ impl Synthesizer {
         let (tw, th) = (target.width(), target.height());
         let metric = EdgeMetric::of(target);
         let order = canonical_order(views);
+        let cpu = self.avx2();
         let ms = |t: std::time::Instant| t.elapsed().as_secs_f64() * 1e3;
         let t = std::time::Instant::now();
         self.meshes
@@ -1704,7 +1763,7 @@ impl Synthesizer {
         self.meshes
             .par_iter_mut()
             .zip(&order)
-            .for_each(|(mesh, &i)| build_mesh(&views[i], target, &metric, mesh));
+            .for_each(|(mesh, &i)| build_mesh(&views[i], target, &metric, cpu, mesh));
         let mesh_ms = ms(t);
         let t = std::time::Instant::now();
         let meshes = &self.meshes[..views.len()];
@@ -1717,7 +1776,6 @@ impl Synthesizer {
         let blend = Blend::of(BlendWeight::of(settings.blending_factor), z_range);
         let seam = target.is_full_360().then_some(tw as i64 * S);
         let n = tw * th;
-        let cpu = self.avx2();
         let Synthesis {
             color,
             depth,
