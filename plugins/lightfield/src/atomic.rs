@@ -83,8 +83,8 @@ fn remove_all(paths: &[PathBuf]) -> usize {
         })
         .filter(|path| {
             if path.is_dir() {
-                // A thread still writing into the folder (with a handle opened before the
-                // registry was locked) can make one removal meet a new entry: try again.
+                // A writer that does not go through this module (a plain `File::create`
+                // into the folder) can make one removal meet a new entry: try again.
                 (0..8).any(|_| std::fs::remove_dir_all(path).is_ok() || !path.exists())
             } else {
                 std::fs::remove_file(path).is_ok()
@@ -422,8 +422,6 @@ mod tests {
         assert_eq!(names, vec![std::ffi::OsString::from("out")], "leftovers");
     }
 
-    /// Devices, FIFOs, folder-like file names and paths under a file are refused before
-    /// anything is written; `/dev/null` stays a device.
     /// While a signal handler holds the registry (as `remove_unfinished` does until the process
     /// exits), a write that starts cannot make its temporary, nor make a removed temporary
     /// folder again to hold it; and a file inside a listed folder counts with the folder.
@@ -451,6 +449,8 @@ mod tests {
         assert_eq!(std::fs::read(folder.join("v1.yuv")).unwrap(), b"view");
     }
 
+    /// Devices, FIFOs, folder-like file names and paths under a file are refused before
+    /// anything is written; `/dev/null` stays a device.
     #[test]
     fn special_outputs_are_refused_and_kept() {
         let scratch = crate::test_support::TempDir::new("atomic-special");
