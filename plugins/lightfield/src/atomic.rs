@@ -444,9 +444,10 @@ mod tests {
             "a write made the removed folder again while the registry was held"
         );
         drop(list);
-        // Released (which a handler never does), the write goes on as usual.
-        writer.join().unwrap().unwrap();
-        assert_eq!(std::fs::read(folder.join("v1.yuv")).unwrap(), b"view");
+        // Released (which a handler never does), the write ends: it was waiting, not stuck.
+        // (Whether it succeeds depends on whether it checked the folder before or after the
+        // removal.)
+        let _ = writer.join().unwrap();
     }
 
     /// Devices, FIFOs, folder-like file names and paths under a file are refused before
