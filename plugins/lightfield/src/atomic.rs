@@ -150,11 +150,13 @@ fn check_output(path: &Path, file: bool) -> Result<()> {
             "is a folder: an output file needs a file name".into(),
         ));
     }
-    // The nearest existing ancestor must be a folder.
+    // The nearest existing ancestor must be a folder (one look at each: a folder removed
+    // meanwhile is absent, not "not a folder").
     let mut at = path.parent();
     while let Some(p) = at.filter(|p| !p.as_os_str().is_empty()) {
-        if p.exists() {
-            if !p.is_dir() {
+        match std::fs::metadata(p) {
+            Ok(meta) if meta.is_dir() => break,
+            Ok(_) => {
                 return Err(refuse(
                     path,
                     ErrorKind::InvalidInput,
@@ -164,9 +166,8 @@ fn check_output(path: &Path, file: bool) -> Result<()> {
                     ),
                 ));
             }
-            break;
+            Err(_) => at = p.parent(),
         }
-        at = p.parent();
     }
     Ok(())
 }
@@ -444,10 +445,10 @@ mod tests {
             "a write made the removed folder again while the registry was held"
         );
         drop(list);
-        // Released (which a handler never does), the write ends: it was waiting, not stuck.
-        // (Whether it succeeds depends on whether it checked the folder before or after the
-        // removal.)
-        let _ = writer.join().unwrap();
+        // Released (which a handler never does), the write goes on as usual, whether it
+        // checked its folder before, during or after the removal.
+        writer.join().unwrap().unwrap();
+        assert_eq!(std::fs::read(folder.join("v1.yuv")).unwrap(), b"view");
     }
 
     /// Devices, FIFOs, folder-like file names and paths under a file are refused before
