@@ -1671,6 +1671,8 @@ pub struct Synthesizer {
     /// buffers per task cost more in page faults than the drawing).
     bands: std::sync::Mutex<Vec<Band>>,
     timings: SynthTimings,
+    /// The inpainting's per-pixel rows of the nearest covered pixels above and below.
+    near: [Vec<u32>; 2],
     /// Never the AVX2 kernels (the tests compare the two builds of each loop).
     scalar: bool,
 }
@@ -1840,8 +1842,8 @@ impl Synthesizer {
             color,
             depth,
             covered,
-            target.is_full_360(),
-            settings.inpaint,
+            (target.is_full_360(), settings.inpaint),
+            &mut self.near,
         );
         self.timings = SynthTimings {
             mesh_ms,
@@ -1871,30 +1873,44 @@ pub fn synthesize(
 /// needed: the nearest covered pixels above and below come from two column sweeps (one per
 /// thread), left and right from a sweep of each row; the fills are gathered, rows in parallel,
 /// and then written.
-fn inpaint(color: &mut RgbImage, depth: &mut [f32], covered: &[bool], wrap: bool, how: Inpaint) {
+fn inpaint(
+    color: &mut RgbImage,
+    depth: &mut [f32],
+    covered: &[bool],
+    (wrap, how): (bool, Inpaint),
+    [up, down]: &mut [Vec<u32>; 2],
+) {
     if how == Inpaint::None || !covered.contains(&true) || !covered.contains(&false) {
         return;
     }
     let (w, h) = (color.width, color.height);
     const NONE: u32 = u32::MAX;
-    // Per pixel, the row of the nearest covered pixel above (below) in its column.
-    let sweep = |down: bool| {
-        let mut out = vec![NONE; w * h];
-        let mut last = vec![NONE; w];
-        for step in 0..h {
-            let y = if down { h - 1 - step } else { step };
-            let row = y * w;
-            for x in 0..w {
-                if covered[row + x] {
-                    last[x] = y as u32;
+    // Per uncovered pixel, the row of the nearest covered pixel above (below) in its column:
+    // the row of the pixel above (below) if that one is covered, else that pixel's own
+    // nearest. Only the uncovered pixels are visited, in rows with holes, and only they are
+    // written and read, so the buffers are kept from frame to frame without clearing.
+    up.resize(w * h, NONE);
+    down.resize(w * h, NONE);
+    let holes = |y: usize| covered[y * w..(y + 1) * w].contains(&false);
+    let nearest = |near: &mut [u32], rows: &mut dyn Iterator<Item = usize>, below: bool| {
+        for y in rows.filter(|&y| holes(y)) {
+            let edge = if below { y + 1 == h } else { y == 0 };
+            for x in (0..w).filter(|&x| !covered[y * w + x]) {
+                let p = y * w + x;
+                near[p] = if edge {
+                    NONE
                 } else {
-                    out[row + x] = last[x];
-                }
+                    let q = if below { p + w } else { p - w };
+                    if covered[q] { (q / w) as u32 } else { near[q] }
+                };
             }
         }
-        out
     };
-    let (up, down) = rayon::join(|| sweep(false), || sweep(true));
+    rayon::join(
+        || nearest(up, &mut (0..h), false),
+        || nearest(down, &mut (0..h).rev(), true),
+    );
+    let (up, down) = (&*up, &*down);
     let (src_c, src_z) = (&*color, &*depth);
     let fills: Vec<(usize, [f32; 3], f32)> = (0..h)
         .into_par_iter()
@@ -1902,7 +1918,7 @@ fn inpaint(color: &mut RgbImage, depth: &mut [f32], covered: &[bool], wrap: bool
             let row = &covered[y * w..(y + 1) * w];
             let mut fills = Vec::new();
             if row.contains(&false) {
-                fill_row(y, w, row, wrap, how, &up, &down, src_c, src_z, &mut fills);
+                fill_row(y, w, row, wrap, how, up, down, src_c, src_z, &mut fills);
             }
             fills
         })
