@@ -1662,8 +1662,10 @@ impl Drawer<'_> {
 }
 
 /// The fast synthesizer with its buffers: a frame loop that keeps one and calls
-/// [`Synthesizer::synthesize_into`] allocates nothing after the first frame of a size (fresh
-/// buffers of this size cost tens of milliseconds of page faults).
+/// [`Synthesizer::synthesize_into`] allocates no buffer of the frame's size after the first
+/// frame of a size (fresh buffers of this size cost tens of milliseconds of page faults); what
+/// it still allocates per frame is small: the sampled edges of each view's median triangle
+/// (about 2 MB a view at 2048 x 2048) and the inpainting's lists of fills.
 #[derive(Default)]
 pub struct Synthesizer {
     meshes: Vec<Mesh>,
