@@ -301,10 +301,9 @@ pub fn three_dof_idle(
         && synthesis.generation == selection.generation
 }
 
-/// The active dataset and the selection's target camera, when the selection is of that
-/// dataset and it is loaded.
-/// The selection's dataset and the target cameras to synthesize: the selection's target, or
-/// in stereo the left eye's (in the mono view's place) and the right eye's.
+/// The active dataset and the target cameras to synthesize, when the selection is of that
+/// dataset and it is loaded: the selection's target, or in stereo the left eye's (in the mono
+/// view's place) and the right eye's.
 fn selected_inputs<'a>(
     selection: &ViewSelection,
     active: Option<&ActiveDataset>,

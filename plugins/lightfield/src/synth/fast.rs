@@ -51,8 +51,8 @@ use crate::select::RowProjection;
 use rayon::prelude::*;
 
 /// Target rows per band of the raster pass. A band's buffers (40 bytes a pixel with `f32`
-/// sums, 5 MB at 2048 columns; 60 with `f64` sums) are drawn and blended view after view while they are warm in the last-level
-/// cache. A segment that reaches several bands is prepared in each, so fewer, taller bands
+/// sums, 5 MB at 2048 columns; 60 with `f64` sums) are drawn and blended view after view
+/// while they are warm in the last-level cache. A segment that reaches several bands is prepared in each, so fewer, taller bands
 /// win, up to a point: at 2048 x 2048 from 4 views the raster took about 1.7x as long with
 /// bands of 8 rows as with 64, 1.15x with 32 and 1.03-1.13x with 128 (and 1.08x with segments
 /// of 32 quads instead of 64).
@@ -252,8 +252,9 @@ fn round_small(x: f32) -> i32 {
 /// The smallest and largest depth `z` of the valid vertices (`x` not [`INVALID`]; their
 /// depths are positive), for the blend's precision; `[inf, -inf]` for none. Over the depths'
 /// bits (positive floats order as integers): a reduction that vectorizes (one over `f32::min`
-/// does not), compiled for AVX2 where the CPU has it (`i32` min and max are SSE4.1).
-fn depth_range(x: &[i32], z: &[f32]) -> [f32; 2] {
+/// does not), compiled for AVX2 where `cpu` says the CPU has it (`i32` min and max are
+/// SSE4.1).
+fn depth_range(cpu: Option<crate::simd::Avx2>, x: &[i32], z: &[f32]) -> [f32; 2] {
     #[inline(always)]
     fn lanes(x: &[i32], z: &[f32]) -> [f32; 2] {
         let (mut lo, mut hi) = (i32::MAX, i32::MIN);
@@ -269,14 +270,15 @@ fn depth_range(x: &[i32], z: &[f32]) -> [f32; 2] {
         }
     }
     #[cfg(target_arch = "x86_64")]
-    if crate::simd::Avx2::detect().is_some() {
+    if let Some(_cpu) = cpu {
         #[target_feature(enable = "avx2")]
         fn run(x: &[i32], z: &[f32]) -> [f32; 2] {
             lanes(x, z)
         }
-        // SAFETY: the CPU has AVX2 (just detected).
+        // SAFETY: the token exists only where the CPU has AVX2.
         return unsafe { run(x, z) };
     }
+    let _ = cpu;
     lanes(x, z)
 }
 
@@ -418,7 +420,7 @@ fn build_mesh(
             |(u, v, scratch), (row, ((((xr, yr), zr), rr), z_range))| {
                 rows.row(&view.depth[row * w..(row + 1) * w], row, u, v, zr, scratch);
                 snap.row(cpu, (u, v, zr), (xr, yr));
-                *z_range = depth_range(xr, zr);
+                *z_range = depth_range(cpu, xr, zr);
                 for (s, r) in rr.iter_mut().enumerate() {
                     // Columns s*SEGMENT ..= s*SEGMENT + SEGMENT (the quads' right corners;
                     // column 0 again after the last on a 360-degree reference).
@@ -1893,9 +1895,12 @@ fn inpaint(
     // written and read, so the buffers are kept from frame to frame without clearing.
     up.resize(w * h, NONE);
     down.resize(w * h, NONE);
-    let holes = |y: usize| covered[y * w..(y + 1) * w].contains(&false);
-    let nearest = |near: &mut [u32], rows: &mut dyn Iterator<Item = usize>, below: bool| {
-        for y in rows.filter(|&y| holes(y)) {
+    // The rows with holes, found once for the two sweeps and the fills.
+    let holed: Vec<usize> = (0..h)
+        .filter(|&y| covered[y * w..(y + 1) * w].contains(&false))
+        .collect();
+    let nearest = |near: &mut [u32], rows: &mut dyn Iterator<Item = &usize>, below: bool| {
+        for &y in rows {
             let edge = if below { y + 1 == h } else { y == 0 };
             for x in (0..w).filter(|&x| !covered[y * w + x]) {
                 let p = y * w + x;
@@ -1909,19 +1914,17 @@ fn inpaint(
         }
     };
     rayon::join(
-        || nearest(up, &mut (0..h), false),
-        || nearest(down, &mut (0..h).rev(), true),
+        || nearest(up, &mut holed.iter(), false),
+        || nearest(down, &mut holed.iter().rev(), true),
     );
     let (up, down) = (&*up, &*down);
     let (src_c, src_z) = (&*color, &*depth);
-    let fills: Vec<(usize, [f32; 3], f32)> = (0..h)
-        .into_par_iter()
-        .flat_map_iter(|y| {
+    let fills: Vec<(usize, [f32; 3], f32)> = holed
+        .par_iter()
+        .flat_map_iter(|&y| {
             let row = &covered[y * w..(y + 1) * w];
             let mut fills = Vec::new();
-            if row.contains(&false) {
-                fill_row(y, w, row, wrap, how, up, down, src_c, src_z, &mut fills);
-            }
+            fill_row(y, w, row, wrap, how, up, down, src_c, src_z, &mut fills);
             fills
         })
         .collect();
