@@ -12,7 +12,9 @@
 //! 2. **Median triangle** per view from at most [`MEDIAN_ROWS`] evenly spaced quad rows (all of
 //!    them in views up to that height, where it is the reference's exact median): the edge
 //!    lengths of a view are so alike that the sampled median differs from the full one by far
-//!    less than the rounding of the qualities matters.
+//!    less than the rounding of the qualities matters. The triangles' longest edges are
+//!    measured in lanes too (the few across a 360-degree target's seam or over 128 pixels
+//!    as the reference measures them), into a buffer the mesh keeps.
 //! 3. **Raster and blend**, band by band of [`BAND`] target rows in parallel: each band draws,
 //!    view after view in the canonical order, the segments of quads that reach it, into
 //!    band-sized buffers, and blends them into band-sized sums. A segment's [`SEGMENT`] quads
@@ -129,6 +131,9 @@ struct Mesh {
     median: f32,
     /// Per band, the segments (`qy * segments_per_row + qx / SEGMENT`) that reach it, in order.
     bands: Vec<Vec<u32>>,
+    /// The longest edges of the triangles the median is taken of (a buffer kept between
+    /// frames).
+    edges: Vec<f32>,
     segments_per_row: usize,
 }
 
@@ -282,6 +287,58 @@ fn depth_range(cpu: Option<crate::simd::Avx2>, x: &[i32], z: &[f32]) -> [f32; 2]
     lanes(x, z)
 }
 
+/// Per segment of a vertex row (its vertices `x`, `y`), the range of the target `y`
+/// (sub-pixels) of its valid vertices: columns `s SEGMENT ..= s SEGMENT + SEGMENT`, the
+/// quads' corners (column 0 again after the last quad of a 360-degree reference's row);
+/// `[i32::MAX, i32::MIN]` for none. Reductions that vectorize, compiled for AVX2 where `cpu`
+/// says the CPU has it.
+fn row_reach(
+    cpu: Option<crate::simd::Avx2>,
+    (x, y): (&[i32], &[i32]),
+    quads_x: usize,
+    out: &mut [[i32; 2]],
+) {
+    #[inline(always)]
+    fn extent(x: &[i32], y: &[i32], mut r: [i32; 2]) -> [i32; 2] {
+        for (&x, &y) in x.iter().zip(y) {
+            let ok = x != INVALID;
+            r[0] = r[0].min(if ok { y } else { i32::MAX });
+            r[1] = r[1].max(if ok { y } else { i32::MIN });
+        }
+        r
+    }
+    #[inline(always)]
+    fn lanes((x, y): (&[i32], &[i32]), quads_x: usize, out: &mut [[i32; 2]]) {
+        let w = x.len();
+        for (s, r) in out.iter_mut().enumerate() {
+            let (a, b) = (s * SEGMENT, (s * SEGMENT + SEGMENT).min(quads_x));
+            let (xs, ys) = (&x[a..b.min(w)], &y[a..b.min(w)]);
+            let none = [i32::MAX, i32::MIN];
+            let e = match (
+                <&[i32; SEGMENT]>::try_from(xs),
+                <&[i32; SEGMENT]>::try_from(ys),
+            ) {
+                // A whole segment: a loop of fixed length.
+                (Ok(xs), Ok(ys)) => extent(xs, ys, none),
+                _ => extent(xs, ys, none),
+            };
+            let last = if b == w { 0 } else { b };
+            *r = extent(&x[last..=last], &y[last..=last], e);
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    if let Some(_cpu) = cpu {
+        #[target_feature(enable = "avx2")]
+        fn run(xy: (&[i32], &[i32]), quads_x: usize, out: &mut [[i32; 2]]) {
+            lanes(xy, quads_x, out)
+        }
+        // SAFETY: the token exists only where the CPU has AVX2.
+        return unsafe { run((x, y), quads_x, out) };
+    }
+    let _ = cpu;
+    lanes((x, y), quads_x, out)
+}
+
 /// How a row of projected vertices becomes target sub-pixels: the projection camera's
 /// coordinate bounds `u` and `v`, the target's `offset` in it, and the target's `size`
 /// (pixels), within two sizes of which a vertex stays (the reference's bound).
@@ -421,24 +478,7 @@ fn build_mesh(
                 rows.row(&view.depth[row * w..(row + 1) * w], row, u, v, zr, scratch);
                 snap.row(cpu, (u, v, zr), (xr, yr));
                 *z_range = depth_range(cpu, xr, zr);
-                for (s, r) in rr.iter_mut().enumerate() {
-                    // Columns s*SEGMENT ..= s*SEGMENT + SEGMENT (the quads' right corners;
-                    // column 0 again after the last on a 360-degree reference).
-                    let (a, b) = (s * SEGMENT, (s * SEGMENT + SEGMENT).min(quads_x));
-                    let extent = |lo: [i32; 2], (&x, &y): (&i32, &i32)| {
-                        let ok = x != INVALID;
-                        [
-                            if ok { lo[0].min(y) } else { lo[0] },
-                            if ok { lo[1].max(y) } else { lo[1] },
-                        ]
-                    };
-                    let e = xr[a..b.min(w)]
-                        .iter()
-                        .zip(&yr[a..b.min(w)])
-                        .fold(*r, extent);
-                    let last = if b == w { 0 } else { b };
-                    *r = extent(e, (&xr[last], &yr[last]));
-                }
+                row_reach(cpu, (xr, yr), quads_x, rr);
             },
         );
     mesh.z_range = mesh
@@ -479,25 +519,25 @@ fn build_mesh(
     mesh.bands.resize_with(th.div_ceil(BAND), Vec::new);
     mesh.bands.truncate(th.div_ceil(BAND));
     mesh.bands.iter_mut().for_each(Vec::clear);
-    // The median longest edge over the sampled quad rows.
+    // The median longest edge over the sampled quad rows: each row's edges in a slot of its
+    // own of the kept buffer (+inf where a triangle is not drawn, which ranks after every
+    // edge, so the rank of the median among the drawn edges is unchanged).
     let seam = target.is_full_360().then_some(tw as i64 * S);
     let step = quad_rows.div_ceil(MEDIAN_ROWS).max(1);
-    let mut edges: Vec<f32> = (0..quad_rows)
-        .into_par_iter()
-        .filter(|qy| qy % step == 0)
-        .flat_map_iter(|qy| {
-            let mesh = &*mesh;
-            (0..2 * quads_x).filter_map(move |k| {
-                mesh.triangle(k / 2, qy, k % 2, seam)
-                    .map(|v| metric.longest(&v))
-            })
-        })
-        .collect();
-    if !edges.is_empty() {
-        let mid = edges.len() / 2;
-        let m = *edges.select_nth_unstable_by(mid, f32::total_cmp).1;
+    let per_row = 2 * quads_x;
+    let mut edges = std::mem::take(&mut mesh.edges);
+    edges.resize(quad_rows.div_ceil(step) * per_row, f32::INFINITY);
+    let grid = &*mesh;
+    edges
+        .par_chunks_mut(per_row.max(1))
+        .enumerate()
+        .for_each(|(j, out)| row_edges(cpu, grid, metric, (j * step, seam), out));
+    let drawn = edges.iter().filter(|e| e.is_finite()).count();
+    if drawn > 0 {
+        let m = *edges.select_nth_unstable_by(drawn / 2, f32::total_cmp).1;
         mesh.median = m.max(1.0 / SUBPIXEL as f32);
     }
+    mesh.edges = edges;
     // The bands each segment reaches: the target rows whose centres lie in its vertices'
     // vertical range.
     for qy in 0..quad_rows {
@@ -518,6 +558,136 @@ fn build_mesh(
             let id = (qy * segments_per_row + s) as u32;
             for band in (py0 as usize / BAND)..=(py1 as usize / BAND) {
                 mesh.bands[band].push(id);
+            }
+        }
+    }
+}
+
+/// The longest edge ([`EdgeMetric::longest`]) of both triangles of each quad of row `qy` into
+/// `out` (quad `qx`'s at `2 qx` and `2 qx + 1`), `+inf` for a triangle [`Mesh::triangle`]
+/// does not give: in lanes where the quad's triangles are not across a 360-degree target's
+/// seam and its `i32` areas are exact, else as the reference measures them.
+fn row_edges(
+    cpu: Option<crate::simd::Avx2>,
+    m: &Mesh,
+    metric: &EdgeMetric,
+    (qy, seam): (usize, Option<i64>),
+    out: &mut [f32],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(cpu) = cpu {
+        return avx2::row_edges(cpu, m, metric, (qy, seam), out);
+    }
+    let _ = cpu;
+    row_edges_lanes(m, metric, (qy, seam), out);
+}
+
+/// [`row_edges`] in loops over lanes that vectorize.
+#[inline(always)]
+fn row_edges_lanes(
+    m: &Mesh,
+    metric: &EdgeMetric,
+    (qy, seam): (usize, Option<i64>),
+    out: &mut [f32],
+) {
+    let w = m.w;
+    let half_seam = seam.map_or(i32::MAX, |s| (s / 2) as i32);
+    let top_cos = (metric.cos.len() as i32 - 1).max(0);
+    let inv = 1.0 / S as f32;
+    let mut x = [[INVALID; SEGMENT + 1]; 2];
+    let mut y = [[0i32; SEGMENT + 1]; 2];
+    let mut at = [[0i32; SEGMENT]; 5];
+    let mut cos = Cosines::default();
+    let mut e = [[f32::INFINITY; SEGMENT]; 2];
+    let mut exact = [[true; SEGMENT]; 2];
+    for qx0 in (0..m.quads_x).step_by(SEGMENT) {
+        let n = SEGMENT.min(m.quads_x - qx0);
+        for (r, row) in [qy, qy + 1].into_iter().enumerate() {
+            let base = row * w;
+            let (a, b) = (base + qx0, base + qx0 + n);
+            let last = if qx0 + n == w { base } else { b };
+            copy_lanes(&mut x[r], &m.x[a..b]);
+            copy_lanes(&mut y[r], &m.y[a..b]);
+            x[r][n] = m.x[last];
+            y[r][n] = m.y[last];
+            x[r][n + 1..].fill(INVALID);
+        }
+        let [tx, bx] = &x;
+        let [ty, by] = &y;
+        let cos_at = |ya: i32, yb: i32| {
+            ((ya.wrapping_add(yb) >> 6) + (COS_MARGIN * COS_STEPS) as i32).clamp(0, top_cos)
+        };
+        for k in 0..SEGMENT {
+            at[0][k] = cos_at(ty[k], ty[k + 1]);
+            at[1][k] = cos_at(ty[k + 1], by[k]);
+            at[2][k] = cos_at(by[k], ty[k]);
+            at[3][k] = cos_at(by[k + 1], by[k]);
+            at[4][k] = cos_at(ty[k + 1], by[k + 1]);
+        }
+        if !metric.cos.is_empty() {
+            cosines(&metric.cos, &at, &mut cos);
+        }
+        let c = &cos.0;
+        let len2 = |px: i32, py: i32, qx: i32, qy: i32, cos: f32| {
+            let (dx, dy) = (
+                px.wrapping_sub(qx) as f32 * inv * cos,
+                py.wrapping_sub(qy) as f32 * inv,
+            );
+            dx * dx + dy * dy
+        };
+        // Whether a triangle's `i32` area is exact and its corners' lengths are its own (not
+        // across the seam): its corners within 2^15 sub-pixels and half the seam.
+        let span = |p: [i32; 3]| {
+            let lo = p[0].min(p[1]).min(p[2]);
+            let hi = p[0].max(p[1]).max(p[2]);
+            hi.wrapping_sub(lo)
+        };
+        for k in 0..SEGMENT {
+            let (xa, ya, xb, yb) = (tx[k], ty[k], tx[k + 1], ty[k + 1]);
+            let (xc, yc, xd, yd) = (bx[k], by[k], bx[k + 1], by[k + 1]);
+            let (va, vb, vc, vd) = (xa != INVALID, xb != INVALID, xc != INVALID, xd != INVALID);
+            let (ab, bc, ca) = (
+                len2(xa, ya, xb, yb, c[0][k]),
+                len2(xb, yb, xc, yc, c[1][k]),
+                len2(xc, yc, xa, ya, c[2][k]),
+            );
+            let (dc, bd) = (len2(xd, yd, xc, yc, c[3][k]), len2(xb, yb, xd, yd, c[4][k]));
+            let area0 = area2_i32(xa, ya, xb, yb, xc, yc);
+            let area1 = area2_i32(xb, yb, xd, yd, xc, yc);
+            let fits = |xs: [i32; 3], ys: [i32; 3]| {
+                let (sx, sy) = (span(xs), span(ys));
+                (0..(1 << 15).min(half_seam)).contains(&sx) & (0..1 << 15).contains(&sy)
+            };
+            let (ok0, ok1) = (va & vb & vc, vb & vd & vc);
+            let (fit0, fit1) = (
+                fits([xa, xb, xc], [ya, yb, yc]),
+                fits([xb, xd, xc], [yb, yd, yc]),
+            );
+            exact[0][k] = !ok0 | fit0;
+            exact[1][k] = !ok1 | fit1;
+            e[0][k] = if ok0 & (area0 > 0) {
+                ab.max(bc).max(ca).sqrt()
+            } else {
+                f32::INFINITY
+            };
+            e[1][k] = if ok1 & (area1 > 0) {
+                bd.max(dc).max(bc).sqrt()
+            } else {
+                f32::INFINITY
+            };
+        }
+        let out = &mut out[2 * qx0..2 * (qx0 + n)];
+        for (k, pair) in out.chunks_exact_mut(2).enumerate() {
+            pair.copy_from_slice(&[e[0][k], e[1][k]]);
+        }
+        for t in 0..2 {
+            let mut todo = !bits(&exact[t]) & (u64::MAX >> (64 - n));
+            while todo != 0 {
+                let k = todo.trailing_zeros() as usize;
+                todo &= todo - 1;
+                out[2 * k + t] = m
+                    .triangle(qx0 + k, qy, t, seam)
+                    .map_or(f32::INFINITY, |v| metric.longest(&v));
             }
         }
     }
@@ -1147,6 +1317,22 @@ mod avx2 {
         unsafe { run(band, m, blend) }
     }
 
+    /// [`row_edges`] in AVX2, which `_cpu` proves the CPU can run.
+    pub(super) fn row_edges(
+        _cpu: crate::simd::Avx2,
+        m: &Mesh,
+        metric: &EdgeMetric,
+        row: (usize, Option<i64>),
+        out: &mut [f32],
+    ) {
+        #[target_feature(enable = "avx2")]
+        fn run(m: &Mesh, metric: &EdgeMetric, row: (usize, Option<i64>), out: &mut [f32]) {
+            row_edges_lanes(m, metric, row, out);
+        }
+        // SAFETY: the token exists only where the CPU has AVX2.
+        unsafe { run(m, metric, row, out) }
+    }
+
     /// Stage 3 on its own: inlined into the stages before it, its loop no longer vectorizes.
     #[target_feature(enable = "avx2")]
     #[inline(never)]
@@ -1666,8 +1852,7 @@ impl Drawer<'_> {
 /// The fast synthesizer with its buffers: a frame loop that keeps one and calls
 /// [`Synthesizer::synthesize_into`] allocates no buffer of the frame's size after the first
 /// frame of a size (fresh buffers of this size cost tens of milliseconds of page faults); what
-/// it still allocates per frame is small: the sampled edges of each view's median triangle
-/// (about 2 MB a view at 2048 x 2048) and the inpainting's lists of fills.
+/// it still allocates per frame is small: the inpainting's lists of fills.
 #[derive(Default)]
 pub struct Synthesizer {
     meshes: Vec<Mesh>,
@@ -2025,6 +2210,117 @@ mod tests {
             (BlendWeight::Whole(5), [0.0, 50.0]),
         ] {
             assert!(matches!(Blend::of(w, z), Blend::F64(_)), "{w:?} {z:?}");
+        }
+    }
+
+    /// A mesh of `w x h` vertices at random target positions: mostly a grid about as fine as a
+    /// 2048-pixel target, with missing vertices, far-flung ones (triangles over 128 pixels,
+    /// whose `i32` areas are not exact) and, on a 360-degree reference, a last column across
+    /// the target's seam.
+    fn random_mesh(seed: u64, (w, h): (usize, usize), full_360: bool) -> Mesh {
+        let mut rng = seeded_rng(seed);
+        let (mut x, mut y) = (vec![0i32; w * h], vec![0i32; w * h]);
+        for r in 0..h {
+            for c in 0..w {
+                let i = r * w + c;
+                x[i] = (c as i32 * 256 + 100 + rng.random_range(-200..200)).rem_euclid(2048 * 256);
+                y[i] = r as i32 * 256 + 300 + rng.random_range(-200..200);
+                match rng.random_range(0..40) {
+                    0 => x[i] = INVALID,
+                    1 => x[i] = rng.random_range(0..2048 * 256),
+                    2 => y[i] = rng.random_range(-512..2048 * 256),
+                    _ => {}
+                }
+            }
+            if full_360 {
+                // The last vertex wraps to the target's other side.
+                x[r * w + w - 1] = 2048 * 256 - 60 + rng.random_range(0..40);
+                x[r * w] = rng.random_range(0..40);
+            }
+        }
+        let quads_x = if full_360 { w } else { w - 1 };
+        Mesh {
+            w,
+            quads_x,
+            z: vec![1.0; w * h],
+            x,
+            y,
+            h,
+            segments_per_row: quads_x.div_ceil(SEGMENT),
+            ..Mesh::default()
+        }
+    }
+
+    #[test]
+    fn the_sampled_edges_in_lanes_are_the_triangles_longest_edges() {
+        let cos: Vec<f32> = (0..2048 * COS_STEPS as usize)
+            .map(|i| (i as f32 / 3000.0).cos().abs())
+            .collect();
+        let metrics = [EdgeMetric { cos }, EdgeMetric { cos: Vec::new() }];
+        for (seed, (w, full_360)) in [
+            (150, false),
+            (150, true),
+            (64, true),
+            (65, false),
+            (3, false),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let mesh = random_mesh(seed as u64, (w, 6), full_360);
+            let seam = full_360.then_some(2048 * S);
+            for metric in &metrics {
+                for qy in 0..5 {
+                    let naive: Vec<f32> = (0..2 * mesh.quads_x)
+                        .map(|k| {
+                            mesh.triangle(k / 2, qy, k % 2, seam)
+                                .map_or(f32::INFINITY, |v| metric.longest(&v))
+                        })
+                        .collect();
+                    for cpu in [None, crate::simd::Avx2::detect()] {
+                        let mut out = vec![-1.0; 2 * mesh.quads_x];
+                        row_edges(cpu, &mesh, metric, (qy, seam), &mut out);
+                        for (k, (a, b)) in out.iter().zip(&naive).enumerate() {
+                            assert_eq!(
+                                a.to_bits(),
+                                b.to_bits(),
+                                "w {w}, 360 {full_360}, row {qy}, triangle {k}: {a} against {b}"
+                            );
+                        }
+                    }
+                    let drawn = naive.iter().filter(|e| e.is_finite()).count();
+                    assert!(drawn > mesh.quads_x, "{drawn} triangles drawn");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_rows_reach_is_the_range_of_its_segments_vertices() {
+        for (seed, (w, full_360)) in [(200, false), (128, true), (129, true), (2, false)]
+            .into_iter()
+            .enumerate()
+        {
+            let mesh = random_mesh(10 + seed as u64, (w, 2), full_360);
+            let (x, y) = (&mesh.x[..w], &mesh.y[..w]);
+            for cpu in [None, crate::simd::Avx2::detect()] {
+                let mut out = vec![[0; 2]; mesh.segments_per_row];
+                row_reach(cpu, (x, y), mesh.quads_x, &mut out);
+                for (s, r) in out.iter().enumerate() {
+                    // The quads' corners: columns s SEGMENT ..= (s + 1) SEGMENT, wrapped.
+                    let cols = s * SEGMENT..=((s + 1) * SEGMENT).min(mesh.quads_x);
+                    let ys: Vec<i32> = cols
+                        .map(|c| c % w)
+                        .filter(|&c| x[c] != INVALID)
+                        .map(|c| y[c])
+                        .collect();
+                    let want = [
+                        ys.iter().copied().min().unwrap_or(i32::MAX),
+                        ys.iter().copied().max().unwrap_or(i32::MIN),
+                    ];
+                    assert_eq!(*r, want, "w {w}, 360 {full_360}, segment {s}");
+                }
+            }
         }
     }
 
