@@ -12,6 +12,13 @@ pub struct Avx2 {
     _proof: (),
 }
 
+/// Proof that the CPU has AVX2 and the AVX-512 foundation with its 256-bit (VL), byte and
+/// word (BW) and doubleword and quadword (DQ) instructions (`Avx512::detect`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Avx512 {
+    _proof: (),
+}
+
 /// Proof that the CPU has AVX2 and FMA (`Avx2Fma::detect`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Avx2Fma {
@@ -57,5 +64,26 @@ impl Avx2Popcnt {
             return Some(Self { _proof: () });
         }
         None
+    }
+}
+
+impl Avx512 {
+    /// The token, if this CPU has AVX2 and AVX-512 F, VL, BW and DQ.
+    pub fn detect() -> Option<Self> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+        {
+            return Some(Self { _proof: () });
+        }
+        None
+    }
+
+    /// The AVX2 such a CPU has.
+    pub fn avx2(self) -> Avx2 {
+        Avx2 { _proof: () }
     }
 }

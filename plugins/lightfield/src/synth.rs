@@ -838,7 +838,7 @@ fn fill(
 
 mod fast;
 pub mod focus;
-pub use fast::{BAND, MEDIAN_ROWS, SEGMENT, SynthTimings, Synthesizer, synthesize};
+pub use fast::{BAND, Lanes, MEDIAN_ROWS, SEGMENT, SynthTimings, Synthesizer, synthesize};
 
 #[cfg(test)]
 mod tests;

@@ -1044,9 +1044,33 @@ pub struct BenchSynth {
     /// Skip the single-threaded reference (then `reference_ms` is null).
     #[arg(long)]
     pub no_reference: bool,
+    /// The widest vectors the synthesizer's kernels may use (the CPU's widest if narrower).
+    #[arg(long, value_enum, default_value_t = LanesChoice::Avx512)]
+    pub lanes: LanesChoice,
     /// Print one JSON object as the last stdout line.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The vector instructions of the synthesizer's kernels ([`lightfield::synth::Lanes`]).
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LanesChoice {
+    /// The CPU's baseline vectors (SSE2 on x86-64).
+    Baseline,
+    /// AVX2.
+    Avx2,
+    /// AVX-512 in the raster's lanes, AVX2 elsewhere.
+    Avx512,
+}
+
+impl From<LanesChoice> for lightfield::synth::Lanes {
+    fn from(c: LanesChoice) -> Self {
+        match c {
+            LanesChoice::Baseline => Self::Baseline,
+            LanesChoice::Avx2 => Self::Avx2,
+            LanesChoice::Avx512 => Self::Avx512,
+        }
+    }
 }
 
 /// `lfvr bench refocus`

@@ -759,8 +759,12 @@ fn bench_synth_reports_speed_and_quality_against_the_true_view() {
     assert_eq!(j["size"], serde_json::json!([128, 128]));
     assert_eq!(j["views"].as_array().unwrap().len(), 4);
     // Which build of the raster's lanes ran: the CPU's.
-    let avx2 = lightfield::synth::Synthesizer::new().lanes_in_avx2();
-    assert_eq!(j["avx2"].as_bool(), Some(avx2));
+    let synth = lightfield::synth::Synthesizer::new();
+    assert_eq!(j["avx2"].as_bool(), Some(synth.lanes_in_avx2()));
+    assert_eq!(j["lanes"].as_str(), Some(synth.lanes().name()));
+    // The AVX2 build is timed beside the AVX-512 build, where the CPU has it.
+    let wide = synth.lanes() == lightfield::synth::Lanes::Avx512;
+    assert_eq!(j["avx2_ms"].as_f64().is_some(), wide, "{}", j["avx2_ms"]);
     for key in [
         "synth_ms",
         "synth_min_ms",
@@ -786,11 +790,17 @@ fn bench_synth_reports_speed_and_quality_against_the_true_view() {
     );
     let s = j["ssim_gt"].as_f64().unwrap();
     assert!((0.5..=1.0).contains(&s), "SSIM {s}");
-    // --no-reference leaves the reference's figures out.
+    // --no-reference leaves the reference's figures out; --lanes baseline runs the kernels
+    // in the CPU's baseline vectors (and times no AVX2 build beside them), to the same image.
     let mut args = args.to_vec();
-    args.push("--no-reference");
-    let j = last_json(&ok(&lfvr(&dir, &args)));
-    assert!(j["reference_ms"].is_null() && j["psnr_fast_vs_reference"].is_null());
+    args.extend(["--no-reference", "--lanes", "baseline"]);
+    let b = last_json(&ok(&lfvr(&dir, &args)));
+    assert!(b["reference_ms"].is_null() && b["psnr_fast_vs_reference"].is_null());
+    assert_eq!(b["lanes"].as_str(), Some("baseline"));
+    assert_eq!(b["avx2"].as_bool(), Some(false));
+    assert!(b["avx2_ms"].is_null());
+    assert_eq!(b["psnr_gt"], j["psnr_gt"]);
+    assert_eq!(b["coverage"], j["coverage"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -18,8 +18,8 @@
 //! 3. **Raster and blend**, band by band of [`BAND`] target rows in parallel: each band draws,
 //!    view after view in the canonical order, the segments of quads that reach it, into
 //!    band-sized buffers, and blends them into band-sized sums. A segment's [`SEGMENT`] quads
-//!    are prepared in lanes, in loops without branches that vectorize (compiled for AVX2
-//!    where the CPU has it): the quads' corners and bounds; for each quad whose box holds one
+//!    are prepared in lanes, in loops without branches that vectorize (compiled for AVX-512
+//!    or AVX2 where the CPU has it, [`Lanes`]): the quads' corners and bounds; for each quad whose box holds one
 //!    or two pixel centres (nine quads in ten when the mesh is about as fine as the target,
 //!    and their edge functions then fit `i32`), both triangles' setups (stretch,
 //!    quality, area) and, per candidate centre, the inside test with the fill rule and the
@@ -36,9 +36,9 @@
 //!
 //! It equals the reference up to the vertices' `f32` rounding (a few 1/256-pixel steps, which
 //! can move a pixel centre on a triangle edge to the neighbouring triangle), the triangle
-//! qualities' `f32` rounding and the sampled median; the AVX2 and the plain builds of the
-//! loops give identical results; the tests hold the two to a PSNR of 50 dB and the same coverage within 0.05 % of the
-//! pixels (71 to 94 dB and no pixel's coverage differs, in the tests' cases).
+//! qualities' `f32` rounding and the sampled median; the AVX-512, AVX2 and plain builds of
+//! the loops give identical results; the tests hold the fast path and the reference to a PSNR
+//! of 50 dB and the same coverage within 0.05 % of the pixels (71 to 94 dB and no pixel's coverage differs, in the tests' cases).
 //!
 //! [`synthesize_reference`]: super::synthesize_reference
 
@@ -837,24 +837,25 @@ impl<T: Sum> SumsOf<T> {
         }
     }
 
-    /// The blend: colour, depth (infinite where no view draws) and coverage.
+    /// The blend: colour, depth (infinite where no view draws) and coverage, in a loop
+    /// without branches that vectorizes.
+    #[inline(always)]
     fn resolve(&self, color: &mut [f32], depth: &mut [f32], covered: &mut [bool]) {
-        let [sr, sg, sb] = &self.c;
-        for (p, ((c, z), cov)) in color
-            .chunks_exact_mut(3)
-            .zip(depth.iter_mut())
-            .zip(covered.iter_mut())
-            .enumerate()
-        {
-            let sw = self.w[p];
-            *cov = sw > T::ZERO;
-            if *cov {
-                c.copy_from_slice(&[sr[p], sg[p], sb[p]].map(|s| (s / sw).to_f32()));
-                *z = (self.z[p] / sw).to_f32();
+        let n = depth.len();
+        let (color, covered) = (&mut color[..3 * n], &mut covered[..n]);
+        let (sw, sz) = (&self.w[..n], &self.z[..n]);
+        let [sr, sg, sb] = self.c.each_ref().map(|c| &c[..n]);
+        for p in 0..n {
+            let w = sw[p];
+            let cov = w > T::ZERO;
+            covered[p] = cov;
+            let c = [sr[p], sg[p], sb[p]].map(|s| if cov { (s / w).to_f32() } else { 0.0 });
+            color[3 * p..3 * p + 3].copy_from_slice(&c);
+            depth[p] = if cov {
+                (sz[p] / w).to_f32()
             } else {
-                c.fill(0.0);
-                *z = f32::INFINITY;
-            }
+                f32::INFINITY
+            };
         }
     }
 }
@@ -933,7 +934,23 @@ impl Band {
 
     /// The blend of the band's views: colour, depth (infinite where no view draws) and
     /// coverage.
-    fn resolve(&self, color: &mut [f32], depth: &mut [f32], covered: &mut [bool]) {
+    fn resolve(
+        &self,
+        cpu: Option<crate::simd::Avx2>,
+        color: &mut [f32],
+        depth: &mut [f32],
+        covered: &mut [bool],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(cpu) = cpu {
+            return avx2::resolve(cpu, self, (color, depth, covered));
+        }
+        let _ = cpu;
+        self.resolve_lanes(color, depth, covered);
+    }
+
+    #[inline(always)]
+    fn resolve_lanes(&self, color: &mut [f32], depth: &mut [f32], covered: &mut [bool]) {
         if self.empty {
             color.fill(0.0);
             depth.fill(f32::INFINITY);
@@ -1225,15 +1242,28 @@ struct Candidates {
     c: [[f32; SEGMENT]; 3],
 }
 
-/// [`prepare_lanes`], compiled for AVX2 where the CPU has it.
+/// [`prepare_lanes`], compiled for AVX-512 or AVX2 where `cpu` has it.
 #[inline(always)]
-fn prepare(cpu: Option<crate::simd::Avx2>, src: &Source<'_>, l: &Limits<'_>, out: &mut Prep) {
+fn prepare(cpu: Kernels, src: &Source<'_>, l: &Limits<'_>, out: &mut Prep) {
     #[cfg(target_arch = "x86_64")]
-    if let Some(cpu) = cpu {
+    if let Some(wide) = cpu.avx512 {
+        return avx512::prepare(wide, src, l, out);
+    }
+    #[cfg(target_arch = "x86_64")]
+    if let Some(cpu) = cpu.avx2 {
         return avx2::prepare(cpu, src, l, out);
     }
     let _ = cpu;
     prepare_lanes(src, l, out, candidates);
+}
+
+/// The CPU features the kernels run with: AVX-512 where the CPU has it and the synthesizer
+/// uses it (the raster's lanes), AVX2 likewise (every kernel), else none (the CPU's
+/// baseline vectors).
+#[derive(Clone, Copy, Debug)]
+struct Kernels {
+    avx2: Option<crate::simd::Avx2>,
+    avx512: Option<crate::simd::Avx512>,
 }
 
 /// The edge metric's cosines `cos` at the indices `at` (each within `cos`), in a scalar
@@ -1286,7 +1316,7 @@ mod avx2 {
     /// memory, a segment's rows are too short for the hardware prefetcher, and without this
     /// the loads of a segment's first vertices wait on memory.
     #[target_feature(enable = "avx2")]
-    fn prefetch(m: &Mesh, img: &[f32], (qx0, qy): (usize, usize)) {
+    pub(super) fn prefetch(m: &Mesh, img: &[f32], (qx0, qy): (usize, usize)) {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
         const LINE: usize = 64;
         let fetch = |bytes: &[u8]| {
@@ -1317,6 +1347,20 @@ mod avx2 {
         unsafe { run(band, m, blend) }
     }
 
+    /// [`Band::resolve`] in AVX2, which `_cpu` proves the CPU can run.
+    pub(super) fn resolve(
+        _cpu: crate::simd::Avx2,
+        band: &Band,
+        out: (&mut [f32], &mut [f32], &mut [bool]),
+    ) {
+        #[target_feature(enable = "avx2")]
+        fn run(band: &Band, (color, depth, covered): (&mut [f32], &mut [f32], &mut [bool])) {
+            band.resolve_lanes(color, depth, covered);
+        }
+        // SAFETY: the token exists only where the CPU has AVX2.
+        unsafe { run(band, out) }
+    }
+
     /// [`row_edges`] in AVX2, which `_cpu` proves the CPU can run.
     pub(super) fn row_edges(
         _cpu: crate::simd::Avx2,
@@ -1335,6 +1379,47 @@ mod avx2 {
 
     /// Stage 3 on its own: inlined into the stages before it, its loop no longer vectorizes.
     #[target_feature(enable = "avx2")]
+    #[inline(never)]
+    fn candidates(
+        rows: &Rows,
+        g: &Geometry,
+        setups: &Setups,
+        l: &Limits<'_>,
+        second: bool,
+        out: &mut Candidates,
+    ) {
+        super::candidates(rows, g, setups, l, second, out);
+    }
+}
+
+/// The stages of [`prepare_lanes`] compiled for AVX-512 (its 256-bit and 512-bit vectors,
+/// masks and 32 registers): the same operations in the same order as the other builds, so
+/// the same results.
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::*;
+
+    /// [`prepare_lanes`] in AVX-512, which `_cpu` proves the CPU can run.
+    pub(super) fn prepare(
+        _cpu: crate::simd::Avx512,
+        src: &Source<'_>,
+        l: &Limits<'_>,
+        out: &mut Prep,
+    ) {
+        // SAFETY: the token exists only where the CPU has these features.
+        unsafe { run(src, l, out) }
+    }
+
+    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512bw,avx512dq")]
+    fn run(src: &Source<'_>, l: &Limits<'_>, out: &mut Prep) {
+        if let Some(next) = src.next {
+            super::avx2::prefetch(src.mesh, src.img, next);
+        }
+        prepare_lanes(src, l, out, |r, g, s, l, o, c| candidates(r, g, s, l, o, c));
+    }
+
+    /// Stage 3 on its own, as in the AVX2 build.
+    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512bw,avx512dq")]
     #[inline(never)]
     fn candidates(
         rows: &Rows,
@@ -1593,8 +1678,8 @@ fn interpolate(rows: &[[f32; SEGMENT + 1]; 2], k: usize, t1: bool, l: [f32; 3]) 
 /// One band's view of the target and one view's mesh: what a quad needs to draw itself.
 struct Drawer<'a> {
     mesh: &'a Mesh,
-    /// The CPU's AVX2, if it has it.
-    cpu: Option<crate::simd::Avx2>,
+    /// The CPU features its lanes run with.
+    cpu: Kernels,
     img: &'a [f32],
     metric: &'a EdgeMetric,
     /// Target width in pixels.
@@ -1862,8 +1947,32 @@ pub struct Synthesizer {
     timings: SynthTimings,
     /// The inpainting's per-pixel rows of the nearest covered pixels above and below.
     near: [Vec<u32>; 2],
-    /// Never the AVX2 kernels (the tests compare the two builds of each loop).
-    scalar: bool,
+    /// The widest vectors its kernels may use (the CPU's widest if it has none wider).
+    most: Lanes,
+}
+
+/// The vector instructions the synthesizer's kernels are compiled for, from the narrowest;
+/// every build gives the same results (the same operations in the same order).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Lanes {
+    /// The CPU's baseline vectors (SSE2 on x86-64).
+    Baseline,
+    /// AVX2, in every kernel.
+    Avx2,
+    /// AVX-512 (F, VL, BW and DQ) in the raster's lanes, AVX2 in the other kernels.
+    #[default]
+    Avx512,
+}
+
+impl Lanes {
+    /// Its name, as `lfvr bench` reports it: `baseline`, `avx2`, `avx512`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Baseline => "baseline",
+            Self::Avx2 => "avx2",
+            Self::Avx512 => "avx512",
+        }
+    }
 }
 
 /// A band buffer lent from a pool, returned to it when dropped.
@@ -1903,22 +2012,42 @@ impl Synthesizer {
         Self::default()
     }
 
-    /// A synthesizer that never runs the AVX2 kernels.
-    #[cfg(test)]
-    pub(crate) fn scalar() -> Self {
+    /// A synthesizer whose kernels use vectors no wider than `most` (to compare the builds:
+    /// they give the same results).
+    pub fn with_lanes(most: Lanes) -> Self {
         Self {
-            scalar: true,
+            most,
             ..Self::default()
         }
     }
 
-    /// The CPU's AVX2, where the raster's lanes run in it (see the module docs).
+    /// The CPU's AVX2, where the kernels run in it (see the module docs).
     fn avx2(&self) -> Option<crate::simd::Avx2> {
-        crate::simd::Avx2::detect().filter(|_| !self.scalar)
+        crate::simd::Avx2::detect().filter(|_| self.most >= Lanes::Avx2)
     }
 
-    /// Whether the raster's lanes run in their AVX2 build (else in the CPU's baseline
-    /// vectors).
+    /// The features each kernel runs with.
+    fn kernels(&self) -> Kernels {
+        Kernels {
+            avx2: self.avx2(),
+            avx512: crate::simd::Avx512::detect().filter(|_| self.most >= Lanes::Avx512),
+        }
+    }
+
+    /// The vectors the raster's lanes run in: the widest that both this CPU and
+    /// [`Synthesizer::with_lanes`] allow.
+    pub fn lanes(&self) -> Lanes {
+        let k = self.kernels();
+        if k.avx512.is_some() {
+            Lanes::Avx512
+        } else if k.avx2.is_some() {
+            Lanes::Avx2
+        } else {
+            Lanes::Baseline
+        }
+    }
+
+    /// Whether the kernels run in AVX2 (or wider; else in the CPU's baseline vectors).
     pub fn lanes_in_avx2(&self) -> bool {
         self.avx2().is_some()
     }
@@ -1945,6 +2074,7 @@ impl Synthesizer {
         let metric = EdgeMetric::of(target);
         let order = canonical_order(views);
         let cpu = self.avx2();
+        let kernels = self.kernels();
         let ms = |t: std::time::Instant| t.elapsed().as_secs_f64() * 1e3;
         let t = std::time::Instant::now();
         self.meshes
@@ -2009,7 +2139,7 @@ impl Synthesizer {
                         band.quality[..m].fill(0.0);
                         let drawer = Drawer {
                             mesh,
-                            cpu,
+                            cpu: kernels,
                             img: &views[vi].color.data,
                             metric: &metric,
                             tw: tw as i64,
@@ -2022,7 +2152,7 @@ impl Synthesizer {
                         drawer.segments(band, segs);
                         band.accumulate(cpu, m, blend);
                     }
-                    band.resolve(out_c, out_z, out_cov);
+                    band.resolve(cpu, out_c, out_z, out_cov);
                 },
             );
         let raster_ms = ms(t);

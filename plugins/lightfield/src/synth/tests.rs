@@ -501,17 +501,22 @@ fn the_fast_path_equals_the_reference() {
             let v = views(&cams, &imgs);
             let r = synthesize_reference(&v, &target, &settings).unwrap();
             let f = synthesize(&v, &target, &settings).unwrap();
-            // The kernels compiled for AVX2 and without: the same operations in the same order.
-            let mut scalar = Synthesis::default();
-            Synthesizer::scalar()
-                .synthesize_into(&v, &target, &settings, &mut scalar)
-                .unwrap();
-            assert!(
-                scalar.color.data == f.color.data
-                    && scalar.depth == f.depth
-                    && scalar.covered == f.covered,
-                "{case} {inpaint:?} {blending_factor}: the scalar build differs from the AVX2 build"
-            );
+            // The kernels compiled for AVX-512, AVX2 and neither (those the CPU has): the same
+            // operations in the same order.
+            for lanes in [Lanes::Baseline, Lanes::Avx2] {
+                let mut narrow = Synthesis::default();
+                Synthesizer::with_lanes(lanes)
+                    .synthesize_into(&v, &target, &settings, &mut narrow)
+                    .unwrap();
+                assert!(
+                    narrow.color.data == f.color.data
+                        && narrow.depth == f.depth
+                        && narrow.covered == f.covered,
+                    "{case} {inpaint:?} {blending_factor}: the {} build differs from the {} build",
+                    lanes.name(),
+                    Synthesizer::new().lanes().name()
+                );
+            }
             let differ = r
                 .covered
                 .iter()

@@ -459,7 +459,7 @@ pub(crate) fn select(args: &BenchSelect) -> Result<()> {
 pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
     use lightfield::metrics;
     use lightfield::mvd::{MvdDataset, render_view, scene_origin, target_camera};
-    use lightfield::synth::{SynthSettings, Synthesis, Synthesizer, synthesize_reference};
+    use lightfield::synth::{Lanes, SynthSettings, Synthesis, Synthesizer, synthesize_reference};
     if args.k == 0 {
         bail!("-k must be at least 1");
     }
@@ -475,20 +475,37 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
     let chosen = load_greedy(&rig, &ds, &target, args.k)?;
     let views = source_views(&chosen);
     let settings = SynthSettings::default();
-    let mut synth = Synthesizer::new();
+    let mut synth = Synthesizer::with_lanes(args.lanes.into());
+    let lanes = synth.lanes();
+    // Where the raster's lanes run in AVX-512, the AVX2 build runs too, interleaved with it
+    // run by run, so that the two read this machine's drift alike.
+    let mut narrow = (lanes == Lanes::Avx512).then(|| Synthesizer::with_lanes(Lanes::Avx2));
     let mut out = Synthesis::default();
+    let mut narrow_out = Synthesis::default();
     // The first run allocates the buffers (page faults included): reported on its own.
     let t = Instant::now();
     synth.synthesize_into(&views, &target, &settings, &mut out)?;
     let first_ms = t.elapsed().as_secs_f64() * 1e3;
-    let mut times = Vec::new();
+    if let Some(n) = &mut narrow {
+        n.synthesize_into(&views, &target, &settings, &mut narrow_out)?;
+    }
+    let (mut times, mut narrow_times) = (Vec::new(), Vec::new());
     for _ in 0..args.runs.max(1) {
         let t = Instant::now();
         synth.synthesize_into(&views, &target, &settings, &mut out)?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
+        if let Some(n) = &mut narrow {
+            let t = Instant::now();
+            n.synthesize_into(&views, &target, &settings, &mut narrow_out)?;
+            narrow_times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    if narrow.is_some() && narrow_out.color.data != out.color.data {
+        bail!("the AVX2 build of the synthesizer gave another image than the AVX-512 build");
     }
     let synth_min_ms = lightfield::stats::min(times.iter().copied());
     let synth_ms = median(times);
+    let avx2_ms = narrow.is_some().then(|| median(narrow_times));
     let stages = synth.timings();
     let reference = if args.no_reference {
         None
@@ -537,10 +554,10 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
         names.join(", "),
         args.d,
         rayon::current_num_threads(),
-        if avx2 {
-            "AVX2"
-        } else {
-            "the CPU's baseline vectors (no AVX2)"
+        match lanes {
+            Lanes::Avx512 => "AVX-512",
+            Lanes::Avx2 => "AVX2",
+            Lanes::Baseline => "the CPU's baseline vectors (no AVX2)",
         }
     );
     println!(
@@ -552,6 +569,13 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
         "                            last run: meshes {:.1}, raster + blend {:.1}, inpaint {:.1}",
         stages.mesh_ms, stages.raster_ms, stages.inpaint_ms
     );
+    if let Some(a) = avx2_ms {
+        println!(
+            "  avx2_ms         {a:9.1}   the AVX2 build, its runs interleaved with those above \
+             (= {:.3}x synth_ms; the same image)",
+            a / synth_ms
+        );
+    }
     println!("  first_ms        {first_ms:9.1}   fast path, first run (fresh buffers)");
     if let (Some(r), Some(p)) = (reference_ms, fast_vs_reference) {
         println!(
@@ -587,7 +611,9 @@ pub(crate) fn synth(args: &BenchSynth) -> Result<()> {
             "rig": file.content_name,
             "threads": rayon::current_num_threads(),
             "avx2": avx2,
+            "lanes": lanes.name(),
             "synth_ms": synth_ms,
+            "avx2_ms": avx2_ms,
             "synth_min_ms": synth_min_ms,
             "first_ms": first_ms,
             "mesh_ms": stages.mesh_ms,
