@@ -81,9 +81,4 @@ impl Avx512 {
         }
         None
     }
-
-    /// The AVX2 such a CPU has.
-    pub fn avx2(self) -> Avx2 {
-        Avx2 { _proof: () }
-    }
 }

@@ -19,11 +19,11 @@
 //!    view after view in the canonical order, the segments of quads that reach it, into
 //!    band-sized buffers, and blends them into band-sized sums. A segment's [`SEGMENT`] quads
 //!    are prepared in lanes, in loops without branches that vectorize (compiled for AVX-512
-//!    or AVX2 where the CPU has it, [`Lanes`]): the quads' corners and bounds; for each quad whose box holds one
-//!    or two pixel centres (nine quads in ten when the mesh is about as fine as the target,
-//!    and their edge functions then fit `i32`), both triangles' setups (stretch,
-//!    quality, area) and, per candidate centre, the inside test with the fill rule and the
-//!    interpolated depth and colour. A quad's two triangles lie on opposite sides of its
+//!    or AVX2 where the CPU has it, [`Lanes`]): the quads' corners and bounds; for each quad
+//!    whose box holds one or two pixel centres (nine quads in ten when the mesh is about as
+//!    fine as the target, and their edge functions then fit `i32`), both triangles' setups
+//!    (stretch, quality, area) and, per candidate centre, the inside test with the fill rule
+//!    and the interpolated depth and colour. A quad's two triangles lie on opposite sides of its
 //!    diagonal, so a centre needs one diagonal test to know its triangle. Scalar code then
 //!    only walks the quads in the reference's row-major order (so the soft depth test sees
 //!    fragments in the same order) and writes their fragments; the few larger quads (and those
@@ -38,7 +38,8 @@
 //! can move a pixel centre on a triangle edge to the neighbouring triangle), the triangle
 //! qualities' `f32` rounding and the sampled median; the AVX-512, AVX2 and plain builds of
 //! the loops give identical results; the tests hold the fast path and the reference to a PSNR
-//! of 50 dB and the same coverage within 0.05 % of the pixels (71 to 94 dB and no pixel's coverage differs, in the tests' cases).
+//! of 50 dB and the same coverage within 0.05 % of the pixels (71 to 94 dB and no pixel's
+//! coverage differs, in the tests' cases).
 //!
 //! [`synthesize_reference`]: super::synthesize_reference
 
@@ -54,10 +55,10 @@ use rayon::prelude::*;
 
 /// Target rows per band of the raster pass. A band's buffers (40 bytes a pixel with `f32`
 /// sums, 5 MB at 2048 columns; 60 with `f64` sums) are drawn and blended view after view
-/// while they are warm in the last-level cache. A segment that reaches several bands is prepared in each, so fewer, taller bands
-/// win, up to a point: at 2048 x 2048 from 4 views the raster took about 1.7x as long with
-/// bands of 8 rows as with 64, 1.15x with 32 and 1.03-1.13x with 128 (and 1.08x with segments
-/// of 32 quads instead of 64).
+/// while they are warm in the last-level cache. A segment that reaches several bands is
+/// prepared in each, so fewer, taller bands win, up to a point: at 2048 x 2048 from 4 views
+/// the raster took about 1.7x as long with bands of 8 rows as with 64, 1.15x with 32 and
+/// 1.03-1.13x with 128 (and 1.08x with segments of 32 quads instead of 64).
 pub const BAND: usize = 64;
 
 /// Quads per segment: the unit a band's list of work is made of.
