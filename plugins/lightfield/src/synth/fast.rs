@@ -1289,29 +1289,46 @@ struct Source<'a> {
     next: Option<(usize, usize)>,
 }
 
+/// The stages of [`prepare_lanes`] compiled for the CPU features `$features`, which a `$token`
+/// proves the CPU has: `prepare`, and stage 3 on its own (inlined into the stages before it,
+/// its loop no longer vectorizes).
+macro_rules! prepare_kernels {
+    ($token:ty, $features:literal) => {
+        /// [`prepare_lanes`] in this build, which `_cpu` proves the CPU can run.
+        pub(super) fn prepare(_cpu: $token, src: &Source<'_>, l: &Limits<'_>, out: &mut Prep) {
+            // SAFETY: the token exists only where the CPU has the features `run` needs.
+            unsafe { run(src, l, out) }
+        }
+
+        #[target_feature(enable = $features)]
+        fn run(src: &Source<'_>, l: &Limits<'_>, out: &mut Prep) {
+            if let Some(next) = src.next {
+                super::avx2::prefetch(src.mesh, src.img, next);
+            }
+            prepare_lanes(src, l, out, |r, g, s, l, o, c| candidates(r, g, s, l, o, c));
+        }
+
+        #[target_feature(enable = $features)]
+        #[inline(never)]
+        fn candidates(
+            rows: &Rows,
+            g: &Geometry,
+            setups: &Setups,
+            l: &Limits<'_>,
+            second: bool,
+            out: &mut Candidates,
+        ) {
+            super::candidates(rows, g, setups, l, second, out);
+        }
+    };
+}
+
 /// The stages of [`prepare_lanes`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::*;
 
-    /// [`prepare_lanes`] in AVX2, which `_cpu` proves the CPU can run.
-    pub(super) fn prepare(
-        _cpu: crate::simd::Avx2,
-        src: &Source<'_>,
-        l: &Limits<'_>,
-        out: &mut Prep,
-    ) {
-        // SAFETY: the token exists only where the CPU has AVX2.
-        unsafe { run(src, l, out) }
-    }
-
-    #[target_feature(enable = "avx2")]
-    fn run(src: &Source<'_>, l: &Limits<'_>, out: &mut Prep) {
-        if let Some(next) = src.next {
-            prefetch(src.mesh, src.img, next);
-        }
-        prepare_lanes(src, l, out, |r, g, s, l, o, c| candidates(r, g, s, l, o, c));
-    }
+    prepare_kernels!(crate::simd::Avx2, "avx2");
 
     /// Asks the cache for the rows of the segment at `(qx0, qy)`: the mesh is streamed from
     /// memory, a segment's rows are too short for the hardware prefetcher, and without this
@@ -1377,20 +1394,6 @@ mod avx2 {
         // SAFETY: the token exists only where the CPU has AVX2.
         unsafe { run(m, metric, row, out) }
     }
-
-    /// Stage 3 on its own: inlined into the stages before it, its loop no longer vectorizes.
-    #[target_feature(enable = "avx2")]
-    #[inline(never)]
-    fn candidates(
-        rows: &Rows,
-        g: &Geometry,
-        setups: &Setups,
-        l: &Limits<'_>,
-        second: bool,
-        out: &mut Candidates,
-    ) {
-        super::candidates(rows, g, setups, l, second, out);
-    }
 }
 
 /// The stages of [`prepare_lanes`] compiled for AVX-512 (its 256-bit and 512-bit vectors,
@@ -1400,38 +1403,10 @@ mod avx2 {
 mod avx512 {
     use super::*;
 
-    /// [`prepare_lanes`] in AVX-512, which `_cpu` proves the CPU can run.
-    pub(super) fn prepare(
-        _cpu: crate::simd::Avx512,
-        src: &Source<'_>,
-        l: &Limits<'_>,
-        out: &mut Prep,
-    ) {
-        // SAFETY: the token exists only where the CPU has these features.
-        unsafe { run(src, l, out) }
-    }
-
-    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512bw,avx512dq")]
-    fn run(src: &Source<'_>, l: &Limits<'_>, out: &mut Prep) {
-        if let Some(next) = src.next {
-            super::avx2::prefetch(src.mesh, src.img, next);
-        }
-        prepare_lanes(src, l, out, |r, g, s, l, o, c| candidates(r, g, s, l, o, c));
-    }
-
-    /// Stage 3 on its own, as in the AVX2 build.
-    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512bw,avx512dq")]
-    #[inline(never)]
-    fn candidates(
-        rows: &Rows,
-        g: &Geometry,
-        setups: &Setups,
-        l: &Limits<'_>,
-        second: bool,
-        out: &mut Candidates,
-    ) {
-        super::candidates(rows, g, setups, l, second, out);
-    }
+    prepare_kernels!(
+        crate::simd::Avx512,
+        "avx2,avx512f,avx512vl,avx512bw,avx512dq"
+    );
 }
 
 /// `area2` in `i32`, wrapping: exact wherever the points lie within 2^15 sub-pixels of each
