@@ -247,6 +247,27 @@ impl EdgeMetric {
     }
 }
 
+/// [`EdgeMetric::longest`]'s squared length of the edge `(px, py)`-`(qx, qy)` (sub-pixels) in
+/// target pixels, with its cosine `cos` (1 on perspective targets), in `i32` for the lanes
+/// (wrapping: the lanes of missing vertices are not used).
+#[inline(always)]
+fn len2(px: i32, py: i32, qx: i32, qy: i32, cos: f32) -> f32 {
+    let inv = 1.0 / S as f32;
+    let (dx, dy) = (
+        px.wrapping_sub(qx) as f32 * inv * cos,
+        py.wrapping_sub(qy) as f32 * inv,
+    );
+    dx * dx + dy * dy
+}
+
+/// [`EdgeMetric::longest`]'s cosine index of the edge between rows `ya` and `yb` (sub-pixels),
+/// in `i32` for the lanes (wrapping: the lanes of missing vertices are not used), within
+/// `0..=top`.
+#[inline(always)]
+fn cos_index(ya: i32, yb: i32, top: i32) -> i32 {
+    ((ya.wrapping_add(yb) >> 6) + (COS_MARGIN * COS_STEPS) as i32).clamp(0, top)
+}
+
 /// `round(x)` as an integer for `|x| < 2^22`, by the float-add trick (vectorizes, unlike
 /// `f32::round`): adding `1.5 * 2^23` leaves the rounded integer in the low mantissa bits.
 #[inline(always)]
@@ -314,15 +335,7 @@ fn row_reach(
         for (s, r) in out.iter_mut().enumerate() {
             let (a, b) = (s * SEGMENT, (s * SEGMENT + SEGMENT).min(quads_x));
             let (xs, ys) = (&x[a..b.min(w)], &y[a..b.min(w)]);
-            let none = [i32::MAX, i32::MIN];
-            let e = match (
-                <&[i32; SEGMENT]>::try_from(xs),
-                <&[i32; SEGMENT]>::try_from(ys),
-            ) {
-                // A whole segment: a loop of fixed length.
-                (Ok(xs), Ok(ys)) => extent(xs, ys, none),
-                _ => extent(xs, ys, none),
-            };
+            let e = extent(xs, ys, [i32::MAX, i32::MIN]);
             let last = if b == w { 0 } else { b };
             *r = extent(&x[last..=last], &y[last..=last], e);
         }
@@ -594,7 +607,6 @@ fn row_edges_lanes(
     let w = m.w;
     let half_seam = seam.map_or(i32::MAX, |s| (s / 2) as i32);
     let top_cos = (metric.cos.len() as i32 - 1).max(0);
-    let inv = 1.0 / S as f32;
     let mut x = [[INVALID; SEGMENT + 1]; 2];
     let mut y = [[0i32; SEGMENT + 1]; 2];
     let mut at = [[0i32; SEGMENT]; 5];
@@ -615,9 +627,7 @@ fn row_edges_lanes(
         }
         let [tx, bx] = &x;
         let [ty, by] = &y;
-        let cos_at = |ya: i32, yb: i32| {
-            ((ya.wrapping_add(yb) >> 6) + (COS_MARGIN * COS_STEPS) as i32).clamp(0, top_cos)
-        };
+        let cos_at = |ya: i32, yb: i32| cos_index(ya, yb, top_cos);
         for k in 0..SEGMENT {
             at[0][k] = cos_at(ty[k], ty[k + 1]);
             at[1][k] = cos_at(ty[k + 1], by[k]);
@@ -629,13 +639,6 @@ fn row_edges_lanes(
             cosines(&metric.cos, &at, &mut cos);
         }
         let c = &cos.0;
-        let len2 = |px: i32, py: i32, qx: i32, qy: i32, cos: f32| {
-            let (dx, dy) = (
-                px.wrapping_sub(qx) as f32 * inv * cos,
-                py.wrapping_sub(qy) as f32 * inv,
-            );
-            dx * dx + dy * dy
-        };
         // Whether a triangle's `i32` area is exact and its corners' lengths are its own (not
         // across the seam): its corners within 2^15 sub-pixels and half the seam.
         let span = |p: [i32; 3]| {
@@ -1517,9 +1520,7 @@ fn geometry(rows: &Rows, l: &Limits<'_>, out: &mut Geometry) {
         out.valid_a[k] = va;
         out.valid_d[k] = vd;
         // The metric's cosine at each edge's midpoint row, as `EdgeMetric::longest`.
-        let at = |ya: i32, yb: i32| {
-            (((ya + yb) >> 6) + (COS_MARGIN * COS_STEPS) as i32).clamp(0, top_cos)
-        };
+        let at = |ya: i32, yb: i32| cos_index(ya, yb, top_cos);
         out.cos_at[0][k] = at(ya, yb);
         out.cos_at[1][k] = at(yb, yc);
         out.cos_at[2][k] = at(yc, ya);
@@ -1532,11 +1533,6 @@ fn geometry(rows: &Rows, l: &Limits<'_>, out: &mut Geometry) {
 /// (the quality in `f32`).
 #[inline(always)]
 fn setups(g: &Geometry, cos: &Cosines, l: &Limits<'_>, out: &mut Setups) {
-    let inv = 1.0 / S as f32;
-    let len2 = |px: i32, py: i32, qx: i32, qy: i32, cos: f32| {
-        let (dx, dy) = ((px - qx) as f32 * inv * cos, (py - qy) as f32 * inv);
-        dx * dx + dy * dy
-    };
     let quality = |st: f32| quality_f32(st, l.median);
     let cos = &cos.0;
     for k in 0..SEGMENT {
@@ -2049,8 +2045,8 @@ impl Synthesizer {
         let (tw, th) = (target.width(), target.height());
         let metric = EdgeMetric::of(target);
         let order = canonical_order(views);
-        let cpu = self.avx2();
         let kernels = self.kernels();
+        let cpu = kernels.avx2;
         let ms = |t: std::time::Instant| t.elapsed().as_secs_f64() * 1e3;
         let t = std::time::Instant::now();
         self.meshes
