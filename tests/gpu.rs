@@ -88,15 +88,29 @@ fn collect_shown(
     out.0.extend(shown.read().map(|m| m.focus.clone()));
 }
 
-/// Updates until `done` holds (at most `max` frames).
+/// The least time [`run_until`] waits before it gives up. Frames are not the unit of the
+/// asynchronous work that conditions wait for (asset loads on Bevy's IO pool, tasks on the
+/// compute pool): on a loaded 2-core CI machine hundreds of light frames can pass before one
+/// small file is read.
+const MIN_WAIT: std::time::Duration = std::time::Duration::from_secs(30);
+
+/// Updates until `done` holds; gives up after `max` frames, but not before [`MIN_WAIT`].
 fn run_until(app: &mut App, max: usize, mut done: impl FnMut(&mut App) -> bool) {
-    for _ in 0..max {
+    let start = std::time::Instant::now();
+    let mut frames = 0;
+    loop {
         step(app);
+        frames += 1;
         if done(app) {
             return;
         }
+        if frames >= max && start.elapsed() >= MIN_WAIT {
+            panic!(
+                "condition not reached in {frames} frames ({:.1} s)",
+                start.elapsed().as_secs_f64()
+            );
+        }
     }
-    panic!("condition not reached in {max} frames");
 }
 
 /// All refocus jobs queued so far are finished on the GPU.

@@ -560,7 +560,9 @@ mod tests {
         app.finish();
         app.cleanup();
         let server = app.world().resource::<AssetServer>().clone();
-        for _ in 0..500 {
+        // A deadline, not a frame count: on a loaded CI machine the IO pool may take seconds.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+        while std::time::Instant::now() < deadline {
             app.update();
             match server.load_state(&handle) {
                 bevy::asset::LoadState::Loaded => break,
