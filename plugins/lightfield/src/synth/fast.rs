@@ -268,6 +268,27 @@ fn cos_index(ya: i32, yb: i32, top: i32) -> i32 {
     ((ya.wrapping_add(yb) >> 6) + (COS_MARGIN * COS_STEPS) as i32).clamp(0, top)
 }
 
+/// The cosine indices ([`cos_index`]) of a quad's edges ab, bc, ca, dc and bd, from its
+/// corners' rows `y` (a, b, c, d).
+#[inline(always)]
+fn edge_cos_at([ya, yb, yc, yd]: [i32; 4], top: i32) -> [i32; 5] {
+    let at = |p: i32, q: i32| cos_index(p, q, top);
+    [at(ya, yb), at(yb, yc), at(yc, ya), at(yd, yc), at(yb, yd)]
+}
+
+/// The squared lengths ([`len2`]) of a quad's edges ab, bc, ca, dc and bd, from its corners
+/// `x`, `y` (a, b, c, d) and the edges' cosines `cos`.
+#[inline(always)]
+fn edge_len2([xa, xb, xc, xd]: [i32; 4], [ya, yb, yc, yd]: [i32; 4], cos: [f32; 5]) -> [f32; 5] {
+    [
+        len2(xa, ya, xb, yb, cos[0]),
+        len2(xb, yb, xc, yc, cos[1]),
+        len2(xc, yc, xa, ya, cos[2]),
+        len2(xd, yd, xc, yc, cos[3]),
+        len2(xb, yb, xd, yd, cos[4]),
+    ]
+}
+
 /// `round(x)` as an integer for `|x| < 2^22`, by the float-add trick (vectorizes, unlike
 /// `f32::round`): adding `1.5 * 2^23` leaves the rounded integer in the low mantissa bits.
 #[inline(always)]
@@ -616,24 +637,18 @@ fn row_edges_lanes(
     for qx0 in (0..m.quads_x).step_by(SEGMENT) {
         let n = SEGMENT.min(m.quads_x - qx0);
         for (r, row) in [qy, qy + 1].into_iter().enumerate() {
-            let base = row * w;
-            let (a, b) = (base + qx0, base + qx0 + n);
-            let last = if qx0 + n == w { base } else { b };
-            copy_lanes(&mut x[r], &m.x[a..b]);
-            copy_lanes(&mut y[r], &m.y[a..b]);
-            x[r][n] = m.x[last];
-            y[r][n] = m.y[last];
+            let at = corners(w, row, qx0, n);
+            copy_corners(&mut x[r], &m.x, &at);
+            copy_corners(&mut y[r], &m.y, &at);
             x[r][n + 1..].fill(INVALID);
         }
         let [tx, bx] = &x;
         let [ty, by] = &y;
-        let cos_at = |ya: i32, yb: i32| cos_index(ya, yb, top_cos);
         for k in 0..SEGMENT {
-            at[0][k] = cos_at(ty[k], ty[k + 1]);
-            at[1][k] = cos_at(ty[k + 1], by[k]);
-            at[2][k] = cos_at(by[k], ty[k]);
-            at[3][k] = cos_at(by[k + 1], by[k]);
-            at[4][k] = cos_at(ty[k + 1], by[k + 1]);
+            let e = edge_cos_at([ty[k], ty[k + 1], by[k], by[k + 1]], top_cos);
+            for (at, e) in at.iter_mut().zip(e) {
+                at[k] = e;
+            }
         }
         if !metric.cos.is_empty() {
             cosines(&metric.cos, &at, &mut cos);
@@ -650,12 +665,11 @@ fn row_edges_lanes(
             let (xa, ya, xb, yb) = (tx[k], ty[k], tx[k + 1], ty[k + 1]);
             let (xc, yc, xd, yd) = (bx[k], by[k], bx[k + 1], by[k + 1]);
             let (va, vb, vc, vd) = (xa != INVALID, xb != INVALID, xc != INVALID, xd != INVALID);
-            let (ab, bc, ca) = (
-                len2(xa, ya, xb, yb, c[0][k]),
-                len2(xb, yb, xc, yc, c[1][k]),
-                len2(xc, yc, xa, ya, c[2][k]),
+            let [ab, bc, ca, dc, bd] = edge_len2(
+                [xa, xb, xc, xd],
+                [ya, yb, yc, yd],
+                std::array::from_fn(|e| c[e][k]),
             );
-            let (dc, bd) = (len2(xd, yd, xc, yc, c[3][k]), len2(xb, yb, xd, yd, c[4][k]));
             let area0 = area2_i32(xa, ya, xb, yb, xc, yc);
             let area1 = area2_i32(xb, yb, xd, yd, xc, yc);
             let fits = |xs: [i32; 3], ys: [i32; 3]| {
@@ -1076,15 +1090,11 @@ impl Rows {
         let w = m.w;
         for (r, row) in [qy, qy + 1].into_iter().enumerate() {
             let base = row * w;
-            let (a, b) = (base + qx0, base + qx0 + n);
-            // Column qx0 + n: the quads' last right corner.
-            let last = if qx0 + n == w { base } else { b };
-            copy_lanes(&mut self.x[r], &m.x[a..b]);
-            copy_lanes(&mut self.y[r], &m.y[a..b]);
-            copy_lanes(&mut self.z[r], &m.z[a..b]);
-            self.x[r][n] = m.x[last];
-            self.y[r][n] = m.y[last];
-            self.z[r][n] = m.z[last];
+            let at = corners(w, row, qx0, n);
+            let (a, b, last) = (at.0.start, at.0.end, at.1);
+            copy_corners(&mut self.x[r], &m.x, &at);
+            copy_corners(&mut self.y[r], &m.y, &at);
+            copy_corners(&mut self.z[r], &m.z, &at);
             self.x[r][n + 1..].fill(INVALID);
             let [cr, cg, cb] = self.c.each_mut().map(|c| &mut c[r]);
             if let Some(p) = m.pole_color(base) {
@@ -1109,6 +1119,28 @@ impl Rows {
             (cr[n], cg[n], cb[n]) = (p[0], p[1], p[2]);
         }
     }
+}
+
+/// Where vertex row `row` holds the corners of the segment of `n` quads from column `qx0` of a
+/// mesh `w` vertices wide: its quads' left corners, and their last right corner (column
+/// `qx0 + n`, or column 0 again after the last quad of a 360-degree reference's row).
+#[inline(always)]
+fn corners(w: usize, row: usize, qx0: usize, n: usize) -> (std::ops::Range<usize>, usize) {
+    let base = row * w;
+    let (a, b) = (base + qx0, base + qx0 + n);
+    (a..b, if qx0 + n == w { base } else { b })
+}
+
+/// Copies a vertex attribute `src` at the corners `(span, last)` ([`corners`]) into lanes.
+#[inline(always)]
+fn copy_corners<T: Copy>(
+    dst: &mut [T; SEGMENT + 1],
+    src: &[T],
+    (span, last): &(std::ops::Range<usize>, usize),
+) {
+    let n = span.len();
+    copy_lanes(dst, &src[span.clone()]);
+    dst[n] = src[*last];
 }
 
 /// Copies `src` (at most [`SEGMENT`] values) to the start of `dst`; a whole segment as one
@@ -1520,12 +1552,10 @@ fn geometry(rows: &Rows, l: &Limits<'_>, out: &mut Geometry) {
         out.valid_a[k] = va;
         out.valid_d[k] = vd;
         // The metric's cosine at each edge's midpoint row, as `EdgeMetric::longest`.
-        let at = |ya: i32, yb: i32| cos_index(ya, yb, top_cos);
-        out.cos_at[0][k] = at(ya, yb);
-        out.cos_at[1][k] = at(yb, yc);
-        out.cos_at[2][k] = at(yc, ya);
-        out.cos_at[3][k] = at(yd, yc);
-        out.cos_at[4][k] = at(yb, yd);
+        let e = edge_cos_at([ya, yb, yc, yd], top_cos);
+        for (at, e) in out.cos_at.iter_mut().zip(e) {
+            at[k] = e;
+        }
     }
 }
 
@@ -1538,11 +1568,11 @@ fn setups(g: &Geometry, cos: &Cosines, l: &Limits<'_>, out: &mut Setups) {
     for k in 0..SEGMENT {
         let (xa, ya, xb, yb) = (g.x[0][k], g.y[0][k], g.x[1][k], g.y[1][k]);
         let (xc, yc, xd, yd) = (g.x[2][k], g.y[2][k], g.x[3][k], g.y[3][k]);
-        let ab = len2(xa, ya, xb, yb, cos[0][k]);
-        let bc = len2(xb, yb, xc, yc, cos[1][k]);
-        let ca = len2(xc, yc, xa, ya, cos[2][k]);
-        let dc = len2(xd, yd, xc, yc, cos[3][k]);
-        let bd = len2(xb, yb, xd, yd, cos[4][k]);
+        let [ab, bc, ca, dc, bd] = edge_len2(
+            [xa, xb, xc, xd],
+            [ya, yb, yc, yd],
+            std::array::from_fn(|e| cos[e][k]),
+        );
         let area0 = area2_i32(xa, ya, xb, yb, xc, yc);
         let area1 = area2_i32(xb, yb, xd, yd, xc, yc);
         let (st0, st1) = (ab.max(bc).max(ca).sqrt(), dc.max(bc).max(bd).sqrt());
