@@ -276,17 +276,28 @@ fn edge_cos_at([ya, yb, yc, yd]: [i32; 4], top: i32) -> [i32; 5] {
     [at(ya, yb), at(yb, yc), at(yc, ya), at(yd, yc), at(yb, yd)]
 }
 
-/// The squared lengths ([`len2`]) of a quad's edges ab, bc, ca, dc and bd, from its corners
-/// `x`, `y` (a, b, c, d) and the edges' cosines `cos`.
+/// A quad's shape from its corners `x`, `y` (a, b, c, d) and its edges' cosines `cos`: the
+/// squared lengths ([`len2`]) of its edges ab, bc, ca, dc and bd, and the doubled areas
+/// ([`area2_i32`]) of its triangles abc and bdc.
 #[inline(always)]
-fn edge_len2([xa, xb, xc, xd]: [i32; 4], [ya, yb, yc, yd]: [i32; 4], cos: [f32; 5]) -> [f32; 5] {
-    [
-        len2(xa, ya, xb, yb, cos[0]),
-        len2(xb, yb, xc, yc, cos[1]),
-        len2(xc, yc, xa, ya, cos[2]),
-        len2(xd, yd, xc, yc, cos[3]),
-        len2(xb, yb, xd, yd, cos[4]),
-    ]
+fn quad_shape(
+    [xa, xb, xc, xd]: [i32; 4],
+    [ya, yb, yc, yd]: [i32; 4],
+    cos: [f32; 5],
+) -> ([f32; 5], [i32; 2]) {
+    (
+        [
+            len2(xa, ya, xb, yb, cos[0]),
+            len2(xb, yb, xc, yc, cos[1]),
+            len2(xc, yc, xa, ya, cos[2]),
+            len2(xd, yd, xc, yc, cos[3]),
+            len2(xb, yb, xd, yd, cos[4]),
+        ],
+        [
+            area2_i32(xa, ya, xb, yb, xc, yc),
+            area2_i32(xb, yb, xd, yd, xc, yc),
+        ],
+    )
 }
 
 /// `round(x)` as an integer for `|x| < 2^22`, by the float-add trick (vectorizes, unlike
@@ -665,13 +676,11 @@ fn row_edges_lanes(
             let (xa, ya, xb, yb) = (tx[k], ty[k], tx[k + 1], ty[k + 1]);
             let (xc, yc, xd, yd) = (bx[k], by[k], bx[k + 1], by[k + 1]);
             let (va, vb, vc, vd) = (xa != INVALID, xb != INVALID, xc != INVALID, xd != INVALID);
-            let [ab, bc, ca, dc, bd] = edge_len2(
+            let ([ab, bc, ca, dc, bd], [area0, area1]) = quad_shape(
                 [xa, xb, xc, xd],
                 [ya, yb, yc, yd],
                 std::array::from_fn(|e| c[e][k]),
             );
-            let area0 = area2_i32(xa, ya, xb, yb, xc, yc);
-            let area1 = area2_i32(xb, yb, xd, yd, xc, yc);
             let fits = |xs: [i32; 3], ys: [i32; 3]| {
                 let (sx, sy) = (span(xs), span(ys));
                 (0..(1 << 15).min(half_seam)).contains(&sx) & (0..1 << 15).contains(&sy)
@@ -1568,13 +1577,11 @@ fn setups(g: &Geometry, cos: &Cosines, l: &Limits<'_>, out: &mut Setups) {
     for k in 0..SEGMENT {
         let (xa, ya, xb, yb) = (g.x[0][k], g.y[0][k], g.x[1][k], g.y[1][k]);
         let (xc, yc, xd, yd) = (g.x[2][k], g.y[2][k], g.x[3][k], g.y[3][k]);
-        let [ab, bc, ca, dc, bd] = edge_len2(
+        let ([ab, bc, ca, dc, bd], [area0, area1]) = quad_shape(
             [xa, xb, xc, xd],
             [ya, yb, yc, yd],
             std::array::from_fn(|e| cos[e][k]),
         );
-        let area0 = area2_i32(xa, ya, xb, yb, xc, yc);
-        let area1 = area2_i32(xb, yb, xd, yd, xc, yc);
         let (st0, st1) = (ab.max(bc).max(ca).sqrt(), dc.max(bc).max(bd).sqrt());
         let small = g.small[k];
         let (live0, live1) = (
