@@ -5,7 +5,7 @@
 //! cargo run --release --example auto_refocus                 # built-in lab panorama
 //! cargo run --release --example auto_refocus -- path/to/lytro_folder   # your own Lytro folder
 //! cargo run --release --example auto_refocus -- --gaze 0.5,0.55 --frames 30 --screenshot out.png
-//! cargo run --release --example auto_refocus -- --xr         # OpenXR headset, window fallback
+//! cargo run --release --features xr --example auto_refocus -- --xr   # OpenXR headset, window fallback
 //! ```
 //!
 //! Without a path it shows the built-in "lab" scene (ground-truth ray tracer, 7 x 7 views),
@@ -42,6 +42,10 @@ struct Args {
     /// Save the last frame as a PNG (with --frames).
     #[arg(long, requires = "frames")]
     screenshot: Option<PathBuf>,
+    /// Fail a --frames run that has not ended this many seconds after it started, saying
+    /// what it was waiting for.
+    #[arg(long, default_value_t = 600)]
+    timeout: u64,
     /// Fix the gaze at normalised panorama coordinates `U,V` (0..1, left to right, top to
     /// bottom) instead of the mouse.
     #[arg(long, value_parser = parse_uv)]
@@ -134,10 +138,11 @@ fn main() -> Result<()> {
         args.frames.is_some(),
     );
     add_default_plugins(&mut app, defaults, args.xr, args.frames.is_some());
-    app.add_plugins((LightFieldPlugins, ScriptPlugin))
+    app.add_plugins((AutoRefocusPlugins, ScriptPlugin))
         .insert_resource(ScriptedRun {
             frames: args.frames,
             screenshot: args.screenshot.clone(),
+            timeout: std::time::Duration::from_secs(args.timeout),
         })
         .insert_resource(ClearColor(Color::BLACK));
     if let Some(g) = args.gaze {
@@ -167,13 +172,14 @@ fn main() -> Result<()> {
     )
     .add_systems(
         PostStartup,
-        move |mut cams: Query<(&mut PlayerCamera, &mut Transform)>| {
+        (move |mut cams: Query<(&mut PlayerCamera, &mut Transform)>| {
             for (mut cam, mut t) in &mut cams {
                 cam.yaw_deg = look.x;
                 cam.pitch_deg = look.y.clamp(-89.0, 89.0);
                 t.rotation = cam.rotation();
             }
-        },
+        })
+        .after(PlayerSystems::Head),
     );
     match app.run() {
         AppExit::Success => Ok(()),

@@ -9,7 +9,7 @@
 //! cargo run --release --example three_dof_plus -- --pose 0.1,0,0,30,0,0 --frames 5 --screenshot out.png
 //! cargo run --release --example three_dof_plus -- --trace assets/traces/museum_walk.csv
 //! cargo run --release --example three_dof_plus -- --dof-mm 20   # focus where the mouse points
-//! cargo run --release --example three_dof_plus -- --xr            # a headset: a view per eye
+//! cargo run --release --features xr --example three_dof_plus -- --xr   # a headset: a view per eye
 //! ```
 //!
 //! Without a path it opens the built-in Museum-like rig (24 outward-facing 180-degree cameras
@@ -50,6 +50,10 @@ struct Args {
     /// Save the last frame as a PNG (with --frames).
     #[arg(long, requires = "frames")]
     screenshot: Option<PathBuf>,
+    /// Fail a --frames run that has not ended this many seconds after it started, saying
+    /// what it was waiting for.
+    #[arg(long, default_value_t = 600)]
+    timeout: u64,
     /// Head pose at start `X,Y,Z,YAW,PITCH,ROLL` (metres from the rig centre and degrees, MPEG
     /// axes, as `lfvr select --pose`).
     #[arg(long, allow_hyphen_values = true)]
@@ -167,15 +171,11 @@ fn main() -> Result<()> {
         args.frames.is_some(),
     );
     add_default_plugins(&mut app, defaults, args.xr, args.frames.is_some());
-    let plugins = LightFieldPlugins.build();
-    #[cfg(feature = "panel")]
-    let plugins = plugins
-        .disable::<lightfield_vr::lfvr_player::PanelPlugin>()
-        .add(lightfield_vr::lfvr_synth::ThreeDofPanelPlugin);
-    app.add_plugins((plugins, ScriptPlugin))
+    app.add_plugins((ThreeDofPlugins, ScriptPlugin))
         .insert_resource(ScriptedRun {
             frames: args.frames,
             screenshot: args.screenshot.clone(),
+            timeout: std::time::Duration::from_secs(args.timeout),
         })
         .insert_resource(ClearColor(Color::BLACK))
         .insert_resource(ViewSelectionSettings {
@@ -231,11 +231,12 @@ fn main() -> Result<()> {
     let start = trace.first().copied().or(args.pose).unwrap_or_default();
     app.add_systems(
         PostStartup,
-        move |mut heads: Query<(&mut Transform, Option<&mut PlayerCamera>), With<GazeHead>>| {
+        (move |mut heads: Query<(&mut Transform, Option<&mut PlayerCamera>), With<GazeHead>>| {
             for (mut t, cam) in &mut heads {
                 set_head(&mut t, cam, &start);
             }
-        },
+        })
+        .after(PlayerSystems::Head),
     );
     if !trace.is_empty() {
         app.insert_resource(Replay(trace))

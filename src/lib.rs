@@ -2,7 +2,9 @@
 //! chapter 3) and 3DoF+ view selection and synthesis from multi-view + depth captures
 //! (chapter 4).
 //!
-//! [`LightFieldPlugins`] is the whole suite as one plugin group:
+//! [`AutoRefocusPlugins`] is the auto-refocus system as one plugin group, [`ThreeDofPlugins`]
+//! the 3DoF+ system, and [`LightFieldPlugins`] both; each is configured with `.set` and
+//! `.disable` as Bevy's `DefaultPlugins` is. Their plugins:
 //!
 //! | plugin | crate | does |
 //! |---|---|---|
@@ -12,7 +14,7 @@
 //! | [`ViewSelectionPlugin`](lfvr_select::ViewSelectionPlugin) | `lfvr_select` | 3DoF+ coverage masks + view selection when the head moves |
 //! | [`ViewSynthesisPlugin`](lfvr_synth::ViewSynthesisPlugin) | `lfvr_synth` | the selected views blended into the view at the head pose |
 //! | [`PlayerPlugin`](lfvr_player::PlayerPlugin) | `lfvr_player` | the displayed panorama on a sphere, mouse-look and head-move camera |
-//! | `PanelPlugin` (feature `panel`) | `lfvr_player` | the egui control panel |
+//! | `PanelPlugin`, `ThreeDofPanelPlugin` (feature `panel`) | `lfvr_player`, `lfvr_synth` | the egui control panels, with bevy_egui's `EguiPlugin` |
 //!
 //! ```no_run
 //! use bevy::prelude::*;
@@ -23,7 +25,7 @@
 //!     commands.insert_resource(ActivePanorama(handle));
 //! }
 //! App::new()
-//!     .add_plugins((DefaultPlugins, LightFieldPlugins))
+//!     .add_plugins((DefaultPlugins, AutoRefocusPlugins))
 //!     .add_systems(Startup, open)
 //!     .run();
 //! ```
@@ -39,11 +41,19 @@
 
 #![forbid(unsafe_code)]
 
+// Every Rust block of the README compiles (and runs, unless marked `no_run`) as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
+
 pub mod app;
 pub mod experiment;
 pub mod headless;
 pub mod script;
 
+/// bevy_egui, whose `EguiPlugin` the plugin groups add (feature `panel`).
+#[cfg(feature = "panel")]
+pub use bevy_egui;
 pub use lfvr_assets;
 pub use lfvr_gaze;
 pub use lfvr_player;
@@ -54,8 +64,53 @@ pub use lightfield;
 
 use bevy::app::{PluginGroup, PluginGroupBuilder};
 
-/// The suite's plugins: assets, gaze, refocus, view selection, view synthesis, player and
-/// (feature `panel`) the panel.
+/// The auto-refocus system (thesis chapter 3): light-field assets, gaze, the GPU refocus, the
+/// player and (feature `panel`) bevy_egui's `EguiPlugin` with the control panel.
+///
+/// Configure it as Bevy's `DefaultPlugins`: `.set(GazePlugin { .. })` replaces a plugin's
+/// settings, `.disable::<EguiPlugin>()` leaves egui to an app that adds its own, and
+/// `.disable::<PanelPlugin>()` leaves out the panel.
+pub struct AutoRefocusPlugins;
+
+impl PluginGroup for AutoRefocusPlugins {
+    fn build(self) -> PluginGroupBuilder {
+        let group = PluginGroupBuilder::start::<Self>()
+            .add(lfvr_assets::LightFieldAssetPlugin)
+            .add(lfvr_gaze::GazePlugin::default())
+            .add(lfvr_refocus::RefocusPlugin)
+            .add(lfvr_player::PlayerPlugin::default());
+        #[cfg(feature = "panel")]
+        let group = group
+            .add(bevy_egui::EguiPlugin::default())
+            .add(lfvr_player::PanelPlugin);
+        group
+    }
+}
+
+/// The 3DoF+ system (thesis chapter 4): multi-view dataset assets, gaze (for the depth of
+/// field), view selection, view synthesis, the player and (feature `panel`) bevy_egui's
+/// `EguiPlugin` with the 3DoF+ control panel. Configured as [`AutoRefocusPlugins`] is.
+pub struct ThreeDofPlugins;
+
+impl PluginGroup for ThreeDofPlugins {
+    fn build(self) -> PluginGroupBuilder {
+        let group = PluginGroupBuilder::start::<Self>()
+            .add(lfvr_assets::LightFieldAssetPlugin)
+            .add(lfvr_gaze::GazePlugin::default())
+            .add(lfvr_select::ViewSelectionPlugin)
+            .add(lfvr_synth::ViewSynthesisPlugin)
+            .add(lfvr_player::PlayerPlugin::default());
+        #[cfg(feature = "panel")]
+        let group = group
+            .add(bevy_egui::EguiPlugin::default())
+            .add(lfvr_synth::ThreeDofPanelPlugin);
+        group
+    }
+}
+
+/// Both systems in one app: assets, gaze, refocus, view selection, view synthesis, the player
+/// and (feature `panel`) bevy_egui's `EguiPlugin` with the auto-refocus panel. Configured as
+/// [`AutoRefocusPlugins`] is.
 pub struct LightFieldPlugins;
 
 impl PluginGroup for LightFieldPlugins {
@@ -68,19 +123,25 @@ impl PluginGroup for LightFieldPlugins {
             .add(lfvr_synth::ViewSynthesisPlugin)
             .add(lfvr_player::PlayerPlugin::default());
         #[cfg(feature = "panel")]
-        let group = group.add(lfvr_player::PanelPlugin);
+        let group = group
+            .add(bevy_egui::EguiPlugin::default())
+            .add(lfvr_player::PanelPlugin);
         group
     }
 }
 
 /// Everything an app or experiment script usually needs.
 pub mod prelude {
-    pub use crate::LightFieldPlugins;
     pub use crate::experiment::{
         ExperimentLog, ExperimentRow, GazeExperiment, GazeExperimentPlugin, GazeLog, GazeRow,
         PoseTraceExperiment, PoseTraceExperimentPlugin,
     };
     pub use crate::script::{ScriptPlugin, ScriptedRun};
+    pub use crate::{AutoRefocusPlugins, LightFieldPlugins, ThreeDofPlugins};
+    /// The egui plugin the groups add (feature `panel`): `.disable::<EguiPlugin>()` in an
+    /// app with egui of its own.
+    #[cfg(feature = "panel")]
+    pub use bevy_egui::EguiPlugin;
     pub use lfvr_assets::prelude::*;
     pub use lfvr_gaze::prelude::*;
     pub use lfvr_player::prelude::*;

@@ -294,8 +294,15 @@ fn gpu_viewport_miss_draws_over_the_nearest_slice() {
     let state = app.world().resource::<RefocusState>().clone();
     let focus = state.focus.clone().unwrap();
     assert!(!focus.viewport.is_empty());
-    // The miss was announced once its pass had finished.
-    assert_eq!(app.world().resource::<Shown>().0.last(), Some(&focus));
+    // The miss was announced once its pass had finished, and once only: the same focus
+    // served again over each slice that finished meanwhile is not a new one.
+    let shown = &app.world().resource::<Shown>().0;
+    assert_eq!(shown.last().map(|f| f.slope), Some(focus.slope));
+    assert_eq!(
+        shown.iter().filter(|f| f.slope == focus.slope).count(),
+        1,
+        "{shown:?}"
+    );
     let gpu = read_back(&mut app, state.live.clone(), w, h);
     let inside = refocus_reference(&lf, focus.slope).unwrap();
     // The nearest slice to 0.5 of the two (0 and 1) is the first on a tie-free map.
@@ -491,6 +498,38 @@ fn the_pass_reports_its_time_span_to_bevys_diagnostics() {
     }
 }
 
+/// The size of [`blocks_field`]'s view, and of its flat colour blocks, in pixels.
+const BLOCKS_SIZE: (usize, usize) = (256, 128);
+const BLOCK: usize = 16;
+
+/// The colour of [`blocks_field`] at pixel `(x, y)`: one per block, never pure red.
+fn block_colour(x: usize, y: usize) -> [u8; 3] {
+    let (bx, by) = (x / BLOCK, y / BLOCK);
+    [
+        (bx * 15 + 10) as u8,
+        (by * 30 + 10) as u8,
+        ((bx * 7 + by * 11) % 16 * 15) as u8,
+    ]
+}
+
+/// A one-view 360-degree panorama of flat colour blocks, so filtering does not matter.
+fn blocks_field() -> LightField {
+    let (w, h) = BLOCKS_SIZE;
+    LightField::from_u8_views(
+        AngularGrid::new(1, 1),
+        w,
+        h,
+        Projection::full_equirect(),
+        Calibration::Uncalibrated,
+        |_, _| {
+            (0..w * h)
+                .flat_map(|p| block_colour(p % w, p / w))
+                .collect()
+        },
+    )
+    .unwrap()
+}
+
 /// The sphere shows, at the centre of the view, the panorama pixel of the view direction in the
 /// core's convention (a test pattern of flat colour blocks, so filtering does not matter).
 #[test]
@@ -499,27 +538,11 @@ fn sphere_shows_the_panorama_pixel_of_the_view_direction() {
     if skip() {
         return;
     }
-    let (w, h) = (256, 128);
-    let block = 16;
-    let colour = |x: usize, y: usize| -> [u8; 3] {
-        let (bx, by) = (x / block, y / block);
-        [
-            (bx * 15 + 10) as u8,
-            (by * 30 + 10) as u8,
-            ((bx * 7 + by * 11) % 16 * 15) as u8,
-        ]
-    };
-    let lf = LightField::from_u8_views(
-        AngularGrid::new(1, 1),
-        w,
-        h,
-        Projection::full_equirect(),
-        Calibration::Uncalibrated,
-        |_, _| (0..w * h).flat_map(|p| colour(p % w, p / w)).collect(),
-    )
-    .unwrap();
+    let (w, h) = (BLOCKS_SIZE.0, BLOCKS_SIZE.1);
+    let block = BLOCK;
+    let colour = block_colour;
     let mut app = headless(true);
-    add_panorama(&mut app, lf);
+    add_panorama(&mut app, blocks_field());
     let (tw, th) = (64u32, 64u32);
     let target = render_target(&mut app, tw, th);
     let erp = Equirect::full(w, h);
@@ -558,6 +581,82 @@ fn sphere_shows_the_panorama_pixel_of_the_view_direction() {
             assert!(
                 (g - want[c] as i32).abs() <= 2,
                 "yaw {yaw} pitch {pitch}: channel {c} is {g}, the panorama has {} at ({px}, {py})",
+                want[c]
+            );
+        }
+    }
+}
+
+/// The panorama is drawn at infinity, as Bevy's skybox is: the app's own geometry far beyond
+/// the sphere's mesh (200 m) is in front of it, and a viewer far from the sphere's centre
+/// (300 m away) still sees the panorama's pixel of each view direction.
+#[test]
+fn the_panorama_is_behind_the_apps_geometry_at_any_distance() {
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let (w, h) = BLOCKS_SIZE;
+    let mut app = headless(true);
+    add_panorama(&mut app, blocks_field());
+    let red = {
+        let mut meshes = app.world_mut().resource_mut::<Assets<Mesh>>();
+        let mesh = meshes.add(Cuboid::new(40.0, 40.0, 40.0));
+        let mut materials = app.world_mut().resource_mut::<Assets<StandardMaterial>>();
+        let material = materials.add(StandardMaterial {
+            base_color: Color::srgb(1.0, 0.0, 0.0),
+            unlit: true,
+            ..default()
+        });
+        (mesh, material)
+    };
+    app.world_mut().spawn((
+        Mesh3d(red.0),
+        MeshMaterial3d(red.1),
+        Transform::from_xyz(0.0, 0.0, -200.0),
+    ));
+    let (tw, th) = (64u32, 64u32);
+    let target = render_target(&mut app, tw, th);
+    let erp = Equirect::full(w, h);
+    // Ahead (-z) from the centre: the cube. Turned to a block centre, 300 m away: the panorama.
+    let yaw = (8.5 * BLOCK as f64 / w as f64) * 360.0 - 180.0;
+    let pitch = 90.0 - (2.5 * BLOCK as f64 / h as f64) * 180.0;
+    let turned = lightfield_vr::lightfield::panorama::head_from_lonlat_deg(yaw, pitch, 0.0);
+    for (at, rot, cube) in [
+        (Vec3::ZERO, bevy::math::DQuat::IDENTITY, true),
+        (Vec3::new(300.0, 0.0, 0.0), turned, false),
+    ] {
+        let cam = app
+            .world_mut()
+            .spawn((
+                exact_camera(),
+                RenderTarget::Image(target.clone().into()),
+                Transform::from_translation(at).with_rotation(rot.as_quat()),
+                GazeHead,
+            ))
+            .id();
+        run_until(&mut app, 40, |a| {
+            refocus_idle(a) && a.world().resource::<RefocusState>().focus.is_some()
+        });
+        for _ in 0..3 {
+            step(&mut app);
+        }
+        let shot = read_back(&mut app, target.clone(), tw as usize, th as usize);
+        app.world_mut().entity_mut(cam).despawn();
+        let got = shot.pixel(32, 32);
+        let want = if cube {
+            [255, 0, 0]
+        } else {
+            let (px, py) = erp
+                .direction_to_pixel_index(rot * bevy::math::DVec3::NEG_Z)
+                .unwrap();
+            block_colour(px, py)
+        };
+        for c in 0..3 {
+            let g = (got[c] * 255.0).round() as i32;
+            assert!(
+                (g - want[c] as i32).abs() <= 2,
+                "viewer at {at}: channel {c} is {g}, want {}",
                 want[c]
             );
         }

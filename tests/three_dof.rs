@@ -642,3 +642,129 @@ fn stereo_synthesizes_a_view_per_eye_where_the_eyes_are() {
         assert_eq!(data[i * 4], q(want.data[i * 3]), "right-eye pixel {i}");
     }
 }
+
+/// A scripted run ends N frames after the first synthesized view is on display, although the
+/// head moves every frame (as a headset's does), so that new selections and syntheses keep
+/// arriving and the pipeline is never idle.
+#[test]
+fn a_scripted_run_ends_while_the_head_keeps_moving() {
+    use lightfield_vr::script::{ScriptPlugin, ScriptProgress, ScriptedRun};
+    let dir = dataset("three-dof-script-moving");
+    let mut app = app();
+    // The app is finished already: the script's systems are added as the plugin adds them.
+    ScriptPlugin.build(&mut app);
+    app.insert_resource(ScriptedRun {
+        frames: Some(5),
+        ..default()
+    });
+    activate(&mut app, dir.path().join("cameras.json"));
+    // 2 cm a frame around a circle: past the 1 cm re-selection distance every frame.
+    app.world_mut().spawn((GazeHead, Transform::default()));
+    app.add_systems(
+        Update,
+        |mut heads: Query<&mut GlobalTransform, With<GazeHead>>, mut frame: Local<u32>| {
+            *frame += 1;
+            let a = *frame as f32 * 0.2;
+            for mut h in &mut heads {
+                *h =
+                    GlobalTransform::from_translation(Vec3::new(0.1 * a.cos(), 0.0, 0.1 * a.sin()));
+            }
+        },
+    );
+    let ended = update_until(&mut app, |w| {
+        w.resource::<Messages<AppExit>>()
+            .iter_current_update_messages()
+            .next()
+            .is_some()
+    });
+    let progress = app.world().resource::<ScriptProgress>().clone();
+    assert!(ended, "the run did not end: {progress:?}");
+    assert!(progress.ready && progress.frames == 5, "{progress:?}");
+    let exits: Vec<_> = app
+        .world()
+        .resource::<Messages<AppExit>>()
+        .iter_current_update_messages()
+        .cloned()
+        .collect();
+    assert_eq!(exits, [AppExit::Success]);
+    // New selections kept coming while the frames were counted.
+    let generation = app.world().resource::<ViewSelection>().generation;
+    assert!(generation >= 2, "selection generation {generation}");
+}
+
+/// A scripted run whose scene never shows anything fails when its timeout runs out, instead
+/// of waiting forever, and its progress says it never became ready.
+#[test]
+fn a_scripted_run_with_nothing_to_show_fails_after_its_timeout() {
+    use lightfield_vr::script::{ScriptPlugin, ScriptProgress, ScriptedRun};
+    let mut app = app();
+    // The app is finished already: the script's systems are added as the plugin adds them.
+    ScriptPlugin.build(&mut app);
+    app.insert_resource(ScriptedRun {
+        frames: Some(3),
+        timeout: std::time::Duration::from_millis(300),
+        ..default()
+    });
+    let started = std::time::Instant::now();
+    let ended = update_until(&mut app, |w| {
+        w.resource::<Messages<AppExit>>()
+            .iter_current_update_messages()
+            .next()
+            .is_some()
+    });
+    assert!(ended, "no exit after {:?}", started.elapsed());
+    assert!(started.elapsed() >= std::time::Duration::from_millis(300));
+    let exits: Vec<_> = app
+        .world()
+        .resource::<Messages<AppExit>>()
+        .iter_current_update_messages()
+        .cloned()
+        .collect();
+    assert!(matches!(exits.as_slice(), [AppExit::Error(_)]), "{exits:?}");
+    assert!(!app.world().resource::<ScriptProgress>().ready);
+}
+
+/// What a run waits for names what is missing: nothing opened, then the dataset loading.
+#[test]
+fn the_scene_status_says_what_the_run_waits_for() {
+    use lightfield_vr::script::SceneStatus;
+    let mut app = app();
+    let waiting = |app: &mut App| {
+        let mut state = bevy::ecs::system::SystemState::<SceneStatus>::new(app.world_mut());
+        state.get(app.world()).unwrap().waiting_for()
+    };
+    let why = waiting(&mut app);
+    assert!(
+        why.contains("neither an ActivePanorama nor an ActiveDataset"),
+        "{why}"
+    );
+    let dir = dataset("three-dof-script-status");
+    activate(&mut app, dir.path().join("cameras.json"));
+    let why = waiting(&mut app);
+    assert!(
+        why.contains("multi-view dataset is not loaded yet"),
+        "{why}"
+    );
+    // The default handle, which `AssetServer::load` returns for an unapproved path, can
+    // never load: the run fails at once with a message that says so.
+    let mut bad = app_with_script();
+    bad.insert_resource(ActiveDataset(Handle::default()));
+    bad.update();
+    let exits: Vec<_> = bad
+        .world()
+        .resource::<Messages<AppExit>>()
+        .iter_current_update_messages()
+        .cloned()
+        .collect();
+    assert!(matches!(exits.as_slice(), [AppExit::Error(_)]), "{exits:?}");
+}
+
+fn app_with_script() -> App {
+    let mut app = app();
+    lightfield_vr::script::ScriptPlugin.build(&mut app);
+    app.insert_resource(lightfield_vr::script::ScriptedRun {
+        frames: Some(1),
+        ..default()
+    });
+    app
+}

@@ -96,6 +96,31 @@ impl Plugin for LightFieldAssetPlugin {
     }
 }
 
+/// Checks, in a plugin's [`Plugin::finish`] (when every plugin of the app has been built, in
+/// whatever order they were added), that `app` has the plugins that `plugin` needs. `needs`
+/// pairs each needed plugin's name (with its crate) with whether it is added.
+///
+/// # Panics
+/// When one is missing, naming `plugin` and every missing plugin, as Bevy's own plugins do
+/// for a missing dependency: without them the first frame would fail on a missing resource
+/// that names neither.
+pub fn expect_plugins(plugin: &str, needs: &[(&str, bool)]) {
+    let missing: Vec<&str> = needs
+        .iter()
+        .filter(|(_, added)| !added)
+        .map(|(name, _)| *name)
+        .collect();
+    if !missing.is_empty() {
+        panic!(
+            "{plugin} needs {}: add {} to the app (the suite's plugin groups, \
+             `lightfield_vr::AutoRefocusPlugins`, `ThreeDofPlugins` and `LightFieldPlugins`, \
+             bring each plugin with what it needs)",
+            missing.join(" and "),
+            if missing.len() == 1 { "it" } else { "them" },
+        );
+    }
+}
+
 mod images;
 mod multiview;
 pub use images::{

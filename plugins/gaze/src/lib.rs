@@ -59,23 +59,38 @@ use std::time::Duration;
 /// Samples the configured gaze source and maps the gaze onto the active panorama.
 #[derive(Default)]
 pub struct GazePlugin {
-    /// The source used at start-up (change it later through [`GazeSettings`]).
+    /// The source used at start-up, unless the app inserted its own [`GazeSettings`] before
+    /// adding the plugin (change it later through [`GazeSettings`]).
     pub source: GazeSource,
 }
 
 impl Plugin for GazePlugin {
     fn build(&self, app: &mut App) {
-        app.insert_resource(GazeSettings {
-            source: self.source.clone(),
-        })
-        .init_resource::<Gaze>()
-        .configure_sets(Update, (GazeSystems::Sample, GazeSystems::Map).chain())
-        .add_systems(
-            Update,
-            (
-                (sample_mouse, sample_fixed, sample_trace, sample_head).in_set(GazeSystems::Sample),
-                map_gaze.in_set(GazeSystems::Map),
-            ),
+        // Settings the app inserted before adding the plugin are the app's: keep them.
+        if !app.world().contains_resource::<GazeSettings>() {
+            app.insert_resource(GazeSettings {
+                source: self.source.clone(),
+            });
+        }
+        app.init_resource::<Gaze>()
+            .configure_sets(Update, (GazeSystems::Sample, GazeSystems::Map).chain())
+            .add_systems(
+                Update,
+                (
+                    (sample_mouse, sample_fixed, sample_trace, sample_head)
+                        .in_set(GazeSystems::Sample),
+                    map_gaze.in_set(GazeSystems::Map),
+                ),
+            );
+    }
+
+    fn finish(&self, app: &mut App) {
+        lfvr_assets::expect_plugins(
+            "GazePlugin (lfvr_gaze)",
+            &[(
+                "LightFieldAssetPlugin (lfvr_assets)",
+                app.is_plugin_added::<lfvr_assets::LightFieldAssetPlugin>(),
+            )],
         );
     }
 }

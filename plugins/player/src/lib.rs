@@ -32,6 +32,7 @@ pub use panel::{PanelPlugin, PanelState};
 
 use bevy::asset::embedded_asset;
 use bevy::camera::Exposure;
+use bevy::camera::visibility::NoFrustumCulling;
 use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::mesh::MeshVertexBufferLayoutRef;
@@ -45,14 +46,27 @@ use lfvr_assets::{DisplayedPanorama, PanoramaMapping};
 use lfvr_gaze::GazeHead;
 use lightfield::panorama::Display;
 
-/// Radius in metres of the panorama sphere (any size works: the shader uses directions only;
-/// it must stay inside the camera's far plane).
+/// Radius in metres of the panorama sphere's mesh. Any size shows the same: the shader uses
+/// directions only and draws the sphere around the viewer at infinity, behind the app's own
+/// geometry at any distance, as Bevy's skybox is drawn.
 pub const SPHERE_RADIUS: f32 = 50.0;
 
+/// The reverse-Z depth of the right eye's sphere (see [`PlayerSettings::right_eye_layer`]):
+/// just in front of the panorama at infinity (0), so the right eye sees its own image; the
+/// app's geometry nearer than 100 km (with Bevy's default 0.1 m near plane) stays in front.
+pub const RIGHT_EYE_DEPTH: f32 = 1e-6;
+
 /// Shows the active panorama on a sphere and drives the desktop camera.
+///
+/// The viewer's head is the one [`GazeHead`] entity. After `Startup` (in `PostStartup`, so
+/// the app's own `Startup` systems have run), when the app has spawned none: an app's one
+/// 3D camera becomes the head, else the plugin spawns its mouse-look [`PlayerCamera`]. An
+/// app that wants the mouse-look on its own camera adds [`PlayerCamera`] to it (which brings
+/// [`GazeHead`]).
 #[derive(Default)]
 pub struct PlayerPlugin {
-    /// Do not spawn the desktop camera (an XR rig or the app brings its own [`GazeHead`]).
+    /// Never spawn the desktop camera, even when the app has no camera (an XR rig or the app
+    /// brings its own [`GazeHead`] later).
     pub no_camera: bool,
 }
 
@@ -61,13 +75,41 @@ impl Plugin for PlayerPlugin {
         embedded_asset!(app, "panorama.wgsl");
         app.add_plugins(MaterialPlugin::<PanoramaMaterial>::default())
             .init_resource::<PlayerSettings>()
-            .add_systems(Update, (spawn_sphere, mouse_look))
+            .add_systems(
+                Update,
+                (
+                    mouse_look.in_set(PlayerSystems::Input),
+                    (spawn_sphere, warn_when_nothing_is_shown).in_set(PlayerSystems::Display),
+                ),
+            )
             // After every producer has written the displayed panorama this frame.
-            .add_systems(PostUpdate, update_sphere);
+            .add_systems(PostUpdate, update_sphere.in_set(PlayerSystems::Display));
         if !self.no_camera {
-            app.add_systems(Startup, spawn_camera);
+            app.add_systems(PostStartup, spawn_camera.in_set(PlayerSystems::Head));
         }
     }
+
+    fn finish(&self, app: &mut App) {
+        lfvr_assets::expect_plugins(
+            "PlayerPlugin (lfvr_player)",
+            &[(
+                "LightFieldAssetPlugin (lfvr_assets)",
+                app.is_plugin_added::<lfvr_assets::LightFieldAssetPlugin>(),
+            )],
+        );
+    }
+}
+
+/// The player's systems.
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub enum PlayerSystems {
+    /// `PostStartup`: the app's camera becomes the viewer's head, or the player spawns its
+    /// own ([`PlayerPlugin`]). A system that places the head at start runs after it.
+    Head,
+    /// `Update`: mouse-look and the `W A S D R F` head movement of the [`PlayerCamera`].
+    Input,
+    /// `Update` and `PostUpdate`: the sphere spawned and pointed at [`DisplayedPanorama`].
+    Display,
 }
 
 /// Player settings.
@@ -83,6 +125,10 @@ pub struct PlayerSettings {
     pub keys_deg_per_s: f32,
     /// Head translation speed of the `W A S D R F` keys in metres per second (0: fixed head).
     pub move_m_per_s: f32,
+    /// The render layer of the right eye's sphere (default [`RIGHT_EYE_LAYER`], 7; read when
+    /// the spheres are spawned): only a camera that renders it (the headset's right eye) sees
+    /// the right eye's image. Choose a layer the app does not use.
+    pub right_eye_layer: usize,
 }
 
 impl Default for PlayerSettings {
@@ -93,13 +139,17 @@ impl Default for PlayerSettings {
             look_deg_per_px: 0.15,
             keys_deg_per_s: 60.0,
             move_m_per_s: 0.2,
+            right_eye_layer: RIGHT_EYE_LAYER,
         }
     }
 }
 
 /// The desktop camera's orientation, in the suite's one pose convention
 /// ([`lightfield::pose::Pose`], MPEG's angles): yaw positive to the left, pitch positive down.
-#[derive(Component, Clone, Copy, Debug, PartialEq)]
+/// The mouse and the arrow keys turn it, `W A S D R F` move it. It makes its entity the
+/// viewer's head ([`GazeHead`]).
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+#[require(GazeHead)]
 pub struct PlayerCamera {
     /// Yaw in degrees, positive to the left (MPEG).
     pub yaw_deg: f32,
@@ -134,11 +184,35 @@ pub fn exact_camera() -> impl Bundle {
     )
 }
 
-fn spawn_camera(mut commands: Commands) {
-    let cam = PlayerCamera {
-        yaw_deg: 0.0,
-        pitch_deg: 0.0,
-    };
+/// Gives the app a viewer's head when it has none (see [`PlayerPlugin`]).
+fn spawn_camera(
+    mut commands: Commands,
+    heads: Query<(), With<GazeHead>>,
+    cameras: Query<(Entity, Option<&Name>), With<Camera3d>>,
+) {
+    if !heads.is_empty() {
+        return;
+    }
+    match cameras.iter().collect::<Vec<_>>().as_slice() {
+        [] => {}
+        [(camera, name)] => {
+            info!(
+                "player: the app's camera {} is the viewer's head (GazeHead); the player spawns no camera",
+                name.map_or_else(|| format!("{camera}"), |n| format!("{n:?}"))
+            );
+            commands.entity(*camera).insert(GazeHead);
+            return;
+        }
+        many => {
+            warn!(
+                "player: the app has {} 3D cameras and none is the viewer's head: add GazeHead \
+                 (or PlayerCamera, for mouse-look) to the one the gaze and the head pose follow",
+                many.len()
+            );
+            return;
+        }
+    }
+    let cam = PlayerCamera::default();
     commands.spawn((
         exact_camera(),
         Projection::Perspective(PerspectiveProjection {
@@ -148,8 +222,34 @@ fn spawn_camera(mut commands: Commands) {
         }),
         Transform::from_rotation(cam.rotation()),
         cam,
-        GazeHead,
     ));
+}
+
+/// How long an app may run with nothing to show before [`warn_when_nothing_is_shown`] says so.
+pub const NOTHING_SHOWN_WARNING: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Warns once when, [`NOTHING_SHOWN_WARNING`] after start, nothing has been opened to show:
+/// neither an [`ActivePanorama`](lfvr_assets::ActivePanorama) nor an
+/// [`ActiveDataset`](lfvr_assets::ActiveDataset) was inserted.
+fn warn_when_nothing_is_shown(
+    time: Res<Time<Real>>,
+    displayed: Res<DisplayedPanorama>,
+    panorama: Option<Res<lfvr_assets::ActivePanorama>>,
+    dataset: Option<Res<lfvr_assets::ActiveDataset>>,
+    mut warned: Local<bool>,
+) {
+    if *warned || time.elapsed() < NOTHING_SHOWN_WARNING || displayed.mapping.is_some() {
+        return;
+    }
+    *warned = true;
+    if panorama.is_none() && dataset.is_none() {
+        warn!(
+            "player: nothing to show after {} s: insert an ActivePanorama (a light field, e.g. \
+             `ActivePanorama(server.load(\"my_field.lfvr\"))`) or an ActiveDataset (a multi-view \
+             dataset, e.g. `ActiveDataset(server.load(\"museum/cameras.json\"))`)",
+            NOTHING_SHOWN_WARNING.as_secs()
+        );
+    }
 }
 
 fn mouse_look(
@@ -219,8 +319,9 @@ pub struct PanoramaParams {
     pub decode_srgb: u32,
     /// 1: full 360-degree panorama.
     pub wraps: u32,
-    /// Padding.
-    pub pad: u32,
+    /// The sphere's reverse-Z depth: 0 (at infinity) for the panorama, [`RIGHT_EYE_DEPTH`]
+    /// for the right eye's sphere, in front of it.
+    pub depth: f32,
     /// Longitude range in radians `[min, max]`.
     pub lon_range: Vec2,
     /// Latitude range in radians `[min, max]`.
@@ -252,7 +353,7 @@ impl PanoramaParams {
             kind: 0,
             decode_srgb: u32::from(decode_srgb),
             wraps: 0,
-            pad: 0,
+            depth: 0.0,
             lon_range: Vec2::ZERO,
             lat_range: Vec2::ZERO,
             focal: Vec2::ONE,
@@ -302,8 +403,22 @@ pub struct PanoramaMaterial {
 }
 
 impl Material for PanoramaMaterial {
+    fn vertex_shader() -> ShaderRef {
+        "embedded://lfvr_player/panorama.wgsl".into()
+    }
+
     fn fragment_shader() -> ShaderRef {
         "embedded://lfvr_player/panorama.wgsl".into()
+    }
+
+    // The sphere is the background at infinity: it neither hides lights from the app's scene
+    // nor belongs in its depth prepass.
+    fn enable_prepass() -> bool {
+        false
+    }
+
+    fn enable_shadows() -> bool {
+        false
     }
 
     fn specialize(
@@ -322,12 +437,12 @@ impl Material for PanoramaMaterial {
 #[derive(Component, Clone, Debug, Default)]
 pub struct PanoramaSphere;
 
-/// The render layer of the right eye's sphere. In stereo the right eye sees its own image
-/// ([`DisplayedPanorama::right_eye`]) on a second, slightly smaller sphere on this layer only,
-/// drawn in front of the first; a camera that renders it (the headset's right eye, given this
-/// layer beside layer 0 by the `xr` module's `XrPlayerPlugin`) sees the right eye's view,
-/// every other camera the left's. Without a right-eye image that sphere shows the same as the
-/// first.
+/// The default render layer of the right eye's sphere ([`PlayerSettings::right_eye_layer`]).
+/// In stereo the right eye sees its own image ([`DisplayedPanorama::right_eye`]) on a second
+/// sphere on that layer only, drawn in front of the first ([`RIGHT_EYE_DEPTH`]); a camera that
+/// renders it (the headset's right eye, given that layer beside layer 0 by the `xr` module's
+/// `XrPlayerPlugin`) sees the right eye's view, every other camera the left's. Without a
+/// right-eye image that sphere shows the same as the first.
 pub const RIGHT_EYE_LAYER: usize = 7;
 
 /// Marks the right eye's sphere (see [`RIGHT_EYE_LAYER`]).
@@ -337,6 +452,7 @@ pub struct RightEyeSphere;
 /// Spawns the sphere once something is to be shown.
 fn spawn_sphere(
     mut commands: Commands,
+    settings: Res<PlayerSettings>,
     displayed: Res<DisplayedPanorama>,
     spheres: Query<(), With<PanoramaSphere>>,
     mut meshes: ResMut<Assets<Mesh>>,
@@ -348,27 +464,33 @@ fn spawn_sphere(
     if !spheres.is_empty() {
         return;
     }
-    let mut material = || {
+    let mut material = |depth| {
         materials.add(PanoramaMaterial {
-            params: PanoramaParams::of(&mapping),
+            params: PanoramaParams {
+                depth,
+                ..PanoramaParams::of(&mapping)
+            },
             image: displayed.image.clone(),
         })
     };
-    let (left, right) = (material(), material());
+    let (left, right) = (material(0.0), material(RIGHT_EYE_DEPTH));
     let mesh = meshes.add(Sphere::new(SPHERE_RADIUS).mesh().uv(96, 48));
+    // The vertex stage centres the spheres on the viewer: no bounding box holds them.
     commands.spawn((
         Mesh3d(mesh.clone()),
         MeshMaterial3d(left),
         Transform::IDENTITY,
         PanoramaSphere,
+        NoFrustumCulling,
     ));
     commands.spawn((
         Mesh3d(mesh),
         MeshMaterial3d(right),
-        Transform::from_scale(Vec3::splat(0.99)),
+        Transform::IDENTITY,
         PanoramaSphere,
         RightEyeSphere,
-        bevy::camera::visibility::RenderLayers::layer(RIGHT_EYE_LAYER),
+        NoFrustumCulling,
+        bevy::camera::visibility::RenderLayers::layer(settings.right_eye_layer),
     ));
 }
 
@@ -383,6 +505,7 @@ fn update_sphere(
         return;
     };
     for (material, right_eye) in &spheres {
+        let depth = if right_eye { RIGHT_EYE_DEPTH } else { 0.0 };
         let colour = match (&displayed.right_eye, right_eye) {
             (Some(right), true) => right.clone(),
             _ => displayed.image.clone(),
@@ -399,6 +522,7 @@ fn update_sphere(
             ),
             _ => (colour, PanoramaParams::of(&mapping)),
         };
+        let params = PanoramaParams { depth, ..params };
         let Some(current) = materials.get(&material.0) else {
             continue;
         };
@@ -415,7 +539,9 @@ fn update_sphere(
 pub mod prelude {
     #[cfg(feature = "panel")]
     pub use crate::PanelPlugin;
-    pub use crate::{PanoramaMaterial, PlayerCamera, PlayerPlugin, PlayerSettings, exact_camera};
+    pub use crate::{
+        PanoramaMaterial, PlayerCamera, PlayerPlugin, PlayerSettings, PlayerSystems, exact_camera,
+    };
 }
 
 #[cfg(test)]
@@ -428,11 +554,14 @@ mod tests {
     fn panorama_wgsl_validates() {
         let src = include_str!("panorama.wgsl")
             .replace(
-                "#import bevy_pbr::{forward_io::VertexOutput, mesh_view_bindings::view}",
-                "struct VertexOutput { @builtin(position) position: vec4<f32>, @location(0) world_position: vec4<f32> }\n\
-                 struct View { world_position: vec3<f32> }\n\
-                 @group(0) @binding(0) var<uniform> view: View;",
+                "#import bevy_pbr::{forward_io::{Vertex, VertexOutput}, mesh_functions, mesh_view_bindings::view}",
+                "struct Vertex { @builtin(instance_index) instance_index: u32, @location(0) position: vec3<f32> }\n\
+                 struct VertexOutput { @builtin(position) position: vec4<f32>, @location(0) world_position: vec4<f32>, @location(1) world_normal: vec3<f32> }\n\
+                 struct View { clip_from_world: mat4x4<f32>, world_position: vec3<f32> }\n\
+                 @group(0) @binding(0) var<uniform> view: View;\n\
+                 fn get_world_from_local(i: u32) -> mat4x4<f32> { return mat4x4<f32>(); }",
             )
+            .replace("mesh_functions::get_world_from_local", "get_world_from_local")
             .replace("#{MATERIAL_BIND_GROUP}", "3");
         let module = naga::front::wgsl::parse_str(&src).expect("panorama.wgsl parses");
         naga::valid::Validator::new(
@@ -484,6 +613,55 @@ mod tests {
             (p.yaw_deg - 90.0).abs() < 1e-4 && p.pitch_deg.abs() < 1e-4,
             "{p:?}"
         );
+    }
+
+    /// The viewer's head: the player's own camera when the app has none, the app's camera
+    /// when it has one (no second camera), and nothing when a head exists already.
+    #[test]
+    fn the_app_camera_is_the_head_and_the_player_spawns_one_only_without() {
+        let heads = |app: &mut App| {
+            let world = app.world_mut();
+            let mut q = world.query_filtered::<(Entity, Has<PlayerCamera>), With<GazeHead>>();
+            q.iter(world).collect::<Vec<_>>()
+        };
+        let cameras = |app: &mut App| {
+            let world = app.world_mut();
+            world
+                .query_filtered::<(), With<Camera3d>>()
+                .iter(world)
+                .count()
+        };
+        let new_app = || {
+            let mut app = App::new();
+            app.add_plugins(MinimalPlugins)
+                .add_systems(PostStartup, spawn_camera);
+            app
+        };
+        // No camera: the player's mouse-look camera, which is the head.
+        let mut app = new_app();
+        app.update();
+        let h = heads(&mut app);
+        assert_eq!((h.len(), h[0].1, cameras(&mut app)), (1, true, 1));
+        // The app's own camera: it becomes the head, and no second camera appears.
+        let mut app = new_app();
+        let own = app.world_mut().spawn(Camera3d::default()).id();
+        app.update();
+        assert_eq!(heads(&mut app), [(own, false)]);
+        assert_eq!(cameras(&mut app), 1);
+        // A head exists (an XR rig, an app's head entity): nothing changes.
+        let mut app = new_app();
+        let head = app.world_mut().spawn((GazeHead, Transform::default())).id();
+        let other = app.world_mut().spawn(Camera3d::default()).id();
+        app.update();
+        assert_eq!(heads(&mut app), [(head, false)]);
+        assert!(app.world().get::<GazeHead>(other).is_none());
+        // Two cameras and no head: no guess (a warning says what to add).
+        let mut app = new_app();
+        app.world_mut().spawn(Camera3d::default());
+        app.world_mut().spawn(Camera3d::default());
+        app.update();
+        assert!(heads(&mut app).is_empty());
+        assert_eq!(cameras(&mut app), 2);
     }
 
     /// In stereo the right eye's sphere shows `right_eye` on its own layer; the first sphere,

@@ -12,17 +12,40 @@ use lfvr_refocus::{
 use lightfield::stats::mean;
 use std::collections::VecDeque;
 
-/// Adds bevy_egui (if missing) and the control panel.
+/// The control panel of an auto-refocus scene. It draws with bevy_egui's [`EguiPlugin`],
+/// which the app adds once (the suite's plugin groups add it unless it is disabled there, so an
+/// app with egui of its own disables it: `.build().disable::<EguiPlugin>()`).
 pub struct PanelPlugin;
 
 impl Plugin for PanelPlugin {
     fn build(&self, app: &mut App) {
-        if !app.is_plugin_added::<EguiPlugin>() {
-            app.add_plugins(EguiPlugin::default());
-        }
         app.init_resource::<PanelState>()
             .add_systems(Update, record_frame_time)
             .add_systems(EguiPrimaryContextPass, draw_panel);
+    }
+
+    fn finish(&self, app: &mut App) {
+        lfvr_assets::expect_plugins(
+            "PanelPlugin (lfvr_player)",
+            &[
+                (
+                    "EguiPlugin (bevy_egui)",
+                    app.is_plugin_added::<EguiPlugin>(),
+                ),
+                (
+                    "GazePlugin (lfvr_gaze)",
+                    app.is_plugin_added::<lfvr_gaze::GazePlugin>(),
+                ),
+                (
+                    "RefocusPlugin (lfvr_refocus)",
+                    app.is_plugin_added::<lfvr_refocus::RefocusPlugin>(),
+                ),
+                (
+                    "PlayerPlugin (lfvr_player)",
+                    app.is_plugin_added::<crate::PlayerPlugin>(),
+                ),
+            ],
+        );
     }
 }
 
@@ -37,7 +60,8 @@ pub struct PanelState {
     pub fixed_gaze: Vec2,
 }
 
-fn record_frame_time(time: Res<Time>, mut panel: ResMut<PanelState>) {
+/// The real interval between frames (Bevy's default clock is capped at 250 ms a frame).
+fn record_frame_time(time: Res<Time<Real>>, mut panel: ResMut<PanelState>) {
     panel.frame_ms.push_back(time.delta_secs_f64() * 1e3);
     while panel.frame_ms.len() > 120 {
         panel.frame_ms.pop_front();

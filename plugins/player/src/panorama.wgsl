@@ -10,8 +10,12 @@
 // light-field panorama, the target camera's rotation for a synthesized view).
 // Pinhole images (planar light fields) map by their intrinsics instead:
 //   u = (cx + fx x / -z) / W, v = (cy - fy y / -z) / H.
+//
+// Like Bevy's skybox, the sphere is drawn at infinity: the vertex stage centres it on the
+// viewer and puts it on the far plane (reverse-Z depth `depth`, 0 for the panorama), so the
+// app's own geometry at any distance stays in front of it and no far plane clips it.
 
-#import bevy_pbr::{forward_io::VertexOutput, mesh_view_bindings::view}
+#import bevy_pbr::{forward_io::{Vertex, VertexOutput}, mesh_functions, mesh_view_bindings::view}
 
 struct PanoramaParams {
     // 0: equirectangular, 1: pinhole.
@@ -20,7 +24,8 @@ struct PanoramaParams {
     decode_srgb: u32,
     // 1: a full 360-degree panorama (wrap horizontally).
     wraps: u32,
-    _pad: u32,
+    // Reverse-Z depth of the sphere: 0 at infinity; the right eye's sphere slightly nearer.
+    depth: f32,
     // Longitude range (radians) [min, max], latitude range [min, max].
     lon_range: vec2<f32>,
     lat_range: vec2<f32>,
@@ -76,6 +81,20 @@ fn to_image_frame(d: vec3<f32>) -> vec3<f32> {
     let q = -params.rotation.xyz;
     let t = 2.0 * cross(q, d);
     return d + params.rotation.w * t + cross(q, t);
+}
+
+@vertex
+fn vertex(vertex: Vertex) -> VertexOutput {
+    var out: VertexOutput;
+    // The sphere's rotation and scale, but centred on the viewer wherever the mesh is.
+    let world_from_local = mesh_functions::get_world_from_local(vertex.instance_index);
+    let offset = (world_from_local * vec4<f32>(vertex.position, 0.0)).xyz;
+    let world = view.world_position + offset;
+    out.world_position = vec4<f32>(world, 1.0);
+    out.world_normal = -normalize(offset);
+    let clip = view.clip_from_world * out.world_position;
+    out.position = vec4<f32>(clip.xy, params.depth * clip.w, clip.w);
+    return out;
 }
 
 @fragment

@@ -9,8 +9,17 @@
 //! mapping, the refocus viewport and the 3DoF+ head pose follow the headset, and a 3DoF+ view
 //! is synthesized at the centre of the head, not at one eye. Each eye samples the panorama in
 //! its own direction (the sphere shader is per view); the right eye (view 1) also renders
-//! [`RIGHT_EYE_LAYER`], so in stereo it sees the right eye's image
+//! [`PlayerSettings::right_eye_layer`](crate::PlayerSettings::right_eye_layer) (default
+//! [`RIGHT_EYE_LAYER`]), so in stereo it sees the right eye's image
 //! ([`lfvr_assets::DisplayedPanorama::right_eye`]) and the left eye the left's.
+//!
+//! **Where the wearer stands** ([`XrRecentre`]): a headset tracks the head in its own space,
+//! whose origin bevy_mod_openxr's default `STAGE` reference space puts on the floor. A
+//! capture's origin is its rig's centre, at eye height. So at the first tracked pose of each
+//! session, and on each [`RecentreHead`] message (the `Home` key in the window), the player
+//! moves bevy_mod_xr's `XrTrackingRoot` so that the wearer's head is at the rig's centre,
+//! facing the capture's forward direction ([`recentring`]): the 3DoF+ viewer starts inside
+//! the captured volume, whatever the standing height, and can walk back to its centre.
 //!
 //! **Gaze in a headset** ([`choose_xr_gaze`]): [`xr_plugins`] asks for
 //! `XR_EXT_eye_gaze_interaction`. Runtimes offer that extension whether or not the system has
@@ -27,7 +36,9 @@
 
 pub mod loader;
 
-use crate::{PlayerCamera, RIGHT_EYE_LAYER};
+#[cfg(test)]
+use crate::PlayerCamera;
+use crate::{PlayerSettings, RIGHT_EYE_LAYER};
 use bevy::app::PluginGroupBuilder;
 use bevy::camera::visibility::RenderLayers;
 use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
@@ -41,7 +52,9 @@ use bevy_mod_openxr::resources::{OxrInstance, OxrSystemId};
 use bevy_mod_openxr::session::OxrSession;
 use bevy_mod_openxr::{add_xr_plugins, openxr_session_running};
 use bevy_mod_xr::camera::XrCamera;
-use bevy_mod_xr::session::{XrPreDestroySession, XrSessionCreated, XrState, session_available};
+use bevy_mod_xr::session::{
+    XrPreDestroySession, XrSessionCreated, XrState, XrTrackingRoot, session_available,
+};
 use bevy_mod_xr::spaces::XrSpaceLocationFlags;
 use lfvr_gaze::{Gaze, GazeHead, GazeSettings, GazeSource, GazeSourceKind, GazeSystems};
 
@@ -52,7 +65,8 @@ pub const EYE_GAZE_POSE: &str = "/user/eyes_ext/input/gaze_ext/pose";
 
 /// `plugins` (e.g. `DefaultPlugins`) with bevy_mod_openxr's session and renderer, asking the
 /// runtime for `XR_EXT_eye_gaze_interaction` (enabled only if it offers it). Hand tracking is
-/// not asked for: nothing in the suite uses it, and runtimes without it warned twice a session.
+/// neither asked for nor its plugin added: nothing in the suite uses it, and runtimes without
+/// it warned twice a session.
 ///
 /// bevy_mod_openxr replaces Bevy's `RenderPlugin` with its own, so the renderer's
 /// `synchronous_pipeline_compilation` (every pipeline compiled before the first frame, as
@@ -64,11 +78,13 @@ pub fn xr_plugins<G: PluginGroup>(
 ) -> PluginGroupBuilder {
     let mut exts = OxrExtensions::default();
     exts.raw_mut().ext_eye_gaze_interaction = true;
-    add_xr_plugins(plugins).set(OxrInitPlugin {
-        exts,
-        synchronous_pipeline_compilation,
-        ..default()
-    })
+    add_xr_plugins(plugins)
+        .disable::<bevy_mod_openxr::features::handtracking::HandTrackingPlugin>()
+        .set(OxrInitPlugin {
+            exts,
+            synchronous_pipeline_compilation,
+            ..default()
+        })
 }
 
 /// The gaze source of a headset session, and the log line that says why: eye gaze only when
@@ -147,10 +163,15 @@ pub struct XrPlayerPlugin;
 impl Plugin for XrPlayerPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<XrStatus>()
+            .init_resource::<XrRecentre>()
+            .add_message::<RecentreHead>()
             .add_systems(PreUpdate, (report_xr_state, adopt_xr_cameras))
+            .add_systems(Update, recentre_on_key)
             .add_systems(
                 PostUpdate,
-                follow_eyes.after(bevy::transform::TransformSystems::Propagate),
+                (follow_eyes, recentre_head)
+                    .chain()
+                    .after(bevy::transform::TransformSystems::Propagate),
             )
             .add_systems(Startup, create_eye_gaze_action.run_if(session_available))
             .add_systems(OxrSendActionBindings, suggest_eye_gaze_binding)
@@ -347,6 +368,96 @@ fn report_xr_state(state: Option<Res<XrState>>, mut status: ResMut<XrStatus>) {
     };
 }
 
+/// How the headset's tracking space is placed on the capture (see the module docs).
+#[derive(Resource, Clone, Debug, PartialEq)]
+pub struct XrRecentre {
+    /// Recentre at the first tracked head pose of each session (default on).
+    pub at_start: bool,
+    /// Also turn the wearer's heading to the capture's forward direction (MPEG's `+x`, Bevy's
+    /// `-z`) when recentring (default on); off, only the position moves.
+    pub heading: bool,
+    /// The key that recentres ([`RecentreHead`]; default `Home`, `None` for no key).
+    pub key: Option<KeyCode>,
+    /// A recentre waits for the next tracked head pose.
+    pending: bool,
+}
+
+impl Default for XrRecentre {
+    fn default() -> Self {
+        Self {
+            at_start: true,
+            heading: true,
+            key: Some(KeyCode::Home),
+            pending: false,
+        }
+    }
+}
+
+/// Asks the player to recentre the headset's space on the wearer's head now (see
+/// [`XrRecentre`]).
+#[derive(Message, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RecentreHead;
+
+/// The transform of the tracking root that puts a head at `head` in the tracking space (its
+/// pose relative to the root) at the origin, the rig's centre, and with `heading`, its yaw
+/// (about the vertical) at 0, facing `-z`, the capture's forward; its pitch and roll stay.
+pub fn recentring(head: Transform, heading: bool) -> Transform {
+    let yaw = if heading {
+        lightfield::pose::Pose::from_bevy(head.translation.as_dvec3(), head.rotation.as_dquat())
+            .yaw_deg
+    } else {
+        0.0
+    };
+    let turn = Quat::from_rotation_y(-(yaw as f32).to_radians());
+    Transform::from_rotation(turn).with_translation(turn * -head.translation)
+}
+
+fn recentre_on_key(
+    keys: Option<Res<ButtonInput<KeyCode>>>,
+    settings: Res<XrRecentre>,
+    mut recentre: MessageWriter<RecentreHead>,
+) {
+    if let (Some(keys), Some(key)) = (keys, settings.key)
+        && keys.just_pressed(key)
+    {
+        recentre.write(RecentreHead);
+    }
+}
+
+/// Moves the tracking root so that the head is at the rig's centre, when a recentre is asked
+/// for (a [`RecentreHead`], or the first head pose of a session) and the head is tracked (not
+/// exactly at the tracking space's origin, where the eyes are until the runtime locates them).
+fn recentre_head(
+    mut settings: ResMut<XrRecentre>,
+    mut asked: MessageReader<RecentreHead>,
+    heads: Query<&GlobalTransform, With<XrHead>>,
+    eyes: Query<(), With<XrCamera>>,
+    mut roots: Query<(&mut Transform, &GlobalTransform), With<XrTrackingRoot>>,
+) {
+    if asked.read().count() > 0 {
+        settings.pending = true;
+    }
+    if !settings.pending || eyes.is_empty() {
+        return;
+    }
+    let (Ok(head), Ok((mut root, root_global))) = (heads.single(), roots.single_mut()) else {
+        return;
+    };
+    // The head in the tracking space: the root's current placement undone. Until the runtime
+    // tracks the head, the eyes sit at the space's origin: wait for a pose.
+    let local = head.reparented_to(root_global);
+    if local.translation == Vec3::ZERO && local.rotation == Quat::IDENTITY {
+        return;
+    }
+    *root = recentring(local, settings.heading);
+    settings.pending = false;
+    info!(
+        "recentred the headset's space: the head, {:.2} m above the tracking space's origin, is \
+         at the rig's centre",
+        local.translation.y
+    );
+}
+
 /// The viewer's head in a headset, and the [`GazeHead`] there: the midpoint of the eye
 /// cameras (the cyclopean eye), with their mean orientation, kept there each frame
 /// after transform propagation (so it lags the eyes by as much as any `GlobalTransform` read
@@ -357,15 +468,22 @@ pub struct XrHead;
 fn adopt_xr_cameras(
     mut commands: Commands,
     added: Query<(Entity, &XrCamera), Added<XrCamera>>,
-    desktop: Query<Entity, (With<PlayerCamera>, With<GazeHead>)>,
+    desktop: Query<Entity, (With<GazeHead>, Without<XrHead>)>,
     heads: Query<(), With<XrHead>>,
+    settings: Option<Res<PlayerSettings>>,
+    mut recentre: ResMut<XrRecentre>,
 ) {
+    let right_layer = settings.map_or(RIGHT_EYE_LAYER, |s| s.right_eye_layer);
+    // A session's first eyes: its first tracked head pose is the rig's centre.
+    if !added.is_empty() && recentre.at_start {
+        recentre.pending = true;
+    }
     for (entity, eye) in &added {
         let mut e = commands.entity(entity);
         e.insert((Tonemapping::None, DebandDither::Disabled, Msaa::Off));
         if eye.0 == 1 {
             // The right eye also sees the right eye's sphere (a stereo view's right image).
-            e.insert(RenderLayers::from_layers(&[0, RIGHT_EYE_LAYER]));
+            e.insert(RenderLayers::from_layers(&[0, right_layer]));
         }
     }
     if !added.is_empty() && heads.is_empty() {
@@ -461,6 +579,85 @@ mod tests {
             .iter(world)
             .count();
         assert_eq!(left, 0);
+    }
+
+    /// The recentring puts the head at the origin facing forward, keeps its pitch, and moves
+    /// every other tracked point with it (a rigid move of the tracking space).
+    #[test]
+    fn recentring_puts_the_head_at_the_rig_centre_facing_forward() {
+        let yaw = 40f32.to_radians();
+        let pitch = -10f32.to_radians();
+        let head = Transform::from_xyz(0.2, 1.6, -0.3)
+            .with_rotation(Quat::from_rotation_y(yaw) * Quat::from_rotation_x(pitch));
+        let root = recentring(head, true);
+        let at = root * head;
+        assert!(at.translation.length() < 1e-5, "{at:?}");
+        let forward = at.rotation * Vec3::NEG_Z;
+        // Facing -z, still pitched: no sideways component, the same downward angle.
+        assert!(forward.x.abs() < 1e-5, "{forward}");
+        assert!((forward.y - pitch.sin()).abs() < 1e-5, "{forward}");
+        // A step of 10 cm along the head's heading becomes 10 cm forward (-z) at eye height.
+        let step = head.translation + Quat::from_rotation_y(yaw) * Vec3::new(0.0, 0.0, -0.1);
+        assert!((root.transform_point(step) - Vec3::new(0.0, 0.0, -0.1)).length() < 1e-5);
+        // Without the heading, only the position moves.
+        let root = recentring(head, false);
+        assert_eq!(root.rotation, Quat::IDENTITY);
+        assert!((root * head).translation.length() < 1e-5);
+    }
+
+    /// A session's first tracked pose, 1.6 m up in the `STAGE` space and turned, moves the
+    /// tracking root so that the head is at the rig's centre; a later `RecentreHead` does it
+    /// again where the wearer has walked to.
+    #[test]
+    fn a_session_starts_and_recentres_at_the_rig_centre() {
+        let mut app = App::new();
+        app.add_plugins((MinimalPlugins, TransformPlugin, XrPlayerPlugin));
+        let root = app.world_mut().spawn(XrTrackingRoot).id();
+        let turn = Quat::from_rotation_y(0.7);
+        let eyes_at = |app: &mut App, centre: Vec3| {
+            let world = app.world_mut();
+            let mut q = world.query::<(&XrCamera, &mut Transform)>();
+            for (eye, mut t) in q.iter_mut(world) {
+                let side = if eye.0 == 0 { -0.032 } else { 0.032 };
+                *t =
+                    Transform::from_translation(centre + turn * Vec3::X * side).with_rotation(turn);
+            }
+        };
+        for i in 0..2 {
+            app.world_mut()
+                .spawn((XrCamera(i), Transform::default(), ChildOf(root)));
+        }
+        // Not tracked yet: the eyes at the origin; nothing moves.
+        app.update();
+        assert_eq!(
+            *app.world().get::<Transform>(root).unwrap(),
+            Transform::IDENTITY
+        );
+        let standing = Vec3::new(0.3, 1.6, 0.4);
+        eyes_at(&mut app, standing);
+        for _ in 0..3 {
+            app.update();
+        }
+        let head = |app: &mut App| {
+            let world = app.world_mut();
+            *world
+                .query_filtered::<&GlobalTransform, With<XrHead>>()
+                .single(world)
+                .unwrap()
+        };
+        let at = head(&mut app);
+        assert!(at.translation().length() < 1e-4, "{at:?}");
+        assert!((at.rotation() * Vec3::NEG_Z).x.abs() < 1e-4, "{at:?}");
+        // The wearer walks 0.5 m and asks again.
+        eyes_at(&mut app, standing + turn * Vec3::new(0.0, 0.0, -0.5));
+        app.update();
+        app.update();
+        assert!((head(&mut app).translation() - Vec3::new(0.0, 0.0, -0.5)).length() < 1e-4);
+        app.world_mut().write_message(RecentreHead);
+        for _ in 0..3 {
+            app.update();
+        }
+        assert!(head(&mut app).translation().length() < 1e-4);
     }
 
     #[test]

@@ -97,6 +97,19 @@ impl Plugin for RefocusPlugin {
     }
 
     fn finish(&self, app: &mut App) {
+        lfvr_assets::expect_plugins(
+            "RefocusPlugin (lfvr_refocus)",
+            &[
+                (
+                    "LightFieldAssetPlugin (lfvr_assets)",
+                    app.is_plugin_added::<lfvr_assets::LightFieldAssetPlugin>(),
+                ),
+                (
+                    "GazePlugin (lfvr_gaze)",
+                    app.is_plugin_added::<lfvr_gaze::GazePlugin>(),
+                ),
+            ],
+        );
         pass::finish(app);
     }
 }
@@ -255,8 +268,10 @@ pub struct RefocusState {
     last_finished: u64,
     /// Whether the compute pipeline has compiled.
     pipeline_ready: bool,
-    /// The render whose pixels are not on screen yet: its job id and focus.
-    awaiting: Option<(u64, Focus)>,
+    /// The render whose pixels are not on screen yet: its job id, focus and request key.
+    awaiting: Option<(u64, Focus, FocusKey)>,
+    /// The request key of the last focus announced with [`RefocusShown`].
+    announced: Option<FocusKey>,
     /// The saccade and accommodation filter state.
     filter: FocusFilter,
 }
@@ -265,6 +280,28 @@ impl RefocusState {
     /// Whether every slice has been rendered.
     pub fn cache_ready(&self) -> bool {
         self.slices.iter().all(|s| s.state.ready)
+    }
+
+    /// Whether the refocus has shown its first result: a panorama is planned, the pipeline
+    /// has compiled, every slice is rendered and the GPU has finished a pass. Unlike
+    /// [`idle`](Self::idle) it stays true while a moving gaze keeps passes in flight.
+    pub fn shown(&self) -> bool {
+        self.panorama.is_some()
+            && self.pipeline_ready
+            && self.cache_ready()
+            && self.last_finished > 0
+    }
+
+    /// Where the refocus stands, in words (for messages that say what a run waits for).
+    pub fn progress(&self) -> String {
+        format!(
+            "pipeline compiled: {}; {} of {} cache slices rendered; {} of {} passes finished",
+            if self.pipeline_ready { "yes" } else { "no" },
+            self.slices.iter().filter(|s| s.state.ready).count(),
+            self.slices.len(),
+            self.last_finished.min(self.stats.passes_queued),
+            self.stats.passes_queued,
+        )
     }
 
     /// Whether the refocus is idle: a panorama is planned, the pipeline has compiled, every
@@ -278,8 +315,12 @@ impl RefocusState {
     }
 }
 
-/// Written when the pixels of a new focus are on screen: at once for a cache hit (the slice is
-/// shown), when the GPU has finished the pass for a render.
+/// A focus as requests compare it: the slope in millionths of a pixel per step, and the mode.
+type FocusKey = (i64, RefocusMode);
+
+/// Written once when the pixels of a new focus are on screen: at once for a cache hit (the
+/// slice is shown), when the GPU has finished the pass for a render. The same focus served
+/// again (a slice finished while the cache fills, and now serves it) is not a new one.
 #[derive(Message, Clone, Debug, PartialEq)]
 pub struct RefocusShown {
     /// The focus now shown.
@@ -399,9 +440,11 @@ fn receive_feedback(
     if state
         .awaiting
         .as_ref()
-        .is_some_and(|(id, _)| state.last_finished >= *id)
-        && let Some((_, focus)) = state.awaiting.take()
+        .is_some_and(|(id, _, _)| state.last_finished >= *id)
+        && let Some((_, focus, key)) = state.awaiting.take()
+        && state.announced != Some(key)
     {
+        state.announced = Some(key);
         shown.write(RefocusShown { focus });
     }
 }
@@ -503,6 +546,7 @@ fn prepare_cache(
     state.planned = planned;
     state.filter.reset();
     state.last_key = None;
+    state.announced = None;
     let Some(depth) = &pano.depth else {
         info!(
             "{}: no usable depth map; focused by slope (0 = the mean of the views, also under \
@@ -628,7 +672,8 @@ fn request_refocus(
         return;
     }
     // Only a new focus is a request in the statistics (not a slice finishing).
-    let new_focus = state.last_key.is_none_or(|k| (k.0, k.1) != (key.0, key.1));
+    let focus_key: FocusKey = (key.0, key.1);
+    let new_focus = state.last_key.is_none_or(|k| (k.0, k.1) != focus_key);
     state.last_key = Some(key);
     if new_focus {
         state.stats.requests += 1;
@@ -652,9 +697,12 @@ fn request_refocus(
                 viewport: Vec::new(),
             };
             state.awaiting = None;
-            shown.write(RefocusShown {
-                focus: focus.clone(),
-            });
+            if state.announced != Some(focus_key) {
+                state.announced = Some(focus_key);
+                shown.write(RefocusShown {
+                    focus: focus.clone(),
+                });
+            }
             focus
         }
         Decision::Render {
@@ -692,7 +740,7 @@ fn request_refocus(
                 pixel: gaze.pixel,
                 viewport: rects,
             };
-            state.awaiting = Some((id, focus.clone()));
+            state.awaiting = Some((id, focus.clone(), focus_key));
             focus
         }
     };

@@ -76,6 +76,16 @@ impl Plugin for ViewSelectionPlugin {
                     .in_set(ViewSelectionSystems),
             );
     }
+
+    fn finish(&self, app: &mut App) {
+        lfvr_assets::expect_plugins(
+            "ViewSelectionPlugin (lfvr_select)",
+            &[(
+                "LightFieldAssetPlugin (lfvr_assets)",
+                app.is_plugin_added::<lfvr_assets::LightFieldAssetPlugin>(),
+            )],
+        );
+    }
 }
 
 /// The systems of [`ViewSelectionPlugin`] (order other systems against it).
@@ -480,7 +490,7 @@ fn collect_selection(
 pub mod prelude {
     pub use crate::{
         HeadPose, SelectionAlgorithm, ViewSelection, ViewSelectionPlugin, ViewSelectionSettings,
-        ViewSetChanged,
+        ViewSelectionSystems, ViewSetChanged,
     };
 }
 

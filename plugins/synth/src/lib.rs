@@ -84,19 +84,48 @@ impl Plugin for ViewSynthesisPlugin {
         app.init_resource::<ViewSynthesisSettings>()
             .init_resource::<ViewSynthesis>()
             .init_resource::<ViewSynthesisState>()
+            .add_message::<ViewSynthesized>()
+            .configure_sets(Update, ViewSynthesisSystems.after(ViewSelectionSystems))
             .add_systems(
                 Update,
-                (collect_gpu_synthesis, request_gpu_synthesis)
-                    .chain()
-                    .after(ViewSelectionSystems),
-            )
-            .add_systems(
-                Update,
-                (request_synthesis, collect_synthesis, refocus_synthesis)
-                    .chain()
-                    .after(ViewSelectionSystems),
+                (
+                    (collect_gpu_synthesis, request_gpu_synthesis).chain(),
+                    (request_synthesis, collect_synthesis, refocus_synthesis).chain(),
+                )
+                    .in_set(ViewSynthesisSystems),
             );
     }
+
+    fn finish(&self, app: &mut App) {
+        lfvr_assets::expect_plugins(
+            "ViewSynthesisPlugin (lfvr_synth)",
+            &[
+                (
+                    "LightFieldAssetPlugin (lfvr_assets)",
+                    app.is_plugin_added::<lfvr_assets::LightFieldAssetPlugin>(),
+                ),
+                (
+                    "ViewSelectionPlugin (lfvr_select)",
+                    app.is_plugin_added::<lfvr_select::ViewSelectionPlugin>(),
+                ),
+            ],
+        );
+    }
+}
+
+/// The synthesis systems, in `Update` after [`ViewSelectionSystems`]: requests for a new
+/// selection, collecting finished views into [`ViewSynthesis`] and the displayed panorama.
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub struct ViewSynthesisSystems;
+
+/// Written when a newly synthesized view is on display (on the GPU path, when the GPU has
+/// finished it); [`ViewSynthesis`] holds it.
+#[derive(Message, Clone, Debug, PartialEq)]
+pub struct ViewSynthesized {
+    /// The [`ViewSelection::generation`] it shows.
+    pub generation: u64,
+    /// The head pose it was synthesized for.
+    pub pose: Pose,
 }
 
 /// Settings of the synthesis.
@@ -267,6 +296,8 @@ pub struct ViewSynthesisState {
     /// The synthesis settings (and backend) of the last request: a change requests again.
     requested_with: Option<(SynthSettings, bool)>,
     requested: u64,
+    /// Whether a synthesized view has been on display (on the GPU path, one the GPU finished).
+    shown: bool,
     /// The last error (it names the views), shown by the panel.
     pub error: Option<String>,
 }
@@ -275,6 +306,13 @@ impl ViewSynthesisState {
     /// Whether nothing is in flight (on the task pool or the GPU).
     pub fn idle(&self) -> bool {
         self.task.is_none() && self.refocus.is_none() && self.gpu_pending.is_none()
+    }
+
+    /// Whether a synthesized view has been on display (on the GPU path, one the GPU has
+    /// finished). Unlike [`three_dof_idle`] it stays true while a moving head keeps new
+    /// selections and syntheses in flight.
+    pub fn shown(&self) -> bool {
+        self.shown
     }
 
     /// Forgets refused depth-of-field settings, and their error if it is the last one.
@@ -403,6 +441,7 @@ fn collect_synthesis(
     mut synthesis: ResMut<ViewSynthesis>,
     mut displayed: ResMut<DisplayedPanorama>,
     mut images: ResMut<Assets<Image>>,
+    mut synthesized: MessageWriter<ViewSynthesized>,
 ) {
     let Some(flight) = state.task.as_mut() else {
         return;
@@ -466,6 +505,7 @@ fn collect_synthesis(
             result: std::sync::Arc::new(result),
         }
     });
+    state.shown = true;
     displayed.image = image.clone();
     displayed.depth_preview = Some(depth_preview.clone());
     displayed.right_eye = right.as_ref().map(|r| r.image.clone());
@@ -475,6 +515,7 @@ fn collect_synthesis(
         decode_srgb: true,
     });
     let now = frame.map_or(0, |f| f.0);
+    synthesized.write(ViewSynthesized { generation, pose });
     *synthesis = ViewSynthesis {
         generation,
         pose,
@@ -627,6 +668,7 @@ fn collect_gpu_synthesis(
     request: Res<GpuSynthRequest>,
     mut state: ResMut<ViewSynthesisState>,
     mut synthesis: ResMut<ViewSynthesis>,
+    mut synthesized: MessageWriter<ViewSynthesized>,
 ) {
     use std::sync::atomic::Ordering;
     let Some(serial) = state.gpu_pending else {
@@ -639,8 +681,13 @@ fn collect_gpu_synthesis(
         return;
     }
     if request.done.load(Ordering::Acquire) >= serial {
+        state.shown = true;
         if synthesis.generation == serial {
             synthesis.synth_ms = f64::from_bits(request.gpu_ms.load(Ordering::Acquire));
+            synthesized.write(ViewSynthesized {
+                generation: serial,
+                pose: synthesis.pose,
+            });
         }
         state.gpu_pending = None;
     } else if !settings.gpu {
@@ -797,7 +844,12 @@ fn image(data: Vec<u8>, width: usize, height: usize, format: TextureFormat) -> I
 
 /// Commonly used types.
 pub mod prelude {
-    pub use crate::{ViewSynthesis, ViewSynthesisPlugin, ViewSynthesisSettings};
+    #[cfg(feature = "panel")]
+    pub use crate::ThreeDofPanelPlugin;
+    pub use crate::{
+        ViewSynthesis, ViewSynthesisPlugin, ViewSynthesisSettings, ViewSynthesisSystems,
+        ViewSynthesized, three_dof_idle,
+    };
 }
 
 #[cfg(test)]

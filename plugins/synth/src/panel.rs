@@ -15,17 +15,36 @@ use lightfield::stats::mean;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 
-/// Adds bevy_egui (if missing) and the 3DoF+ panel.
+/// The control panel of a 3DoF+ scene. It draws with bevy_egui's [`EguiPlugin`], which the
+/// app adds once (the suite's plugin groups add it unless it is disabled there, so an app with
+/// egui of its own disables it: `.build().disable::<EguiPlugin>()`).
 pub struct ThreeDofPanelPlugin;
 
 impl Plugin for ThreeDofPanelPlugin {
     fn build(&self, app: &mut App) {
-        if !app.is_plugin_added::<EguiPlugin>() {
-            app.add_plugins(EguiPlugin::default());
-        }
         app.init_resource::<ThreeDofPanelState>()
             .add_systems(Update, (record_frame, record_trace))
             .add_systems(EguiPrimaryContextPass, draw_panel);
+    }
+
+    fn finish(&self, app: &mut App) {
+        lfvr_assets::expect_plugins(
+            "ThreeDofPanelPlugin (lfvr_synth)",
+            &[
+                (
+                    "EguiPlugin (bevy_egui)",
+                    app.is_plugin_added::<EguiPlugin>(),
+                ),
+                (
+                    "ViewSynthesisPlugin (lfvr_synth)",
+                    app.is_plugin_added::<crate::ViewSynthesisPlugin>(),
+                ),
+                (
+                    "PlayerPlugin (lfvr_player)",
+                    app.is_plugin_added::<lfvr_player::PlayerPlugin>(),
+                ),
+            ],
+        );
     }
 }
 
@@ -60,7 +79,8 @@ impl Default for ThreeDofPanelState {
     }
 }
 
-fn record_frame(time: Res<Time>, mut panel: ResMut<ThreeDofPanelState>) {
+/// The real interval between frames (Bevy's default clock is capped at 250 ms a frame).
+fn record_frame(time: Res<Time<Real>>, mut panel: ResMut<ThreeDofPanelState>) {
     panel.frame_ms.push_back(time.delta_secs_f64() * 1e3);
     while panel.frame_ms.len() > 120 {
         panel.frame_ms.pop_front();

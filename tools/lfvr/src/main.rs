@@ -22,7 +22,7 @@ fn main() {
     // Ctrl-C (and SIGTERM, SIGHUP) ends the command at once; outputs being written are
     // temporaries until their final rename, and the handler removes them so nothing
     // half-written is left behind.
-    if let Err(e) = ctrlc::set_handler(|| {
+    if let Err(e) = on_interrupt(|| {
         let removed = lightfield::atomic::remove_unfinished();
         eprintln!("interrupted: removed {removed} unfinished output(s)");
         std::process::exit(130);
@@ -36,6 +36,33 @@ fn main() {
         eprintln!("error: {}", message(&e));
         std::process::exit(1);
     }
+}
+
+/// Runs `handler` on a thread of its own at the first SIGINT, SIGTERM or SIGHUP.
+#[cfg(unix)]
+fn on_interrupt(handler: impl FnOnce() + Send + 'static) -> std::io::Result<()> {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP])?;
+    std::thread::Builder::new()
+        .name("lfvr-signals".into())
+        .spawn(move || {
+            if signals.forever().next().is_some() {
+                handler();
+            }
+        })?;
+    Ok(())
+}
+
+/// Runs `handler` at the first Ctrl-C.
+#[cfg(not(unix))]
+fn on_interrupt(handler: impl FnOnce() + Send + 'static) -> std::io::Result<()> {
+    let handler = std::sync::Mutex::new(Some(handler));
+    ctrlc::set_handler(move || {
+        if let Some(h) = handler.lock().ok().and_then(|mut h| h.take()) {
+            h();
+        }
+    })
+    .map_err(std::io::Error::other)
 }
 
 /// Prints the core's warnings and errors to stderr, as `warning: ...`.

@@ -2031,12 +2031,20 @@ fn unknown_hci_keys_are_warned_about() {
     assert!(!err.contains("meta.scene"), "{err}");
 }
 
-/// A SIGINT while `generate mvd` writes its views (into a temporary folder) ends it with exit
-/// code 130 and removes the temporary folder: no output and no `NAME.tmp-*` is left.
+/// A SIGINT, SIGTERM or SIGHUP while `generate mvd` writes its views (into a temporary folder)
+/// ends it with exit code 130 and removes the temporary folder: no output and no `NAME.tmp-*`
+/// is left.
 #[cfg(unix)]
 #[test]
 fn an_interrupted_write_leaves_nothing_behind() {
-    let dir = tmp("sigint");
+    for signal in ["INT", "TERM", "HUP"] {
+        interrupted_write_leaves_nothing_behind(signal);
+    }
+}
+
+#[cfg(unix)]
+fn interrupted_write_leaves_nothing_behind(signal: &str) {
+    let dir = tmp(&format!("sig{}", signal.to_lowercase()));
     let out = dir.join("ds");
     let mut child = Command::new(env!("CARGO_BIN_EXE_lfvr"))
         .args(["generate", "mvd", "--scale", "0.1", "--spp", "2", "-o"])
@@ -2065,20 +2073,20 @@ fn an_interrupted_write_leaves_nothing_behind() {
     }
     std::thread::sleep(std::time::Duration::from_millis(200));
     let killed = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+        .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
         .unwrap();
     assert!(killed.success());
     let result = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&result.stderr);
-    assert_eq!(result.status.code(), Some(130), "{err}");
+    assert_eq!(result.status.code(), Some(130), "SIG{signal}: {err}");
     assert!(err.contains("interrupted: removed 1 unfinished"), "{err}");
     let left: Vec<_> = std::fs::read_dir(&*dir)
         .unwrap()
         .map(|e| e.unwrap().file_name())
         .filter(|n| n.to_string_lossy().starts_with("ds"))
         .collect();
-    assert!(left.is_empty(), "left behind: {left:?}");
+    assert!(left.is_empty(), "SIG{signal}: left behind: {left:?}");
 }
 
 /// `lfvr ... | head -1`: a closed stdout ends the command quietly (as SIGPIPE ends other

@@ -16,6 +16,9 @@ pub const LOADER: &str = "libopenxr_loader.so";
 /// Set in the environment of the re-run program (to the versioned loader's path), so that it
 /// runs at most once again, and can say why.
 pub const REEXEC_MARKER: &str = "LFVR_OPENXR_LOADER_LINKED";
+/// Set in the environment of the re-run program when the link is in a folder of its own, made
+/// for this run (no `XDG_RUNTIME_DIR`): [`LoaderNote::log`] removes it once the loader is open.
+pub const LINK_DIR_MARKER: &str = "LFVR_OPENXR_LOADER_DIR";
 
 /// Where the loader is, as the dynamic linker would find it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -105,8 +108,15 @@ pub enum LoaderNote {
 
 impl LoaderNote {
     /// Logs [`Self::message`]: information when the loader was linked, a warning when there is
-    /// none.
+    /// none. In the re-run program, whose loader is open by now, it also removes the link's
+    /// folder when it was made for this run.
     pub fn log(&self) {
+        if let Self::Linked(_) = self
+            && let Some(dir) = std::env::var_os(LINK_DIR_MARKER)
+            && let Err(e) = std::fs::remove_dir_all(&dir)
+        {
+            bevy::log::debug!("cannot remove {}: {e}", Path::new(&dir).display());
+        }
         if let Some(m) = self.message() {
             match self {
                 Self::Linked(_) => bevy::log::info!("{m}"),
@@ -163,19 +173,33 @@ pub fn ensure_loader_findable() -> LoaderNote {
     }
 }
 
-/// Links `versioned` as `LOADER` in a per-user folder and re-runs this program with it on
-/// `LD_LIBRARY_PATH`; only returns on failure.
+/// Links `versioned` as `LOADER` in a private folder and re-runs this program with it on
+/// `LD_LIBRARY_PATH`; only returns on failure. The folder is in `XDG_RUNTIME_DIR` (the user's
+/// own, by the XDG specification) when it is set; else a new folder that only this user can
+/// open, with a random name (a predictable name in the shared temporary folder could be made
+/// first by another user, with a loader of theirs in it), removed by the re-run program.
 fn link_and_rerun(
     versioned: &Path,
     lib_path: Option<OsString>,
 ) -> Result<std::convert::Infallible, String> {
-    let base = std::env::var_os("XDG_RUNTIME_DIR")
+    let runtime = std::env::var_os("XDG_RUNTIME_DIR")
         .map(PathBuf::from)
-        .filter(|p| p.is_dir())
-        .unwrap_or_else(std::env::temp_dir);
-    let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
-    let dir = base.join(format!("lfvr-openxr-loader-{user}"));
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        .filter(|p| p.is_dir());
+    let (dir, own_dir) = match runtime {
+        Some(base) => {
+            let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
+            let dir = base.join(format!("lfvr-openxr-loader-{user}"));
+            std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            (dir, false)
+        }
+        None => {
+            let dir = tempfile::Builder::new()
+                .prefix("lfvr-openxr-loader-")
+                .tempdir()
+                .map_err(|e| format!("a private temporary folder: {e}"))?;
+            (dir.keep(), true)
+        }
+    };
     let link = dir.join(LOADER);
     if std::fs::read_link(&link).ok().as_deref() != Some(versioned) {
         let _ = std::fs::remove_file(&link);
@@ -183,7 +207,7 @@ fn link_and_rerun(
         std::os::unix::fs::symlink(versioned, &link)
             .map_err(|e| format!("{}: {e}", link.display()))?;
     }
-    let mut paths = vec![dir];
+    let mut paths = vec![dir.clone()];
     paths.extend(lib_path.iter().flat_map(std::env::split_paths));
     let joined = std::env::join_paths(paths).map_err(|e| e.to_string())?;
     let exe = std::env::current_exe().map_err(|e| format!("this program's path: {e}"))?;
@@ -191,6 +215,9 @@ fn link_and_rerun(
     cmd.args(std::env::args_os().skip(1))
         .env("LD_LIBRARY_PATH", joined)
         .env(REEXEC_MARKER, versioned);
+    if own_dir {
+        cmd.env(LINK_DIR_MARKER, &dir);
+    }
     #[cfg(unix)]
     {
         use std::os::unix::process::CommandExt;
