@@ -17,15 +17,14 @@
 //! loads (`lightfield::depth`, cached for the next run), so the gaze refocuses it too; `--slope`
 //! focuses by slope instead.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use bevy::prelude::*;
 use clap::Parser;
 use lightfield_vr::app::{
     add_default_plugins, default_plugins, missing_display, parse_size, resolve_asset_path,
 };
-use lightfield_vr::lightfield::AngularGrid;
-use lightfield_vr::lightfield::render::cached::cached_light_field;
-use lightfield_vr::lightfield::render::{LightFieldCamera, Scene};
+use lightfield_vr::lightfield::render::builtin::Builtin;
+use lightfield_vr::lightfield::render::cached::cache_dir;
 use lightfield_vr::prelude::*;
 use std::path::PathBuf;
 
@@ -86,26 +85,19 @@ fn parse_uv(s: &str) -> Result<Vec2, String> {
     Ok(Vec2::new(p(a)?, p(b)?))
 }
 
-/// The built-in panorama: the lab scene, 7 x 7 views, rendered once and cached.
+/// The built-in panorama: the lab scene, 7 x 7 views, rendered once and cached (what a Bevy
+/// app opens as `lfvr://lab/WxH`).
 fn builtin_panorama(size: (u32, u32)) -> Result<PathBuf> {
-    let scene = Scene::by_name("lab").context("the built-in lab scene")?;
-    let (w, h) = (size.0 as usize, size.1 as usize);
-    let camera = LightFieldCamera::lab_panorama(AngularGrid::new(7, 7), w, h);
-    let path = lightfield_vr::lightfield::render::cached::cache_path(
-        &lightfield_vr::lightfield::render::cached::cache_dir(),
-        "lab",
-        &scene,
-        &camera,
-        1,
-    );
+    let item = Builtin::parse(&format!("lab/{}x{}", size.0, size.1))?;
+    let path = item.cache_path(&cache_dir());
     if !path.exists() {
         eprintln!(
-            "rendering the built-in lab panorama (7x7 views of {w}x{h}) into {} (first run only)",
+            "rendering {} into {} (first run only)",
+            item.describe(),
             path.display()
         );
     }
-    let (_, used) = cached_light_field("lab", &scene, &camera, 1, None)?;
-    Ok(used.path().clone())
+    Ok(item.ensure()?.path().clone())
 }
 
 fn main() -> Result<()> {
@@ -189,6 +181,7 @@ fn main() -> Result<()> {
 
 #[cfg(feature = "hid")]
 fn add_hid(app: &mut App, filter: &str) -> Result<()> {
+    use anyhow::Context;
     use lightfield_vr::lfvr_gaze::hid::DeviceFilter;
     use lightfield_vr::lfvr_gaze::{HidGazePlugin, HidGazeSettings};
     let filter = if filter == "any" {

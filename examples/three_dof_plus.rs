@@ -28,10 +28,9 @@ use clap::Parser;
 use lightfield_vr::app::{
     add_default_plugins, default_plugins, missing_display, parse_size, resolve_asset_path,
 };
-use lightfield_vr::lightfield::mpeg::RigLayout;
 use lightfield_vr::lightfield::pose::Pose;
-use lightfield_vr::lightfield::render::Scene;
-use lightfield_vr::lightfield::render::cached::{cache_dir, cached_mvd, mvd_cache_path};
+use lightfield_vr::lightfield::render::builtin::Builtin;
+use lightfield_vr::lightfield::render::cached::cache_dir;
 use lightfield_vr::lightfield::select::{Algorithm, MASK_RATIOS};
 use lightfield_vr::lightfield::synth::focus::DepthOfField;
 use lightfield_vr::prelude::*;
@@ -116,21 +115,22 @@ fn algorithm(name: &str) -> Result<Algorithm> {
     })
 }
 
-/// The built-in dataset: the Museum-like rig in the museum scene, rendered once and cached.
+/// The built-in dataset: the Museum-like rig in the museum scene, rendered once and cached
+/// (what a Bevy app opens as `lfvr://museum/SCALE`).
 fn builtin_dataset(scale: f64) -> Result<PathBuf> {
     if !(scale > 0.0 && scale <= 1.0) {
         bail!("--scale {scale}: must be in (0, 1]");
     }
-    let file = RigLayout::Museum.default_file();
-    let scene = Scene::museum();
-    let path = mvd_cache_path(&cache_dir(), &file, &scene, scale, 1);
-    if !path.join("cameras.json").is_file() {
+    let item = Builtin::Museum { scale };
+    let path = item.cache_path(&cache_dir());
+    if !path.exists() {
         eprintln!(
-            "rendering the built-in Museum-like rig (24 views at scale {scale}) into {} (first run only)",
+            "rendering {} into {} (first run only)",
+            item.describe(),
             path.display()
         );
     }
-    Ok(cached_mvd(&file, &scene, scale, 1)?.path().clone())
+    Ok(item.ensure()?.path().clone())
 }
 
 fn main() -> Result<()> {

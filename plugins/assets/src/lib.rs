@@ -29,8 +29,9 @@
 //!
 //! Light fields are folders or large memory-mapped files, which Bevy's byte readers cannot
 //! express, so the loader resolves assets of the default (file-system) asset source to files
-//! on disk and lets the core read them; any other source is refused with an error that says
-//! so. Folder formats are loaded by path with the asset type named, e.g.
+//! on disk and lets the core read them. [`BuiltinDataPlugin`] adds the `lfvr` source of the
+//! built-in data (`lfvr://lab`, `lfvr://museum`: the `builtin` module), rendered into the
+//! cache on first use; any other source is refused with an error that says so. Folder formats are loaded by path with the asset type named, e.g.
 //! `server.load::<LightFieldPanorama>("lytro_2067")`.
 //!
 //! A field larger than the GPU allows (texture size, array layers, or the size of one
@@ -87,12 +88,21 @@ impl Plugin for LightFieldAssetPlugin {
             "light-field loader: asset root {}, GPU limits {limits:?}",
             root.display()
         );
+        let builtin = app
+            .world()
+            .get_resource::<BuiltinDataCache>()
+            .map(|c| c.0.clone());
         app.insert_resource(limits)
             .register_asset_loader(LightFieldLoader {
                 root: root.clone(),
+                builtin: builtin.clone(),
                 limits,
             })
-            .register_asset_loader(MultiViewLoader { root, limits });
+            .register_asset_loader(MultiViewLoader {
+                root,
+                builtin,
+                limits,
+            });
     }
 }
 
@@ -121,8 +131,10 @@ pub fn expect_plugins(plugin: &str, needs: &[(&str, bool)]) {
     }
 }
 
+mod builtin;
 mod images;
 mod multiview;
+pub use builtin::{BUILTIN_SOURCE, BuiltinDataCache, BuiltinDataPlugin};
 pub use images::{
     BuiltPanorama, build_panorama, depth_preview, panorama_from_field, texture_image, view_array,
 };
@@ -224,7 +236,9 @@ pub enum LightFieldLoadError {
     #[error(transparent)]
     Core(#[from] lightfield::LfError),
     /// The asset does not live on the local file system.
-    #[error("{path}: light fields load from the file-system asset source only, not `{source_id}`")]
+    #[error(
+        "{path}: light fields load from the file-system asset source and the built-in `lfvr` one only, not `{source_id}`"
+    )]
     NotOnDisk {
         /// The asset path.
         path: String,
@@ -364,6 +378,8 @@ pub struct PanoramaMapping {
 #[derive(TypePath)]
 pub struct LightFieldLoader {
     root: PathBuf,
+    /// The built-in data's cache, with [`BuiltinDataPlugin`].
+    builtin: Option<PathBuf>,
     limits: GpuLimits,
 }
 
@@ -379,14 +395,18 @@ impl AssetLoader for LightFieldLoader {
         load_context: &mut LoadContext<'_>,
     ) -> Result<LightFieldPanorama, LightFieldLoadError> {
         let asset_path = load_context.path().clone();
-        let shown = asset_path.to_string();
-        if *asset_path.source() != AssetSourceId::Default {
-            return Err(LightFieldLoadError::NotOnDisk {
-                path: shown,
-                source_id: asset_path.source().to_string(),
-            });
-        }
-        let path = self.root.join(asset_path.path());
+        let path = match (asset_path.source(), &self.builtin) {
+            (AssetSourceId::Default, _) => self.root.join(asset_path.path()),
+            (AssetSourceId::Name(n), Some(cache)) if n.as_ref() == BUILTIN_SOURCE => {
+                builtin::resolve(asset_path.path(), true, cache)?
+            }
+            (source, _) => {
+                return Err(LightFieldLoadError::NotOnDisk {
+                    path: asset_path.to_string(),
+                    source_id: source.to_string(),
+                });
+            }
+        };
         let built = build_panorama(&path, settings, self.limits)?;
         let views = load_context.add_labeled_asset("views", built.views);
         let depth = built.depth.map(|(slopes, range, preview)| PanoramaDepth {
@@ -410,7 +430,7 @@ impl AssetLoader for LightFieldLoader {
 /// Commonly used types.
 pub mod prelude {
     pub use crate::{
-        ActiveDataset, ActivePanorama, DisplayedPanorama, LightFieldAssetPlugin,
+        ActiveDataset, ActivePanorama, BuiltinDataPlugin, DisplayedPanorama, LightFieldAssetPlugin,
         LightFieldLoaderSettings, LightFieldPanorama, MultiViewDataset, MultiViewLoaderSettings,
         PanoramaDepth, PanoramaInfo, PanoramaMapping,
     };

@@ -71,7 +71,9 @@ pub enum MultiViewLoadError {
     #[error(transparent)]
     Core(#[from] lightfield::LfError),
     /// The asset does not live on the local file system.
-    #[error("{path}: datasets load from the file-system asset source only, not `{source_id}`")]
+    #[error(
+        "{path}: datasets load from the file-system asset source and the built-in `lfvr` one only, not `{source_id}`"
+    )]
     NotOnDisk {
         /// The asset path.
         path: String,
@@ -320,6 +322,8 @@ impl BuiltDataset {
 #[derive(TypePath)]
 pub struct MultiViewLoader {
     pub(crate) root: PathBuf,
+    /// The built-in data's cache, with [`crate::BuiltinDataPlugin`].
+    pub(crate) builtin: Option<PathBuf>,
     pub(crate) limits: GpuLimits,
 }
 
@@ -335,13 +339,18 @@ impl AssetLoader for MultiViewLoader {
         load_context: &mut LoadContext<'_>,
     ) -> Result<MultiViewDataset, MultiViewLoadError> {
         let asset_path = load_context.path().clone();
-        if *asset_path.source() != AssetSourceId::Default {
-            return Err(MultiViewLoadError::NotOnDisk {
-                path: asset_path.to_string(),
-                source_id: asset_path.source().to_string(),
-            });
-        }
-        let path = self.root.join(asset_path.path());
+        let path = match (asset_path.source(), &self.builtin) {
+            (AssetSourceId::Default, _) => self.root.join(asset_path.path()),
+            (AssetSourceId::Name(n), Some(cache)) if n.as_ref() == crate::BUILTIN_SOURCE => {
+                crate::builtin::resolve(asset_path.path(), false, cache)?
+            }
+            (source, _) => {
+                return Err(MultiViewLoadError::NotOnDisk {
+                    path: asset_path.to_string(),
+                    source_id: source.to_string(),
+                });
+            }
+        };
         let built = build_dataset(&path, settings, self.limits)?;
         info!(
             "{}: {} views of {}x{} (frame {}, down-scaled by {})",
