@@ -33,7 +33,8 @@ type AddPlugins = Box<dyn FnOnce(&mut App)>;
 
 #[test]
 fn a_missing_plugin_is_named_with_the_plugin_that_needs_it() {
-    let cases: [(&str, AddPlugins, &[&str]); 6] = [
+    #[cfg_attr(not(feature = "panel"), allow(unused_mut))]
+    let mut cases: Vec<(&str, AddPlugins, &[&str])> = vec![
         (
             "GazePlugin (lfvr_gaze) needs",
             Box::new(|app| {
@@ -69,19 +70,20 @@ fn a_missing_plugin_is_named_with_the_plugin_that_needs_it() {
             }),
             &["LightFieldAssetPlugin (lfvr_assets)"],
         ),
-        (
-            "PanelPlugin (lfvr_player) needs",
-            Box::new(|app| {
-                app.add_plugins(lightfield_vr::lfvr_player::PanelPlugin);
-            }),
-            &[
-                "EguiPlugin (bevy_egui)",
-                "GazePlugin (lfvr_gaze)",
-                "RefocusPlugin (lfvr_refocus)",
-                "PlayerPlugin (lfvr_player)",
-            ],
-        ),
     ];
+    #[cfg(feature = "panel")]
+    cases.push((
+        "PanelPlugin (lfvr_player) needs",
+        Box::new(|app| {
+            app.add_plugins(lightfield_vr::lfvr_player::PanelPlugin);
+        }),
+        &[
+            "EguiPlugin (bevy_egui)",
+            "GazePlugin (lfvr_gaze)",
+            "RefocusPlugin (lfvr_refocus)",
+            "PlayerPlugin (lfvr_player)",
+        ],
+    ));
     for (plugin, add, missing) in cases {
         let message = finish(add).unwrap_or_else(|| panic!("{plugin}: no panic"));
         assert!(message.starts_with(plugin), "{message}");
@@ -140,50 +142,51 @@ fn gaze_settings_inserted_first_are_kept() {
 /// egui needs a window: `.disable` works as it does on `DefaultPlugins`).
 #[test]
 fn each_plugin_group_is_complete() {
-    use lightfield_vr::bevy_egui::EguiPlugin;
-    use lightfield_vr::lfvr_player::PanelPlugin;
-    use lightfield_vr::lfvr_synth::ThreeDofPanelPlugin;
+    use bevy::app::PluginGroupBuilder;
     use lightfield_vr::{AutoRefocusPlugins, LightFieldPlugins, ThreeDofPlugins};
-    assert_eq!(
-        finish(|app| {
-            app.add_plugins(
-                AutoRefocusPlugins
-                    .build()
-                    .disable::<EguiPlugin>()
-                    .disable::<PanelPlugin>(),
-            );
-        }),
-        None
-    );
-    assert_eq!(
-        finish(|app| {
-            app.add_plugins(
-                ThreeDofPlugins
-                    .build()
-                    .disable::<EguiPlugin>()
-                    .disable::<ThreeDofPanelPlugin>(),
-            );
-        }),
-        None
-    );
-    assert_eq!(
-        finish(|app| {
-            app.add_plugins(
-                LightFieldPlugins
-                    .build()
-                    .disable::<EguiPlugin>()
-                    .disable::<PanelPlugin>(),
-            );
-        }),
-        None
-    );
+    #[cfg(feature = "panel")]
+    use lightfield_vr::{
+        bevy_egui::EguiPlugin, lfvr_player::PanelPlugin, lfvr_synth::ThreeDofPanelPlugin,
+    };
+    #[cfg(feature = "panel")]
+    let groups: [PluginGroupBuilder; 3] = [
+        AutoRefocusPlugins
+            .build()
+            .disable::<EguiPlugin>()
+            .disable::<PanelPlugin>(),
+        ThreeDofPlugins
+            .build()
+            .disable::<EguiPlugin>()
+            .disable::<ThreeDofPanelPlugin>(),
+        LightFieldPlugins
+            .build()
+            .disable::<EguiPlugin>()
+            .disable::<PanelPlugin>(),
+    ];
+    #[cfg(not(feature = "panel"))]
+    let groups: [PluginGroupBuilder; 3] = [
+        AutoRefocusPlugins.build(),
+        ThreeDofPlugins.build(),
+        LightFieldPlugins.build(),
+    ];
+    for group in groups {
+        assert_eq!(
+            finish(|app| {
+                app.add_plugins(group);
+            }),
+            None
+        );
+    }
     // Without the egui plugin the panel says what to add.
-    let message = finish(|app| {
-        app.add_plugins(AutoRefocusPlugins.build().disable::<EguiPlugin>());
-    })
-    .expect("the panel needs egui");
-    assert!(
-        message.starts_with("PanelPlugin (lfvr_player) needs EguiPlugin (bevy_egui):"),
-        "{message}"
-    );
+    #[cfg(feature = "panel")]
+    {
+        let message = finish(|app| {
+            app.add_plugins(AutoRefocusPlugins.build().disable::<EguiPlugin>());
+        })
+        .expect("the panel needs egui");
+        assert!(
+            message.starts_with("PanelPlugin (lfvr_player) needs EguiPlugin (bevy_egui):"),
+            "{message}"
+        );
+    }
 }

@@ -73,7 +73,10 @@ impl Plugin for GazePlugin {
             });
         }
         app.init_resource::<Gaze>()
-            .configure_sets(Update, (GazeSystems::Sample, GazeSystems::Map).chain())
+            .configure_sets(
+                Update,
+                (GazeSystems::Sample, GazeSystems::Map, GazeSystems::Scene).chain(),
+            )
             .add_systems(
                 Update,
                 (
@@ -100,8 +103,12 @@ impl Plugin for GazePlugin {
 pub enum GazeSystems {
     /// Sources write [`Gaze::head_direction`] (and their metadata).
     Sample,
-    /// The gaze is turned into a world direction and a panorama pixel.
+    /// The gaze is turned into a world direction and a panorama pixel (and
+    /// [`Gaze::scene_depth_m`] cleared).
     Map,
+    /// The app's systems that find where the gaze meets the app's own geometry write
+    /// [`Gaze::scene_depth_m`]; the refocus runs after them.
+    Scene,
 }
 
 /// Where the gaze comes from.
@@ -207,6 +214,12 @@ pub struct Gaze {
     /// A panorama pixel that sources such as [`GazeSource::Fixed`] set directly; it wins over
     /// the direction when mapping.
     pub fixed_normalized: Option<Vec2>,
+    /// The distance in metres from the head, along [`Self::world_direction`], to the app's own
+    /// geometry where the gaze meets it first: the app's systems in [`GazeSystems::Scene`]
+    /// write it (a ray cast against their meshes), and the gaze focus uses it instead of the
+    /// panorama's depth (the app's scene is drawn in front of the panorama). `None` (each
+    /// frame, until a system writes it): the gaze sees the panorama.
+    pub scene_depth_m: Option<f32>,
 }
 
 impl Default for Gaze {
@@ -220,6 +233,7 @@ impl Default for Gaze {
             source: GazeSourceKind::None,
             confidence: 0.0,
             fixed_normalized: None,
+            scene_depth_m: None,
         }
     }
 }
@@ -320,6 +334,7 @@ fn map_gaze(
     gaze.head_rotation = head;
     gaze.world_direction = mapped.0;
     gaze.pixel = mapped.1;
+    gaze.scene_depth_m = None;
 }
 
 /// The world direction and panorama pixel of a gaze for a head orientation (pure function of

@@ -81,7 +81,7 @@ impl Plugin for RefocusPlugin {
                 Update,
                 (RefocusSystems::Prepare, RefocusSystems::Request)
                     .chain()
-                    .after(GazeSystems::Map),
+                    .after(GazeSystems::Scene),
             )
             .add_message::<RefocusShown>()
             .add_systems(First, (clear_sent_jobs, receive_feedback))

@@ -31,8 +31,11 @@ pub fn gaze_depth(pano: &LightFieldPanorama, pixel: Vec2, radius: usize) -> Opti
 }
 
 /// Decides how to serve the current gaze (or fixed focus) with [`policy::decide`]; `None` when
-/// there is nothing to focus on (no gaze pixel, or no valid depth under it). A field without a
-/// depth map under gaze control is focused at slope 0 (the mean of the views).
+/// there is nothing to focus on (no gaze pixel, or no valid depth under it). Under gaze control
+/// the app's own geometry under the gaze ([`Gaze::scene_depth_m`]) is focused at its distance
+/// on a calibrated field ([`lightfield::Calibration::slope_for_depth`]); else the panorama's
+/// depth there. A field without a depth map under gaze control is focused at slope 0 (the mean
+/// of the views).
 pub fn plan_request(
     settings: &RefocusSettings,
     gaze: &Gaze,
@@ -40,14 +43,25 @@ pub fn plan_request(
     slices: &[CacheSlice],
 ) -> Option<Decision> {
     let range = pano.depth.as_ref().map(|d| d.range);
-    let (n, slope) = match (settings.focus, range) {
-        (FocusControl::Slope(s), _) => (range.map(|r| r.normalize(s)), s),
-        (FocusControl::Depth(n), Some(r)) => (Some(n), r.slope(n)),
-        (FocusControl::Gaze, Some(r)) => {
+    // The app's geometry under the gaze, at its distance (needs a metric calibration).
+    let scene = gaze
+        .scene_depth_m
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .and_then(|d| {
+            pano.info
+                .calibration
+                .slope_for_depth(pano.info.grid, d as f64)
+        })
+        .filter(|s| s.is_finite());
+    let (n, slope) = match (settings.focus, range, scene) {
+        (FocusControl::Gaze, _, Some(s)) => (range.map(|r| r.normalize(s)), s),
+        (FocusControl::Slope(s), _, _) => (range.map(|r| r.normalize(s)), s),
+        (FocusControl::Depth(n), Some(r), _) => (Some(n), r.slope(n)),
+        (FocusControl::Gaze, Some(r), None) => {
             let n = gaze_depth(pano, gaze.pixel?, settings.depth_radius)?;
             (Some(n), r.slope(n))
         }
-        (FocusControl::Depth(_) | FocusControl::Gaze, None) => (None, 0.0),
+        (FocusControl::Depth(_) | FocusControl::Gaze, None, _) => (None, 0.0),
     };
     if !slope.is_finite() {
         return None;
@@ -149,6 +163,70 @@ mod tests {
             other => panic!("expected a hit, got {other:?}"),
         }
         let d = plan_request(&settings, &gaze_at(50.0, 3.0), &pano, &cache).unwrap();
+        assert!(matches!(d, Decision::Hit { slice: 0, .. }), "{d:?}");
+    }
+
+    /// The app's geometry under the gaze is focused at its distance: on a field calibrated
+    /// as disparity = 1 / z per step, geometry at 2 m is the near plane's slice (disparity 0.5)
+    /// wherever the panorama's own depth under the gaze is; without a metric calibration, or
+    /// with no geometry hit, the panorama's depth focuses.
+    #[test]
+    fn the_apps_geometry_under_the_gaze_is_focused_at_its_distance() {
+        let mut pano = panorama();
+        let uncalibrated = pano.info.calibration.clone();
+        pano.info.calibration = Calibration::InverseDepth {
+            scale_px_m: 1.0,
+            offset_px: 0.0,
+        };
+        let cache = slices(&pano, true);
+        let settings = RefocusSettings::default();
+        // The gaze is on the far half (slice 0); the app's cube 2 m away is in front of it.
+        let mut gaze = gaze_at(50.0, 3.0);
+        gaze.scene_depth_m = Some(2.0);
+        let d = plan_request(&settings, &gaze, &pano, &cache).unwrap();
+        let want = pano
+            .info
+            .calibration
+            .slope_for_depth(pano.info.grid, 2.0)
+            .unwrap();
+        assert!((want - 0.5 * 2.0 / 3.0).abs() < 1e-12);
+        match d {
+            Decision::Hit { slice, slope, .. } => {
+                assert_eq!(slice, 1);
+                assert!((slope - want).abs() < 1e-4, "{slope}");
+            }
+            other => panic!("expected the near slice, got {other:?}"),
+        }
+        // At 4 m (disparity 0.25, between the planes): rendered at that slope.
+        gaze.scene_depth_m = Some(4.0);
+        let d = plan_request(&settings, &gaze, &pano, &cache).unwrap();
+        assert!(
+            matches!(d, Decision::Render { slope, .. } if (slope - 0.25 * 2.0 / 3.0).abs() < 1e-12),
+            "{d:?}"
+        );
+        // No hit, a bad distance, or no metric calibration: the panorama's depth (slice 0).
+        for (depth, calibration) in [
+            (None, pano.info.calibration.clone()),
+            (Some(f32::NAN), pano.info.calibration.clone()),
+            (Some(-1.0), pano.info.calibration.clone()),
+            (Some(2.0), uncalibrated),
+        ] {
+            gaze.scene_depth_m = depth;
+            let mut p = panorama();
+            p.info.calibration = calibration;
+            let d = plan_request(&settings, &gaze, &p, &cache).unwrap();
+            assert!(
+                matches!(d, Decision::Hit { slice: 0, .. }),
+                "{depth:?}: {d:?}"
+            );
+        }
+        // A fixed focus is not the gaze's: the app's geometry does not change it.
+        gaze.scene_depth_m = Some(2.0);
+        let fixed = RefocusSettings {
+            focus: FocusControl::Depth(0.0),
+            ..RefocusSettings::default()
+        };
+        let d = plan_request(&fixed, &gaze, &pano, &cache).unwrap();
         assert!(matches!(d, Decision::Hit { slice: 0, .. }), "{d:?}");
     }
 
