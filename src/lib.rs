@@ -109,24 +109,17 @@ impl PluginGroup for ThreeDofPlugins {
 }
 
 /// Both systems in one app: assets, gaze, refocus, view selection, view synthesis, the player
-/// and (feature `panel`) bevy_egui's `EguiPlugin` with the auto-refocus panel. Configured as
+/// and (feature `panel`) bevy_egui's `EguiPlugin` with the auto-refocus panel: the
+/// [`AutoRefocusPlugins`] with the view selection and synthesis. Configured as
 /// [`AutoRefocusPlugins`] is.
 pub struct LightFieldPlugins;
 
 impl PluginGroup for LightFieldPlugins {
     fn build(self) -> PluginGroupBuilder {
-        let group = PluginGroupBuilder::start::<Self>()
-            .add(lfvr_assets::LightFieldAssetPlugin)
-            .add(lfvr_gaze::GazePlugin::default())
-            .add(lfvr_refocus::RefocusPlugin)
-            .add(lfvr_select::ViewSelectionPlugin)
-            .add(lfvr_synth::ViewSynthesisPlugin)
-            .add(lfvr_player::PlayerPlugin::default());
-        #[cfg(feature = "panel")]
-        let group = group
-            .add(bevy_egui::EguiPlugin::default())
-            .add(lfvr_player::PanelPlugin);
-        group
+        PluginGroupBuilder::start::<Self>()
+            .add_group(AutoRefocusPlugins)
+            .add_before::<lfvr_player::PlayerPlugin>(lfvr_select::ViewSelectionPlugin)
+            .add_before::<lfvr_player::PlayerPlugin>(lfvr_synth::ViewSynthesisPlugin)
     }
 }
 

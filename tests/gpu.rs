@@ -530,6 +530,47 @@ fn blocks_field() -> LightField {
     .unwrap()
 }
 
+/// The frame a camera at `at` sees in `target` (`size` pixels) once the refocus has shown its
+/// focus: the camera is the head for that frame, then goes.
+fn look_through(
+    app: &mut App,
+    target: &Handle<Image>,
+    size: (u32, u32),
+    at: Transform,
+) -> RgbImage {
+    let cam = app
+        .world_mut()
+        .spawn((
+            exact_camera(),
+            RenderTarget::Image(target.clone().into()),
+            at,
+            GazeHead,
+        ))
+        .id();
+    run_until(app, 40, |a| {
+        refocus_idle(a) && a.world().resource::<RefocusState>().focus.is_some()
+    });
+    // A few frames for the material to pick up the refocused texture.
+    for _ in 0..3 {
+        step(app);
+    }
+    let shot = read_back(app, target.clone(), size.0 as usize, size.1 as usize);
+    app.world_mut().entity_mut(cam).despawn();
+    shot
+}
+
+/// Asserts that a pixel's colour (0..1) is `want` (8-bit) within 2 levels a channel.
+fn assert_colour(got: [f32; 3], want: [u8; 3], what: &str) {
+    for c in 0..3 {
+        let g = (got[c] * 255.0).round() as i32;
+        assert!(
+            (g - want[c] as i32).abs() <= 2,
+            "{what}: channel {c} is {g}, want {}",
+            want[c]
+        );
+    }
+}
+
 /// The sphere shows, at the centre of the view, the panorama pixel of the view direction in the
 /// core's convention (a test pattern of flat colour blocks, so filtering does not matter).
 #[test]
@@ -552,38 +593,21 @@ fn sphere_shows_the_panorama_pixel_of_the_view_direction() {
         let yaw = ((bx as f64 + 0.5) * block as f64 / w as f64) * 360.0 - 180.0;
         let pitch = 90.0 - ((by as f64 + 0.5) * block as f64 / h as f64) * 180.0;
         let rot = lightfield_vr::lightfield::panorama::head_from_lonlat_deg(yaw, pitch, 0.0);
-        let cam = app
-            .world_mut()
-            .spawn((
-                exact_camera(),
-                RenderTarget::Image(target.clone().into()),
-                Transform::from_rotation(rot.as_quat()),
-                GazeHead,
-            ))
-            .id();
-        run_until(&mut app, 40, |a| {
-            refocus_idle(a) && a.world().resource::<RefocusState>().focus.is_some()
-        });
-        // A few frames for the material to pick up the refocused texture.
-        for _ in 0..3 {
-            step(&mut app);
-        }
-        let shot = read_back(&mut app, target.clone(), tw as usize, th as usize);
-        app.world_mut().entity_mut(cam).despawn();
+        let shot = look_through(
+            &mut app,
+            &target,
+            (tw, th),
+            Transform::from_rotation(rot.as_quat()),
+        );
         let dir = rot * bevy::math::DVec3::NEG_Z;
         let (px, py) = erp.direction_to_pixel_index(dir).unwrap();
         assert_eq!((px / block, py / block), (bx, by));
-        let want = colour(px, py);
         // Centre of the 64x64 target: the 2x2 pixels around the optical axis.
-        let got = shot.pixel(32, 32);
-        for c in 0..3 {
-            let g = (got[c] * 255.0).round() as i32;
-            assert!(
-                (g - want[c] as i32).abs() <= 2,
-                "yaw {yaw} pitch {pitch}: channel {c} is {g}, the panorama has {} at ({px}, {py})",
-                want[c]
-            );
-        }
+        assert_colour(
+            shot.pixel(32, 32),
+            colour(px, py),
+            &format!("yaw {yaw} pitch {pitch}, the panorama at ({px}, {py})"),
+        );
     }
 }
 
@@ -626,24 +650,12 @@ fn the_panorama_is_behind_the_apps_geometry_at_any_distance() {
         (Vec3::ZERO, bevy::math::DQuat::IDENTITY, true),
         (Vec3::new(300.0, 0.0, 0.0), turned, false),
     ] {
-        let cam = app
-            .world_mut()
-            .spawn((
-                exact_camera(),
-                RenderTarget::Image(target.clone().into()),
-                Transform::from_translation(at).with_rotation(rot.as_quat()),
-                GazeHead,
-            ))
-            .id();
-        run_until(&mut app, 40, |a| {
-            refocus_idle(a) && a.world().resource::<RefocusState>().focus.is_some()
-        });
-        for _ in 0..3 {
-            step(&mut app);
-        }
-        let shot = read_back(&mut app, target.clone(), tw as usize, th as usize);
-        app.world_mut().entity_mut(cam).despawn();
-        let got = shot.pixel(32, 32);
+        let shot = look_through(
+            &mut app,
+            &target,
+            (tw, th),
+            Transform::from_translation(at).with_rotation(rot.as_quat()),
+        );
         let want = if cube {
             [255, 0, 0]
         } else {
@@ -652,14 +664,7 @@ fn the_panorama_is_behind_the_apps_geometry_at_any_distance() {
                 .unwrap();
             block_colour(px, py)
         };
-        for c in 0..3 {
-            let g = (got[c] * 255.0).round() as i32;
-            assert!(
-                (g - want[c] as i32).abs() <= 2,
-                "viewer at {at}: channel {c} is {g}, want {}",
-                want[c]
-            );
-        }
+        assert_colour(shot.pixel(32, 32), want, &format!("viewer at {at}"));
     }
 }
 

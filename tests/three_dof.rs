@@ -671,22 +671,11 @@ fn a_scripted_run_ends_while_the_head_keeps_moving() {
             }
         },
     );
-    let ended = update_until(&mut app, |w| {
-        w.resource::<Messages<AppExit>>()
-            .iter_current_update_messages()
-            .next()
-            .is_some()
-    });
+    let ended = update_until(&mut app, |w| !exits_of(w).is_empty());
     let progress = app.world().resource::<ScriptProgress>().clone();
     assert!(ended, "the run did not end: {progress:?}");
     assert!(progress.ready && progress.frames == 5, "{progress:?}");
-    let exits: Vec<_> = app
-        .world()
-        .resource::<Messages<AppExit>>()
-        .iter_current_update_messages()
-        .cloned()
-        .collect();
-    assert_eq!(exits, [AppExit::Success]);
+    assert_eq!(exits(&app), [AppExit::Success]);
     // New selections kept coming while the frames were counted.
     let generation = app.world().resource::<ViewSelection>().generation;
     assert!(generation >= 2, "selection generation {generation}");
@@ -706,21 +695,11 @@ fn a_scripted_run_with_nothing_to_show_fails_after_its_timeout() {
         ..default()
     });
     let started = std::time::Instant::now();
-    let ended = update_until(&mut app, |w| {
-        w.resource::<Messages<AppExit>>()
-            .iter_current_update_messages()
-            .next()
-            .is_some()
-    });
+    let ended = update_until(&mut app, |w| !exits_of(w).is_empty());
     assert!(ended, "no exit after {:?}", started.elapsed());
     assert!(started.elapsed() >= std::time::Duration::from_millis(300));
-    let exits: Vec<_> = app
-        .world()
-        .resource::<Messages<AppExit>>()
-        .iter_current_update_messages()
-        .cloned()
-        .collect();
-    assert!(matches!(exits.as_slice(), [AppExit::Error(_)]), "{exits:?}");
+    let asked = exits(&app);
+    assert!(matches!(asked.as_slice(), [AppExit::Error(_)]), "{asked:?}");
     assert!(!app.world().resource::<ScriptProgress>().ready);
 }
 
@@ -750,13 +729,21 @@ fn the_scene_status_says_what_the_run_waits_for() {
     let mut bad = app_with_script();
     bad.insert_resource(ActiveDataset(Handle::default()));
     bad.update();
-    let exits: Vec<_> = bad
-        .world()
+    let asked = exits(&bad);
+    assert!(matches!(asked.as_slice(), [AppExit::Error(_)]), "{asked:?}");
+}
+
+/// The exits asked for in the last update.
+fn exits_of(world: &World) -> Vec<AppExit> {
+    world
         .resource::<Messages<AppExit>>()
         .iter_current_update_messages()
         .cloned()
-        .collect();
-    assert!(matches!(exits.as_slice(), [AppExit::Error(_)]), "{exits:?}");
+        .collect()
+}
+
+fn exits(app: &App) -> Vec<AppExit> {
+    exits_of(app.world())
 }
 
 fn app_with_script() -> App {

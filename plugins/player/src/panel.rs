@@ -278,10 +278,18 @@ fn draw_panel(
                 ui.separator();
                 ui.heading("Gaze");
                 ui.horizontal(|ui| {
+                    // The pointer aims through the head's camera; a headset's head is none.
                     let is_mouse = gaze_settings.source == GazeSource::Mouse;
-                    if ui.selectable_label(is_mouse, "mouse").clicked() {
-                        gaze_settings.source = GazeSource::Mouse;
-                    }
+                    ui.add_enabled_ui(!heads.is_empty(), |ui| {
+                        if ui.selectable_label(is_mouse, "mouse").clicked() {
+                            gaze_settings.source = GazeSource::Mouse;
+                        }
+                    })
+                    .response
+                    .on_disabled_hover_text(
+                        "the viewer's head is not a camera (a headset): the desktop pointer \
+                         cannot aim the gaze",
+                    );
                     let is_fixed = matches!(gaze_settings.source, GazeSource::Fixed(_));
                     if ui.selectable_label(is_fixed, "fixed").clicked() {
                         let p = panel.fixed_gaze;

@@ -191,6 +191,9 @@ impl Plugin for XrPlayerPlugin {
 struct EyeGazeAction {
     set: openxr::ActionSet,
     pose: openxr::Action<openxr::Posef>,
+    /// The session's system has an eye tracker and the gaze space exists: only then is the
+    /// action set synced each frame.
+    tracking: bool,
 }
 
 /// Marks the located eye-gaze space. It belongs to one session: [`despawn_eye_gaze_space`]
@@ -224,7 +227,11 @@ fn create_eye_gaze_action(
         .create_action_set("lfvr_eye_gaze", "Eye gaze", 0)
         .and_then(|set| {
             let pose = set.create_action::<openxr::Posef>("eye_gaze", "Eye gaze pose", &[])?;
-            Ok(EyeGazeAction { set, pose })
+            Ok(EyeGazeAction {
+                set,
+                pose,
+                tracking: false,
+            })
         });
     match created {
         Ok(action) => commands.insert_resource(action),
@@ -255,14 +262,16 @@ fn attach_eye_gaze(
 }
 
 fn sync_eye_gaze(action: Option<Res<EyeGazeAction>>, mut sync: MessageWriter<OxrSyncActionSet>) {
-    if let Some(a) = action {
+    if let Some(a) = action
+        && a.tracking
+    {
         sync.write(OxrSyncActionSet(a.set.clone()));
     }
 }
 
 fn spawn_eye_gaze_space(
     mut commands: Commands,
-    action: Option<Res<EyeGazeAction>>,
+    mut action: Option<ResMut<EyeGazeAction>>,
     session: Res<OxrSession>,
     instance: Option<Res<OxrInstance>>,
     system: Option<Res<OxrSystemId>>,
@@ -283,6 +292,9 @@ fn spawn_eye_gaze_space(
                 eyes = false;
             }
         }
+    }
+    if let Some(a) = action.as_mut() {
+        a.tracking = eyes;
     }
     let Some(mut s) = settings else { return };
     let supported = match (eyes, supported) {
