@@ -258,7 +258,7 @@ fn main() -> anyhow::Result<()> {
         let handle = headless::insert_panorama(
             &mut app,
             // Its content does not change timings; its two depths give the cache two slices.
-            headless::two_depth_field(grid, w, h, 0.5, -0.5),
+            lightfield_vr::lightfield::test_support::two_depth_field(grid, w, h, 0.5, -0.5),
             "bench",
             &LightFieldLoaderSettings {
                 keep_cpu_copy: false,

@@ -161,5 +161,3 @@ pub fn insert_panorama(
     world.insert_resource(ActivePanorama(handle.clone()));
     Ok(handle)
 }
-
-pub use lightfield::test_support::two_depth_field;

@@ -186,7 +186,7 @@ fn render_target(app: &mut App, w: u32, h: u32) -> Handle<Image> {
 
 /// A panorama light field with fine texture and two depths (disparity per step).
 fn test_field(grid: AngularGrid, w: usize, h: usize) -> LightField {
-    headless::two_depth_field(grid, w, h, 0.8, -0.4)
+    lightfield_vr::lightfield::test_support::two_depth_field(grid, w, h, 0.8, -0.4)
 }
 
 /// Adds a light field to the app's assets as the active panorama.

@@ -190,3 +190,113 @@ fn each_plugin_group_is_complete() {
         );
     }
 }
+
+/// The settings are registered for reflection, as Bevy's own are: an inspector, a scene or the
+/// remote protocol finds each by its type path and edits its fields (nested ones too, in the
+/// core's types) by path, and the plugins see the change.
+#[test]
+fn settings_are_reflected_and_edited_by_path() {
+    use bevy::reflect::{GetPath, PartialReflect};
+    use lightfield_vr::LightFieldPlugins;
+    use lightfield_vr::lfvr_player::PlayerSettings;
+    use lightfield_vr::lfvr_refocus::RefocusSettings;
+    use lightfield_vr::lfvr_select::{HeadPose, ViewSelectionSettings};
+    use lightfield_vr::lfvr_synth::ViewSynthesisSettings;
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, AssetPlugin::default()));
+    #[cfg(feature = "panel")]
+    app.add_plugins(
+        LightFieldPlugins
+            .build()
+            .disable::<lightfield_vr::bevy_egui::EguiPlugin>()
+            .disable::<lightfield_vr::lfvr_player::PanelPlugin>(),
+    );
+    #[cfg(not(feature = "panel"))]
+    app.add_plugins(LightFieldPlugins);
+    app.finish();
+    let edits: Vec<(&str, &str, Box<dyn PartialReflect>)> = vec![
+        (
+            "lfvr_refocus::RefocusSettings",
+            "cache_size",
+            Box::new(7usize),
+        ),
+        (
+            "lfvr_refocus::RefocusSettings",
+            "filter.accommodation_s",
+            Box::new(0.25f64),
+        ),
+        (
+            "lfvr_select::ViewSelectionSettings",
+            "hole_filter.kernel",
+            Box::new(7usize),
+        ),
+        ("lfvr_select::HeadPose", "0.position.y", Box::new(0.1f64)),
+        (
+            "lfvr_synth::ViewSynthesisSettings",
+            "synth.blending_factor",
+            Box::new(3.0f64),
+        ),
+        (
+            "lfvr_player::PlayerSettings",
+            "move_m_per_s",
+            Box::new(0.5f32),
+        ),
+        (
+            "lfvr_gaze::GazeSettings",
+            "source",
+            Box::new(GazeSource::Head),
+        ),
+    ];
+    let registry = app.world().resource::<AppTypeRegistry>().clone();
+    let registry = registry.read();
+    let world = app.world_mut();
+    for (type_path, path, value) in edits {
+        let registration = registry
+            .get_with_type_path(type_path)
+            .unwrap_or_else(|| panic!("{type_path} is not registered"));
+        assert!(
+            registration.data::<ReflectResource>().is_some(),
+            "{type_path} is not reflected as a resource"
+        );
+        let component = registration.data::<ReflectComponent>().unwrap();
+        let id = world
+            .components()
+            .get_id(registration.type_id())
+            .unwrap_or_else(|| panic!("{type_path} is not in the world"));
+        let entity = world.resource_entities().get(id).unwrap();
+        let mut settings = component.reflect_mut(world.entity_mut(entity)).unwrap();
+        settings
+            .reflect_path_mut(path)
+            .unwrap_or_else(|e| panic!("{type_path}: {path}: {e}"))
+            .try_apply(value.as_ref())
+            .unwrap_or_else(|e| panic!("{type_path}: {path}: {e}"));
+    }
+    let world = app.world();
+    let refocus = world.resource::<RefocusSettings>();
+    assert_eq!(
+        (refocus.cache_size, refocus.filter.accommodation_s),
+        (7, 0.25)
+    );
+    assert_eq!(
+        world.resource::<ViewSelectionSettings>().hole_filter.kernel,
+        7
+    );
+    assert_eq!(world.resource::<HeadPose>().0.position.y, 0.1);
+    assert_eq!(
+        world
+            .resource::<ViewSynthesisSettings>()
+            .synth
+            .blending_factor,
+        3.0
+    );
+    assert_eq!(world.resource::<PlayerSettings>().move_m_per_s, 0.5);
+    assert_eq!(world.resource::<GazeSettings>().source, GazeSource::Head);
+    // The viewer's head and the player's camera are reflected components.
+    for type_path in ["lfvr_gaze::GazeHead", "lfvr_player::PlayerCamera"] {
+        let registration = registry.get_with_type_path(type_path).unwrap();
+        assert!(
+            registration.data::<ReflectComponent>().is_some(),
+            "{type_path}"
+        );
+    }
+}

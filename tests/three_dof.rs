@@ -442,6 +442,59 @@ fn depth_of_field_blurs_the_shown_view_at_the_gaze_depth() {
     }
 }
 
+/// Where the gaze meets the app's own geometry first ([`Gaze::scene_depth_m`]), the depth of
+/// field focuses there, not on the synthesized depth behind it.
+#[test]
+fn depth_of_field_focuses_on_the_apps_geometry_under_the_gaze() {
+    use lightfield_vr::lfvr_gaze::Gaze;
+    use lightfield_vr::lfvr_synth::{gaze_focus, scene_focus};
+    use lightfield_vr::lightfield::synth::focus::{DepthOfField, depth_of_field};
+    let dof = DepthOfField {
+        aperture_m: 0.03,
+        ..DepthOfField::default()
+    };
+    let (_dir, mut app) = settled_with_depth_of_field("three-dof-dof-scene", dof);
+    let synth = app.world().resource::<ViewSynthesis>().clone();
+    let (out, target) = (synth.result.clone().unwrap(), synth.target.clone().unwrap());
+    let behind = gaze_focus(&out, &target, Vec3::NEG_Z).unwrap();
+    // The app's geometry 0.6 m ahead of the head, nearer than the synthesized scene there.
+    assert!(behind > 1.0, "the scene straight ahead is at {behind} m");
+    let hit = 0.6f32;
+    app.insert_resource(Gaze {
+        scene_depth_m: Some(hit),
+        ..default()
+    });
+    settle(&mut app);
+    let focus = scene_focus(&target, target.position, Vec3::NEG_Z, f64::from(hit)).unwrap();
+    // Straight ahead the target's depth (forward or radial) is the distance itself.
+    assert!((focus - f64::from(hit)).abs() < 1e-9, "{focus}");
+    let synth = app.world().resource::<ViewSynthesis>().clone();
+    assert_eq!(synth.focus.map(|f| f.0), Some(focus));
+    let want = depth_of_field(&out.color, &out.depth, &target, focus, &dof).unwrap();
+    let shown = app
+        .world()
+        .resource::<Assets<Image>>()
+        .get(&synth.image)
+        .unwrap();
+    let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+    let data = shown.data.as_ref().unwrap();
+    for i in (0..out.covered.len()).step_by(37) {
+        assert_eq!(data[i * 4], q(want.data[i * 3]), "pixel {i}");
+    }
+    // Behind a perspective target no depth (an equirectangular one sees all round, radially),
+    // and at no distance none.
+    let back = scene_focus(&target, target.position, Vec3::Z, 0.6);
+    if target.is_equirect() {
+        assert!(back.is_some_and(|d| (d - 0.6).abs() < 1e-9), "{back:?}");
+    } else {
+        assert_eq!(back, None);
+    }
+    assert_eq!(
+        scene_focus(&target, target.position, Vec3::NEG_Z, 0.0),
+        None
+    );
+}
+
 /// Depth-of-field settings the blur refuses are an error on the state, once, that a new
 /// synthesis does not clear, and no blur is started for them (it was started again every
 /// frame); valid settings blur again and clear it.

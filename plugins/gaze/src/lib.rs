@@ -73,6 +73,9 @@ impl Plugin for GazePlugin {
             });
         }
         app.init_resource::<Gaze>()
+            .register_type::<GazeSettings>()
+            .register_type::<Gaze>()
+            .register_type::<GazeHead>()
             .configure_sets(
                 Update,
                 (GazeSystems::Sample, GazeSystems::Map, GazeSystems::Scene).chain(),
@@ -112,7 +115,8 @@ pub enum GazeSystems {
 }
 
 /// Where the gaze comes from.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Reflect)]
+#[reflect(Clone, Debug, Default, PartialEq)]
 pub enum GazeSource {
     /// The mouse pointer in the primary window, through the [`GazeHead`] camera.
     #[default]
@@ -149,7 +153,8 @@ impl GazeSource {
 }
 
 /// The kind of source a [`Gaze`] came from.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Reflect)]
+#[reflect(Clone, Debug, Default, PartialEq)]
 pub enum GazeSourceKind {
     /// No sample yet.
     #[default]
@@ -171,7 +176,8 @@ pub enum GazeSourceKind {
 }
 
 /// The active gaze source, changeable at run time (the control panel does).
-#[derive(Resource, Clone, Debug, PartialEq)]
+#[derive(Resource, Clone, Debug, PartialEq, Reflect)]
+#[reflect(Resource, Clone, Debug, PartialEq)]
 pub struct GazeSettings {
     /// The source.
     pub source: GazeSource,
@@ -189,11 +195,13 @@ pub fn prefer_source(app: &mut App, source: GazeSource) {
 }
 
 /// Marks the entity whose transform is the viewer's head (the camera).
-#[derive(Component, Clone, Copy, Debug, Default)]
+#[derive(Component, Clone, Copy, Debug, Default, Reflect)]
+#[reflect(Component, Clone, Debug, Default)]
 pub struct GazeHead;
 
 /// The current gaze.
-#[derive(Resource, Clone, Debug, PartialEq)]
+#[derive(Resource, Clone, Debug, PartialEq, Reflect)]
+#[reflect(Resource, Clone, Debug, Default, PartialEq)]
 pub struct Gaze {
     /// Gaze direction in head space (unit; `-z` is straight ahead).
     pub head_direction: Vec3,
@@ -220,6 +228,15 @@ pub struct Gaze {
     /// panorama's depth (the app's scene is drawn in front of the panorama). `None` (each
     /// frame, until a system writes it): the gaze sees the panorama.
     pub scene_depth_m: Option<f32>,
+}
+
+impl Gaze {
+    /// [`Self::scene_depth_m`] when it is a distance (finite, above 0 m), in metres.
+    pub fn scene_distance_m(&self) -> Option<f64> {
+        self.scene_depth_m
+            .filter(|d| d.is_finite() && *d > 0.0)
+            .map(f64::from)
+    }
 }
 
 impl Default for Gaze {

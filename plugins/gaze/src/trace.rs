@@ -16,7 +16,7 @@ use bevy::math::{Vec2, Vec3};
 use std::path::{Path, PathBuf};
 
 /// One sample of a trace.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, bevy::reflect::Reflect)]
 pub enum TraceSample {
     /// A head-space gaze direction.
     Direction(Vec3),
@@ -25,7 +25,7 @@ pub enum TraceSample {
 }
 
 /// A gaze trace in memory.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, bevy::reflect::Reflect)]
 pub struct GazeTrace {
     /// Where it was read from (empty for traces built in code).
     pub source: PathBuf,

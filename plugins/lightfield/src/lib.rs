@@ -22,7 +22,8 @@
 //! - [`simd`]: CPU capability tokens, the proof an AVX2 kernel needs to be called safely.
 //! - [`stats`]: the one mean, median, quantile and summary, run timing, and the seeded RNG.
 //! - [`trace`]: head-pose traces (the RVS pose-trace CSV) and a seeded trace generator.
-//! - [`test_support`]: scratch folders, approximate equality and fixtures for tests.
+//! - `test_support` (feature `test-support`, for tests): scratch folders, approximate equality
+//!   and fixtures.
 //! - [`test_data`]: where tests find third-party data (`LFVR_TEST_DATA`); none is needed.
 //!
 //! The Bevy plugins and the `lfvr` CLI call this crate; every GPU pass has its CPU reference here.
@@ -47,6 +48,7 @@ pub mod simd;
 pub mod stats;
 pub mod synth;
 pub mod test_data;
+#[cfg(any(test, feature = "test-support"))]
 pub mod test_support;
 pub mod trace;
 

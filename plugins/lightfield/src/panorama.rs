@@ -354,6 +354,7 @@ impl PixelRect {
 
 /// The field of view of a head-mounted display; thesis 3.2.2 uses about 100 x 100 degrees.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct FieldOfView {
     /// Horizontal field of view in degrees (`0 < h < 180`).
     pub horizontal_deg: f64,

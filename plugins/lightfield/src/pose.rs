@@ -19,6 +19,7 @@ use glam::{DMat3, DQuat, DVec3};
 
 /// A position and orientation in MPEG's conventions (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct Pose {
     /// Position in metres (OMAF axes).
     pub position: DVec3,

@@ -78,6 +78,7 @@ pub struct SourceView<'a> {
 
 /// How pixels that no view covers are filled.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum Inpaint {
     /// Left as they are: black, depth `+inf`.
     None,
@@ -90,6 +91,7 @@ pub enum Inpaint {
 
 /// Settings of the synthesizer.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct SynthSettings {
     /// RVS's `BlendingFactor`: the exponent of the blending weight `(q / z)^f`; default 5.
     pub blending_factor: f64,

@@ -75,6 +75,10 @@ impl Plugin for PlayerPlugin {
         embedded_asset!(app, "panorama.wgsl");
         app.add_plugins(MaterialPlugin::<PanoramaMaterial>::default())
             .init_resource::<PlayerSettings>()
+            .register_type::<PlayerSettings>()
+            .register_type::<PlayerCamera>()
+            .register_type::<PanoramaSphere>()
+            .register_type::<RightEyeSphere>()
             .add_systems(
                 Update,
                 (
@@ -113,7 +117,8 @@ pub enum PlayerSystems {
 }
 
 /// Player settings.
-#[derive(Resource, Clone, Debug, PartialEq)]
+#[derive(Resource, Clone, Debug, PartialEq, Reflect)]
+#[reflect(Resource, Clone, Debug, Default, PartialEq)]
 pub struct PlayerSettings {
     /// Show the depth map instead of the refocused panorama.
     pub show_depth: bool,
@@ -148,7 +153,8 @@ impl Default for PlayerSettings {
 /// ([`lightfield::pose::Pose`], MPEG's angles): yaw positive to the left, pitch positive down.
 /// The mouse and the arrow keys turn it, `W A S D R F` move it. It makes its entity the
 /// viewer's head ([`GazeHead`]).
-#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Reflect)]
+#[reflect(Component, Clone, Debug, Default, PartialEq)]
 #[require(GazeHead)]
 pub struct PlayerCamera {
     /// Yaw in degrees, positive to the left (MPEG).
@@ -225,7 +231,8 @@ fn spawn_camera(
     ));
 }
 
-/// How long an app may run with nothing to show before [`warn_when_nothing_is_shown`] says so.
+/// How long an app may run with nothing to show before the player warns, once, that nothing
+/// was opened ([`PlayerPlugin`]).
 pub const NOTHING_SHOWN_WARNING: std::time::Duration = std::time::Duration::from_secs(10);
 
 /// Warns once when, [`NOTHING_SHOWN_WARNING`] after start, nothing has been opened to show:
@@ -434,7 +441,8 @@ impl Material for PanoramaMaterial {
 }
 
 /// Marks the panorama sphere (one per app; it shows whatever [`DisplayedPanorama`] holds).
-#[derive(Component, Clone, Debug, Default)]
+#[derive(Component, Clone, Debug, Default, Reflect)]
+#[reflect(Component, Clone, Debug, Default)]
 pub struct PanoramaSphere;
 
 /// The default render layer of the right eye's sphere ([`PlayerSettings::right_eye_layer`]).
@@ -446,7 +454,8 @@ pub struct PanoramaSphere;
 pub const RIGHT_EYE_LAYER: usize = 7;
 
 /// Marks the right eye's sphere (see [`RIGHT_EYE_LAYER`]).
-#[derive(Component, Clone, Debug, Default)]
+#[derive(Component, Clone, Debug, Default, Reflect)]
+#[reflect(Component, Clone, Debug, Default)]
 pub struct RightEyeSphere;
 
 /// Spawns the sphere once something is to be shown.

@@ -164,6 +164,7 @@ impl Plugin for XrPlayerPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<XrStatus>()
             .init_resource::<XrRecentre>()
+            .register_type::<XrRecentre>()
             .add_message::<RecentreHead>()
             .add_systems(PreUpdate, (report_xr_state, adopt_xr_cameras))
             .add_systems(Update, recentre_on_key)
@@ -381,7 +382,8 @@ fn report_xr_state(state: Option<Res<XrState>>, mut status: ResMut<XrStatus>) {
 }
 
 /// How the headset's tracking space is placed on the capture (see the module docs).
-#[derive(Resource, Clone, Debug, PartialEq)]
+#[derive(Resource, Clone, Debug, PartialEq, Reflect)]
+#[reflect(Resource, Clone, Debug, Default, PartialEq)]
 pub struct XrRecentre {
     /// Recentre at the first tracked head pose of each session (default on).
     pub at_start: bool,

@@ -53,7 +53,7 @@ pub use lightfield::refocus::focus_filter::{FocusFilter, FocusFilterSettings};
 pub use lightfield::refocus::policy::{Background, Decision};
 use lightfield::refocus::policy::{CENTRE_APERTURE, plan_slices};
 pub use lightfield::refocus::{CacheOutcome, PolicySettings, RefocusMode};
-pub use plan::{CacheSlice, gaze_depth, plan_request};
+pub use plan::{CacheSlice, gaze_depth, gaze_target, plan_request};
 
 use bevy::asset::RenderAssetUsages;
 use bevy::image::{ImageAddressMode, ImageFilterMode, ImageSampler, ImageSamplerDescriptor};
@@ -74,6 +74,7 @@ impl Plugin for RefocusPlugin {
     fn build(&self, app: &mut App) {
         let feedback = RefocusFeedback::default();
         app.init_resource::<RefocusSettings>()
+            .register_type::<RefocusSettings>()
             .init_resource::<RefocusState>()
             .init_resource::<RefocusJobs>()
             .insert_resource(feedback.clone())
@@ -124,7 +125,8 @@ pub enum RefocusSystems {
 }
 
 /// What focuses the panorama.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, Reflect)]
+#[reflect(Clone, Debug, Default, PartialEq)]
 pub enum FocusControl {
     /// The depth under the gaze (auto-refocus).
     #[default]
@@ -136,7 +138,8 @@ pub enum FocusControl {
 }
 
 /// Refocus settings, with the thesis's defaults.
-#[derive(Resource, Clone, Debug, PartialEq)]
+#[derive(Resource, Clone, Debug, PartialEq, Reflect)]
+#[reflect(Resource, Clone, Debug, Default, PartialEq)]
 pub struct RefocusSettings {
     /// Number of pre-rendered slices N (thesis 3.3.2: 20). Changing it re-plans the cache.
     pub cache_size: usize,
@@ -635,14 +638,13 @@ fn request_refocus(
     if state.panorama != Some(active.0.id()) {
         return;
     }
-    // With a filter on, the gaze depth goes through it and is then served as a fixed depth.
+    // With a filter on, the gaze's normalised depth (the app's geometry or the panorama's)
+    // goes through it and is then served as a fixed depth.
     let filtered = (settings.focus == FocusControl::Gaze
         && settings.filter != FocusFilterSettings::default())
-    .then(|| {
-        gaze.pixel
-            .and_then(|p| plan::gaze_depth(pano, p, settings.depth_radius))
-    })
+    .then(|| plan::gaze_target(&gaze, pano, settings.depth_radius))
     .flatten()
+    .and_then(|(n, _)| n)
     .map(|n| {
         let t = time.elapsed_secs_f64();
         let dir = gaze.world_direction.as_dvec3();

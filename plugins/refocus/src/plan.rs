@@ -30,12 +30,36 @@ pub fn gaze_depth(pano: &LightFieldPanorama, pixel: Vec2, radius: usize) -> Opti
     )
 }
 
+/// What the gaze focuses on, as (normalised depth, slope; the normalised depth where the
+/// panorama has a depth map): the app's own geometry under the gaze
+/// ([`Gaze::scene_distance_m`]) at its distance on a calibrated field
+/// ([`lightfield::Calibration::slope_for_depth`]), else the panorama's depth under the gaze
+/// pixel ([`gaze_depth`]). A field without a depth map is focused at slope 0 (the mean of the
+/// views). `None` when nothing under the gaze has a depth (no gaze pixel, or no valid depth
+/// under it).
+pub fn gaze_target(
+    gaze: &Gaze,
+    pano: &LightFieldPanorama,
+    radius: usize,
+) -> Option<(Option<f64>, f64)> {
+    let range = pano.depth.as_ref().map(|d| d.range);
+    // The app's geometry under the gaze, at its distance (needs a metric calibration).
+    let scene = gaze
+        .scene_distance_m()
+        .and_then(|d| pano.info.calibration.slope_for_depth(pano.info.grid, d))
+        .filter(|s| s.is_finite());
+    match (scene, range) {
+        (Some(s), _) => Some((range.map(|r| r.normalize(s)), s)),
+        (None, Some(r)) => {
+            let n = gaze_depth(pano, gaze.pixel?, radius)?;
+            Some((Some(n), r.slope(n)))
+        }
+        (None, None) => Some((None, 0.0)),
+    }
+}
+
 /// Decides how to serve the current gaze (or fixed focus) with [`policy::decide`]; `None` when
-/// there is nothing to focus on (no gaze pixel, or no valid depth under it). Under gaze control
-/// the app's own geometry under the gaze ([`Gaze::scene_depth_m`]) is focused at its distance
-/// on a calibrated field ([`lightfield::Calibration::slope_for_depth`]); else the panorama's
-/// depth there. A field without a depth map under gaze control is focused at slope 0 (the mean
-/// of the views).
+/// there is nothing to focus on. Under gaze control the focus is [`gaze_target`]'s.
 pub fn plan_request(
     settings: &RefocusSettings,
     gaze: &Gaze,
@@ -43,25 +67,11 @@ pub fn plan_request(
     slices: &[CacheSlice],
 ) -> Option<Decision> {
     let range = pano.depth.as_ref().map(|d| d.range);
-    // The app's geometry under the gaze, at its distance (needs a metric calibration).
-    let scene = gaze
-        .scene_depth_m
-        .filter(|d| d.is_finite() && *d > 0.0)
-        .and_then(|d| {
-            pano.info
-                .calibration
-                .slope_for_depth(pano.info.grid, d as f64)
-        })
-        .filter(|s| s.is_finite());
-    let (n, slope) = match (settings.focus, range, scene) {
-        (FocusControl::Gaze, _, Some(s)) => (range.map(|r| r.normalize(s)), s),
-        (FocusControl::Slope(s), _, _) => (range.map(|r| r.normalize(s)), s),
-        (FocusControl::Depth(n), Some(r), _) => (Some(n), r.slope(n)),
-        (FocusControl::Gaze, Some(r), None) => {
-            let n = gaze_depth(pano, gaze.pixel?, settings.depth_radius)?;
-            (Some(n), r.slope(n))
-        }
-        (FocusControl::Depth(_) | FocusControl::Gaze, None, _) => (None, 0.0),
+    let (n, slope) = match (settings.focus, range) {
+        (FocusControl::Gaze, _) => gaze_target(gaze, pano, settings.depth_radius)?,
+        (FocusControl::Slope(s), _) => (range.map(|r| r.normalize(s)), s),
+        (FocusControl::Depth(n), Some(r)) => (Some(n), r.slope(n)),
+        (FocusControl::Depth(_), None) => (None, 0.0),
     };
     if !slope.is_finite() {
         return None;
@@ -197,6 +207,16 @@ mod tests {
             }
             other => panic!("expected the near slice, got {other:?}"),
         }
+        // The focus filters take the normalised depth: the app's geometry's where it is hit
+        // (the near plane's, 1), the panorama's under the gaze pixel where not (0).
+        let (n, slope) = gaze_target(&gaze, &pano, settings.depth_radius).unwrap();
+        assert!(
+            (n.unwrap() - 1.0).abs() < 1e-6 && (slope - want).abs() < 1e-12,
+            "{n:?}"
+        );
+        let no_hit = gaze_at(50.0, 3.0);
+        let (n, _) = gaze_target(&no_hit, &pano, settings.depth_radius).unwrap();
+        assert!(n.unwrap().abs() < 1e-6, "{n:?}");
         // At 4 m (disparity 0.25, between the planes): rendered at that slope.
         gaze.scene_depth_m = Some(4.0);
         let d = plan_request(&settings, &gaze, &pano, &cache).unwrap();

@@ -60,6 +60,8 @@ pub struct ViewSelectionPlugin;
 impl Plugin for ViewSelectionPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<ViewSelectionSettings>()
+            .register_type::<ViewSelectionSettings>()
+            .register_type::<HeadPose>()
             .init_resource::<HeadPose>()
             .init_resource::<ViewSelection>()
             .init_resource::<ViewSelectionState>()
@@ -93,7 +95,8 @@ impl Plugin for ViewSelectionPlugin {
 pub struct ViewSelectionSystems;
 
 /// Settings of the view selection.
-#[derive(Resource, Clone, Debug, PartialEq)]
+#[derive(Resource, Clone, Debug, PartialEq, Reflect)]
+#[reflect(Resource, Clone, Debug, Default, PartialEq)]
 pub struct ViewSelectionSettings {
     /// The algorithm (default: greedy with the thesis's temporal coherence).
     pub algorithm: Algorithm,
@@ -113,6 +116,7 @@ pub struct ViewSelectionSettings {
     /// An offline table (thesis 4.3.2, `lfvr offline build`): when set, the set is the table's
     /// for the grid viewpoint nearest to the head (`algorithm` is used only where the table has
     /// no set); its coverage is measured on the live masks.
+    #[reflect(ignore, clone)]
     pub offline: Option<Arc<OfflineTable>>,
     /// Selection runs (off: the last set stays).
     pub enabled: bool,
@@ -143,7 +147,8 @@ impl Default for ViewSelectionSettings {
 /// The viewer's head in the rig's frame: the [`GazeHead`] entity's transform as a [`Pose`]
 /// (Bevy's origin is the rig centre, `BoundingBox_center`). Written every frame when a head
 /// exists; an app without one may write it itself.
-#[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Reflect)]
+#[reflect(Resource, Clone, Debug, Default, PartialEq)]
 pub struct HeadPose(pub Pose);
 
 /// The last view selection that arrived.

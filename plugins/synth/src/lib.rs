@@ -57,6 +57,7 @@ pub use panel::{ThreeDofPanelPlugin, ThreeDofPanelState};
 
 use bevy::diagnostic::FrameCount;
 use bevy::image::ImageSampler;
+use bevy::math::DVec3;
 use bevy::prelude::*;
 use bevy::render::render_resource::{TextureFormat, TextureUsages};
 use bevy::tasks::futures::check_ready;
@@ -82,10 +83,17 @@ impl Plugin for ViewSynthesisPlugin {
     fn build(&self, app: &mut App) {
         gpu::build(app);
         app.init_resource::<ViewSynthesisSettings>()
+            .register_type::<ViewSynthesisSettings>()
             .init_resource::<ViewSynthesis>()
             .init_resource::<ViewSynthesisState>()
             .add_message::<ViewSynthesized>()
-            .configure_sets(Update, ViewSynthesisSystems.after(ViewSelectionSystems))
+            // After the app's systems that find where the gaze meets its geometry.
+            .configure_sets(
+                Update,
+                ViewSynthesisSystems
+                    .after(ViewSelectionSystems)
+                    .after(lfvr_gaze::GazeSystems::Scene),
+            )
             .add_systems(
                 Update,
                 (
@@ -129,7 +137,8 @@ pub struct ViewSynthesized {
 }
 
 /// Settings of the synthesis.
-#[derive(Resource, Clone, Debug, PartialEq)]
+#[derive(Resource, Clone, Debug, PartialEq, Reflect)]
+#[reflect(Resource, Clone, Debug, Default, PartialEq)]
 pub struct ViewSynthesisSettings {
     /// The synthesizer's settings (RVS's `BlendingFactor`, default 5; the inpainting, default
     /// from the background side of each hole).
@@ -137,8 +146,9 @@ pub struct ViewSynthesisSettings {
     /// Synthesis runs (off: the last view stays).
     pub enabled: bool,
     /// Gaze-contingent depth of field (thesis future work 1): the view is blurred as an eye
-    /// focused at the synthesized depth under the gaze sees it ([`lightfield::synth::focus`]);
-    /// `None` (the default) shows it sharp.
+    /// focused at the synthesized depth under the gaze sees it ([`lightfield::synth::focus`]),
+    /// or at the app's own geometry where the gaze meets it first ([`Gaze::scene_depth_m`],
+    /// [`scene_focus`]); `None` (the default) shows it sharp.
     pub depth_of_field: Option<DepthOfField>,
     /// Refocus when the depth under the gaze changes by more than this, dioptres (1/m;
     /// default 0.05).
@@ -181,7 +191,8 @@ pub struct ViewSynthesis {
     /// Frames from the selection's arrival to the synthesized view's.
     pub latency_frames: u32,
     /// With depth of field: the focus depth in metres shown (the synthesized depth under the
-    /// gaze), and the blur's time in milliseconds.
+    /// gaze, or the app's geometry where the gaze meets it), and the blur's time in
+    /// milliseconds.
     pub focus: Option<(f64, f64)>,
     /// The colour image (`Rgba8Unorm`, the views' stored values), also in
     /// [`DisplayedPanorama::image`].
@@ -228,18 +239,51 @@ struct Focused {
     ms: f64,
 }
 
-/// Blurs `out` (of `target`) at the synthesized depth in the gaze direction `gaze` (world,
-/// Bevy axes), and in stereo the right eye's view (of its target) at the same depth: the eyes
-/// converge on one point. `None` where the gaze sees no depth or misses the image.
+/// Where the depth of field focuses: the gaze direction (world, Bevy axes) and, when the gaze
+/// meets the app's own geometry first ([`Gaze::scene_depth_m`]), its distance in metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct GazeAim {
+    direction: Vec3,
+    scene_m: Option<f64>,
+}
+
+impl GazeAim {
+    fn of(gaze: Option<&Gaze>) -> Self {
+        gaze.map_or(
+            Self {
+                direction: Vec3::NEG_Z,
+                scene_m: None,
+            },
+            |g| Self {
+                direction: g.world_direction,
+                scene_m: g.scene_distance_m(),
+            },
+        )
+    }
+
+    /// The focus depth on `out` (of `target`; in stereo the left eye's, `right` the right
+    /// eye's target): the app's geometry where the gaze meets it ([`scene_focus`], from the
+    /// head between the eyes), else the synthesized depth under the gaze ([`gaze_focus`]).
+    fn focus(&self, out: &Synthesis, target: &Camera, right: Option<&Camera>) -> Option<f64> {
+        let head = right.map_or(target.position, |r| (target.position + r.position) / 2.0);
+        self.scene_m
+            .and_then(|d| scene_focus(target, head, self.direction, d))
+            .or_else(|| gaze_focus(out, target, self.direction))
+    }
+}
+
+/// Blurs `out` (of `target`) at the depth the gaze `aim` sees, and in stereo the right eye's
+/// view (of its target) at the same depth: the eyes converge on one point. `None` where the
+/// gaze sees no depth or misses the image.
 fn focus_view(
     out: &Synthesis,
     target: &Camera,
     right: Option<(&Synthesis, &Camera)>,
-    gaze: Vec3,
+    aim: GazeAim,
     dof: &DepthOfField,
 ) -> Option<Focused> {
     let start = Instant::now();
-    let focus_m = gaze_focus(out, target, gaze)?;
+    let focus_m = aim.focus(out, target, right.map(|(_, t)| t))?;
     let blur = |out: &Synthesis, target: &Camera| {
         depth_of_field(&out.color, &out.depth, target, focus_m, dof).ok()
     };
@@ -264,6 +308,24 @@ pub fn gaze_focus(out: &Synthesis, target: &Camera, gaze: Vec3) -> Option<f64> {
     let (w, h) = (target.width(), target.height());
     let px = ((p.x as usize).min(w - 1), (p.y as usize).min(h - 1));
     focus_depth(&out.depth, w, px, 2)
+}
+
+/// The focus depth, in `target`'s depth convention (forward for perspective cameras, radial for
+/// equirectangular ones, [`Camera::project`]), of the point `distance_m` metres from the head
+/// at `head` (OMAF metres, the frame of the target's position) along the gaze direction `gaze`
+/// (world, Bevy axes): where the gaze meets the app's own geometry ([`Gaze::scene_depth_m`]).
+/// In stereo `target` is the left eye's, whose depth both eyes' blur follows. `None` behind a
+/// perspective target or for a distance that is not positive.
+pub fn scene_focus(target: &Camera, head: DVec3, gaze: Vec3, distance_m: f64) -> Option<f64> {
+    if !(distance_m.is_finite() && distance_m > 0.0) {
+        return None;
+    }
+    let dir = lightfield::pose::bevy_to_omaf(gaze.as_dvec3()).normalize_or_zero();
+    let point = head + dir * distance_m;
+    target
+        .project(target.to_camera(point))
+        .map(|(_, depth)| depth)
+        .filter(|d| d.is_finite() && *d > 0.0)
 }
 
 /// A synthesis in flight and what it was asked for.
@@ -390,7 +452,7 @@ fn request_synthesis(
     let (t, tr) = (target.clone(), right_target.clone());
     let c = chosen.clone();
     let dof = settings.depth_of_field;
-    let gaze_dir = gaze.map_or(Vec3::NEG_Z, |g| g.world_direction);
+    let aim = GazeAim::of(gaze.as_deref());
     let task = AsyncComputeTaskPool::get().spawn(async move {
         let sources: Vec<_> = c.iter().map(|&i| views[i].source()).collect();
         let start = Instant::now();
@@ -404,10 +466,10 @@ fn request_synthesis(
         let right = tr.as_ref().map(synthesize);
         let ms = start.elapsed().as_secs_f64() * 1e3;
         let focused = match (&result, &right, dof) {
-            (Ok(out), None, Some(dof)) => focus_view(out, &t, None, gaze_dir, &dof),
+            (Ok(out), None, Some(dof)) => focus_view(out, &t, None, aim, &dof),
             (Ok(out), Some(Ok(r)), Some(dof)) => {
                 let tr = tr.as_ref().expect("a right eye");
-                focus_view(out, &t, Some((r, tr)), gaze_dir, &dof)
+                focus_view(out, &t, Some((r, tr)), aim, &dof)
             }
             _ => None,
         };
@@ -757,8 +819,9 @@ fn refocus_synthesis(
         return;
     }
     state.forget_refused_dof();
-    let gaze_dir = gaze.map_or(Vec3::NEG_Z, |g| g.world_direction);
-    let Some(focus_m) = gaze_focus(&out, &target, gaze_dir) else {
+    let aim = GazeAim::of(gaze.as_deref());
+    let right_target = synthesis.right.as_ref().map(|r| &r.target);
+    let Some(focus_m) = aim.focus(&out, &target, right_target) else {
         return;
     };
     let moved = synthesis
@@ -774,7 +837,7 @@ fn refocus_synthesis(
         .map(|r| (r.result.clone(), r.target.clone()));
     let task = AsyncComputeTaskPool::get().spawn(async move {
         let right = right.as_ref().map(|(out, target)| (&**out, target));
-        focus_view(&out, &target, right, gaze_dir, &dof)
+        focus_view(&out, &target, right, aim, &dof)
     });
     state.refocus = Some((synthesis.generation, task));
 }

@@ -15,6 +15,7 @@ use glam::DVec3;
 
 /// Settings of a [`FocusFilter`].
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct FocusFilterSettings {
     /// Saccade threshold in degrees per second (`None`: no saccade filter).
     pub saccade_threshold_deg_s: Option<f64>,

@@ -27,6 +27,7 @@ use glam::DVec2;
 
 /// Which system answers requests.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum RefocusMode {
     /// The thesis's proposed system: focal cache, and viewport-only rendering on a miss.
     #[default]
@@ -39,6 +40,7 @@ pub enum RefocusMode {
 
 /// The policy's settings, with the thesis's defaults (3.3.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct PolicySettings {
     /// Number of pre-rendered slices N (thesis default 20).
     pub cache_size: usize,

@@ -7,6 +7,7 @@ use std::time::Instant;
 
 /// How orientation is weighed against position in [`geometry_baseline`].
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct GeometryWeights {
     /// Metres of camera distance that one radian between optical axes is worth. The default
     /// 0.25 m/rad makes a 45-degree turn weigh like 20 cm of offset, the scale of a 3DoF+ rig

@@ -488,6 +488,7 @@ fn row_bits(j: usize, w: usize) -> u64 {
 /// sees at most 10 of 25 (two of five columns) and one two pixels out at most 5, so the view's
 /// true coverage limit stays put.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct HoleFilter {
     /// Side `k` of the square neighbourhood, pixels (odd).
     pub kernel: usize,

@@ -23,6 +23,7 @@ pub const RECOMMENDED_RATIO: usize = 8;
 
 /// A view selection algorithm of thesis 4.2-4.3.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum Algorithm {
     /// Greedy maximum coverage (thesis Alg. 2, [`greedy`]).
     Greedy,

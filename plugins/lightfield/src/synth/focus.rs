@@ -43,6 +43,7 @@ use rayon::prelude::*;
 
 /// Settings of the depth of field.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct DepthOfField {
     /// Aperture (pupil) diameter in metres (default 8 mm, a dilated pupil in a dim headset;
     /// larger values exaggerate the effect).

@@ -517,54 +517,186 @@ fn the_fast_path_equals_the_reference() {
                     Synthesizer::new().lanes().name()
                 );
             }
-            let differ = r
-                .covered
-                .iter()
-                .zip(&f.covered)
-                .filter(|(a, b)| a != b)
-                .count();
-            let n = r.covered.len();
-            assert!(
-                differ * 2000 <= n,
-                "{case} {inpaint:?} {blending_factor}: coverage differs at {differ} of {n} pixels"
+            assert_fast_is_the_reference(
+                &format!("{case} {inpaint:?} {blending_factor}"),
+                &r,
+                &f,
+                inpaint,
             );
-            let mask: Vec<bool> = r
-                .covered
-                .iter()
-                .zip(&f.covered)
-                .map(|(a, b)| *a && *b)
-                .collect();
-            let psnr = crate::metrics::psnr_rgb(&f.color, &r.color, Some(&mask)).unwrap();
-            assert!(
-                psnr > 50.0,
-                "{case} {inpaint:?} {blending_factor}: {psnr:.1} dB on the covered pixels"
-            );
-            let psnr_all = crate::metrics::psnr_rgb(&f.color, &r.color, None).unwrap();
-            if inpaint != Inpaint::None {
-                assert!(
-                    psnr_all > 40.0,
-                    "{case} {inpaint:?} {blending_factor}: {psnr_all:.1} dB with the fills"
-                );
+        }
+    }
+}
+
+/// Holds the fast path's view `f` to the reference's `r`: coverage equal but at 0.05 % of the
+/// pixels, colour over 50 dB on the pixels both cover (over 40 dB on all with inpainting), and
+/// depth within 0.1 % but at 0.1 % of the pixels (where views of different depths blend, at
+/// depth edges, and their weights differ in the last bits).
+fn assert_fast_is_the_reference(case: &str, r: &Synthesis, f: &Synthesis, inpaint: Inpaint) {
+    let differ = r
+        .covered
+        .iter()
+        .zip(&f.covered)
+        .filter(|(a, b)| a != b)
+        .count();
+    let n = r.covered.len();
+    assert!(
+        differ * 2000 <= n,
+        "{case}: coverage differs at {differ} of {n} pixels"
+    );
+    let mask: Vec<bool> = r
+        .covered
+        .iter()
+        .zip(&f.covered)
+        .map(|(a, b)| *a && *b)
+        .collect();
+    let psnr = crate::metrics::psnr_rgb(&f.color, &r.color, Some(&mask)).unwrap();
+    assert!(psnr > 50.0, "{case}: {psnr:.1} dB on the covered pixels");
+    let psnr_all = crate::metrics::psnr_rgb(&f.color, &r.color, None).unwrap();
+    if inpaint != Inpaint::None {
+        assert!(psnr_all > 40.0, "{case}: {psnr_all:.1} dB with the fills");
+    }
+    let zdiff = r
+        .depth
+        .iter()
+        .zip(&f.depth)
+        .zip(&mask)
+        .filter(|((a, b), m)| **m && ((*a - *b) / *a).abs() > 1e-3)
+        .count();
+    assert!(
+        zdiff * 1000 <= n,
+        "{case}: depth differs at {zdiff} of {n} pixels"
+    );
+    eprintln!(
+        "{case}: coverage {:.4} / {:.4}, {differ} pixels differ, {psnr:.1} dB covered, \
+         {psnr_all:.1} dB all, depth differs at {zdiff}",
+        r.coverage(),
+        f.coverage()
+    );
+}
+
+/// A seeded random scene: an infinite textured wall 6 to 9 m ahead and, between 1 and 5 m,
+/// five to eight boxes, spheres and rectangles of random size, turn and texture (solid or
+/// noise), so that the views see occlusions and disocclusions at many depths.
+fn random_scene(seed: u64) -> Scene {
+    use rand::RngExt;
+    let mut rng = crate::stats::seeded_rng(seed);
+    let colour = |rng: &mut crate::stats::SeededRng| -> [f32; 3] {
+        [
+            rng.random_range(0.05..0.95),
+            rng.random_range(0.05..0.95),
+            rng.random_range(0.05..0.95),
+        ]
+    };
+    let wall = rng.random_range(6.0..9.0);
+    let mut objects = vec![plane("wall", -wall, noise(seed as u32), None)];
+    for i in 0..rng.random_range(5..=8) {
+        let centre = DVec3::new(
+            rng.random_range(-1.5..1.5),
+            rng.random_range(-1.0..1.0),
+            -rng.random_range(1.0..5.0),
+        );
+        let texture = if rng.random_bool(0.5) {
+            Texture::Solid {
+                colour: colour(&mut rng),
             }
-            // Depths agree to 0.1 % but where views of different depths blend (at depth edges)
-            // and their weights differ in the last bits: at most 0.1 % of the pixels.
-            let zdiff = r
-                .depth
-                .iter()
-                .zip(&f.depth)
-                .zip(&mask)
-                .filter(|((a, b), m)| **m && ((*a - *b) / *a).abs() > 1e-3)
-                .count();
-            assert!(
-                zdiff * 1000 <= n,
-                "{case} {inpaint:?} {blending_factor}: depth differs at {zdiff} of {n} pixels"
-            );
-            eprintln!(
-                "{case} {inpaint:?} {blending_factor}: coverage {:.4} / {:.4}, {differ} pixels differ, \
-                 {psnr:.1} dB covered, {psnr_all:.1} dB all, depth differs at {zdiff}",
-                r.coverage(),
-                f.coverage()
-            );
+        } else {
+            Texture::Noise {
+                scale_m: rng.random_range(0.05..0.5),
+                octaves: 3,
+                a: colour(&mut rng),
+                b: colour(&mut rng),
+                seed: rng.random(),
+            }
+        };
+        let shape = match rng.random_range(0..3) {
+            0 => Shape::Box {
+                centre,
+                half_size: DVec3::new(
+                    rng.random_range(0.05..0.4),
+                    rng.random_range(0.05..0.4),
+                    rng.random_range(0.05..0.4),
+                ),
+                yaw_deg: rng.random_range(-45.0..45.0),
+            },
+            1 => Shape::Sphere {
+                centre,
+                radius: rng.random_range(0.05..0.4),
+            },
+            _ => Shape::Plane {
+                point: centre,
+                normal: DVec3::new(rng.random_range(-0.5..0.5), 0.0, 1.0),
+                u_axis: DVec3::X,
+                half_extents: Some([rng.random_range(0.1..0.5), rng.random_range(0.1..0.5)]),
+            },
+        };
+        objects.push(Object {
+            name: format!("object {i}"),
+            shape,
+            texture,
+        });
+    }
+    Scene {
+        objects,
+        background: [0.0; 3],
+    }
+}
+
+/// The fast path holds to the reference at a full headset eye's size, not only on the small
+/// cases above: seeded random scenes, four 512x512 views on a 30 cm rig (each camera moved and
+/// turned at random) and a target inside it at a random pose, with each inpainting.
+#[test]
+fn on_random_scenes_at_512_pixels_the_fast_path_equals_the_reference() {
+    use rand::RngExt;
+    for seed in [1u64, 2, 3] {
+        let scene = random_scene(seed);
+        let mut rng = crate::stats::seeded_rng(seed + 100);
+        // The corners of a 30 cm square, each moved up to 5 cm and turned up to 10 degrees.
+        let cams: Vec<Camera> = [(0.15, 0.15), (0.15, -0.15), (-0.15, 0.15), (-0.15, -0.15)]
+            .iter()
+            .enumerate()
+            .map(|(i, &(y, z))| {
+                let mut r = || rng.random_range(-0.05..0.05);
+                let at = DVec3::new(r(), y + r(), z + r());
+                let mut c = pinhole(
+                    &format!("v{i}"),
+                    at,
+                    rng.random_range(-10.0..10.0),
+                    512,
+                    512,
+                );
+                c.rotation_deg[1] = rng.random_range(-5.0..5.0);
+                c.rotation_deg[2] = rng.random_range(-3.0..3.0);
+                c.depth_range = [0.5, 20.0];
+                c
+            })
+            .collect();
+        let imgs: Vec<_> = cams
+            .iter()
+            .map(|c| render(&scene, c, DVec3::ZERO, 1))
+            .collect();
+        let mut target = pinhole(
+            "target",
+            DVec3::new(
+                rng.random_range(-0.1..0.1),
+                rng.random_range(-0.1..0.1),
+                rng.random_range(-0.1..0.1),
+            ),
+            rng.random_range(-10.0..10.0),
+            512,
+            512,
+        );
+        target.rotation_deg[1] = rng.random_range(-8.0..8.0);
+        target.depth_range = [0.5, 20.0];
+        let v = views(&cams, &imgs);
+        for inpaint in [Inpaint::None, Inpaint::Background, Inpaint::Nearest] {
+            let settings = SynthSettings {
+                inpaint,
+                ..SynthSettings::default()
+            };
+            let r = synthesize_reference(&v, &target, &settings).unwrap();
+            let f = synthesize(&v, &target, &settings).unwrap();
+            assert!(r.coverage() > 0.8, "seed {seed}: coverage {}", r.coverage());
+            assert_fast_is_the_reference(&format!("seed {seed} {inpaint:?}"), &r, &f, inpaint);
         }
     }
 }
