@@ -23,8 +23,8 @@ use clap::Parser;
 use lightfield_vr::app::{
     add_default_plugins, default_plugins, missing_display, parse_size, resolve_asset_path,
 };
-use lightfield_vr::lightfield::render::builtin::Builtin;
-use lightfield_vr::lightfield::render::cached::cache_dir;
+use lightfield_vr::lightfield::builtin::Builtin;
+use lightfield_vr::lightfield::builtin::cached::cache_dir;
 use lightfield_vr::prelude::*;
 use std::path::PathBuf;
 

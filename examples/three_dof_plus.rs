@@ -28,9 +28,9 @@ use clap::Parser;
 use lightfield_vr::app::{
     add_default_plugins, default_plugins, missing_display, parse_size, resolve_asset_path,
 };
+use lightfield_vr::lightfield::builtin::Builtin;
+use lightfield_vr::lightfield::builtin::cached::cache_dir;
 use lightfield_vr::lightfield::pose::Pose;
-use lightfield_vr::lightfield::render::builtin::Builtin;
-use lightfield_vr::lightfield::render::cached::cache_dir;
 use lightfield_vr::lightfield::select::{Algorithm, MASK_RATIOS};
 use lightfield_vr::lightfield::synth::focus::DepthOfField;
 use lightfield_vr::prelude::*;

@@ -26,7 +26,7 @@
 use bevy::asset::io::{AssetReader, AssetReaderError, AssetSourceBuilder, PathStream, VecReader};
 use bevy::prelude::*;
 use lightfield::LfError;
-use lightfield::render::builtin::Builtin;
+use lightfield::builtin::Builtin;
 use std::path::{Path, PathBuf};
 
 /// The name of the built-in data's asset source: `lfvr://NAME`.
@@ -37,7 +37,7 @@ pub const BUILTIN_SOURCE: &str = "lfvr";
 #[derive(Clone, Debug, Default)]
 pub struct BuiltinDataPlugin {
     /// The cache folder the items are rendered into and read from (`None`: the suite's cache,
-    /// [`lightfield::render::cached::cache_dir`]: `$LFVR_CACHE_DIR`, else `~/.cache/lfvr`).
+    /// [`lightfield::builtin::cached::cache_dir`]: `$LFVR_CACHE_DIR`, else `~/.cache/lfvr`).
     pub cache: Option<PathBuf>,
 }
 
@@ -57,7 +57,7 @@ impl Plugin for BuiltinDataPlugin {
         let cache = self
             .cache
             .clone()
-            .unwrap_or_else(lightfield::render::cached::cache_dir);
+            .unwrap_or_else(lightfield::builtin::cached::cache_dir);
         app.insert_resource(BuiltinDataCache(cache))
             .register_asset_source(
                 BUILTIN_SOURCE,

@@ -56,10 +56,10 @@
 //! so the cost volume is never held whole: memory is the luma planes plus, per band, the cost
 //! slices of 16 candidates at a time and the guided filter's few slices.
 
+use crate::builtin::cached::{CacheUse, cache_dir, fnv1a};
 use crate::error::{LfError, Result};
 use crate::lightfield::{AngularGrid, DepthKind, DepthMap, LightField, ViewData};
 use crate::metrics::LUMA_709;
-use crate::render::cached::{CacheUse, cache_dir, fnv1a};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

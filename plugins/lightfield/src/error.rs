@@ -122,6 +122,120 @@ pub enum LfError {
     /// View selection that cannot run on its inputs.
     #[error(transparent)]
     Selection(#[from] SelectionError),
+    /// View synthesis (or its depth of field or synthetic aperture) that cannot run on its
+    /// inputs.
+    #[error(transparent)]
+    Synthesis(#[from] SynthError),
+}
+
+/// Why view synthesis, its depth of field or its synthetic aperture cannot run on its inputs:
+/// each names the view, camera or setting, and what was expected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SynthError {
+    /// No reference view was given.
+    #[error("view synthesis needs at least one reference view")]
+    NoViews,
+    /// A view's colour image whose size is not its camera's `Resolution`.
+    #[error(
+        "view `{view}`: the colour image is {found_w}x{found_h} pixels, but its camera's \
+         `Resolution` is {width}x{height}"
+    )]
+    ColourSize {
+        /// The view's camera name.
+        view: String,
+        /// The image's width in pixels.
+        found_w: usize,
+        /// The image's height in pixels.
+        found_h: usize,
+        /// The camera's width in pixels.
+        width: usize,
+        /// The camera's height in pixels.
+        height: usize,
+    },
+    /// A view's depth map whose sample count is not its camera's `Resolution`.
+    #[error(
+        "view `{view}`: the depth map has {found} samples, but its camera's `Resolution` \
+         {width}x{height} needs {}", .width * .height
+    )]
+    DepthSize {
+        /// The view's camera name.
+        view: String,
+        /// Depth samples found.
+        found: usize,
+        /// The camera's width in pixels.
+        width: usize,
+        /// The camera's height in pixels.
+        height: usize,
+    },
+    /// A camera's `Depth_range` that is not `0 < near < far`.
+    #[error("camera `{camera}`: `Depth_range` must be 0 < near < far, got [{near}, {far}]")]
+    DepthRange {
+        /// The camera.
+        camera: String,
+        /// The near depth found, metres.
+        near: f64,
+        /// The far depth found, metres.
+        far: f64,
+    },
+    /// A setting out of its range.
+    #[error("{what}: {field} must be {expected}, got {found}")]
+    Setting {
+        /// What the setting belongs to (`depth of field`, `synthetic aperture`, RVS's
+        /// `BlendingFactor` of the synthesizer).
+        what: &'static str,
+        /// The setting.
+        field: &'static str,
+        /// Its valid range.
+        expected: String,
+        /// The value given.
+        found: String,
+    },
+    /// An image (and depth map) to blur whose size is not its camera's.
+    #[error(
+        "depth of field: the image is {found_w}x{found_h} with {found_depth} depth samples, \
+         camera `{camera}` is {width}x{height}"
+    )]
+    ImageSize {
+        /// The camera.
+        camera: String,
+        /// The image's width in pixels.
+        found_w: usize,
+        /// The image's height in pixels.
+        found_h: usize,
+        /// Depth samples found.
+        found_depth: usize,
+        /// The camera's width in pixels.
+        width: usize,
+        /// The camera's height in pixels.
+        height: usize,
+    },
+    /// A synthetic aperture on an equirectangular camera: its views are offset on a plane.
+    #[error(
+        "synthetic aperture: camera `{camera}` is equirectangular; the aperture's views are \
+         offset on a plane, so they need a perspective camera"
+    )]
+    ApertureProjection {
+        /// The camera.
+        camera: String,
+    },
+    /// A synthetic aperture given other than one image of the camera's size per view.
+    #[error(
+        "synthetic aperture: {needed} images of {width}x{height} are needed for camera `{camera}`"
+    )]
+    ApertureImages {
+        /// The camera.
+        camera: String,
+        /// Images needed (the aperture's views).
+        needed: usize,
+        /// The camera's width in pixels.
+        width: usize,
+        /// The camera's height in pixels.
+        height: usize,
+    },
+    /// A synthetic aperture refocused on a light field without a metric calibration.
+    #[error("synthetic aperture: the light field has no calibration")]
+    Uncalibrated,
 }
 
 /// Why view selection cannot run on its inputs (the dataset, the ratio, the offline shards).

@@ -7,6 +7,8 @@
 //!   HCI benchmark's metrics, and the cached estimate that gives a capture without depth one.
 //! - [`resample`]: integer down-scaling of light fields (views, depth, calibration).
 //! - [`render`]: a deterministic ground-truth ray tracer for analytic scenes with exact depth.
+//! - [`builtin`]: the built-in data by name (`lab`, `museum`), and the cache of rendered light
+//!   fields and datasets it and the CLI share ([`builtin::cached`]).
 //! - [`panorama`]: the one panorama convention: directions, equirectangular and pinhole display
 //!   mappings ([`panorama::Display`]), gaze to pixel (thesis Eq. 3.1-3.3) and viewports.
 //! - [`metrics`]: image quality of synthesized views (PSNR, luma PSNR, WS-PSNR, SSIM).
@@ -29,6 +31,7 @@
 //! The Bevy plugins and the `lfvr` CLI call this crate; every GPU pass has its CPU reference here.
 
 pub mod atomic;
+pub mod builtin;
 pub mod depth;
 pub mod error;
 pub mod image;
@@ -52,7 +55,7 @@ pub mod test_data;
 pub mod test_support;
 pub mod trace;
 
-pub use error::{LfError, RefocusError, Result, SelectionError};
+pub use error::{LfError, RefocusError, Result, SelectionError, SynthError};
 pub use image::RgbImage;
 pub use lightfield::{
     AngularGrid, Calibration, DepthKind, DepthMap, LightField, Projection, Store, ViewData,

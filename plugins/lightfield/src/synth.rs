@@ -53,7 +53,7 @@
 //! to the inpainting (a target pitched 70 degrees inside a Classroom-like rig: 0.47 % of its
 //! pixels, all in those two rows).
 
-use crate::error::{LfError, Result};
+use crate::error::{Result, SynthError};
 use crate::image::RgbImage;
 use crate::mpeg::{Camera, Projection, relative_transform};
 use glam::{DVec2, DVec3};
@@ -183,19 +183,23 @@ fn check_view(v: &SourceView<'_>) -> Result<()> {
     let name = &c.name;
     let (w, h) = (c.width(), c.height());
     if (v.color.width, v.color.height) != (w, h) {
-        return Err(LfError::Invalid(format!(
-            "view `{name}`: the colour image is {}x{} pixels, but its camera's `Resolution` is \
-             {w}x{h}",
-            v.color.width, v.color.height
-        )));
+        return Err(SynthError::ColourSize {
+            view: name.clone(),
+            found_w: v.color.width,
+            found_h: v.color.height,
+            width: w,
+            height: h,
+        }
+        .into());
     }
     if v.depth.len() != w * h {
-        return Err(LfError::Invalid(format!(
-            "view `{name}`: the depth map has {} samples, but its camera's `Resolution` {w}x{h} \
-             needs {}",
-            v.depth.len(),
-            w * h
-        )));
+        return Err(SynthError::DepthSize {
+            view: name.clone(),
+            found: v.depth.len(),
+            width: w,
+            height: h,
+        }
+        .into());
     }
     check_depth_range(c)
 }
@@ -203,10 +207,12 @@ fn check_view(v: &SourceView<'_>) -> Result<()> {
 fn check_depth_range(c: &Camera) -> Result<()> {
     let [near, far] = c.depth_range;
     if !(near.is_finite() && near > 0.0 && far > near) {
-        return Err(LfError::Invalid(format!(
-            "camera `{}`: `Depth_range` must be 0 < near < far, got [{near}, {far}]",
-            c.name
-        )));
+        return Err(SynthError::DepthRange {
+            camera: c.name.clone(),
+            near,
+            far,
+        }
+        .into());
     }
     Ok(())
 }
@@ -654,9 +660,7 @@ fn pow_whole<T: Copy + std::ops::Mul<Output = T>>(b: T, one: T, n: u32) -> T {
 /// The checks both synthesizers make before drawing anything.
 fn check_inputs(views: &[SourceView<'_>], target: &Camera, settings: &SynthSettings) -> Result<()> {
     if views.is_empty() {
-        return Err(LfError::Invalid(
-            "view synthesis needs at least one reference view".into(),
-        ));
+        return Err(SynthError::NoViews.into());
     }
     for v in views {
         check_view(v)?;
@@ -664,9 +668,13 @@ fn check_inputs(views: &[SourceView<'_>], target: &Camera, settings: &SynthSetti
     check_depth_range(target)?;
     let f = settings.blending_factor;
     if !(f.is_finite() && f >= 0.0) {
-        return Err(LfError::Invalid(format!(
-            "`BlendingFactor` must be a non-negative number, got {f}"
-        )));
+        return Err(SynthError::Setting {
+            what: "view synthesis",
+            field: "`BlendingFactor`",
+            expected: "a number >= 0".into(),
+            found: f.to_string(),
+        }
+        .into());
     }
     Ok(())
 }

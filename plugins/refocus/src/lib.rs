@@ -49,9 +49,10 @@
 mod pass;
 mod plan;
 
+use lightfield::refocus::cache::plan_slices;
 pub use lightfield::refocus::focus_filter::{FocusFilter, FocusFilterSettings};
+use lightfield::refocus::policy::CENTRE_APERTURE;
 pub use lightfield::refocus::policy::{Background, Decision};
-use lightfield::refocus::policy::{CENTRE_APERTURE, plan_slices};
 pub use lightfield::refocus::{CacheOutcome, PolicySettings, RefocusMode};
 pub use plan::{CacheSlice, gaze_depth, gaze_target, plan_request};
 

@@ -6,7 +6,8 @@ use bevy::prelude::*;
 use lfvr_assets::{LightFieldPanorama, PanoramaInfo};
 use lfvr_gaze::Gaze;
 use lightfield::panorama::{FieldOfView, PixelRect};
-use lightfield::refocus::policy::{self, Decision, SliceState};
+use lightfield::refocus::cache::SliceState;
+use lightfield::refocus::policy::{self, Decision};
 
 /// One focal slice of the cache: its policy state and the texture it is rendered into.
 #[derive(Clone, Debug, PartialEq)]
@@ -26,7 +27,7 @@ pub fn gaze_depth(pano: &LightFieldPanorama, pixel: Vec2, radius: usize) -> Opti
         depth.range,
         pixel.as_dvec2(),
         radius,
-        policy::edge_rule(&pano.info.projection),
+        lightfield::refocus::edge_rule(&pano.info.projection),
     )
 }
 
@@ -137,7 +138,7 @@ mod tests {
 
     fn slices(pano: &LightFieldPanorama, ready: bool) -> Vec<CacheSlice> {
         let d = pano.depth.as_ref().unwrap();
-        policy::plan_slices(&d.slopes, d.range, 20)
+        lightfield::refocus::cache::plan_slices(&d.slopes, d.range, 20)
             .into_iter()
             .map(|mut state| {
                 state.ready = ready;

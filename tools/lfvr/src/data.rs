@@ -4,8 +4,8 @@
 use crate::cli::{GenProjection, LightFieldSpec, RigArgs, RigChoice};
 use crate::progress::bar;
 use anyhow::{Context, Result, bail};
+use lightfield::builtin::cached::{self, CacheUse};
 use lightfield::io;
-use lightfield::render::cached::{self, CacheUse};
 use lightfield::render::{Camera, LightFieldCamera, RenderOptions, Scene, render_light_field};
 use lightfield::{AngularGrid, LightField, RgbImage};
 use std::path::{Path, PathBuf};

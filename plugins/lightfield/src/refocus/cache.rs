@@ -11,7 +11,6 @@
 //! anything else is a *miss* and is rendered.
 
 use super::fast::refocus;
-use super::policy::{SliceState, plan_slices};
 use super::reference::Edge;
 use crate::error::{LfError, Result};
 use crate::image::RgbImage;
@@ -182,6 +181,30 @@ pub fn robust_value(
     } else {
         (vals[m - 1] as f64 + vals[m] as f64) / 2.0
     })
+}
+
+/// One slice of the focal cache as the policy sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SliceState {
+    /// Its normalised depth (a k-means centre).
+    pub normalized_depth: f64,
+    /// Its slope (Eq. 2.4 units).
+    pub slope: f64,
+    /// Whether it has been rendered and can be shown.
+    pub ready: bool,
+}
+
+/// The slices of a slope map: the k-means centres (at most `n`) of its normalised depths
+/// (thesis 3.2.1), sorted, none ready yet.
+pub fn plan_slices(slopes: &[f32], range: SlopeRange, n: usize) -> Vec<SliceState> {
+    kmeans_1d(&normalized_depths(slopes, range), n)
+        .into_iter()
+        .map(|n| SliceState {
+            normalized_depth: n,
+            slope: range.slope(n),
+            ready: false,
+        })
+        .collect()
 }
 
 /// Pre-rendered focal slices: their [`SliceState`]s for the policy (all ready) and their

@@ -3,9 +3,9 @@
 use super::cache::{FocalCache, SlopeRange, slope_map};
 use super::fast::refocus_rects;
 use super::policy::{
-    Background, CacheOutcome, Decision, PolicySettings, centre_background, decide, edge_rule,
-    gaze_depth,
+    Background, CacheOutcome, Decision, PolicySettings, centre_background, decide, gaze_depth,
 };
+use super::reference::edge_rule;
 use crate::error::{LfError, RefocusError, Result};
 use crate::image::RgbImage;
 use crate::lightfield::LightField;

@@ -27,7 +27,7 @@ pub use engine::*;
 pub use fast::{FLOAT_ERROR_BOUND, fast_error_bound, refocus, refocus_rects, refocus_rects_f32};
 pub use policy::{CacheOutcome, PolicySettings, RefocusMode};
 pub use reference::{
-    Edge, MAX_SLOPE, check_slope, horizontal_edge, in_aperture, refocus_reference,
+    Edge, MAX_SLOPE, check_slope, edge_rule, horizontal_edge, in_aperture, refocus_reference,
     refocus_reference_aperture, refocus_reference_aperture_rect, refocus_reference_rect,
 };
 

@@ -15,13 +15,11 @@
 //! A fixed slope on a field without depth (no normalised depth) is rendered whole in every
 //! mode: no slice can serve it, and no later gaze request would refresh the periphery.
 
-use super::cache::{
-    DEFAULT_CACHE_SIZE, DEFAULT_TOLERANCE, SlopeRange, kmeans_1d, normalized_depths, robust_value,
-};
+use super::cache::{DEFAULT_CACHE_SIZE, DEFAULT_TOLERANCE, SliceState, SlopeRange, robust_value};
 use super::reference::{Edge, refocus_reference_aperture};
 use crate::error::Result;
 use crate::image::RgbImage;
-use crate::lightfield::{LightField, Projection};
+use crate::lightfield::LightField;
 use crate::panorama::FieldOfView;
 use glam::DVec2;
 
@@ -77,15 +75,6 @@ impl PolicySettings {
     }
 }
 
-/// The horizontal edge rule of a projection: wrap for a full panorama, clamp otherwise.
-pub fn edge_rule(projection: &Projection) -> Edge {
-    if projection.wraps_horizontally() {
-        Edge::Wrap
-    } else {
-        Edge::Clamp
-    }
-}
-
 /// The refocus slope under continuous pixel `p` of a `width x height` slope map: the median of
 /// the valid slopes in the `(2 radius + 1)^2` neighbourhood of the pixel containing `p` (so one
 /// noisy or invalid pixel cannot throw it off). `None` off the image or without valid depth.
@@ -119,30 +108,6 @@ pub fn gaze_depth(
     edge: Edge,
 ) -> Option<f64> {
     gaze_slope(slopes, size, p, radius, edge).map(|s| range.normalize(s))
-}
-
-/// One slice of the focal cache as the policy sees it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SliceState {
-    /// Its normalised depth (a k-means centre).
-    pub normalized_depth: f64,
-    /// Its slope (Eq. 2.4 units).
-    pub slope: f64,
-    /// Whether it has been rendered and can be shown.
-    pub ready: bool,
-}
-
-/// The slices of a slope map: the k-means centres (at most `n`) of its normalised depths
-/// (thesis 3.2.1), sorted, none ready yet.
-pub fn plan_slices(slopes: &[f32], range: SlopeRange, n: usize) -> Vec<SliceState> {
-    kmeans_1d(&normalized_depths(slopes, range), n)
-        .into_iter()
-        .map(|n| SliceState {
-            normalized_depth: n,
-            slope: range.slope(n),
-            ready: false,
-        })
-        .collect()
 }
 
 /// The ready slice nearest to normalised depth `n`, and its distance.
@@ -292,6 +257,9 @@ pub fn centre_background(lf: &LightField) -> Result<RgbImage> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lightfield::Projection;
+    use crate::refocus::cache::plan_slices;
+    use crate::refocus::reference::edge_rule;
 
     fn slices(ready: bool) -> Vec<SliceState> {
         [0.2, 0.5, 0.8]

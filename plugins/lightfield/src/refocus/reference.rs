@@ -7,7 +7,7 @@
 
 use crate::error::{LfError, Result};
 use crate::image::RgbImage;
-use crate::lightfield::{LightField, ViewData};
+use crate::lightfield::{LightField, Projection, ViewData};
 use crate::panorama::PixelRect;
 
 /// How a sample coordinate outside the image is brought back in.
@@ -30,9 +30,18 @@ impl Edge {
     }
 }
 
-/// The horizontal edge rule of a light field ([`super::policy::edge_rule`] of its projection).
+/// The horizontal edge rule of a projection: wrap for a full panorama, clamp otherwise.
+pub fn edge_rule(projection: &Projection) -> Edge {
+    if projection.wraps_horizontally() {
+        Edge::Wrap
+    } else {
+        Edge::Clamp
+    }
+}
+
+/// The horizontal edge rule of a light field ([`edge_rule`] of its projection).
 pub fn horizontal_edge(lf: &LightField) -> Edge {
-    super::policy::edge_rule(lf.projection())
+    edge_rule(lf.projection())
 }
 
 /// Largest accepted `|slope|`: a shift of this many pixels per view is far beyond any image.

@@ -18,8 +18,6 @@
 //! its own with a fixed sample order and jitter from an integer hash, so the output is
 //! bit-identical for every thread count.
 
-pub mod builtin;
-pub mod cached;
 mod camera;
 mod lab;
 mod scene;

@@ -33,7 +33,7 @@
 //! README has the figures and the choice.
 
 use super::{SourceView, SynthSettings, Synthesis, Synthesizer};
-use crate::error::{LfError, Result};
+use crate::error::{Result, SynthError};
 use crate::image::RgbImage;
 use crate::lightfield::{AngularGrid, LightField, ViewData};
 use crate::mpeg::{Camera, Projection};
@@ -70,17 +70,22 @@ impl DepthOfField {
     /// [`DepthOfField::MAX_RADIUS_PX`].
     pub fn validate(&self) -> Result<()> {
         if !(self.aperture_m.is_finite() && self.aperture_m >= 0.0) {
-            return Err(LfError::Invalid(format!(
-                "depth of field: aperture_m must be a finite number >= 0 m, got {}",
-                self.aperture_m
-            )));
+            return Err(SynthError::Setting {
+                what: "depth of field",
+                field: "aperture_m",
+                expected: "a finite number >= 0 m".into(),
+                found: self.aperture_m.to_string(),
+            }
+            .into());
         }
         if self.max_radius_px > Self::MAX_RADIUS_PX {
-            return Err(LfError::Invalid(format!(
-                "depth of field: max_radius_px must be at most {} pixels, got {}",
-                Self::MAX_RADIUS_PX,
-                self.max_radius_px
-            )));
+            return Err(SynthError::Setting {
+                what: "depth of field",
+                field: "max_radius_px",
+                expected: format!("at most {} pixels", Self::MAX_RADIUS_PX),
+                found: self.max_radius_px.to_string(),
+            }
+            .into());
         }
         Ok(())
     }
@@ -132,13 +137,15 @@ fn blur(
 ) -> Result<RgbImage> {
     let (w, h) = (color.width, color.height);
     if (w, h) != (camera.width(), camera.height()) || depth.len() != w * h {
-        return Err(LfError::Invalid(format!(
-            "depth of field: the image is {w}x{h} with {} depth samples, camera `{}` is {}x{}",
-            depth.len(),
-            camera.name,
-            camera.width(),
-            camera.height()
-        )));
+        return Err(SynthError::ImageSize {
+            camera: camera.name.clone(),
+            found_w: w,
+            found_h: h,
+            found_depth: depth.len(),
+            width: camera.width(),
+            height: camera.height(),
+        }
+        .into());
     }
     dof.validate()?;
     if w == 0 || h == 0 {
@@ -334,23 +341,28 @@ impl SyntheticAperture {
     pub fn light_field_camera(&self, target: &Camera) -> Result<LightFieldCamera> {
         let n = self.views_per_axis;
         if !(1..=Self::MAX_VIEWS_PER_AXIS).contains(&n) {
-            return Err(LfError::Invalid(format!(
-                "synthetic aperture: views_per_axis must be 1 to {}, got {n}",
-                Self::MAX_VIEWS_PER_AXIS
-            )));
+            return Err(SynthError::Setting {
+                what: "synthetic aperture",
+                field: "views_per_axis",
+                expected: format!("1 to {}", Self::MAX_VIEWS_PER_AXIS),
+                found: n.to_string(),
+            }
+            .into());
         }
         if !(self.side_m.is_finite() && self.side_m >= 0.0) {
-            return Err(LfError::Invalid(format!(
-                "synthetic aperture: side_m must be a finite number >= 0 m, got {}",
-                self.side_m
-            )));
+            return Err(SynthError::Setting {
+                what: "synthetic aperture",
+                field: "side_m",
+                expected: "a finite number >= 0 m".into(),
+                found: self.side_m.to_string(),
+            }
+            .into());
         }
         if !matches!(target.projection, Projection::Perspective { .. }) {
-            return Err(LfError::Invalid(format!(
-                "synthetic aperture: camera `{}` is equirectangular; the aperture's views are \
-                 offset on a plane, so they need a perspective camera",
-                target.name
-            )));
+            return Err(SynthError::ApertureProjection {
+                camera: target.name.clone(),
+            }
+            .into());
         }
         Ok(LightFieldCamera {
             base: target.to_render_camera(),
@@ -416,11 +428,13 @@ impl SyntheticAperture {
         let lf = self.light_field_camera(target)?;
         let (w, h) = (target.width(), target.height());
         if images.len() != lf.grid.len() || images.iter().any(|i| (i.width, i.height) != (w, h)) {
-            return Err(LfError::Invalid(format!(
-                "synthetic aperture: {} images of {w}x{h} are needed for camera `{}`",
-                lf.grid.len(),
-                target.name
-            )));
+            return Err(SynthError::ApertureImages {
+                camera: target.name.clone(),
+                needed: lf.grid.len(),
+                width: w,
+                height: h,
+            }
+            .into());
         }
         let data: Vec<f32> = images.iter().flat_map(|i| i.data.iter().copied()).collect();
         LightField::new(
@@ -438,16 +452,18 @@ impl SyntheticAperture {
     /// (forward depth): the shift-sum at the calibration's slope for that depth.
     pub fn refocus(lf: &LightField, focus_m: f64) -> Result<RgbImage> {
         if !(focus_m.is_finite() && focus_m > 0.0) {
-            return Err(LfError::Invalid(format!(
-                "synthetic aperture: focus_m must be a finite distance > 0 m, got {focus_m}"
-            )));
+            return Err(SynthError::Setting {
+                what: "synthetic aperture",
+                field: "focus_m",
+                expected: "a finite distance > 0 m".into(),
+                found: focus_m.to_string(),
+            }
+            .into());
         }
         let slope = lf
             .calibration()
             .slope_for_depth(lf.grid(), focus_m)
-            .ok_or_else(|| {
-                LfError::Invalid("synthetic aperture: the light field has no calibration".into())
-            })?;
+            .ok_or(SynthError::Uncalibrated)?;
         crate::refocus::refocus(lf, slope)
     }
 }

@@ -1,6 +1,7 @@
 //! Tests of the reference synthesizer against the ground-truth renderer.
 
 use super::*;
+use crate::LfError;
 use crate::mpeg::{CameraFile, RigLayout};
 use crate::mvd::{render_view, scaled_camera, scene_origin};
 use crate::render::{Object, RenderOptions, Scene, Shape, Texture};
@@ -386,6 +387,10 @@ fn bad_inputs_are_errors_that_name_the_view_and_the_field() {
         let settings = SynthSettings::default();
         let e = synth(&[], &cam, &settings).unwrap_err();
         assert!(e.to_string().contains("at least one"), "{name}: {e}");
+        assert!(
+            matches!(e, LfError::Synthesis(SynthError::NoViews)),
+            "{e:?}"
+        );
         let small = RgbImage::new(4, 6);
         let e = synth(
             &[SourceView {
@@ -399,6 +404,10 @@ fn bad_inputs_are_errors_that_name_the_view_and_the_field() {
         assert!(
             e.to_string().contains("`v7`") && e.to_string().contains("Resolution"),
             "{e}"
+        );
+        assert!(
+            matches!(&e, LfError::Synthesis(SynthError::ColourSize { view, found_w: 4, .. }) if view == "v7"),
+            "{e:?}"
         );
         let short = vec![1.0f32; 47];
         let e = synth(
@@ -414,6 +423,18 @@ fn bad_inputs_are_errors_that_name_the_view_and_the_field() {
             e.to_string().contains("`v7`") && e.to_string().contains("depth"),
             "{e}"
         );
+        assert!(
+            matches!(
+                e,
+                LfError::Synthesis(SynthError::DepthSize {
+                    found: 47,
+                    width: 8,
+                    height: 6,
+                    ..
+                })
+            ),
+            "{e:?}"
+        );
         let mut flat = cam.clone();
         flat.depth_range = [2.0, 2.0];
         let e = synth(
@@ -426,11 +447,33 @@ fn bad_inputs_are_errors_that_name_the_view_and_the_field() {
         )
         .unwrap_err();
         assert!(e.to_string().contains("Depth_range"), "{name}: {e}");
+        assert!(
+            matches!(
+                e,
+                LfError::Synthesis(SynthError::DepthRange {
+                    near: 2.0,
+                    far: 2.0,
+                    ..
+                })
+            ),
+            "{e:?}"
+        );
         let bad = SynthSettings {
             blending_factor: f64::NAN,
             ..Default::default()
         };
-        assert!(synth(&[ok], &cam, &bad).is_err(), "{name}");
+        let e = synth(&[ok], &cam, &bad).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                LfError::Synthesis(SynthError::Setting {
+                    field: "`BlendingFactor`",
+                    ..
+                })
+            ),
+            "{name}: {e:?}"
+        );
+        assert!(e.to_string().contains("BlendingFactor"), "{e}");
         // And a good view works.
         let s = synth(&[ok], &cam, &settings).unwrap();
         assert_eq!(s.color.width, 8, "{name}");

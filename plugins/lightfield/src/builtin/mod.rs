@@ -9,11 +9,13 @@
 //! Each is rendered by the ground-truth ray tracer on first use and kept in the cache folder
 //! ([`cached::cache_dir`]); later uses read the cache.
 
-use super::cached::{self, CacheUse};
-use super::{LightFieldCamera, Scene};
+pub mod cached;
+
 use crate::AngularGrid;
 use crate::error::{LfError, Result};
 use crate::mpeg::RigLayout;
+use crate::render::{LightFieldCamera, Scene};
+use cached::CacheUse;
 use std::path::{Path, PathBuf};
 
 /// The size of the built-in lab panorama's views without one in the name (pixels).

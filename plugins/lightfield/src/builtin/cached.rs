@@ -7,12 +7,12 @@
 //! on (the scene, the camera or camera file, the scale and the supersampling): an edited scene
 //! or camera gets a new entry, and so does every entry when the renderer's output changes.
 
-use super::{LightFieldCamera, RenderOptions, Scene, render_light_field};
 use crate::error::Result;
 use crate::io::{self, Format};
 use crate::lightfield::LightField;
 use crate::mpeg::CameraFile;
 use crate::mvd::{CAMERAS_FILE, write_mvd};
+use crate::render::{LightFieldCamera, RenderOptions, Scene, render_light_field};
 use std::path::{Path, PathBuf};
 
 /// The cache folder (not in any repository): `$LFVR_CACHE_DIR`, else `$XDG_CACHE_HOME/lfvr`,
