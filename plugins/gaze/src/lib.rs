@@ -6,7 +6,8 @@
 //! head's orientation (the [`GazeHead`] entity, usually the camera) and into continuous pixel
 //! coordinates on the [`ActivePanorama`] through the one display mapping
 //! ([`lightfield::panorama::Display`], the core's [`lightfield::panorama`] convention, thesis
-//! Eq. 3.1-3.3).
+//! Eq. 3.1-3.3); without a light field, on the image on display ([`DisplayedPanorama`], a
+//! synthesized 3DoF+ view), so fixed and traced gaze work in a 3DoF+ scene too.
 //!
 //! Sources ([`GazeSource`]):
 //! - [`GazeSource::Mouse`]: the pointer in the primary window, through the head camera;
@@ -53,7 +54,7 @@ pub use trace::{GazeTrace, GazeTraceError, TraceSample};
 use bevy::math::DVec2;
 use bevy::prelude::*;
 use bevy::window::PrimaryWindow;
-use lfvr_assets::{ActivePanorama, LightFieldPanorama};
+use lfvr_assets::{ActivePanorama, DisplayedPanorama, LightFieldPanorama, PanoramaMapping};
 use std::time::Duration;
 
 /// Samples the configured gaze source and maps the gaze onto the active panorama.
@@ -122,7 +123,8 @@ pub enum GazeSource {
     #[default]
     Mouse,
     /// A fixed point in normalised panorama coordinates (`0..=1`, left to right, top to
-    /// bottom); the head pose does not move it.
+    /// bottom) of the light field, or without one of the image on display (a synthesized 3DoF+
+    /// view); the head pose does not move it.
     Fixed(Vec2),
     /// A recorded trace, one sample per frame (looping).
     Trace(GazeTrace),
@@ -209,8 +211,9 @@ pub struct Gaze {
     pub world_direction: Vec3,
     /// The head's orientation (head space to world) when the gaze was mapped.
     pub head_rotation: Quat,
-    /// Continuous pixel coordinates on the active panorama (pixel centres at `+0.5`), `None`
-    /// when no panorama is loaded or the gaze misses it.
+    /// Continuous pixel coordinates (pixel centres at `+0.5`) on the active light-field
+    /// panorama, or without one on the image on display (a synthesized 3DoF+ view); `None`
+    /// when there is neither or the gaze misses it.
     pub pixel: Option<Vec2>,
     /// Time since start-up of the sample.
     pub timestamp: Duration,
@@ -339,6 +342,7 @@ fn map_gaze(
     heads: Query<&GlobalTransform, With<GazeHead>>,
     active: Option<Res<ActivePanorama>>,
     panoramas: Res<Assets<LightFieldPanorama>>,
+    displayed: Option<Res<DisplayedPanorama>>,
     mut gaze: ResMut<Gaze>,
 ) {
     let head = heads
@@ -346,35 +350,44 @@ fn map_gaze(
         .next()
         .map(|t| t.rotation())
         .unwrap_or(Quat::IDENTITY);
-    let panorama = active.and_then(|a| panoramas.get(&a.0));
-    let mapped = map_to_panorama(&gaze, head, panorama.map(|p| &p.info));
+    // The light field being refocused, else what is on display (a synthesized 3DoF+ view).
+    let mapping = active
+        .and_then(|a| panoramas.get(&a.0))
+        .map(|p| p.info.mapping())
+        .or_else(|| displayed.and_then(|d| d.mapping));
+    let mapped = map_to_panorama(&gaze, head, mapping.as_ref());
     gaze.head_rotation = head;
     gaze.world_direction = mapped.0;
     gaze.pixel = mapped.1;
     gaze.scene_depth_m = None;
 }
 
-/// The world direction and panorama pixel of a gaze for a head orientation (pure function of
-/// the `map_gaze` system, used by tests and scripts).
+/// The world direction and image pixel of a gaze for a head orientation, on an image of
+/// `mapping` (a light-field panorama's, or a synthesized view's, which is turned by its
+/// [`PanoramaMapping::rotation`]): the pure function of the `map_gaze` system, used by tests
+/// and scripts. A fixed point ([`Gaze::fixed_normalized`]) is a point of the image; without an
+/// image the gaze has a direction and no pixel.
 pub fn map_to_panorama(
     gaze: &Gaze,
     head: Quat,
-    info: Option<&lfvr_assets::PanoramaInfo>,
+    mapping: Option<&PanoramaMapping>,
 ) -> (Vec3, Option<Vec2>) {
-    let Some(info) = info else {
+    let Some(mapping) = mapping else {
         return ((head * gaze.head_direction).normalize_or(Vec3::NEG_Z), None);
     };
-    let proj = info.display_projection();
+    let (display, rotation) = (&mapping.display, mapping.rotation.as_dquat());
     if let Some(n) = gaze.fixed_normalized {
+        let (w, h) = display.size();
         let p = DVec2::new(
-            n.x.clamp(0.0, 1.0) as f64 * info.width as f64,
-            n.y.clamp(0.0, 1.0) as f64 * info.height as f64,
+            n.x.clamp(0.0, 1.0) as f64 * w as f64,
+            n.y.clamp(0.0, 1.0) as f64 * h as f64,
         );
-        return (proj.pixel_to_direction(p).as_vec3(), Some(p.as_vec2()));
+        let world = rotation * display.pixel_to_direction(p);
+        return (world.as_vec3(), Some(p.as_vec2()));
     }
     let world = (head * gaze.head_direction).normalize_or(Vec3::NEG_Z);
-    let pixel = proj
-        .direction_to_pixel(world.as_dvec3())
+    let pixel = display
+        .direction_to_pixel(rotation.inverse() * world.as_dvec3())
         .map(|p| p.as_vec2());
     (world, pixel)
 }
@@ -410,20 +423,20 @@ mod tests {
     fn forward_gaze_hits_the_panorama_centre_and_turns_with_the_head() {
         let info = erp(400, 200);
         let gaze = Gaze::default();
-        let (world, p) = map_to_panorama(&gaze, Quat::IDENTITY, Some(&info));
+        let (world, p) = map_to_panorama(&gaze, Quat::IDENTITY, Some(&info.mapping()));
         assert!((world - Vec3::NEG_Z).length() < 1e-6);
         let p = p.unwrap();
         assert!((p - Vec2::new(200.0, 100.0)).length() < 1e-3, "{p}");
         // Head turned 90 degrees to the right: the gaze lands a quarter turn right of centre.
         let right = Quat::from_rotation_y(-std::f32::consts::FRAC_PI_2);
-        let (_, p) = map_to_panorama(&gaze, right, Some(&info));
+        let (_, p) = map_to_panorama(&gaze, right, Some(&info.mapping()));
         assert!((p.unwrap() - Vec2::new(300.0, 100.0)).length() < 1e-3);
         // Looking up 45 degrees in head space.
         let up = Gaze {
             head_direction: Vec3::new(0.0, 1.0, -1.0).normalize(),
             ..Gaze::default()
         };
-        let (_, p) = map_to_panorama(&up, Quat::IDENTITY, Some(&info));
+        let (_, p) = map_to_panorama(&up, Quat::IDENTITY, Some(&info.mapping()));
         assert!((p.unwrap() - Vec2::new(200.0, 50.0)).length() < 1e-3);
     }
 
@@ -440,7 +453,7 @@ mod tests {
                 head_direction: dir.as_vec3().normalize(),
                 ..Gaze::default()
             };
-            let (_, p) = map_to_panorama(&gaze, Quat::IDENTITY, Some(&info));
+            let (_, p) = map_to_panorama(&gaze, Quat::IDENTITY, Some(&info.mapping()));
             let q = e.direction_to_pixel(dir.normalize()).unwrap();
             assert!((p.unwrap().as_dvec2() - q).length() < 1e-2, "{dir}");
             // And the thesis's Eq. 3.1-3.3 in its frame gives the same pixel.
@@ -460,11 +473,52 @@ mod tests {
             fixed_normalized: Some(Vec2::new(0.25, 0.5)),
             ..Gaze::default()
         };
-        let (world, p) = map_to_panorama(&gaze, Quat::from_rotation_y(1.0), Some(&info));
+        let (world, p) = map_to_panorama(&gaze, Quat::from_rotation_y(1.0), Some(&info.mapping()));
         assert_eq!(p, Some(Vec2::new(25.0, 25.0)));
         // u = 0.25 is longitude -90 degrees: the viewer's left.
         assert!((world - Vec3::NEG_X).length() < 1e-6, "{world}");
         assert_eq!(map_to_panorama(&gaze, Quat::IDENTITY, None).1, None);
+    }
+
+    /// On a synthesized 3DoF+ view (a pinhole image turned with the target camera, no light
+    /// field) a fixed point is a point of that image, and the head's gaze lands on its pixel
+    /// through the image's rotation.
+    #[test]
+    fn the_gaze_maps_onto_a_rotated_synthesized_view() {
+        use lightfield::panorama::Display;
+        let display = Display::Pinhole {
+            focal_px: [100.0, 100.0],
+            principal_px: [100.0, 50.0],
+            size: [200, 100],
+        };
+        // The view looks 30 degrees to the left.
+        let turned = Quat::from_rotation_y(30f32.to_radians());
+        let mapping = PanoramaMapping {
+            display,
+            rotation: turned,
+            decode_srgb: true,
+        };
+        let centre = Gaze {
+            fixed_normalized: Some(Vec2::new(0.5, 0.5)),
+            ..Gaze::default()
+        };
+        let (world, p) = map_to_panorama(&centre, Quat::IDENTITY, Some(&mapping));
+        assert_eq!(p, Some(Vec2::new(100.0, 50.0)));
+        assert!((world - turned * Vec3::NEG_Z).length() < 1e-6, "{world}");
+        // A head turned with the view sees its centre; straight ahead is 30 degrees to the
+        // right of it, at 100 tan(30) pixels right of centre.
+        let gaze = Gaze::default();
+        let (_, p) = map_to_panorama(&gaze, turned, Some(&mapping));
+        assert!(
+            (p.unwrap() - Vec2::new(100.0, 50.0)).length() < 1e-3,
+            "{p:?}"
+        );
+        let (_, p) = map_to_panorama(&gaze, Quat::IDENTITY, Some(&mapping));
+        let right = 100.0 + 100.0 * 30f32.to_radians().tan();
+        assert!(
+            (p.unwrap() - Vec2::new(right, 50.0)).length() < 1e-3,
+            "{p:?}"
+        );
     }
 
     /// A device plugin that prefers its source gets it whether it is added before or after the
@@ -502,6 +556,32 @@ mod tests {
         }
     }
 
+    /// In a 3DoF+ scene (no light field, a synthesized view on display) the fixed source aims
+    /// the gaze at its point of the displayed image.
+    #[test]
+    fn a_fixed_gaze_aims_at_the_displayed_view_without_a_light_field() {
+        let mut app = App::new();
+        app.add_plugins(MinimalPlugins).add_plugins(GazePlugin {
+            source: GazeSource::Fixed(Vec2::new(0.75, 0.5)),
+        });
+        app.init_resource::<Assets<LightFieldPanorama>>();
+        let display =
+            lightfield::panorama::Display::Equirect(lightfield::panorama::Equirect::full(400, 200));
+        app.insert_resource(DisplayedPanorama {
+            mapping: Some(PanoramaMapping {
+                display,
+                rotation: Quat::IDENTITY,
+                decode_srgb: true,
+            }),
+            ..default()
+        });
+        app.update();
+        let gaze = app.world().resource::<Gaze>().clone();
+        // u = 0.75 is longitude +90 degrees: the viewer's right.
+        assert_eq!(gaze.pixel, Some(Vec2::new(300.0, 100.0)));
+        assert!((gaze.world_direction - Vec3::X).length() < 1e-6, "{gaze:?}");
+    }
+
     /// Head gaze is the head's forward direction: its pixel is where the core's display puts
     /// the view's centre.
     #[test]
@@ -522,7 +602,7 @@ mod tests {
         let forward = head * DVec3::NEG_Z;
         assert!((gaze.world_direction.as_dvec3() - forward).length() < 1e-6);
         let info = erp(360, 180);
-        let (_, p) = map_to_panorama(&gaze, head.as_quat(), Some(&info));
+        let (_, p) = map_to_panorama(&gaze, head.as_quat(), Some(&info.mapping()));
         let want = info
             .display_projection()
             .direction_to_pixel(forward)
