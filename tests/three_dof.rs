@@ -476,10 +476,11 @@ fn depth_of_field_focuses_on_the_apps_geometry_under_the_gaze() {
         .resource::<Assets<Image>>()
         .get(&synth.image)
         .unwrap();
-    let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+    // The blurred colour as the plugin stores it (8-bit, the views' values).
+    let want = lightfield_vr::lfvr_assets::rgba8_texels(&want.data);
     let data = shown.data.as_ref().unwrap();
     for i in (0..out.covered.len()).step_by(37) {
-        assert_eq!(data[i * 4], q(want.data[i * 3]), "pixel {i}");
+        assert_eq!(data[i * 4], want[i * 4], "pixel {i}");
     }
     // Behind a perspective target no depth (an equirectangular one sees all round, radially),
     // and at no distance none.
