@@ -43,10 +43,11 @@
 //!
 //! [`synthesize_reference`]: super::synthesize_reference
 
-use super::{
-    BlendWeight, Inpaint, MAX_STRETCH, SUBPIXEL, SourceView, SynthSettings, Synthesis,
-    canonical_order, check_inputs, fill, pow_whole, projection_camera, quality, quality_f32,
+use super::method::{
+    BlendWeight, MAX_STRETCH, SUBPIXEL, canonical_order, check_inputs, fill, pow_whole,
+    projection_camera, quality, quality_f32,
 };
+use super::{Inpaint, SourceView, SynthSettings, Synthesis};
 use crate::error::Result;
 use crate::image::RgbImage;
 use crate::mpeg::{Camera, Projection};
@@ -494,7 +495,7 @@ fn build_mesh(
     let segments_per_row = quads_x.div_ceil(SEGMENT).max(1);
     // A full-sphere reference gets a row of pole vertices above and below (its fans), as the
     // reference's grid.
-    let poles = super::poles(view);
+    let poles = super::method::poles(view);
     let row0 = usize::from(poles.is_some());
     let grid_rows = h + 2 * row0;
     // Buffers of the previous call are reused (every value is written below).
@@ -538,7 +539,8 @@ fn build_mesh(
         // The pole vertices in f64, as the reference warps them.
         let (a, b) = crate::mpeg::relative_transform(c, target);
         for (k, (pole, row)) in poles.iter().zip([0, grid_rows - 1]).enumerate() {
-            let v = pole.and_then(|p| super::warp_point(target, (&proj, offset), a * p.point + b));
+            let v = pole
+                .and_then(|p| super::method::warp_point(target, (&proj, offset), a * p.point + b));
             mesh.pole_colors[k] = pole.map(|p| p.color);
             let r = row * w..(row + 1) * w;
             match v {
@@ -2006,6 +2008,7 @@ impl Drop for Lease<'_> {
 
 /// Where the last [`Synthesizer::synthesize_into`] spent its time, in milliseconds.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct SynthTimings {
     /// Vertices, median triangles and band lists of every view (steps 1-2).
     pub mesh_ms: f64,

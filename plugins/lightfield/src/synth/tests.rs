@@ -1,10 +1,12 @@
 //! Tests of the reference synthesizer against the ground-truth renderer.
 
 use super::*;
-use crate::LfError;
+use crate::error::{LfError, Result, SynthError};
+use crate::mpeg::Projection;
 use crate::mpeg::{CameraFile, RigLayout};
 use crate::mvd::{render_view, scaled_camera, scene_origin};
 use crate::render::{Object, RenderOptions, Scene, Shape, Texture};
+use glam::DVec3;
 
 /// Renders `camera` (OMAF world metres, scene origin at `origin`): colour and depth.
 fn render(scene: &Scene, camera: &Camera, origin: DVec3, spp: usize) -> (RgbImage, Vec<f32>) {
