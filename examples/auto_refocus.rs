@@ -1,4 +1,4 @@
-//! Auto-refocus VR (thesis chapter 3): a light-field panorama on a sphere around the viewer,
+//! Auto-refocus VR (thesis chapter 3): a light-field panorama around the viewer,
 //! refocused live where the viewer looks.
 //!
 //! ```text

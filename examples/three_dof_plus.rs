@@ -1,7 +1,7 @@
 //! 3DoF+ VR (thesis chapter 4): move your head inside a camera array's multi-view + depth
 //! capture. The selector picks the reference views for the head pose (greedy max coverage with
 //! temporal coherence, thesis Alg. 2), the synthesizer blends them into the view at that pose
-//! (RVS-style), and the player shows it on a sphere around the viewer.
+//! (RVS-style), and the player shows it around the viewer.
 //!
 //! ```text
 //! cargo run --release --example three_dof_plus                      # built-in Museum-like rig
@@ -92,8 +92,9 @@ struct Args {
     #[arg(long)]
     xr: bool,
     /// Synthesize a view per eye, the eyes this far apart in millimetres [default with --xr:
-    /// 63, the adult mean; without: one view at the head]. The window shows the left eye's;
-    /// in a headset each eye sees its own.
+    /// 63, the adult mean; without: one view at the head]. In a headset the runtime's own eye
+    /// distance is used instead. The window shows the left eye's; in a headset each eye sees
+    /// its own.
     #[arg(long)]
     ipd_mm: Option<f64>,
     /// Window size `WxH` in pixels.

@@ -13,7 +13,7 @@
 //! | [`RefocusPlugin`](lfvr_refocus::RefocusPlugin) | `lfvr_refocus` | focal cache + viewport shift-sum on the GPU |
 //! | [`ViewSelectionPlugin`](lfvr_select::ViewSelectionPlugin) | `lfvr_select` | 3DoF+ coverage masks + view selection when the head moves |
 //! | [`ViewSynthesisPlugin`](lfvr_synth::ViewSynthesisPlugin) | `lfvr_synth` | the selected views blended into the view at the head pose |
-//! | [`PlayerPlugin`](lfvr_player::PlayerPlugin) | `lfvr_player` | the displayed panorama on a sphere, mouse-look and head-move camera |
+//! | [`PlayerPlugin`](lfvr_player::PlayerPlugin) | `lfvr_player` | the displayed panorama behind each eye's view (`EyeView`), mouse-look and head-move camera |
 //! | `PanelPlugin`, `ThreeDofPanelPlugin` (feature `panel`) | `lfvr_player`, `lfvr_synth` | the egui control panels, with bevy_egui's `EguiPlugin` |
 //!
 //! ```no_run

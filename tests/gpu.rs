@@ -1,5 +1,5 @@
 //! Headless GPU tests of the suite (lavapipe on CI): the refocus pass against the core's CPU
-//! reference, the sphere against the core's direction convention, the asset loaders on every
+//! reference, each eye's panorama view against the core's direction convention, the asset loaders on every
 //! format, and the mouse gaze mapping.
 //!
 //! Each test builds its own Bevy app (and wgpu device); they run one at a time (a lock), as
@@ -571,10 +571,10 @@ fn assert_colour(got: [f32; 3], want: [u8; 3], what: &str) {
     }
 }
 
-/// The sphere shows, at the centre of the view, the panorama pixel of the view direction in the
+/// An eye's view shows, at its centre, the panorama pixel of the view direction in the
 /// core's convention (a test pattern of flat colour blocks, so filtering does not matter).
 #[test]
-fn sphere_shows_the_panorama_pixel_of_the_view_direction() {
+fn an_eye_shows_the_panorama_pixel_of_the_view_direction() {
     let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
     if skip() {
         return;
@@ -611,9 +611,9 @@ fn sphere_shows_the_panorama_pixel_of_the_view_direction() {
     }
 }
 
-/// The panorama is drawn at infinity, as Bevy's skybox is: the app's own geometry far beyond
-/// the sphere's mesh (200 m) is in front of it, and a viewer far from the sphere's centre
-/// (300 m away) still sees the panorama's pixel of each view direction.
+/// The panorama is drawn at infinity, as Bevy's skybox is: the app's own geometry 200 m away
+/// is in front of it, and a viewer 300 m from the origin still sees the panorama's pixel of
+/// each view direction.
 #[test]
 fn the_panorama_is_behind_the_apps_geometry_at_any_distance() {
     let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
@@ -668,12 +668,12 @@ fn the_panorama_is_behind_the_apps_geometry_at_any_distance() {
     }
 }
 
-/// A synthesized 3DoF+ view on the sphere: a partial equirectangular image seen through a
+/// A synthesized 3DoF+ view in an eye's view: a partial equirectangular image seen through a
 /// rotated MPEG camera shows, in each view direction, the pixel [`Camera::project`] gives that
 /// direction (the synthesizer's own projection), through the displayed panorama's mapping.
 #[test]
-fn sphere_shows_a_rotated_camera_image_where_the_camera_projects() {
-    use lightfield_vr::lfvr_assets::{DisplayedPanorama, PanoramaMapping};
+fn an_eye_shows_a_rotated_camera_image_where_the_camera_projects() {
+    use lightfield_vr::lfvr_assets::{DisplayedPanorama, EyeView, PanoramaMapping};
     use lightfield_vr::lightfield::mpeg;
     use lightfield_vr::lightfield::pose::{Pose, bevy_to_omaf};
     let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
@@ -755,6 +755,7 @@ fn sphere_shows_a_rotated_camera_image_where_the_camera_projects() {
                 exact_camera(),
                 RenderTarget::Image(target.clone().into()),
                 Transform::from_rotation(rot.as_quat()),
+                EyeView::default(),
             ))
             .id();
         for _ in 0..4 {
@@ -781,7 +782,7 @@ fn sphere_shows_a_rotated_camera_image_where_the_camera_projects() {
                 checked += 1;
             }
             _ => {
-                // Outside the image: the sphere's outside colour (linear 0.02, 0.02, 0.025 is
+                // Outside the image: the panorama's outside colour (linear 0.02, 0.02, 0.025 is
                 // sRGB 39, 39, 44).
                 let outside = [39, 39, 44];
                 assert!(
@@ -793,6 +794,93 @@ fn sphere_shows_a_rotated_camera_image_where_the_camera_projects() {
         }
     }
     assert_eq!(checked, 6);
+}
+
+/// The viewer model: each camera that is an eye ([`EyeView`]) draws its own eye's image
+/// ([`DisplayedPanorama::image_for`]), a camera without one draws no panorama (only its clear
+/// colour), and with no right-eye image both eyes see the one image. Two flat images, so the
+/// colour of every pixel is known.
+#[test]
+fn each_eye_camera_shows_its_own_eyes_image() {
+    use lightfield_vr::lfvr_assets::{DisplayedPanorama, Eye, EyeView, PanoramaMapping};
+    let _gpu = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    if skip() {
+        return;
+    }
+    let mut app = headless(true);
+    let flat = |rgb: [u8; 3]| {
+        let data = (0..64 * 32)
+            .flat_map(|_| [rgb[0], rgb[1], rgb[2], 255])
+            .collect();
+        Image::new(
+            Extent3d {
+                width: 64,
+                height: 32,
+                depth_or_array_layers: 1,
+            },
+            TextureDimension::D2,
+            data,
+            TextureFormat::Rgba8UnormSrgb,
+            RenderAssetUsages::RENDER_WORLD,
+        )
+    };
+    let (left_rgb, right_rgb) = ([200, 40, 10], [20, 60, 220]);
+    let (left, right) = {
+        let mut images = app.world_mut().resource_mut::<Assets<Image>>();
+        (images.add(flat(left_rgb)), images.add(flat(right_rgb)))
+    };
+    app.insert_resource(DisplayedPanorama {
+        image: left.clone(),
+        mapping: Some(PanoramaMapping {
+            display: lightfield_vr::lightfield::panorama::Display::Equirect(Equirect::full(64, 32)),
+            rotation: Quat::IDENTITY,
+            decode_srgb: false,
+        }),
+        depth_preview: None,
+        right_eye: Some(right),
+    });
+    let (tw, th) = (16u32, 16u32);
+    let targets: Vec<Handle<Image>> = (0..3).map(|_| render_target(&mut app, tw, th)).collect();
+    let clear = [0u8, 255, 0];
+    for (target, eye) in targets
+        .iter()
+        .zip([Some(Eye::Left), Some(Eye::Right), None])
+    {
+        let mut camera = app.world_mut().spawn((
+            exact_camera(),
+            Camera {
+                clear_color: ClearColorConfig::Custom(Color::srgb_u8(clear[0], clear[1], clear[2])),
+                ..default()
+            },
+            RenderTarget::Image(target.clone().into()),
+            Transform::from_rotation(Quat::from_rotation_y(0.7)),
+        ));
+        if let Some(eye) = eye {
+            camera.insert(EyeView::new(eye));
+        }
+    }
+    let shot = |app: &mut App, i: usize| {
+        for _ in 0..3 {
+            step(app);
+        }
+        read_back(app, targets[i].clone(), tw as usize, th as usize)
+    };
+    let all = |img: &RgbImage, want: [u8; 3], what: &str| {
+        for (x, y) in [(0, 0), (8, 8), (15, 3), (4, 15)] {
+            assert_colour(img.pixel(x, y), want, &format!("{what} at ({x}, {y})"));
+        }
+    };
+    all(&shot(&mut app, 0), left_rgb, "the left eye");
+    all(&shot(&mut app, 1), right_rgb, "the right eye");
+    all(&shot(&mut app, 2), clear, "a camera that is no eye");
+    app.world_mut()
+        .resource_mut::<DisplayedPanorama>()
+        .right_eye = None;
+    all(
+        &shot(&mut app, 1),
+        left_rgb,
+        "the right eye without a right-eye image",
+    );
 }
 
 /// The gaze experiment (refocus as an ECS experiment) serves each looked-at pixel as the CPU
@@ -999,6 +1087,10 @@ fn gpu_synthesis_matches_the_core_synthesizer() {
     assert_eq!(shown.image, synth.image);
     let right_image = shown.right_eye.clone().expect("a right-eye image");
     assert_ne!(right_image, synth.image);
+    // One home for the right eye on both paths: the synthesis record names what is shown.
+    let r = synth.right.clone().expect("the right eye in ViewSynthesis");
+    assert_eq!((&r.image, &r.target), (&right_image, &right));
+    assert!(r.result.is_none(), "no CPU result on the GPU path");
     check(&mut app, synth.image.clone(), &left, &sel.views);
     check(&mut app, right_image, &right, &sel.views);
 }

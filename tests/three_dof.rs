@@ -423,13 +423,17 @@ fn depth_of_field_blurs_the_shown_view_at_the_gaze_depth() {
             .unwrap();
         img.data.as_ref().unwrap()[i * 4]
     };
-    let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+    // The plugin's own 8-bit conversion of the blurred and the sharp colour.
+    let (want, sharp) = (
+        lightfield_vr::lfvr_assets::rgba8_texels(&want.data),
+        lightfield_vr::lfvr_assets::rgba8_texels(&out.color.data),
+    );
     let changed = (0..out.covered.len())
-        .filter(|&i| q(want.data[i * 3]) != q(out.color.data[i * 3]))
+        .filter(|&i| want[i * 4] != sharp[i * 4])
         .collect::<Vec<_>>();
     assert!(!changed.is_empty(), "the blur changed nothing");
     for &i in changed.iter().take(50) {
-        assert_eq!(texel(&app, i), q(want.data[i * 3]), "pixel {i}");
+        assert_eq!(texel(&app, i), want[i * 4], "pixel {i}");
     }
     // Off: the sharp view again.
     app.world_mut()
@@ -438,7 +442,7 @@ fn depth_of_field_blurs_the_shown_view_at_the_gaze_depth() {
     app.update();
     assert_eq!(app.world().resource::<ViewSynthesis>().focus, None);
     for &i in changed.iter().take(50) {
-        assert_eq!(texel(&app, i), q(out.color.data[i * 3]), "pixel {i}");
+        assert_eq!(texel(&app, i), sharp[i * 4], "pixel {i}");
     }
 }
 
@@ -633,7 +637,10 @@ fn stereo_synthesizes_a_view_per_eye_where_the_eyes_are() {
         let sources: Vec<_> = sel.views.iter().map(|&i| views[i].source()).collect();
         for (got, target) in [
             (synth.result.clone().unwrap(), &left),
-            (r.result.clone(), &right),
+            (
+                r.result.clone().expect("the right eye's CPU result"),
+                &right,
+            ),
         ] {
             let core = synthesize(&sources, target, &settings).unwrap();
             assert_eq!(got.covered, core.covered);
@@ -649,7 +656,7 @@ fn stereo_synthesizes_a_view_per_eye_where_the_eyes_are() {
         assert_eq!(shown.right_eye.as_ref(), Some(&r.image));
         // The eyes see different views (parallax).
         let left_out = synth.result.clone().unwrap();
-        assert_ne!(left_out.color.data, r.result.color.data);
+        assert_ne!(left_out.color.data, r.result.as_ref().unwrap().color.data);
         (synth, r)
     };
     let (first, _) = check(&app, &pose);
@@ -677,23 +684,27 @@ fn stereo_synthesizes_a_view_per_eye_where_the_eyes_are() {
     let focus = gaze_focus(&left, &target, Vec3::NEG_Z).expect("a depth straight ahead");
     assert_eq!(synth.focus.map(|f| f.0), Some(focus));
     let r = synth.right.clone().unwrap();
-    let want = depth_of_field(&r.result.color, &r.result.depth, &r.target, focus, &dof).unwrap();
+    let sharp = r.result.clone().unwrap();
+    let want = depth_of_field(&sharp.color, &sharp.depth, &r.target, focus, &dof).unwrap();
     let img = app
         .world()
         .resource::<Assets<Image>>()
         .get(&r.image)
         .unwrap();
     let data = img.data.as_ref().unwrap();
-    let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
-    let changed: Vec<usize> = (0..r.result.covered.len())
-        .filter(|&i| q(want.data[i * 3]) != q(r.result.color.data[i * 3]))
+    let (want, sharp8) = (
+        lightfield_vr::lfvr_assets::rgba8_texels(&want.data),
+        lightfield_vr::lfvr_assets::rgba8_texels(&sharp.color.data),
+    );
+    let changed: Vec<usize> = (0..sharp.covered.len())
+        .filter(|&i| want[i * 4] != sharp8[i * 4])
         .collect();
     assert!(
         !changed.is_empty(),
         "the blur changed nothing in the right eye"
     );
     for &i in changed.iter().take(50) {
-        assert_eq!(data[i * 4], q(want.data[i * 3]), "right-eye pixel {i}");
+        assert_eq!(data[i * 4], want[i * 4], "right-eye pixel {i}");
     }
 }
 

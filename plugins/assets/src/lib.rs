@@ -52,6 +52,7 @@ use bevy::render::render_resource::{
 };
 use bevy::render::renderer::RenderDevice;
 use lightfield::panorama::Display;
+pub use lightfield::pose::Eye;
 use lightfield::refocus::cache::{SlopeRange, slope_map};
 use lightfield::{AngularGrid, Calibration, LightField, Projection, ViewData};
 use serde::{Deserialize, Serialize};
@@ -69,6 +70,7 @@ impl Plugin for LightFieldAssetPlugin {
         app.init_asset::<LightFieldPanorama>()
             .init_asset::<MultiViewDataset>()
             .init_resource::<DisplayedPanorama>()
+            .register_type::<EyeView>()
             .preregister_asset_loader::<LightFieldLoader>(LOADER_EXTENSIONS)
             .preregister_asset_loader::<MultiViewLoader>(&[]);
     }
@@ -360,6 +362,37 @@ pub struct DisplayedPanorama {
     pub right_eye: Option<Handle<Image>>,
 }
 
+impl DisplayedPanorama {
+    /// The colour image `eye` sees: in stereo the right eye's own view, else `image` (the
+    /// one rule every eye's camera is drawn by, see [`EyeView`]).
+    pub fn image_for(&self, eye: Eye) -> &Handle<Image> {
+        match (eye, &self.right_eye) {
+            (Eye::Right, Some(right)) => right,
+            _ => &self.image,
+        }
+    }
+}
+
+/// A camera that is one of the viewer's eyes: the player draws the [`DisplayedPanorama`]
+/// behind the app's geometry in its view, as Bevy's `Skybox` is drawn (per camera, at the
+/// far plane), with the image its eye sees ([`DisplayedPanorama::image_for`]). The viewer's
+/// head camera gets one from the player, the headset's eye cameras get theirs from the `xr`
+/// module; any other camera shows the panorama when given one (and none without).
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq, Reflect)]
+#[reflect(Component, Clone, Debug, Default, PartialEq)]
+pub struct EyeView {
+    /// The eye this camera is (the core's [`Eye`]; the default, the left eye, is also the
+    /// one eye of a single view).
+    pub eye: Eye,
+}
+
+impl EyeView {
+    /// The view of `eye`.
+    pub const fn new(eye: Eye) -> Self {
+        Self { eye }
+    }
+}
+
 /// How a displayed image maps to directions from the eye.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PanoramaMapping {
@@ -430,9 +463,9 @@ impl AssetLoader for LightFieldLoader {
 /// Commonly used types.
 pub mod prelude {
     pub use crate::{
-        ActiveDataset, ActivePanorama, BuiltinDataPlugin, DisplayedPanorama, LightFieldAssetPlugin,
-        LightFieldLoaderSettings, LightFieldPanorama, MultiViewDataset, MultiViewLoaderSettings,
-        PanoramaDepth, PanoramaInfo, PanoramaMapping,
+        ActiveDataset, ActivePanorama, BuiltinDataPlugin, DisplayedPanorama, Eye, EyeView,
+        LightFieldAssetPlugin, LightFieldLoaderSettings, LightFieldPanorama, MultiViewDataset,
+        MultiViewLoaderSettings, PanoramaDepth, PanoramaInfo, PanoramaMapping,
     };
 }
 

@@ -181,8 +181,8 @@ impl Equirect {
 pub const PLANAR_FOV_DEG: f64 = 60.0;
 
 /// How view directions map to a light field's pixels: the one display mapping of the suite,
-/// used by the refocus engine's gaze and viewport, the sphere shader (which mirrors it), the
-/// refocus plugin and the random-gaze protocol. Directions are in the frame of the module docs.
+/// used by the refocus engine's gaze and viewport, the player's panorama shader (which mirrors
+/// it), the refocus plugin and the random-gaze protocol. Directions are in the frame of the module docs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Display {
     /// Equirectangular.
@@ -321,6 +321,7 @@ pub fn head_from_lonlat_deg(lon_deg: f64, lat_deg: f64, roll_deg: f64) -> DQuat 
 
 /// A half-open rectangle of panorama pixels `[x0, x1) x [y0, y1)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct PixelRect {
     /// First column.
     pub x0: usize,

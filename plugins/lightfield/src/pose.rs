@@ -165,12 +165,22 @@ impl Pose {
 }
 
 /// One of the viewer's two eyes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum Eye {
-    /// The left eye (OpenXR's view 0).
+    /// The left eye (OpenXR's view 0), and the one eye of a single view (a desktop window),
+    /// which sees the mono view.
+    #[default]
     Left,
     /// The right eye (OpenXR's view 1).
     Right,
+}
+
+impl Eye {
+    /// The eye of an OpenXR view index (0 left, 1 right).
+    pub fn of_view(index: u32) -> Self {
+        if index == 1 { Self::Right } else { Self::Left }
+    }
 }
 
 /// The default distance between the eyes, metres: the adult mean interpupillary distance

@@ -1,11 +1,13 @@
-//! The light-field player: the refocused panorama on a sphere around the viewer.
+//! The light-field player: the refocused panorama around the viewer.
 //!
-//! [`PlayerPlugin`] spawns an inverted sphere whose [`PanoramaMaterial`] maps each fragment's
-//! direction from the eye to image coordinates with the core's one convention
-//! ([`lightfield::panorama`]; `panorama.wgsl`), showing the image in [`DisplayedPanorama`]
-//! (a refocused light-field panorama from the refocus plugin, a synthesized 3DoF+ view from the
-//! view-synthesis plugin) through its [`PanoramaMapping`], or on request its depth preview. The panorama is at infinity, like a skybox: every eye of a stereo rig gets the
-//! exact colour of its own direction, with no seam.
+//! [`PlayerPlugin`] draws the image in [`DisplayedPanorama`] (a refocused light-field
+//! panorama from the refocus plugin, a synthesized 3DoF+ view from the view-synthesis plugin)
+//! in the view of every camera that is one of the viewer's eyes ([`EyeView`]), as Bevy's
+//! `Skybox` is drawn: behind the app's geometry, at infinity, each pixel the panorama's colour
+//! in the direction of its ray (the core's one convention, [`lightfield::panorama`];
+//! `panorama.wgsl`) through the [`PanoramaMapping`], or on request its depth preview. Every
+//! eye of a stereo rig gets the exact colour of its own direction, with no seam, and in stereo
+//! its own eye's image ([`DisplayedPanorama::image_for`]).
 //!
 //! On the desktop a [`PlayerCamera`] is driven by mouse-look (drag with the right mouse button,
 //! or the arrow keys; the wheel zooms), so that the free pointer can be the gaze; `W A S D`
@@ -24,45 +26,32 @@
 
 #[cfg(feature = "panel")]
 mod panel;
+mod view;
 #[cfg(feature = "xr")]
 pub mod xr;
 
 #[cfg(feature = "panel")]
 pub use panel::{PanelPlugin, PanelState};
 
-use bevy::asset::embedded_asset;
 use bevy::camera::Exposure;
-use bevy::camera::visibility::NoFrustumCulling;
 use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
-use bevy::mesh::MeshVertexBufferLayoutRef;
-use bevy::pbr::{Material, MaterialPipeline, MaterialPipelineKey, MaterialPlugin};
 use bevy::prelude::*;
-use bevy::render::render_resource::{
-    AsBindGroup, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
-};
-use bevy::shader::ShaderRef;
-use lfvr_assets::{DisplayedPanorama, PanoramaMapping};
+use bevy::render::render_resource::ShaderType;
+use lfvr_assets::{DisplayedPanorama, EyeView, PanoramaMapping};
 use lfvr_gaze::GazeHead;
 use lightfield::panorama::Display;
 
-/// Radius in metres of the panorama sphere's mesh. Any size shows the same: the shader uses
-/// directions only and draws the sphere around the viewer at infinity, behind the app's own
-/// geometry at any distance, as Bevy's skybox is drawn.
-pub const SPHERE_RADIUS: f32 = 50.0;
-
-/// The reverse-Z depth of the right eye's sphere (see [`PlayerSettings::right_eye_layer`]):
-/// just in front of the panorama at infinity (0), so the right eye sees its own image; the
-/// app's geometry nearer than 100 km (with Bevy's default 0.1 m near plane) stays in front.
-pub const RIGHT_EYE_DEPTH: f32 = 1e-6;
-
-/// Shows the active panorama on a sphere and drives the desktop camera.
+/// Shows the displayed panorama in the view of each eye and drives the desktop camera.
 ///
 /// The viewer's head is the one [`GazeHead`] entity. After `Startup` (in `PostStartup`, so
 /// the app's own `Startup` systems have run), when the app has spawned none: an app's one
 /// 3D camera becomes the head, else the plugin spawns its mouse-look [`PlayerCamera`]. An
 /// app that wants the mouse-look on its own camera adds [`PlayerCamera`] to it (which brings
-/// [`GazeHead`]).
+/// [`GazeHead`]). A head that is a camera is an eye: it gets an [`EyeView`] (the left eye,
+/// which sees the mono view) when it has none, so it shows the panorama; the headset's eye
+/// cameras get theirs from the `xr` module. Any other camera shows the panorama only with an
+/// [`EyeView`] of its own.
 #[derive(Default)]
 pub struct PlayerPlugin {
     /// Never spawn the desktop camera, even when the app has no camera (an XR rig or the app
@@ -72,22 +61,18 @@ pub struct PlayerPlugin {
 
 impl Plugin for PlayerPlugin {
     fn build(&self, app: &mut App) {
-        embedded_asset!(app, "panorama.wgsl");
-        app.add_plugins(MaterialPlugin::<PanoramaMaterial>::default())
-            .init_resource::<PlayerSettings>()
+        view::build(app);
+        app.init_resource::<PlayerSettings>()
             .register_type::<PlayerSettings>()
             .register_type::<PlayerCamera>()
-            .register_type::<PanoramaSphere>()
-            .register_type::<RightEyeSphere>()
+            .add_observer(head_camera_is_an_eye)
             .add_systems(
                 Update,
                 (
                     mouse_look.in_set(PlayerSystems::Input),
-                    (spawn_sphere, warn_when_nothing_is_shown).in_set(PlayerSystems::Display),
+                    warn_when_nothing_is_shown.in_set(PlayerSystems::Display),
                 ),
-            )
-            // After every producer has written the displayed panorama this frame.
-            .add_systems(PostUpdate, update_sphere.in_set(PlayerSystems::Display));
+            );
         if !self.no_camera {
             app.add_systems(PostStartup, spawn_camera.in_set(PlayerSystems::Head));
         }
@@ -112,7 +97,8 @@ pub enum PlayerSystems {
     Head,
     /// `Update`: mouse-look and the `W A S D R F` head movement of the [`PlayerCamera`].
     Input,
-    /// `Update` and `PostUpdate`: the sphere spawned and pointed at [`DisplayedPanorama`].
+    /// `Update`: the check that something is displayed. (Each eye's view is drawn in the
+    /// render world from what [`DisplayedPanorama`] holds at the end of the frame.)
     Display,
 }
 
@@ -130,10 +116,6 @@ pub struct PlayerSettings {
     pub keys_deg_per_s: f32,
     /// Head translation speed of the `W A S D R F` keys in metres per second (0: fixed head).
     pub move_m_per_s: f32,
-    /// The render layer of the right eye's sphere (default [`RIGHT_EYE_LAYER`], 7; read when
-    /// the spheres are spawned): only a camera that renders it (the headset's right eye) sees
-    /// the right eye's image. Choose a layer the app does not use.
-    pub right_eye_layer: usize,
 }
 
 impl Default for PlayerSettings {
@@ -144,7 +126,6 @@ impl Default for PlayerSettings {
             look_deg_per_px: 0.15,
             keys_deg_per_s: 60.0,
             move_m_per_s: 0.2,
-            right_eye_layer: RIGHT_EYE_LAYER,
         }
     }
 }
@@ -223,12 +204,23 @@ fn spawn_camera(
         exact_camera(),
         Projection::Perspective(PerspectiveProjection {
             fov: 75f32.to_radians(),
-            far: SPHERE_RADIUS * 4.0,
             ..default()
         }),
         Transform::from_rotation(cam.rotation()),
         cam,
     ));
+}
+
+/// A camera that becomes the viewer's head is an eye: it gets the left eye's [`EyeView`]
+/// (which sees the mono view) unless it has one.
+fn head_camera_is_an_eye(
+    add: On<Add, GazeHead>,
+    cameras: Query<(), (With<Camera3d>, Without<EyeView>)>,
+    mut commands: Commands,
+) {
+    if cameras.contains(add.entity) {
+        commands.entity(add.entity).insert(EyeView::default());
+    }
 }
 
 /// How long an app may run with nothing to show before the player warns, once, that nothing
@@ -326,9 +318,6 @@ pub struct PanoramaParams {
     pub decode_srgb: u32,
     /// 1: full 360-degree panorama.
     pub wraps: u32,
-    /// The sphere's reverse-Z depth: 0 (at infinity) for the panorama, [`RIGHT_EYE_DEPTH`]
-    /// for the right eye's sphere, in front of it.
-    pub depth: f32,
     /// Longitude range in radians `[min, max]`.
     pub lon_range: Vec2,
     /// Latitude range in radians `[min, max]`.
@@ -360,7 +349,6 @@ impl PanoramaParams {
             kind: 0,
             decode_srgb: u32::from(decode_srgb),
             wraps: 0,
-            depth: 0.0,
             lon_range: Vec2::ZERO,
             lat_range: Vec2::ZERO,
             focal: Vec2::ONE,
@@ -397,181 +385,25 @@ impl PanoramaParams {
     }
 }
 
-/// The sphere's material: a panorama texture and its display mapping.
-#[derive(Asset, TypePath, AsBindGroup, Clone, Debug)]
-pub struct PanoramaMaterial {
-    /// The mapping.
-    #[uniform(0)]
-    pub params: PanoramaParams,
-    /// The texture shown (a refocused panorama or the depth preview).
-    #[texture(1)]
-    #[sampler(2)]
-    pub image: Handle<Image>,
-}
-
-impl Material for PanoramaMaterial {
-    fn vertex_shader() -> ShaderRef {
-        "embedded://lfvr_player/panorama.wgsl".into()
-    }
-
-    fn fragment_shader() -> ShaderRef {
-        "embedded://lfvr_player/panorama.wgsl".into()
-    }
-
-    // The sphere is the background at infinity: it neither hides lights from the app's scene
-    // nor belongs in its depth prepass.
-    fn enable_prepass() -> bool {
-        false
-    }
-
-    fn enable_shadows() -> bool {
-        false
-    }
-
-    fn specialize(
-        _pipeline: &MaterialPipeline,
-        descriptor: &mut RenderPipelineDescriptor,
-        _layout: &MeshVertexBufferLayoutRef,
-        _key: MaterialPipelineKey<Self>,
-    ) -> Result<(), SpecializedMeshPipelineError> {
-        // Seen from inside: draw both faces.
-        descriptor.primitive.cull_mode = None;
-        Ok(())
-    }
-}
-
-/// Marks the panorama sphere (one per app; it shows whatever [`DisplayedPanorama`] holds).
-#[derive(Component, Clone, Debug, Default, Reflect)]
-#[reflect(Component, Clone, Debug, Default)]
-pub struct PanoramaSphere;
-
-/// The default render layer of the right eye's sphere ([`PlayerSettings::right_eye_layer`]).
-/// In stereo the right eye sees its own image ([`DisplayedPanorama::right_eye`]) on a second
-/// sphere on that layer only, drawn in front of the first ([`RIGHT_EYE_DEPTH`]); a camera that
-/// renders it (the headset's right eye, given that layer beside layer 0 by the `xr` module's
-/// `XrPlayerPlugin`) sees the right eye's view, every other camera the left's. Without a
-/// right-eye image that sphere shows the same as the first.
-pub const RIGHT_EYE_LAYER: usize = 7;
-
-/// Marks the right eye's sphere (see [`RIGHT_EYE_LAYER`]).
-#[derive(Component, Clone, Debug, Default, Reflect)]
-#[reflect(Component, Clone, Debug, Default)]
-pub struct RightEyeSphere;
-
-/// Spawns the sphere once something is to be shown.
-fn spawn_sphere(
-    mut commands: Commands,
-    settings: Res<PlayerSettings>,
-    displayed: Res<DisplayedPanorama>,
-    spheres: Query<(), With<PanoramaSphere>>,
-    mut meshes: ResMut<Assets<Mesh>>,
-    mut materials: ResMut<Assets<PanoramaMaterial>>,
-) {
-    let Some(mapping) = displayed.mapping else {
-        return;
-    };
-    if !spheres.is_empty() {
-        return;
-    }
-    let mut material = |depth| {
-        materials.add(PanoramaMaterial {
-            params: PanoramaParams {
-                depth,
-                ..PanoramaParams::of(&mapping)
-            },
-            image: displayed.image.clone(),
-        })
-    };
-    let (left, right) = (material(0.0), material(RIGHT_EYE_DEPTH));
-    let mesh = meshes.add(Sphere::new(SPHERE_RADIUS).mesh().uv(96, 48));
-    // The vertex stage centres the spheres on the viewer: no bounding box holds them.
-    commands.spawn((
-        Mesh3d(mesh.clone()),
-        MeshMaterial3d(left),
-        Transform::IDENTITY,
-        PanoramaSphere,
-        NoFrustumCulling,
-    ));
-    commands.spawn((
-        Mesh3d(mesh),
-        MeshMaterial3d(right),
-        Transform::IDENTITY,
-        PanoramaSphere,
-        RightEyeSphere,
-        NoFrustumCulling,
-        bevy::camera::visibility::RenderLayers::layer(settings.right_eye_layer),
-    ));
-}
-
-/// Points the sphere's material at the texture to show and its mapping.
-fn update_sphere(
-    settings: Res<PlayerSettings>,
-    displayed: Res<DisplayedPanorama>,
-    spheres: Query<(&MeshMaterial3d<PanoramaMaterial>, Has<RightEyeSphere>), With<PanoramaSphere>>,
-    mut materials: ResMut<Assets<PanoramaMaterial>>,
-) {
-    let Some(mapping) = displayed.mapping else {
-        return;
-    };
-    for (material, right_eye) in &spheres {
-        let depth = if right_eye { RIGHT_EYE_DEPTH } else { 0.0 };
-        let colour = match (&displayed.right_eye, right_eye) {
-            (Some(right), true) => right.clone(),
-            _ => displayed.image.clone(),
-        };
-        // The depth preview (the left eye's in stereo) is shown to both eyes.
-        let (image, params) = match (&displayed.depth_preview, settings.show_depth) {
-            // The depth preview is an sRGB texture, decoded by the sampler already.
-            (Some(d), true) => (
-                d.clone(),
-                PanoramaParams::of(&PanoramaMapping {
-                    decode_srgb: false,
-                    ..mapping
-                }),
-            ),
-            _ => (colour, PanoramaParams::of(&mapping)),
-        };
-        let params = PanoramaParams { depth, ..params };
-        let Some(current) = materials.get(&material.0) else {
-            continue;
-        };
-        if (current.image != image || current.params != params)
-            && let Some(mut m) = materials.get_mut(&material.0)
-        {
-            m.image = image;
-            m.params = params;
-        }
-    }
-}
-
 /// Commonly used types.
 pub mod prelude {
     #[cfg(feature = "panel")]
     pub use crate::PanelPlugin;
-    pub use crate::{
-        PanoramaMaterial, PlayerCamera, PlayerPlugin, PlayerSettings, PlayerSystems, exact_camera,
-    };
+    pub use crate::{PlayerCamera, PlayerPlugin, PlayerSettings, PlayerSystems, exact_camera};
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// The sphere shader parses and validates with naga (its Bevy imports are resolved by
-    /// Bevy's preprocessor at run time; here they are replaced by stand-ins of the same shape).
+    /// The panorama shader parses and validates with naga (its Bevy import is resolved by
+    /// Bevy's preprocessor at run time; here it is replaced by a stand-in of the same shape).
     #[test]
     fn panorama_wgsl_validates() {
-        let src = include_str!("panorama.wgsl")
-            .replace(
-                "#import bevy_pbr::{forward_io::{Vertex, VertexOutput}, mesh_functions, mesh_view_bindings::view}",
-                "struct Vertex { @builtin(instance_index) instance_index: u32, @location(0) position: vec3<f32> }\n\
-                 struct VertexOutput { @builtin(position) position: vec4<f32>, @location(0) world_position: vec4<f32>, @location(1) world_normal: vec3<f32> }\n\
-                 struct View { clip_from_world: mat4x4<f32>, world_position: vec3<f32> }\n\
-                 @group(0) @binding(0) var<uniform> view: View;\n\
-                 fn get_world_from_local(i: u32) -> mat4x4<f32> { return mat4x4<f32>(); }",
-            )
-            .replace("mesh_functions::get_world_from_local", "get_world_from_local")
-            .replace("#{MATERIAL_BIND_GROUP}", "3");
+        let src = include_str!("panorama.wgsl").replace(
+            "#import bevy_render::view::View",
+            "struct View { viewport: vec4<f32>, view_from_clip: mat4x4<f32>, world_from_view: mat4x4<f32> }",
+        );
         let module = naga::front::wgsl::parse_str(&src).expect("panorama.wgsl parses");
         naga::valid::Validator::new(
             naga::valid::ValidationFlags::all(),
@@ -673,67 +505,72 @@ mod tests {
         assert_eq!(cameras(&mut app), 2);
     }
 
-    /// In stereo the right eye's sphere shows `right_eye` on its own layer; the first sphere,
-    /// which every other camera sees, the left eye's image; without a right-eye image both show
-    /// the one image.
+    /// Each eye's camera draws its own eye's image: in stereo the right eye its own view,
+    /// every other eye (the left, the desktop window's mono eye) the left or mono image; without
+    /// a right-eye image both see the one image, the depth preview is shown to both eyes on
+    /// request, and nothing is drawn while nothing is displayed.
     #[test]
-    fn the_right_eye_sphere_shows_the_right_eye_image_on_its_layer() {
-        use bevy::camera::visibility::RenderLayers;
-        let mut app = App::new();
-        app.add_plugins((MinimalPlugins, AssetPlugin::default()))
-            .init_asset::<Mesh>()
-            .init_asset::<Image>()
-            .init_asset::<PanoramaMaterial>()
-            .init_resource::<PlayerSettings>()
-            .add_systems(Update, (spawn_sphere, update_sphere).chain());
-        let (left, right) = {
-            let mut images = app.world_mut().resource_mut::<Assets<Image>>();
-            (images.add(Image::default()), images.add(Image::default()))
-        };
+    fn each_eye_draws_its_own_image() {
+        use lfvr_assets::Eye;
+        let mut images = Assets::<Image>::default();
+        let (left, right, depth) = (
+            images.add(Image::default()),
+            images.add(Image::default()),
+            images.add(Image::default()),
+        );
         let display = Display::Equirect(lightfield::panorama::Equirect::full(64, 32));
-        app.insert_resource(DisplayedPanorama {
-            image: left.clone(),
-            mapping: Some(PanoramaMapping {
-                display,
-                rotation: Quat::IDENTITY,
-                decode_srgb: true,
-            }),
-            depth_preview: None,
-            right_eye: Some(right.clone()),
-        });
-        app.update();
-        let shown = |app: &mut App| {
-            let world = app.world_mut();
-            let mut q = world.query::<(
-                &MeshMaterial3d<PanoramaMaterial>,
-                Option<&RenderLayers>,
-                Has<RightEyeSphere>,
-            )>();
-            let spheres: Vec<_> = q
-                .iter(world)
-                .map(|(m, l, r)| (m.0.clone(), l.cloned(), r))
-                .collect();
-            let materials = world.resource::<Assets<PanoramaMaterial>>();
-            spheres
-                .into_iter()
-                .map(|(m, l, r)| (materials.get(&m).unwrap().image.clone(), l, r))
-                .collect::<Vec<_>>()
+        let mapping = PanoramaMapping {
+            display,
+            rotation: Quat::IDENTITY,
+            decode_srgb: true,
         };
-        let spheres = shown(&mut app);
-        assert_eq!(spheres.len(), 2);
-        for (image, layers, right_eye) in spheres {
-            if right_eye {
-                assert_eq!(image, right);
-                assert_eq!(layers, Some(RenderLayers::layer(RIGHT_EYE_LAYER)));
-            } else {
-                assert_eq!(image, left);
-                assert_eq!(layers, None, "the left sphere is on the default layer");
-            }
-        }
-        app.world_mut()
-            .resource_mut::<DisplayedPanorama>()
-            .right_eye = None;
+        let mut shown = DisplayedPanorama {
+            image: left.clone(),
+            mapping: None,
+            depth_preview: Some(depth.clone()),
+            right_eye: Some(right.clone()),
+        };
+        let (l, r) = (EyeView::new(Eye::Left), EyeView::new(Eye::Right));
+        assert_eq!(
+            view::eye_view(&shown, false, &l),
+            None,
+            "nothing displayed yet"
+        );
+        shown.mapping = Some(mapping);
+        let image = |show_depth, eye| view::eye_view(&shown, show_depth, eye).unwrap().image;
+        assert_eq!(image(false, &l), left.id());
+        assert_eq!(image(false, &r), right.id());
+        assert_eq!(image(true, &r), depth.id());
+        let params = view::eye_view(&shown, true, &l).unwrap().params;
+        assert_eq!(
+            params.decode_srgb, 0,
+            "the depth preview is decoded by its sampler"
+        );
+        assert_eq!(
+            view::eye_view(&shown, false, &r).unwrap().params,
+            PanoramaParams::of(&mapping)
+        );
+        shown.right_eye = None;
+        let image = |eye| view::eye_view(&shown, false, eye).unwrap().image;
+        assert_eq!((image(&l), image(&r)), (left.id(), left.id()));
+    }
+
+    /// A camera that becomes the head is the left eye; a head that is not a camera (an XR
+    /// rig's) and a camera with its own eye keep what they have.
+    #[test]
+    fn the_head_camera_is_an_eye() {
+        let mut app = App::new();
+        app.add_plugins(MinimalPlugins)
+            .add_observer(head_camera_is_an_eye);
+        let camera = app.world_mut().spawn((Camera3d::default(), GazeHead)).id();
+        let rig = app.world_mut().spawn((GazeHead, Transform::default())).id();
+        let right = lfvr_assets::EyeView::new(lfvr_assets::Eye::Right);
+        let own = app.world_mut().spawn((Camera3d::default(), right)).id();
+        app.world_mut().entity_mut(own).insert(GazeHead);
         app.update();
-        assert!(shown(&mut app).iter().all(|(image, _, _)| *image == left));
+        let world = app.world();
+        assert_eq!(world.get::<EyeView>(camera), Some(&EyeView::default()));
+        assert_eq!(world.get::<EyeView>(rig), None);
+        assert_eq!(world.get::<EyeView>(own), Some(&right));
     }
 }

@@ -1,21 +1,18 @@
-// The panorama on the inside of a sphere around the viewer.
+// The panorama behind each eye's view, drawn as Bevy's skybox is: a full-screen triangle on
+// the far plane (reverse-Z depth 0), after the opaque pass, where no geometry is.
 //
-// The colour of a fragment is the panorama's colour in the direction from the eye to the
-// fragment: the panorama is at infinity (a skybox), exact and seam-free, and each eye of a
-// stereo rig gets its own correct direction. Directions follow the core's one convention
-// (`lightfield::panorama`, Bevy axes, -z forward, +x right, +y up):
+// The colour of a pixel is the panorama's colour in the direction of that pixel's ray from
+// the eye: the panorama is at infinity, exact and seam-free, and each eye of a stereo rig gets
+// its own correct direction (and its own image: the camera's `EyeView`). Directions follow
+// the core's one convention (`lightfield::panorama`, Bevy axes, -z forward, +x right, +y up):
 //   lon = atan2(x, -z) (0 ahead, positive right), lat = atan2(y, |xz|),
 //   u = (lon - lon_min) / (lon_max - lon_min), v = (lat_max - lat) / (lat_max - lat_min).
 // The direction is first turned into the image's own frame (`rotation`: identity for a
 // light-field panorama, the target camera's rotation for a synthesized view).
 // Pinhole images (planar light fields) map by their intrinsics instead:
 //   u = (cx + fx x / -z) / W, v = (cy - fy y / -z) / H.
-//
-// Like Bevy's skybox, the sphere is drawn at infinity: the vertex stage centres it on the
-// viewer and puts it on the far plane (reverse-Z depth `depth`, 0 for the panorama), so the
-// app's own geometry at any distance stays in front of it and no far plane clips it.
 
-#import bevy_pbr::{forward_io::{Vertex, VertexOutput}, mesh_functions, mesh_view_bindings::view}
+#import bevy_render::view::View
 
 struct PanoramaParams {
     // 0: equirectangular, 1: pinhole.
@@ -24,8 +21,6 @@ struct PanoramaParams {
     decode_srgb: u32,
     // 1: a full 360-degree panorama (wrap horizontally).
     wraps: u32,
-    // Reverse-Z depth of the sphere: 0 at infinity; the right eye's sphere slightly nearer.
-    depth: f32,
     // Longitude range (radians) [min, max], latitude range [min, max].
     lon_range: vec2<f32>,
     lat_range: vec2<f32>,
@@ -39,9 +34,10 @@ struct PanoramaParams {
     rotation: vec4<f32>,
 }
 
-@group(#{MATERIAL_BIND_GROUP}) @binding(0) var<uniform> params: PanoramaParams;
-@group(#{MATERIAL_BIND_GROUP}) @binding(1) var panorama: texture_2d<f32>;
-@group(#{MATERIAL_BIND_GROUP}) @binding(2) var panorama_sampler: sampler;
+@group(0) @binding(0) var<uniform> view: View;
+@group(0) @binding(1) var<uniform> params: PanoramaParams;
+@group(0) @binding(2) var panorama: texture_2d<f32>;
+@group(0) @binding(3) var panorama_sampler: sampler;
 
 const PI: f32 = 3.14159265358979;
 
@@ -83,23 +79,26 @@ fn to_image_frame(d: vec3<f32>) -> vec3<f32> {
     return d + params.rotation.w * t + cross(q, t);
 }
 
+// The world direction of the ray through a fragment (framebuffer coordinates), from the
+// view's own projection: a point on the near plane in view space, turned to the world.
+fn ray_direction(position: vec2<f32>) -> vec3<f32> {
+    let uv = (position - view.viewport.xy) / view.viewport.zw;
+    let on_near = view.view_from_clip * vec4<f32>(uv * vec2<f32>(2.0, -2.0) + vec2<f32>(-1.0, 1.0), 1.0, 1.0);
+    let d = (view.world_from_view * vec4<f32>(on_near.xyz / on_near.w, 0.0)).xyz;
+    return normalize(d);
+}
+
+// A triangle that covers the screen, on the far plane:
+//  clip (-1, -1), (3, -1), (-1, 3).
 @vertex
-fn vertex(vertex: Vertex) -> VertexOutput {
-    var out: VertexOutput;
-    // The sphere's rotation and scale, but centred on the viewer wherever the mesh is.
-    let world_from_local = mesh_functions::get_world_from_local(vertex.instance_index);
-    let offset = (world_from_local * vec4<f32>(vertex.position, 0.0)).xyz;
-    let world = view.world_position + offset;
-    out.world_position = vec4<f32>(world, 1.0);
-    out.world_normal = -normalize(offset);
-    let clip = view.clip_from_world * out.world_position;
-    out.position = vec4<f32>(clip.xy, params.depth * clip.w, clip.w);
-    return out;
+fn vertex(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f32> {
+    let xy = vec2<f32>(f32(index & 1u), f32((index >> 1u) & 1u)) * 4.0 - vec2<f32>(1.0);
+    return vec4<f32>(xy, 0.0, 1.0);
 }
 
 @fragment
-fn fragment(in: VertexOutput) -> @location(0) vec4<f32> {
-    let dir = to_image_frame(normalize(in.world_position.xyz - view.world_position));
+fn fragment(@builtin(position) position: vec4<f32>) -> @location(0) vec4<f32> {
+    let dir = to_image_frame(ray_direction(position.xy));
     let uv = direction_to_uv(dir);
     let inside_u = params.wraps == 1u || (uv.x >= 0.0 && uv.x <= 1.0);
     if !inside_u || uv.y < 0.0 || uv.y > 1.0 {

@@ -7,10 +7,9 @@
 //! per-eye cameras get the exact-colour settings of [`crate::exact_camera`], and an [`XrHead`]
 //! entity at the midpoint of the eyes, turned as they are, becomes the [`GazeHead`]: gaze
 //! mapping, the refocus viewport and the 3DoF+ head pose follow the headset, and a 3DoF+ view
-//! is synthesized at the centre of the head, not at one eye. Each eye samples the panorama in
-//! its own direction (the sphere shader is per view); the right eye (view 1) also renders
-//! [`PlayerSettings::right_eye_layer`](crate::PlayerSettings::right_eye_layer) (default
-//! [`RIGHT_EYE_LAYER`]), so in stereo it sees the right eye's image
+//! is synthesized at the centre of the head, not at one eye. Each eye camera is an
+//! [`EyeView`] (view 0 the left eye, view 1 the right), so each samples the panorama in its
+//! own direction, and in stereo the right eye sees the right eye's image
 //! ([`lfvr_assets::DisplayedPanorama::right_eye`]) and the left eye the left's.
 //!
 //! **Where the wearer stands** ([`XrRecentre`]): a headset tracks the head in its own space,
@@ -38,9 +37,7 @@ pub mod loader;
 
 #[cfg(test)]
 use crate::PlayerCamera;
-use crate::{PlayerSettings, RIGHT_EYE_LAYER};
 use bevy::app::PluginGroupBuilder;
-use bevy::camera::visibility::RenderLayers;
 use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
 use bevy::prelude::*;
 use bevy_mod_openxr::action_binding::{OxrSendActionBindings, OxrSuggestActionBinding};
@@ -56,6 +53,7 @@ use bevy_mod_xr::session::{
     XrPreDestroySession, XrSessionCreated, XrState, XrTrackingRoot, session_available,
 };
 use bevy_mod_xr::spaces::XrSpaceLocationFlags;
+use lfvr_assets::{Eye, EyeView};
 use lfvr_gaze::{Gaze, GazeHead, GazeSettings, GazeSource, GazeSourceKind, GazeSystems};
 
 /// The OpenXR eye-gaze interaction profile and its pose input.
@@ -484,21 +482,20 @@ fn adopt_xr_cameras(
     added: Query<(Entity, &XrCamera), Added<XrCamera>>,
     desktop: Query<Entity, (With<GazeHead>, Without<XrHead>)>,
     heads: Query<(), With<XrHead>>,
-    settings: Option<Res<PlayerSettings>>,
     mut recentre: ResMut<XrRecentre>,
 ) {
-    let right_layer = settings.map_or(RIGHT_EYE_LAYER, |s| s.right_eye_layer);
     // A session's first eyes: its first tracked head pose is the rig's centre.
     if !added.is_empty() && recentre.at_start {
         recentre.pending = true;
     }
     for (entity, eye) in &added {
         let mut e = commands.entity(entity);
-        e.insert((Tonemapping::None, DebandDither::Disabled, Msaa::Off));
-        if eye.0 == 1 {
-            // The right eye also sees the right eye's sphere (a stereo view's right image).
-            e.insert(RenderLayers::from_layers(&[0, right_layer]));
-        }
+        e.insert((
+            Tonemapping::None,
+            DebandDither::Disabled,
+            Msaa::Off,
+            EyeView::new(Eye::of_view(eye.0)),
+        ));
     }
     if !added.is_empty() && heads.is_empty() {
         commands.spawn((XrHead, GazeHead, Transform::default(), Name::new("XR head")));
@@ -715,13 +712,12 @@ mod tests {
         assert!(world.get::<GazeHead>(left).is_none());
         assert!(at.translation().distance(centre) < 1e-5, "{at:?}");
         assert!(at.rotation().angle_between(forward) < 1e-4, "{at:?}");
-        // The right eye sees the right eye's sphere, the left eye the default layer only.
-        let layers = world
-            .get::<RenderLayers>(right_eye)
-            .expect("right-eye layers");
-        assert!(layers.intersects(&RenderLayers::layer(RIGHT_EYE_LAYER)));
-        assert!(layers.intersects(&RenderLayers::layer(0)));
-        assert!(world.get::<RenderLayers>(left).is_none());
+        // Each eye camera is its eye's view.
+        assert_eq!(world.get::<EyeView>(left), Some(&EyeView::new(Eye::Left)));
+        assert_eq!(
+            world.get::<EyeView>(right_eye),
+            Some(&EyeView::new(Eye::Right))
+        );
         // A session ends (the eyes go) and another starts: the one head stays, and follows.
         world.entity_mut(left).despawn();
         world.entity_mut(right_eye).despawn();

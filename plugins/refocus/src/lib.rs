@@ -19,7 +19,7 @@
 //! equal within `1/255`.
 //!
 //! The displayed texture goes to [`DisplayedPanorama`] (a slice on a hit, the live texture
-//! otherwise), which the player's sphere samples. It is `Rgba8Unorm` holding the light field's
+//! otherwise), which the player samples in each eye's view. It is `Rgba8Unorm` holding the light field's
 //! stored values (sRGB-encoded for PNG captures). [`RefocusShown`] tells when a new focus is on
 //! screen; [`refocus_idle`] is the run condition for "nothing left to render".
 //!
@@ -76,6 +76,7 @@ impl Plugin for RefocusPlugin {
         let feedback = RefocusFeedback::default();
         app.init_resource::<RefocusSettings>()
             .register_type::<RefocusSettings>()
+            .register_type::<RefocusState>()
             .init_resource::<RefocusState>()
             .init_resource::<RefocusJobs>()
             .insert_resource(feedback.clone())
@@ -193,7 +194,8 @@ impl RefocusSettings {
 }
 
 /// The focus being shown.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Reflect)]
+#[reflect(Clone, Debug, PartialEq)]
 pub struct Focus {
     /// The requested normalised depth (`None` when focused by slope).
     pub normalized_depth: Option<f64>,
@@ -210,7 +212,8 @@ pub struct Focus {
 }
 
 /// Running statistics of the refocus requests.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Reflect)]
+#[reflect(Clone, Debug, Default, PartialEq)]
 pub struct RefocusStats {
     /// Requests served (a new focus; an unchanged gaze depth is not a request).
     pub requests: u64,
@@ -247,8 +250,10 @@ pub const REFOCUS_GPU_DIAGNOSTIC: &str = "render/refocus/elapsed_gpu";
 /// Most recent pass times kept in [`RefocusStats::recent_gpu_ms`].
 pub const RECENT_PASSES: usize = 120;
 
-/// The refocus state of the active panorama.
-#[derive(Resource, Debug, Clone, Default)]
+/// The refocus state of the active panorama (reflected for inspectors; its bookkeeping is
+/// private and not).
+#[derive(Resource, Debug, Clone, Default, Reflect)]
+#[reflect(Resource, Debug, Default)]
 pub struct RefocusState {
     /// The panorama the slices belong to.
     pub panorama: Option<AssetId<LightFieldPanorama>>,
@@ -265,18 +270,25 @@ pub struct RefocusState {
     /// Statistics.
     pub stats: RefocusStats,
     /// The cache size and aperture the slices were planned with.
+    #[reflect(ignore)]
     planned: (usize, f64),
     /// The last served request (normalised depth or slope, and mode), to skip repeats.
+    #[reflect(ignore)]
     last_key: Option<(i64, RefocusMode, usize)>,
     /// Highest job id the GPU has finished.
+    #[reflect(ignore)]
     last_finished: u64,
     /// Whether the compute pipeline has compiled.
+    #[reflect(ignore)]
     pipeline_ready: bool,
     /// The render whose pixels are not on screen yet: its job id, focus and request key.
+    #[reflect(ignore)]
     awaiting: Option<(u64, Focus, FocusKey)>,
     /// The request key of the last focus announced with [`RefocusShown`].
+    #[reflect(ignore)]
     announced: Option<FocusKey>,
     /// The saccade and accommodation filter state.
+    #[reflect(ignore)]
     filter: FocusFilter,
 }
 
@@ -458,7 +470,7 @@ fn note_queued(jobs: Res<RefocusJobs>, mut state: ResMut<RefocusState>) {
     state.stats.passes_queued = jobs.last_id();
 }
 
-/// An `Rgba8Unorm` texture the refocus pass writes and the sphere samples (bilinear, wrapping
+/// An `Rgba8Unorm` texture the refocus pass writes and the player samples (bilinear, wrapping
 /// horizontally when the panorama does).
 pub fn refocus_target(width: u32, height: u32, wraps: bool) -> Image {
     let mut image = Image::new_uninit(

@@ -10,7 +10,8 @@ use lightfield::refocus::cache::SliceState;
 use lightfield::refocus::policy::{self, Decision};
 
 /// One focal slice of the cache: its policy state and the texture it is rendered into.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Reflect)]
+#[reflect(Clone, Debug, PartialEq)]
 pub struct CacheSlice {
     /// Normalised depth, slope and readiness.
     pub state: SliceState,

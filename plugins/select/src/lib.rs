@@ -41,7 +41,7 @@ use bevy::diagnostic::FrameCount;
 use bevy::prelude::*;
 use bevy::tasks::futures::check_ready;
 use bevy::tasks::{AsyncComputeTaskPool, Task};
-use lfvr_assets::{ActiveDataset, MultiViewDataset};
+use lfvr_assets::{ActiveDataset, EyeView, MultiViewDataset};
 use lfvr_gaze::GazeHead;
 use lightfield::mpeg::Camera;
 use lightfield::pose::{Eye, Pose};
@@ -62,14 +62,17 @@ impl Plugin for ViewSelectionPlugin {
         app.init_resource::<ViewSelectionSettings>()
             .register_type::<ViewSelectionSettings>()
             .register_type::<HeadPose>()
+            .register_type::<ViewSelection>()
+            .register_type::<ViewerEyes>()
             .init_resource::<HeadPose>()
+            .init_resource::<ViewerEyes>()
             .init_resource::<ViewSelection>()
             .init_resource::<ViewSelectionState>()
             .add_message::<ViewSetChanged>()
             .add_systems(
                 Update,
                 (
-                    track_head,
+                    (track_head, measure_eyes),
                     prepare_selector,
                     request_selection,
                     collect_selection,
@@ -121,9 +124,11 @@ pub struct ViewSelectionSettings {
     /// Selection runs (off: the last set stays).
     pub enabled: bool,
     /// Stereo: the eyes are this far apart, metres ([`lightfield::pose::DEFAULT_IPD_M`] is a
-    /// good value). Each selection then also gives both eyes' target cameras
-    /// ([`ViewSelection::eyes`], for a view per eye), and an eye that moves `reselect_m` (a turn
-    /// of the head moves them) selects again. `None` (the default): one view at the head.
+    /// good value), where the app's cameras do not say how far ([`ViewerEyes`]: in a headset
+    /// the runtime's own eye distance is used instead). Each selection then also gives both
+    /// eyes' target cameras ([`ViewSelection::eyes`], for a view per eye), and an eye that
+    /// moves `reselect_m` (a turn of the head moves them) selects again. `None` (the default):
+    /// one view at the head.
     pub stereo_ipd_m: Option<f64>,
 }
 
@@ -151,8 +156,49 @@ impl Default for ViewSelectionSettings {
 #[reflect(Resource, Clone, Debug, Default, PartialEq)]
 pub struct HeadPose(pub Pose);
 
-/// The last view selection that arrived.
-#[derive(Resource, Clone, Debug, Default)]
+/// The viewer's eyes as the app's cameras place them: with one left and one right
+/// [`EyeView`] camera (a headset's eyes, placed by the OpenXR runtime each frame), the
+/// distance between them in metres, to 0.1 mm. In stereo
+/// ([`ViewSelectionSettings::stereo_ipd_m`]) the eyes are synthesized this far apart, so the
+/// views match the wearer's own eye distance. `None` with fewer or more eye cameras (a desktop
+/// window's one camera).
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Reflect)]
+#[reflect(Resource, Clone, Debug, Default, PartialEq)]
+pub struct ViewerEyes {
+    /// The distance between the left and the right eye camera, metres.
+    pub ipd_m: Option<f64>,
+}
+
+impl ViewerEyes {
+    /// The eye distance to synthesize with: the cameras' where they give one, else the
+    /// settings' `stereo_ipd_m`; `None` (mono) when the settings ask for no stereo.
+    pub fn stereo_ipd_m(&self, settings: &ViewSelectionSettings) -> Option<f64> {
+        settings.stereo_ipd_m.map(|ipd| self.ipd_m.unwrap_or(ipd))
+    }
+}
+
+/// Measures [`ViewerEyes`] from the eye cameras' transforms.
+fn measure_eyes(eyes: Query<(&EyeView, &GlobalTransform)>, mut viewer: ResMut<ViewerEyes>) {
+    let at = |eye: Eye| {
+        let mut of_eye = eyes.iter().filter(|(v, _)| v.eye == eye);
+        match (of_eye.next(), of_eye.next()) {
+            (Some((_, t)), None) => Some(t.translation().as_dvec3()),
+            _ => None,
+        }
+    };
+    let ipd_m = at(Eye::Left)
+        .zip(at(Eye::Right))
+        .map(|(l, r)| (l.distance(r) * 1e4).round() / 1e4)
+        .filter(|d| *d > 0.0);
+    if viewer.ipd_m != ipd_m {
+        viewer.ipd_m = ipd_m;
+    }
+}
+
+/// The last view selection that arrived (reflected for inspectors, but for its cameras and
+/// masks).
+#[derive(Resource, Clone, Debug, Default, Reflect)]
+#[reflect(Resource, Debug, Default)]
 pub struct ViewSelection {
     /// Counts arrivals (0: none yet); consumers redo their work when it changes.
     pub generation: u64,
@@ -161,10 +207,12 @@ pub struct ViewSelection {
     /// The head pose selected for.
     pub pose: Pose,
     /// The target camera at that pose.
+    #[reflect(ignore)]
     pub target: Option<Camera>,
     /// With [`ViewSelectionSettings::stereo_ipd_m`]: the left and right eyes' target cameras
     /// (the target's projection at each eye's position, [`Pose::eye`]). The views are selected
     /// for `target`, at the head's centre, between the eyes.
+    #[reflect(ignore)]
     pub eyes: Option<[Camera; 2]>,
     /// The chosen views: indices into the dataset's views, in the order chosen.
     pub views: Vec<usize>,
@@ -184,6 +232,7 @@ pub struct ViewSelection {
     /// margin); outside, parts of the view were seen by no camera from nearby.
     pub inside_volume: bool,
     /// Every source view's mask of the target (with [`ViewSelectionSettings::keep_masks`]).
+    #[reflect(ignore)]
     pub masks: Option<Arc<[Mask]>>,
 }
 
@@ -360,6 +409,7 @@ fn prepare_selector(
 fn request_selection(
     settings: Res<ViewSelectionSettings>,
     head: Res<HeadPose>,
+    viewer: Res<ViewerEyes>,
     selection: Res<ViewSelection>,
     frame: Option<Res<FrameCount>>,
     mut state: ResMut<ViewSelectionState>,
@@ -381,7 +431,7 @@ fn request_selection(
         d,
         hole_filter: filter,
         offline: settings.offline.as_ref().map(|t| Arc::as_ptr(t) as usize),
-        stereo_ipd_m: settings.stereo_ipd_m,
+        stereo_ipd_m: viewer.stereo_ipd_m(&settings),
     };
     if let Some(last) = &state.last {
         let same_settings = Request {
@@ -389,7 +439,11 @@ fn request_selection(
             ..request.clone()
         } == *last;
         let turns = !selector.panorama_camera().is_full_sphere();
-        if same_settings && !moved(&settings, &last.pose, &head.0, turns) {
+        let effective = ViewSelectionSettings {
+            stereo_ipd_m: request.stereo_ipd_m,
+            ..(*settings).clone()
+        };
+        if same_settings && !moved(&effective, &last.pose, &head.0, turns) {
             return;
         }
     }
@@ -495,7 +549,7 @@ fn collect_selection(
 pub mod prelude {
     pub use crate::{
         HeadPose, SelectionAlgorithm, ViewSelection, ViewSelectionPlugin, ViewSelectionSettings,
-        ViewSelectionSystems, ViewSetChanged,
+        ViewSelectionSystems, ViewSetChanged, ViewerEyes,
     };
 }
 
@@ -526,5 +580,48 @@ mod tests {
         assert!(!moved(&stereo, &a, &yaw(18.0), false));
         assert!(moved(&stereo, &a, &yaw(18.5), false));
         assert!(!moved(&s, &a, &yaw(18.5), false));
+    }
+
+    /// A headset's two eye cameras give the eye distance the stereo views are synthesized
+    /// with; one camera (a desktop window) or two left eyes give none, and the setting holds.
+    #[test]
+    fn the_eye_cameras_give_the_eye_distance() {
+        use lfvr_assets::Eye;
+        let mut app = App::new();
+        app.add_plugins((MinimalPlugins, TransformPlugin))
+            .init_resource::<ViewerEyes>()
+            .add_systems(PostUpdate, measure_eyes.after(TransformSystems::Propagate));
+        let eyes = |app: &App| *app.world().resource::<ViewerEyes>();
+        let at = |x: f32| Transform::from_xyz(x, 1.6, 0.0);
+        let left = app
+            .world_mut()
+            .spawn((EyeView::new(Eye::Left), at(-0.0321)))
+            .id();
+        app.update();
+        assert_eq!(eyes(&app).ipd_m, None, "one eye");
+        let right = app
+            .world_mut()
+            .spawn((EyeView::new(Eye::Right), at(0.0321)))
+            .id();
+        app.update();
+        let ipd = eyes(&app).ipd_m.expect("two eyes");
+        assert!((ipd - 0.0642).abs() < 1e-9, "{ipd}");
+        let settings = ViewSelectionSettings {
+            stereo_ipd_m: Some(0.063),
+            ..default()
+        };
+        assert_eq!(eyes(&app).stereo_ipd_m(&settings), Some(ipd));
+        let mono = ViewSelectionSettings::default();
+        assert_eq!(eyes(&app).stereo_ipd_m(&mono), None, "stereo stays opt-in");
+        app.world_mut()
+            .entity_mut(right)
+            .insert(EyeView::new(Eye::Left));
+        app.update();
+        assert_eq!(eyes(&app).ipd_m, None, "two left eyes");
+        assert_eq!(eyes(&app).stereo_ipd_m(&settings), Some(0.063));
+        app.world_mut().entity_mut(left).despawn();
+        app.world_mut().entity_mut(right).despawn();
+        app.update();
+        assert_eq!(eyes(&app).ipd_m, None);
     }
 }

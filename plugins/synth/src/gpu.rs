@@ -7,7 +7,7 @@
 //! target camera and the output texture) is extracted once; the [`synthesize_on_gpu`] system in
 //! the `RenderGraph` schedule (before the cameras) then draws each view's grid mesh into a
 //! colour + quality and a depth target with a depth test, adds it to the blend, resolves the
-//! weighted means and inpaints into the output, which the player's sphere shows.
+//! weighted means and inpaints into the output, which the player shows in each eye's view.
 //!
 //! Where it differs from the CPU synthesizer (and why the test allows a tolerance): the depth
 //! test between one view's fragments is the hardware's nearest-wins instead of RVS's soft test;

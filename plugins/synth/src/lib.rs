@@ -1,12 +1,13 @@
 //! 3DoF+ view synthesis as Bevy systems (thesis 4.1.2, Fig. 4.1): the views the selector
-//! chose, blended into the view at the viewer's head pose and shown on the player's sphere.
+//! chose, blended into the view at the viewer's head pose and shown by the player in each eye's
+//! view.
 //!
 //! [`ViewSynthesisPlugin`] waits for each new [`ViewSelection`] (from
 //! [`lfvr_select::ViewSelectionPlugin`]) and synthesizes its target camera from the selected
 //! views of the [`ActiveDataset`] with the core's RVS-style synthesizer
 //! ([`lightfield::synth`]: triangle warp, quality- and depth-weighted blending, inpainting).
 //! The result goes to [`DisplayedPanorama`] with the target's [`PanoramaMapping`] (its
-//! projection, rotated to the head's orientation at the selection), so the player's sphere
+//! projection, rotated to the head's orientation at the selection), so the player
 //! shows it by direction; its depth becomes the depth preview. A still head costs nothing: a
 //! synthesis runs for each new selection (the head moved past the re-selection thresholds, or
 //! the selection settings changed) and when the synthesis settings change.
@@ -16,9 +17,9 @@
 //! path synthesizes the same set at each eye: the left view takes the place of the mono one
 //! ([`ViewSynthesis::image`], [`DisplayedPanorama::image`], which the window shows), the right
 //! one goes to [`ViewSynthesis::right`] and [`DisplayedPanorama::right_eye`], which the player
-//! shows to the headset's right eye. With depth of field both are blurred at the left eye's
-//! gaze depth. The GPU path renders both eyes in one submission (the right one only on
-//! [`DisplayedPanorama::right_eye`]: [`ViewSynthesis::right`] holds CPU results).
+//! shows to the right eye's camera ([`lfvr_assets::EyeView`]). With depth of field both are
+//! blurred at the left eye's gaze depth. The GPU path renders both eyes in one submission and
+//! fills the same places (with no CPU result: [`RightEye::result`] is `None`).
 //!
 //! **Where it runs.** By default the core's fast CPU synthesizer ([`Synthesizer`], all cores,
 //! buffers kept between frames) on Bevy's [`AsyncComputeTaskPool`], so a frame never waits for
@@ -84,6 +85,7 @@ impl Plugin for ViewSynthesisPlugin {
         gpu::build(app);
         app.init_resource::<ViewSynthesisSettings>()
             .register_type::<ViewSynthesisSettings>()
+            .register_type::<ViewSynthesis>()
             .init_resource::<ViewSynthesis>()
             .init_resource::<ViewSynthesisState>()
             .add_message::<ViewSynthesized>()
@@ -171,14 +173,17 @@ impl Default for ViewSynthesisSettings {
     }
 }
 
-/// The synthesized view on display.
-#[derive(Resource, Clone, Debug, Default)]
+/// The synthesized view on display (reflected for inspectors, but for its cameras and CPU
+/// results).
+#[derive(Resource, Clone, Debug, Default, Reflect)]
+#[reflect(Resource, Debug, Default)]
 pub struct ViewSynthesis {
     /// The [`ViewSelection::generation`] it shows (0: none yet).
     pub generation: u64,
     /// The head pose it was synthesized for.
     pub pose: Pose,
     /// Its target camera.
+    #[reflect(ignore)]
     pub target: Option<Camera>,
     /// The views it was synthesized from (indices into the dataset's views).
     pub views: Vec<usize>,
@@ -201,11 +206,12 @@ pub struct ViewSynthesis {
     pub depth_preview: Handle<Image>,
     /// The last synthesis, on the CPU (colour in 0..1, depth in metres, coverage mask), for
     /// experiments and tests.
+    #[reflect(ignore)]
     pub result: Option<std::sync::Arc<Synthesis>>,
-    /// In stereo (the selection has [`ViewSelection::eyes`]) on the CPU path: the right eye's
-    /// view; the rest of this resource is then the left eye's (`target`, `image`, `result`,
-    /// `coverage`; `synth_ms` covers both eyes). On the GPU path `None` (the right image is on
-    /// [`DisplayedPanorama::right_eye`]; `target` and `image` are still the left eye's).
+    /// In stereo (the selection has [`ViewSelection::eyes`]): the right eye's view, on either
+    /// path; the rest of this resource is then the left eye's (`target`, `image`, `result`,
+    /// `coverage`; `synth_ms` covers both eyes).
+    #[reflect(ignore)]
     pub right: Option<RightEye>,
 }
 
@@ -216,8 +222,8 @@ pub struct RightEye {
     pub target: Camera,
     /// Its colour image (`Rgba8Unorm`), also in [`DisplayedPanorama::right_eye`].
     pub image: Handle<Image>,
-    /// The synthesis on the CPU.
-    pub result: std::sync::Arc<Synthesis>,
+    /// The synthesis on the CPU (`None` on the GPU path, as [`ViewSynthesis::result`]).
+    pub result: Option<std::sync::Arc<Synthesis>>,
 }
 
 /// A synthesis's result: the synthesizer back, the view (the left eye's in stereo), its time
@@ -353,8 +359,6 @@ pub struct ViewSynthesisState {
     refused_dof: Option<String>,
     /// The GPU synthesis requested and not finished yet (its serial).
     gpu_pending: Option<u64>,
-    /// The GPU path's right-eye output in stereo (kept between jobs of one size).
-    gpu_right: Handle<Image>,
     /// The synthesis settings (and backend) of the last request: a change requests again.
     requested_with: Option<(SynthSettings, bool)>,
     requested: u64,
@@ -564,7 +568,7 @@ fn collect_synthesis(
         RightEye {
             target,
             image: replace(&mut images, &old.unwrap_or_default(), color),
-            result: std::sync::Arc::new(result),
+            result: Some(std::sync::Arc::new(result)),
         }
     });
     state.shown = true;
@@ -652,8 +656,11 @@ fn request_gpu_synthesis(
     }
     synthesis.image = storage_output(&mut images, &synthesis.image, w, h);
     let right = right_target.map(|t| {
-        state.gpu_right = storage_output(&mut images, &state.gpu_right, w, h);
-        (t, state.gpu_right.clone())
+        let old = synthesis.right.as_ref().map(|r| r.image.clone());
+        (
+            t,
+            storage_output(&mut images, &old.unwrap_or_default(), w, h),
+        )
     });
     request.job = Some(GpuSynthJob {
         serial: selection.generation,
@@ -675,7 +682,7 @@ fn request_gpu_synthesis(
     state.gpu_pending = Some(selection.generation);
     displayed.image = synthesis.image.clone();
     displayed.depth_preview = None;
-    displayed.right_eye = right.map(|(_, image)| image);
+    displayed.right_eye = right.as_ref().map(|(_, image)| image.clone());
     displayed.mapping = Some(PanoramaMapping {
         display: target.display(),
         rotation: target.pose().head_rotation().as_quat(),
@@ -686,7 +693,11 @@ fn request_gpu_synthesis(
     synthesis.views = selection.views.clone();
     synthesis.target = Some(target);
     synthesis.result = None;
-    synthesis.right = None;
+    synthesis.right = right.map(|(target, image)| RightEye {
+        target,
+        image,
+        result: None,
+    });
     synthesis.focus = None;
     synthesis.coverage = f64::NAN;
     synthesis.synth_ms = f64::NAN;
@@ -795,8 +806,12 @@ fn refocus_synthesis(
     let mut show_sharp = |synthesis: &mut ViewSynthesis| {
         if synthesis.focus.is_some() {
             replace(&mut images, &synthesis.image, color_image(&out));
-            if let Some(r) = &synthesis.right {
-                replace(&mut images, &r.image, color_image(&r.result));
+            if let Some((r, result)) = synthesis
+                .right
+                .as_ref()
+                .and_then(|r| Some((r, r.result.as_ref()?)))
+            {
+                replace(&mut images, &r.image, color_image(result));
             }
             synthesis.focus = None;
         }
@@ -834,7 +849,7 @@ fn refocus_synthesis(
     let right = synthesis
         .right
         .as_ref()
-        .map(|r| (r.result.clone(), r.target.clone()));
+        .and_then(|r| Some((r.result.clone()?, r.target.clone())));
     let task = AsyncComputeTaskPool::get().spawn(async move {
         let right = right.as_ref().map(|(out, target)| (&**out, target));
         focus_view(&out, &target, right, aim, &dof)

@@ -185,6 +185,7 @@ pub fn robust_value(
 
 /// One slice of the focal cache as the policy sees it.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct SliceState {
     /// Its normalised depth (a k-means centre).
     pub normalized_depth: f64,

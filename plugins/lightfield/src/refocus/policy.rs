@@ -158,6 +158,7 @@ pub enum Decision {
 
 /// How a request was served, for statistics and logs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum CacheOutcome {
     /// A cached slice within eps was shown as is.
     Hit {
