@@ -246,6 +246,19 @@ fn settings_are_reflected_and_edited_by_path() {
             "source",
             Box::new(GazeSource::Head),
         ),
+        // The state an inspector shows: the refocus, the selection and the synthesis.
+        (
+            "lfvr_refocus::RefocusState",
+            "stats.requests",
+            Box::new(3u64),
+        ),
+        ("lfvr_select::ViewSelection", "coverage", Box::new(0.5f64)),
+        (
+            "lfvr_synth::ViewSynthesis",
+            "latency_frames",
+            Box::new(2u32),
+        ),
+        ("lfvr_assets::ViewerEyes", "ipd_m", Box::new(Some(0.065f64))),
     ];
     let registry = app.world().resource::<AppTypeRegistry>().clone();
     let registry = registry.read();
@@ -291,8 +304,37 @@ fn settings_are_reflected_and_edited_by_path() {
     );
     assert_eq!(world.resource::<PlayerSettings>().move_m_per_s, 0.5);
     assert_eq!(world.resource::<GazeSettings>().source, GazeSource::Head);
+    assert_eq!(
+        world
+            .resource::<lightfield_vr::lfvr_refocus::RefocusState>()
+            .stats
+            .requests,
+        3
+    );
+    assert_eq!(
+        world
+            .resource::<lightfield_vr::lfvr_select::ViewSelection>()
+            .coverage,
+        0.5
+    );
+    assert_eq!(
+        world
+            .resource::<lightfield_vr::lfvr_synth::ViewSynthesis>()
+            .latency_frames,
+        2
+    );
+    assert_eq!(
+        world
+            .resource::<lightfield_vr::lfvr_assets::ViewerEyes>()
+            .ipd_m,
+        Some(0.065)
+    );
     // The viewer's head and the player's camera are reflected components.
-    for type_path in ["lfvr_gaze::GazeHead", "lfvr_player::PlayerCamera"] {
+    for type_path in [
+        "lfvr_gaze::GazeHead",
+        "lfvr_player::PlayerCamera",
+        "lfvr_assets::EyeView",
+    ] {
         let registration = registry.get_with_type_path(type_path).unwrap();
         assert!(
             registration.data::<ReflectComponent>().is_some(),

@@ -44,6 +44,7 @@ use bevy::asset::io::file::FileAssetReader;
 use bevy::asset::io::{AssetSourceId, Reader};
 use bevy::asset::{AssetLoader, LoadContext, RenderAssetUsages};
 use bevy::image::{ImageSampler, TextureFormatPixelInfo};
+use bevy::math::DVec3;
 use bevy::prelude::*;
 use bevy::render::RenderApp;
 use bevy::render::render_resource::{
@@ -71,6 +72,8 @@ impl Plugin for LightFieldAssetPlugin {
             .init_asset::<MultiViewDataset>()
             .init_resource::<DisplayedPanorama>()
             .register_type::<EyeView>()
+            .register_type::<ViewerEyes>()
+            .init_resource::<ViewerEyes>()
             .preregister_asset_loader::<LightFieldLoader>(LOADER_EXTENSIONS)
             .preregister_asset_loader::<MultiViewLoader>(&[]);
     }
@@ -373,6 +376,29 @@ impl DisplayedPanorama {
     }
 }
 
+/// The viewer's eyes as the headset places them: the distance between its left and right eye
+/// views in metres, to 0.1 mm, which the `xr` module of the player measures each frame from
+/// the runtime's eye poses (`None` without a headset session). In stereo the 3DoF+ views are
+/// synthesized this far apart, so they match the wearer's own eyes. An app with a stereo rig
+/// of its own may write it.
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Reflect)]
+#[reflect(Resource, Clone, Debug, Default, PartialEq)]
+pub struct ViewerEyes {
+    /// The distance between the left and the right eye, metres.
+    pub ipd_m: Option<f64>,
+}
+
+impl ViewerEyes {
+    /// The eye distance of two eye positions (metres), rounded to 0.1 mm so that tracking
+    /// noise does not count as a change; `None` for eyes at one point.
+    pub fn between(left: DVec3, right: DVec3) -> Self {
+        let d = (left.distance(right) * 1e4).round() / 1e4;
+        Self {
+            ipd_m: (d > 0.0).then_some(d),
+        }
+    }
+}
+
 /// A camera that is one of the viewer's eyes: the player draws the [`DisplayedPanorama`]
 /// behind the app's geometry in its view, as Bevy's `Skybox` is drawn (per camera, at the
 /// far plane), with the image its eye sees ([`DisplayedPanorama::image_for`]). The viewer's
@@ -465,7 +491,7 @@ pub mod prelude {
     pub use crate::{
         ActiveDataset, ActivePanorama, BuiltinDataPlugin, DisplayedPanorama, Eye, EyeView,
         LightFieldAssetPlugin, LightFieldLoaderSettings, LightFieldPanorama, MultiViewDataset,
-        MultiViewLoaderSettings, PanoramaDepth, PanoramaInfo, PanoramaMapping,
+        MultiViewLoaderSettings, PanoramaDepth, PanoramaInfo, PanoramaMapping, ViewerEyes,
     };
 }
 

@@ -10,7 +10,9 @@
 //! is synthesized at the centre of the head, not at one eye. Each eye camera is an
 //! [`EyeView`] (view 0 the left eye, view 1 the right), so each samples the panorama in its
 //! own direction, and in stereo the right eye sees the right eye's image
-//! ([`lfvr_assets::DisplayedPanorama::right_eye`]) and the left eye the left's.
+//! ([`lfvr_assets::DisplayedPanorama::right_eye`]) and the left eye the left's. The distance
+//! between the eye views is measured every frame into [`ViewerEyes`], so a stereo 3DoF+ view is
+//! synthesized at the wearer's own eye distance (the runtime's), not a default one.
 //!
 //! **Where the wearer stands** ([`XrRecentre`]): a headset tracks the head in its own space,
 //! whose origin bevy_mod_openxr's default `STAGE` reference space puts on the floor. A
@@ -53,7 +55,7 @@ use bevy_mod_xr::session::{
     XrPreDestroySession, XrSessionCreated, XrState, XrTrackingRoot, session_available,
 };
 use bevy_mod_xr::spaces::XrSpaceLocationFlags;
-use lfvr_assets::{Eye, EyeView};
+use lfvr_assets::{Eye, EyeView, ViewerEyes};
 use lfvr_gaze::{Gaze, GazeHead, GazeSettings, GazeSource, GazeSourceKind, GazeSystems};
 
 /// The OpenXR eye-gaze interaction profile and its pose input.
@@ -509,9 +511,30 @@ type HeadItem = (&'static mut Transform, &'static mut GlobalTransform);
 type HeadOnly = (With<XrHead>, Without<XrCamera>);
 
 /// Puts the [`XrHead`] at the midpoint of the eyes with their mean orientation (the quaternions'
-/// normalised sum, signs aligned to the first eye: exact for two eyes, which differ by little).
-/// Without eyes (between sessions) the head stays where it was.
-fn follow_eyes(eyes: Query<(&XrCamera, &GlobalTransform)>, mut heads: Query<HeadItem, HeadOnly>) {
+/// normalised sum, signs aligned to the first eye: exact for two eyes, which differ by little),
+/// and measures the runtime's eye distance into [`ViewerEyes`] (views 0 and 1). Without eyes
+/// (between sessions) the head stays where it was and the eye distance is unknown.
+fn follow_eyes(
+    eyes: Query<(&XrCamera, &GlobalTransform)>,
+    mut heads: Query<HeadItem, HeadOnly>,
+    viewer: Option<ResMut<ViewerEyes>>,
+) {
+    let view = |i: u32| {
+        let mut of = eyes.iter().filter(|(eye, _)| eye.0 == i);
+        match (of.next(), of.next()) {
+            (Some((_, t)), None) => Some(t.translation().as_dvec3()),
+            _ => None,
+        }
+    };
+    let measured = match (view(0), view(1)) {
+        (Some(l), Some(r)) => ViewerEyes::between(l, r),
+        _ => ViewerEyes::default(),
+    };
+    if let Some(mut viewer) = viewer
+        && *viewer != measured
+    {
+        *viewer = measured;
+    }
     let Some((_, first)) = eyes.iter().min_by_key(|(eye, _)| eye.0) else {
         return;
     };
@@ -674,7 +697,8 @@ mod tests {
     #[test]
     fn the_head_is_the_midpoint_of_the_eyes_and_outlives_them() {
         let mut app = App::new();
-        app.add_plugins((MinimalPlugins, TransformPlugin, XrPlayerPlugin));
+        app.add_plugins((MinimalPlugins, TransformPlugin, XrPlayerPlugin))
+            .init_resource::<ViewerEyes>();
         let desktop = app
             .world_mut()
             .spawn((
@@ -712,12 +736,17 @@ mod tests {
         assert!(world.get::<GazeHead>(left).is_none());
         assert!(at.translation().distance(centre) < 1e-5, "{at:?}");
         assert!(at.rotation().angle_between(forward) < 1e-4, "{at:?}");
-        // Each eye camera is its eye's view.
+        // Each eye camera is its eye's view, and the eyes' distance is the runtime's.
         assert_eq!(world.get::<EyeView>(left), Some(&EyeView::new(Eye::Left)));
         assert_eq!(
             world.get::<EyeView>(right_eye),
             Some(&EyeView::new(Eye::Right))
         );
+        let ipd = world
+            .resource::<ViewerEyes>()
+            .ipd_m
+            .expect("the eye distance");
+        assert!((ipd - 0.064).abs() < 1e-6, "{ipd}");
         // A session ends (the eyes go) and another starts: the one head stays, and follows.
         world.entity_mut(left).despawn();
         world.entity_mut(right_eye).despawn();
@@ -742,5 +771,6 @@ mod tests {
             .collect();
         assert_eq!(at.len(), 1);
         assert!(at[0].translation().distance(moved) < 1e-5, "{:?}", at[0]);
+        assert_eq!(app.world().resource::<ViewerEyes>().ipd_m, Some(0.06));
     }
 }

@@ -41,7 +41,7 @@ use bevy::diagnostic::FrameCount;
 use bevy::prelude::*;
 use bevy::tasks::futures::check_ready;
 use bevy::tasks::{AsyncComputeTaskPool, Task};
-use lfvr_assets::{ActiveDataset, EyeView, MultiViewDataset};
+use lfvr_assets::{ActiveDataset, MultiViewDataset, ViewerEyes};
 use lfvr_gaze::GazeHead;
 use lightfield::mpeg::Camera;
 use lightfield::pose::{Eye, Pose};
@@ -63,16 +63,14 @@ impl Plugin for ViewSelectionPlugin {
             .register_type::<ViewSelectionSettings>()
             .register_type::<HeadPose>()
             .register_type::<ViewSelection>()
-            .register_type::<ViewerEyes>()
             .init_resource::<HeadPose>()
-            .init_resource::<ViewerEyes>()
             .init_resource::<ViewSelection>()
             .init_resource::<ViewSelectionState>()
             .add_message::<ViewSetChanged>()
             .add_systems(
                 Update,
                 (
-                    (track_head, measure_eyes),
+                    track_head,
                     prepare_selector,
                     request_selection,
                     collect_selection,
@@ -124,8 +122,8 @@ pub struct ViewSelectionSettings {
     /// Selection runs (off: the last set stays).
     pub enabled: bool,
     /// Stereo: the eyes are this far apart, metres ([`lightfield::pose::DEFAULT_IPD_M`] is a
-    /// good value), where the app's cameras do not say how far ([`ViewerEyes`]: in a headset
-    /// the runtime's own eye distance is used instead). Each selection then also gives both
+    /// good value), where the headset does not say how far ([`ViewerEyes`]: in a headset the
+    /// runtime's own eye distance is used instead). Each selection then also gives both
     /// eyes' target cameras ([`ViewSelection::eyes`], for a view per eye), and an eye that
     /// moves `reselect_m` (a turn of the head moves them) selects again. `None` (the default):
     /// one view at the head.
@@ -155,45 +153,6 @@ impl Default for ViewSelectionSettings {
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Reflect)]
 #[reflect(Resource, Clone, Debug, Default, PartialEq)]
 pub struct HeadPose(pub Pose);
-
-/// The viewer's eyes as the app's cameras place them: with one left and one right
-/// [`EyeView`] camera (a headset's eyes, placed by the OpenXR runtime each frame), the
-/// distance between them in metres, to 0.1 mm. In stereo
-/// ([`ViewSelectionSettings::stereo_ipd_m`]) the eyes are synthesized this far apart, so the
-/// views match the wearer's own eye distance. `None` with fewer or more eye cameras (a desktop
-/// window's one camera).
-#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Reflect)]
-#[reflect(Resource, Clone, Debug, Default, PartialEq)]
-pub struct ViewerEyes {
-    /// The distance between the left and the right eye camera, metres.
-    pub ipd_m: Option<f64>,
-}
-
-impl ViewerEyes {
-    /// The eye distance to synthesize with: the cameras' where they give one, else the
-    /// settings' `stereo_ipd_m`; `None` (mono) when the settings ask for no stereo.
-    pub fn stereo_ipd_m(&self, settings: &ViewSelectionSettings) -> Option<f64> {
-        settings.stereo_ipd_m.map(|ipd| self.ipd_m.unwrap_or(ipd))
-    }
-}
-
-/// Measures [`ViewerEyes`] from the eye cameras' transforms.
-fn measure_eyes(eyes: Query<(&EyeView, &GlobalTransform)>, mut viewer: ResMut<ViewerEyes>) {
-    let at = |eye: Eye| {
-        let mut of_eye = eyes.iter().filter(|(v, _)| v.eye == eye);
-        match (of_eye.next(), of_eye.next()) {
-            (Some((_, t)), None) => Some(t.translation().as_dvec3()),
-            _ => None,
-        }
-    };
-    let ipd_m = at(Eye::Left)
-        .zip(at(Eye::Right))
-        .map(|(l, r)| (l.distance(r) * 1e4).round() / 1e4)
-        .filter(|d| *d > 0.0);
-    if viewer.ipd_m != ipd_m {
-        viewer.ipd_m = ipd_m;
-    }
-}
 
 /// The last view selection that arrived (reflected for inspectors, but for its cameras and
 /// masks).
@@ -321,6 +280,15 @@ pub fn table_set(table: &OfflineTable, selector: &Selector, pose: &Pose) -> Opti
         .collect()
 }
 
+/// The eye distance stereo is synthesized with (`None`: one view at the head): the headset's
+/// own ([`ViewerEyes`]) where it reports one, else the settings'
+/// [`ViewSelectionSettings::stereo_ipd_m`]; stereo is on only when the settings ask for it.
+pub fn stereo_ipd_m(settings: &ViewSelectionSettings, eyes: Option<&ViewerEyes>) -> Option<f64> {
+    settings
+        .stereo_ipd_m
+        .map(|ipd| eyes.and_then(|e| e.ipd_m).unwrap_or(ipd))
+}
+
 /// Whether `pose` is far enough from `last` to select again; turning counts only when
 /// `rotation_matters` (a target that is not a full sphere turns with the head), and in stereo
 /// ([`ViewSelectionSettings::stereo_ipd_m`]) through the eyes: either moving `reselect_m`
@@ -409,7 +377,7 @@ fn prepare_selector(
 fn request_selection(
     settings: Res<ViewSelectionSettings>,
     head: Res<HeadPose>,
-    viewer: Res<ViewerEyes>,
+    viewer: Option<Res<ViewerEyes>>,
     selection: Res<ViewSelection>,
     frame: Option<Res<FrameCount>>,
     mut state: ResMut<ViewSelectionState>,
@@ -431,7 +399,7 @@ fn request_selection(
         d,
         hole_filter: filter,
         offline: settings.offline.as_ref().map(|t| Arc::as_ptr(t) as usize),
-        stereo_ipd_m: viewer.stereo_ipd_m(&settings),
+        stereo_ipd_m: stereo_ipd_m(&settings, viewer.as_deref()),
     };
     if let Some(last) = &state.last {
         let same_settings = Request {
@@ -549,7 +517,7 @@ fn collect_selection(
 pub mod prelude {
     pub use crate::{
         HeadPose, SelectionAlgorithm, ViewSelection, ViewSelectionPlugin, ViewSelectionSettings,
-        ViewSelectionSystems, ViewSetChanged, ViewerEyes,
+        ViewSelectionSystems, ViewSetChanged,
     };
 }
 
@@ -582,46 +550,28 @@ mod tests {
         assert!(!moved(&s, &a, &yaw(18.5), false));
     }
 
-    /// A headset's two eye cameras give the eye distance the stereo views are synthesized
-    /// with; one camera (a desktop window) or two left eyes give none, and the setting holds.
+    /// Stereo uses the headset's eye distance where there is one, the setting's elsewhere,
+    /// and stays off without the setting.
     #[test]
-    fn the_eye_cameras_give_the_eye_distance() {
-        use lfvr_assets::Eye;
-        let mut app = App::new();
-        app.add_plugins((MinimalPlugins, TransformPlugin))
-            .init_resource::<ViewerEyes>()
-            .add_systems(PostUpdate, measure_eyes.after(TransformSystems::Propagate));
-        let eyes = |app: &App| *app.world().resource::<ViewerEyes>();
-        let at = |x: f32| Transform::from_xyz(x, 1.6, 0.0);
-        let left = app
-            .world_mut()
-            .spawn((EyeView::new(Eye::Left), at(-0.0321)))
-            .id();
-        app.update();
-        assert_eq!(eyes(&app).ipd_m, None, "one eye");
-        let right = app
-            .world_mut()
-            .spawn((EyeView::new(Eye::Right), at(0.0321)))
-            .id();
-        app.update();
-        let ipd = eyes(&app).ipd_m.expect("two eyes");
-        assert!((ipd - 0.0642).abs() < 1e-9, "{ipd}");
+    fn stereo_takes_the_headsets_eye_distance() {
         let settings = ViewSelectionSettings {
             stereo_ipd_m: Some(0.063),
             ..default()
         };
-        assert_eq!(eyes(&app).stereo_ipd_m(&settings), Some(ipd));
+        let headset = ViewerEyes {
+            ipd_m: Some(0.0642),
+        };
+        assert_eq!(stereo_ipd_m(&settings, Some(&headset)), Some(0.0642));
+        assert_eq!(
+            stereo_ipd_m(&settings, Some(&ViewerEyes::default())),
+            Some(0.063)
+        );
+        assert_eq!(stereo_ipd_m(&settings, None), Some(0.063));
         let mono = ViewSelectionSettings::default();
-        assert_eq!(eyes(&app).stereo_ipd_m(&mono), None, "stereo stays opt-in");
-        app.world_mut()
-            .entity_mut(right)
-            .insert(EyeView::new(Eye::Left));
-        app.update();
-        assert_eq!(eyes(&app).ipd_m, None, "two left eyes");
-        assert_eq!(eyes(&app).stereo_ipd_m(&settings), Some(0.063));
-        app.world_mut().entity_mut(left).despawn();
-        app.world_mut().entity_mut(right).despawn();
-        app.update();
-        assert_eq!(eyes(&app).ipd_m, None);
+        assert_eq!(
+            stereo_ipd_m(&mono, Some(&headset)),
+            None,
+            "stereo stays opt-in"
+        );
     }
 }
