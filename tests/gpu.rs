@@ -550,7 +550,7 @@ fn look_through(
     run_until(app, 40, |a| {
         refocus_idle(a) && a.world().resource::<RefocusState>().focus.is_some()
     });
-    // A few frames for the material to pick up the refocused texture.
+    // A few frames for the eye's view to pick up the refocused texture.
     for _ in 0..3 {
         step(app);
     }
@@ -798,7 +798,8 @@ fn an_eye_shows_a_rotated_camera_image_where_the_camera_projects() {
 
 /// The viewer model: each camera that is an eye ([`EyeView`]) draws its own eye's image
 /// ([`DisplayedPanorama::image_for`]), a camera without one draws no panorama (only its clear
-/// colour), and with no right-eye image both eyes see the one image. Two flat images, so the
+/// colour), and with no right-eye image both eyes see the one image; a camera that stops being
+/// an eye, and every eye once nothing is displayed, shows only its clear colour again. Two flat images, so the
 /// colour of every pixel is known.
 #[test]
 fn each_eye_camera_shows_its_own_eyes_image() {
@@ -842,6 +843,7 @@ fn each_eye_camera_shows_its_own_eyes_image() {
     let (tw, th) = (16u32, 16u32);
     let targets: Vec<Handle<Image>> = (0..3).map(|_| render_target(&mut app, tw, th)).collect();
     let clear = [0u8, 255, 0];
+    let mut cameras = Vec::new();
     for (target, eye) in targets
         .iter()
         .zip([Some(Eye::Left), Some(Eye::Right), None])
@@ -858,6 +860,7 @@ fn each_eye_camera_shows_its_own_eyes_image() {
         if let Some(eye) = eye {
             camera.insert(EyeView::new(eye));
         }
+        cameras.push(camera.id());
     }
     let shot = |app: &mut App, i: usize| {
         for _ in 0..3 {
@@ -881,6 +884,14 @@ fn each_eye_camera_shows_its_own_eyes_image() {
         left_rgb,
         "the right eye without a right-eye image",
     );
+    app.world_mut().entity_mut(cameras[0]).remove::<EyeView>();
+    all(
+        &shot(&mut app, 0),
+        clear,
+        "a camera that is no longer an eye",
+    );
+    app.world_mut().resource_mut::<DisplayedPanorama>().mapping = None;
+    all(&shot(&mut app, 1), clear, "an eye with nothing displayed");
 }
 
 /// The gaze experiment (refocus as an ECS experiment) serves each looked-at pixel as the CPU

@@ -347,9 +347,9 @@ impl LightFieldPanorama {
 #[derive(Resource, Clone, Debug, PartialEq, Eq)]
 pub struct ActivePanorama(pub Handle<LightFieldPanorama>);
 
-/// The image the player shows on its sphere, and how it maps to directions. The refocus plugin
-/// writes the refocused light-field panorama here, the view-synthesis plugin the synthesized
-/// 3DoF+ view; the player never needs to know which one did. With no [`PanoramaMapping`]
+/// The image the player shows in each eye's view, and how it maps to directions. The refocus
+/// plugin writes the refocused light-field panorama here, the view-synthesis plugin the
+/// synthesized 3DoF+ view; the player never needs to know which one did. With no [`PanoramaMapping`]
 /// nothing is shown.
 #[derive(Resource, Clone, Debug, Default, PartialEq)]
 pub struct DisplayedPanorama {
@@ -378,9 +378,10 @@ impl DisplayedPanorama {
 
 /// The viewer's eyes as the headset places them: the distance between its left and right eye
 /// views in metres, to 0.1 mm, which the `xr` module of the player measures each frame from
-/// the runtime's eye poses (`None` without a headset session). In stereo the 3DoF+ views are
-/// synthesized this far apart, so they match the wearer's own eyes. An app with a stereo rig
-/// of its own may write it.
+/// the runtime's eye poses (a change under [`ViewerEyes::TOLERANCE_M`] is ignored; back to
+/// `None` when a session's eyes go). In stereo the 3DoF+ views are synthesized this far apart,
+/// so they match the wearer's own eyes. An app with a stereo rig of its own may write it (the
+/// `xr` module writes only while a session has eyes, and once when they go).
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Reflect)]
 #[reflect(Resource, Clone, Debug, Default, PartialEq)]
 pub struct ViewerEyes {
@@ -389,6 +390,18 @@ pub struct ViewerEyes {
 }
 
 impl ViewerEyes {
+    /// Changes of the measured eye distance up to this, metres (0.2 mm), are tracking noise:
+    /// the distance kept does not follow them, so they select and synthesize nothing again.
+    pub const TOLERANCE_M: f64 = 2e-4;
+
+    /// Whether `measured` is a change worth taking over `self` (see [`Self::TOLERANCE_M`]).
+    pub fn differs_from(&self, measured: &Self) -> bool {
+        match (self.ipd_m, measured.ipd_m) {
+            (Some(a), Some(b)) => (a - b).abs() > Self::TOLERANCE_M,
+            (a, b) => a.is_some() != b.is_some(),
+        }
+    }
+
     /// The eye distance of two eye positions (metres), rounded to 0.1 mm so that tracking
     /// noise does not count as a change; `None` for eyes at one point.
     pub fn between(left: DVec3, right: DVec3) -> Self {
@@ -403,7 +416,7 @@ impl ViewerEyes {
 /// behind the app's geometry in its view, as Bevy's `Skybox` is drawn (per camera, at the
 /// far plane), with the image its eye sees ([`DisplayedPanorama::image_for`]). The viewer's
 /// head camera gets one from the player, the headset's eye cameras get theirs from the `xr`
-/// module; any other camera shows the panorama when given one (and none without).
+/// module; any other 3D camera shows the panorama when given one (and none without).
 #[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq, Reflect)]
 #[reflect(Component, Clone, Debug, Default, PartialEq)]
 pub struct EyeView {

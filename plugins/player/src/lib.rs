@@ -70,7 +70,8 @@ impl Plugin for PlayerPlugin {
                 Update,
                 (
                     mouse_look.in_set(PlayerSystems::Input),
-                    warn_when_nothing_is_shown.in_set(PlayerSystems::Display),
+                    (warn_when_nothing_is_shown, warn_when_no_eye_shows)
+                        .in_set(PlayerSystems::Display),
                 ),
             );
         if !self.no_camera {
@@ -249,6 +250,29 @@ fn warn_when_nothing_is_shown(
             NOTHING_SHOWN_WARNING.as_secs()
         );
     }
+}
+
+/// Warns once when, [`NOTHING_SHOWN_WARNING`] after start, a panorama is displayed and no 3D
+/// camera is an eye ([`EyeView`]) that would show it.
+fn warn_when_no_eye_shows(
+    time: Res<Time<Real>>,
+    displayed: Res<DisplayedPanorama>,
+    eyes: Query<(), (With<Camera3d>, With<EyeView>)>,
+    cameras: Query<(), With<Camera3d>>,
+    mut warned: Local<bool>,
+) {
+    if *warned
+        || time.elapsed() < NOTHING_SHOWN_WARNING
+        || displayed.mapping.is_none()
+        || !eyes.is_empty()
+    {
+        return;
+    }
+    *warned = true;
+    warn!(
+        "player: a panorama is displayed but none of the app's {} 3D cameras is an eye: add          EyeView (lfvr_assets) to the camera that should show it, or GazeHead to the viewer's          head camera",
+        cameras.iter().count()
+    );
 }
 
 fn mouse_look(

@@ -1,6 +1,7 @@
 //! The panorama drawn in each eye's view, as Bevy's `Skybox` is drawn: a camera component
-//! ([`EyeView`]), a full-screen triangle on the far plane after the opaque pass (behind every
-//! opaque object of the app, at any distance, and under its transparent ones), each camera
+//! ([`EyeView`]), a full-screen triangle on the far plane after the opaque pass and before the
+//! transmissive and transparent ones (behind every opaque object of the app at any distance,
+//! seen through its transmissive materials, under its transparent ones), each camera
 //! with the image its own eye sees ([`DisplayedPanorama::image_for`]). No mesh and no render
 //! layer: a camera without an [`EyeView`] shows no panorama.
 
@@ -22,7 +23,9 @@ use bevy::render::texture::GpuImage;
 use bevy::render::view::{
     ExtractedView, Msaa, ViewDepthTexture, ViewTarget, ViewUniform, ViewUniformOffset, ViewUniforms,
 };
-use bevy::render::{Extract, ExtractSchedule, Render, RenderApp, RenderStartup, RenderSystems};
+use bevy::render::{
+    Extract, ExtractSchedule, GpuResourceAppExt, Render, RenderApp, RenderStartup, RenderSystems,
+};
 use bevy::shader::Shader;
 use lfvr_assets::{DisplayedPanorama, EyeView, PanoramaMapping};
 
@@ -33,7 +36,7 @@ pub(crate) fn build(app: &mut App) {
         return;
     };
     render_app
-        .init_resource::<SpecializedRenderPipelines<PanoramaPipeline>>()
+        .init_gpu_resource::<SpecializedRenderPipelines<PanoramaPipeline>>()
         .add_systems(RenderStartup, init_pipeline)
         .add_systems(ExtractSchedule, extract_eye_views)
         .add_systems(
@@ -47,6 +50,8 @@ pub(crate) fn build(app: &mut App) {
             Core3d,
             panorama_pass
                 .after(main_opaque_pass_3d)
+                // The transmissive pass copies the main texture first: the panorama is in it.
+                .before(bevy::pbr::main_transmissive_pass_3d)
                 .before(main_transparent_pass_3d)
                 .in_set(Core3dSystems::MainPass),
         );

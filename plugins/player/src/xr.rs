@@ -518,6 +518,7 @@ fn follow_eyes(
     eyes: Query<(&XrCamera, &GlobalTransform)>,
     mut heads: Query<HeadItem, HeadOnly>,
     viewer: Option<ResMut<ViewerEyes>>,
+    mut had_eyes: Local<bool>,
 ) {
     let view = |i: u32| {
         let mut of = eyes.iter().filter(|(eye, _)| eye.0 == i);
@@ -527,13 +528,21 @@ fn follow_eyes(
         }
     };
     let measured = match (view(0), view(1)) {
-        (Some(l), Some(r)) => ViewerEyes::between(l, r),
-        _ => ViewerEyes::default(),
+        (Some(l), Some(r)) => Some(ViewerEyes::between(l, r)),
+        _ => None,
     };
-    if let Some(mut viewer) = viewer
-        && *viewer != measured
+    // Written while a session has eyes, and reset once when they go: an app's own value
+    // stands without a headset.
+    let measured = match (measured, *had_eyes) {
+        (Some(m), _) => Some(m),
+        (None, true) => Some(ViewerEyes::default()),
+        (None, false) => None,
+    };
+    *had_eyes = measured.is_some_and(|m| m.ipd_m.is_some());
+    if let (Some(mut viewer), Some(m)) = (viewer, measured)
+        && viewer.differs_from(&m)
     {
-        *viewer = measured;
+        *viewer = m;
     }
     let Some((_, first)) = eyes.iter().min_by_key(|(eye, _)| eye.0) else {
         return;
@@ -751,12 +760,15 @@ mod tests {
         world.entity_mut(left).despawn();
         world.entity_mut(right_eye).despawn();
         app.update();
+        assert_eq!(app.world().resource::<ViewerEyes>().ipd_m, None, "no eyes");
         let moved = centre + Vec3::new(0.0, 0.0, 0.5);
         let world = app.world_mut();
-        world.spawn((
-            XrCamera(0),
-            Transform::from_translation(moved - 0.03 * Vec3::X),
-        ));
+        let left = world
+            .spawn((
+                XrCamera(0),
+                Transform::from_translation(moved - 0.03 * Vec3::X),
+            ))
+            .id();
         world.spawn((
             XrCamera(1),
             Transform::from_translation(moved + 0.03 * Vec3::X),
@@ -771,6 +783,12 @@ mod tests {
             .collect();
         assert_eq!(at.len(), 1);
         assert!(at[0].translation().distance(moved) < 1e-5, "{:?}", at[0]);
+        assert_eq!(app.world().resource::<ViewerEyes>().ipd_m, Some(0.06));
+        // Tracking noise under 0.2 mm is no change of the eye distance.
+        app.world_mut()
+            .entity_mut(left)
+            .insert(Transform::from_translation(moved - 0.03015 * Vec3::X));
+        app.update();
         assert_eq!(app.world().resource::<ViewerEyes>().ipd_m, Some(0.06));
     }
 }

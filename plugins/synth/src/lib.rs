@@ -863,7 +863,7 @@ fn rgb_image(color: &lightfield::RgbImage) -> Image {
     image(data, color.width, color.height, TextureFormat::Rgba8Unorm)
 }
 
-/// Puts `image` in the asset of `handle` (kept, so materials that show it stay valid), or adds
+/// Puts `image` in the asset of `handle` (kept, so the handles every eye's view and the panel hold stay valid), or adds
 /// it when `handle` holds nothing yet.
 fn replace(images: &mut Assets<Image>, handle: &Handle<Image>, image: Image) -> Handle<Image> {
     // The GPU path's output is a storage texture its pending job still writes: never reused.

@@ -6,7 +6,7 @@
 use crate::{Inpaint, ViewSynthesis, ViewSynthesisSettings, ViewSynthesisState};
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
-use lfvr_assets::{ActiveDataset, MultiViewDataset};
+use lfvr_assets::{ActiveDataset, MultiViewDataset, ViewerEyes};
 use lfvr_player::PlayerSettings;
 use lfvr_select::{HeadPose, ViewSelection, ViewSelectionSettings, ViewSelectionState};
 use lightfield::pose::Pose;
@@ -150,6 +150,7 @@ fn draw_panel(
     head: Res<HeadPose>,
     active: Option<Res<ActiveDataset>>,
     datasets: Res<Assets<MultiViewDataset>>,
+    eyes: Option<Res<ViewerEyes>>,
     mut panel: ResMut<ThreeDofPanelState>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?.clone();
@@ -303,7 +304,13 @@ fn draw_panel(
                 ui.checkbox(&mut synth.gpu, "on the GPU");
                 let mut stereo = select.stereo_ipd_m.is_some();
                 ui.checkbox(&mut stereo, "a view per eye");
+                let headset_ipd = eyes.as_ref().and_then(|e| e.ipd_m);
                 match (stereo, select.stereo_ipd_m.as_mut()) {
+                    // In a headset the eyes are as far apart as the runtime places them.
+                    (true, Some(_)) if headset_ipd.is_some() => {
+                        let mm = headset_ipd.unwrap_or_default() * 1e3;
+                        ui.label(format!("eye distance {mm:.1} mm (the headset's)"));
+                    }
                     (true, Some(ipd)) => {
                         let mut mm = *ipd * 1e3;
                         ui.add(egui::Slider::new(&mut mm, 50.0..=80.0).text("eye distance (mm)"));
