@@ -299,12 +299,29 @@ pub fn moved(
     pose: &Pose,
     rotation_matters: bool,
 ) -> bool {
+    moved_eyes(
+        settings,
+        settings.stereo_ipd_m,
+        last,
+        pose,
+        rotation_matters,
+    )
+}
+
+/// [`moved`] with the eyes `ipd_m` apart (the eye distance the last selection was made with).
+fn moved_eyes(
+    settings: &ViewSelectionSettings,
+    ipd_m: Option<f64>,
+    last: &Pose,
+    pose: &Pose,
+    rotation_matters: bool,
+) -> bool {
     let dist = (pose.position - last.position).length();
     let angle = last
         .head_rotation()
         .angle_between(pose.head_rotation())
         .to_degrees();
-    let eyes = settings.stereo_ipd_m.is_some_and(|ipd| {
+    let eyes = ipd_m.is_some_and(|ipd| {
         [Eye::Left, Eye::Right].into_iter().any(|e| {
             (pose.eye(e, ipd).position - last.eye(e, ipd).position).length() > settings.reselect_m
         })
@@ -407,11 +424,8 @@ fn request_selection(
             ..request.clone()
         } == *last;
         let turns = !selector.panorama_camera().is_full_sphere();
-        let effective = ViewSelectionSettings {
-            stereo_ipd_m: request.stereo_ipd_m,
-            ..(*settings).clone()
-        };
-        if same_settings && !moved(&effective, &last.pose, &head.0, turns) {
+        let ipd = request.stereo_ipd_m;
+        if same_settings && !moved_eyes(&settings, ipd, &last.pose, &head.0, turns) {
             return;
         }
     }

@@ -305,21 +305,21 @@ fn draw_panel(
                 let mut stereo = select.stereo_ipd_m.is_some();
                 ui.checkbox(&mut stereo, "a view per eye");
                 let headset_ipd = eyes.as_ref().and_then(|e| e.ipd_m);
-                match (stereo, select.stereo_ipd_m.as_mut()) {
+                match (stereo, select.stereo_ipd_m.as_mut(), headset_ipd) {
                     // In a headset the eyes are as far apart as the runtime places them.
-                    (true, Some(_)) if headset_ipd.is_some() => {
-                        let mm = headset_ipd.unwrap_or_default() * 1e3;
+                    (true, Some(_), Some(headset)) => {
+                        let mm = headset * 1e3;
                         ui.label(format!("eye distance {mm:.1} mm (the headset's)"));
                     }
-                    (true, Some(ipd)) => {
+                    (true, Some(ipd), None) => {
                         let mut mm = *ipd * 1e3;
                         ui.add(egui::Slider::new(&mut mm, 50.0..=80.0).text("eye distance (mm)"));
                         *ipd = mm * 1e-3;
                     }
-                    (true, None) => {
+                    (true, None, _) => {
                         select.stereo_ipd_m = Some(lightfield::pose::DEFAULT_IPD_M);
                     }
-                    (false, _) => select.stereo_ipd_m = None,
+                    (false, _, _) => select.stereo_ipd_m = None,
                 }
                 let mut dof = synth.depth_of_field.is_some();
                 ui.add_enabled(!synth.gpu, egui::Checkbox::new(&mut dof, "gaze depth of field (CPU)"));
